@@ -1,0 +1,149 @@
+"""The ``casadi-am`` command line: one subcommand per job.
+
+Each subcommand parses its arguments here and calls the library; the work itself lives in
+the package so that notebooks and scripts can do the same.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+from .exceptions import CasadiAmError, LemmaWarning
+
+console = Console(stderr=True)
+out = Console()
+
+Handler = Callable[[argparse.Namespace], int]
+_COMMANDS: dict[str, tuple[Callable[[argparse.ArgumentParser], None], Handler, str]] = {}
+
+
+def command(
+    name: str, help_: str
+) -> Callable[[Callable[[argparse.ArgumentParser], None]], Handler]:
+    """Register a subcommand: decorate its argument builder; the handler is ``run_<name>``."""
+
+    def deco(build: Callable[[argparse.ArgumentParser], None]) -> Handler:
+        handler = globals()["run_" + name.replace("-", "_")]
+        _COMMANDS[name] = (build, handler, help_)
+        return handler
+
+    return deco
+
+
+def _vec3(parser: argparse.ArgumentParser, flag: str, help_: str, required: bool = False) -> None:
+    parser.add_argument(
+        flag, nargs=3, type=float, metavar=("X", "Y", "Z"), help=help_, required=required
+    )
+
+
+# ------------------------------------------------------------------------------ envelope
+def run_envelope(args: argparse.Namespace) -> int:
+    from .io import save_figure, write_json
+    from .plots import plot_envelope
+    from .tracking import Envelope, PresetTrajectory
+
+    env = Envelope.design(args.rho0, args.rho_inf, args.t_p, args.eps_ratio)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", LemmaWarning)
+        traj = PresetTrajectory(env, args.e0, args.edot0 or np.zeros(3), c=args.c)
+    for w in caught:
+        console.print(f"[yellow]warning:[/] {w.message}")
+    cert = traj.certify()
+    data = {
+        "decay": env.decay,
+        "eps_p": env.eps_p(args.t_p),
+        "t_p": args.t_p,
+        "rho0": env.rho0,
+        "rho_inf": env.rho_inf,
+        "e0": traj.e0,
+        "edot0": traj.edot0,
+        "b": traj.b,
+        "c": np.asarray(traj.c, dtype=float),
+        "c_min": traj.c_min,
+        "eps": traj.eps,
+        "satisfies_lemma": traj.satisfies_lemma,
+        "certified": cert.certified,
+        "worst_margin": cert.worst_margin,
+        "worst_margin_time": cert.worst_margin_time,
+        "worst_axis": "xyz"[cert.worst_axis],
+    }
+    table = Table(title="performance envelope and preset trajectory")
+    table.add_column("quantity")
+    for ax in "xyz":
+        table.add_column(ax, justify="right")
+    for key in ("rho0", "rho_inf", "e0", "b", "c", "c_min"):
+        table.add_row(key, *(f"{v:.4g}" for v in np.asarray(data[key], dtype=float)))
+    console.print(table)
+    verdict = "[green]certified[/]" if cert.certified else "[red]NOT certified[/]"
+    console.print(
+        f"l_E = {env.decay:.4g} 1/s, eps_p = {data['eps_p']:.4g} m; {verdict}: worst margin "
+        f"{cert.worst_margin:.4g} m at t = {cert.worst_margin_time:.3g} s on axis "
+        f"{data['worst_axis']}"
+    )
+    if args.json:
+        write_json(args.json, data)
+    if args.plot:
+        save_figure(plot_envelope(traj), args.plot)
+    return 0 if cert.certified else 3
+
+
+@command("envelope", "design an envelope and a preset trajectory and certify them")
+def _build_envelope(p: argparse.ArgumentParser) -> None:
+    _vec3(p, "--e0", "initial tracking error [m]", required=True)
+    _vec3(p, "--edot0", "initial error rate [m/s] (default 0)")
+    _vec3(p, "--rho0", "initial envelope half-width [m]", required=True)
+    _vec3(p, "--rho-inf", "steady-state envelope half-width [m]", required=True)
+    p.add_argument("--t-p", type=float, required=True, help="preset time [s]")
+    _vec3(p, "--c", "preset-trajectory parameter c [1/s] (default: from Lemma 1)")
+    p.add_argument("--eps-ratio", type=float, default=0.1, help="eps_p / ||rho_inf||")
+    p.add_argument("--json", help="write the result as JSON to PATH, or - for stdout")
+    p.add_argument("--plot", help="write the figure to PATH (.png, .pdf, .svg)")
+
+
+# ------------------------------------------------------------------------------ demo
+def run_demo(args: argparse.Namespace) -> int:
+    from .demo import run_demo as demo
+
+    return demo(Path(args.out), console=out)
+
+
+@command("demo", "the main job: run the paper's static-point experiment and report it")
+def _build_demo(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", default="casadi-am-demo", help="folder for figures and summary")
+
+
+# ------------------------------------------------------------------------------ main
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every registered subcommand."""
+    parser = argparse.ArgumentParser(
+        prog="casadi-am",
+        description="Prespecified-performance kinematic tracking for aerial manipulators.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, (build, handler, help_) in _COMMANDS.items():
+        sp = sub.add_parser(name, help=help_, description=help_)
+        build(sp)
+        sp.set_defaults(handler=handler)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``casadi-am`` console script. Returns the exit code."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.handler(args))
+    except CasadiAmError as err:
+        console.print(f"[red]error:[/] {err}")
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,197 @@
+"""Exceptions and warnings raised by casadi-am.
+
+Every error derives from :class:`CasadiAmError`; each subclass builds an actionable message
+(what was wrong, what would be accepted) and keeps the offending data as attributes so that
+calling code can inspect it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+
+def _fmt(v: Any) -> str:
+    """Format a scalar or an array compactly for an error message."""
+    arr = np.asarray(v, dtype=float)
+    if arr.ndim == 0:
+        return f"{float(arr):.6g}"
+    return np.array2string(arr, precision=5, separator=", ", suppress_small=False)
+
+
+class CasadiAmError(Exception):
+    """Base class of every error raised by casadi-am."""
+
+
+class CasadiAmWarning(UserWarning):
+    """Base class of every warning issued by casadi-am."""
+
+
+class UnreachableError(CasadiAmError, ValueError):
+    """A point lies outside the Delta arm's workspace (or outside the flight volume).
+
+    Attributes:
+        point: (3,) the requested point [m].
+        nearest_depth: the reachable depth (z, Delta frame) nearest to the request at the same
+            lateral position [m], or ``None`` when no depth is reachable there.
+    """
+
+    def __init__(self, point: Any, nearest_depth: float | None, detail: str = "") -> None:
+        self.point = np.asarray(point, dtype=float).copy()
+        self.nearest_depth = nearest_depth
+        where = (
+            f"the nearest reachable depth at this lateral position is z = {nearest_depth:.4f} m"
+            if nearest_depth is not None
+            else "no depth is reachable at this lateral position (it is too far sideways)"
+        )
+        msg = f"point {_fmt(self.point)} m is outside the Delta workspace: {where}"
+        if detail:
+            msg += f" ({detail})"
+        super().__init__(msg)
+
+
+class AssemblyError(CasadiAmError, ValueError):
+    """Joint or crank angles for which the linkage cannot be assembled."""
+
+
+class GeometryError(CasadiAmError, ValueError):
+    """Inconsistent Delta-arm or four-bar dimensions."""
+
+
+class EnvelopeError(CasadiAmError, ValueError):
+    """A performance envelope or preset trajectory that cannot be built as asked.
+
+    Attributes:
+        name: the offending parameter.
+        value: its value.
+        admissible: the smallest (or otherwise nearest) admissible value, when one exists.
+    """
+
+    def __init__(self, name: str, value: Any, reason: str, admissible: Any = None) -> None:
+        self.name = name
+        self.value = value
+        self.admissible = admissible
+        msg = f"{name} = {_fmt(value)}: {reason}"
+        if admissible is not None:
+            msg += f"; the smallest admissible {name} is {_fmt(admissible)}"
+        super().__init__(msg)
+
+
+class LemmaWarning(CasadiAmWarning):
+    """A given preset-trajectory parameter ``c`` breaks Lemma 1 on some axis.
+
+    Attributes:
+        c: (3,) the given value.
+        c_min: (3,) the Lemma 1 bound (the admissible values are ``c > c_min``).
+    """
+
+    def __init__(self, c: Any, c_min: Any) -> None:
+        self.c = np.asarray(c, dtype=float).copy()
+        self.c_min = np.asarray(c_min, dtype=float).copy()
+        axes = [ax for ax, ok in zip("xyz", self.c > self.c_min, strict=True) if not ok]
+        super().__init__(
+            f"c = {_fmt(self.c)} breaks Lemma 1 on axis {', '.join(axes)}: it needs c > "
+            f"{_fmt(self.c_min)}; the preset trajectory may leave the envelope"
+        )
+
+
+class LimitsError(CasadiAmError, ValueError):
+    """Physical limits that are inconsistent (crossing bounds, negative rates)."""
+
+    def __init__(self, name: str, lower: Any, upper: Any, reason: str = "") -> None:
+        self.name = name
+        self.lower = np.asarray(lower, dtype=float).copy()
+        self.upper = np.asarray(upper, dtype=float).copy()
+        msg = reason or f"{name}: lower bound {_fmt(lower)} exceeds upper bound {_fmt(upper)}"
+        super().__init__(msg + "; every lower bound must be <= its upper bound")
+
+
+class MeasurementError(CasadiAmError, ValueError):
+    """A measurement or command that is not finite (NaN or infinity) or has the wrong shape.
+
+    Attributes:
+        name: the offending input.
+        value: its value.
+    """
+
+    def __init__(self, name: str, value: Any, reason: str = "") -> None:
+        self.name = name
+        self.value = value
+        super().__init__(
+            f"{name} = {_fmt(value) if _is_numeric(value) else value!r}: "
+            f"{reason or 'contains NaN or infinity; a finite array is required'}"
+        )
+
+
+def _is_numeric(value: Any) -> bool:
+    try:
+        np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return False
+    return True
+
+
+class BackendError(CasadiAmError):
+    """Base class of errors about QP backends."""
+
+
+class UnknownBackendError(BackendError, KeyError):
+    """A backend name that is not in the registry.
+
+    Attributes:
+        name: the unknown name.
+        available: the names that are registered and installed.
+    """
+
+    def __init__(self, name: str, available: Sequence[str]) -> None:
+        self.name = name
+        self.available = list(available)
+        super().__init__(name)
+
+    def __str__(self) -> str:
+        return f"unknown QP backend {self.name!r}; available backends: {', '.join(self.available)}"
+
+
+class BackendNotInstalledError(BackendError, ImportError):
+    """A known backend whose solver package is not installed.
+
+    Attributes:
+        name: the backend name.
+        extra: the pip extra that installs it.
+    """
+
+    def __init__(self, name: str, package: str, extra: str) -> None:
+        self.name = name
+        self.extra = extra
+        super().__init__(
+            f"QP backend {name!r} needs the package {package!r}, which is not installed; "
+            f"install it with: pip install 'casadi-am[{extra}]'"
+        )
+
+
+class ConfigurationError(CasadiAmError, ValueError):
+    """A scenario file or settings object that is malformed."""
+
+
+def check_finite(name: str, value: Any, shape: tuple[int, ...] | None = None) -> np.ndarray:
+    """Return ``value`` as a float array, raising :class:`MeasurementError` if it is not finite.
+
+    Args:
+        name: the name of the input, used in the message.
+        value: array-like input.
+        shape: the required shape, if any.
+
+    Raises:
+        MeasurementError: the value has NaN/inf entries or the wrong shape.
+    """
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as err:
+        raise MeasurementError(name, value, "is not numeric") from err
+    if shape is not None and arr.shape != shape:
+        raise MeasurementError(name, value, f"has shape {arr.shape}, expected {shape}")
+    if not np.all(np.isfinite(arr)):
+        raise MeasurementError(name, arr)
+    return arr

@@ -1,0 +1,62 @@
+"""Physical parameters of the paper's platform (Section V), in one object the simulator uses.
+
+The paper gives the motor-to-motor distance (0.65 m), the quadcopter's mass with battery
+(3.60 kg), and the Delta arm's masses (mounting base 0.56 kg, moving arm 0.44 kg). What it
+does not give (inertia, thrust limits, motor time constant) is taken from typical values for a
+quadcopter of this class and stated in each field's docstring; none of it is tuned to match a
+result.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class PlatformParameters:
+    """Mass properties and actuator limits of the aerial manipulator.
+
+    Attributes:
+        motor_to_motor: diagonal motor-to-motor distance [m] (paper: 0.65).
+        quad_mass: quadcopter mass including the battery [kg] (paper: 3.60).
+        arm_base_mass: Delta arm mounting base, fixed to the body [kg] (paper: 0.56).
+        arm_moving_mass: Delta arm moving parts, lumped at the effector [kg] (paper: 0.44).
+        inertia_diag: body inertia of quadcopter plus arm base about the CoG [kg m^2];
+            from a 3.6 kg frame with four 0.33 m arms (a standard estimate for 650-class
+            frames: about 0.06, 0.06, 0.11).
+        max_thrust_per_motor: [N]; a 650-class frame with 15-inch propellers, about 2.2 times
+            hover thrust in total.
+        motor_time_constant: first-order motor (thrust) lag [s]; 0.03 s is typical.
+        drag_coefficient: linear translational drag [N s/m].
+        gravity: [m/s^2].
+    """
+
+    motor_to_motor: float = 0.65
+    quad_mass: float = 3.60
+    arm_base_mass: float = 0.56
+    arm_moving_mass: float = 0.44
+    inertia_diag: tuple[float, float, float] = (0.06, 0.06, 0.11)
+    max_thrust_per_motor: float = 25.0
+    motor_time_constant: float = 0.03
+    drag_coefficient: float = 0.3
+    gravity: float = 9.81
+
+    @property
+    def total_mass(self) -> float:
+        """Quadcopter plus both parts of the arm [kg]."""
+        return self.quad_mass + self.arm_base_mass + self.arm_moving_mass
+
+    @property
+    def arm_length(self) -> float:
+        """Distance from the CoG to each motor [m]."""
+        return self.motor_to_motor / 2.0
+
+    @property
+    def inertia(self) -> np.ndarray:
+        """(3, 3) body inertia [kg m^2]."""
+        return np.diag(self.inertia_diag)
+
+
+__all__ = ["PlatformParameters"]

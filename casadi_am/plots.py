@@ -1,0 +1,82 @@
+"""Figures: the Delta workspace, the envelope with its preset trajectory.
+
+Every function returns a Matplotlib figure and does not show or save it; use
+:func:`casadi_am.io.save_figure` to write one. The Agg backend is used when no display is set.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import matplotlib
+
+if not matplotlib.get_backend().lower().startswith(("module://", "qt", "tk", "gtk", "wx", "mac")):
+    matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.figure import Figure
+
+from .model.delta import DeltaArm
+from .tracking.preset import PresetTrajectory
+
+AXES = ("x", "y", "z")
+
+
+def plot_workspace(arm: DeltaArm, box: Any = None, n: int = 21) -> Figure:
+    """The Delta workspace (points of fk over the joint grid), with an optional inner box.
+
+    Args:
+        arm: the Delta arm.
+        box: ``(lower, upper)`` (3,) arrays of a box to draw [m], e.g. the allocator's limits.
+        n: joint-grid points per axis.
+    """
+    pts = arm.workspace_samples(n)
+    fig = plt.figure(figsize=(10, 4.2))
+    ax3 = fig.add_subplot(1, 2, 1, projection="3d")
+    ax3.scatter(pts[:, 0], pts[:, 1], pts[:, 2], s=1, alpha=0.25, c=pts[:, 2], cmap="viridis")
+    ax3.set_xlabel("x [m]")
+    ax3.set_ylabel("y [m]")
+    ax3.set_zlabel("z (down) [m]")
+    ax3.invert_zaxis()
+    ax3.set_title("Delta workspace (fk over joint limits)")
+    ax2 = fig.add_subplot(1, 2, 2)
+    ax2.scatter(pts[:, 0], pts[:, 2], s=1, alpha=0.2)
+    ax2.set_xlabel("x [m]")
+    ax2.set_ylabel("z (down) [m]")
+    ax2.invert_yaxis()
+    ax2.set_title("side view (x-z)")
+    if box is not None:
+        lo, hi = (np.asarray(v, dtype=float) for v in box)
+        ax2.add_patch(
+            plt.Rectangle(
+                (lo[0], lo[2]), hi[0] - lo[0], hi[2] - lo[2], fill=False, color="r", lw=1.5
+            )
+        )
+        ax2.text(lo[0], lo[2], "allocator box", color="r", fontsize=8, va="bottom")
+    fig.tight_layout()
+    return fig
+
+
+def plot_envelope(traj: PresetTrajectory, horizon: float | None = None) -> Figure:
+    """``rho``, ``-rho`` and ``alpha`` per axis (as in the paper's Fig. 2b)."""
+    horizon = horizon or 10.0 / traj.envelope.decay
+    t = np.linspace(0.0, horizon, 2000)
+    rho = traj.envelope.rho(t)
+    alpha = traj.alpha(t)
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.4), sharex=True)
+    for i, ax in enumerate(axes):
+        ax.fill_between(t, -rho[:, i], rho[:, i], color="C0", alpha=0.12, label="envelope")
+        ax.plot(t, rho[:, i], "C0", lw=1)
+        ax.plot(t, -rho[:, i], "C0", lw=1)
+        ax.plot(t, alpha[:, i], "C3", lw=1.5, label=r"preset $\alpha$")
+        ax.set_title(f"{AXES[i]}: c = {float(np.asarray(traj.c)[i]):.3g}")
+        ax.set_xlabel("t [s]")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("error [m]")
+    axes[0].legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+__all__ = ["plot_envelope", "plot_workspace"]

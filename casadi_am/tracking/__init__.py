@@ -1,0 +1,20 @@
+"""The tracking-law stage: envelope, preset trajectory, design, sliding-mode law."""
+
+from .design import DesignReport, design_from_metrics
+from .envelope import Envelope
+from .gains import TrackingGains
+from .law import PresetTrackingLaw, TrackingStep, preset_law_function
+from .preset import Certificate, PresetTrajectory, alpha_terms
+
+__all__ = [
+    "Certificate",
+    "DesignReport",
+    "Envelope",
+    "PresetTrackingLaw",
+    "PresetTrajectory",
+    "TrackingGains",
+    "TrackingStep",
+    "alpha_terms",
+    "design_from_metrics",
+    "preset_law_function",
+]

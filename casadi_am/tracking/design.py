@@ -1,0 +1,164 @@
+"""Designing the envelope and the preset trajectory from task metrics (paper Section III-A).
+
+The user states what the task needs (the initial error, the steady-state accuracy
+``rho_inf``, the preset time ``t_p``, optionally a speed limit); :func:`design_from_metrics`
+returns an envelope, a Lemma-1 ``c``, and a report of whether Theorem 1's condition holds
+for the given gains and whether ``t_p`` is long enough for the speed limit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..exceptions import EnvelopeError
+from .envelope import Envelope, as_axes
+from .gains import TrackingGains
+from .preset import MIN_MARGIN_FACTOR, Certificate, PresetTrajectory
+
+RHO0_FACTOR = 2.0
+"""Default ``rho0 = max(2 |e0|, |e0| + 2 rho_inf)``: the envelope starts twice as wide as the
+error, as in the paper's examples, and never narrower than the Lemma needs."""
+
+
+@dataclass(frozen=True)
+class DesignReport:
+    """Outcome of :func:`design_from_metrics`.
+
+    Attributes:
+        envelope: the designed envelope.
+        trajectory: the preset trajectory, with ``c`` from Lemma 1 at ``eps = delta_z``.
+        certificate: the numerical check of the trajectory inside the envelope.
+        delta_z: Theorem 1's bound on ``||z||`` [m].
+        theorem_holds: whether ``delta_z < min(rho_inf, rho0 - |e0|)`` on every axis.
+        peak_speed: largest ``||alpha_dot(t)||`` [m/s], the speed the preset demands.
+        speed_ok: whether ``peak_speed <= v_max`` (``True`` without a speed limit).
+        min_t_p: the shortest preset time meeting the speed limit [s], when it is violated
+            and one exists.
+        messages: human-readable findings, one per line.
+    """
+
+    envelope: Envelope
+    trajectory: PresetTrajectory
+    certificate: Certificate
+    delta_z: float
+    theorem_holds: bool
+    peak_speed: float
+    speed_ok: bool
+    min_t_p: float | None
+    messages: tuple[str, ...]
+
+
+def _peak_speed(traj: PresetTrajectory, samples: int = 4001) -> float:
+    t = np.linspace(0.0, 10.0 / traj.envelope.decay, samples)
+    return float(np.max(np.linalg.norm(traj.alpha_dot(t), axis=1)))
+
+
+def _build(
+    e0: np.ndarray,
+    edot0: np.ndarray,
+    rho0: np.ndarray,
+    rho_inf: np.ndarray,
+    t_p: float,
+    eps_ratio: float,
+    eps: np.ndarray | None,
+) -> PresetTrajectory:
+    env = Envelope.design(rho0, rho_inf, t_p, eps_ratio)
+    return PresetTrajectory(env, e0, edot0, c=None, eps=eps)
+
+
+def design_from_metrics(
+    e0: Any,
+    rho_inf: Any,
+    t_p: float,
+    *,
+    edot0: Any = 0.0,
+    rho0: Any = None,
+    v_max: float | None = None,
+    gains: TrackingGains | None = None,
+    eps_ratio: float = 0.1,
+) -> DesignReport:
+    """Design an envelope and a preset trajectory that provably fit (Lemma 1, Theorem 1).
+
+    Args:
+        e0: (3,) initial tracking error [m].
+        rho_inf: (3,) or scalar steady-state requirement [m].
+        t_p: preset time [s].
+        edot0: (3,) initial error rate [m/s].
+        rho0: (3,) initial half-width [m]; by default ``max(2|e0|, |e0| + 2 rho_inf)``.
+        v_max: the end-effector's speed limit [m/s], if any.
+        gains: the tracking gains; the paper's (0.2, 1.2, delta_E = 0.01) by default.
+        eps_ratio: ``eps_p / ||rho_inf||``.
+
+    Raises:
+        EnvelopeError: inputs that admit no design (see :class:`PresetTrajectory`).
+    """
+    e0 = as_axes("e0", e0)
+    edot0 = as_axes("edot0", edot0)
+    rho_inf = as_axes("rho_inf", rho_inf)
+    gains = gains or TrackingGains()
+    if rho0 is None:
+        rho0 = np.maximum(RHO0_FACTOR * np.abs(e0), np.abs(e0) + 2.0 * rho_inf)
+    rho0 = as_axes("rho0", rho0)
+    messages: list[str] = []
+
+    delta_z = gains.delta_z
+    bound = np.minimum(rho_inf, rho0 - np.abs(e0))
+    theorem_holds = bool(np.all(delta_z < bound))
+    if theorem_holds:
+        eps: np.ndarray | None = np.full(3, delta_z) if delta_z > 0 else None
+        messages.append(
+            f"Theorem 1 holds: delta_z = {delta_z:.4g} m < min(rho_inf, rho0 - |e0|) = "
+            f"{np.array2string(bound, precision=4)} m"
+        )
+    else:
+        eps = None
+        messages.append(
+            f"Theorem 1 does NOT hold: delta_z = {delta_z:.4g} m is not below "
+            f"min(rho_inf, rho0 - |e0|) = {np.array2string(bound, precision=4)} m; "
+            "raise K or lower delta_E"
+        )
+    if eps is not None and np.any(rho0 - np.abs(e0) < MIN_MARGIN_FACTOR * eps):
+        eps = None
+        messages.append(
+            f"rho0 - |e0| is below {MIN_MARGIN_FACTOR:g} delta_z on some axis: c comes from "
+            "Lemma 1 with the default eps instead of delta_z, so Theorem 1's c condition is "
+            "not guaranteed; widen rho0 for the full guarantee"
+        )
+    traj = _build(e0, edot0, rho0, rho_inf, t_p, eps_ratio, eps)
+    cert = traj.certify()
+    peak = _peak_speed(traj)
+    speed_ok = v_max is None or peak <= v_max
+    min_t_p: float | None = None
+    if not speed_ok:
+        assert v_max is not None
+        lo, hi = t_p, t_p
+        for _ in range(30):
+            hi *= 2.0
+            if _peak_speed(_build(e0, edot0, rho0, rho_inf, hi, eps_ratio, eps)) <= v_max:
+                break
+        else:
+            hi = float("nan")
+        if np.isfinite(hi):
+            for _ in range(50):
+                mid = 0.5 * (lo + hi)
+                if _peak_speed(_build(e0, edot0, rho0, rho_inf, mid, eps_ratio, eps)) <= v_max:
+                    hi = mid
+                else:
+                    lo = mid
+            min_t_p = hi
+        messages.append(
+            f"t_p = {t_p:g} s is too short for v_max = {v_max:g} m/s: the preset trajectory "
+            f"needs {peak:.3g} m/s"
+            + (f"; the shortest admissible t_p is {min_t_p:.3g} s" if min_t_p else "")
+        )
+    if not cert.certified:
+        raise EnvelopeError("c", traj.c, f"the designed trajectory failed certification ({cert})")
+    return DesignReport(
+        traj.envelope, traj, cert, delta_z, theorem_holds, peak, speed_ok, min_t_p, tuple(messages)
+    )
+
+
+__all__ = ["RHO0_FACTOR", "DesignReport", "design_from_metrics"]

@@ -1,0 +1,135 @@
+r"""The preset-performance tracking law (paper eq. for ``pdot_E,d``, Section III-C).
+
+``z = e - alpha(t)``, ``sigma = z + Lambda int_0^t z``,
+``pdot_E,d = pdot_O + alpha_dot(t) - Lambda z - K sigma``. The integral is a discrete state
+advanced by forward Euler each control period, ``z_int <- z_int + dt z``; since
+``alpha(0) = e(0)`` (erratum 6), ``z(0) = 0`` and ``sigma(0) = 0``. The paper calls the sliding
+vector ``s``; here it is ``sigma``, and ``s`` stays the allocation state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cache
+
+import casadi as ca
+import numpy as np
+
+from ..exceptions import CasadiAmError, check_finite
+from .gains import TrackingGains
+from .preset import PresetTrajectory, alpha_terms
+
+
+@cache
+def preset_law_function() -> ca.Function:
+    """``preset_law``: one control period of the tracking law, as a named CasADi Function.
+
+    Inputs: ``t`` [s] (time since the task started), ``p_E`` (3) [m], ``p_O`` (3) [m],
+    ``pdot_O`` (3) [m/s], ``z_int`` (3) [m s], and the parameters ``e0`` (3) [m], ``b`` (3)
+    [m/s], ``c`` (3) [1/s], ``decay`` [1/s], ``Lambda`` (3) [1/s], ``K`` (3) [1/s], ``dt`` [s].
+    Outputs: ``pdot_Ed`` (3) [m/s], ``z_int_next`` (3), ``z`` (3) [m], ``sigma`` (3) [m],
+    ``alpha`` (3) [m].
+    """
+    t = ca.SX.sym("t")
+    p_E, p_O, pdot_O, z_int = (ca.SX.sym(n, 3) for n in ("p_E", "p_O", "pdot_O", "z_int"))
+    e0, b, c = (ca.SX.sym(n, 3) for n in ("e0", "b", "c"))
+    decay = ca.SX.sym("decay")
+    lam, k = ca.SX.sym("Lambda", 3), ca.SX.sym("K", 3)
+    dt = ca.SX.sym("dt")
+    alpha, alpha_dot, _ = alpha_terms(t, e0, b, c, decay, m=ca)
+    z = (p_E - p_O) - alpha
+    sigma = z + lam * z_int
+    pdot_Ed = pdot_O + alpha_dot - lam * z - k * sigma
+    inputs = [t, p_E, p_O, pdot_O, z_int, e0, b, c, decay, lam, k, dt]
+    names = ["t", "p_E", "p_O", "pdot_O", "z_int", "e0", "b", "c", "decay", "Lambda", "K", "dt"]
+    return ca.Function(
+        "preset_law",
+        inputs,
+        [pdot_Ed, z_int + dt * z, z, sigma, alpha],
+        names,
+        ["pdot_Ed", "z_int_next", "z", "sigma", "alpha"],
+    )
+
+
+@dataclass(frozen=True)
+class TrackingStep:
+    """Result of one period of the tracking law.
+
+    Attributes:
+        pdot_Ed: (3,) desired end-effector velocity [m/s].
+        z: (3,) deviation from the preset trajectory ``e - alpha`` [m].
+        sigma: (3,) sliding vector [m].
+        alpha: (3,) preset error ``alpha(t)`` [m].
+    """
+
+    pdot_Ed: np.ndarray
+    z: np.ndarray
+    sigma: np.ndarray
+    alpha: np.ndarray
+
+
+class PresetTrackingLaw:
+    """The tracking law with its integrator state.
+
+    Args:
+        gains: ``Lambda``, ``K`` (and ``delta_E``, used only by the designer).
+        dt: control period [s].
+    """
+
+    def __init__(self, gains: TrackingGains | None = None, dt: float = 0.01) -> None:
+        if not (np.isfinite(dt) and dt > 0):
+            raise CasadiAmError(f"dt = {dt!r} s: the control period must be positive")
+        self.gains = gains or TrackingGains()
+        self.dt = float(dt)
+        self._fn = preset_law_function()
+        self.trajectory: PresetTrajectory | None = None
+        self.z_int = np.zeros(3)
+
+    def reset(self, trajectory: PresetTrajectory) -> None:
+        """Start a task: take its preset trajectory and zero the integral of ``z``."""
+        self.trajectory = trajectory
+        self.z_int = np.zeros(3)
+
+    def parameters(self) -> tuple[np.ndarray, ...]:
+        """The Function's parameter inputs for the current task (e0, b, c, decay, ...)."""
+        tr = self._require()
+        return (
+            tr.e0,
+            tr.b,
+            np.asarray(tr.c, dtype=float),
+            np.array(tr.envelope.decay),
+            self.gains.Lambda,
+            self.gains.K,
+            np.array(self.dt),
+        )
+
+    def _require(self) -> PresetTrajectory:
+        if self.trajectory is None:
+            raise CasadiAmError("the tracking law has no task: call reset(trajectory) first")
+        return self.trajectory
+
+    def step(
+        self, t: float, p_E: np.ndarray, p_O: np.ndarray, pdot_O: np.ndarray | None = None
+    ) -> TrackingStep:
+        """One control period.
+
+        Args:
+            t: time since the task started [s].
+            p_E: (3,) measured end-effector position [m], inertial frame.
+            p_O: (3,) target position [m].
+            pdot_O: (3,) target velocity [m/s]; zero for a static target.
+
+        Raises:
+            MeasurementError: a non-finite input.
+        """
+        p_E = check_finite("p_E", p_E, (3,))
+        p_O = check_finite("p_O", p_O, (3,))
+        pdot_O = np.zeros(3) if pdot_O is None else check_finite("pdot_O", pdot_O, (3,))
+        t = float(check_finite("t", t, ()))
+        out = self._fn(t, p_E, p_O, pdot_O, self.z_int, *self.parameters())
+        pdot_Ed, z_next, z, sigma, alpha = (np.asarray(v, dtype=float).ravel() for v in out)
+        self.z_int = z_next
+        return TrackingStep(pdot_Ed, z, sigma, alpha)
+
+
+__all__ = ["PresetTrackingLaw", "TrackingStep", "preset_law_function"]

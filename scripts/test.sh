@@ -1,0 +1,12 @@
+#!/usr/bin/env bash
+# Install casadi-am with every extra into ./.venv, then lint, type-check and test.
+# A pytest run that collects no test exits 5, and `set -e` turns that into a failure.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+python3 -m venv .venv
+.venv/bin/python -m pip install --quiet --upgrade pip
+.venv/bin/python -m pip install --quiet -e '.[all]'
+.venv/bin/ruff check casadi_am tests
+.venv/bin/ruff format --check casadi_am tests
+.venv/bin/mypy
+.venv/bin/python -m pytest "$@"
