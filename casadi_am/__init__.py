@@ -4,8 +4,28 @@ The package follows the data flow of the controller::
 
     model       (casadi_am.model)       kinematics of the Delta arm and the aerial chain
     tracking    (casadi_am.tracking)    envelope, preset trajectory, sliding-mode law -> pdot_E,d
+    allocation  (casadi_am.allocation)  limits -> velocity box, QP data, reference allocator
+    backends    (casadi_am.backends)    QP solvers by name                            -> sdot*
 """
 
+from .allocation import (
+    AllocationQP,
+    AllocationStep,
+    AllocationWeights,
+    Limits,
+    ReferenceAllocator,
+    allocation_qp_function,
+    velocity_box,
+)
+from .backends import (
+    QPProblem,
+    Solution,
+    SolverSettings,
+    available_backends,
+    make_backend,
+    solve_box_qp,
+    solve_qp,
+)
 from .exceptions import (
     AssemblyError,
     BackendError,
@@ -46,6 +66,9 @@ __version__ = "0.1.0"
 __all__ = [
     "ARM_ANGLES",
     "AerialManipulator",
+    "AllocationQP",
+    "AllocationStep",
+    "AllocationWeights",
     "AssemblyError",
     "BackendError",
     "BackendNotInstalledError",
@@ -61,16 +84,27 @@ __all__ = [
     "FourBar",
     "GeometryError",
     "LemmaWarning",
+    "Limits",
     "LimitsError",
     "MeasurementError",
     "PlatformParameters",
     "PresetTrackingLaw",
     "PresetTrajectory",
+    "QPProblem",
+    "ReferenceAllocator",
+    "Solution",
+    "SolverSettings",
     "TrackingGains",
     "TrackingStep",
     "UnknownBackendError",
     "UnreachableError",
     "__version__",
+    "allocation_qp_function",
+    "available_backends",
     "design_from_metrics",
+    "make_backend",
     "preset_law_function",
+    "solve_box_qp",
+    "solve_qp",
+    "velocity_box",
 ]

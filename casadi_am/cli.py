@@ -120,6 +120,49 @@ def _build_demo(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="casadi-am-demo", help="folder for figures and summary")
 
 
+# ------------------------------------------------------------------------------ bench-step
+def run_bench_step(args: argparse.Namespace) -> int:
+    from rich.progress import Progress
+
+    from .bench.step import bench_step
+    from .io import write_json
+
+    with Progress(console=console, transient=True) as bar:
+        task = bar.add_task("allocation steps", total=args.cases)
+        result = bench_step(
+            args.backends,
+            n_cases=args.cases,
+            repeats=args.repeats,
+            seed=args.seed,
+            progress=lambda done, total: bar.update(task, completed=done),
+        )
+    rows = sorted(result["backends"].items(), key=lambda kv: kv[1]["median_us"])
+    table = Table(title=f"allocation step (build + solve), {args.cases} problems")
+    for col in ("backend", "median [us]", "p99 [us]", "max |x - ref|", "fallbacks"):
+        table.add_column(col, justify="left" if col == "backend" else "right")
+    for name, r in rows:
+        table.add_row(
+            name,
+            f"{r['median_us']:.1f}",
+            f"{r['p99_us']:.1f}",
+            f"{r['max_error']:.1e}",
+            str(r["fallbacks"]),
+        )
+    out.print(table)
+    if args.json:
+        write_json(args.json, result)
+    return 0
+
+
+@command("bench-step", "time one allocation step (build and solve) per QP backend")
+def _build_bench_step(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--backends", nargs="+", help="backend names (default: all available)")
+    p.add_argument("--cases", type=int, default=400, help="number of allocation problems")
+    p.add_argument("--repeats", type=int, default=5, help="timings per problem (min kept)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", help="write the result as JSON to PATH, or - for stdout")
+
+
 # ------------------------------------------------------------------------------ main
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every registered subcommand."""

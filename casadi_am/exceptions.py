@@ -165,9 +165,10 @@ class BackendNotInstalledError(BackendError, ImportError):
     def __init__(self, name: str, package: str, extra: str) -> None:
         self.name = name
         self.extra = extra
+        target = f"casadi-am[{extra}]" if extra else "casadi-am"
         super().__init__(
             f"QP backend {name!r} needs the package {package!r}, which is not installed; "
-            f"install it with: pip install 'casadi-am[{extra}]'"
+            f"install it with: pip install '{target}'"
         )
 
 

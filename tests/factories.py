@@ -20,3 +20,16 @@ def fd_jacobian(f, x: np.ndarray, h: float = 1e-6) -> np.ndarray:
         e[i] = h
         J[:, i] = (np.asarray(f(x + e)) - np.asarray(f(x - e))).ravel() / (2 * h)
     return J
+
+
+def allocation_problems(n: int = 40, seed: int = 0):
+    """``n`` allocation QPs (with their kinds) from the benchmark's case generator."""
+    from casadi_am.allocation import ReferenceAllocator
+    from casadi_am.bench.cases import allocation_cases
+
+    al = ReferenceAllocator(backend="quadprog")
+    out = []
+    for case in allocation_cases(n, al.limits, al.robot.arm.ik, seed=seed, dt=al.dt):
+        al.s_d, al.sdot_prev = case.s, case.sdot_prev
+        out.append((case, al.build_qp(case.R_B, case.omega, case.q, case.pdot_Ed)))
+    return out

@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import casadi as ca
 
+Expr = Any
+"""A CasADi expression (SX, MX, DM) or a number: what symbolic helpers accept."""
 
-def solve_cos_sin(A: ca.SX, B: ca.SX, K: ca.SX, branch: int) -> tuple[ca.SX, ca.SX]:
+
+def solve_cos_sin(A: Expr, B: Expr, K: Expr, branch: int) -> tuple[Expr, Expr]:
     """Solve ``A cos x + B sin x = K`` for ``x`` symbolically.
 
     Writing ``A cos x + B sin x = R cos(x - theta)`` with ``R = hypot(A, B)`` and

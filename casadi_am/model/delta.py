@@ -38,7 +38,7 @@ import casadi as ca
 import numpy as np
 
 from ..exceptions import AssemblyError, GeometryError, UnreachableError, check_finite
-from ._trig import solve_cos_sin
+from ._trig import Expr, solve_cos_sin
 from .fourbar import FourBar
 
 ARM_ANGLES = (0.0, 2.0 * np.pi / 3.0, 4.0 * np.pi / 3.0)
@@ -103,7 +103,7 @@ class DeltaArm:
             self.geometry = DeltaGeometry()
 
     # ---------------------------------------------------------------- symbolic model
-    def _elbow_centres(self, q: ca.SX) -> list[ca.SX]:
+    def _elbow_centres(self, q: Expr) -> list[Expr]:
         """Sphere centres for forward kinematics: elbow minus effector offset, per arm."""
         g = self.geometry
         centres = []
@@ -112,7 +112,7 @@ class DeltaArm:
             centres.append(ca.vertcat(r * np.cos(phi), r * np.sin(phi), g.upper_arm * ca.sin(q[i])))
         return centres
 
-    def _fk_expr(self, q: ca.SX) -> tuple[ca.SX, ca.SX]:
+    def _fk_expr(self, q: Expr) -> tuple[Expr, Expr]:
         """Effector position and the assembly discriminant (>= 0 when assemblable)."""
         c1, c2, c3 = self._elbow_centres(q)
         l2 = self.geometry.forearm**2
@@ -134,7 +134,7 @@ class DeltaArm:
         p = c1 + x * ex + y * ey + zz * ez
         return p, disc
 
-    def _ik_expr(self, p: ca.SX) -> tuple[ca.SX, ca.SX]:
+    def _ik_expr(self, p: Expr) -> tuple[Expr, Expr]:
         """Joint angles and the per-arm solvability ratios (|ratio| <= 1 when solvable)."""
         g = self.geometry
         qs, ratios = [], []

@@ -16,6 +16,7 @@ import casadi as ca
 import numpy as np
 
 from ..exceptions import CasadiAmError, check_finite
+from ..fastfn import FastFunction
 from .gains import TrackingGains
 from .preset import PresetTrajectory, alpha_terms
 
@@ -81,7 +82,7 @@ class PresetTrackingLaw:
             raise CasadiAmError(f"dt = {dt!r} s: the control period must be positive")
         self.gains = gains or TrackingGains()
         self.dt = float(dt)
-        self._fn = preset_law_function()
+        self._fn = FastFunction(preset_law_function())
         self.trajectory: PresetTrajectory | None = None
         self.z_int = np.zeros(3)
 
@@ -126,8 +127,9 @@ class PresetTrackingLaw:
         p_O = check_finite("p_O", p_O, (3,))
         pdot_O = np.zeros(3) if pdot_O is None else check_finite("pdot_O", pdot_O, (3,))
         t = float(check_finite("t", t, ()))
-        out = self._fn(t, p_E, p_O, pdot_O, self.z_int, *self.parameters())
-        pdot_Ed, z_next, z, sigma, alpha = (np.asarray(v, dtype=float).ravel() for v in out)
+        pdot_Ed, z_next, z, sigma, alpha = self._fn(
+            t, p_E, p_O, pdot_O, self.z_int, *self.parameters()
+        )
         self.z_int = z_next
         return TrackingStep(pdot_Ed, z, sigma, alpha)
 

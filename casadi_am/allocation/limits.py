@@ -1,0 +1,120 @@
+"""Physical limits of the aerial manipulator, in SI units, for the allocation state
+``s = [p_B; p_E^D]`` (base position, inertial frame; effector position, Delta frame).
+
+Defaults (the paper gives none; these fit its platform and the default Delta arm):
+
+- flight volume: |x|, |y| <= 5 m, and 0.3 m to 5 m above the ground (z is down:
+  ``-5 <= z <= -0.3``);
+- Delta box: |x|, |y| <= 0.08 m, 0.20 <= z <= 0.28 m, inside the default arm's workspace
+  (which holds |x|, |y| <= 0.09 m, 0.19 <= z <= 0.29 m) with a 1 cm margin;
+- base speed 1.5 m/s laterally, 1.0 m/s vertically (PX4's manual-position limits for a
+  careful manipulation flight); base acceleration 2.5 m/s^2, about a quarter g;
+- arm effector speed 0.5 m/s and acceleration 5 m/s^2 (hobby servos at 0.1 s/60 deg on
+  0.12 m upper arms reach about 1 m/s; half of it leaves room for the lag).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..exceptions import LimitsError, UnreachableError
+from ..model.delta import DeltaArm
+
+
+def _vec(name: str, value: Any) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(3, float(arr))
+    if arr.shape != (3,) or np.any(np.isnan(arr)):
+        raise LimitsError(name, arr, arr, f"{name} = {arr!r}: expected 3 numbers (no NaN)")
+    return arr
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Position, velocity and acceleration limits.
+
+    Attributes:
+        base_lower, base_upper: (3,) flight volume for ``p_B`` [m], inertial frame.
+        arm_lower, arm_upper: (3,) box for ``p_E^D`` [m], Delta frame; must lie inside the
+            arm's workspace.
+        base_velocity: (3,) ``|pdot_B|`` limit per axis [m/s].
+        arm_velocity: (3,) ``|pdot_E^D|`` limit per axis [m/s].
+        base_acceleration: (3,) ``|pddot_B|`` limit per axis [m/s^2].
+        arm_acceleration: (3,) ``|pddot_E^D|`` limit per axis [m/s^2].
+    """
+
+    base_lower: Any = field(default_factory=lambda: np.array([-5.0, -5.0, -5.0]))
+    base_upper: Any = field(default_factory=lambda: np.array([5.0, 5.0, -0.3]))
+    arm_lower: Any = field(default_factory=lambda: np.array([-0.08, -0.08, 0.20]))
+    arm_upper: Any = field(default_factory=lambda: np.array([0.08, 0.08, 0.28]))
+    base_velocity: Any = field(default_factory=lambda: np.array([1.5, 1.5, 1.0]))
+    arm_velocity: Any = 0.5
+    base_acceleration: Any = 2.5
+    arm_acceleration: Any = 5.0
+
+    def __post_init__(self) -> None:
+        for name in self.__dataclass_fields__:
+            object.__setattr__(self, name, _vec(name, getattr(self, name)))
+        for name, lo, hi in (
+            ("base position", self.base_lower, self.base_upper),
+            ("arm position", self.arm_lower, self.arm_upper),
+        ):
+            if np.any(lo > hi):
+                raise LimitsError(name, lo, hi)
+        for name in ("base_velocity", "arm_velocity", "base_acceleration", "arm_acceleration"):
+            val = getattr(self, name)
+            if np.any(val <= 0) or not np.all(np.isfinite(val)):
+                raise LimitsError(
+                    name, -val, val, f"{name} = {val}: every rate limit must be positive, finite"
+                )
+
+    @property
+    def s_min(self) -> np.ndarray:
+        """(6,) lower position bound of ``s`` [m]."""
+        return np.concatenate([self.base_lower, self.arm_lower])
+
+    @property
+    def s_max(self) -> np.ndarray:
+        """(6,) upper position bound of ``s`` [m]."""
+        return np.concatenate([self.base_upper, self.arm_upper])
+
+    @property
+    def v_max(self) -> np.ndarray:
+        """(6,) velocity limit of ``sdot`` [m/s]."""
+        return np.concatenate([self.base_velocity, self.arm_velocity])
+
+    @property
+    def a_max(self) -> np.ndarray:
+        """(6,) acceleration limit of ``sddot`` [m/s^2]."""
+        return np.concatenate([self.base_acceleration, self.arm_acceleration])
+
+    def check_arm_box(self, arm: DeltaArm, n: int = 5) -> None:
+        """Check that the arm box lies in the workspace (on an ``n``-point grid per axis).
+
+        Raises:
+            UnreachableError: a grid point of the box is outside the workspace.
+        """
+        axes = [
+            np.linspace(lo, hi, n) for lo, hi in zip(self.arm_lower, self.arm_upper, strict=True)
+        ]
+        for x in axes[0]:
+            for y in axes[1]:
+                for z in axes[2]:
+                    p = np.array([x, y, z])
+                    if not arm.contains(p):
+                        raise UnreachableError(
+                            p,
+                            arm.nearest_depth(p[:2], z),
+                            "the allocator's arm box must lie inside the Delta workspace",
+                        )
+
+    def contains(self, s: np.ndarray, tol: float = 1e-9) -> bool:
+        """Whether the allocation state ``s`` (6,) is within the position limits."""
+        return bool(np.all(s >= self.s_min - tol) and np.all(s <= self.s_max + tol))
+
+
+__all__ = ["Limits"]

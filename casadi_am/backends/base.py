@@ -1,0 +1,169 @@
+"""The interface every QP backend implements: problem data in, a :class:`Solution` out.
+
+Problems are ``min 0.5 x'Hx + g'x  s.t.  lb <= x <= ub,  l <= A x <= u`` (the allocation QP
+has no ``A``; the MPC's does). Dual sign convention, shared by OSQP, DAQP and CasADi's
+plugins: at the optimum ``H x + g + A'y + z = 0``, with ``z_i > 0`` where ``x_i`` is at its
+upper bound and ``z_i < 0`` at its lower bound (likewise ``y`` for the rows of ``A``).
+"""
+
+from __future__ import annotations
+
+import time
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+
+from .settings import SolverSettings
+
+
+@dataclass(frozen=True)
+class Capabilities:
+    """What a backend can do.
+
+    Attributes:
+        warm_start: it uses a primal (and dual) initial guess.
+        duals: it returns the multipliers ``z`` and ``y``.
+        codegen: CasADi can generate C code for it.
+        persistent: it is set up once and updated each call (no rebuild per solve).
+    """
+
+    warm_start: bool = False
+    duals: bool = False
+    codegen: bool = False
+    persistent: bool = False
+
+
+@dataclass
+class QPProblem:
+    """QP data as arrays.
+
+    Attributes:
+        H: (n, n) symmetric positive (semi)definite Hessian.
+        g: (n,) linear term.
+        lb, ub: (n,) bounds on ``x`` (``+-inf`` where absent).
+        A: (m, n) constraint matrix, or ``None``.
+        l, u: (m,) bounds on ``A x``, or ``None``.
+    """
+
+    H: np.ndarray
+    g: np.ndarray
+    lb: np.ndarray
+    ub: np.ndarray
+    A: np.ndarray | None = None
+    l: np.ndarray | None = None  # noqa: E741 - the name OSQP and qpbenchmark use
+    u: np.ndarray | None = None
+
+    @property
+    def n(self) -> int:
+        """Number of variables."""
+        return int(self.g.shape[0])
+
+    @property
+    def m(self) -> int:
+        """Number of rows of ``A`` (0 for a box QP)."""
+        return 0 if self.A is None else int(self.A.shape[0])
+
+
+@dataclass
+class Solution:
+    """What a backend returns.
+
+    Attributes:
+        x: (n,) primal solution (NaN-free only when ``found``).
+        found: whether the backend reports an optimal solution with finite values.
+        status: the backend's own status text.
+        iterations: iteration count, when the backend reports one.
+        solve_time: wall time of the backend call, including its Python wrapper [s].
+        solver_time: the solver's own time, when it reports one [s].
+        z: (n,) bound multipliers, when available.
+        y: (m,) constraint multipliers, when available.
+    """
+
+    x: np.ndarray
+    found: bool
+    status: str
+    iterations: int | None = None
+    solve_time: float = 0.0
+    solver_time: float | None = None
+    z: np.ndarray | None = None
+    y: np.ndarray | None = None
+    extras: dict[str, object] = field(default_factory=dict)
+
+
+FEASIBILITY_FACTOR = 100.0
+
+
+def primal_violation(problem: QPProblem, x: np.ndarray) -> float:
+    """Largest violation of a bound or a row of ``problem`` at ``x`` (0 when feasible)."""
+    viol = float(max(np.max(problem.lb - x), np.max(x - problem.ub), 0.0))
+    if problem.m:
+        assert problem.A is not None and problem.l is not None and problem.u is not None
+        ax = problem.A @ x
+        viol = max(viol, float(np.max(problem.l - ax)), float(np.max(ax - problem.u)))
+    return viol
+
+
+class Backend(ABC):
+    """A QP solver behind the common interface.
+
+    Subclasses set :attr:`name`, :attr:`capabilities`, :attr:`package` and :attr:`extra`,
+    and implement :meth:`_solve`. Construct once and call :meth:`solve` every period: a
+    persistent backend keeps its factorisation and iterates between calls.
+    """
+
+    name: ClassVar[str]
+    capabilities: ClassVar[Capabilities]
+    package: ClassVar[str] = ""
+    """Import name of the Python package the backend needs."""
+    extra: ClassVar[str] = "solvers"
+    """The pip extra that installs it."""
+
+    def __init__(self, settings: SolverSettings | None = None) -> None:
+        self.settings = settings or SolverSettings()
+
+    @abstractmethod
+    def _solve(
+        self, problem: QPProblem, x0: np.ndarray | None, y0: np.ndarray | None
+    ) -> Solution: ...
+
+    def solve(
+        self,
+        problem: QPProblem,
+        x0: np.ndarray | None = None,
+        y0: np.ndarray | None = None,
+    ) -> Solution:
+        """Solve ``problem``, warm started from ``x0`` (and duals ``y0 = [z; y]``) if supported.
+
+        Never raises for a solver failure: the returned :class:`Solution` says so in
+        ``found`` and ``status``. Non-finite results, and results that violate a bound or a
+        row by more than ``FEASIBILITY_FACTOR * tolerance`` (or 1e-6, whichever is larger),
+        are reported as not found, whatever the solver said: CasADi 3.8's qrqp, for one,
+        can report convergence at an infeasible point.
+        """
+        t0 = time.perf_counter()
+        sol = self._solve(problem, x0, y0)
+        sol.solve_time = time.perf_counter() - t0
+        if sol.found and not np.all(np.isfinite(sol.x)):
+            sol.found = False
+            sol.status = f"non-finite solution ({sol.status})"
+        elif sol.found:
+            viol = primal_violation(problem, sol.x)
+            if viol > max(1e-6, FEASIBILITY_FACTOR * self.settings.tolerance):
+                sol.found = False
+                sol.status = f"infeasible point, violation {viol:.2e} ({sol.status})"
+        return sol
+
+    def reset(self) -> None:  # noqa: B027 - optional hook, nothing to forget by default
+        """Forget any warm-start state (a new task)."""
+
+
+__all__ = [
+    "FEASIBILITY_FACTOR",
+    "Backend",
+    "Capabilities",
+    "QPProblem",
+    "Solution",
+    "primal_violation",
+]

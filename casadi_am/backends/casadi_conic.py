@@ -1,0 +1,110 @@
+"""CasADi's own QP plugins (``casadi.conic``): qrqp, osqp, daqp, highs, qpoases.
+
+The solver is built once per problem shape (dense sparsity), then called with new numbers;
+warm start passes ``x0`` and ``lam_x0``/``lam_a0``. qrqp is self-contained and, like osqp and
+daqp, can be generated as C code by CasADi.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import casadi as ca
+import numpy as np
+
+from ..fastfn import FastFunction
+from .base import Backend, Capabilities, QPProblem, Solution
+from .settings import SolverSettings, solver_options
+
+
+class CasadiConicBackend(Backend):
+    """A ``casadi.conic`` plugin behind the common interface."""
+
+    plugin: ClassVar[str] = ""
+    package = "casadi"
+    extra = ""
+
+    def __init__(self, settings: SolverSettings | None = None) -> None:
+        super().__init__(settings)
+        self._solver: FastFunction | None = None
+        self._shape: tuple[int, int] | None = None
+
+    def reset(self) -> None:
+        self._solver = None
+        self._shape = None
+
+    def _build(self, n: int, m: int) -> FastFunction:
+        sparsity = {"h": ca.Sparsity.dense(n, n), "a": ca.Sparsity.dense(m, n)}
+        opts = solver_options(self.name, self.settings)
+        return FastFunction(ca.conic(f"qp_{self.plugin}", self.plugin, sparsity, opts))
+
+    def _solve(self, problem: QPProblem, x0: np.ndarray | None, y0: np.ndarray | None) -> Solution:
+        n, m = problem.n, problem.m
+        if self._shape != (n, m):
+            self._solver = self._build(n, m)
+            self._shape = (n, m)
+        assert self._solver is not None
+        empty = np.zeros(0)
+        A = problem.A if m else np.zeros((0, n))
+        res = self._solver(
+            problem.H,
+            problem.g,
+            A,
+            problem.l if m else empty,
+            problem.u if m else empty,
+            problem.lb,
+            problem.ub,
+            np.zeros(n) if x0 is None else x0,
+            np.zeros(n) if y0 is None else y0[:n],
+            np.zeros(m) if y0 is None else y0[n:],
+            empty,
+            empty,
+        )
+        x, _, lam_a, lam_x = res
+        stats = self._solver.stats()
+        iters = stats.get("iter_count")
+        return Solution(
+            x=x,
+            found=bool(stats.get("success", False)),
+            status=str(stats.get("return_status", "")),
+            iterations=int(iters) if isinstance(iters, int) and iters >= 0 else None,
+            solver_time=_solver_time(stats),
+            z=lam_x,
+            y=lam_a if m else None,
+        )
+
+
+def _solver_time(stats: dict[str, object]) -> float | None:
+    val = stats.get("t_wall_total", stats.get("t_wall_solver"))
+    return float(val) if isinstance(val, int | float) else None
+
+
+def _make(plugin: str, caps: Capabilities) -> type[CasadiConicBackend]:
+    cls = type(
+        f"Casadi{plugin.capitalize()}Backend",
+        (CasadiConicBackend,),
+        {
+            "name": f"casadi-{plugin}",
+            "plugin": plugin,
+            "capabilities": caps,
+            "__doc__": f"CasADi's ``{plugin}`` QP plugin.",
+            "__module__": __name__,
+        },
+    )
+    return cls
+
+
+CASADI_PLUGINS: dict[str, type[CasadiConicBackend]] = {
+    p: _make(p, caps)
+    for p, caps in {
+        "qrqp": Capabilities(warm_start=True, duals=True, codegen=True),
+        "osqp": Capabilities(warm_start=True, duals=True, codegen=True),
+        "daqp": Capabilities(warm_start=True, duals=True, codegen=True),
+        "highs": Capabilities(warm_start=False, duals=True),
+        "qpoases": Capabilities(warm_start=True, duals=True),
+    }.items()
+}
+"""The plugins registered as ``casadi-<plugin>``. Left out: hpipm (CasADi 3.8's plugin crashes
+on a QP without constraint rows, which the allocation QP is) and proxqp (CasADi's interface
+does not expose ProxQP's duality-gap check, and without it the gap stays near 1e-5, above
+the 1e-6 every backend must reach; ``proxqp`` through qpsolvers is registered instead)."""

@@ -1,0 +1,16 @@
+"""ProxQP, a proximal augmented-Lagrangian solver (qpsolvers)."""
+
+from __future__ import annotations
+
+from .base import Capabilities
+from .qpsolvers_backend import QpsolversBackend
+
+
+class ProxqpBackend(QpsolversBackend):
+    """``proxqp`` through qpsolvers."""
+
+    name = "proxqp"
+    solver = "proxqp"
+    capabilities = Capabilities(warm_start=True, duals=True)
+    package = "proxsuite"
+    extra = "solvers"

@@ -1,0 +1,1 @@
+"""Benchmarks run by the ``casadi-am bench-*`` commands."""

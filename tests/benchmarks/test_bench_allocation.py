@@ -1,0 +1,26 @@
+"""pytest-benchmark timings of the control step (disabled by default in the test run; measure
+with ``pytest tests/benchmarks --benchmark-enable``)."""
+
+import numpy as np
+import pytest
+
+from casadi_am.allocation import ReferenceAllocator
+
+from ..factories import allocation_problems
+
+CASES = allocation_problems(64, seed=7)
+
+
+@pytest.mark.parametrize("backend", ["daqp", "osqp", "casadi-qrqp", "quadprog"])
+def test_allocation_step(benchmark, backend):
+    al = ReferenceAllocator(backend=backend)
+    it = iter(range(10**9))
+
+    def step():
+        case, _ = CASES[next(it) % len(CASES)]
+        al.s_d, al.sdot_prev = case.s, case.sdot_prev
+        qp = al.build_qp(case.R_B, case.omega, case.q, case.pdot_Ed)
+        return al.solve(qp)
+
+    sdot, _, fallback = benchmark(step)
+    assert np.all(np.isfinite(sdot)) and not fallback

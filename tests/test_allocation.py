@@ -1,0 +1,170 @@
+import numpy as np
+import pytest
+
+from casadi_am import LimitsError, MeasurementError, UnreachableError
+from casadi_am.allocation import (
+    RESOLVED_ACCELERATION,
+    RESOLVED_POSITION,
+    AllocationWeights,
+    Limits,
+    ReferenceAllocator,
+    velocity_box,
+)
+from casadi_am.backends.base import Backend, Capabilities, QPProblem, Solution
+
+from .factories import random_rotation
+
+LIM = Limits()
+T = 0.01
+
+
+def box(s, sdot_prev):
+    return velocity_box(s, sdot_prev, LIM.s_min, LIM.s_max, LIM.v_max, LIM.a_max, T)
+
+
+def test_box_is_intersection_when_consistent():
+    s = np.array([0, 0, -2, 0, 0, 0.24])
+    sdot_prev = np.array([0.1, 0, 0, 0, 0, 0])
+    lb, ub, code = box(s, sdot_prev)
+    np.testing.assert_allclose(lb[0], max(-LIM.v_max[0], 0.1 - LIM.a_max[0] * T))
+    np.testing.assert_allclose(ub[0], min(LIM.v_max[0], 0.1 + LIM.a_max[0] * T))
+    assert np.all(code == 0) and np.all(lb <= ub)
+
+
+def test_position_first_when_moving_fast_towards_a_limit():
+    """Position and acceleration conflict: the position bound wins, acceleration relaxed."""
+    s = np.array([0, 0, -2, 0.0799, 0, 0.24])
+    sdot_prev = np.array([0, 0, 0, 0.5, 0, 0])  # at full speed, 0.1 mm from the box edge
+    lb, ub, code = box(s, sdot_prev)
+    assert code[3] == RESOLVED_ACCELERATION
+    assert lb[3] == ub[3]
+    assert s[3] + T * ub[3] <= LIM.arm_upper[0] + 1e-15
+    assert np.all(lb <= ub)
+
+
+def test_outside_the_box_heads_back_at_allowed_speed():
+    s = np.array([0, 0, -2, 0.0, 0, 0.30])  # 2 cm below the arm box
+    lb, ub, code = box(s, np.zeros(6))
+    assert code[5] == RESOLVED_POSITION
+    assert lb[5] == ub[5] == -LIM.v_max[5]
+
+
+def test_limits_validation():
+    with pytest.raises(LimitsError, match="arm position"):
+        Limits(arm_lower=[0.1, 0, 0.2], arm_upper=[0.0, 0.1, 0.3])
+    with pytest.raises(LimitsError, match="positive"):
+        Limits(base_velocity=[1.0, -1.0, 1.0])
+
+
+def test_arm_box_must_fit_the_workspace():
+    with pytest.raises(UnreachableError, match="arm box"):
+        ReferenceAllocator(limits=Limits(arm_lower=[-0.2, -0.2, 0.2], arm_upper=[0.2, 0.2, 0.3]))
+
+
+def test_qp_matches_formula(robot):
+    al = ReferenceAllocator(robot, dt=T, weights=AllocationWeights(center=0.0))
+    rng = np.random.default_rng(0)
+    R = random_rotation(rng)
+    omega = rng.normal(size=3)
+    q = robot.arm.ik(np.array([0.01, -0.02, 0.23]))
+    v = rng.normal(size=3)
+    qp = al.build_qp(R, omega, q, v)
+    J = np.hstack([np.eye(3), R @ robot.R_D_B])
+    r = R @ (robot.R_D_B @ robot.arm.fk(q) + robot.p_C_B)
+    np.testing.assert_allclose(qp.H, J.T @ J + np.diag(al.weights.W), atol=1e-14)
+    np.testing.assert_allclose(qp.g, -J.T @ (v + np.cross(r, omega)), atol=1e-14)
+
+
+def test_step_tracks_unconstrained_command(robot):
+    al = ReferenceAllocator(robot, dt=T, backend="daqp")
+    p_E_D = np.array([0.0, 0.0, 0.24])
+    al.reset(np.array([0, 0, -2.4]), p_E_D)
+    q = robot.arm.ik(p_E_D)
+    v = np.array([0.01, -0.01, 0.005])
+    st = al.step(np.eye(3), np.zeros(3), q, v)
+    assert not st.fallback and not st.clamped
+    pdot_E = robot.end_effector_velocity(np.eye(3), p_E_D, st.sdot, np.zeros(3))
+    np.testing.assert_allclose(pdot_E, v, atol=1e-4)  # W costs a little tracking
+    np.testing.assert_allclose(robot.arm.fk(st.q_d), st.p_E_D_d, atol=1e-12)
+
+
+def test_references_respect_every_limit_in_a_long_run(robot):
+    al = ReferenceAllocator(robot, dt=T, backend="osqp")
+    al.reset(np.array([0, 0, -2.4]), np.array([0.0, 0.0, 0.24]))
+    rng = np.random.default_rng(3)
+    prev = np.zeros(6)
+    relaxed = 0
+    for _ in range(400):
+        R = random_rotation(rng, 0.2)
+        st = al.step(
+            R,
+            rng.normal(scale=0.2, size=3),
+            robot.arm.ik(al.s_d[3:]),
+            rng.normal(scale=2.0, size=3),
+        )
+        s = np.concatenate([st.p_B_d, st.p_E_D_d])
+        assert LIM.contains(s)
+        assert np.all(np.abs(st.sdot) <= LIM.v_max + 1e-12)
+        # The acceleration limit holds except where position safety relaxed it (code 2).
+        ok = st.resolved != RESOLVED_ACCELERATION
+        assert np.all(np.abs(st.sdot - prev)[ok] <= (LIM.a_max * T + 1e-9)[ok])
+        relaxed += int(np.sum(~ok))
+        prev = st.sdot
+    assert relaxed > 0  # the random commands do drive it against its limits
+
+
+def test_nan_measurement_raises_before_solver(robot):
+    class Exploding(Backend):
+        name = "exploding"
+        capabilities = Capabilities()
+
+        def _solve(self, problem, x0, y0):  # pragma: no cover - must not run
+            raise AssertionError("solver called")
+
+    al = ReferenceAllocator(robot, backend=Exploding())
+    al.reset(np.array([0, 0, -2.4]), np.array([0.0, 0.0, 0.24]))
+    with pytest.raises(MeasurementError, match="omega"):
+        al.step(np.eye(3), np.array([0.0, np.nan, 0.0]), np.zeros(3), np.zeros(3))
+
+
+def test_fallback_when_backend_fails(robot):
+    class Failing(Backend):
+        name = "failing"
+        capabilities = Capabilities()
+
+        def _solve(self, problem: QPProblem, x0, y0) -> Solution:
+            return Solution(np.full(problem.n, np.nan), found=False, status="made to fail")
+
+    al = ReferenceAllocator(robot, backend=Failing())
+    al.reset(np.array([0, 0, -2.4]), np.array([0.0, 0.0, 0.24]))
+    q = robot.arm.ik(np.array([0.0, 0.0, 0.24]))
+    st = al.step(np.eye(3), np.zeros(3), q, np.array([3.0, 0.0, 0.0]))
+    assert st.fallback and al.fallbacks == 1
+    assert np.all(np.isfinite(st.sdot))
+    qp = al.build_qp(np.eye(3), np.zeros(3), q, np.zeros(3))
+    assert np.all(st.sdot >= -LIM.v_max - 1e-12)
+    assert qp is not None
+
+
+def test_reset_outside_limits(robot):
+    al = ReferenceAllocator(robot)
+    with pytest.raises(LimitsError, match="outside"):
+        al.reset(np.array([0, 0, 1.0]), np.array([0.0, 0.0, 0.24]))
+
+
+def test_centering_pulls_arm_back(robot):
+    w = AllocationWeights(center=0.05, center_gain=1.0)
+    al = ReferenceAllocator(robot, weights=w, backend="daqp")
+    al.reset(np.array([0, 0, -2.4]), np.array([0.06, 0.0, 0.24]))
+    for _ in range(300):
+        al.step(np.eye(3), np.zeros(3), robot.arm.ik(al.s_d[3:]), np.zeros(3))
+    assert abs(al.s_d[3]) < 0.02
+    p_E = al.s_d[:3] + robot.R_D_B @ al.s_d[3:] + robot.p_C_B
+    assert np.linalg.norm(p_E - np.array([0.06, 0, -2.4 + 0.24 + 0.06])) < 0.01
+
+
+def test_bad_weights():
+    from casadi_am import ConfigurationError
+
+    with pytest.raises(ConfigurationError, match="base"):
+        AllocationWeights(base=0.0)

@@ -1,0 +1,163 @@
+import numpy as np
+import pytest
+
+from casadi_am import (
+    BackendNotInstalledError,
+    LimitsError,
+    MeasurementError,
+    UnknownBackendError,
+)
+from casadi_am.backends import (
+    PRESETS,
+    QPProblem,
+    SolverSettings,
+    available_backends,
+    backend_class,
+    known_backends,
+    make_backend,
+    residuals,
+    solve_box_qp,
+    solve_qp,
+)
+from casadi_am.backends.registry import _installed
+
+from .factories import allocation_problems
+
+# Every declared backend must be installed by `pip install casadi-am[all]`: a missing one is
+# a failure, never a skip.
+DECLARED = [
+    "osqp",
+    "daqp",
+    "clarabel",
+    "proxqp",
+    "piqp",
+    "quadprog",
+    "highs",
+    "casadi-qrqp",
+    "casadi-osqp",
+    "casadi-daqp",
+    "casadi-highs",
+    "casadi-qpoases",
+]
+PROBLEMS = allocation_problems(48, seed=1)
+REFERENCE = [solve_qp(qp, "quadprog", settings=SolverSettings(1e-12)).x for _, qp in PROBLEMS]
+
+
+def test_every_declared_backend_is_available():
+    assert set(DECLARED) == set(known_backends())
+    assert available_backends() == known_backends()
+
+
+@pytest.mark.parametrize("name", DECLARED)
+def test_kkt_and_agreement_on_allocation_qps(name):
+    backend = make_backend(name)
+    for (case, qp), ref in zip(PROBLEMS, REFERENCE, strict=True):
+        sol = backend.solve(qp)
+        assert sol.found, (name, case.kind, sol.status)
+        res = residuals(qp, sol)
+        assert res.within(1e-6), (name, case.kind, res)
+        assert np.max(np.abs(sol.x - ref)) <= 1e-6, (name, case.kind)
+        assert np.all(sol.x >= qp.lb - 1e-7) and np.all(sol.x <= qp.ub + 1e-7)
+        assert sol.solve_time > 0
+
+
+@pytest.mark.parametrize("name", DECLARED)
+def test_general_qp_with_rows(name):
+    rng = np.random.default_rng(5)
+    M = rng.normal(size=(6, 6))
+    H = M @ M.T + 0.1 * np.eye(6)
+    qp = QPProblem(
+        H,
+        rng.normal(size=6) * 3,
+        -np.ones(6),
+        np.ones(6),
+        rng.normal(size=(3, 6)),
+        np.array([-0.5, -0.5, 0.2]),
+        np.array([0.5, 0.5, 0.2]),
+    )
+    ref = solve_qp(qp, "quadprog").x
+    sol = make_backend(name).solve(qp)
+    if name == "casadi-qrqp":
+        # CasADi 3.8's qrqp stops at an infeasible point here while reporting success; the
+        # backend layer must catch it and say so.
+        assert not sol.found
+        assert "infeasible point" in sol.status
+        return
+    assert sol.found
+    assert residuals(qp, sol).within(1e-6)
+    np.testing.assert_allclose(sol.x, ref, atol=1e-6)
+
+
+def test_capabilities_declared():
+    for name in DECLARED:
+        caps = backend_class(name).capabilities
+        assert isinstance(caps.warm_start, bool)
+    assert backend_class("osqp").capabilities.persistent
+    assert backend_class("casadi-qrqp").capabilities.codegen
+
+
+def test_unknown_backend_lists_available():
+    with pytest.raises(UnknownBackendError) as info:
+        make_backend("gurobi-9000")
+    msg = str(info.value)
+    assert "gurobi-9000" in msg
+    for name in ("osqp", "daqp", "casadi-qrqp"):
+        assert name in msg
+    assert isinstance(info.value, KeyError)
+
+
+def test_missing_package_names_the_extra(monkeypatch):
+    _installed.cache_clear()
+    monkeypatch.setattr("importlib.util.find_spec", lambda name: None)
+    try:
+        with pytest.raises(BackendNotInstalledError, match=r"casadi-am\[solvers\]"):
+            make_backend("daqp")
+    finally:
+        monkeypatch.undo()
+        _installed.cache_clear()
+
+
+def test_solve_box_qp_simple():
+    sol = solve_box_qp(np.eye(2), np.array([1.0, -3.0]), -np.ones(2), np.ones(2), backend="daqp")
+    np.testing.assert_allclose(sol.x, [-1.0, 1.0], atol=1e-12)
+    assert sol.found and sol.iterations is not None
+
+
+def test_nan_refused_before_solving():
+    with pytest.raises(MeasurementError, match="g"):
+        solve_box_qp(np.eye(2), np.array([np.nan, 0.0]), -np.ones(2), np.ones(2))
+
+
+def test_crossing_bounds_refused():
+    with pytest.raises(LimitsError, match="exceeds"):
+        solve_box_qp(np.eye(2), np.zeros(2), np.array([0.0, 1.0]), np.array([1.0, 0.5]))
+
+
+def test_osqp_warm_start_reduces_iterations():
+    """A sequence of nearby problems: OSQP set up once and warm started needs fewer steps."""
+    _, qp = PROBLEMS[0]
+    rng = np.random.default_rng(2)
+    seq = []
+    for k in range(30):
+        g = qp.g + 0.002 * k + 1e-4 * rng.normal(size=6)
+        seq.append(QPProblem(qp.H, g, qp.lb, qp.ub))
+    warm = make_backend("osqp")
+    it_warm, x_prev, y_prev = [], None, None
+    for p in seq:
+        s = warm.solve(p, x0=x_prev, y0=y_prev)
+        it_warm.append(s.iterations)
+        x_prev, y_prev = s.x, s.z
+    it_cold = []
+    for p in seq:
+        cold = make_backend("osqp")
+        it_cold.append(cold.solve(p).iterations)
+    assert np.mean(it_warm[1:]) < 0.7 * np.mean(it_cold[1:])
+
+
+def test_presets_map_onto_every_backend():
+    from casadi_am.backends import solver_options
+
+    assert PRESETS == {"low": 1e-3, "mid": 1e-6, "high": 1e-9}
+    for name in DECLARED:
+        solver_options(name, SolverSettings.preset("mid"))
+    assert solver_options("osqp", SolverSettings())["polishing"] is True
