@@ -38,6 +38,7 @@ import casadi as ca
 import numpy as np
 
 from ..exceptions import AssemblyError, GeometryError, UnreachableError, check_finite
+from ..fastfn import FastFunction
 from ._trig import Expr, solve_cos_sin
 from .fourbar import FourBar
 
@@ -176,6 +177,14 @@ class DeltaArm:
         return ca.Function("delta_fk_jac", [q], [ca.jacobian(p, q)], ["q"], ["J"])
 
     # ---------------------------------------------------------------- numeric wrappers
+    @cached_property
+    def _fast(self) -> dict[str, FastFunction]:
+        return {
+            "fk": FastFunction(self.fk_function),
+            "ik": FastFunction(self.ik_function),
+            "jac": FastFunction(self.jacobian_function),
+        }
+
     @property
     def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
         """``(lower, upper)``: (3,) joint limits [rad]."""
@@ -196,33 +205,28 @@ class DeltaArm:
             MeasurementError: ``q`` is not a finite (3,) array.
         """
         q = check_finite("q", q, (3,))
-        p, disc = self.fk_function(q)
-        if float(disc) < 0.0:
+        p, disc = self._fast["fk"](q)
+        if float(disc[0]) < 0.0:
             raise AssemblyError(
                 f"joint angles q = {q} rad cannot be assembled: the forearms "
                 f"({self.geometry.forearm} m) do not reach a common point"
             )
-        return np.asarray(p, dtype=float).ravel()
+        return p
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """(3, 3) Jacobian dp/dq [m/rad] at joint angles ``q`` (3,) [rad]."""
         q = check_finite("q", q, (3,))
-        return np.asarray(self.jacobian_function(q), dtype=float)
+        return self._fast["jac"](q)[0]
 
     def _ik_raw(self, p: np.ndarray) -> tuple[np.ndarray, bool]:
-        q, ratio = self.ik_function(p)
-        q = np.asarray(q, dtype=float).ravel()
-        ratio = np.asarray(ratio, dtype=float).ravel()
+        q, ratio = self._fast["ik"](p)
         lo, hi = self.joint_limits
         ok = bool(np.all(np.abs(ratio) <= 1.0) and np.all(q >= lo) and np.all(q <= hi))
         if ok:
             # The forward map takes the intersection below the elbows; a point above them
             # solves each arm's equation but is not a pose of this arm.
-            p_back, disc = self.fk_function(q)
-            ok = (
-                float(disc) >= 0.0
-                and float(np.max(np.abs(np.asarray(p_back, dtype=float).ravel() - p))) < 1e-9
-            )
+            p_back, disc = self._fast["fk"](q)
+            ok = float(disc[0]) >= 0.0 and float(np.max(np.abs(p_back - p))) < 1e-9
         return q, ok
 
     def contains(self, p: np.ndarray) -> bool:
