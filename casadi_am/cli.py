@@ -108,6 +108,88 @@ def _build_envelope(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plot", help="write the figure to PATH (.png, .pdf, .svg)")
 
 
+# ------------------------------------------------------------------------------ simulate
+def run_simulate(args: argparse.Namespace) -> int:
+    from rich.progress import Progress
+
+    from .io import write_json
+    from .sim.report import write_run
+    from .sim.runner import run_scenario
+    from .sim.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    duration = scenario.duration if args.t_p is None else max(scenario.duration, args.t_p + 10)
+    with Progress(console=console, transient=True) as bar:
+        task = bar.add_task(f"{scenario.name} / {args.method}", total=duration)
+        result = run_scenario(
+            scenario,
+            args.method,
+            args.seed,
+            t_p=args.t_p,
+            backend=args.backend,
+            use_paper_c=args.paper_c,
+            rotation_compensation=True if args.rotation_compensation else None,
+            progress=lambda t: bar.update(task, completed=t),
+        )
+    for w in result.warnings:
+        console.print(f"[yellow]warning:[/] {w}")
+    summary = {"scenario": scenario.name, **result.summary()}
+    report_console(args).print(metrics_table([summary], title=f"{scenario.name}: {args.method}"))
+    if args.out:
+        for path in write_run(result, Path(args.out)):
+            console.print(f"wrote {path}")
+    if args.json:
+        write_json(args.json, summary)
+    return 0
+
+
+def report_console(args: argparse.Namespace) -> Console:
+    """Where tables go: stdout, unless the JSON goes there (then stderr)."""
+    return console if getattr(args, "json", None) == "-" else out
+
+
+def metrics_table(rows: list[dict[str, object]], title: str) -> Table:
+    """A table of run metrics, one column per run."""
+    table = Table(title=title)
+    table.add_column("metric")
+    for r in rows:
+        table.add_column(str(r.get("method", "")), justify="right")
+    keys = [
+        ("mean_error_m", "mean error [m]"),
+        ("convergence_time_s", "convergence time [s]"),
+        ("terminal_error_m", "terminal error [m]"),
+        ("envelope_violation_steps", "envelope violations [steps]"),
+        ("worst_envelope_ratio", "worst |e|/rho"),
+        ("max_delta_norm", "max ||Delta|| [m/s]"),
+        ("fallbacks", "QP fallbacks"),
+        ("realtime_factor", "real-time factor"),
+    ]
+    for key, label in keys:
+        cells = []
+        for r in rows:
+            v = r.get(key)
+            cells.append("-" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v)))
+        table.add_row(label, *cells)
+    return table
+
+
+@command("simulate", "simulate one scenario with one method in the closed-loop simulator")
+def _build_simulate(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenario", default="static-point", help="built-in name or TOML file")
+    p.add_argument("--method", default="preset", help="controller: preset, clik, mpc")
+    p.add_argument("--seed", type=int, default=0, help="noise seed")
+    p.add_argument("--t-p", type=float, help="preset time [s] (default: the scenario's)")
+    p.add_argument("--backend", default="daqp", help="QP backend of the allocator")
+    p.add_argument("--paper-c", action="store_true", help="use the paper's c (breaks Lemma 1)")
+    p.add_argument(
+        "--rotation-compensation",
+        action="store_true",
+        help="include the allocation's rotation term (the scenarios turn it off; see them)",
+    )
+    p.add_argument("--json", help="write the summary as JSON to PATH, or - for stdout")
+    p.add_argument("--out", help="folder for the time series (CSV) and figures")
+
+
 # ------------------------------------------------------------------------------ demo
 def run_demo(args: argparse.Namespace) -> int:
     from .demo import run_demo as demo
@@ -148,7 +230,7 @@ def run_bench_step(args: argparse.Namespace) -> int:
             f"{r['max_error']:.1e}",
             str(r["fallbacks"]),
         )
-    out.print(table)
+    report_console(args).print(table)
     if args.json:
         write_json(args.json, result)
     return 0

@@ -1,51 +1,47 @@
-"""``casadi-am demo``: the main job, as a library function."""
+"""``casadi-am demo``: the main job, as a library function.
+
+Runs the paper's static-point experiment (Example 1) in the closed-loop simulator, prints
+the metrics, and writes the figures, the time series and ``summary.json`` to ``out``.
+"""
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
-import numpy as np
 from rich.console import Console
-from rich.table import Table
 
-from .io import save_figure, to_json, write_text
-from .model import AerialManipulator, PlatformParameters
-from .plots import plot_workspace
+from .io import to_json, write_text
+from .sim.report import write_run
+from .sim.runner import default_robot, run_scenario
+from .sim.scenario import load_scenario
+from .sim.simulator import Simulator
+
+DEMO_METHODS = ("preset",)
 
 
-def run_demo(out: Path, console: Console | None = None) -> int:
-    """Print the kinematic model and write a workspace figure and ``summary.json`` to ``out``."""
+def run_demo(out: Path, console: Console | None = None, seed: int = 0) -> int:
+    """Run the demo; returns the exit code (0)."""
+    from .cli import metrics_table
+
     console = console or Console()
-    robot = AerialManipulator()
-    g = robot.arm.geometry
-    plat = PlatformParameters()
-    table = Table(title="aerial manipulator model")
-    table.add_column("part")
-    table.add_column("value", justify="right")
-    for name, val in [
-        ("Delta base radius [m]", g.base_radius),
-        ("Delta effector radius [m]", g.effector_radius),
-        ("upper arm [m]", g.upper_arm),
-        ("forearm [m]", g.forearm),
-        ("joint limits [rad]", f"{g.q_min} .. {g.q_max}"),
-        ("Delta mount p_C^B [m]", np.array2string(robot.p_C_B)),
-        ("total mass [kg]", plat.total_mass),
-        ("motor-to-motor [m]", plat.motor_to_motor),
-    ]:
-        table.add_row(name, str(val))
-    console.print(table)
-    for fn in (
-        robot.arm.fk_function,
-        robot.arm.ik_function,
-        robot.arm.jacobian_function,
-        robot.end_effector_function,
-        robot.jacobian_function,
-        robot.velocity_function,
-    ):
-        console.print(f"  {fn}")
-    home = robot.arm.centre()
-    console.print(f"home pose p_E^D = {np.array2string(home, precision=4)} m")
-    fig = save_figure(plot_workspace(robot.arm), out / "workspace.png")
-    write_text(out / "summary.json", to_json({"home_p_E_D": home, "figures": [str(fig)]}))
-    console.print(f"wrote {fig} and {out / 'summary.json'}")
+    t0 = time.perf_counter()
+    scenario = load_scenario("static-point")
+    sim = Simulator(default_robot())
+    console.print(f"[bold]{scenario.name}[/]: {scenario.description}")
+    rows = []
+    for method in DEMO_METHODS:
+        result = run_scenario(scenario, method, seed, simulator=sim)
+        for path in write_run(result, out, prefix=f"{method}_"):
+            console.print(f"  wrote {path}")
+        rows.append({"scenario": scenario.name, **result.summary()})
+    console.print(metrics_table(rows, title=f"{scenario.name}, seed {seed}"))
+    summary = {
+        "scenario": scenario.name,
+        "seed": seed,
+        "runs": rows,
+        "wall_time_s": time.perf_counter() - t0,
+    }
+    path = write_text(out / "summary.json", to_json(summary) + "\n")
+    console.print(f"wrote {path} in {summary['wall_time_s']:.1f} s")
     return 0

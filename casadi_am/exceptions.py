@@ -193,6 +193,6 @@ def check_finite(name: str, value: Any, shape: tuple[int, ...] | None = None) ->
         raise MeasurementError(name, value, "is not numeric") from err
     if shape is not None and arr.shape != shape:
         raise MeasurementError(name, value, f"has shape {arr.shape}, expected {shape}")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise MeasurementError(name, arr)
     return arr

@@ -79,4 +79,71 @@ def plot_envelope(traj: PresetTrajectory, horizon: float | None = None) -> Figur
     return fig
 
 
-__all__ = ["plot_envelope", "plot_workspace"]
+def plot_trajectory_3d(result: Any) -> Figure:
+    """3D paths of the base and the end-effector, with start and target (z up on the plot)."""
+    s = result.series
+    fig = plt.figure(figsize=(6, 5))
+    ax = fig.add_subplot(projection="3d")
+    ax.plot(s["p_E"][:, 0], s["p_E"][:, 1], -s["p_E"][:, 2], "C3", label="end-effector")
+    ax.plot(s["p_B"][:, 0], s["p_B"][:, 1], -s["p_B"][:, 2], "C0", label="base")
+    target = np.asarray(result.task.target)
+    ax.scatter(*target[:2], -target[2], c="k", marker="*", s=80, label="target")
+    ax.scatter(s["p_E"][0, 0], s["p_E"][0, 1], -s["p_E"][0, 2], c="C3", marker="o")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("height -z [m]")
+    ax.legend(fontsize=8)
+    ax.set_title(f"{result.method}: 3D path")
+    fig.tight_layout()
+    return fig
+
+
+def plot_errors(result: Any) -> Figure:
+    """Tracking error per axis inside its envelope, with the preset trajectory if any."""
+    s = result.series
+    t = s["t"]
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.4), sharex=True)
+    for i, ax in enumerate(axes):
+        ax.fill_between(
+            t, -s["rho"][:, i], s["rho"][:, i], color="C0", alpha=0.12, label="envelope"
+        )
+        ax.plot(t, s["e"][:, i], "C3", lw=1.2, label="error")
+        if np.all(np.isfinite(s["alpha"][:, i])):
+            ax.plot(t, s["alpha"][:, i], "k--", lw=0.9, label=r"preset $\alpha$")
+        ax.set_title(f"e_{AXES[i]}")
+        ax.set_xlabel("t [s]")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("[m]")
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"{result.method}: tracking error", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def plot_references(result: Any) -> Figure:
+    """Base position against its reference, and Delta joints against theirs."""
+    s = result.series
+    t = s["t"]
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 3.4))
+    for i in range(3):
+        ax1.plot(t, s["p_B"][:, i], f"C{i}", label=f"p_B,{AXES[i]}")
+        ax1.plot(t, s["p_B_d"][:, i], f"C{i}--", lw=0.9)
+        ax2.plot(t, s["q"][:, i], f"C{i}", label=f"q_{i + 1}")
+        ax2.plot(t, s["q_d"][:, i], f"C{i}--", lw=0.9)
+    ax1.set_title("base position (dashed: reference) [m]")
+    ax2.set_title("Delta joints (dashed: reference) [rad]")
+    for ax in (ax1, ax2):
+        ax.set_xlabel("t [s]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, ncol=3)
+    fig.tight_layout()
+    return fig
+
+
+__all__ = [
+    "plot_envelope",
+    "plot_errors",
+    "plot_references",
+    "plot_trajectory_3d",
+    "plot_workspace",
+]

@@ -76,6 +76,12 @@ class ReferenceAllocator:
         dt: control period [s].
         backend: a backend name (see :func:`casadi_am.available_backends`) or an instance.
         settings: solver settings for a backend given by name.
+        rotation_compensation: include the paper's ``[R_B p_E^B]_x omega`` term, which asks
+            base and arm to cancel the effector velocity the base's rotation causes. It is
+            exact kinematics, but the base share of it is integrated into ``p_B,d`` and the
+            flight controller answers by tilting further; in our closed-loop simulator this
+            feedback through the attitude loop makes the loop oscillate (see the scenario
+            files and the issue notes), so the shipped scenarios turn it off.
 
     Raises:
         UnreachableError: the arm box is not inside the Delta workspace.
@@ -90,6 +96,7 @@ class ReferenceAllocator:
         dt: float = 0.01,
         backend: str | Backend = "osqp",
         settings: SolverSettings | None = None,
+        rotation_compensation: bool = True,
     ) -> None:
         if not (np.isfinite(dt) and dt > 0):
             raise CasadiAmError(f"dt = {dt!r} s: the control period must be positive")
@@ -99,7 +106,10 @@ class ReferenceAllocator:
         self.dt = float(dt)
         self.limits.check_arm_box(self.robot.arm)
         self.backend = make_backend(backend, settings) if isinstance(backend, str) else backend
-        self.qp_function = allocation_qp_function(self.robot, self.limits, self.weights, self.dt)
+        self.rotation_compensation = rotation_compensation
+        self.qp_function = allocation_qp_function(
+            self.robot, self.limits, self.weights, self.dt, rotation_compensation
+        )
         self._qp = FastFunction(self.qp_function)
         self.s_d = np.concatenate(
             [np.zeros(3), 0.5 * (self.limits.arm_lower + self.limits.arm_upper)]

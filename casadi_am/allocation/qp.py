@@ -32,12 +32,16 @@ def allocation_qp_expr(
     s: ca.SX,
     sdot_prev: ca.SX,
     pdot_Ed: ca.SX,
+    rotation_compensation: bool = True,
 ) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, ca.SX]:
-    """Symbolic ``(H, g, lb, ub, resolved)``; shared by the Function and the C generator."""
+    """Symbolic ``(H, g, lb, ub, resolved)``; shared by the Function and the C generator.
+
+    With ``rotation_compensation=False`` the term ``[R_B p_E^B]_x omega`` is left out of
+    ``g`` (see :class:`~casadi_am.allocation.ReferenceAllocator`)."""
     J = robot.jacobian_function(R_B)
     p_E_D = robot.arm.fk_function(q)[0]
     r = ca.mtimes(R_B, robot.arm_in_body_expr(p_E_D))
-    target = pdot_Ed + ca.mtimes(skew(r), omega)
+    target = pdot_Ed + ca.mtimes(skew(r), omega) if rotation_compensation else pdot_Ed
     W = ca.diag(ca.DM(weights.W))
     H = ca.mtimes(J.T, J) + W
     g = -ca.mtimes(J.T, target)
@@ -60,7 +64,11 @@ def allocation_qp_expr(
 
 
 def allocation_qp_function(
-    robot: AerialManipulator, limits: Limits, weights: AllocationWeights, dt: float
+    robot: AerialManipulator,
+    limits: Limits,
+    weights: AllocationWeights,
+    dt: float,
+    rotation_compensation: bool = True,
 ) -> ca.Function:
     """``allocation_qp``: QP data of one allocation step, as a named CasADi Function.
 
@@ -73,7 +81,9 @@ def allocation_qp_function(
     R_B = ca.SX.sym("R_B", 3, 3)
     omega, q, pdot_Ed = ca.SX.sym("omega", 3), ca.SX.sym("q", 3), ca.SX.sym("pdot_Ed", 3)
     s, sdot_prev = ca.SX.sym("s", 6), ca.SX.sym("sdot_prev", 6)
-    outs = allocation_qp_expr(robot, limits, weights, dt, R_B, omega, q, s, sdot_prev, pdot_Ed)
+    outs = allocation_qp_expr(
+        robot, limits, weights, dt, R_B, omega, q, s, sdot_prev, pdot_Ed, rotation_compensation
+    )
     return ca.Function(
         "allocation_qp",
         [R_B, omega, q, s, sdot_prev, pdot_Ed],

@@ -16,6 +16,7 @@ import casadi as ca
 import numpy as np
 
 from ..exceptions import GeometryError, check_finite
+from ._trig import Expr
 from .delta import DeltaArm
 from .rotations import skew
 
@@ -49,11 +50,11 @@ class AerialManipulator:
             raise GeometryError(f"R_D_B = {self.R_D_B.tolist()} is not a rotation matrix")
 
     # ---------------------------------------------------------------- symbolic chain
-    def end_effector_expr(self, p_B: ca.SX, R_B: ca.SX, p_E_D: ca.SX) -> ca.SX:
+    def end_effector_expr(self, p_B: Expr, R_B: Expr, p_E_D: Expr) -> Expr:
         """``p_E = p_B + R_B (R_D^B p_E^D + p_C^B)``, symbolic."""
         return p_B + ca.mtimes(R_B, self.arm_in_body_expr(p_E_D))
 
-    def arm_in_body_expr(self, p_E_D: ca.SX) -> ca.SX:
+    def arm_in_body_expr(self, p_E_D: Expr) -> Expr:
         """``p_E^B = R_D^B p_E^D + p_C^B``, symbolic."""
         return ca.mtimes(ca.DM(self.R_D_B), p_E_D) + ca.DM(self.p_C_B)
 

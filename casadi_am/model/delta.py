@@ -292,19 +292,66 @@ class DeltaArm:
         return float(np.clip(z, rng[0], rng[1]))
 
     # ---------------------------------------------------------------- servos
+    @cached_property
+    def servo_functions(self) -> tuple[ca.Function, ca.Function]:
+        """``(joints_from_servos, servos_from_joints)``: the linkage applied to all three arms,
+        each ``(angles[3] rad) -> (angles[3] rad, ratio[3])`` (real when ``|ratio| <= 1``)."""
+        a = ca.SX.sym("a", 3)
+        fns = []
+        for name, arg, res, fn in (
+            (
+                "joints_from_servos",
+                "theta",
+                "q",
+                None if self.linkage is None else self.linkage.joint_function,
+            ),
+            (
+                "servos_from_joints",
+                "q",
+                "theta",
+                None if self.linkage is None else self.linkage.crank_function,
+            ),
+        ):
+            out: Expr
+            ratio: Expr
+            if fn is None:
+                out, ratio = a, ca.DM.zeros(3)
+            else:
+                pairs = [fn(a[i]) for i in range(3)]
+                out = ca.vertcat(*(p[0] for p in pairs))
+                ratio = ca.vertcat(*(p[1] for p in pairs))
+            fns.append(ca.Function(name, [a], [out, ca.densify(ratio)], [arg], [res, "ratio"]))
+        return fns[0], fns[1]
+
+    @cached_property
+    def _fast_servo(self) -> tuple[FastFunction, FastFunction]:
+        to_joints, to_servos = self.servo_functions
+        return FastFunction(to_joints), FastFunction(to_servos)
+
+    def _convert(self, which: int, name: str, angles: np.ndarray) -> np.ndarray:
+        angles = check_finite(name, angles, (3,))
+        out, ratio = self._fast_servo[which](angles)
+        if np.any(np.abs(ratio) > 1.0):
+            raise AssemblyError(
+                f"the four-bar linkage cannot be assembled at {name} = {angles} rad"
+            )
+        return out
+
     def joints_from_servos(self, theta: np.ndarray) -> np.ndarray:
-        """Delta joint angles (3,) [rad] from servo crank angles ``theta`` (3,) [rad]."""
-        theta = check_finite("theta", theta, (3,))
-        if self.linkage is None:
-            return theta.copy()
-        return np.array([self.linkage.joint_from_crank(t) for t in theta])
+        """Delta joint angles (3,) [rad] from servo crank angles ``theta`` (3,) [rad].
+
+        Raises:
+            AssemblyError: the linkage cannot be assembled there.
+        """
+        return self._convert(0, "theta", theta)
 
     def servos_from_joints(self, q: np.ndarray) -> np.ndarray:
-        """Servo crank angles (3,) [rad] that put the Delta joints at ``q`` (3,) [rad]."""
-        q = check_finite("q", q, (3,))
-        if self.linkage is None:
-            return q.copy()
-        return np.array([self.linkage.crank_from_joint(v) for v in q])
+        """Servo crank angles (3,) [rad] that put the Delta joints at ``q`` (3,) [rad].
+
+        Raises:
+            AssemblyError: the linkage cannot reach these joint angles.
+        """
+        return self._convert(1, "q", q)
 
     def workspace_samples(self, n: int = 25) -> np.ndarray:
         """(m, 3) points of the workspace: fk over a joint grid within the limits [m]."""

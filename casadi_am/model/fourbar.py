@@ -52,13 +52,15 @@ class FourBar:
         branch: assembly branch, ``"open"`` or ``"crossed"``.
 
     The defaults are a near-parallelogram (servo and joint turn almost one to one), the
-    usual way a Delta arm's servo is set off from its shoulder on an aerial manipulator.
+    usual way a Delta arm's servo is set off from its shoulder on an aerial manipulator; on
+    the open branch they cover the default Delta arm's whole joint range (-0.6 to 1.5 rad)
+    monotonically, with servo angles from -0.74 to 1.50 rad (checked by the tests).
     """
 
-    crank: float = 0.025
-    coupler: float = 0.060
-    rocker: float = 0.028
-    ground: float = 0.058
+    crank: float = 0.030
+    coupler: float = 0.058
+    rocker: float = 0.032
+    ground: float = 0.060
     crank_offset: float = np.pi / 2
     joint_offset: float = np.pi / 2
     branch: str = "open"

@@ -1,0 +1,14 @@
+"""Kinematic controllers behind one interface: the paper's method and its baselines."""
+
+from .allocated import AllocatedController
+from .base import ControlCommand, Controller, Measurement, Task
+from .preset import PresetController
+
+__all__ = [
+    "AllocatedController",
+    "ControlCommand",
+    "Controller",
+    "Measurement",
+    "PresetController",
+    "Task",
+]

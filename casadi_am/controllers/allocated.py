@@ -1,0 +1,61 @@
+"""Controllers that feed a desired end-effector velocity to the QP allocator (preset, CLIK)."""
+
+from __future__ import annotations
+
+from abc import abstractmethod
+
+import numpy as np
+
+from ..allocation.allocator import ReferenceAllocator
+from .base import ControlCommand, Controller, Measurement, Task
+
+
+class AllocatedController(Controller):
+    """Base of the methods that end in the paper's QP allocation.
+
+    Args:
+        allocator: the reference allocator (its ``dt`` is the control period).
+    """
+
+    def __init__(self, allocator: ReferenceAllocator) -> None:
+        self.allocator = allocator
+        self.task: Task | None = None
+
+    @property
+    def dt(self) -> float:
+        """Control period [s]."""
+        return self.allocator.dt
+
+    def reset(self, task: Task, meas: Measurement) -> None:
+        meas = meas.validated()
+        self.task = task
+        self.allocator.reset(meas.p_B, self.allocator.robot.arm.fk(meas.q))
+        self._reset_law(task, meas)
+
+    @abstractmethod
+    def _reset_law(self, task: Task, meas: Measurement) -> None: ...
+
+    @abstractmethod
+    def _velocity(self, meas: Measurement) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """Desired end-effector velocity (3,) [m/s] and method-specific extras."""
+
+    def step(self, meas: Measurement) -> ControlCommand:
+        meas = meas.validated()
+        pdot_Ed, extras = self._velocity(meas)
+        prev = self.allocator.sdot_prev[:3].copy()
+        st = self.allocator.step(meas.R_B, meas.omega, meas.q, pdot_Ed)
+        return ControlCommand(
+            st.p_B_d,
+            st.sdot[:3].copy(),
+            (st.sdot[:3] - prev) / self.dt,
+            st.q_d,
+            pdot_Ed,
+            st.fallback,
+            st.clamped,
+            bool(np.any(st.resolved)),
+            st.solution.solve_time,
+            extras,
+        )
+
+
+__all__ = ["AllocatedController"]

@@ -1,0 +1,116 @@
+"""The interface shared by the kinematic controllers (``preset``, ``clik``, ``mpc``)."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ..exceptions import check_finite
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """What a kinematic controller measures each period.
+
+    Attributes:
+        t: time since the task started [s].
+        p_E: (3,) end-effector position [m], inertial frame.
+        p_B: (3,) base position [m], inertial frame.
+        R_B: (3, 3) attitude, body to inertial.
+        omega: (3,) base angular velocity [rad/s], inertial frame.
+        q: (3,) Delta joint angles [rad].
+    """
+
+    t: float
+    p_E: np.ndarray
+    p_B: np.ndarray
+    R_B: np.ndarray
+    omega: np.ndarray
+    q: np.ndarray
+
+    def validated(self) -> Measurement:
+        """This measurement, checked finite and of the right shapes.
+
+        Raises:
+            MeasurementError: naming the first bad field.
+        """
+        return Measurement(
+            float(check_finite("t", self.t, ())),
+            check_finite("p_E", self.p_E, (3,)),
+            check_finite("p_B", self.p_B, (3,)),
+            check_finite("R_B", self.R_B, (3, 3)),
+            check_finite("omega", self.omega, (3,)),
+            check_finite("q", self.q, (3,)),
+        )
+
+
+@dataclass(frozen=True)
+class Task:
+    """A point-to-point task for the end-effector.
+
+    Attributes:
+        target: (3,) target position ``p_O`` [m], inertial frame.
+        t_p: preset time [s].
+        rho0: (3,) initial envelope half-width [m].
+        rho_inf: (3,) steady-state half-width [m].
+        c: (3,) preset-trajectory parameter, or ``None`` for Lemma 1's value.
+        eps_ratio: ``eps_p / ||rho_inf||``.
+        target_velocity: (3,) ``pdot_O`` [m/s].
+    """
+
+    target: np.ndarray
+    t_p: float
+    rho0: np.ndarray
+    rho_inf: np.ndarray
+    c: np.ndarray | None = None
+    eps_ratio: float = 0.1
+    target_velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+
+@dataclass(frozen=True)
+class ControlCommand:
+    """What a kinematic controller commands each period.
+
+    Attributes:
+        p_B_d: (3,) base position reference [m] for the flight controller.
+        v_B_ff: (3,) base velocity feed-forward [m/s].
+        a_B_ff: (3,) base acceleration feed-forward [m/s^2].
+        q_d: (3,) Delta joint reference [rad].
+        pdot_Ed: (3,) desired end-effector velocity [m/s].
+        fallback: the QP backend failed and the documented fallback was used.
+        clamped: the arm reference was clamped into its box.
+        resolved: the velocity box had conflicting limits on some axis.
+        solve_time: wall time of the QP solve [s].
+        extras: method-specific values (e.g. ``alpha`` for the preset method).
+    """
+
+    p_B_d: np.ndarray
+    v_B_ff: np.ndarray
+    a_B_ff: np.ndarray
+    q_d: np.ndarray
+    pdot_Ed: np.ndarray
+    fallback: bool = False
+    clamped: bool = False
+    resolved: bool = False
+    solve_time: float = 0.0
+    extras: dict[str, Any] = field(default_factory=dict)
+
+
+class Controller(ABC):
+    """A kinematic controller: measurements in, base and arm references out."""
+
+    name: ClassVar[str]
+
+    @abstractmethod
+    def reset(self, task: Task, meas: Measurement) -> None:
+        """Start ``task`` from the measured state."""
+
+    @abstractmethod
+    def step(self, meas: Measurement) -> ControlCommand:
+        """One control period."""
+
+
+__all__ = ["ControlCommand", "Controller", "Measurement", "Task"]

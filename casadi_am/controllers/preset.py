@@ -1,0 +1,65 @@
+"""The paper's method: preset-performance tracking law feeding the QP allocation."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from ..allocation.allocator import ReferenceAllocator
+from ..exceptions import LemmaWarning
+from ..tracking.envelope import Envelope
+from ..tracking.gains import TrackingGains
+from ..tracking.law import PresetTrackingLaw
+from ..tracking.preset import PresetTrajectory
+from .allocated import AllocatedController
+from .base import Measurement, Task
+
+
+class PresetController(AllocatedController):
+    """Preset-performance kinematic tracking (paper Sections III and IV).
+
+    Args:
+        allocator: the reference allocator.
+        gains: ``Lambda``, ``K``, ``delta_E`` (paper: 0.2, 1.2, 0.01).
+
+    At :meth:`reset` the envelope is designed from the task's ``rho0``, ``rho_inf`` and
+    ``t_p``, and the preset trajectory from the measured initial error (``edot0 = 0``: the
+    task starts from hover). ``eps`` of Lemma 1 is Theorem 1's ``delta_z`` where it fits.
+    A task ``c`` that breaks Lemma 1 warns (:class:`LemmaWarning`) and is used as given.
+    """
+
+    name = "preset"
+
+    def __init__(self, allocator: ReferenceAllocator, gains: TrackingGains | None = None) -> None:
+        super().__init__(allocator)
+        self.gains = gains or TrackingGains()
+        self.law = PresetTrackingLaw(self.gains, dt=allocator.dt)
+        self.trajectory: PresetTrajectory | None = None
+        self.lemma_warnings: list[LemmaWarning] = []
+
+    def _reset_law(self, task: Task, meas: Measurement) -> None:
+        env = Envelope.design(task.rho0, task.rho_inf, task.t_p, task.eps_ratio)
+        e0 = meas.p_E - task.target
+        delta_z = self.gains.delta_z
+        margin = env.rho0 - np.abs(e0)
+        fits = bool(
+            np.all(delta_z < np.minimum(env.rho_inf, margin)) and np.all(margin >= 2 * delta_z)
+        )
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", LemmaWarning)
+            self.trajectory = PresetTrajectory(
+                env, e0, np.zeros(3), c=task.c, eps=delta_z if fits and delta_z > 0 else None
+            )
+        self.lemma_warnings = [w.message for w in caught if isinstance(w.message, LemmaWarning)]
+        for w in self.lemma_warnings:
+            warnings.warn(w, stacklevel=3)
+        self.law.reset(self.trajectory)
+
+    def _velocity(self, meas: Measurement) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        assert self.task is not None
+        st = self.law.step(meas.t, meas.p_E, self.task.target, self.task.target_velocity)
+        return st.pdot_Ed, {"alpha": st.alpha, "sigma": st.sigma}
+
+
+__all__ = ["PresetController"]

@@ -1,0 +1,244 @@
+r"""The simulated aerial manipulator: rigid body, motors, flight controller, servos, arm.
+
+State ``x`` (29), in this order (constants ``X_*`` give the slices):
+
+========  ====  =====================================================================
+p         3     base position [m], inertial frame (z down)
+v         3     base velocity [m/s]
+quat      4     attitude quaternion ``[w, x, y, z]``, body to inertial
+omega     3     body rates [rad/s], body frame
+thrust    4     motor thrusts [N] (first-order lag behind the flight controller)
+theta     3     servo crank angles [rad]
+theta_dot 3     servo crank rates [rad/s]
+i_v       3     the flight controller's velocity integrator
+i_w       3     the flight controller's body-rate integrator
+========  ====  =====================================================================
+
+Input ``u`` (25): ``p_B,d`` (3), velocity feed-forward (3), acceleration feed-forward (3)
+[m/s^2], yaw set-point (1), servo crank
+commands (3), wind velocity (3) [m/s], and the flight controller's sensor noise held over
+the period: position (3) [m], velocity (3) [m/s], gyroscope (3) [rad/s].
+
+Effects that make the base lag its reference (the paper's ``Delta``): the cascade itself,
+first-order motor lag with saturation, translational drag against the wind, servo lag and
+rate limits, and the arm's reaction on the base. The arm's moving mass ``m_a`` is lumped at
+the effector, at ``r = p_C^B + R_D^B fk(q(theta))`` from the body origin; it shifts the centre
+of mass (its weight acts at ``r``) and pushes back when it accelerates:
+``m a_B = F + m g e3 - m_a R (r_ddot + 2 omega x r_dot)`` and the torque
+``r x R'(m_a (g e3 - a_E))``. Rotational terms of the arm's acceleration
+(``omega_dot x r``, ``omega x (omega x r)``) and the change of inertia with ``r`` are left
+out (the inertia is taken at the arm's home pose).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..model._trig import Expr
+from ..model.chain import AerialManipulator
+from ..model.platform import PlatformParameters
+from ..model.rotations import quat_to_rotation
+from .flight_controller import FlightControllerGains, flight_controller_expr, motor_geometry
+
+NX = 29
+NU = 25
+X_P, X_V, X_Q, X_W = slice(0, 3), slice(3, 6), slice(6, 10), slice(10, 13)
+X_T, X_TH, X_THD = slice(13, 17), slice(17, 20), slice(20, 23)
+X_IV, X_IW = slice(23, 26), slice(26, 29)
+U_PD, U_VFF, U_AFF, U_YAW = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 10)
+U_TH, U_WIND, U_NP, U_NV, U_NW = (slice(i, i + 3) for i in (10, 13, 16, 19, 22))
+
+
+@dataclass(frozen=True)
+class ServoParameters:
+    """Position-controlled servos (hobby-class digital servos): a first-order position loop
+    with a rate limit, ``rate_des = clip((theta_cmd - theta) / time_constant, +-rate_limit)``,
+    whose speed follows ``rate_des`` with a short lag. The lag keeps the arm's acceleration,
+    and so its reaction on the base, finite: with the speed jumping at a command step the
+    acceleration impulse would be lost and only the deceleration after it felt by the base.
+
+    Attributes:
+        time_constant: position-loop time constant [s].
+        rate_limit: largest crank speed [rad/s] (0.2 s per 60 deg).
+        speed_lag: time constant of the servo's speed response [s].
+    """
+
+    time_constant: float = 0.05
+    rate_limit: float = 5.2
+    speed_lag: float = 0.01
+
+
+def arm_offset_expr(robot: AerialManipulator, theta: Expr) -> Expr:
+    """Effector position from the body origin, body frame, ``r(theta)`` [m]."""
+    q = robot.arm.servo_functions[0](theta)[0]
+    return robot.arm_in_body_expr(robot.arm.fk_function(q)[0])
+
+
+def plant_ode(
+    robot: AerialManipulator,
+    platform: PlatformParameters,
+    servo: ServoParameters,
+    gains: FlightControllerGains,
+) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """Symbolic ``(x, u, xdot)`` of the closed-loop plant (flight controller inside)."""
+    x = ca.SX.sym("x", NX)
+    u = ca.SX.sym("u", NU)
+    p, v, quat, w = x[X_P], x[X_V], x[X_Q], x[X_W]
+    thrust, theta, theta_dot = x[X_T], x[X_TH], x[X_THD]
+    i_v, i_w = x[X_IV], x[X_IW]
+    R = quat_to_rotation(quat)
+    m = platform.total_mass
+    m_a = platform.arm_moving_mass
+    g_vec = ca.DM([0.0, 0.0, platform.gravity])
+
+    # Flight controller on noisy measurements.
+    motors_cmd, di_v, di_w = flight_controller_expr(
+        gains,
+        platform,
+        p + u[U_NP],
+        v + u[U_NV],
+        R,
+        w + u[U_NW],
+        i_v,
+        i_w,
+        u[U_PD],
+        u[U_VFF],
+        u[U_AFF],
+        u[U_YAW],
+    )
+    motors_cmd = ca.fmin(ca.fmax(motors_cmd, 0.0), platform.max_thrust_per_motor)
+    thrust_dot = (motors_cmd - thrust) / platform.motor_time_constant
+
+    theta_ddot = servo_acceleration(servo, theta, theta_dot, u[U_TH])
+
+    # Arm offset and its derivatives through the four-bar and the Delta kinematics, by
+    # directional derivatives (much cheaper than full second-order Jacobians).
+    r = arm_offset_expr(robot, theta)
+    r_dot = ca.jtimes(r, theta, theta_dot)
+    r_ddot = ca.jtimes(r, theta, theta_ddot) + ca.jtimes(r_dot, theta, theta_dot)
+    rel_acc = r_ddot + 2.0 * ca.cross(w, r_dot)
+
+    geom = ca.DM(motor_geometry(platform))
+    wrench = ca.mtimes(geom, thrust)
+    f_thrust = -wrench[0] * R[:, 2]
+    f_drag = -platform.drag_coefficient * (v - u[U_WIND])
+    a_B = (f_thrust + m * g_vec + f_drag - m_a * ca.mtimes(R, rel_acc)) / m
+    a_E = a_B + ca.mtimes(R, rel_acc)
+    f_arm_body = ca.mtimes(R.T, m_a * (g_vec - a_E))
+    J = platform.inertia + m_a * _point_inertia(robot)
+    tau = wrench[1:] + ca.cross(r, f_arm_body)
+    w_dot = ca.mtimes(ca.DM(np.linalg.inv(J)), tau - ca.cross(w, ca.mtimes(ca.DM(J), w)))
+    omega_quat = ca.vertcat(
+        ca.horzcat(0, -w[0], -w[1], -w[2]),
+        ca.horzcat(w[0], 0, w[2], -w[1]),
+        ca.horzcat(w[1], -w[2], 0, w[0]),
+        ca.horzcat(w[2], w[1], -w[0], 0),
+    )
+    # The last term holds |quat| at 1 against integration drift.
+    quat_dot = 0.5 * ca.mtimes(omega_quat, quat) + 2.0 * (1.0 - ca.sumsqr(quat)) * quat
+    xdot = ca.vertcat(v, a_B, quat_dot, w_dot, thrust_dot, theta_dot, theta_ddot, di_v, di_w)
+    return x, u, xdot
+
+
+def servo_acceleration(
+    servo: ServoParameters, theta: Expr, theta_dot: Expr, theta_cmd: Expr
+) -> Expr:
+    """``theta_ddot`` of the servo (see :class:`ServoParameters`)."""
+    rate_des = ca.fmin(
+        ca.fmax((theta_cmd - theta) / servo.time_constant, -servo.rate_limit), servo.rate_limit
+    )
+    return (rate_des - theta_dot) / servo.speed_lag
+
+
+def _point_inertia(robot: AerialManipulator) -> np.ndarray:
+    """Inertia of a unit point mass at the arm's home pose, about the body origin [m^2]."""
+    r0 = robot.R_D_B @ robot.arm.centre() + robot.p_C_B
+    return float(r0 @ r0) * np.eye(3) - np.outer(r0, r0)
+
+
+def plant_outputs_function(robot: AerialManipulator) -> ca.Function:
+    """``plant_outputs(x) -> (p_E, pdot_E, R_B, q, omega)``: true end-effector position and
+    velocity [m, m/s], attitude, Delta joints [rad], inertial angular velocity [rad/s]."""
+    x = ca.SX.sym("x", NX)
+    R = quat_to_rotation(x[X_Q] / ca.norm_2(x[X_Q]))
+    theta, theta_dot = x[X_TH], x[X_THD]
+    r = arm_offset_expr(robot, theta)
+    r_dot = ca.jtimes(r, theta, theta_dot)
+    w_inertial = ca.mtimes(R, x[X_W])
+    p_E = x[X_P] + ca.mtimes(R, r)
+    pdot_E = x[X_V] + ca.cross(w_inertial, ca.mtimes(R, r)) + ca.mtimes(R, r_dot)
+    q = robot.arm.servo_functions[0](theta)[0]
+    return ca.Function(
+        "plant_outputs",
+        [x],
+        [p_E, pdot_E, R, q, w_inertial],
+        ["x"],
+        ["p_E", "pdot_E", "R_B", "q", "omega"],
+    )
+
+
+def plant_step_function(
+    robot: AerialManipulator,
+    platform: PlatformParameters,
+    servo: ServoParameters,
+    gains: FlightControllerGains,
+    dt: float,
+    substeps: int,
+) -> ca.Function:
+    """``plant_step(x0, u) -> xf``: one control period, fixed-step RK4 (CasADi ``rk``)."""
+    x, u, xdot = plant_ode(robot, platform, servo, gains)
+    integ = ca.integrator(
+        "plant_rk4",
+        "rk",
+        {"x": x, "p": u, "ode": xdot},
+        0.0,
+        dt,
+        {"number_of_finite_elements": substeps, "simplify": True},
+    )
+    x0, uu = ca.MX.sym("x0", NX), ca.MX.sym("u", NU)
+    xf = integ(x0=x0, p=uu)["xf"]
+    return ca.Function("plant_step", [x0, uu], [xf], ["x0", "u"], ["xf"])
+
+
+def hover_state(platform: PlatformParameters, p_B: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """(29,) state hovering at ``p_B`` [m], level, servos at ``theta`` [rad], at rest."""
+    x = np.zeros(NX)
+    x[X_P] = p_B
+    x[X_Q] = [1.0, 0.0, 0.0, 0.0]
+    x[X_T] = platform.total_mass * platform.gravity / 4.0
+    x[X_TH] = theta
+    return x
+
+
+__all__ = [
+    "NU",
+    "NX",
+    "U_AFF",
+    "U_NP",
+    "U_NV",
+    "U_NW",
+    "U_PD",
+    "U_TH",
+    "U_VFF",
+    "U_WIND",
+    "U_YAW",
+    "X_IV",
+    "X_IW",
+    "X_P",
+    "X_Q",
+    "X_T",
+    "X_TH",
+    "X_THD",
+    "X_V",
+    "X_W",
+    "ServoParameters",
+    "arm_offset_expr",
+    "hover_state",
+    "plant_ode",
+    "plant_outputs_function",
+    "plant_step_function",
+    "servo_acceleration",
+]

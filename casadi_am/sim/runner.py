@@ -1,0 +1,72 @@
+"""Running a scenario with a method: the one place that wires model, controller and plant."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import replace
+
+from ..allocation.allocator import ReferenceAllocator
+from ..backends.registry import backend_class
+from ..controllers.registry import make_controller
+from ..model.chain import AerialManipulator
+from ..model.delta import DeltaArm
+from ..model.fourbar import FourBar
+from .scenario import Scenario
+from .simulator import SimulationResult, SimulationSettings, Simulator
+
+
+def default_robot() -> AerialManipulator:
+    """The simulated platform: the default Delta arm driven through four-bar linkages."""
+    return AerialManipulator(arm=DeltaArm(linkage=FourBar()))
+
+
+def run_scenario(
+    scenario: Scenario,
+    method: str = "preset",
+    seed: int = 0,
+    *,
+    t_p: float | None = None,
+    backend: str = "daqp",
+    use_paper_c: bool = False,
+    rotation_compensation: bool | None = None,
+    simulator: Simulator | None = None,
+    settings: SimulationSettings | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> SimulationResult:
+    """Simulate ``method`` on ``scenario``.
+
+    Args:
+        scenario: the experiment.
+        method: ``preset`` (and the baselines, once registered).
+        seed: seed of the noise.
+        t_p: preset time [s], overriding the scenario's.
+        backend: QP backend of the allocator.
+        use_paper_c: use the paper's ``c`` instead of Lemma 1's (warns when it breaks it).
+        rotation_compensation: the allocation's rotation term; the scenario's by default.
+        simulator: a simulator to reuse (building one costs about 0.1 s).
+        settings: simulation settings when no simulator is given.
+        progress: called with the simulated time as the run goes.
+
+    Raises:
+        UnknownBackendError, ConfigurationError, UnreachableError: bad inputs, before the run.
+    """
+    backend_class(backend)  # fail on a bad name before building anything
+    sim = simulator or Simulator(default_robot(), settings=settings)
+    comp = (
+        scenario.rotation_compensation if rotation_compensation is None else rotation_compensation
+    )
+    allocator = ReferenceAllocator(
+        sim.robot, sim.limits, dt=sim.settings.dt, backend=backend, rotation_compensation=comp
+    )
+    controller = make_controller(method, allocator, scenario.gains, scenario.methods.get(method))
+    task = scenario.task(use_paper_c=use_paper_c, t_p=t_p)
+    duration = scenario.duration if t_p is None else max(scenario.duration, t_p + 10.0)
+    return sim.run(controller, task, scenario.start, duration, seed=seed, progress=progress)
+
+
+def with_t_p(scenario: Scenario, t_p: float) -> Scenario:
+    """A copy of ``scenario`` with another preset time (and room for the terminal window)."""
+    return replace(scenario, t_p=t_p, duration=max(scenario.duration, t_p + 10.0))
+
+
+__all__ = ["default_robot", "run_scenario", "with_t_p"]

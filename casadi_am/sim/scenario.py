@@ -1,0 +1,160 @@
+"""The paper's experiments as TOML scenario files, and loading the user's own."""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..controllers.base import Task
+from ..exceptions import ConfigurationError
+from ..tracking.gains import TrackingGains
+
+BUILT_IN = ("static-point", "aerial-grasping", "peg-in-hole")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """An experiment: start, target, envelope parameters, gains, duration.
+
+    Attributes:
+        name: short name.
+        description: one line.
+        start: (3,) end-effector start [m], inertial frame (z down).
+        target: (3,) target ``p_O`` [m].
+        duration: simulated time [s].
+        t_p, rho0, rho_inf, eps_ratio: envelope parameters (paper Section III-A).
+        paper_c: the paper's ``c`` (may break Lemma 1), if it gives one.
+        gains: the tracking gains.
+        methods: per-method settings (``[methods.clik]``, ``[methods.mpc]``), as read.
+        rotation_compensation: the allocation's rotation term (``[allocation]``); off unless
+            a file turns it on: in this simulator it makes the loop oscillate (a 5 cm move
+            oscillates by +-0.3 m with it and converges in 1.2 s without it).
+        source: the file it came from.
+    """
+
+    name: str
+    description: str
+    start: np.ndarray
+    target: np.ndarray
+    duration: float
+    t_p: float
+    rho0: np.ndarray
+    rho_inf: np.ndarray
+    eps_ratio: float = 0.1
+    paper_c: np.ndarray | None = None
+    gains: TrackingGains = field(default_factory=TrackingGains)
+    methods: dict[str, dict[str, Any]] = field(default_factory=dict)
+    rotation_compensation: bool = False
+    source: str = ""
+
+    def task(self, use_paper_c: bool = False, t_p: float | None = None) -> Task:
+        """The task for the controllers; ``c`` from Lemma 1 unless ``use_paper_c``."""
+        if use_paper_c and self.paper_c is None:
+            raise ConfigurationError(f"scenario {self.name!r} gives no paper c")
+        return Task(
+            target=self.target,
+            t_p=float(t_p if t_p is not None else self.t_p),
+            rho0=self.rho0,
+            rho_inf=self.rho_inf,
+            c=self.paper_c if use_paper_c else None,
+            eps_ratio=self.eps_ratio,
+        )
+
+
+def _vec(data: dict[str, Any], key: str, where: str) -> np.ndarray:
+    try:
+        arr = np.asarray(data[key], dtype=float)
+    except KeyError as err:
+        raise ConfigurationError(f"{where}: missing key {key!r}") from err
+    except (TypeError, ValueError) as err:
+        raise ConfigurationError(f"{where}: {key} = {data[key]!r} is not numeric") from err
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise ConfigurationError(f"{where}: {key} must be 3 finite numbers, got {data[key]!r}")
+    return arr
+
+
+def _num(data: dict[str, Any], key: str, where: str, default: float | None = None) -> float:
+    if key not in data:
+        if default is None:
+            raise ConfigurationError(f"{where}: missing key {key!r}")
+        return default
+    val = data[key]
+    if not isinstance(val, int | float) or not np.isfinite(val):
+        raise ConfigurationError(f"{where}: {key} = {val!r} must be a finite number")
+    return float(val)
+
+
+def parse_scenario(data: dict[str, Any], source: str) -> Scenario:
+    """A :class:`Scenario` from parsed TOML.
+
+    Raises:
+        ConfigurationError: a missing or malformed entry, naming the file and key.
+    """
+    env = data.get("envelope")
+    if not isinstance(env, dict):
+        raise ConfigurationError(f"{source}: missing table [envelope]")
+    gains = data.get("gains", {})
+    try:
+        tracking_gains = TrackingGains(
+            Lambda=gains.get("Lambda", 0.2),
+            K=gains.get("K", 1.2),
+            delta_E=float(gains.get("delta_E", 0.01)),
+        )
+    except (ValueError, TypeError) as err:
+        raise ConfigurationError(f"{source}: [gains]: {err}") from err
+    duration = _num(data, "duration", source)
+    if duration <= 0:
+        raise ConfigurationError(f"{source}: duration = {duration} s must be positive")
+    return Scenario(
+        name=str(data.get("name", Path(source).stem)),
+        description=str(data.get("description", "")),
+        start=_vec(data, "start", source),
+        target=_vec(data, "target", source),
+        duration=duration,
+        t_p=_num(env, "t_p", f"{source} [envelope]"),
+        rho0=_vec(env, "rho0", f"{source} [envelope]"),
+        rho_inf=_vec(env, "rho_inf", f"{source} [envelope]"),
+        eps_ratio=_num(env, "eps_ratio", f"{source} [envelope]", 0.1),
+        paper_c=_vec(env, "paper_c", f"{source} [envelope]") if "paper_c" in env else None,
+        gains=tracking_gains,
+        methods={k: dict(v) for k, v in data.get("methods", {}).items()},
+        rotation_compensation=bool(data.get("allocation", {}).get("rotation_compensation", False)),
+        source=source,
+    )
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """A built-in scenario by name (``static-point``, ``aerial-grasping``, ``peg-in-hole``)
+    or a TOML file by path.
+
+    Raises:
+        ConfigurationError: an unknown name (listing the built-in ones), an unreadable or
+            malformed file.
+    """
+    text: str
+    source = str(name_or_path)
+    if str(name_or_path) in BUILT_IN:
+        res = resources.files("casadi_am.scenarios").joinpath(f"{name_or_path}.toml")
+        text = res.read_text(encoding="utf-8")
+        source = f"casadi_am/scenarios/{name_or_path}.toml"
+    else:
+        path = Path(name_or_path)
+        if not path.is_file():
+            raise ConfigurationError(
+                f"scenario {source!r} is neither a built-in name ({', '.join(BUILT_IN)}) "
+                "nor an existing TOML file"
+            )
+        text = path.read_text(encoding="utf-8")
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigurationError(f"{source}: not valid TOML: {err}") from err
+    return parse_scenario(data, source)
+
+
+__all__ = ["BUILT_IN", "Scenario", "load_scenario", "parse_scenario"]

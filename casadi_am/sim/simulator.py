@@ -1,0 +1,311 @@
+"""The closed-loop simulator: a kinematic controller at 100 Hz over the plant at 500 Hz.
+
+Each control period: read the true state, add sensor noise to what the controller measures,
+run the controller, turn its joint reference into servo crank commands through the four-bar
+linkage, and advance the plant (flight controller inside) by one period with CasADi's
+fixed-step RK4, built once as the Function ``plant_step``. One seed fixes every random draw,
+so two runs with the same seed are identical.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..allocation.limits import Limits
+from ..controllers.base import ControlCommand, Controller, Measurement, Task
+from ..exceptions import CasadiAmError, UnreachableError
+from ..fastfn import FastFunction
+from ..model.chain import AerialManipulator
+from ..model.platform import PlatformParameters
+from ..tracking.envelope import Envelope
+from .flight_controller import FlightControllerGains
+from .metrics import RunMetrics, compute_metrics
+from .plant import (
+    NU,
+    U_AFF,
+    U_NP,
+    U_NV,
+    U_NW,
+    U_PD,
+    U_TH,
+    U_VFF,
+    U_WIND,
+    U_YAW,
+    X_P,
+    ServoParameters,
+    hover_state,
+    plant_outputs_function,
+    plant_step_function,
+)
+from .sensors import SensorNoise, Wind
+
+
+class SimulationDivergedError(CasadiAmError):
+    """The plant state became non-finite (reported with the time it happened)."""
+
+
+@dataclass(frozen=True)
+class SimulationSettings:
+    """How the plant is simulated.
+
+    Attributes:
+        dt: control period [s] (100 Hz).
+        plant_rate: integration rate of the plant [Hz] (500 to 1000).
+        noise: sensor noise.
+        wind: wind model.
+        yaw: yaw set-point [rad].
+    """
+
+    dt: float = 0.01
+    plant_rate: float = 500.0
+    noise: SensorNoise = field(default_factory=SensorNoise)
+    wind: Wind = field(default_factory=Wind)
+    yaw: float = 0.0
+
+    @property
+    def substeps(self) -> int:
+        """Integration steps per control period."""
+        return max(1, round(self.plant_rate * self.dt))
+
+
+@dataclass
+class SimulationResult:
+    """Time series of one run (one row per control step) and its metrics.
+
+    Arrays: ``t`` (n,), ``p_E``, ``p_B``, ``e``, ``rho``, ``alpha`` (NaN for methods without
+    one), ``pdot_Ed``, ``p_B_d``, ``q``, ``q_d``, ``delta`` (n, 3) [SI]; flags ``fallback``,
+    ``clamped``, ``resolved`` (n,); ``solve_time`` (n,) [s].
+    """
+
+    method: str
+    seed: int
+    task: Task
+    series: dict[str, np.ndarray]
+    metrics: RunMetrics
+    sim_time_s: float
+    wall_time_s: float
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def realtime_factor(self) -> float:
+        """Simulated time over wall time."""
+        return self.sim_time_s / self.wall_time_s
+
+    def summary(self) -> dict[str, Any]:
+        """Metrics and run facts as a JSON-ready dict."""
+        solve = self.series["solve_time"]
+        return {
+            "method": self.method,
+            "seed": self.seed,
+            **self.metrics.as_dict(),
+            "sim_time_s": self.sim_time_s,
+            "wall_time_s": self.wall_time_s,
+            "realtime_factor": self.realtime_factor,
+            "qp_solve_us_median": float(np.median(solve) * 1e6),
+            "qp_solve_us_max": float(np.max(solve) * 1e6),
+            "warnings": self.warnings,
+        }
+
+    def csv_columns(self) -> tuple[list[str], np.ndarray]:
+        """Column names and the (n, k) table written by ``--out``."""
+        names, cols = ["t"], [self.series["t"][:, None]]
+        for key in ("p_E", "p_B", "e", "rho", "alpha", "pdot_Ed", "p_B_d", "q", "q_d", "delta"):
+            names += [f"{key}_{ax}" for ax in ("x", "y", "z")]
+            cols.append(self.series[key])
+        for key in ("fallback", "clamped", "resolved", "solve_time"):
+            names.append(key)
+            cols.append(self.series[key][:, None].astype(float))
+        return names, np.hstack(cols)
+
+
+class Simulator:
+    """Builds the plant once and runs controllers on it.
+
+    Args:
+        robot: the aerial manipulator (its arm's linkage, if any, is simulated).
+        platform: mass properties and actuator limits.
+        limits: the physical limits, used to check that a task is reachable.
+        servo: servo dynamics.
+        gains: flight-controller gains.
+        settings: rates, noise, wind.
+    """
+
+    def __init__(
+        self,
+        robot: AerialManipulator | None = None,
+        platform: PlatformParameters | None = None,
+        limits: Limits | None = None,
+        servo: ServoParameters | None = None,
+        gains: FlightControllerGains | None = None,
+        settings: SimulationSettings | None = None,
+    ) -> None:
+        self.robot = robot or AerialManipulator()
+        self.platform = platform or PlatformParameters()
+        self.limits = limits or Limits()
+        self.servo = servo or ServoParameters()
+        self.gains = gains or FlightControllerGains()
+        self.settings = settings or SimulationSettings()
+        step = plant_step_function(
+            self.robot,
+            self.platform,
+            self.servo,
+            self.gains,
+            self.settings.dt,
+            self.settings.substeps,
+        )
+        # Expanded to one SX graph: 30 % faster than the MX integrator graph.
+        self.plant_step = step.expand()
+        self._step = FastFunction(self.plant_step)
+        self._outputs = FastFunction(plant_outputs_function(self.robot))
+
+    # ------------------------------------------------------------------ checks
+    def reachable_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) of end-effector positions reachable level [m]: flight volume plus
+        the arm box, through the mount."""
+        lo = self.robot.R_D_B @ self.limits.arm_lower
+        hi = self.robot.R_D_B @ self.limits.arm_upper
+        arm_lo, arm_hi = np.minimum(lo, hi), np.maximum(lo, hi)
+        return (
+            self.limits.base_lower + self.robot.p_C_B + arm_lo,
+            self.limits.base_upper + self.robot.p_C_B + arm_hi,
+        )
+
+    def check_reachable(self, point: np.ndarray, what: str) -> None:
+        """Raise :class:`UnreachableError` if ``point`` is outside :meth:`reachable_box`."""
+        lo, hi = self.reachable_box()
+        if np.any(point < lo) or np.any(point > hi):
+            raise UnreachableError(
+                point,
+                None,
+                f"the {what} is outside the volume the end-effector can reach within the "
+                f"limits, [{np.array2string(lo, precision=3)}, "
+                f"{np.array2string(hi, precision=3)}] m",
+            )
+
+    def initial_state(self, start: np.ndarray) -> np.ndarray:
+        """Hover with the arm at the centre of its box and the end-effector at ``start``."""
+        arm = 0.5 * (self.limits.arm_lower + self.limits.arm_upper)
+        p_B = start - (self.robot.R_D_B @ arm + self.robot.p_C_B)
+        theta = self.robot.arm.servos_from_joints(self.robot.arm.ik(arm))
+        return hover_state(self.platform, p_B, theta)
+
+    # ------------------------------------------------------------------ run
+    def run(
+        self,
+        controller: Controller,
+        task: Task,
+        start: np.ndarray,
+        duration: float,
+        seed: int = 0,
+        progress: Callable[[float], None] | None = None,
+    ) -> SimulationResult:
+        """Simulate ``controller`` on ``task`` from the end-effector position ``start``.
+
+        Raises:
+            UnreachableError: the start or the target is outside the reachable volume
+                (before the run starts).
+            SimulationDivergedError: the plant state became non-finite.
+        """
+        start = np.asarray(start, dtype=float)
+        target = np.asarray(task.target, dtype=float)
+        self.check_reachable(start, "start")
+        self.check_reachable(target, "target")
+        envelope = Envelope.design(task.rho0, task.rho_inf, task.t_p, task.eps_ratio)
+        s = self.settings
+        rng = np.random.default_rng(seed)
+        n = round(duration / s.dt)
+        x = self.initial_state(start)
+        arm = self.robot.arm
+        noise = s.noise
+        series: dict[str, np.ndarray] = {
+            k: np.full((n, 3), np.nan)
+            for k in ("p_E", "p_B", "e", "rho", "alpha", "pdot_Ed", "p_B_d", "q", "q_d", "delta")
+        }
+        flags = {k: np.zeros(n, dtype=bool) for k in ("fallback", "clamped", "resolved")}
+        solve_time = np.zeros(n)
+        u = np.zeros(NU)
+        u[U_YAW] = s.yaw
+        gust = np.zeros(3)
+        warnings_seen: list[str] = []
+        t_wall = time.perf_counter()
+        # All noise of the run in one draw, in a fixed order: (controller) end-effector,
+        # base, gyroscope, joints; (flight controller) position, velocity, gyroscope.
+        draws = (
+            rng.standard_normal((n, 7, 3))
+            * np.array(
+                [
+                    noise.position,
+                    noise.position,
+                    noise.gyro,
+                    noise.joint,
+                    noise.position,
+                    noise.velocity,
+                    noise.gyro,
+                ]
+            )[None, :, None]
+        )
+        p_E, _, R_B, q, omega = self._outputs(x)
+        for k in range(n):
+            t = k * s.dt
+            d = draws[k]
+            meas = Measurement(t, p_E + d[0], x[X_P] + d[1], R_B, omega + R_B @ d[2], q + d[3])
+            if k == 0:
+                with warnings.catch_warnings(record=True) as caught:
+                    warnings.simplefilter("always")
+                    controller.reset(task, meas)
+                warnings_seen = [str(w.message) for w in caught]
+            cmd: ControlCommand = controller.step(meas)
+            theta_cmd = arm.servos_from_joints(cmd.q_d)
+            gust = s.wind.step(gust, s.dt, rng)
+            u[U_PD] = cmd.p_B_d
+            u[U_VFF] = cmd.v_B_ff
+            u[U_AFF] = cmd.a_B_ff
+            u[U_TH] = theta_cmd
+            u[U_WIND] = np.asarray(s.wind.mean) + gust
+            u[U_NP], u[U_NV], u[U_NW] = d[4], d[5], d[6]
+            x = self._step(x, u)[0]
+            if not np.all(np.isfinite(x)):
+                raise SimulationDivergedError(f"the plant state became non-finite at t = {t:.3f} s")
+            series["p_E"][k] = p_E
+            series["p_B"][k] = meas.p_B
+            series["e"][k] = p_E - target
+            series["alpha"][k] = cmd.extras.get("alpha", np.full(3, np.nan))
+            series["pdot_Ed"][k] = cmd.pdot_Ed
+            series["p_B_d"][k] = cmd.p_B_d
+            series["q"][k] = q
+            series["q_d"][k] = cmd.q_d
+            p_E_prev, pdot_Ed = p_E, cmd.pdot_Ed
+            p_E, _, R_B, q, omega = self._outputs(x)
+            series["delta"][k] = (p_E - p_E_prev) / s.dt - pdot_Ed
+            flags["fallback"][k] = cmd.fallback
+            flags["clamped"][k] = cmd.clamped
+            flags["resolved"][k] = cmd.resolved
+            solve_time[k] = cmd.solve_time
+            if progress is not None and k % 50 == 0:
+                progress(t)
+        wall = time.perf_counter() - t_wall
+        t_grid = np.arange(n) * s.dt
+        series["rho"] = envelope.rho(t_grid)
+        series = {"t": t_grid, **series, **flags, "solve_time": solve_time}
+        metrics = compute_metrics(
+            series["t"],
+            series["e"],
+            series["rho"],
+            np.asarray(task.rho_inf, dtype=float),
+            series["delta"],
+            flags["fallback"],
+            flags["clamped"],
+            flags["resolved"],
+        )
+        return SimulationResult(
+            controller.name, seed, task, series, metrics, n * s.dt, wall, warnings_seen
+        )
+
+
+__all__ = ["SimulationDivergedError", "SimulationResult", "SimulationSettings", "Simulator"]

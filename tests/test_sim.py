@@ -1,0 +1,217 @@
+import json
+
+import numpy as np
+import pytest
+
+from casadi_am import ConfigurationError, PlatformParameters, UnreachableError
+from casadi_am.allocation import ReferenceAllocator
+from casadi_am.controllers import Measurement, PresetController
+from casadi_am.fastfn import FastFunction
+from casadi_am.sim import BUILT_IN, Simulator, load_scenario
+from casadi_am.sim.flight_controller import FlightControllerGains
+from casadi_am.sim.plant import (
+    NU,
+    U_PD,
+    U_TH,
+    X_P,
+    X_V,
+    ServoParameters,
+    hover_state,
+    plant_step_function,
+)
+from casadi_am.sim.runner import default_robot, run_scenario
+
+ROBOT = default_robot()
+PLAT = PlatformParameters()
+STEP = FastFunction(
+    plant_step_function(ROBOT, PLAT, ServoParameters(), FlightControllerGains(), 0.01, 5).expand()
+)
+THETA0 = ROBOT.arm.servos_from_joints(ROBOT.arm.ik(np.array([0.0, 0.0, 0.24])))
+
+
+@pytest.fixture(scope="module")
+def sim():
+    return Simulator(ROBOT)
+
+
+def _hover(p=(0.0, 0.0, -2.4)):
+    x = hover_state(PLAT, np.array(p), THETA0)
+    u = np.zeros(NU)
+    u[U_PD] = p
+    u[U_TH] = THETA0
+    return x, u
+
+
+def test_hover_equilibrium_holds_with_no_command():
+    x, u = _hover()
+    x0 = x.copy()
+    for _ in range(500):
+        x = STEP(x, u)[0]
+    assert np.linalg.norm(x[X_P] - x0[X_P]) < 1e-3
+    assert np.linalg.norm(x[X_V]) < 1e-3
+
+
+def test_flight_controller_step_settles_without_steady_error():
+    x, u = _hover()
+    u[U_PD] = [1.0, 0.0, -2.4]
+    traj = []
+    for _ in range(1500):
+        x = STEP(x, u)[0]
+        traj.append(x[X_P].copy())
+    traj = np.array(traj)
+    assert traj[:, 0].max() < 1.25  # overshoot bounded
+    assert np.max(np.abs(traj[-300:] - [1.0, 0.0, -2.4])) < 0.01  # last 3 s
+
+
+def test_arm_reaction_pushes_the_base_the_other_way():
+    """Swinging the arm's effector towards +x pushes the base towards -x at first."""
+    x, u = _hover()
+    target = ROBOT.arm.servos_from_joints(ROBOT.arm.ik(np.array([0.08, 0.0, 0.24])))
+    u[U_TH] = target
+    xs = [x]
+    for _ in range(15):
+        xs.append(STEP(xs[-1], u)[0])
+    v_x = np.array([s[X_V][0] for s in xs])
+    assert v_x[5] < 0.0 and v_x.min() < -1e-3
+
+
+@pytest.mark.parametrize("name", BUILT_IN)
+def test_experiments_converge_by_the_preset_time(sim, name):
+    """Preset method, Lemma-1 c: convergence by t_p and an error within ||rho_inf|| at the end.
+
+    The envelope itself is not kept at every step in this plant (see test below and the
+    issue notes): the measured ||Delta|| is far above the delta_E of Theorem 1.
+    """
+    sc = load_scenario(name)
+    res = run_scenario(sc, simulator=sim)
+    m = res.metrics
+    assert m.convergence_time_s is not None
+    assert m.convergence_time_s <= sc.t_p + 0.5
+    assert m.final_error_m < np.linalg.norm(sc.rho_inf)
+    assert m.fallbacks == 0
+    assert m.max_delta_norm > 10 * sc.gains.delta_E  # Theorem 1's assumption, measured
+
+
+def test_envelope_holds_on_an_ideal_plant():
+    """When the plant follows the references exactly (Delta ~ 0), the preset method with
+    the allocator's limits keeps |e| < rho at every step of the static-point task."""
+    sc = load_scenario("static-point")
+    al = ReferenceAllocator(ROBOT, dt=0.01, backend="daqp", rotation_compensation=False)
+    ctrl = PresetController(al, sc.gains)
+    arm_c = 0.5 * (al.limits.arm_lower + al.limits.arm_upper)
+    p_B = sc.start - (arm_c + ROBOT.p_C_B)
+    q = ROBOT.arm.ik(arm_c)
+    R, w = np.eye(3), np.zeros(3)
+    task = sc.task()
+    from casadi_am import Envelope
+
+    env = Envelope.design(task.rho0, task.rho_inf, task.t_p)
+    worst = 0.0
+    for k in range(1200):
+        p_E = ROBOT.end_effector(p_B, R, q)
+        meas = Measurement(k * 0.01, p_E, p_B, R, w, q)
+        if k == 0:
+            ctrl.reset(task, meas)
+        cmd = ctrl.step(meas)
+        p_B, q = cmd.p_B_d, cmd.q_d
+        e = ROBOT.end_effector(p_B, R, q) - task.target
+        worst = max(worst, float(np.max(np.abs(e) / env.rho((k + 1) * 0.01))))
+    assert worst < 1.0
+
+
+def test_same_seed_same_run(sim):
+    sc = load_scenario("peg-in-hole")
+    a = run_scenario(sc, seed=3, simulator=sim)
+    b = run_scenario(sc, seed=3, simulator=sim)
+    for key in ("p_E", "p_B", "q", "delta"):
+        np.testing.assert_array_equal(a.series[key], b.series[key])
+    c = run_scenario(sc, seed=4, simulator=sim)
+    assert not np.array_equal(a.series["p_E"], c.series["p_E"])
+
+
+def test_unreachable_target_fails_before_the_run(sim):
+    from dataclasses import replace
+
+    sc = replace(load_scenario("static-point"), target=np.array([0.0, 0.0, 2.0]))
+    with pytest.raises(UnreachableError, match="target"):
+        run_scenario(sc, simulator=sim)
+
+
+def test_paper_c_warns_and_is_reported(sim):
+    res = run_scenario(load_scenario("static-point"), use_paper_c=True, simulator=sim)
+    assert any("breaks Lemma 1" in w for w in res.warnings)
+
+
+def test_scenario_files():
+    for name in BUILT_IN:
+        sc = load_scenario(name)
+        assert sc.duration > sc.t_p + 5.0
+        assert sc.paper_c is not None
+    peg = load_scenario("peg-in-hole")
+    assert peg.rho0[1] == pytest.approx(0.12)  # widened, see the file
+    with pytest.raises(ConfigurationError, match="built-in"):
+        load_scenario("no-such-scenario")
+
+
+def test_user_scenario_file(tmp_path, sim):
+    path = tmp_path / "mine.toml"
+    path.write_text(
+        'name = "mine"\nstart = [0.0, 0.0, -2.1]\ntarget = [0.05, 0.0, -2.0]\nduration = 8.0\n'
+        "[envelope]\nt_p = 3.0\nrho0 = [0.2, 0.2, 0.3]\nrho_inf = [0.02, 0.02, 0.02]\n"
+    )
+    sc = load_scenario(path)
+    assert sc.rotation_compensation is False
+    res = run_scenario(sc, simulator=sim)
+    assert res.metrics.convergence_time_s is not None
+    assert res.metrics.convergence_time_s <= sc.t_p
+    assert res.metrics.final_error_m < 0.01
+    bad = tmp_path / "bad.toml"
+    bad.write_text("start = [0, 0]\nduration = 5.0\n[envelope]\nt_p = 1\n")
+    with pytest.raises(ConfigurationError, match="start"):
+        load_scenario(bad)
+
+
+def test_rotation_compensation_oscillates_in_this_plant(sim):
+    """The finding behind the scenarios' default, kept as a test so that it is re-checked:
+    with the paper's rotation term the static-point run does not converge in 15 s."""
+    sc = load_scenario("static-point")
+    with_term = run_scenario(sc, simulator=sim, rotation_compensation=True).metrics
+    without = run_scenario(sc, simulator=sim).metrics
+    assert without.convergence_time_s is not None
+    assert with_term.mean_error_m > 1.2 * without.mean_error_m
+
+
+def test_simulate_cli_writes_outputs(tmp_path, capsys):
+    from casadi_am.cli import main
+
+    out = tmp_path / "run"
+    assert main(["simulate", "--scenario", "peg-in-hole", "--json", "-", "--out", str(out)]) == 0
+    data = json.loads(capsys.readouterr().out)
+    for key in (
+        "scenario",
+        "method",
+        "seed",
+        "mean_error_m",
+        "convergence_time_s",
+        "terminal_error_m",
+        "envelope_violation_steps",
+        "worst_envelope_ratio",
+        "fallbacks",
+        "max_delta_norm",
+        "sim_time_s",
+        "wall_time_s",
+    ):
+        assert key in data
+    for name in ("timeseries.csv", "trajectory.png", "errors.png", "references.png"):
+        assert (out / name).stat().st_size > 1000
+    header = (out / "timeseries.csv").read_text().splitlines()[0]
+    assert header.startswith("t,p_E_x")
+
+
+def test_demo_writes_summary(tmp_path):
+    from casadi_am.cli import main
+
+    assert main(["demo", "--out", str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["runs"][0]["method"] == "preset"
+    assert summary["runs"][0]["convergence_time_s"] is not None
