@@ -190,6 +190,148 @@ def _build_simulate(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", help="folder for the time series (CSV) and figures")
 
 
+# ------------------------------------------------------------------------------ studies
+def _study_progress(label: str):  # type: ignore[no-untyped-def]
+    from rich.progress import Progress
+
+    bar = Progress(console=console, transient=True)
+    task = bar.add_task(label, total=None)
+
+    def update(done: int, total: int) -> None:
+        bar.update(task, completed=done, total=total)
+
+    return bar, update
+
+
+def run_tune(args: argparse.Namespace) -> int:
+    from .io import write_json
+    from .sim.scenario import load_scenario
+    from .studies.tuning import toml_tables, tune
+
+    bar, update = _study_progress("tuning")
+    with bar:
+        result = tune(load_scenario(args.scenario), args.methods, args.seeds, args.jobs, update)
+    report_console(args).print(toml_tables(result))
+    if args.json:
+        write_json(args.json, result)
+    return 0
+
+
+@command("tune", "choose the baselines' gains by the tuning protocol (studies/tuning.py)")
+def _build_tune(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenario", default="static-point")
+    p.add_argument("--methods", nargs="+", default=["clik", "mpc"])
+    p.add_argument("--seeds", nargs="+", type=int, default=[1000, 1001, 1002])
+    p.add_argument("--jobs", type=int, help="processes (default: the core count)")
+    p.add_argument("--json", help="write the grid and the choice as JSON to PATH, or -")
+
+
+def run_compare(args: argparse.Namespace) -> int:
+    from .io import write_json
+    from .sim.scenario import load_scenario
+    from .studies.compare import compare, plot_comparison
+
+    bar, update = _study_progress("compare")
+    with bar:
+        summary, series = compare(
+            load_scenario(args.scenario), args.runs, args.methods, args.jobs, update
+        )
+    rows = []
+    for m, s in summary["methods"].items():
+        rows.append(
+            {
+                "method": m,
+                "mean_error_m": s["mean_error_m"]["median"],
+                "convergence_time_s": s["convergence_time_s"]["median"],
+                "terminal_error_m": s["terminal_error_m"]["median"],
+                "envelope_violation_steps": f"{s['runs_inside_envelope']}/{s['runs']} inside",
+                "fallbacks": s["fallbacks"],
+                "max_delta_norm": s["max_delta_norm"],
+            }
+        )
+    report_console(args).print(
+        metrics_table(rows, f"{summary['scenario']}: medians of {args.runs} runs")
+    )
+    if args.out:
+        for path in plot_comparison(summary, series, Path(args.out)):
+            console.print(f"wrote {path}")
+    if args.json:
+        write_json(args.json, summary)
+    return 0
+
+
+@command("compare", "the three methods on one scenario, many noisy runs in parallel")
+def _build_compare(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenario", default="static-point")
+    p.add_argument("--runs", type=int, default=21)
+    p.add_argument("--methods", nargs="+", default=["preset", "clik", "mpc"])
+    p.add_argument("--jobs", type=int, help="processes (default: the core count)")
+    p.add_argument("--json", help="write the statistics as JSON to PATH, or -")
+    p.add_argument("--out", help="folder for the figures")
+
+
+def run_sweep_tp(args: argparse.Namespace) -> int:
+    from .io import write_json
+    from .sim.scenario import load_scenario
+    from .studies import paper
+    from .studies.compare import plot_sweep, sweep_tp
+
+    bar, update = _study_progress("t_p sweep")
+    with bar:
+        result = sweep_tp(load_scenario(args.scenario), args.t_p, args.runs, args.jobs, update)
+    table = Table(title=f"terminal error against t_p, {args.runs} runs each")
+    for col in ("t_p [s]", "terminal error [cm]", "sd [cm]", "convergence [s]"):
+        table.add_column(col, justify="right")
+    for t, s in result["t_p"].items():
+        te = s["terminal_error_m"]
+        table.add_row(
+            t,
+            "-" if te["median"] is None else f"{100 * te['median']:.2f}",
+            "-" if te["std"] is None else f"{100 * te['std']:.2f}",
+            str(s["convergence_time_s"]["median"]),
+        )
+    report_console(args).print(table)
+    if args.out:
+        console.print(f"wrote {plot_sweep(result, Path(args.out), paper.TP_SWEEP)}")
+    if args.json:
+        write_json(args.json, result)
+    return 0
+
+
+@command("sweep-tp", "terminal error of the preset method against the preset time")
+def _build_sweep_tp(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenario", default="static-point")
+    p.add_argument("--t-p", nargs="+", type=float, default=[5.0, 10.0, 15.0, 20.0])
+    p.add_argument("--runs", type=int, default=21)
+    p.add_argument("--jobs", type=int, help="processes (default: the core count)")
+    p.add_argument("--json", help="write the statistics as JSON to PATH, or -")
+    p.add_argument("--out", help="folder for the figure")
+
+
+def run_reproduce(args: argparse.Namespace) -> int:
+    from .studies.reproduce import reproduce
+
+    bar, update = _study_progress("reproduce")
+    with bar:
+        result = reproduce(
+            Path(args.out),
+            args.runs,
+            args.peg_trials,
+            args.jobs,
+            lambda name, d, n: (bar.update(bar.task_ids[0], description=name), update(d, n)),
+        )
+    out.print(f"wrote {Path(args.out) / 'report.md'} in {result['wall_time_s']:.0f} s")
+    return 0
+
+
+@command("reproduce", "the paper's Section V as a Markdown report with figures")
+def _build_reproduce(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", required=True, help="folder for report.md, JSON and figures")
+    p.add_argument("--runs", type=int, default=21, help="runs per method and per t_p")
+    p.add_argument("--peg-trials", type=int, default=16)
+    p.add_argument("--jobs", type=int, help="processes (default: the core count)")
+
+
 # ------------------------------------------------------------------------------ demo
 def run_demo(args: argparse.Namespace) -> int:
     from .demo import run_demo as demo

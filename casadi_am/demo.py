@@ -1,7 +1,8 @@
 """``casadi-am demo``: the main job, as a library function.
 
-Runs the paper's static-point experiment (Example 1) in the closed-loop simulator, prints
-the metrics, and writes the figures, the time series and ``summary.json`` to ``out``.
+Runs the paper's static-point experiment (Example 1) with the three methods (the preset
+method and the two baselines) in the closed-loop simulator, prints the metrics side by side,
+and writes each method's figures and time series and one ``summary.json`` to ``out``.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from .sim.runner import default_robot, run_scenario
 from .sim.scenario import load_scenario
 from .sim.simulator import Simulator
 
-DEMO_METHODS = ("preset",)
+DEMO_METHODS = ("preset", "clik", "mpc")
 
 
 def run_demo(out: Path, console: Console | None = None, seed: int = 0) -> int:

@@ -213,5 +213,6 @@ def test_demo_writes_summary(tmp_path):
 
     assert main(["demo", "--out", str(tmp_path)]) == 0
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["runs"][0]["method"] == "preset"
-    assert summary["runs"][0]["convergence_time_s"] is not None
+    assert [r["method"] for r in summary["runs"]] == ["preset", "clik", "mpc"]
+    assert all(r["convergence_time_s"] is not None for r in summary["runs"])
+    assert (tmp_path / "mpc_errors.png").exists()

@@ -187,6 +187,14 @@ class ReferenceAllocator:
         qp = self.build_qp(R_B, omega, q, pdot_Ed)
         sdot, sol, fallback = self.solve(qp)
         assert qp.resolved is not None
+        return self.apply(sdot, sol, fallback, qp.resolved)
+
+    def apply(
+        self, sdot: np.ndarray, sol: Solution, fallback: bool, resolved: np.ndarray
+    ) -> AllocationStep:
+        """Integrate a command ``sdot`` (6,) [m/s] into the references and convert the arm
+        reference to joint angles; used by :meth:`step` and by controllers that compute
+        ``sdot`` themselves (the MPC)."""
         self.s_d = self.s_d + self.dt * sdot
         self.sdot_prev = sdot
         lo, hi = self.limits.arm_lower, self.limits.arm_upper
@@ -196,9 +204,9 @@ class ReferenceAllocator:
         self.steps += 1
         self.fallbacks += int(fallback)
         self.clamps += int(clamped)
-        self.resolutions += int(np.any(qp.resolved))
+        self.resolutions += int(np.any(resolved))
         return AllocationStep(
-            self.s_d[:3].copy(), arm_ref, q_d, sdot, sol, fallback, clamped, qp.resolved
+            self.s_d[:3].copy(), arm_ref, q_d, sdot, sol, fallback, clamped, resolved
         )
 
 

@@ -6,7 +6,7 @@ from abc import abstractmethod
 
 import numpy as np
 
-from ..allocation.allocator import ReferenceAllocator
+from ..allocation.allocator import AllocationStep, ReferenceAllocator
 from .base import ControlCommand, Controller, Measurement, Task
 
 
@@ -44,18 +44,30 @@ class AllocatedController(Controller):
         pdot_Ed, extras = self._velocity(meas)
         prev = self.allocator.sdot_prev[:3].copy()
         st = self.allocator.step(meas.R_B, meas.omega, meas.q, pdot_Ed)
-        return ControlCommand(
-            st.p_B_d,
-            st.sdot[:3].copy(),
-            (st.sdot[:3] - prev) / self.dt,
-            st.q_d,
-            pdot_Ed,
-            st.fallback,
-            st.clamped,
-            bool(np.any(st.resolved)),
-            st.solution.solve_time,
-            extras,
-        )
+        return command_from_step(st, prev, self.dt, pdot_Ed, extras)
 
 
-__all__ = ["AllocatedController"]
+def command_from_step(
+    st: AllocationStep,
+    prev_base_velocity: np.ndarray,
+    dt: float,
+    pdot_Ed: np.ndarray,
+    extras: dict[str, np.ndarray],
+) -> ControlCommand:
+    """The command of an allocation step: references, velocity and acceleration
+    feed-forward for the base (the latter from the change of the base command over ``dt``)."""
+    return ControlCommand(
+        st.p_B_d,
+        st.sdot[:3].copy(),
+        (st.sdot[:3] - prev_base_velocity) / dt,
+        st.q_d,
+        pdot_Ed,
+        st.fallback,
+        st.clamped,
+        bool(np.any(st.resolved)),
+        st.solution.solve_time,
+        extras,
+    )
+
+
+__all__ = ["AllocatedController", "command_from_step"]

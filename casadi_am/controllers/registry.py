@@ -9,12 +9,30 @@ from ..allocation.allocator import ReferenceAllocator
 from ..exceptions import ConfigurationError
 from ..tracking.gains import TrackingGains
 from .base import Controller
+from .clik import ClikController
+from .mpc import MpcController, MpcSettings
 from .preset import PresetController
 
 ControllerFactory = Callable[[ReferenceAllocator, TrackingGains, dict[str, Any]], Controller]
 
+
+def _clik(allocator: ReferenceAllocator, _gains: TrackingGains, opts: dict[str, Any]) -> Controller:
+    return ClikController(allocator, Kp=opts.get("Kp", 1.0), Kd=opts.get("Kd", 0.0))
+
+
+def _mpc(allocator: ReferenceAllocator, _gains: TrackingGains, opts: dict[str, Any]) -> Controller:
+    settings = MpcSettings(
+        horizon=int(opts.get("horizon", MpcSettings.horizon)),
+        tracking_weight=float(opts.get("tracking_weight", MpcSettings.tracking_weight)),
+        backend=str(opts.get("backend", MpcSettings.backend)),
+    )
+    return MpcController(allocator, settings)
+
+
 _FACTORIES: dict[str, ControllerFactory] = {
     "preset": lambda allocator, gains, _opts: PresetController(allocator, gains),
+    "clik": _clik,
+    "mpc": _mpc,
 }
 
 

@@ -1,0 +1,59 @@
+"""CLIK baseline: ``pdot_E,d = pdot_O - K_p e (- K_d edot)``, fed to the same QP allocation
+(the paper's comparison method, after Baizid et al. 2017)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..allocation.allocator import ReferenceAllocator
+from ..exceptions import ConfigurationError
+from .allocated import AllocatedController
+from .base import Measurement, Task
+
+
+class ClikController(AllocatedController):
+    """Closed-loop inverse kinematics with the QP allocation.
+
+    Args:
+        allocator: the reference allocator.
+        Kp: proportional gain [1/s] (scalar or per axis).
+        Kd: derivative gain [dimensionless]; the error rate is a first-order filtered
+            difference of the measured error (time constant ``rate_filter`` [s]).
+        rate_filter: [s].
+    """
+
+    name = "clik"
+
+    def __init__(
+        self,
+        allocator: ReferenceAllocator,
+        Kp: float | np.ndarray = 1.0,
+        Kd: float | np.ndarray = 0.0,
+        rate_filter: float = 0.05,
+    ) -> None:
+        super().__init__(allocator)
+        self.Kp = np.broadcast_to(np.asarray(Kp, dtype=float), (3,)).copy()
+        self.Kd = np.broadcast_to(np.asarray(Kd, dtype=float), (3,)).copy()
+        if np.any(self.Kp <= 0) or np.any(self.Kd < 0) or rate_filter <= 0:
+            raise ConfigurationError(
+                f"CLIK gains Kp = {self.Kp}, Kd = {self.Kd}, rate_filter = {rate_filter}: "
+                "Kp must be positive, Kd and the filter non-negative and positive"
+            )
+        self.rate_filter = float(rate_filter)
+        self._e_prev = np.zeros(3)
+        self._edot = np.zeros(3)
+
+    def _reset_law(self, task: Task, meas: Measurement) -> None:
+        self._e_prev = meas.p_E - task.target
+        self._edot = np.zeros(3)
+
+    def _velocity(self, meas: Measurement) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        assert self.task is not None
+        e = meas.p_E - self.task.target
+        a = self.dt / (self.rate_filter + self.dt)
+        self._edot = (1 - a) * self._edot + a * (e - self._e_prev) / self.dt
+        self._e_prev = e
+        return self.task.target_velocity - self.Kp * e - self.Kd * self._edot, {}
+
+
+__all__ = ["ClikController"]

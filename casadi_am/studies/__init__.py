@@ -1,0 +1,1 @@
+"""Studies over many closed-loop runs: tuning, comparison, preset-time sweep, reproduction."""

@@ -1,0 +1,134 @@
+"""``casadi-am compare`` and ``sweep-tp``: the paper's comparison and preset-time sweep."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from ..io import save_figure
+from ..sim.scenario import Scenario
+from .parallel import RunSpec, run_many, statistics
+
+METHODS = ("preset", "clik", "mpc")
+METRICS = ("mean_error_m", "convergence_time_s", "terminal_error_m")
+
+
+def summarise(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Statistics of a group of runs (median, std, count per metric; envelope and QP facts)."""
+    out: dict[str, Any] = {m: statistics([r[m] for r in runs]) for m in METRICS}
+    out["runs"] = len(runs)
+    out["runs_inside_envelope"] = sum(r["envelope_violation_steps"] == 0 for r in runs)
+    out["runs_converged"] = sum(r["convergence_time_s"] is not None for r in runs)
+    out["worst_envelope_ratio"] = max(r["worst_envelope_ratio"] for r in runs)
+    out["fallbacks"] = sum(r["fallbacks"] for r in runs)
+    out["qp_solve_us_median"] = float(np.median([r["qp_solve_us_median"] for r in runs]))
+    out["max_delta_norm"] = float(np.median([r["max_delta_norm"] for r in runs]))
+    return out
+
+
+def compare(
+    scenario: Scenario,
+    runs: int = 21,
+    methods: Sequence[str] = METHODS,
+    jobs: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Every method on ``scenario`` with seeds ``0 .. runs-1``.
+
+    Returns ``(summary, series)``: the JSON-ready summary and, per method, the time series
+    of seed 0 for figures.
+    """
+    specs = [RunSpec(scenario, m, s, keep_series=(s == 0)) for m in methods for s in range(runs)]
+    results = run_many(specs, jobs, progress)
+    summary: dict[str, Any] = {"scenario": scenario.name, "runs": runs, "methods": {}}
+    series: dict[str, Any] = {}
+    for i, m in enumerate(methods):
+        group = results[i * runs : (i + 1) * runs]
+        summary["methods"][m] = summarise(group)
+        series[m] = group[0]["series"]
+    return summary, series
+
+
+def sweep_tp(
+    scenario: Scenario,
+    t_ps: Sequence[float],
+    runs: int = 21,
+    jobs: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> dict[str, Any]:
+    """The preset method on ``scenario`` for each preset time, seeds ``0 .. runs-1``."""
+    specs = [RunSpec(scenario, "preset", s, t_p=float(t)) for t in t_ps for s in range(runs)]
+    results = run_many(specs, jobs, progress)
+    out: dict[str, Any] = {"scenario": scenario.name, "runs": runs, "t_p": {}}
+    for i, t in enumerate(t_ps):
+        out["t_p"][str(float(t))] = summarise(results[i * runs : (i + 1) * runs])
+    return out
+
+
+def plot_comparison(summary: dict[str, Any], series: dict[str, Any], out: Path) -> list[Path]:
+    """As the paper's Fig. 3 (b) and (c): ``||e||`` over time per method (seed 0), and the
+    statistics of mean error and convergence time."""
+    paths = []
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    for m, s in series.items():
+        ax.semilogy(s["t"], np.linalg.norm(s["e"], axis=1), label=m)
+    rho_inf = float(np.linalg.norm(next(iter(series.values()))["rho"][-1]))
+    ax.axhline(rho_inf, color="k", ls=":", lw=0.8, label=r"$\|\rho_\infty\|$")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(r"$\|e\|$ [m]")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    ax.set_title(f"{summary['scenario']}: tracking error (seed 0)")
+    fig.tight_layout()
+    paths.append(save_figure(fig, out / "compare_error.png"))
+    plt.close(fig)
+    fig, axes = plt.subplots(1, 2, figsize=(8, 3.4))
+    names = list(summary["methods"])
+    for ax, key, label in zip(
+        axes,
+        ("mean_error_m", "convergence_time_s"),
+        ("median mean error [m]", "median convergence time [s]"),
+        strict=True,
+    ):
+        med = [summary["methods"][m][key]["median"] or np.nan for m in names]
+        sd = [summary["methods"][m][key]["std"] or 0.0 for m in names]
+        ax.bar(names, med, yerr=sd, color=["C0", "C1", "C2"][: len(names)], capsize=4)
+        ax.set_title(label, fontsize=9)
+        ax.grid(alpha=0.3, axis="y")
+    fig.suptitle(f"{summary['scenario']}, {summary['runs']} runs per method", fontsize=10)
+    fig.tight_layout()
+    paths.append(save_figure(fig, out / "compare_statistics.png"))
+    plt.close(fig)
+    return paths
+
+
+def plot_sweep(result: dict[str, Any], out: Path, paper: dict[float, float]) -> Path:
+    """Terminal tracking error against preset time (as the paper's Fig. 3 (d))."""
+    t_ps = [float(t) for t in result["t_p"]]
+    med = [result["t_p"][str(t)]["terminal_error_m"]["median"] or np.nan for t in t_ps]
+    sd = [result["t_p"][str(t)]["terminal_error_m"]["std"] or 0.0 for t in t_ps]
+    fig, ax = plt.subplots(figsize=(5, 3.4))
+    ax.errorbar(
+        t_ps,
+        np.array(med) * 100,
+        yerr=np.array(sd) * 100,
+        marker="o",
+        capsize=4,
+        label="this simulator",
+    )
+    ax.plot(list(paper), [v * 100 for v in paper.values()], "ks--", label="paper (Gazebo)")
+    ax.set_xlabel("preset time t_p [s]")
+    ax.set_ylabel("terminal error [cm]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = save_figure(fig, out / "sweep_tp.png")
+    plt.close(fig)
+    return path
+
+
+__all__ = ["METHODS", "compare", "plot_comparison", "plot_sweep", "summarise", "sweep_tp"]

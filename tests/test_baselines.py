@@ -1,0 +1,171 @@
+import json
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from casadi_am.allocation import ReferenceAllocator
+from casadi_am.controllers import Measurement, Task
+from casadi_am.controllers.clik import ClikController
+from casadi_am.controllers.mpc import MpcController, MpcSettings
+from casadi_am.controllers.registry import available_methods, make_controller
+from casadi_am.exceptions import ConfigurationError
+from casadi_am.sim import Simulator, load_scenario
+from casadi_am.sim.runner import default_robot, run_scenario
+from casadi_am.studies.parallel import RunSpec, run_many
+
+ROBOT = default_robot()
+
+
+@pytest.fixture(scope="module")
+def sim():
+    return Simulator(ROBOT)
+
+
+@pytest.mark.parametrize("method", ["clik", "mpc"])
+def test_baselines_converge_on_static_point(sim, method):
+    m = run_scenario(load_scenario("static-point"), method, simulator=sim).metrics
+    assert m.convergence_time_s is not None
+    assert m.final_error_m < 0.0346
+    assert m.fallbacks == 0
+
+
+def _state():
+    R = Rotation.from_rotvec([0.08, -0.05, 0.2]).as_matrix()
+    p_B = np.array([0.0, 0.0, -2.4])
+    q = ROBOT.arm.ik(np.array([0.01, 0.02, 0.23]))
+    return R, p_B, q, ROBOT.end_effector(p_B, R, q)
+
+
+def test_mpc_with_one_step_equals_allocator_with_clik():
+    """N = 1, q = 1/dt^2, the allocator's W: the MPC's QP is the allocator's QP fed by CLIK
+    with K_p = 1/dt, so their first moves agree."""
+    R, p_B, q, p_E = _state()
+    task = Task(p_E + np.array([0.03, -0.02, 0.01]), 5.0, np.ones(3), np.full(3, 0.02))
+    meas = Measurement(0.0, p_E, p_B, R, np.zeros(3), q)
+    dt = 0.01
+    a_mpc = ReferenceAllocator(ROBOT, dt=dt, backend="quadprog", rotation_compensation=False)
+    mpc = MpcController(
+        a_mpc, MpcSettings(horizon=1, tracking_weight=1 / dt**2, backend="quadprog")
+    )
+    mpc.reset(task, meas)
+    qp_mpc, _ = mpc.build_qp(meas)
+    a_clik = ReferenceAllocator(ROBOT, dt=dt, backend="quadprog", rotation_compensation=False)
+    clik = ClikController(a_clik, Kp=1 / dt)
+    clik.reset(task, meas)
+    qp_alloc = a_clik.build_qp(R, np.zeros(3), q, -(p_E - task.target) / dt)
+    np.testing.assert_allclose(qp_mpc.H, qp_alloc.H, atol=1e-12)
+    np.testing.assert_allclose(qp_mpc.g, qp_alloc.g, atol=1e-12)
+    c_mpc = mpc.step(meas)
+    c_clik = clik.step(meas)
+    np.testing.assert_allclose(a_mpc.sdot_prev, a_clik.sdot_prev, atol=1e-9)
+    np.testing.assert_allclose(c_mpc.p_B_d, c_clik.p_B_d, atol=1e-11)
+
+
+def test_mpc_respects_every_hard_limit_at_every_step():
+    """Closed loop on an ideal plant with large, changing targets: position, velocity and
+    acceleration limits hold at every step (acceleration where no bound was relaxed)."""
+    R, p_B, q, p_E = _state()
+    al = ReferenceAllocator(ROBOT, dt=0.01, rotation_compensation=False)
+    lim = al.limits
+    mpc = MpcController(al, MpcSettings(horizon=10, tracking_weight=0.3))
+    task = Task(p_E + np.array([3.0, -2.0, 1.5]), 5.0, np.full(3, 4.0), np.full(3, 0.02))
+    mpc.reset(task, Measurement(0.0, p_E, p_B, R, np.zeros(3), q))
+    prev = np.zeros(6)
+    for k in range(600):
+        p_E = ROBOT.end_effector(
+            al.s_d[:3], R, ROBOT.arm.ik(np.clip(al.s_d[3:], lim.arm_lower, lim.arm_upper))
+        )
+        meas = Measurement(k * 0.01, p_E, al.s_d[:3], R, np.zeros(3), ROBOT.arm.ik(al.s_d[3:]))
+        _, relaxed = mpc.build_qp(meas)
+        cmd = mpc.step(meas)
+        sdot = al.sdot_prev
+        assert lim.contains(al.s_d, tol=1e-9) or np.any(relaxed)
+        assert np.all(np.abs(sdot) <= lim.v_max + 1e-9)
+        ok = ~relaxed
+        assert np.all((np.abs(sdot - prev) <= lim.a_max * 0.01 + 1e-9)[ok])
+        assert not cmd.fallback
+        prev = sdot.copy()
+    assert np.max(np.abs(al.s_d[3:] - 0.5 * (lim.arm_lower + lim.arm_upper))) <= 0.081
+
+
+def test_methods_by_name():
+    assert available_methods() == ["preset", "clik", "mpc"]
+    al = ReferenceAllocator(ROBOT)
+    from casadi_am import TrackingGains
+
+    assert make_controller("clik", al, TrackingGains(), {"Kp": 1.5}).Kp[0] == 1.5
+    with pytest.raises(ConfigurationError, match="available methods"):
+        make_controller("pid", al, TrackingGains())
+
+
+def test_parallel_runs_equal_serial_runs():
+    sc = load_scenario("peg-in-hole")
+    specs = [RunSpec(sc, m, s) for m in ("preset", "clik") for s in (0, 1)]
+    serial = run_many(specs, jobs=1)
+    parallel = run_many(specs, jobs=2)
+    for a, b in zip(serial, parallel, strict=True):
+        for key in ("mean_error_m", "convergence_time_s", "terminal_error_m", "max_delta_norm"):
+            assert a[key] == b[key]
+
+
+def test_compare_cli_writes_json_and_figures(tmp_path):
+    from casadi_am.cli import main
+
+    out = tmp_path / "cmp"
+    js = tmp_path / "cmp.json"
+    assert (
+        main(
+            [
+                "compare",
+                "--scenario",
+                "peg-in-hole",
+                "--runs",
+                "2",
+                "--jobs",
+                "2",
+                "--json",
+                str(js),
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    data = json.loads(js.read_text())
+    assert set(data["methods"]) == {"preset", "clik", "mpc"}
+    for m in data["methods"].values():
+        assert set(m["mean_error_m"]) == {"median", "std", "n"}
+        assert m["convergence_time_s"]["n"] <= 2
+        assert 0 <= m["runs_inside_envelope"] <= 2
+    assert (out / "compare_error.png").stat().st_size > 5000
+    assert (out / "compare_statistics.png").stat().st_size > 5000
+
+
+def test_sweep_tp_cli(tmp_path, capsys):
+    from casadi_am.cli import main
+
+    assert (
+        main(
+            [
+                "sweep-tp",
+                "--scenario",
+                "peg-in-hole",
+                "--t-p",
+                "3",
+                "6",
+                "--runs",
+                "1",
+                "--jobs",
+                "2",
+                "--json",
+                "-",
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 0
+    )
+    data = json.loads(capsys.readouterr().out)
+    assert set(data["t_p"]) == {"3.0", "6.0"}
+    assert (tmp_path / "sweep_tp.png").exists()
