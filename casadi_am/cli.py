@@ -312,14 +312,13 @@ def run_reproduce(args: argparse.Namespace) -> int:
     from .studies.reproduce import reproduce
 
     bar, update = _study_progress("reproduce")
+
+    def progress(name: str, done: int, total: int) -> None:
+        bar.update(bar.task_ids[0], description=name)
+        update(done, total)
+
     with bar:
-        result = reproduce(
-            Path(args.out),
-            args.runs,
-            args.peg_trials,
-            args.jobs,
-            lambda name, d, n: (bar.update(bar.task_ids[0], description=name), update(d, n)),
-        )
+        result = reproduce(Path(args.out), args.runs, args.peg_trials, args.jobs, progress)
     out.print(f"wrote {Path(args.out) / 'report.md'} in {result['wall_time_s']:.0f} s")
     return 0
 
