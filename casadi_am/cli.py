@@ -331,6 +331,64 @@ def _build_reproduce(p: argparse.ArgumentParser) -> None:
     p.add_argument("--jobs", type=int, help="processes (default: the core count)")
 
 
+# ------------------------------------------------------------------------------ codegen
+def run_codegen(args: argparse.Namespace) -> int:
+    from .codegen import CodegenOptions, build, check, generate
+    from .io import write_json
+
+    opts = CodegenOptions(
+        target=args.target, solver=args.solver, prefix=args.prefix, use_float=args.float
+    )
+    gen = generate(args.out, opts, force=args.force)
+    console.print(f"wrote {gen.folder} ({opts.name}.c/.h, Makefile, CMakeLists.txt, README.md)")
+    result: dict[str, object] = {"folder": str(gen.folder), **gen.stamp}
+    if args.compile or args.check:
+        build(gen)
+        console.print(f"compiled {gen.library.name}, cam_example, cam_bench, cam_check")
+    if args.check:
+        report = check(gen)
+        result.update(report.as_dict())
+        table = Table(title=f"{opts.name} ({opts.solver}) against the model")
+        table.add_column("check")
+        table.add_column("result", justify="right")
+        table.add_row(
+            f"max |C - model|, {report.random_inputs} random inputs", f"{report.max_abs_diff:.2e}"
+        )
+        for sc, v in report.max_abs_diff_closed_loop.items():
+            table.add_row(f"max |C - model|, closed loop {sc}", f"{v:.2e}")
+        table.add_row(
+            "C step median / p99 [us]",
+            f"{report.c_step_us_median:.2f} / {report.c_step_us_p99:.2f}",
+        )
+        table.add_row("Python step median [us]", f"{report.python_step_us_median:.1f}")
+        table.add_row("heap allocations in the loop", str(report.mallocs_in_loop))
+        table.add_row("ASan + UBSan / valgrind", f"{report.sanitizers} / {report.valgrind}")
+        table.add_row(
+            f"passed (tolerance {report.tolerance:.0e}, no allocation)", str(report.passed)
+        )
+        report_console(args).print(table)
+    if args.json:
+        write_json(args.json, result)
+    return 0 if not args.check or result.get("passed") else 4
+
+
+@command("codegen", "generate C for the allocator or the whole controller step")
+def _build_codegen(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", required=True, help="output folder (must be empty unless --force)")
+    p.add_argument("--target", choices=["allocator", "controller"], default="allocator")
+    p.add_argument("--solver", choices=["qrqp", "osqp", "daqp"], default="qrqp")
+    p.add_argument("--prefix", default="cam", help="prefix of the C function names")
+    p.add_argument("--float", action="store_true", help="single precision")
+    p.add_argument("--compile", action="store_true", help="build with make")
+    p.add_argument(
+        "--check",
+        action="store_true",
+        help="build, compare with the model, benchmark, sanitizers, valgrind",
+    )
+    p.add_argument("--force", action="store_true", help="overwrite the generator's files")
+    p.add_argument("--json", help="write the stamp and the check as JSON to PATH, or -")
+
+
 # ------------------------------------------------------------------------------ demo
 def run_demo(args: argparse.Namespace) -> int:
     from .demo import run_demo as demo

@@ -38,6 +38,9 @@ DECLARED = [
     "casadi-daqp",
     "casadi-highs",
     "casadi-qpoases",
+    "c-qrqp",
+    "c-osqp",
+    "c-daqp",
 ]
 PROBLEMS = allocation_problems(48, seed=1)
 REFERENCE = [solve_qp(qp, "quadprog", settings=SolverSettings(1e-12)).x for _, qp in PROBLEMS]
@@ -77,7 +80,7 @@ def test_general_qp_with_rows(name):
     )
     ref = solve_qp(qp, "quadprog").x
     sol = make_backend(name).solve(qp)
-    if name == "casadi-qrqp":
+    if name in ("casadi-qrqp", "c-qrqp"):
         # CasADi 3.8's qrqp stops at an infeasible point here while reporting success; the
         # backend layer must catch it and say so.
         assert not sol.found
@@ -94,6 +97,7 @@ def test_capabilities_declared():
         assert isinstance(caps.warm_start, bool)
     assert backend_class("osqp").capabilities.persistent
     assert backend_class("casadi-qrqp").capabilities.codegen
+    assert backend_class("c-daqp").capabilities.codegen
 
 
 def test_unknown_backend_lists_available():

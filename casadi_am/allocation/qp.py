@@ -11,6 +11,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from ..model._trig import Expr
 from ..model.chain import AerialManipulator
 from ..model.rotations import skew
 from .box import velocity_box_expr
@@ -26,14 +27,14 @@ def allocation_qp_expr(
     limits: Limits,
     weights: AllocationWeights,
     dt: float,
-    R_B: ca.SX,
-    omega: ca.SX,
-    q: ca.SX,
-    s: ca.SX,
-    sdot_prev: ca.SX,
-    pdot_Ed: ca.SX,
+    R_B: Expr,
+    omega: Expr,
+    q: Expr,
+    s: Expr,
+    sdot_prev: Expr,
+    pdot_Ed: Expr,
     rotation_compensation: bool = True,
-) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, ca.SX]:
+) -> tuple[Expr, Expr, Expr, Expr, Expr]:
     """Symbolic ``(H, g, lb, ub, resolved)``; shared by the Function and the C generator.
 
     With ``rotation_compensation=False`` the term ``[R_B p_E^B]_x omega`` is left out of

@@ -13,6 +13,7 @@ from .base import Backend, QPProblem, Solution
 from .casadi_conic import CASADI_PLUGINS, CasadiConicBackend
 from .clarabel_backend import ClarabelBackend
 from .daqp_backend import DaqpBackend
+from .generated import GENERATED, GeneratedBackend, compiler_available
 from .highs_backend import HighsBackend
 from .osqp_backend import OsqpBackend
 from .piqp_backend import PiqpBackend
@@ -38,6 +39,7 @@ _BUILT_IN: tuple[type[Backend], ...] = (
     QuadprogBackend,
     HighsBackend,
     *CASADI_PLUGINS.values(),
+    *GENERATED.values(),
 )
 for _cls in _BUILT_IN:
     register(_cls)
@@ -53,6 +55,8 @@ def _installed(name: str) -> bool:
     cls = _REGISTRY[name]
     if issubclass(cls, CasadiConicBackend):
         return bool(ca.has_conic(cls.plugin))
+    if issubclass(cls, GeneratedBackend):
+        return compiler_available(cls.solver)
     return importlib.util.find_spec(cls.package) is not None
 
 
@@ -73,6 +77,8 @@ def backend_class(name: str) -> type[Backend]:
     except KeyError:
         raise UnknownBackendError(name, available_backends()) from None
     if not _installed(name):
+        if issubclass(cls, GeneratedBackend):
+            raise BackendNotInstalledError(name, "gcc (a C compiler)", cls.extra)
         raise BackendNotInstalledError(name, cls.package, cls.extra)
     return cls
 

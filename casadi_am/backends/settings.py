@@ -46,6 +46,8 @@ class SolverSettings:
 
 def solver_options(solver: str, s: SolverSettings) -> dict[str, Any]:
     """The options that realise ``s`` for ``solver`` (a registry or CasADi plugin name)."""
+    if solver.startswith("c-"):  # generated C: the CasADi plugin it was generated from
+        return solver_options("casadi-" + solver[2:], s)
     tol = s.tolerance
     if solver == "osqp":  # OSQP >= 1.0, native API
         return {

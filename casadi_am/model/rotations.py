@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import casadi as ca
 
+from ._trig import Expr
 
-def skew(v: ca.SX) -> ca.SX:
+
+def skew(v: Expr) -> Expr:
     """The cross-product matrix ``[v]_x`` of a (3,) expression, so ``[v]_x w = v x w``."""
     return ca.vertcat(
         ca.horzcat(0, -v[2], v[1]),
@@ -14,7 +16,7 @@ def skew(v: ca.SX) -> ca.SX:
     )
 
 
-def quat_to_rotation(quat: ca.SX) -> ca.SX:
+def quat_to_rotation(quat: Expr) -> Expr:
     """Rotation matrix (body to inertial) of a unit quaternion ``[w, x, y, z]``."""
     w, x, y, z = quat[0], quat[1], quat[2], quat[3]
     return ca.vertcat(

@@ -1,0 +1,16 @@
+"""C code generation for the allocator and the whole controller step."""
+
+from .build import CheckReport, build, check, load
+from .generate import CodegenError, CodegenOptions, GeneratedCode, OutputNotEmptyError, generate
+
+__all__ = [
+    "CheckReport",
+    "CodegenError",
+    "CodegenOptions",
+    "GeneratedCode",
+    "OutputNotEmptyError",
+    "build",
+    "check",
+    "generate",
+    "load",
+]
