@@ -444,6 +444,74 @@ def _build_bench_step(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", help="write the result as JSON to PATH, or - for stdout")
 
 
+# ------------------------------------------------------------------------------ bench-qp
+def run_bench_qp(args: argparse.Namespace) -> int:
+    from rich.progress import Progress
+
+    from .bench import problems as problem_sets
+    from .bench.qp import bench_qp, markdown, plot
+    from .io import write_json, write_text
+
+    with Progress(console=console, transient=True) as bar:
+        task = bar.add_task("problem set", total=None)
+        step = lambda msg: bar.update(task, description=msg)  # noqa: E731
+        if args.problems == "allocation":
+            ps = problem_sets.allocation_problems(progress=step)
+        else:
+            ps = problem_sets.mpc_problems(progress=step)
+        if args.export:
+            problem_sets.export(ps, args.export)
+            console.print(f"exported {len(ps.problems)} problems to {args.export}")
+        names = args.backends or None
+        result = bench_qp(ps, names, args.preset, tick=lambda n: bar.update(task, description=n))
+    rows = sorted(
+        result["backends"].items(),
+        key=lambda kv: (-kv[1]["success_rate"], kv[1]["shifted_geomean_us"]),
+    )
+    table = Table(title=f"{result['count']} {args.problems} QPs, preset {args.preset}")
+    for col in (
+        "backend",
+        "success",
+        "shgeom [us]",
+        "median [us]",
+        "p99 [us]",
+        "max error",
+        "warm/cold [us]",
+    ):
+        table.add_column(col, justify="left" if col == "backend" else "right")
+    for name, r in rows:
+        ws = r["warm_start"]
+        table.add_row(
+            name,
+            f"{100 * r['success_rate']:.1f}%",
+            f"{r['shifted_geomean_us']:.1f}",
+            f"{r['median_us']:.1f}",
+            f"{r['p99_us']:.1f}",
+            "-" if r["max_error"] is None else f"{r['max_error']:.1e}",
+            "-" if ws is None else f"{ws['warm_median_us']:.0f}/{ws['cold_median_us']:.0f}",
+        )
+    report_console(args).print(table)
+    if args.out:
+        out_dir = Path(args.out)
+        write_text(out_dir / f"bench_qp_{args.problems}_{args.preset}.md", markdown(result))
+        console.print(
+            f"wrote {plot(result, out_dir / f'bench_qp_{args.problems}_{args.preset}.png')}"
+        )
+    if args.json:
+        write_json(args.json, result)
+    return 0
+
+
+@command("bench-qp", "compare QP backends on this controller's problems (qpbenchmark protocol)")
+def _build_bench_qp(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--backends", nargs="+", help="backend names (default: all available)")
+    p.add_argument("--preset", choices=["low", "mid", "high"], default="mid")
+    p.add_argument("--problems", choices=["allocation", "mpc"], default="allocation")
+    p.add_argument("--json", help="write the results as JSON to PATH, or -")
+    p.add_argument("--out", help="folder for the Markdown report and the figure")
+    p.add_argument("--export", help="write the problem set with references to PATH (.npz)")
+
+
 # ------------------------------------------------------------------------------ main
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every registered subcommand."""

@@ -8,8 +8,12 @@ upper bound and ``z_i < 0`` at its lower bound (likewise ``y`` for the rows of `
 
 from __future__ import annotations
 
+import os
+import sys
 import time
 from abc import ABC, abstractmethod
+from collections.abc import Iterator
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass, field
 from typing import ClassVar
 
@@ -95,6 +99,27 @@ class Solution:
 FEASIBILITY_FACTOR = 100.0
 
 
+@contextmanager
+def c_stdout_silenced() -> Iterator[None]:
+    """Silence C-level stdout for the duration of a solve.
+
+    OSQP 1.x (native, and the copy CasADi bundles) prints "Polishing not needed - no active
+    set detected" on every such solve even with ``verbose`` off (osqp/osqp issue 785, open);
+    a loop at 100 Hz would fill the terminal. Costs a few microseconds (two ``dup2`` calls),
+    so only the backends that need it use it.
+    """
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 1)
+    os.close(devnull)
+    try:
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
 def primal_violation(problem: QPProblem, x: np.ndarray) -> float:
     """Largest violation of a bound or a row of ``problem`` at ``x`` (0 when feasible)."""
     viol = float(max(np.max(problem.lb - x), np.max(x - problem.ub), 0.0))
@@ -119,6 +144,9 @@ class Backend(ABC):
     """Import name of the Python package the backend needs."""
     extra: ClassVar[str] = "solvers"
     """The pip extra that installs it."""
+    silence_c_stdout: ClassVar[bool] = False
+    """Whether the solver's C library prints regardless of ``verbose`` (see
+    :func:`c_stdout_silenced`)."""
 
     def __init__(self, settings: SolverSettings | None = None) -> None:
         self.settings = settings or SolverSettings()
@@ -142,8 +170,10 @@ class Backend(ABC):
         are reported as not found, whatever the solver said: CasADi 3.8's qrqp, for one,
         can report convergence at an infeasible point.
         """
+        quiet = self.silence_c_stdout and not self.settings.verbose
         t0 = time.perf_counter()
-        sol = self._solve(problem, x0, y0)
+        with c_stdout_silenced() if quiet else nullcontext():
+            sol = self._solve(problem, x0, y0)
         sol.solve_time = time.perf_counter() - t0
         if sol.found and not np.all(np.isfinite(sol.x)):
             sol.found = False

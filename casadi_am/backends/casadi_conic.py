@@ -87,6 +87,7 @@ def _make(plugin: str, caps: Capabilities) -> type[CasadiConicBackend]:
             "name": f"casadi-{plugin}",
             "plugin": plugin,
             "capabilities": caps,
+            "silence_c_stdout": plugin in ("osqp", "qpoases"),
             "__doc__": f"CasADi's ``{plugin}`` QP plugin.",
             "__module__": __name__,
         },

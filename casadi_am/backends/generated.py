@@ -30,6 +30,12 @@ _LIBS: dict[str, str | None] = {
 }
 
 
+_LOADED: dict[str, FastFunction] = {}
+"""One loaded solver (and one evaluation buffer) per compiled library, shared by every
+backend instance: CasADi's generated osqp and daqp code has a single memory slot, and a
+second checkout of it crashes."""
+
+
 def cache_dir() -> Path:
     """Where compiled solvers are kept."""
     return Path(os.environ.get("CASADI_AM_CACHE", Path.home() / ".cache" / "casadi-am"))
@@ -103,7 +109,9 @@ class GeneratedBackend(Backend):
         n, m = problem.n, problem.m
         if self._shape != (n, m):
             lib, name = self._library(n, m)
-            self._fn = FastFunction(ca.external(name, str(lib)))
+            if str(lib) not in _LOADED:
+                _LOADED[str(lib)] = FastFunction(ca.external(name, str(lib)))
+            self._fn = _LOADED[str(lib)]
             self._shape = (n, m)
         assert self._fn is not None
         empty = np.zeros(0)
@@ -140,6 +148,7 @@ def _make(solver: str) -> type[GeneratedBackend]:
             "name": f"c-{solver}",
             "solver": solver,
             "capabilities": Capabilities(warm_start=True, duals=True, codegen=True),
+            "silence_c_stdout": solver == "osqp",
             "__doc__": f"CasADi-generated C code for {solver}, compiled and loaded back.",
             "__module__": __name__,
         },

@@ -8,10 +8,6 @@ numbers change afterwards. A problem of another shape triggers a new setup.
 
 from __future__ import annotations
 
-import os
-import sys
-from collections.abc import Iterator
-from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
@@ -23,26 +19,6 @@ from .settings import SolverSettings, solver_options
 _INF = 1e30  # OSQP treats magnitudes >= 1e30 as infinite
 
 
-@contextmanager
-def _c_stdout_silenced() -> Iterator[None]:
-    """Silence the C library's stdout for the duration of a solve.
-
-    OSQP 1.x prints "Polishing not needed - no active set detected" on every such solve
-    even with ``verbose`` off (osqp/osqp issue 785, open); a loop at 100 Hz would fill the
-    terminal. Costs a few microseconds (two ``dup2`` calls).
-    """
-    sys.stdout.flush()
-    saved = os.dup(1)
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    os.dup2(devnull, 1)
-    os.close(devnull)
-    try:
-        yield
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-
-
 class OsqpBackend(Backend):
     """Persistent OSQP (``osqp``)."""
 
@@ -50,6 +26,7 @@ class OsqpBackend(Backend):
     capabilities = Capabilities(warm_start=True, duals=True, codegen=True, persistent=True)
     package = "osqp"
     extra = ""
+    silence_c_stdout = True
 
     def __init__(self, settings: SolverSettings | None = None) -> None:
         super().__init__(settings)
@@ -106,11 +83,7 @@ class OsqpBackend(Backend):
         self._solver.update(l=lower, u=upper, **update)
         if x0 is not None or y0 is not None:
             self._solver.warm_start(x=x0, y=y0)
-        if self.settings.verbose:
-            res = self._solver.solve(raise_error=False)  # failures go in the Solution
-        else:
-            with _c_stdout_silenced():
-                res = self._solver.solve(raise_error=False)
+        res = self._solver.solve(raise_error=False)  # failures go in the Solution
         info = res.info
         found = info.status_val == 1  # OSQP_SOLVED
         y = np.asarray(res.y, dtype=float)

@@ -1,0 +1,216 @@
+"""The problem sets of ``casadi-am bench-qp``: QPs this controller actually solves.
+
+``allocation``: every allocation QP of closed-loop runs of the three paper experiments with
+each method that uses the allocator (preset, CLIK), in order (a closed-loop sequence per
+run, for warm-start measurements), plus stress problems: the benchmark cases of
+:mod:`casadi_am.bench.cases` (saturating commands, states near a limit while moving towards
+it, states outside the box) and near-singular weightings (``W`` a hundred times smaller).
+``mpc``: the MPC baseline's QPs from closed-loop runs of the three experiments (60
+variables, 114 rows at N = 10), subsampled to every ``stride``-th period.
+
+Both are regenerated from seeds (the simulator is deterministic); ``export`` writes them
+with a high-accuracy reference solution per problem (quadprog, an exact dual active-set
+method) as ``.npz``: arrays ``H`` (k, n, n), ``g``, ``lb``, ``ub`` (k, n), ``A`` (k, m, n),
+``l``, ``u`` (k, m), ``x_ref`` (k, n), ``sequence`` (k,) (the closed-loop sequence of each).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..allocation.allocator import ReferenceAllocator
+from ..allocation.weights import AllocationWeights
+from ..backends.base import QPProblem
+from ..backends.registry import solve_qp
+from ..backends.settings import SolverSettings
+from ..controllers.mpc import MpcController
+from ..controllers.registry import make_controller
+from .cases import allocation_cases
+
+SCENARIOS = ("static-point", "aerial-grasping", "peg-in-hole")
+
+
+@dataclass
+class ProblemSet:
+    """QPs with references, grouped in closed-loop sequences.
+
+    Attributes:
+        name: ``allocation`` or ``mpc``.
+        problems: the QPs.
+        sequence: (k,) index of the closed-loop sequence each problem belongs to (-1 for
+            the stress problems, which form no sequence).
+        x_ref: (k, n) reference solutions.
+    """
+
+    name: str
+    problems: list[QPProblem]
+    sequence: np.ndarray
+    x_ref: np.ndarray
+
+
+def reference(problem: QPProblem) -> np.ndarray:
+    """High-accuracy reference: quadprog at tolerance 1e-12 (DAQP if quadprog fails)."""
+    sol = solve_qp(problem, "quadprog", settings=SolverSettings(1e-12))
+    if not sol.found:
+        sol = solve_qp(problem, "daqp", settings=SolverSettings(1e-12))
+    return sol.x
+
+
+def _recorded(
+    method: str, seq_base: int, progress: Callable[[str], None] | None
+) -> tuple[list[QPProblem], list[int]]:
+    from ..controllers.preset import PresetController
+    from ..sim.runner import default_robot
+    from ..sim.scenario import load_scenario
+    from ..sim.simulator import Simulator
+
+    robot = default_robot()
+    sim = Simulator(robot)
+    problems: list[QPProblem] = []
+    seq: list[int] = []
+    for i, name in enumerate(SCENARIOS):
+        sc = load_scenario(name)
+        sid = seq_base + i
+
+        class Recorder(ReferenceAllocator):
+            sequence_id = sid
+
+            def build_qp(self, R_B, omega, q, pdot_Ed):  # type: ignore[no-untyped-def]
+                qp = super().build_qp(R_B, omega, q, pdot_Ed)
+                problems.append(QPProblem(qp.H, qp.g, qp.lb, qp.ub))
+                seq.append(self.sequence_id)
+                return qp
+
+        al = Recorder(robot, backend="daqp", rotation_compensation=False)
+        ctrl = (
+            PresetController(al, sc.gains)
+            if method == "preset"
+            else make_controller(method, al, sc.gains, sc.methods.get(method))
+        )
+        if progress:
+            progress(f"recording {method} on {name}")
+        sim.run(ctrl, sc.task(), sc.start, sc.duration, seed=0)
+    return problems, seq
+
+
+def allocation_problems(
+    n_stress: int = 400, progress: Callable[[str], None] | None = None
+) -> ProblemSet:
+    """The allocation problem set (see the module docstring)."""
+    problems: list[QPProblem] = []
+    seq: list[int] = []
+    for k, method in enumerate(("preset", "clik")):
+        p, s = _recorded(method, 10 * k, progress)
+        problems += p
+        seq += s
+    al = ReferenceAllocator(rotation_compensation=False)
+    weak = ReferenceAllocator(
+        weights=AllocationWeights(base=2e-5, arm=1e-5, center=2e-5), rotation_compensation=False
+    )
+    for i, case in enumerate(allocation_cases(n_stress, al.limits, al.robot.arm.ik, seed=7)):
+        src = weak if i % 4 == 3 else al
+        src.s_d, src.sdot_prev = case.s, case.sdot_prev
+        qp = src.build_qp(case.R_B, case.omega, case.q, case.pdot_Ed)
+        problems.append(QPProblem(qp.H, qp.g, qp.lb, qp.ub))
+        seq.append(-1)
+    if progress:
+        progress("reference solutions")
+    return ProblemSet(
+        "allocation", problems, np.array(seq), np.array([reference(p) for p in problems])
+    )
+
+
+def mpc_problems(stride: int = 10, progress: Callable[[str], None] | None = None) -> ProblemSet:
+    """The MPC problem set: every ``stride``-th period of MPC runs on the experiments."""
+    from ..sim.runner import default_robot
+    from ..sim.scenario import load_scenario
+    from ..sim.simulator import Simulator
+
+    robot = default_robot()
+    sim = Simulator(robot)
+    problems: list[QPProblem] = []
+    seq: list[int] = []
+    for i, name in enumerate(SCENARIOS):
+        sc = load_scenario(name)
+        al = ReferenceAllocator(robot, rotation_compensation=False)
+        ctrl = make_controller("mpc", al, sc.gains, sc.methods.get("mpc"))
+        assert isinstance(ctrl, MpcController)
+        orig = ctrl.build_qp
+        count = [0]
+
+        def build_qp(meas, orig=orig, count=count, sid=i):  # type: ignore[no-untyped-def]
+            qp, relaxed = orig(meas)
+            if count[0] % stride == 0:
+                problems.append(qp)
+                seq.append(sid)
+            count[0] += 1
+            return qp, relaxed
+
+        ctrl.build_qp = build_qp  # type: ignore[method-assign]
+        if progress:
+            progress(f"recording mpc on {name}")
+        sim.run(ctrl, sc.task(), sc.start, sc.duration, seed=0)
+    if progress:
+        progress("reference solutions")
+    return ProblemSet("mpc", problems, np.array(seq), np.array([reference(p) for p in problems]))
+
+
+def export(ps: ProblemSet, path: str) -> None:
+    """Write ``ps`` as ``.npz`` (see the module docstring), atomically."""
+    from ..io import atomic_write
+
+    m = ps.problems[0].m
+    arrays = {
+        "H": np.array([p.H for p in ps.problems]),
+        "g": np.array([p.g for p in ps.problems]),
+        "lb": np.array([p.lb for p in ps.problems]),
+        "ub": np.array([p.ub for p in ps.problems]),
+        "A": np.array([p.A if p.A is not None else np.zeros((0, p.n)) for p in ps.problems]),
+        "l": np.array([p.l if p.l is not None else np.zeros(m) for p in ps.problems]),
+        "u": np.array([p.u if p.u is not None else np.zeros(m) for p in ps.problems]),
+        "x_ref": ps.x_ref,
+        "sequence": ps.sequence,
+    }
+
+    arrays["name"] = np.array(ps.name)
+
+    def write(tmp):  # type: ignore[no-untyped-def]
+        with open(tmp, "wb") as fh:
+            np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
+
+    atomic_write(path, write)
+
+
+def load(path: str) -> ProblemSet:
+    """Read a problem set written by :func:`export`."""
+    with np.load(path) as npz:
+        # Each key of an NpzFile is decompressed on every access: read each array once.
+        data = {key: npz[key] for key in npz.files}
+    m = data["A"].shape[1]
+    problems = [
+        QPProblem(
+            data["H"][i],
+            data["g"][i],
+            data["lb"][i],
+            data["ub"][i],
+            data["A"][i] if m else None,
+            data["l"][i] if m else None,
+            data["u"][i] if m else None,
+        )
+        for i in range(len(data["g"]))
+    ]
+    return ProblemSet(str(data["name"]), problems, data["sequence"], data["x_ref"])
+
+
+__all__ = [
+    "SCENARIOS",
+    "ProblemSet",
+    "allocation_problems",
+    "export",
+    "load",
+    "mpc_problems",
+    "reference",
+]

@@ -1,0 +1,207 @@
+"""``casadi-am bench-qp``: QP backends compared on this controller's problems, with the
+protocol of qpbenchmark so the numbers can be read beside theirs.
+
+Per backend and tolerance preset (low 1e-3, mid 1e-6, high 1e-9, mapped onto each backend's
+options in :mod:`casadi_am.backends.settings`):
+
+- success rate: the backend reports a solution *and* its primal residual, dual residual and
+  duality gap (:mod:`casadi_am.backends.kkt`, qpbenchmark's definitions) are all within the
+  preset's tolerance. A backend that says "found" with a wrong answer counts as a failure.
+- the largest distance of a solution to the reference (over the solved problems);
+- runtime: the shifted geometric mean (qpbenchmark's ``exp(mean(log(t + sh))) - sh`` with
+  its shift ``sh = 10``, applied to runtimes in microseconds since these QPs solve in
+  microseconds; a failure is charged the 10 ms control period, as qpbenchmark charges its
+  time limit), the median and the p99, each as the wall time of the Python call and, where
+  the backend reports it, as the solver's own time;
+- warm against cold start on the closed-loop sequences, for backends that warm start
+  (median wall time of each, solving the sequence in order from the previous solution).
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..backends.base import Backend
+from ..backends.kkt import residuals
+from ..backends.registry import available_backends, make_backend
+from ..backends.settings import PRESETS, SolverSettings
+from .problems import ProblemSet
+
+SHIFT = 10.0
+FAILURE_TIME_US = 10_000.0
+
+
+def shifted_geomean(values: np.ndarray, shift: float = SHIFT) -> float:
+    """qpbenchmark's shifted geometric mean ``exp(mean(log(v + shift))) - shift``.
+
+    Raises:
+        ValueError: a negative value or a shift below 1.
+    """
+    v = np.asarray(values, dtype=float)
+    if np.any(v < 0):
+        raise ValueError(f"shifted geometric mean of negative values: {v[v < 0]}")
+    if shift < 1.0:
+        raise ValueError(f"shift = {shift}: must be at least 1")
+    return float(np.exp(np.mean(np.log(v + shift))) - shift)
+
+
+def run_backend(
+    name: str,
+    ps: ProblemSet,
+    preset: str,
+    tick: Callable[[], None] | None = None,
+    make: Callable[[str, SolverSettings], Backend] = make_backend,
+) -> dict[str, Any]:
+    """The protocol for one backend (see the module docstring); ``make`` builds it from its
+    name and settings (the registry by default)."""
+    tol = PRESETS[preset]
+    backend = make(name, SolverSettings(tolerance=tol))
+    wall, own, errors = [], [], []
+    ok = np.zeros(len(ps.problems), dtype=bool)
+    for i, (qp, ref) in enumerate(zip(ps.problems, ps.x_ref, strict=True)):
+        t0 = time.perf_counter()
+        sol = backend.solve(qp)
+        wall.append((time.perf_counter() - t0) * 1e6)
+        if sol.solver_time is not None:
+            own.append(sol.solver_time * 1e6)
+        ok[i] = sol.found and residuals(qp, sol).within(tol)
+        if ok[i]:
+            errors.append(float(np.max(np.abs(sol.x - ref))))
+        if tick and i % 200 == 0:
+            tick()
+    wall_arr = np.array(wall)
+    charged = np.where(ok, wall_arr, FAILURE_TIME_US)
+    out: dict[str, Any] = {
+        "success_rate": float(ok.mean()),
+        "shifted_geomean_us": shifted_geomean(charged),
+        "median_us": float(np.median(wall_arr)),
+        "p99_us": float(np.percentile(wall_arr, 99)),
+        "solver_median_us": float(np.median(own)) if own else None,
+        "max_error": max(errors) if errors else None,
+        "warm_start": None,
+    }
+    if backend.capabilities.warm_start:
+        out["warm_start"] = _warm_vs_cold(name, ps, tol, make)
+    return out
+
+
+def _warm_vs_cold(
+    name: str, ps: ProblemSet, tol: float, make: Callable[[str, SolverSettings], Backend]
+) -> dict[str, float]:
+    times: dict[str, list[float]] = {"warm": [], "cold": []}
+    for mode in ("cold", "warm"):
+        backend = make(name, SolverSettings(tolerance=tol))
+        prev_x = prev_z = None
+        prev_seq = None
+        for qp, seq in zip(ps.problems, ps.sequence, strict=True):
+            if seq < 0:
+                continue
+            if seq != prev_seq:
+                prev_x = prev_z = None
+                prev_seq = seq
+            y0 = None
+            if mode == "warm" and prev_z is not None:
+                y0 = np.concatenate([prev_z, np.zeros(qp.m)]) if qp.m else prev_z
+            t0 = time.perf_counter()
+            sol = backend.solve(
+                qp, x0=prev_x if mode == "warm" else None, y0=y0 if mode == "warm" else None
+            )
+            times[mode].append((time.perf_counter() - t0) * 1e6)
+            prev_x, prev_z = (sol.x, sol.z) if sol.found else (None, None)
+    return {
+        "warm_median_us": float(np.median(times["warm"])),
+        "cold_median_us": float(np.median(times["cold"])),
+    }
+
+
+def bench_qp(
+    ps: ProblemSet,
+    backends: Sequence[str] | None = None,
+    preset: str = "mid",
+    tick: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """Every backend on ``ps`` at ``preset``; JSON-ready."""
+    names = list(backends) if backends else available_backends()
+    result: dict[str, Any] = {
+        "problems": ps.name,
+        "count": len(ps.problems),
+        "preset": preset,
+        "tolerance": PRESETS[preset],
+        "shift": SHIFT,
+        "failure_time_us": FAILURE_TIME_US,
+        "backends": {},
+    }
+    for name in names:
+        on_tick = None if tick is None else functools.partial(tick, name)
+        result["backends"][name] = run_backend(name, ps, preset, on_tick)
+    return result
+
+
+def markdown(result: dict[str, Any]) -> str:
+    """The Markdown report."""
+    rows = sorted(
+        result["backends"].items(),
+        key=lambda kv: (-kv[1]["success_rate"], kv[1]["shifted_geomean_us"]),
+    )
+    lines = [
+        f"# QP backends on the {result['problems']} problems",
+        "",
+        f"{result['count']} problems, preset `{result['preset']}` (tolerance "
+        f"{result['tolerance']:g} on primal residual, dual residual and duality gap). Runtime: "
+        f"shifted geometric mean (shift {result['shift']:g} us, failures charged "
+        f"{result['failure_time_us']:g} us), median and p99 of the wall time of the Python call.",
+        "",
+        "| backend | success | shifted geomean [us] | median [us] | p99 [us] | solver median [us]"
+        " | max error | warm / cold median [us] |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, r in rows:
+        ws = r["warm_start"]
+        wc = "-" if ws is None else f"{ws['warm_median_us']:.1f} / {ws['cold_median_us']:.1f}"
+        err = "-" if r["max_error"] is None else f"{r['max_error']:.1e}"
+        own = "-" if r["solver_median_us"] is None else f"{r['solver_median_us']:.1f}"
+        lines.append(
+            f"| {name} | {100 * r['success_rate']:.1f} % | {r['shifted_geomean_us']:.1f} | "
+            f"{r['median_us']:.1f} | {r['p99_us']:.1f} | {own} | {err} | {wc} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def plot(result: dict[str, Any], path: Path) -> Path:
+    """Accuracy (largest error) against runtime (shifted geomean) per backend."""
+    import matplotlib.pyplot as plt
+
+    from ..io import save_figure
+
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    for name, r in result["backends"].items():
+        err = r["max_error"] if r["max_error"] is not None else 1.0
+        ax.scatter(r["shifted_geomean_us"], max(err, 1e-16), s=20 + 60 * r["success_rate"])
+        ax.annotate(name, (r["shifted_geomean_us"], max(err, 1e-16)), fontsize=7)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("shifted geometric mean runtime [us]")
+    ax.set_ylabel("largest distance to the reference")
+    ax.set_title(f"{result['problems']} problems, preset {result['preset']}", fontsize=9)
+    ax.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    out = save_figure(fig, path)
+    plt.close(fig)
+    return out
+
+
+__all__ = [
+    "FAILURE_TIME_US",
+    "SHIFT",
+    "bench_qp",
+    "markdown",
+    "plot",
+    "run_backend",
+    "shifted_geomean",
+]
