@@ -6,7 +6,7 @@ cd "$(dirname "$0")/.."
 python3 -m venv .venv
 .venv/bin/python -m pip install --quiet --upgrade pip
 .venv/bin/python -m pip install --quiet -e '.[all]'
-.venv/bin/ruff check casadi_am tests
-.venv/bin/ruff format --check casadi_am tests
+.venv/bin/ruff check casadi_am tests codegen
+.venv/bin/ruff format --check casadi_am tests codegen
 .venv/bin/mypy
 .venv/bin/python -m pytest "$@"
