@@ -44,22 +44,7 @@ class CasadiConicBackend(Backend):
             self._solver = self._build(n, m)
             self._shape = (n, m)
         assert self._solver is not None
-        empty = np.zeros(0)
-        A = problem.A if m else np.zeros((0, n))
-        res = self._solver(
-            problem.H,
-            problem.g,
-            A,
-            problem.l if m else empty,
-            problem.u if m else empty,
-            problem.lb,
-            problem.ub,
-            np.zeros(n) if x0 is None else x0,
-            np.zeros(n) if y0 is None else y0[:n],
-            np.zeros(m) if y0 is None else y0[n:],
-            empty,
-            empty,
-        )
+        res = self._solver(*conic_arguments(problem, x0, y0))
         x, _, lam_a, lam_x = res
         stats = self._solver.stats()
         iters = stats.get("iter_count")
@@ -72,6 +57,33 @@ class CasadiConicBackend(Backend):
             z=lam_x,
             y=lam_a if m else None,
         )
+
+
+def conic_arguments(
+    problem: QPProblem, x0: np.ndarray | None, y0: np.ndarray | None
+) -> list[np.ndarray]:
+    """The inputs of a ``casadi.conic`` Function (h, g, a, lba, uba, lbx, ubx, x0, lam_x0,
+    lam_a0, q, p) for ``problem``, warm started from ``x0`` and ``y0 = [z; y]``; shared by the
+    plugin backends and the generated-C backends."""
+    n, m = problem.n, problem.m
+    empty = np.zeros(0)
+    A = np.zeros((0, n)) if problem.A is None else problem.A
+    lba = empty if problem.l is None else problem.l
+    uba = empty if problem.u is None else problem.u
+    return [
+        problem.H,
+        problem.g,
+        A,
+        lba,
+        uba,
+        problem.lb,
+        problem.ub,
+        np.zeros(n) if x0 is None else x0,
+        np.zeros(n) if y0 is None else y0[:n],
+        np.zeros(m) if y0 is None else y0[n:],
+        empty,
+        empty,
+    ]
 
 
 def _solver_time(stats: dict[str, object]) -> float | None:

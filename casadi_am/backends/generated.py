@@ -21,6 +21,7 @@ import numpy as np
 
 from ..fastfn import FastFunction
 from .base import Backend, Capabilities, QPProblem, Solution
+from .casadi_conic import conic_arguments
 from .settings import SolverSettings, solver_options
 
 _LIBS: dict[str, str | None] = {
@@ -114,21 +115,7 @@ class GeneratedBackend(Backend):
             self._fn = _LOADED[str(lib)]
             self._shape = (n, m)
         assert self._fn is not None
-        empty = np.zeros(0)
-        x, _, lam_a, lam_x = self._fn(
-            problem.H,
-            problem.g,
-            problem.A if m else np.zeros((0, n)),
-            problem.l if m else empty,
-            problem.u if m else empty,
-            problem.lb,
-            problem.ub,
-            np.zeros(n) if x0 is None else x0,
-            np.zeros(n) if y0 is None else y0[:n],
-            np.zeros(m) if y0 is None else y0[n:],
-            empty,
-            empty,
-        )
+        x, _, lam_a, lam_x = self._fn(*conic_arguments(problem, x0, y0))
         # The generated code reports no status: a finite answer is accepted here, and
         # Backend.solve rejects one that violates its bounds.
         return Solution(
