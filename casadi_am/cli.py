@@ -113,7 +113,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     from rich.progress import Progress
 
     from .io import write_json
-    from .sim.report import write_run
+    from .sim.report import metrics_table, write_run
     from .sim.runner import run_scenario
     from .sim.scenario import load_scenario
 
@@ -146,31 +146,6 @@ def run_simulate(args: argparse.Namespace) -> int:
 def report_console(args: argparse.Namespace) -> Console:
     """Where tables go: stdout, unless the JSON goes there (then stderr)."""
     return console if getattr(args, "json", None) == "-" else out
-
-
-def metrics_table(rows: list[dict[str, object]], title: str) -> Table:
-    """A table of run metrics, one column per run."""
-    table = Table(title=title)
-    table.add_column("metric")
-    for r in rows:
-        table.add_column(str(r.get("method", "")), justify="right")
-    keys = [
-        ("mean_error_m", "mean error [m]"),
-        ("convergence_time_s", "convergence time [s]"),
-        ("terminal_error_m", "terminal error [m]"),
-        ("envelope_violation_steps", "envelope violations [steps]"),
-        ("worst_envelope_ratio", "worst |e|/rho"),
-        ("max_delta_norm", "max ||Delta|| [m/s]"),
-        ("fallbacks", "QP fallbacks"),
-        ("realtime_factor", "real-time factor"),
-    ]
-    for key, label in keys:
-        cells = []
-        for r in rows:
-            v = r.get(key)
-            cells.append("-" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v)))
-        table.add_row(label, *cells)
-    return table
 
 
 @command("simulate", "simulate one scenario with one method in the closed-loop simulator")
@@ -228,6 +203,7 @@ def _build_tune(p: argparse.ArgumentParser) -> None:
 
 def run_compare(args: argparse.Namespace) -> int:
     from .io import write_json
+    from .sim.report import metrics_table
     from .sim.scenario import load_scenario
     from .studies.compare import compare, plot_comparison
 

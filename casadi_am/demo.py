@@ -13,7 +13,7 @@ from pathlib import Path
 from rich.console import Console
 
 from .io import to_json, write_text
-from .sim.report import write_run
+from .sim.report import metrics_table, write_run
 from .sim.runner import default_robot, run_scenario
 from .sim.scenario import load_scenario
 from .sim.simulator import Simulator
@@ -23,8 +23,6 @@ DEMO_METHODS = ("preset", "clik", "mpc")
 
 def run_demo(out: Path, console: Console | None = None, seed: int = 0) -> int:
     """Run the demo; returns the exit code (0)."""
-    from .cli import metrics_table
-
     console = console or Console()
     t0 = time.perf_counter()
     scenario = load_scenario("static-point")

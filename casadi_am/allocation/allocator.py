@@ -41,6 +41,12 @@ class AllocationQP(QPProblem):
     resolved: np.ndarray | None = None
 
 
+def fallback_command(qp: QPProblem) -> np.ndarray:
+    """The documented fallback: the box projection of the unconstrained minimiser,
+    ``clip(-H^{-1} g, lb, ub)`` (``H`` is positive definite). Rows of ``A`` are ignored."""
+    return np.clip(np.linalg.solve(qp.H, -qp.g), qp.lb, qp.ub)
+
+
 @dataclass(frozen=True)
 class AllocationStep:
     """Result of one allocation step.
@@ -178,7 +184,7 @@ class ReferenceAllocator:
             self._warm = (sol.x, sol.z)
             return sdot, sol, False
         self._warm = None
-        return np.clip(np.linalg.solve(qp.H, -qp.g), qp.lb, qp.ub), sol, True
+        return fallback_command(qp), sol, True
 
     def step(
         self, R_B: np.ndarray, omega: np.ndarray, q: np.ndarray, pdot_Ed: np.ndarray
@@ -210,4 +216,4 @@ class ReferenceAllocator:
         )
 
 
-__all__ = ["AllocationQP", "AllocationStep", "ReferenceAllocator"]
+__all__ = ["AllocationQP", "AllocationStep", "ReferenceAllocator", "fallback_command"]

@@ -16,7 +16,7 @@ method) as ``.npz``: arrays ``H`` (k, n, n), ``g``, ``lb``, ``ub`` (k, n), ``A``
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,6 +26,8 @@ from ..allocation.weights import AllocationWeights
 from ..backends.base import QPProblem
 from ..backends.registry import solve_qp
 from ..backends.settings import SolverSettings
+from ..controllers.allocated import AllocatedController
+from ..controllers.base import Controller
 from ..controllers.mpc import MpcController
 from ..controllers.registry import make_controller
 from .cases import allocation_cases
@@ -59,40 +61,44 @@ def reference(problem: QPProblem) -> np.ndarray:
     return sol.x
 
 
-def _recorded(
-    method: str, seq_base: int, progress: Callable[[str], None] | None
-) -> tuple[list[QPProblem], list[int]]:
-    from ..controllers.preset import PresetController
+def _experiments(
+    method: str, progress: Callable[[str], None] | None
+) -> Iterator[tuple[int, Controller]]:
+    """For each paper experiment in turn: yield ``(index, controller)`` so that the caller can
+    hook the controller, then run it closed loop (seed 0)."""
     from ..sim.runner import default_robot
     from ..sim.scenario import load_scenario
     from ..sim.simulator import Simulator
 
     robot = default_robot()
     sim = Simulator(robot)
-    problems: list[QPProblem] = []
-    seq: list[int] = []
     for i, name in enumerate(SCENARIOS):
         sc = load_scenario(name)
-        sid = seq_base + i
-
-        class Recorder(ReferenceAllocator):
-            sequence_id = sid
-
-            def build_qp(self, R_B, omega, q, pdot_Ed):  # type: ignore[no-untyped-def]
-                qp = super().build_qp(R_B, omega, q, pdot_Ed)
-                problems.append(QPProblem(qp.H, qp.g, qp.lb, qp.ub))
-                seq.append(self.sequence_id)
-                return qp
-
-        al = Recorder(robot, backend="daqp", rotation_compensation=False)
-        ctrl = (
-            PresetController(al, sc.gains)
-            if method == "preset"
-            else make_controller(method, al, sc.gains, sc.methods.get(method))
-        )
+        al = ReferenceAllocator(robot, backend="daqp", rotation_compensation=False)
+        ctrl = make_controller(method, al, sc.gains, sc.methods.get(method))
+        yield i, ctrl
         if progress:
             progress(f"recording {method} on {name}")
         sim.run(ctrl, sc.task(), sc.start, sc.duration, seed=0)
+
+
+def _recorded(
+    method: str, seq_base: int, progress: Callable[[str], None] | None
+) -> tuple[list[QPProblem], list[int]]:
+    problems: list[QPProblem] = []
+    seq: list[int] = []
+    for i, ctrl in _experiments(method, progress):
+        assert isinstance(ctrl, AllocatedController)
+        al = ctrl.allocator
+        orig = al.build_qp
+
+        def build_qp(R_B, omega, q, pdot_Ed, orig=orig, sid=seq_base + i):  # type: ignore[no-untyped-def]
+            qp = orig(R_B, omega, q, pdot_Ed)
+            problems.append(QPProblem(qp.H, qp.g, qp.lb, qp.ub))
+            seq.append(sid)
+            return qp
+
+        al.build_qp = build_qp  # type: ignore[method-assign]
     return problems, seq
 
 
@@ -125,18 +131,9 @@ def allocation_problems(
 
 def mpc_problems(stride: int = 10, progress: Callable[[str], None] | None = None) -> ProblemSet:
     """The MPC problem set: every ``stride``-th period of MPC runs on the experiments."""
-    from ..sim.runner import default_robot
-    from ..sim.scenario import load_scenario
-    from ..sim.simulator import Simulator
-
-    robot = default_robot()
-    sim = Simulator(robot)
     problems: list[QPProblem] = []
     seq: list[int] = []
-    for i, name in enumerate(SCENARIOS):
-        sc = load_scenario(name)
-        al = ReferenceAllocator(robot, rotation_compensation=False)
-        ctrl = make_controller("mpc", al, sc.gains, sc.methods.get("mpc"))
+    for i, ctrl in _experiments("mpc", progress):
         assert isinstance(ctrl, MpcController)
         orig = ctrl.build_qp
         count = [0]
@@ -150,9 +147,6 @@ def mpc_problems(stride: int = 10, progress: Callable[[str], None] | None = None
             return qp, relaxed
 
         ctrl.build_qp = build_qp  # type: ignore[method-assign]
-        if progress:
-            progress(f"recording mpc on {name}")
-        sim.run(ctrl, sc.task(), sc.start, sc.duration, seed=0)
     if progress:
         progress("reference solutions")
     return ProblemSet("mpc", problems, np.array(seq), np.array([reference(p) for p in problems]))

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..allocation.allocator import ReferenceAllocator
+from ..allocation.allocator import ReferenceAllocator, fallback_command
 from ..backends.base import Backend, QPProblem, Solution
 from ..backends.registry import make_backend
 from ..backends.settings import SolverSettings
@@ -173,7 +173,7 @@ class MpcController(Controller):
             fallback = False
         else:
             self._X = None
-            sdot = np.clip(np.linalg.solve(qp.H, -qp.g)[:6], qp.lb[:6], qp.ub[:6])
+            sdot = fallback_command(qp)[:6]
             fallback = True
         prev = self.allocator.sdot_prev[:3].copy()
         st = self.allocator.apply(sdot, sol, fallback, relaxed.astype(int))

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
+from rich.table import Table
 
 from ..io import save_figure, to_json, write_text
 from ..plots import plot_errors, plot_references, plot_trajectory_3d
@@ -33,4 +34,29 @@ def write_run(result: SimulationResult, out: Path, prefix: str = "") -> list[Pat
     return paths
 
 
-__all__ = ["write_run"]
+def metrics_table(rows: list[dict[str, object]], title: str) -> Table:
+    """A table of run metrics, one column per run."""
+    table = Table(title=title)
+    table.add_column("metric")
+    for r in rows:
+        table.add_column(str(r.get("method", "")), justify="right")
+    keys = [
+        ("mean_error_m", "mean error [m]"),
+        ("convergence_time_s", "convergence time [s]"),
+        ("terminal_error_m", "terminal error [m]"),
+        ("envelope_violation_steps", "envelope violations [steps]"),
+        ("worst_envelope_ratio", "worst |e|/rho"),
+        ("max_delta_norm", "max ||Delta|| [m/s]"),
+        ("fallbacks", "QP fallbacks"),
+        ("realtime_factor", "real-time factor"),
+    ]
+    for key, label in keys:
+        cells = []
+        for r in rows:
+            v = r.get(key)
+            cells.append("-" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v)))
+        table.add_row(label, *cells)
+    return table
+
+
+__all__ = ["metrics_table", "write_run"]
