@@ -320,7 +320,7 @@ def run_codegen(args: argparse.Namespace) -> int:
     result: dict[str, object] = {"folder": str(gen.folder), **gen.stamp}
     if args.compile or args.check:
         build(gen)
-        console.print(f"compiled {gen.library.name}, cam_example, cam_bench, cam_check")
+        console.print(f"compiled {gen.library.name}, example, cam_bench, cam_check")
     if args.check:
         report = check(gen)
         result.update(report.as_dict())
@@ -333,11 +333,22 @@ def run_codegen(args: argparse.Namespace) -> int:
         for sc, v in report.max_abs_diff_closed_loop.items():
             table.add_row(f"max |C - model|, closed loop {sc}", f"{v:.2e}")
         table.add_row(
-            "C step median / p99 [us]",
+            "C step median / p99 [us], closed loop",
             f"{report.c_step_us_median:.2f} / {report.c_step_us_p99:.2f}",
         )
-        table.add_row("Python step median [us]", f"{report.python_step_us_median:.1f}")
+        table.add_row(
+            "C step median / p99 [us], random (stress)",
+            f"{report.c_step_us_median_random:.2f} / {report.c_step_us_p99_random:.2f}",
+        )
+        table.add_row(
+            "Python step median [us], closed loop / random",
+            f"{report.python_step_us_median:.1f} / {report.python_step_us_median_random:.1f}",
+        )
         table.add_row("heap allocations in the loop", str(report.mallocs_in_loop))
+        table.add_row(
+            "C fallbacks: compared / bench closed loop / bench random",
+            " / ".join(str(v) for v in report.fallbacks.values()),
+        )
         table.add_row("ASan + UBSan / valgrind", f"{report.sanitizers} / {report.valgrind}")
         table.add_row(
             f"passed (tolerance {report.tolerance:.0e}, no allocation)", str(report.passed)

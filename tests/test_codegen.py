@@ -3,9 +3,9 @@ import json
 import numpy as np
 import pytest
 
-from casadi_am.codegen import CodegenOptions, OutputNotEmptyError, build, check, generate
+from casadi_am.codegen import CodegenOptions, OutputNotEmptyError, build, check, generate, load
 from casadi_am.codegen.build import max_difference, random_inputs, run_compiled
-from casadi_am.codegen.steps import STATUS_BAD_INPUT, STATUS_OK
+from casadi_am.codegen.steps import STATUS_BAD_INPUT, STATUS_FALLBACK, STATUS_OK
 from casadi_am.exceptions import ConfigurationError
 
 
@@ -19,17 +19,25 @@ def qrqp_allocator(tmp_path_factory):
 def test_folder_is_self_contained_and_stamped(qrqp_allocator):
     folder = qrqp_allocator.folder
     for name in (
-        "cam_allocator.c",
-        "cam_allocator.h",
+        "cam_allocator_casadi.c",
+        "cam_allocator_casadi.h",
+        "cam_config.h",
+        "cam_io.h",
         "cam_step.h",
+        "cam_step.c",
+        "cam_qp.h",
+        "cam_qp_qrqp.h",
+        "cam_qp_qrqp.c",
         "Makefile",
         "CMakeLists.txt",
         "README.md",
         "stamp.json",
+        "main.c",
         "cam_bench.c",
-        "cam_example.c",
         "cam_check.c",
+        "FindCasadiQP.cmake",
         "libcam_allocator.so",
+        "example",
     ):
         assert (folder / name).exists(), name
     stamp = json.loads((folder / "stamp.json").read_text())
@@ -54,30 +62,25 @@ def test_bad_options():
         CodegenOptions(prefix="1abc")
 
 
-def test_strict_flags_at_o0_and_o3(qrqp_allocator):
+@pytest.mark.parametrize("solver", ["qrqp", "daqp", "osqp"])
+def test_strict_flags_at_o0_and_o3(tmp_path, solver):
     import subprocess
 
+    from casadi_am.codegen.generate import casadi_root
+
+    gen = generate(tmp_path, CodegenOptions("controller", solver))
+    sources = ["cam_controller_casadi.c", "cam_step.c", f"cam_qp_{solver}.c", "main.c"]
+    strict = ["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
     for level in ("-O0", "-O3"):
-        proc = subprocess.run(
-            [
-                "gcc",
-                "-std=c99",
-                "-Wall",
-                "-Wextra",
-                "-Werror",
-                "-pedantic",
-                level,
-                "-c",
-                "cam_allocator.c",
-                "-o",
-                "/dev/null",
-            ],
-            cwd=qrqp_allocator.folder,
-            capture_output=True,
-            text=True,
-            check=False,
-        )
-        assert proc.returncode == 0, proc.stderr
+        for src in sources:
+            proc = subprocess.run(
+                [*strict, level, f"-I{casadi_root() / 'include'}", "-c", src, "-o", "/dev/null"],
+                cwd=gen.folder,
+                capture_output=True,
+                text=True,
+                check=False,
+            )
+            assert proc.returncode == 0, (src, level, proc.stderr)
 
 
 def test_allocator_check_qrqp(qrqp_allocator):
@@ -92,9 +95,13 @@ def test_allocator_check_qrqp(qrqp_allocator):
         "peg-in-hole",
     }
     assert report.mallocs_in_loop == 0
+    # CasADi 3.8's qrqp fails on a few random problems (the model falls back there too);
+    # never in closed loop.
+    assert report.fallbacks["bench_closed_loop"] == 0 and report.fallbacks["compared"] <= 10
     assert report.sanitizers == "clean" and report.valgrind == "clean"
     assert report.passed
-    assert report.c_step_us_median > 0
+    assert 0 < report.c_step_us_median < report.python_step_us_median
+    assert (qrqp_allocator.folder / "closed_loop_inputs.bin").stat().st_size > 0
 
 
 def test_bad_input_gives_status_not_nan(qrqp_allocator):
@@ -113,10 +120,98 @@ def test_bad_input_gives_status_not_nan(qrqp_allocator):
 
 
 @pytest.mark.parametrize("solver", ["daqp", "osqp"])
-def test_allocator_other_solvers_match_the_model(tmp_path, solver):
+def test_allocator_other_solvers_match_the_model_without_allocating(tmp_path, solver):
+    """DAQP: within 1e-9 of the model. OSQP (no polishing, which would allocate): within its
+    stated bound, 1e-6. Both: no heap allocation in the loop, on either workload."""
     gen = generate(tmp_path, CodegenOptions("allocator", solver))
+    report = check(
+        gen, n_random=300, scenarios=("static-point",), bench_iterations=2000, valgrind=False
+    )
+    assert report.tolerance == (1e-9 if solver == "daqp" else 1e-6)
+    assert report.max_abs_diff <= report.tolerance
+    assert report.max_abs_diff_closed_loop["static-point"] <= report.tolerance
+    assert report.mallocs_in_loop == 0 and report.sanitizers == "clean" and report.passed
+
+
+def test_cmake_build_finds_the_solver_library(tmp_path):
+    """The folder's CMakeLists.txt (with FindCasadiQP.cmake for DAQP) builds and runs."""
+    import subprocess
+
+    from casadi_am.codegen.generate import casadi_root
+
+    gen = generate(tmp_path / "src", CodegenOptions("controller", "daqp"))
+    build_dir = tmp_path / "build"
+    subprocess.run(
+        ["cmake", "-S", str(gen.folder), "-B", str(build_dir), f"-DCASADI_ROOT={casadi_root()}"],
+        check=True,
+        capture_output=True,
+    )
+    subprocess.run(["cmake", "--build", str(build_dir)], check=True, capture_output=True)
+    run = subprocess.run([str(build_dir / "example")], capture_output=True, text=True, check=True)
+    assert run.stdout.startswith("status 0") and "q_d:" in run.stdout
+
+
+def test_workspaces_are_independent(tmp_path):
+    """Two compiled steps in one process (one workspace each) give, interleaved, what one
+    gives alone: no hidden globals, even with DAQP's hot start."""
+    gen = generate(tmp_path, CodegenOptions("allocator", "daqp"))
     build(gen)
-    assert max_difference(gen, random_inputs(gen, 200)) <= 1e-9
+    a, b, alone = load(gen), load(gen), load(gen)
+    seq_a, seq_b = random_inputs(gen, 40, seed=1), random_inputs(gen, 40, seed=2)
+    for x, y in zip(seq_a, seq_b, strict=True):
+        out_a, out_b = a(*x), b(*y)
+        for u, v in zip(out_a, alone(*x), strict=True):
+            np.testing.assert_array_equal(u, v)
+        assert np.all(np.isfinite(np.concatenate(out_b)))
+
+
+def test_solver_failure_uses_the_documented_fallback(tmp_path):
+    """With an adapter that always fails, the step reports status 2 and applies
+    clip(-H^-1 g, lb, ub), as the model's fallback branch does."""
+    import subprocess
+
+    gen = generate(tmp_path, CodegenOptions("allocator", "daqp"))
+    (gen.folder / "cam_qp_daqp.c").write_text(
+        '#include "cam_qp_daqp.h"\n'
+        "size_t cam_qp_size(void) { return sizeof(cam_qp); }\n"
+        "int cam_qp_init(cam_qp *qp, int n, int m, double t) "
+        "{ (void)t; qp->n = n; qp->m = m; qp->ready = 1; return 0; }\n"
+        "int cam_qp_solve(cam_qp *qp, const double *H, const double *g, const double *A,\n"
+        "  const double *lbA, const double *ubA, const double *lb, const double *ub,\n"
+        "  double *x, double *z, double *y) { (void)qp; (void)H; (void)g; (void)A; (void)lbA;"
+        " (void)ubA; (void)lb; (void)ub; (void)x; (void)z; (void)y; return 7; }\n"
+        "int cam_qp_iterations(const cam_qp *qp) { (void)qp; return 0; }\n"
+        "void cam_qp_free(cam_qp *qp) { (void)qp; }\n"
+    )
+    subprocess.run(["make", "-s", "cam_check"], cwd=gen.folder, check=True)
+    args = random_inputs(gen, 20, seed=5)
+    steps = gen.steps
+    status = gen.function.name_out().index("status")
+    for x, out in zip(args, run_compiled(gen, args), strict=True):
+        assert out[status][0] == STATUS_FALLBACK
+        H, g, lb, ub, bad, aux = (np.asarray(v) for v in steps.qp(*x))
+        expected = steps.out(*x, lb, ub, bad, aux, steps.fallback(H, g, lb, ub), 1.0)
+        for u, v in zip(out, expected, strict=True):
+            np.testing.assert_allclose(u, np.ravel(np.asarray(v), order="F"), atol=1e-12)
+
+
+def test_state_outside_its_box_is_resolved_not_failed(qrqp_allocator):
+    """A reference state far outside its box (crossing position and velocity bounds) is
+    resolved inside the step: status 0, finite outputs, speed within the limits."""
+    from casadi_am.allocation.limits import Limits
+
+    gen = qrqp_allocator
+    args = random_inputs(gen, 3, seed=4)
+    names = gen.function.name_in()
+    for k, offset in enumerate((0.5, -0.5, 3.0)):
+        args[k][names.index("s")][3 + k] += offset
+    out = run_compiled(gen, args)
+    sdot = gen.function.name_out().index("sdot")
+    for o in out:
+        assert o[gen.function.name_out().index("status")][0] == STATUS_OK
+        assert np.all(np.isfinite(np.concatenate(o)))
+        assert np.all(np.abs(o[sdot]) <= Limits().v_max + 1e-9)
+    assert max_difference(gen, args) <= 1e-9
 
 
 def test_controller_check_qrqp(tmp_path):
@@ -127,13 +222,28 @@ def test_controller_check_qrqp(tmp_path):
     assert report.max_abs_diff <= 1e-9
     assert report.max_abs_diff_closed_loop["peg-in-hole"] <= 1e-9
     assert report.mallocs_in_loop == 0 and report.passed
+    assert 0 < report.c_step_us_median < report.python_step_us_median
 
 
 def test_float_within_stated_bound(tmp_path):
+    """Single precision: within 1e-3 of the double model wherever the C step reports success;
+    where qrqp fails on the float-rounded data, the step says so (status 2, the fallback)."""
+    from casadi_am.fastfn import FastFunction
+
     gen = generate(tmp_path, CodegenOptions("allocator", "qrqp", use_float=True))
     build(gen)
-    diff = max_difference(gen, random_inputs(gen, 300))
-    assert 0 < diff <= 1e-3
+    args = random_inputs(gen, 300)
+    model = FastFunction(gen.function)
+    status = gen.function.name_out().index("status")
+    worst, fallbacks = 0.0, 0
+    for x, out in zip(args, run_compiled(gen, args), strict=True):
+        if out[status][0] == STATUS_FALLBACK:
+            fallbacks += 1
+            continue
+        for u, v in zip(model(*x), out, strict=True):
+            worst = max(worst, float(np.max(np.abs(np.ravel(u, order="F") - v))))
+    assert 0 < worst <= 1e-3
+    assert fallbacks <= 3
 
 
 def test_codegen_cli(tmp_path, capsys):
@@ -158,5 +268,5 @@ def test_codegen_cli(tmp_path, capsys):
         == 0
     )
     data = json.loads(capsys.readouterr().out)
-    assert data["solver"] == "qrqp" and (out / "cam_bench").exists()
+    assert data["solver"] == "qrqp" and (out / "cam_bench").exists() and (out / "example").exists()
     assert main(["codegen", "--out", str(out)]) == 2  # not empty, no --force

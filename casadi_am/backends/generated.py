@@ -1,18 +1,25 @@
-"""Generated-C QP backends (``c-qrqp``, ``c-osqp``, ``c-daqp``): CasADi's generated code for
-the solver, compiled once per problem shape and loaded back with ``casadi.external``.
+"""Generated-C QP backends (``c-qrqp``, ``c-osqp``, ``c-daqp``), compiled once and loaded back.
+
+``c-qrqp`` is CasADi's generated qrqp for the problem's shape, loaded with
+``casadi.external`` (self-contained and stateless). ``c-osqp`` and ``c-daqp`` are the
+hand-written solver adapters of the generated steps (``codegen/cam_qp_<solver>.c``, linked
+with the static libraries CasADi's wheel ships), called through ``ctypes``: each backend
+instance owns its adapter workspace, set up once per problem shape and then updated and warm
+started every call, exactly as the generated C step does; instances are independent.
 
 The compiled libraries are cached in ``$CASADI_AM_CACHE`` (default ``~/.cache/casadi-am``),
-keyed by a hash of the CasADi version, the solver, the shape and the settings, so a second
-process reuses them. Building needs ``gcc``; osqp and daqp link the static libraries that
-CasADi's wheel ships.
+keyed by a hash of the CasADi version, the solver, the sources and the settings, so a second
+process reuses them. Building needs ``gcc``.
 """
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import os
 import shutil
 import subprocess
+from importlib import resources
 from pathlib import Path
 from typing import ClassVar
 
@@ -24,17 +31,13 @@ from .base import Backend, Capabilities, QPProblem, Solution
 from .casadi_conic import conic_arguments
 from .settings import SolverSettings, solver_options
 
-_LIBS: dict[str, str | None] = {
-    "qrqp": None,
-    "osqp": "libosqpstatic.a",
-    "daqp": "libdaqpstat.a",
-}
+QP_LIBRARIES: dict[str, str] = {"osqp": "libosqpstatic.a", "daqp": "libdaqpstat.a"}
+"""The static libraries of CasADi's wheel that generated osqp and daqp code links."""
+_SOLVERS = ("qrqp", *QP_LIBRARIES)
 
-
-_LOADED: dict[str, FastFunction] = {}
-"""One loaded solver (and one evaluation buffer) per compiled library, shared by every
-backend instance: CasADi's generated osqp and daqp code has a single memory slot, and a
-second checkout of it crashes."""
+_QRQP: dict[str, FastFunction] = {}
+"""One loaded qrqp (and evaluation buffer) per compiled library: it keeps no state between
+calls, so backend instances can share it."""
 
 
 def cache_dir() -> Path:
@@ -46,12 +49,71 @@ def compiler_available(solver: str) -> bool:
     """Whether a generated ``solver`` can be built here."""
     if shutil.which("gcc") is None:
         return False
-    lib = _LIBS[solver]
+    lib = QP_LIBRARIES.get(solver)
     return lib is None or (Path(ca.__file__).parent / lib).exists()
 
 
+def _compile(folder: Path, lib: Path, sources: list[Path], what: str) -> None:
+    root = Path(ca.__file__).parent
+    cmd = ["gcc", "-O3", "-fPIC", "-shared", "-std=c99", f"-I{folder}", f"-I{root / 'include'}"]
+    cmd += ["-o", str(lib) + ".tmp", *map(str, sources)]
+    solver_lib = QP_LIBRARIES.get(what)
+    if solver_lib is not None:
+        cmd.append(str(root / solver_lib))
+    cmd.append("-lm")
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        from ..exceptions import BackendError
+
+        raise BackendError(f"building c-{what} failed: {proc.stderr[-1000:]}")
+    os.replace(str(lib) + ".tmp", lib)  # complete or absent, even with two processes
+
+
+def qrqp_library(n: int, m: int, settings: SolverSettings) -> tuple[Path, str]:
+    """CasADi's generated qrqp for ``n`` variables and ``m`` rows, compiled (cached)."""
+    opts = solver_options("casadi-qrqp", settings)
+    opts.pop("print_time", None)
+    key = hashlib.sha256(
+        repr((ca.CasadiMeta.version(), "qrqp", n, m, sorted(opts.items()))).encode()
+    ).hexdigest()[:16]
+    name = f"cqp_qrqp_{key}"
+    folder = cache_dir() / name
+    lib = folder / f"lib{name}.so"
+    if not lib.exists():
+        folder.mkdir(parents=True, exist_ok=True)
+        sp = {"h": ca.Sparsity.dense(n, n), "a": ca.Sparsity.dense(m, n)}
+        cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+        cg.add(ca.conic(name, "qrqp", sp, opts))
+        cg.generate(str(folder) + os.sep)
+        _compile(folder, lib, [folder / f"{name}.c"], "qrqp")
+    return lib, name
+
+
+def adapter_library(solver: str) -> Path:
+    """The hand-written adapter ``cam_qp_<solver>.c`` compiled alone (cached)."""
+    src = resources.files("casadi_am.codegen_c")
+    files = ("cam_qp.h", f"cam_qp_{solver}.h", f"cam_qp_{solver}.c")
+    text = "".join(src.joinpath(f).read_text(encoding="utf-8") for f in files)
+    key = hashlib.sha256(repr((ca.CasadiMeta.version(), solver, text)).encode()).hexdigest()[:16]
+    folder = cache_dir() / f"cam_qp_{solver}_{key}"
+    lib = folder / f"libcam_qp_{solver}.so"
+    if not lib.exists():
+        folder.mkdir(parents=True, exist_ok=True)
+        for f in files:
+            (folder / f).write_text(src.joinpath(f).read_text(encoding="utf-8"), encoding="utf-8")
+        (folder / "cam_config.h").write_text(
+            "/* The adapter built alone, for casadi-am's c-* backends: no prefix. */\n",
+            encoding="utf-8",
+        )
+        _compile(folder, lib, [folder / f"cam_qp_{solver}.c"], solver)
+    return lib
+
+
+_DOUBLE_P = ctypes.POINTER(ctypes.c_double)
+
+
 class GeneratedBackend(Backend):
-    """A QP solver generated as C by CasADi and compiled."""
+    """A QP solver in generated or hand-written C, compiled and loaded back."""
 
     solver: ClassVar[str] = ""
     package = "casadi"
@@ -59,89 +121,117 @@ class GeneratedBackend(Backend):
 
     def __init__(self, settings: SolverSettings | None = None) -> None:
         super().__init__(settings)
-        self._fn: FastFunction | None = None
         self._shape: tuple[int, int] | None = None
+        self._qrqp: FastFunction | None = None
+        self._lib: ctypes.CDLL | None = None
+        self._ws: ctypes.Array[ctypes.c_char] | None = None
 
     def reset(self) -> None:
-        pass  # nothing to forget: warm starts come from the caller
+        """Forget the set-up solver and its warm start."""
+        self._release()
+        self._shape = None
 
-    def _library(self, n: int, m: int) -> tuple[Path, str]:
-        opts = solver_options(f"casadi-{self.solver}", self.settings)
-        opts.pop("print_time", None)
-        key = hashlib.sha256(
-            repr((ca.CasadiMeta.version(), self.solver, n, m, sorted(opts.items()))).encode()
-        ).hexdigest()[:16]
-        name = f"cqp_{self.solver}_{key}"
-        folder = cache_dir() / name
-        lib = folder / f"lib{name}.so"
-        if lib.exists():
-            return lib, name
-        folder.mkdir(parents=True, exist_ok=True)
-        sp = {"h": ca.Sparsity.dense(n, n), "a": ca.Sparsity.dense(m, n)}
-        fn = ca.conic(name, self.solver, sp, opts)
-        cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
-        cg.add(fn)
-        cg.generate(str(folder) + os.sep)
-        root = Path(ca.__file__).parent
-        cmd = [
-            "gcc",
-            "-O3",
-            "-fPIC",
-            "-shared",
-            "-std=c99",
-            "-o",
-            str(lib) + ".tmp",
-            str(folder / f"{name}.c"),
-            f"-I{root / 'include'}",
-        ]
-        qp_lib = _LIBS[self.solver]
-        if qp_lib is not None:
-            cmd.append(str(root / qp_lib))
-        cmd.append("-lm")
-        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
-        if proc.returncode != 0:
-            from ..exceptions import BackendError
+    def _release(self) -> None:
+        if self._lib is not None and self._ws is not None:
+            self._lib.cam_qp_free(self._ws)
+        self._ws = None
 
-            raise BackendError(f"building {self.name} failed: {proc.stderr[-1000:]}")
-        os.replace(str(lib) + ".tmp", lib)  # complete or absent, even with two processes
-        return lib, name
+    def __del__(self) -> None:
+        self._release()
+
+    def _setup(self, n: int, m: int) -> None:
+        self._release()
+        if self.solver == "qrqp":
+            lib, name = qrqp_library(n, m, self.settings)
+            if str(lib) not in _QRQP:
+                _QRQP[str(lib)] = FastFunction(ca.external(name, str(lib)))
+            self._qrqp = _QRQP[str(lib)]
+        else:
+            self._lib = ctypes.CDLL(str(adapter_library(self.solver)))
+            self._lib.cam_qp_size.restype = ctypes.c_size_t
+            self._lib.cam_qp_init.argtypes = [
+                ctypes.c_void_p,
+                ctypes.c_int,
+                ctypes.c_int,
+                ctypes.c_double,
+            ]
+            self._lib.cam_qp_solve.argtypes = [ctypes.c_void_p] + [_DOUBLE_P] * 10
+            self._ws = ctypes.create_string_buffer(int(self._lib.cam_qp_size()))
+            flag = self._lib.cam_qp_init(self._ws, n, m, self.settings.tolerance)
+            if flag != 0:
+                from ..exceptions import BackendError
+
+                self._ws = None
+                raise BackendError(f"{self.name}: solver set-up failed (code {flag})")
+        self._shape = (n, m)
 
     def _solve(self, problem: QPProblem, x0: np.ndarray | None, y0: np.ndarray | None) -> Solution:
         n, m = problem.n, problem.m
         if self._shape != (n, m):
-            lib, name = self._library(n, m)
-            if str(lib) not in _LOADED:
-                _LOADED[str(lib)] = FastFunction(ca.external(name, str(lib)))
-            self._fn = _LOADED[str(lib)]
-            self._shape = (n, m)
-        assert self._fn is not None
-        x, _, lam_a, lam_x = self._fn(*conic_arguments(problem, x0, y0))
-        # The generated code reports no status: a finite answer is accepted here, and
-        # Backend.solve rejects one that violates its bounds.
+            self._setup(n, m)
+        if self.solver == "qrqp":
+            assert self._qrqp is not None
+            try:
+                x, _, lam_a, lam_x = self._qrqp(*conic_arguments(problem, x0, y0))
+            except RuntimeError as err:  # the generated code's nonzero return: not converged
+                return Solution(x=np.full(n, np.nan), found=False, status=str(err))
+            # Otherwise the generated qrqp reports no status: a finite answer is accepted
+            # here, and Backend.solve rejects one that violates its bounds.
+            found = bool(np.all(np.isfinite(x)))
+            return Solution(x=x, found=found, status="generated C", z=lam_x, y=lam_a if m else None)
+        assert self._lib is not None and self._ws is not None
+        # Warm starts are the adapter's own (the previous solve), as in the generated step.
+        arrays = [
+            np.asfortranarray(problem.H, dtype=float),
+            np.ascontiguousarray(problem.g, dtype=float),
+            np.asfortranarray(problem.A if m else np.zeros((0, n)), dtype=float),
+            np.ascontiguousarray(problem.l if m else np.zeros(0), dtype=float),
+            np.ascontiguousarray(problem.u if m else np.zeros(0), dtype=float),
+            np.ascontiguousarray(problem.lb, dtype=float),
+            np.ascontiguousarray(problem.ub, dtype=float),
+        ]
+        x, z, y = np.zeros(n), np.zeros(n), np.zeros(max(m, 1))
+        ptrs = [a.ctypes.data_as(_DOUBLE_P) for a in (*arrays, x, z, y)]
+        flag = self._lib.cam_qp_solve(self._ws, *ptrs)
         return Solution(
             x=x,
-            found=bool(np.all(np.isfinite(x))),
-            status="generated C",
-            z=lam_x,
-            y=lam_a if m else None,
+            found=flag == 0 and bool(np.all(np.isfinite(x))),
+            status="solved" if flag == 0 else f"adapter code {flag}",
+            iterations=int(self._lib.cam_qp_iterations(self._ws)),
+            z=z,
+            y=y[:m].copy() if m else None,
         )
 
 
 def _make(solver: str) -> type[GeneratedBackend]:
+    how = (
+        "CasADi-generated C code for qrqp"
+        if solver == "qrqp"
+        else f"the generated steps' C adapter for {solver}"
+    )
     return type(
         f"C{solver.capitalize()}Backend",
         (GeneratedBackend,),
         {
             "name": f"c-{solver}",
             "solver": solver,
-            "capabilities": Capabilities(warm_start=True, duals=True, codegen=True),
-            "silence_c_stdout": solver == "osqp",
-            "__doc__": f"CasADi-generated C code for {solver}, compiled and loaded back.",
+            "capabilities": Capabilities(
+                warm_start=True, duals=True, codegen=True, persistent=solver != "qrqp"
+            ),
+            "__doc__": f"{how}, compiled and loaded back.",
             "__module__": __name__,
         },
     )
 
 
-GENERATED: dict[str, type[GeneratedBackend]] = {s: _make(s) for s in _LIBS}
+GENERATED: dict[str, type[GeneratedBackend]] = {s: _make(s) for s in _SOLVERS}
 
-__all__ = ["GENERATED", "GeneratedBackend", "cache_dir", "compiler_available"]
+__all__ = [
+    "GENERATED",
+    "QP_LIBRARIES",
+    "GeneratedBackend",
+    "adapter_library",
+    "cache_dir",
+    "compiler_available",
+    "qrqp_library",
+]

@@ -9,19 +9,23 @@ and times the Python path of the same work.
 
 from __future__ import annotations
 
+import ctypes
 import json
 import shutil
 import subprocess
+import tempfile
 import time
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 from typing import Any
 
-import casadi as ca
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..fastfn import FastFunction
+from ..io import atomic_write
 from .generate import CodegenError, GeneratedCode, nominal_inputs
+from .steps import STATUS_FALLBACK
 
 
 def _run(
@@ -52,40 +56,80 @@ def build(gen: GeneratedCode, targets: tuple[str, ...] = ("all",)) -> None:
     _run(["make", "-s", *targets], gen.folder, "make")
 
 
-def load(gen: GeneratedCode) -> ca.Function:
-    """The compiled step loaded back as a CasADi Function (``casadi.external``); double
-    precision only (CasADi's external calls assume ``casadi_real`` is double)."""
-    if gen.options.use_float:
-        raise CodegenError("a float build cannot be loaded into CasADi; use run_compiled()")
-    if not gen.library.exists():
-        build(gen)
-    return ca.external(gen.options.name, str(gen.library))
+class CompiledStep:
+    """The compiled step called in-process through ``ctypes``, with its own workspace.
+
+    ``step(*inputs)`` takes the inputs in the order of ``gen.function`` and returns the
+    outputs as arrays; successive calls share the solver's warm start, as the C loop does.
+    Double precision only (``run_compiled`` covers float builds). Several instances are
+    independent.
+    """
+
+    def __init__(self, gen: GeneratedCode) -> None:
+        if gen.options.use_float:
+            raise CodegenError("a float build cannot be called as double; use run_compiled()")
+        if not gen.library.exists():
+            build(gen)
+        self._fn = gen.function
+        self._lib = ctypes.CDLL(str(gen.library))
+        name = gen.options.name
+        self._lib[f"{name}_workspace_size"].restype = ctypes.c_size_t
+        size = int(self._lib[f"{name}_workspace_size"]())
+        self._ws: ctypes.Array[ctypes.c_char] | None = ctypes.create_string_buffer(size)
+        self._step = self._lib[f"{name}_step"]
+        self._free = self._lib[f"{name}_free"]
+        if self._lib[f"{name}_init"](self._ws) != 0:
+            raise CodegenError(f"{name}_init failed (the QP solver's set-up)")
+        fn = self._fn
+        self._in = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
+        self._out = [np.zeros(fn.nnz_out(i)) for i in range(fn.n_out())]
+        ptr = ctypes.POINTER(ctypes.c_double)
+        self._in_ptr = (ptr * fn.n_in())(*(a.ctypes.data_as(ptr) for a in self._in))
+        self._out_ptr = (ptr * fn.n_out())(*(a.ctypes.data_as(ptr) for a in self._out))
+
+    def __call__(self, *inputs: np.ndarray) -> list[np.ndarray]:
+        for buf, value in zip(self._in, inputs, strict=True):
+            buf[:] = np.asarray(value, dtype=float).ravel(order="F")
+        if self._step(self._ws, self._in_ptr, self._out_ptr) < 0:
+            raise CodegenError("the compiled step reported an internal error")
+        return [o.copy() for o in self._out]
+
+    def __del__(self) -> None:
+        if getattr(self, "_ws", None) is not None:
+            self._free(self._ws)
+            self._ws = None
 
 
-def run_compiled(gen: GeneratedCode, inputs: list[list[np.ndarray]]) -> list[list[np.ndarray]]:
-    """Outputs of the compiled step (through ``cam_check``, any precision) for ``inputs``."""
-    fn = gen.function
+def load(gen: GeneratedCode) -> CompiledStep:
+    """The compiled step, callable from Python (see :class:`CompiledStep`)."""
+    return CompiledStep(gen)
+
+
+def _write_inputs(path: Path, inputs: list[list[np.ndarray]]) -> None:
     flat = np.concatenate(
         [
             np.concatenate([np.asarray(a, dtype=float).ravel(order="F") for a in args])
             for args in inputs
         ]
     )
-    try:
-        proc = subprocess.run(
-            ["./cam_check"],
-            cwd=gen.folder,
-            input=flat.tobytes(),
-            capture_output=True,
-            timeout=600,
-            check=False,
-        )
-    except (OSError, subprocess.TimeoutExpired) as err:
-        raise CodegenError(f"could not run cam_check: {err}") from err
-    if proc.returncode != 0:
-        raise CodegenError(f"cam_check failed (exit {proc.returncode}): {proc.stderr[-500:]!r}")
+
+    def write(tmp: Path) -> None:
+        flat.tofile(tmp)
+
+    atomic_write(path, write)
+
+
+def run_compiled(gen: GeneratedCode, inputs: list[list[np.ndarray]]) -> list[list[np.ndarray]]:
+    """Outputs of the compiled step (through ``cam_check``, any precision) for ``inputs``,
+    called in order with one workspace (the solver's warm start carries over)."""
+    fn = gen.function
+    with tempfile.TemporaryDirectory() as tmp:
+        src, dst = Path(tmp) / "in.bin", Path(tmp) / "out.bin"
+        _write_inputs(src, inputs)
+        _run(["./cam_check", str(src), str(dst)], gen.folder, "cam_check")
+        data = np.fromfile(dst, dtype=float)
     sizes = [fn.nnz_out(i) for i in range(fn.n_out())]
-    data = np.frombuffer(proc.stdout, dtype=float).reshape(len(inputs), sum(sizes))
+    data = data.reshape(len(inputs), sum(sizes))
     bounds = np.concatenate([[0], np.cumsum(sizes)])
     return [[row[bounds[i] : bounds[i + 1]] for i in range(len(sizes))] for row in data]
 
@@ -127,15 +171,31 @@ def random_inputs(gen: GeneratedCode, n: int, seed: int = 0) -> list[list[np.nda
     return sets
 
 
-def max_difference(gen: GeneratedCode, inputs: list[list[np.ndarray]]) -> float:
-    """Largest absolute difference over ``inputs`` of all outputs of the compiled step
-    (run by ``cam_check``) and the symbolic Function evaluated by CasADi in Python."""
+def compare(gen: GeneratedCode, inputs: list[list[np.ndarray]]) -> tuple[float, float, int]:
+    """The compiled step (run by ``cam_check``) against the symbolic Function evaluated by
+    CasADi in Python, over ``inputs``: ``(worst, worst_where_solved, c_fallbacks)``, the
+    largest absolute difference of all outputs over all inputs and over the inputs where the
+    C step reported success, and the number where it used the fallback."""
     model = FastFunction(gen.function)
-    worst = 0.0
+    status = gen.function.name_out().index("status")
+    worst = worst_solved = 0.0
+    fallbacks = 0
     for args, compiled in zip(inputs, run_compiled(gen, inputs), strict=True):
-        for x, y in zip(model(*args), compiled, strict=True):
-            worst = max(worst, float(np.max(np.abs(np.ravel(x, order="F") - y))))
-    return worst
+        diff = max(
+            float(np.max(np.abs(np.ravel(x, order="F") - y)))
+            for x, y in zip(model(*args), compiled, strict=True)
+        )
+        worst = max(worst, diff)
+        if compiled[status][0] == STATUS_FALLBACK:
+            fallbacks += 1
+        else:
+            worst_solved = max(worst_solved, diff)
+    return worst, worst_solved, fallbacks
+
+
+def max_difference(gen: GeneratedCode, inputs: list[list[np.ndarray]]) -> float:
+    """Largest absolute difference over ``inputs`` of all outputs (see :func:`compare`)."""
+    return compare(gen, inputs)[0]
 
 
 def recorded_inputs(gen: GeneratedCode, scenario: str, seed: int = 0) -> list[list[np.ndarray]]:
@@ -207,15 +267,28 @@ def recorded_inputs(gen: GeneratedCode, scenario: str, seed: int = 0) -> list[li
 
 @dataclass
 class CheckReport:
-    """What :func:`check` measured (JSON-ready)."""
+    """What :func:`check` measured (JSON-ready).
+
+    The C step times are those of the closed-loop workload (the recorded inputs of the
+    experiments replayed in order, as the controller meets them); ``*_random`` those of the
+    random stress workload (independent saturating commands). The Python times are the same
+    work through the library, on the same inputs.
+    """
 
     max_abs_diff: float
     random_inputs: int
     max_abs_diff_closed_loop: dict[str, float]
     c_step_us_median: float
     c_step_us_p99: float
+    c_step_us_median_random: float
+    c_step_us_p99_random: float
     mallocs_in_loop: int
     python_step_us_median: float
+    python_step_us_median_random: float
+    fallbacks: dict[str, int]
+    """C steps that used the fallback (status 2): ``compared``, among the compared inputs (in
+    double the model takes the same branch there, which the difference checks); ``bench_*``,
+    in the two benchmark workloads."""
     sanitizers: str
     valgrind: str
     tolerance: float
@@ -270,6 +343,30 @@ def python_step_time(gen: GeneratedCode, inputs: list[list[np.ndarray]]) -> floa
     return float(np.median(times) * 1e6)
 
 
+def check_tolerance(gen: GeneratedCode) -> float:
+    """The bound on ``max |C - model|``: 1e-9 in double precision; 1e-3 in float (about 7
+    digits on O(1) m references); 1e-6 for OSQP, whose C step runs ADMM without polishing
+    (OSQP's polish allocates on every call) and so agrees with the polished model only to
+    its convergence tolerance."""
+    if gen.options.use_float:
+        return 1e-3
+    return 1e-6 if gen.options.solver == "osqp" else 1e-9
+
+
+CLOSED_LOOP_INPUTS = "closed_loop_inputs.bin"
+"""Where :func:`check` leaves the recorded inputs in the folder, for ``cam_bench``."""
+
+
+def _bench(gen: GeneratedCode, program: str, iterations: int, recorded: bool) -> dict[str, Any]:
+    cmd = [f"./{program}", str(iterations)] + ([CLOSED_LOOP_INPUTS] if recorded else [])
+    # Exit code 3: the harness saw heap allocations in the loop; that is a finding to report.
+    text = _run(cmd, gen.folder, f"benchmark {program}", ok_codes=(0, 3))
+    lines = [ln for ln in text.splitlines() if ln.startswith("{")]
+    if not lines:
+        raise CodegenError(f"{program} printed no result: {text[-500:]!r}")
+    return dict(json.loads(lines[-1]))
+
+
 def check(
     gen: GeneratedCode,
     n_random: int = 1000,
@@ -278,53 +375,76 @@ def check(
     sanitizers: bool = True,
     valgrind: bool = True,
 ) -> CheckReport:
-    """Build, load and verify ``gen`` (see the module docstring).
+    """Build and verify ``gen`` (see the module docstring).
 
-    The tolerance on the largest difference is 1e-9 in double precision and 1e-3 in
-    float (single precision carries about 7 digits; the references are O(1) m).
+    The tolerance on the largest difference is :func:`check_tolerance`. The recorded
+    inputs are written to ``closed_loop_inputs.bin`` in the folder.
     """
     build(gen)
     inputs = random_inputs(gen, n_random)
-    diff = max_difference(gen, inputs)
-    closed = {sc: max_difference(gen, recorded_inputs(gen, sc)) for sc in scenarios}
-    # Exit code 3: the harness saw heap allocations in the loop; that is a finding to report.
-    bench = json.loads(
-        _run(["./cam_bench", str(bench_iterations)], gen.folder, "benchmark", ok_codes=(0, 3))
-    )
+    recorded = {sc: recorded_inputs(gen, sc) for sc in scenarios}
+    results = {"random": compare(gen, inputs)} | {
+        sc: compare(gen, rec) for sc, rec in recorded.items()
+    }
+    # In float, qrqp can fail on the rounded data where the double model does not; the step
+    # then reports it (status 2) and the bound applies where it reports success.
+    pick = 1 if gen.options.use_float else 0
+    diff = results["random"][pick]
+    closed = {sc: results[sc][pick] for sc in scenarios}
+    every = [args for rec in recorded.values() for args in rec]
+    _write_inputs(gen.folder / CLOSED_LOOP_INPUTS, every)
+    loop = _bench(gen, "cam_bench", bench_iterations, recorded=True)
+    stress = _bench(gen, "cam_bench", bench_iterations, recorded=False)
     san = "skipped"
     if sanitizers:
         build(gen, ("sanitize",))
-        _run(["./cam_bench_asan", "2000"], gen.folder, "sanitizer run", ok_codes=(0, 3))
+        _bench(gen, "cam_bench_asan", 2000, recorded=True)
+        _bench(gen, "cam_bench_asan", 2000, recorded=False)
         san = "clean"
     vg = "not installed"
     if valgrind and shutil.which("valgrind"):
-        _run(
-            ["valgrind", "--error-exitcode=9", "--leak-check=full", "-q", "./cam_example"],
-            gen.folder,
-            "valgrind memcheck",
-        )
+        for cmd in (["./example"], ["./cam_bench", "300", CLOSED_LOOP_INPUTS]):
+            _run(
+                ["valgrind", "--error-exitcode=9", "--leak-check=full", "-q", *cmd],
+                gen.folder,
+                "valgrind memcheck",
+                ok_codes=(0, 3),
+            )
         vg = "clean"
-    tol = 1e-3 if gen.options.use_float else 1e-9
+    tol = check_tolerance(gen)
     worst = max([diff, *closed.values()])
+    mallocs = max(int(loop["mallocs_in_loop"]), int(stress["mallocs_in_loop"]))
     return CheckReport(
         max_abs_diff=diff,
         random_inputs=n_random,
         max_abs_diff_closed_loop=closed,
-        c_step_us_median=float(bench["median_us"]),
-        c_step_us_p99=float(bench["p99_us"]),
-        mallocs_in_loop=int(bench["mallocs_in_loop"]),
-        python_step_us_median=python_step_time(gen, inputs[:300]),
+        c_step_us_median=float(loop["median_us"]),
+        c_step_us_p99=float(loop["p99_us"]),
+        c_step_us_median_random=float(stress["median_us"]),
+        c_step_us_p99_random=float(stress["p99_us"]),
+        mallocs_in_loop=mallocs,
+        python_step_us_median=python_step_time(gen, every[:: max(1, len(every) // 600)]),
+        python_step_us_median_random=python_step_time(gen, inputs[:300]),
+        fallbacks={
+            "compared": sum(r[2] for r in results.values()),
+            "bench_closed_loop": int(loop["status_counts"][2]),
+            "bench_random": int(stress["status_counts"][2]),
+        },
         sanitizers=san,
         valgrind=vg,
         tolerance=tol,
-        passed=worst <= tol and int(bench["mallocs_in_loop"]) == 0,
+        passed=worst <= tol and mallocs == 0,
     )
 
 
 __all__ = [
+    "CLOSED_LOOP_INPUTS",
     "CheckReport",
+    "CompiledStep",
     "build",
     "check",
+    "check_tolerance",
+    "compare",
     "load",
     "max_difference",
     "python_step_time",

@@ -1,5 +1,21 @@
 r"""The control steps as CasADi Functions that the C generator takes.
 
+A step is generated in three straight-line pieces around the QP solve, so that the solve
+can keep its workspace between calls (factorisation, working set, warm start) and the
+generated code never allocates:
+
+- ``<name>_data`` (inputs) -> (``H`` 6x6, ``g``, ``lb``, ``ub``, ``bad``, ``aux``): the QP data
+  of this period, from the symbolic model; ``bad`` is 1 when an input is not finite (the
+  data is then that of a safe pose, so a solver never sees a non-finite number);
+- ``<name>_fallback`` (``H``, ``g``, ``lb``, ``ub``) -> ``x``: the allocator's documented
+  fallback ``clip(-H^{-1} g, lb, ub)``, called only when the solver fails;
+- ``<name>_output`` (inputs, ``lb``, ``ub``, ``bad``, ``aux``, ``x``, ``fallback``) -> outputs:
+  integration of the references, Delta inverse kinematics, next state and status.
+
+The hand-written ``cam_step.c`` (top-level ``codegen/``) calls them with the QP solver in
+between. :attr:`StepFunctions.model` composes the same pieces with CasADi's own ``conic``
+for the solver: that is the Python path the generated code is checked against.
+
 ``<prefix>_allocator``: one allocation period. Inputs (in order, all dense, column-major):
 
 ==========  ======  ======================================================================
@@ -25,13 +41,15 @@ each) and ``decay`` (1) (as ``casadi-am envelope --json`` prints them). Outputs:
 
 Status (the C counterpart of the Python errors and fallbacks): 0 success; 1 a non-finite
 input: the references are held (``sdot = 0``, ``s_next = s``) where Python raises
-:class:`~casadi_am.exceptions.MeasurementError`; 2 the QP solution failed its check (not
-finite, or outside its bounds by more than 1e-6): the allocator's fallback
+:class:`~casadi_am.exceptions.MeasurementError`; 2 the QP solution failed its check (solver
+failure, not finite, or outside its bounds by more than 1e-6): the allocator's fallback
 ``clip(-H^{-1} g, lb, ub)`` is used, as in Python. Conflicting limits never reach the solver
 (the velocity box is resolved inside, see :mod:`casadi_am.allocation.box`).
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -40,6 +58,7 @@ from ..allocation.limits import Limits
 from ..allocation.qp import allocation_qp_expr
 from ..allocation.weights import AllocationWeights
 from ..backends.settings import SolverSettings, solver_options
+from ..exceptions import ConfigurationError
 from ..model._trig import Expr
 from ..model.chain import AerialManipulator
 from ..tracking.gains import TrackingGains
@@ -48,6 +67,8 @@ from ..tracking.law import preset_law_function
 SOLVERS = ("qrqp", "osqp", "daqp")
 STATUS_OK, STATUS_BAD_INPUT, STATUS_FALLBACK = 0, 1, 2
 SOLUTION_TOLERANCE = 1e-6
+QP_TOLERANCE = 1e-10
+NX = 6
 
 ALLOCATOR_INPUTS = ["R_B", "omega", "q", "pdot_Ed", "s", "sdot_prev"]
 ALLOCATOR_OUTPUTS = ["p_B_d", "p_E_D_d", "q_d", "sdot", "s_next", "status"]
@@ -77,18 +98,42 @@ CONTROLLER_OUTPUTS = [
     "sdot",
     "status",
 ]
+_SHAPES = {"R_B": (3, 3), "s": (6, 1), "sdot_prev": (6, 1), "t": (1, 1), "decay": (1, 1)}
 
 
-def conic_solver(solver: str, n: int = 6, tolerance: float = 1e-10) -> ca.Function:
-    """The box-QP solver ``solver`` as a CasADi ``conic`` Function that CasADi can generate."""
+def conic_solver(
+    solver: str, n: int = NX, m: int = 0, tolerance: float = QP_TOLERANCE, name: str = ""
+) -> ca.Function:
+    """The QP solver ``solver`` as a CasADi ``conic`` Function (named ``name``, default
+    ``qp_<solver>``) that CasADi can generate."""
     if solver not in SOLVERS:
-        from ..exceptions import ConfigurationError
-
         raise ConfigurationError(f"solver {solver!r}: expected one of {', '.join(SOLVERS)}")
     opts = solver_options(f"casadi-{solver}", SolverSettings(tolerance=tolerance))
     opts.pop("print_time", None)
-    sp = {"h": ca.Sparsity.dense(n, n), "a": ca.Sparsity(0, n)}
-    return ca.conic(f"qp_{solver}", solver, sp, opts)
+    sp = {"h": ca.Sparsity.dense(n, n), "a": ca.Sparsity.dense(m, n)}
+    return ca.conic(name or f"qp_{solver}", solver, sp, opts)
+
+
+@dataclass(frozen=True)
+class StepFunctions:
+    """The generated pieces of a step and the model they are checked against.
+
+    Attributes:
+        qp: ``<name>_data``, inputs -> ``(H, g, lb, ub, bad, aux)``.
+        fallback: ``<name>_fallback``, ``(H, g, lb, ub) -> x``.
+        out: ``<name>_output``, ``(inputs, lb, ub, bad, aux, x, fallback) -> outputs``.
+        model: ``<name>``: the whole step with CasADi's ``conic`` for the solver.
+    """
+
+    qp: ca.Function
+    fallback: ca.Function
+    out: ca.Function
+    model: ca.Function
+
+    @property
+    def pieces(self) -> tuple[ca.Function, ca.Function, ca.Function]:
+        """What goes into the generated C file."""
+        return self.qp, self.fallback, self.out
 
 
 def _finite(x: Expr) -> Expr:
@@ -101,48 +146,116 @@ def _any_nonfinite(*xs: Expr) -> Expr:
     return sum(ca.mmin(_finite(ca.vec(x))) for x in xs) < len(xs)
 
 
-def _allocation_core(
-    robot: AerialManipulator,
-    limits: Limits,
-    weights: AllocationWeights,
-    dt: float,
+def _symbols(names: list[str]) -> list[ca.SX]:
+    return [ca.SX.sym(n, *_SHAPES.get(n, (3, 1))) for n in names]
+
+
+class _Design:
+    """The model, limits and weights a step is generated from (one place for both targets)."""
+
+    def __init__(
+        self,
+        robot: AerialManipulator,
+        limits: Limits,
+        weights: AllocationWeights,
+        dt: float,
+        rotation_compensation: bool,
+    ) -> None:
+        self.robot, self.limits, self.weights, self.dt = robot, limits, weights, dt
+        self.rotation_compensation = rotation_compensation
+        centre = 0.5 * (limits.arm_lower + limits.arm_upper)
+        self.home = np.concatenate([np.zeros(3), centre])
+        self.q_home = robot.arm.ik(centre)
+
+    def qp_data(
+        self, R_B: Expr, omega: Expr, q: Expr, pdot_Ed: Expr, s: Expr, sdot_prev: Expr, bad: Expr
+    ) -> tuple[Expr, ...]:
+        """``(H, g, lb, ub)``; where ``bad``, the data of a safe pose (hover, arm at home)."""
+        safe = [
+            ca.if_else(bad, ca.DM(v), x)
+            for v, x in (
+                (np.eye(3), R_B),
+                (np.zeros(3), omega),
+                (self.q_home, q),
+                (np.zeros(3), pdot_Ed),
+                (self.home, s),
+                (np.zeros(6), sdot_prev),
+            )
+        ]
+        R_c, w_c, q_c, v_c, s_c, p_c = safe
+        H, g, lb, ub, _ = allocation_qp_expr(
+            self.robot,
+            self.limits,
+            self.weights,
+            self.dt,
+            R_c,
+            w_c,
+            q_c,
+            s_c,
+            p_c,
+            v_c,
+            self.rotation_compensation,
+        )
+        return ca.densify(H), ca.densify(g), ca.densify(lb), ca.densify(ub)
+
+    def finish(
+        self, s: Expr, lb: Expr, ub: Expr, bad: Expr, x: Expr, fallback: Expr
+    ) -> tuple[Expr, ...]:
+        """``(p_B_d, p_E_D_d, q_d, sdot, s_next, status)`` from the QP's answer ``x``."""
+        limits = self.limits
+        sdot = ca.if_else(bad, ca.DM.zeros(6), ca.fmin(ca.fmax(x, lb), ub))
+        s_hold = ca.if_else(_any_nonfinite(s), ca.DM(self.home), s)
+        s_next = ca.if_else(bad, s_hold, s + self.dt * sdot)
+        arm_ref = ca.fmin(ca.fmax(s_next[3:], ca.DM(limits.arm_lower)), ca.DM(limits.arm_upper))
+        q_d = self.robot.arm.ik_function(arm_ref)[0]
+        status = ca.if_else(bad, STATUS_BAD_INPUT, ca.if_else(fallback, STATUS_FALLBACK, STATUS_OK))
+        return s_next[:3], arm_ref, q_d, sdot, s_next, status
+
+
+_DATA_OUT = ["H", "g", "lb", "ub", "bad", "aux"]
+_OUTPUT_EXTRA = ["lb", "ub", "bad", "aux", "x", "fallback"]
+
+
+def _fallback_function(name: str) -> ca.Function:
+    H, g = ca.SX.sym("H", NX, NX), ca.SX.sym("g", NX)
+    lb, ub = ca.SX.sym("lb", NX), ca.SX.sym("ub", NX)
+    x = ca.fmin(ca.fmax(ca.solve(H, -g), lb), ub)
+    return ca.Function(f"{name}_fallback", [H, g, lb, ub], [x], ["H", "g", "lb", "ub"], ["x"])
+
+
+def _output_symbols(n_aux: int) -> list[ca.SX]:
+    """The extra inputs of ``<name>_output``: ``lb, ub, bad, aux, x, fallback``."""
+    sizes = {"lb": NX, "ub": NX, "bad": 1, "aux": n_aux, "x": NX, "fallback": 1}
+    return [ca.SX.sym(n, sizes[n]) for n in _OUTPUT_EXTRA]
+
+
+def _assemble(
+    name: str,
     solver: str,
-    rotation_compensation: bool,
-    R_B: Expr,
-    omega: Expr,
-    q: Expr,
-    pdot_Ed: Expr,
-    s: Expr,
-    sdot_prev: Expr,
-) -> tuple[Expr, ...]:
-    """Shared by both targets: ``(p_B_d, p_E_D_d, q_d, sdot, s_next, status)``."""
-    bad = _any_nonfinite(R_B, omega, q, pdot_Ed, s, sdot_prev)
-    centre = 0.5 * (limits.arm_lower + limits.arm_upper)
-    home = np.concatenate([np.zeros(3), centre])
-    q_home = robot.arm.ik(centre)
-    # A solver never sees a non-finite number: bad inputs are replaced by a safe pose.
-    R_c = ca.if_else(bad, ca.DM.eye(3), R_B)
-    w_c = ca.if_else(bad, ca.DM.zeros(3), omega)
-    q_c = ca.if_else(bad, ca.DM(q_home), q)
-    v_c = ca.if_else(bad, ca.DM.zeros(3), pdot_Ed)
-    s_c = ca.if_else(bad, ca.DM(home), s)
-    p_c = ca.if_else(bad, ca.DM.zeros(6), sdot_prev)
-    H, g, lb, ub, _ = allocation_qp_expr(
-        robot, limits, weights, dt, R_c, w_c, q_c, s_c, p_c, v_c, rotation_compensation
+    syms: list[ca.SX],
+    data: list[Expr],
+    extra: list[ca.SX],
+    outs: list[Expr],
+    in_names: list[str],
+    out_names: list[str],
+) -> StepFunctions:
+    """The three pieces, and the model: ``output(inputs, ..., conic(data(inputs)))`` with the
+    C step's solution check (a failed check takes the fallback, status 2)."""
+    qp = ca.Function(f"{name}_data", syms, data, in_names, _DATA_OUT)
+    fallback = _fallback_function(name)
+    out = ca.Function(
+        f"{name}_output", [*syms, *extra], outs, [*in_names, *_OUTPUT_EXTRA], out_names
     )
+    args = [ca.MX.sym(n, qp.sparsity_in(i)) for i, n in enumerate(in_names)]
+    H, g, lb, ub, bad, aux = qp(*args)
     x = conic_solver(solver)(h=H, g=g, lbx=lb, ubx=ub)["x"]
     viol = ca.fmax(ca.mmax(lb - x), ca.mmax(x - ub))
-    sol_bad = ca.logic_or(viol > SOLUTION_TOLERANCE, _any_nonfinite(x))
-    fallback = ca.fmin(ca.fmax(ca.solve(H, -g), lb), ub)
-    x_ok = ca.if_else(_finite(x), x, 0.0)
-    sdot_good = ca.if_else(sol_bad, fallback, ca.fmin(ca.fmax(x_ok, lb), ub))
-    sdot = ca.if_else(bad, ca.DM.zeros(6), sdot_good)
-    s_hold = ca.if_else(_any_nonfinite(s), ca.DM(home), s)
-    s_next = ca.if_else(bad, s_hold, s_c + dt * sdot)
-    arm_ref = ca.fmin(ca.fmax(s_next[3:], ca.DM(limits.arm_lower)), ca.DM(limits.arm_upper))
-    q_d = robot.arm.ik_function(arm_ref)[0]
-    status = ca.if_else(bad, STATUS_BAD_INPUT, ca.if_else(sol_bad, STATUS_FALLBACK, STATUS_OK))
-    return s_next[:3], arm_ref, q_d, sdot, s_next, status
+    bad_x = ca.logic_or(viol > SOLUTION_TOLERANCE, _any_nonfinite(x))
+    failed = ca.logic_and(ca.logic_not(bad), bad_x)
+    x_used = ca.if_else(bad, ca.DM.zeros(NX), ca.if_else(failed, fallback(H, g, lb, ub), x))
+    model_out = out(*args, lb, ub, bad, aux, x_used, failed)
+    model = ca.Function(name, args, list(model_out), in_names, out_names)
+    return StepFunctions(qp, fallback, out, model)
 
 
 def allocator_step_function(
@@ -153,28 +266,22 @@ def allocator_step_function(
     solver: str = "qrqp",
     prefix: str = "cam",
     rotation_compensation: bool = False,
-) -> ca.Function:
+) -> StepFunctions:
     """``<prefix>_allocator``: see the module docstring."""
-    R_B = ca.MX.sym("R_B", 3, 3)
-    omega, q, pdot_Ed = (ca.MX.sym(n, 3) for n in ("omega", "q", "pdot_Ed"))
-    s, sdot_prev = ca.MX.sym("s", 6), ca.MX.sym("sdot_prev", 6)
-    outs = _allocation_core(
-        robot,
-        limits,
-        weights,
-        dt,
-        solver,
-        rotation_compensation,
-        R_B,
-        omega,
-        q,
-        pdot_Ed,
-        s,
-        sdot_prev,
-    )
-    return ca.Function(
+    design = _Design(robot, limits, weights, dt, rotation_compensation)
+    syms = _symbols(ALLOCATOR_INPUTS)
+    R_B, omega, q, pdot_Ed, s, sdot_prev = syms
+    bad = _any_nonfinite(*syms)
+    H, g, lb, ub = design.qp_data(R_B, omega, q, pdot_Ed, s, sdot_prev, bad)
+    extra = _output_symbols(1)
+    lb_, ub_, bad_, _, x_, fb_ = extra
+    outs = design.finish(s, lb_, ub_, bad_, x_, fb_)
+    return _assemble(
         f"{prefix}_allocator",
-        [R_B, omega, q, pdot_Ed, s, sdot_prev],
+        solver,
+        syms,
+        [H, g, lb, ub, bad, ca.DM.zeros(1)],
+        extra,
         list(outs),
         ALLOCATOR_INPUTS,
         ALLOCATOR_OUTPUTS,
@@ -190,42 +297,35 @@ def controller_step_function(
     solver: str = "qrqp",
     prefix: str = "cam",
     rotation_compensation: bool = False,
-) -> ca.Function:
+) -> StepFunctions:
     """``<prefix>_controller``: see the module docstring."""
-    t = ca.MX.sym("t")
-    p_E, p_O, pdot_O = (ca.MX.sym(n, 3) for n in ("p_E", "p_O", "pdot_O"))
-    R_B = ca.MX.sym("R_B", 3, 3)
-    omega, q, z_int = (ca.MX.sym(n, 3) for n in ("omega", "q", "z_int"))
-    s, sdot_prev = ca.MX.sym("s", 6), ca.MX.sym("sdot_prev", 6)
-    e0, b, c = (ca.MX.sym(n, 3) for n in ("e0", "b", "c"))
-    decay = ca.MX.sym("decay")
-    law_in = [t, p_E, p_O, pdot_O, z_int, e0, b, c, decay]
-    bad_law = _any_nonfinite(*law_in)
-    safe = [ca.if_else(bad_law, ca.DM.zeros(v.shape) if v is not decay else 1.0, v) for v in law_in]
-    pdot_Ed, z_next, _, _, _ = preset_law_function()(
-        *safe[:5], *safe[5:], ca.DM(gains.Lambda), ca.DM(gains.K), dt
-    )
-    p_B_d, _, q_d, sdot, s_next, status = _allocation_core(
-        robot,
-        limits,
-        weights,
-        dt,
-        solver,
-        rotation_compensation,
-        R_B,
-        omega,
-        q,
-        ca.if_else(bad_law, ca.DM.zeros(3), pdot_Ed),
-        s,
-        sdot_prev,
-    )
-    status = ca.if_else(bad_law, STATUS_BAD_INPUT, status)
-    z_next = ca.if_else(bad_law, ca.if_else(_any_nonfinite(z_int), ca.DM.zeros(3), z_int), z_next)
-    sdot = ca.if_else(bad_law, ca.DM.zeros(6), sdot)
-    return ca.Function(
+    design = _Design(robot, limits, weights, dt, rotation_compensation)
+    syms = _symbols(CONTROLLER_INPUTS)
+    v = dict(zip(CONTROLLER_INPUTS, syms, strict=True))
+    law_names = ["t", "p_E", "p_O", "pdot_O", "z_int", "e0", "b", "c", "decay"]
+    bad_law = _any_nonfinite(*(v[n] for n in law_names))
+    safe = [
+        ca.if_else(bad_law, 1.0 if n == "decay" else ca.DM.zeros(v[n].shape), v[n])
+        for n in law_names
+    ]
+    law = preset_law_function()
+    pdot_Ed, z_next, _, _, _ = law(*safe, ca.DM(gains.Lambda), ca.DM(gains.K), dt)
+    pdot_Ed = ca.if_else(bad_law, ca.DM.zeros(3), pdot_Ed)
+    R_B, omega, q, s, sdot_prev = (v[n] for n in ("R_B", "omega", "q", "s", "sdot_prev"))
+    bad = ca.logic_or(bad_law, _any_nonfinite(R_B, omega, q, pdot_Ed, s, sdot_prev))
+    H, g, lb, ub = design.qp_data(R_B, omega, q, pdot_Ed, s, sdot_prev, bad)
+    z_hold = ca.if_else(_any_nonfinite(v["z_int"]), ca.DM.zeros(3), v["z_int"])
+    aux = ca.vertcat(pdot_Ed, ca.if_else(bad_law, z_hold, z_next))
+    extra = _output_symbols(6)
+    lb_, ub_, bad_, aux_, x_, fb_ = extra
+    p_B_d, _, q_d, sdot, s_next, status = design.finish(s, lb_, ub_, bad_, x_, fb_)
+    return _assemble(
         f"{prefix}_controller",
-        [t, p_E, p_O, pdot_O, R_B, omega, q, z_int, s, sdot_prev, e0, b, c, decay],
-        [pdot_Ed, p_B_d, sdot[:3], q_d, z_next, s_next, sdot, status],
+        solver,
+        syms,
+        [H, g, lb, ub, bad, aux],
+        extra,
+        [aux_[:3], p_B_d, sdot[:3], q_d, aux_[3:], s_next, sdot, status],
         CONTROLLER_INPUTS,
         CONTROLLER_OUTPUTS,
     )
@@ -236,10 +336,14 @@ __all__ = [
     "ALLOCATOR_OUTPUTS",
     "CONTROLLER_INPUTS",
     "CONTROLLER_OUTPUTS",
+    "NX",
+    "QP_TOLERANCE",
+    "SOLUTION_TOLERANCE",
     "SOLVERS",
     "STATUS_BAD_INPUT",
     "STATUS_FALLBACK",
     "STATUS_OK",
+    "StepFunctions",
     "allocator_step_function",
     "conic_solver",
     "controller_step_function",

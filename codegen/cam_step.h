@@ -1,0 +1,53 @@
+/* The public interface of a generated casadi-am step (hand-written; copied by the generator).
+ *
+ *   static cam_workspace ws;           // statically allocated: sizes are compile-time
+ *   cam_init(&ws);                     // once: sets the QP solver up (osqp, daqp allocate here)
+ *   status = cam_step(&ws, in, out);   // every period: never allocates
+ *   cam_free(&ws);
+ *
+ * in[i] points to input i and out[i] to output i (dense, column-major, in the order and
+ * sizes the generated README lists). The step is a function of its inputs: the states
+ * (s, sdot_prev and, for the controller, z_int) go in and their next values come out. The
+ * workspace holds only scratch memory and the QP solver's warm start (its working set or
+ * iterates), which changes the answer by no more than the solver's tolerance.
+ *
+ * Returns the status (also written to the output "status"): 0 success; 1 a non-finite
+ * input, the references are held; 2 the QP solution failed its check (solver failure, not
+ * finite, or outside its bounds by more than CAM_SOLUTION_TOLERANCE), the documented
+ * fallback clip(-H^-1 g, lb, ub) was used. Negative: an internal error (not expected).
+ *
+ * With CAM_PREFIX defined (cam_config.h), every name below is <prefix>_<name>.
+ */
+#ifndef CAM_STEP_H
+#define CAM_STEP_H
+
+#include "cam_config.h"
+#include CAM_CASADI_HEADER
+#include CAM_QP_HEADER
+
+#ifdef CAM_PREFIX
+#define cam_workspace CAM_CAT(CAM_PREFIX, workspace)
+#define cam_init CAM_CAT(CAM_PREFIX, init)
+#define cam_step CAM_CAT(CAM_PREFIX, step)
+#define cam_free CAM_CAT(CAM_PREFIX, free)
+#define cam_workspace_size CAM_CAT(CAM_PREFIX, workspace_size)
+#endif
+
+typedef struct {
+  cam_qp qp; /* the solver and its warm start */
+  casadi_real H[CAM_NX * CAM_NX], g[CAM_NX], lb[CAM_NX], ub[CAM_NX], bad, aux[CAM_N_AUX];
+  casadi_real x[CAM_NX], fallback;
+  double H_d[CAM_NX * CAM_NX], g_d[CAM_NX], lb_d[CAM_NX], ub_d[CAM_NX], x_d[CAM_NX];
+  const casadi_real *arg[CAM_SZ_ARG];
+  casadi_real *res[CAM_SZ_RES];
+  casadi_int iw[CAM_SZ_IW + 1];
+  casadi_real w[CAM_SZ_W + 1];
+  long steps, bad_inputs, fallbacks; /* counters since cam_init */
+} cam_workspace;
+
+int cam_init(cam_workspace *ws);
+int cam_step(cam_workspace *ws, const casadi_real *const *in, casadi_real *const *out);
+void cam_free(cam_workspace *ws);
+size_t cam_workspace_size(void);
+
+#endif

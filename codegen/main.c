@@ -1,0 +1,33 @@
+/* Embedding example (hand-written; copied by the generator): the step called as an onboard
+ * loop calls it every period, with a statically allocated workspace. Here: one call at the
+ * nominal inputs (hover, arm at the centre of its box), then the outputs printed. The
+ * generated README lists every input and output with its units, order and size.
+ */
+#include <stdio.h>
+
+#include "cam_io.h"
+#include "cam_step.h"
+
+int main(void) {
+  static cam_workspace ws; /* no heap: everything the step needs is in here */
+  static casadi_real in_buf[CAM_N_IN_TOTAL], out_buf[CAM_N_OUT_TOTAL];
+  const casadi_real *in[CAM_N_IN];
+  casadi_real *out[CAM_N_OUT];
+  int i, j, status;
+  for (i = 0; i < CAM_N_IN; ++i) in[i] = in_buf + cam_in_offset[i];
+  for (i = 0; i < CAM_N_OUT; ++i) out[i] = out_buf + cam_out_offset[i];
+  cam_nominal_inputs(in_buf);
+  if (cam_init(&ws) != 0) {
+    fprintf(stderr, "cam_init failed\n");
+    return 1;
+  }
+  status = cam_step(&ws, in, out);
+  cam_free(&ws);
+  printf("status %d\n", status);
+  for (i = 0; i < CAM_N_OUT; ++i) {
+    printf("%s:", cam_out_name[i]);
+    for (j = cam_out_offset[i]; j < cam_out_offset[i + 1]; ++j) printf(" %.9g", (double)out_buf[j]);
+    printf("\n");
+  }
+  return status < 0 ? 1 : 0;
+}
