@@ -256,7 +256,7 @@ def run_sweep_tp(args: argparse.Namespace) -> int:
     with bar:
         result = sweep_tp(load_scenario(args.scenario), args.t_p, args.runs, args.jobs, update)
     table = Table(title=f"terminal error against t_p, {args.runs} runs each")
-    for col in ("t_p [s]", "terminal error [cm]", "sd [cm]", "convergence [s]"):
+    for col in ("t_p (s)", "terminal error (cm)", "sd (cm)", "convergence (s)"):
         table.add_column(col, justify="right")
     for t, s in result["t_p"].items():
         te = s["terminal_error_m"]
@@ -316,7 +316,7 @@ def run_codegen(args: argparse.Namespace) -> int:
         target=args.target, solver=args.solver, prefix=args.prefix, use_float=args.float
     )
     gen = generate(args.out, opts, force=args.force)
-    console.print(f"wrote {gen.folder} ({opts.name}.c/.h, Makefile, CMakeLists.txt, README.md)")
+    console.print(f"wrote {gen.folder} ({opts.name}_casadi.c/.h, step, adapter, build files)")
     result: dict[str, object] = {"folder": str(gen.folder), **gen.stamp}
     if args.compile or args.check:
         build(gen)
@@ -333,15 +333,15 @@ def run_codegen(args: argparse.Namespace) -> int:
         for sc, v in report.max_abs_diff_closed_loop.items():
             table.add_row(f"max |C - model|, closed loop {sc}", f"{v:.2e}")
         table.add_row(
-            "C step median / p99 [us], closed loop",
+            "C step median / p99 (us), closed loop",
             f"{report.c_step_us_median:.2f} / {report.c_step_us_p99:.2f}",
         )
         table.add_row(
-            "C step median / p99 [us], random (stress)",
+            "C step median / p99 (us), random (stress)",
             f"{report.c_step_us_median_random:.2f} / {report.c_step_us_p99_random:.2f}",
         )
         table.add_row(
-            "Python step median [us], closed loop / random",
+            "Python step median (us), closed loop / random",
             f"{report.python_step_us_median:.1f} / {report.python_step_us_median_random:.1f}",
         )
         table.add_row("heap allocations in the loop", str(report.mallocs_in_loop))
@@ -406,7 +406,7 @@ def run_bench_step(args: argparse.Namespace) -> int:
         )
     rows = sorted(result["backends"].items(), key=lambda kv: kv[1]["median_us"])
     table = Table(title=f"allocation step (build + solve), {args.cases} problems")
-    for col in ("backend", "median [us]", "p99 [us]", "max |x - ref|", "fallbacks"):
+    for col in ("backend", "median (us)", "p99 (us)", "max |x - ref|", "fallbacks"):
         table.add_column(col, justify="left" if col == "backend" else "right")
     for name, r in rows:
         table.add_row(
@@ -459,11 +459,11 @@ def run_bench_qp(args: argparse.Namespace) -> int:
     for col in (
         "backend",
         "success",
-        "shgeom [us]",
-        "median [us]",
-        "p99 [us]",
+        "shgeom (us)",
+        "median (us)",
+        "p99 (us)",
         "max error",
-        "warm/cold [us]",
+        "warm/cold (us)",
     ):
         table.add_column(col, justify="left" if col == "backend" else "right")
     for name, r in rows:

@@ -1,8 +1,10 @@
 /* Benchmark harness for a generated casadi-am step (hand-written; copied by the generator).
  *
  * Times one call of cam_step() many times and prints one JSON line: the median and p99 time
- * of one call in microseconds, and the number of heap allocations made inside the timed loop
- * (counted through the linker's --wrap=malloc/calloc/realloc, which the Makefile adds).
+ * of one call in microseconds, and the number of heap allocations made inside the loop
+ * (counted through the linker's --wrap=malloc/calloc/realloc, which the Makefile adds). The
+ * loop starts with iterations/10 untimed calls (at least 100) to warm caches and the clock;
+ * their allocations are counted too.
  *
  * Workloads: with a file argument, the recorded inputs in it (raw doubles, CAM_N_IN_TOTAL
  * per period, as `casadi-am codegen --check` writes closed_loop_inputs.bin from runs of the
@@ -72,6 +74,7 @@ static casadi_real *read_inputs(const char *path, long *count) {
 
 int main(int argc, char **argv) {
   long iters = argc > 1 ? atol(argv[1]) : 20000;
+  long warmup = iters / 10 > 100 ? iters / 10 : 100;
   static cam_workspace ws;
   static casadi_real in_buf[CAM_N_IN_TOTAL], out_buf[CAM_N_OUT_TOTAL];
   const casadi_real *in[CAM_N_IN];
@@ -96,18 +99,21 @@ int main(int argc, char **argv) {
   cam_nominal_inputs(in_buf);
   if (cam_init(&ws) != 0) return 1;
   allocs_before = n_alloc;
-  for (k = 0; k < iters; ++k) {
-    double t0;
+  for (k = -warmup; k < iters; ++k) {
+    long j = k + warmup;
+    double t0, t1;
     if (recorded) {
-      memcpy(in_buf, recorded + (k % n_recorded) * CAM_N_IN_TOTAL, sizeof(in_buf));
+      memcpy(in_buf, recorded + (j % n_recorded) * CAM_N_IN_TOTAL, sizeof(in_buf));
     } else {
       seed = seed * 1103515245u + 12345u;
       cam_perturb_inputs(in_buf, seed);
     }
     t0 = now_us();
     status = cam_step(&ws, in, out);
-    times[k] = now_us() - t0;
+    t1 = now_us();
     if (status < 0) return 2;
+    if (k < 0) continue;
+    times[k] = t1 - t0;
     status_counts[status > 2 ? 2 : status]++;
   }
   allocs_in_loop = n_alloc - allocs_before;

@@ -216,3 +216,15 @@ def test_demo_writes_summary(tmp_path):
     assert [r["method"] for r in summary["runs"]] == ["preset", "clik", "mpc"]
     assert all(r["convergence_time_s"] is not None for r in summary["runs"])
     assert (tmp_path / "mpc_errors.png").exists()
+
+
+def test_metrics_table_shows_its_units():
+    """Rich reads "[m]" as markup and drops it; the labels must reach the terminal."""
+    from rich.console import Console
+
+    from casadi_am.sim.report import metrics_table
+
+    console = Console(record=True, width=120)
+    console.print(metrics_table([{"method": "preset", "mean_error_m": 0.1}], title="t"))
+    text = console.export_text()
+    assert "mean error (m)" in text and "max ||Delta|| (m/s)" in text

@@ -109,9 +109,6 @@ def adapter_library(solver: str) -> Path:
     return lib
 
 
-_DOUBLE_P = ctypes.POINTER(ctypes.c_double)
-
-
 class GeneratedBackend(Backend):
     """A QP solver in generated or hand-written C, compiled and loaded back."""
 
@@ -125,6 +122,8 @@ class GeneratedBackend(Backend):
         self._qrqp: FastFunction | None = None
         self._lib: ctypes.CDLL | None = None
         self._ws: ctypes.Array[ctypes.c_char] | None = None
+        self._buffers: list[np.ndarray] | None = None
+        self._pointers: list[ctypes.c_void_p] = []
 
     def reset(self) -> None:
         """Forget the set-up solver and its warm start."""
@@ -155,8 +154,14 @@ class GeneratedBackend(Backend):
                 ctypes.c_int,
                 ctypes.c_double,
             ]
-            self._lib.cam_qp_solve.argtypes = [ctypes.c_void_p] + [_DOUBLE_P] * 10
+            self._lib.cam_qp_solve.argtypes = [ctypes.c_void_p] * 11
             self._ws = ctypes.create_string_buffer(int(self._lib.cam_qp_size()))
+            # H, g, A, lbA, ubA, lb, ub, x, z, y: kept, so a solve only copies numbers in.
+            sizes = (n * n, n, m * n, m, m, n, n, n, n, m)
+            self._buffers = [np.zeros(max(k, 1)) for k in sizes]
+            self._buffers[0] = self._buffers[0].reshape(n, n)
+            self._buffers[2] = self._buffers[2][: m * n].reshape(n, m) if m else self._buffers[2]
+            self._pointers = [ctypes.c_void_p(b.ctypes.data) for b in self._buffers]
             flag = self._lib.cam_qp_init(self._ws, n, m, self.settings.tolerance)
             if flag != 0:
                 from ..exceptions import BackendError
@@ -179,26 +184,25 @@ class GeneratedBackend(Backend):
             # here, and Backend.solve rejects one that violates its bounds.
             found = bool(np.all(np.isfinite(x)))
             return Solution(x=x, found=found, status="generated C", z=lam_x, y=lam_a if m else None)
-        assert self._lib is not None and self._ws is not None
+        assert self._lib is not None and self._ws is not None and self._buffers is not None
         # Warm starts are the adapter's own (the previous solve), as in the generated step.
-        arrays = [
-            np.asfortranarray(problem.H, dtype=float),
-            np.ascontiguousarray(problem.g, dtype=float),
-            np.asfortranarray(problem.A if m else np.zeros((0, n)), dtype=float),
-            np.ascontiguousarray(problem.l if m else np.zeros(0), dtype=float),
-            np.ascontiguousarray(problem.u if m else np.zeros(0), dtype=float),
-            np.ascontiguousarray(problem.lb, dtype=float),
-            np.ascontiguousarray(problem.ub, dtype=float),
-        ]
-        x, z, y = np.zeros(n), np.zeros(n), np.zeros(max(m, 1))
-        ptrs = [a.ctypes.data_as(_DOUBLE_P) for a in (*arrays, x, z, y)]
-        flag = self._lib.cam_qp_solve(self._ws, *ptrs)
+        H, g, A, lbA, ubA, lb, ub, x, z, y = self._buffers
+        np.copyto(H, problem.H.T)  # H is column-major (Fortran) in the adapter: H.T, C order
+        np.copyto(g, problem.g)
+        np.copyto(lb, problem.lb)
+        np.copyto(ub, problem.ub)
+        if m:
+            assert problem.A is not None and problem.l is not None and problem.u is not None
+            np.copyto(A, problem.A.T)
+            np.copyto(lbA, problem.l)
+            np.copyto(ubA, problem.u)
+        flag = self._lib.cam_qp_solve(self._ws, *self._pointers)
         return Solution(
-            x=x,
+            x=x.copy(),
             found=flag == 0 and bool(np.all(np.isfinite(x))),
             status="solved" if flag == 0 else f"adapter code {flag}",
             iterations=int(self._lib.cam_qp_iterations(self._ws)),
-            z=z,
+            z=z.copy(),
             y=y[:m].copy() if m else None,
         )
 

@@ -357,14 +357,28 @@ CLOSED_LOOP_INPUTS = "closed_loop_inputs.bin"
 """Where :func:`check` leaves the recorded inputs in the folder, for ``cam_bench``."""
 
 
-def _bench(gen: GeneratedCode, program: str, iterations: int, recorded: bool) -> dict[str, Any]:
+BENCH_REPEATS = 5
+"""Harness runs per workload in :func:`check`; the run with the lowest median is reported
+(with every run's median), as ``bench-step`` keeps the minimum: this machine is shared and
+noisy, and the fastest run is the one least disturbed."""
+
+
+def _bench(
+    gen: GeneratedCode, program: str, iterations: int, recorded: bool, repeats: int = 1
+) -> dict[str, Any]:
     cmd = [f"./{program}", str(iterations)] + ([CLOSED_LOOP_INPUTS] if recorded else [])
-    # Exit code 3: the harness saw heap allocations in the loop; that is a finding to report.
-    text = _run(cmd, gen.folder, f"benchmark {program}", ok_codes=(0, 3))
-    lines = [ln for ln in text.splitlines() if ln.startswith("{")]
-    if not lines:
-        raise CodegenError(f"{program} printed no result: {text[-500:]!r}")
-    return dict(json.loads(lines[-1]))
+    runs = []
+    for _ in range(repeats):
+        # Exit code 3: the harness saw heap allocations in the loop: a finding to report.
+        text = _run(cmd, gen.folder, f"benchmark {program}", ok_codes=(0, 3))
+        lines = [ln for ln in text.splitlines() if ln.startswith("{")]
+        if not lines:
+            raise CodegenError(f"{program} printed no result: {text[-500:]!r}")
+        runs.append(dict(json.loads(lines[-1])))
+    best = min(runs, key=lambda r: float(r["median_us"]))
+    best["mallocs_in_loop"] = max(int(r["mallocs_in_loop"]) for r in runs)
+    best["medians_us"] = [float(r["median_us"]) for r in runs]
+    return best
 
 
 def check(
@@ -393,8 +407,8 @@ def check(
     closed = {sc: results[sc][pick] for sc in scenarios}
     every = [args for rec in recorded.values() for args in rec]
     _write_inputs(gen.folder / CLOSED_LOOP_INPUTS, every)
-    loop = _bench(gen, "cam_bench", bench_iterations, recorded=True)
-    stress = _bench(gen, "cam_bench", bench_iterations, recorded=False)
+    loop = _bench(gen, "cam_bench", bench_iterations, recorded=True, repeats=BENCH_REPEATS)
+    stress = _bench(gen, "cam_bench", bench_iterations, recorded=False, repeats=BENCH_REPEATS)
     san = "skipped"
     if sanitizers:
         build(gen, ("sanitize",))
@@ -434,6 +448,11 @@ def check(
         valgrind=vg,
         tolerance=tol,
         passed=worst <= tol and mallocs == 0,
+        extras={
+            "c_step_us_medians_closed_loop": loop["medians_us"],
+            "c_step_us_medians_random": stress["medians_us"],
+            "bench_iterations": bench_iterations,
+        },
     )
 
 

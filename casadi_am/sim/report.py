@@ -41,12 +41,12 @@ def metrics_table(rows: list[dict[str, object]], title: str) -> Table:
     for r in rows:
         table.add_column(str(r.get("method", "")), justify="right")
     keys = [
-        ("mean_error_m", "mean error [m]"),
-        ("convergence_time_s", "convergence time [s]"),
-        ("terminal_error_m", "terminal error [m]"),
-        ("envelope_violation_steps", "envelope violations [steps]"),
+        ("mean_error_m", "mean error (m)"),
+        ("convergence_time_s", "convergence time (s)"),
+        ("terminal_error_m", "terminal error (m)"),
+        ("envelope_violation_steps", "envelope violations (steps)"),
         ("worst_envelope_ratio", "worst |e|/rho"),
-        ("max_delta_norm", "max ||Delta|| [m/s]"),
+        ("max_delta_norm", "max ||Delta|| (m/s)"),
         ("fallbacks", "QP fallbacks"),
         ("realtime_factor", "real-time factor"),
     ]
