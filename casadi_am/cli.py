@@ -327,11 +327,13 @@ def run_codegen(args: argparse.Namespace) -> int:
         table = Table(title=f"{opts.name} ({opts.solver}) against the model")
         table.add_column("check")
         table.add_column("result", justify="right")
+        where = " (where C solved)" if opts.use_float else ""
         table.add_row(
-            f"max |C - model|, {report.random_inputs} random inputs", f"{report.max_abs_diff:.2e}"
+            f"max |C - model|{where}, {report.random_inputs} random inputs",
+            f"{report.max_abs_diff:.2e}",
         )
         for sc, v in report.max_abs_diff_closed_loop.items():
-            table.add_row(f"max |C - model|, closed loop {sc}", f"{v:.2e}")
+            table.add_row(f"max |C - model|{where}, closed loop {sc}", f"{v:.2e}")
         table.add_row(
             "C step median / p99 (us), closed loop",
             f"{report.c_step_us_median:.2f} / {report.c_step_us_p99:.2f}",

@@ -242,8 +242,8 @@ def _config_header(steps: StepFunctions, opts: CodegenOptions) -> str:
 #define CAM_PREFIX {name} /* every external name is {name}_<name> */
 #define CAM_SOLVER "{opts.solver}"
 #define CAM_QP_HEADER "cam_qp_{opts.solver}.h"
-#define CAM_QP_TOLERANCE {QP_TOLERANCE:.17g}
-#define CAM_SOLUTION_TOLERANCE {SOLUTION_TOLERANCE:.17g}
+#define CAM_QP_TOLERANCE {QP_TOLERANCE!r}
+#define CAM_SOLUTION_TOLERANCE {SOLUTION_TOLERANCE!r}
 
 #define CAM_NX {NX}
 #define CAM_N_IN {model.n_in()}
