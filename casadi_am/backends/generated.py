@@ -93,14 +93,16 @@ def adapter_library(solver: str) -> Path:
     """The hand-written adapter ``cam_qp_<solver>.c`` compiled alone (cached)."""
     src = resources.files("casadi_am.codegen_c")
     files = ("cam_qp.h", f"cam_qp_{solver}.h", f"cam_qp_{solver}.c")
-    text = "".join(src.joinpath(f).read_text(encoding="utf-8") for f in files)
-    key = hashlib.sha256(repr((ca.CasadiMeta.version(), solver, text)).encode()).hexdigest()[:16]
+    texts = {f: src.joinpath(f).read_text(encoding="utf-8") for f in files}
+    key = hashlib.sha256(
+        repr((ca.CasadiMeta.version(), solver, sorted(texts.items()))).encode()
+    ).hexdigest()[:16]
     folder = cache_dir() / f"cam_qp_{solver}_{key}"
     lib = folder / f"libcam_qp_{solver}.so"
     if not lib.exists():
         folder.mkdir(parents=True, exist_ok=True)
-        for f in files:
-            (folder / f).write_text(src.joinpath(f).read_text(encoding="utf-8"), encoding="utf-8")
+        for f, text in texts.items():
+            (folder / f).write_text(text, encoding="utf-8")
         (folder / "cam_config.h").write_text(
             "/* The adapter built alone, for casadi-am's c-* backends: no prefix. */\n",
             encoding="utf-8",
@@ -157,10 +159,9 @@ class GeneratedBackend(Backend):
             self._lib.cam_qp_solve.argtypes = [ctypes.c_void_p] * 11
             self._ws = ctypes.create_string_buffer(int(self._lib.cam_qp_size()))
             # H, g, A, lbA, ubA, lb, ub, x, z, y: kept, so a solve only copies numbers in.
-            sizes = (n * n, n, m * n, m, m, n, n, n, n, m)
-            self._buffers = [np.zeros(max(k, 1)) for k in sizes]
-            self._buffers[0] = self._buffers[0].reshape(n, n)
-            self._buffers[2] = self._buffers[2][: m * n].reshape(n, m) if m else self._buffers[2]
+            # At least one element each, so that every pointer is a real one even when m = 0.
+            shapes = ((n, n), n, (n, max(m, 1)), m, m, n, n, n, n, m)
+            self._buffers = [np.zeros(np.maximum(shape, 1)) for shape in shapes]
             self._pointers = [ctypes.c_void_p(b.ctypes.data) for b in self._buffers]
             flag = self._lib.cam_qp_init(self._ws, n, m, self.settings.tolerance)
             if flag != 0:

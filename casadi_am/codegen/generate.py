@@ -215,14 +215,17 @@ def _offsets(sizes: list[int]) -> np.ndarray:
     return np.concatenate([[0], np.cumsum(sizes)]).astype(int)
 
 
-def _config_header(steps: StepFunctions, opts: CodegenOptions) -> str:
-    """``cam_config.h``: names, sizes and the solver, for the hand-written C files."""
+def _config_header(
+    steps: StepFunctions, opts: CodegenOptions, qrqp_solver: ca.Function | None
+) -> str:
+    """``cam_config.h``: names, sizes and the solver, for the hand-written C files
+    (``qrqp_solver``: the generated qrqp, for the qrqp adapter's work sizes)."""
     model, pieces = steps.model, steps.pieces
     name = opts.name
     sz = {k: max(getattr(f, f"sz_{k}")() for f in pieces) for k in ("arg", "res", "iw", "w")}
     qrqp = ""
-    if opts.solver == "qrqp":
-        conic = conic_solver("qrqp", name=f"{name}_qrqp")
+    if qrqp_solver is not None:
+        conic = qrqp_solver
         qrqp = f"""
 /* The qrqp solver CasADi generated (in double) into {name}_qrqp.c, for cam_qp_qrqp.c. */
 #define CAM_QRQP_HEADER "{name}_qrqp.h"
@@ -570,9 +573,11 @@ def generate(
         cg.add(piece)
     cg.generate(str(folder) + os.sep)
     _mark_unused_parameters(folder / f"{opts.name}_casadi.c")
+    qrqp_solver = None
     if opts.solver == "qrqp":  # in double whatever the build, like the osqp and daqp adapters
+        qrqp_solver = conic_solver("qrqp", name=f"{opts.name}_qrqp")
         cg = ca.CodeGenerator(f"{opts.name}_qrqp.c", {"with_header": True})
-        cg.add(conic_solver("qrqp", name=f"{opts.name}_qrqp"))
+        cg.add(qrqp_solver)
         cg.generate(str(folder) + os.sep)
         _mark_unused_parameters(folder / f"{opts.name}_qrqp.c")
     stamp = {
@@ -588,7 +593,7 @@ def generate(
         "model_hash": model_hash(fn, opts, robot, limits, weights, gains),
     }
     nominal = nominal_inputs(fn, robot, limits)
-    write_text(folder / "cam_config.h", _config_header(steps, opts))
+    write_text(folder / "cam_config.h", _config_header(steps, opts, qrqp_solver))
     write_text(folder / "cam_io.h", _io_header(fn, opts, nominal))
     write_text(folder / "Makefile", _makefile(opts))
     write_text(folder / "CMakeLists.txt", _cmake(opts))
