@@ -202,6 +202,42 @@ class BackendNotInstalledError(BackendError, ImportError):
         )
 
 
+class UnknownPlantError(CasadiAmError, KeyError):
+    """A plant name that is not registered.
+
+    Attributes:
+        name: the unknown name.
+        available: the registered names.
+    """
+
+    def __init__(self, name: str, available: Sequence[str]) -> None:
+        self._init_args = (name, list(available))
+        self.name = name
+        self.available = list(available)
+        super().__init__(name)
+
+    def __str__(self) -> str:
+        return f"unknown plant {self.name!r}; available plants: {', '.join(self.available)}"
+
+
+class PlantNotInstalledError(CasadiAmError, ImportError):
+    """A registered plant whose physics engine is not installed.
+
+    Attributes:
+        name: the plant name.
+        package: the missing pip package.
+        extra: the casadi-am extra that installs it.
+    """
+
+    def __init__(self, name: str, package: str, extra: str) -> None:
+        self._init_args = (name, package, extra)
+        self.name, self.package, self.extra = name, package, extra
+        super().__init__(
+            f"plant {name!r} needs {package!r}, which is not installed; install it with: "
+            f"pip install 'casadi-am[{extra}]' (or pip install {package})"
+        )
+
+
 class ConfigurationError(CasadiAmError, ValueError):
     """A scenario file or settings object that is malformed."""
 

@@ -43,6 +43,8 @@ class CasadiPlant(Plant):
         substeps: RK4 steps per period.
     """
 
+    name = "casadi"
+
     def __init__(
         self,
         robot: AerialManipulator,

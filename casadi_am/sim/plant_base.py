@@ -66,6 +66,9 @@ class Plant(ABC):
     dt: float
     """The control period it advances by [s]."""
 
+    name: str = "plant"
+    """Its name in results and reports (``casadi``, ``mujoco``, ...)."""
+
     @abstractmethod
     def initial_state(self, p_B: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """The state hovering at ``p_B`` (3,) [m], level, servos at ``theta`` (3,) [rad]."""

@@ -23,12 +23,12 @@ from ..exceptions import ConfigurationError, SimulationDivergedError, Unreachabl
 from ..model.chain import AerialManipulator
 from ..model.platform import PlatformParameters
 from ..tracking.gains import TrackingGains
-from .casadi_plant import CasadiPlant
 from .delta import DELTA_SOURCES, DeltaInputs, decompose, summarize, z_shares
 from .flight_controller import FlightControllerGains
 from .metrics import RunMetrics, compute_metrics
 from .plant import ServoParameters
 from .plant_base import Plant, PlantInput, PlantOutputs
+from .plants import DEFAULT_PLANT, make_plant
 from .sensors import SensorNoise, Wind
 
 
@@ -79,6 +79,7 @@ class SimulationResult:
     wall_time_s: float
     warnings: list[str] = field(default_factory=list)
     delta_summary: dict[str, Any] | None = None
+    plant: str = "casadi"
 
     @property
     def realtime_factor(self) -> float:
@@ -113,6 +114,7 @@ class SimulationResult:
         solve = self.series["solve_time"]
         return {
             "method": self.method,
+            "plant": self.plant,
             "seed": self.seed,
             **self.metrics.as_dict(),
             "sim_time_s": self.sim_time_s,
@@ -237,9 +239,13 @@ class Simulator:
         servo: servo dynamics.
         gains: flight-controller gains.
         settings: rates, noise, wind.
-        plant: the plant to run on; the CasADi plant built from the arguments above when
-            ``None`` (any :class:`~casadi_am.sim.plant_base.Plant` with the same control
-            period).
+        plant: the plant to run on: a registered name (:data:`~casadi_am.sim.plants.PLANTS`,
+            ``casadi`` or ``mujoco``), built from the arguments above, or any
+            :class:`~casadi_am.sim.plant_base.Plant` with the same control period. The
+            CasADi plant when ``None``.
+
+    Raises:
+        UnknownPlantError, PlantNotInstalledError: a bad plant name.
     """
 
     def __init__(
@@ -250,7 +256,7 @@ class Simulator:
         servo: ServoParameters | None = None,
         gains: FlightControllerGains | None = None,
         settings: SimulationSettings | None = None,
-        plant: Plant | None = None,
+        plant: Plant | str | None = None,
     ) -> None:
         self.robot = robot or AerialManipulator()
         self.platform = platform or PlatformParameters()
@@ -258,14 +264,17 @@ class Simulator:
         self.servo = servo or ServoParameters()
         self.gains = gains or FlightControllerGains()
         self.settings = settings or SimulationSettings()
-        self.plant: Plant = plant or CasadiPlant(
-            self.robot,
-            self.platform,
-            self.servo,
-            self.gains,
-            self.settings.dt,
-            self.settings.substeps,
-        )
+        if plant is None or isinstance(plant, str):
+            plant = make_plant(
+                plant or DEFAULT_PLANT,
+                self.robot,
+                self.platform,
+                self.servo,
+                self.gains,
+                self.settings.dt,
+                self.settings.substeps,
+            )
+        self.plant: Plant = plant
         if abs(self.plant.dt - self.settings.dt) > 1e-12:
             raise ConfigurationError(
                 f"the plant advances by {self.plant.dt} s per call, the simulation's control "
@@ -444,7 +453,16 @@ class Simulator:
             flags["resolved"],
         )
         return SimulationResult(
-            controller.name, seed, task, series, metrics, n * s.dt, wall, warnings_seen, summary
+            controller.name,
+            seed,
+            task,
+            series,
+            metrics,
+            n * s.dt,
+            wall,
+            warnings_seen,
+            summary,
+            self.plant.name,
         )
 
 
