@@ -23,6 +23,7 @@ from .backends.settings import PRESETS
 from .codegen.steps import SOLVERS
 from .controllers.registry import available_methods
 from .exceptions import CasadiAmError, ConfigurationError, LemmaWarning
+from .sim.plants import DEFAULT_PLANT, PLANTS
 from .studies.tuning import GRIDS
 
 # Off a terminal Rich would cut tables to 80 columns ("casadi-..."): give them room instead.
@@ -65,6 +66,24 @@ _count = _whole(1, "expected a whole number")
 """Something counted (runs, cases, processes): at least 1."""
 _seed = _whole(0, "a seed is a whole number")
 """A random seed: at least 0 (NumPy refuses negative seeds)."""
+
+
+def _plant(parser: argparse.ArgumentParser, many: bool = False) -> None:
+    """``--plant``: the plant to simulate on (several for the studies that compare them)."""
+    parser.add_argument(
+        "--plant",
+        choices=list(PLANTS),
+        nargs="+" if many else None,
+        default=[DEFAULT_PLANT] if many else DEFAULT_PLANT,
+        help="the plant: casadi (the project's own ODE, the arm's mass lumped at the effector) "
+        "or mujoco (MuJoCo, the closed-chain arm, the `mujoco` extra)"
+        + (
+            "; with several, every section runs on the first and the three experiments on "
+            "each, side by side"
+            if many
+            else ""
+        ),
+    )
 
 
 def _vec3(parser: argparse.ArgumentParser, flag: str, help_: str, required: bool = False) -> None:
@@ -165,11 +184,14 @@ def run_simulate(args: argparse.Namespace) -> int:
             use_paper_c=args.paper_c,
             rotation_compensation=True if args.rotation_compensation else None,
             progress=lambda t: bar.update(task, completed=t),
+            plant=args.plant,
         )
     for w in result.warnings:
         console.print(f"[yellow]warning:[/] {w}")
     summary = {"scenario": scenario.name, **result.summary()}
-    report_console(args).print(metrics_table([summary], title=f"{scenario.name}: {args.method}"))
+    report_console(args).print(
+        metrics_table([summary], title=f"{scenario.name}: {args.method} on {args.plant}")
+    )
     if args.out:
         for path in write_run(result, Path(args.out)):
             console.print(f"wrote {path}")
@@ -204,6 +226,7 @@ def _build_simulate(p: argparse.ArgumentParser) -> None:
         default=DEFAULT_BACKEND,
         help="QP backend of the allocator",
     )
+    _plant(p)
     p.add_argument("--paper-c", action="store_true", help="use the paper's c (breaks Lemma 1)")
     p.add_argument(
         "--rotation-compensation",
@@ -301,7 +324,7 @@ def run_compare(args: argparse.Namespace) -> int:
     bar, update = _study_progress("compare")
     with bar:
         summary, series = compare(
-            load_scenario(args.scenario), args.runs, args.methods, args.jobs, update
+            load_scenario(args.scenario), args.runs, args.methods, args.jobs, update, args.plant
         )
     rows = []
     for m, s in summary["methods"].items():
@@ -319,7 +342,7 @@ def run_compare(args: argparse.Namespace) -> int:
             }
         )
     report_console(args).print(
-        metrics_table(rows, f"{summary['scenario']}: medians of {args.runs} runs")
+        metrics_table(rows, f"{summary['scenario']} on {args.plant}: medians of {args.runs} runs")
     )
     if args.out:
         for path in plot_comparison(summary, series, Path(args.out)):
@@ -341,6 +364,7 @@ def _build_compare(p: argparse.ArgumentParser) -> None:
         f"{', '.join(available_methods())})",
     )
     p.add_argument("--jobs", type=_count, help="processes (default: the core count)")
+    _plant(p)
     p.add_argument("--json", help="write the statistics as JSON to PATH, or -")
     p.add_argument("--out", help="folder for the figures")
 
@@ -353,8 +377,10 @@ def run_sweep_tp(args: argparse.Namespace) -> int:
 
     bar, update = _study_progress("t_p sweep")
     with bar:
-        result = sweep_tp(load_scenario(args.scenario), args.t_p, args.runs, args.jobs, update)
-    table = Table(title=f"terminal error against t_p, {args.runs} runs each")
+        result = sweep_tp(
+            load_scenario(args.scenario), args.t_p, args.runs, args.jobs, update, args.plant
+        )
+    table = Table(title=f"terminal error against t_p on {args.plant}, {args.runs} runs each")
     # Metres, as in every other command's tables and JSON.
     for col in ("t_p (s)", "terminal error (m)", "sd (m)", "convergence (s)", "inside envelope"):
         table.add_column(col, justify="right")
@@ -383,6 +409,7 @@ def _build_sweep_tp(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--runs", type=_count, default=21, help="runs (seeds 0..N-1)")
     p.add_argument("--jobs", type=_count, help="processes (default: the core count)")
+    _plant(p)
     p.add_argument("--json", help="write the statistics as JSON to PATH, or -")
     p.add_argument("--out", help="folder for the figure")
 
@@ -397,7 +424,9 @@ def run_reproduce(args: argparse.Namespace) -> int:
         update(done, total)
 
     with bar:
-        result = reproduce(Path(args.out), args.runs, args.peg_trials, args.jobs, progress)
+        result = reproduce(
+            Path(args.out), args.runs, args.peg_trials, args.jobs, progress, args.plant
+        )
     out.print(f"wrote {Path(args.out) / 'report.md'} in {result['wall_time_s']:.0f} s")
     return 0
 
@@ -408,6 +437,7 @@ def _build_reproduce(p: argparse.ArgumentParser) -> None:
     p.add_argument("--runs", type=_count, default=21, help="runs per method and per t_p")
     p.add_argument("--peg-trials", type=_count, default=16, help="peg-in-hole trials")
     p.add_argument("--jobs", type=_count, help="processes (default: the core count)")
+    _plant(p, many=True)
 
 
 # ------------------------------------------------------------------------------ codegen
@@ -495,12 +525,13 @@ def _build_codegen(p: argparse.ArgumentParser) -> None:
 def run_demo(args: argparse.Namespace) -> int:
     from .demo import run_demo as demo
 
-    return demo(Path(args.out), console=out)
+    return demo(Path(args.out), console=out, plant=args.plant)
 
 
 @command("demo", "the main job: run the paper's static-point experiment and report it", run_demo)
 def _build_demo(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="casadi-am-demo", help="folder for figures and summary")
+    _plant(p)
 
 
 # ------------------------------------------------------------------------------ bench-step
@@ -549,6 +580,79 @@ def _build_bench_step(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--seed", type=_seed, default=0, help="seed of the cases")
     p.add_argument("--json", help="write the result as JSON to PATH, or - for stdout")
+
+
+# ------------------------------------------------------------------------------ bench-plant
+def run_bench_plant(args: argparse.Namespace) -> int:
+    from .io import write_json
+    from .studies.plants import arm_step, bench_plants
+
+    bar, update = _study_progress("bench-plant")
+    with bar:
+        rows = bench_plants(args.plant, args.scenarios, args.method, args.repeats, update)
+    steps = [arm_step(p) for p in args.plant]
+    table = Table(title=f"{args.method} runs, median of {args.repeats} per plant, side by side")
+    for col in (
+        "scenario",
+        "plant",
+        "real-time factor",
+        "plant step (us / period)",
+        "mean error (m)",
+        "terminal error (m)",
+        "envelope violations",
+    ):
+        table.add_column(col, justify="left" if col in ("scenario", "plant") else "right")
+    for r in rows:
+        table.add_row(
+            escape(r["scenario"]),
+            r["plant"],
+            f"{r['realtime_factor_median']:.1f}",
+            f"{r['plant_step_us_median']:.0f}",
+            f"{r['mean_error_m']:.4f}",
+            "-" if r["terminal_error_m"] is None else f"{r['terminal_error_m']:.4f}",
+            str(r["envelope_violation_steps"]),
+        )
+    shown = report_console(args)
+    shown.print(table)
+    steps_table = Table(title="open-loop step of one servo (0.75 rad), base set-point held")
+    for col in ("plant", "peak base deviation (mm)", "largest loop gap (mm)", "joint error (mrad)"):
+        steps_table.add_column(col, justify="left" if col == "plant" else "right")
+    for a in steps:
+        gap = a["max_closure_error_m"]
+        steps_table.add_row(
+            a["plant"],
+            f"{1e3 * a['peak_base_deviation_m']:.1f}",
+            "-" if gap is None else f"{1e3 * gap:.3f}",
+            f"{1e3 * a['joint_error_rad']:.2f}",
+        )
+    shown.print(steps_table)
+    if args.json:
+        write_json(args.json, {"runs": rows, "arm_step": steps})
+    return 0
+
+
+@command(
+    "bench-plant",
+    "real-time factor of closed-loop runs on each plant, side by side, and an arm step",
+    run_bench_plant,
+)
+def _build_bench_plant(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--plant",
+        nargs="+",
+        choices=list(PLANTS),
+        default=list(PLANTS),
+        help="the plants to measure",
+    )
+    p.add_argument(
+        "--scenarios",
+        nargs="+",
+        default=["static-point", "aerial-grasping", "peg-in-hole"],
+        help="built-in names or TOML files",
+    )
+    p.add_argument("--method", default="preset", help=f"one of {', '.join(available_methods())}")
+    p.add_argument("--repeats", type=_count, default=3, help="runs per scenario and plant")
+    p.add_argument("--json", help="write the rows as JSON to PATH, or -")
 
 
 # ------------------------------------------------------------------------------ bench-qp

@@ -17,17 +17,20 @@ from .controllers.registry import available_methods
 from .io import to_json, write_text
 from .model.chain import default_robot
 from .report import metrics_table, write_run
+from .sim.plants import DEFAULT_PLANT
 from .sim.runner import run_scenario
 from .sim.scenario import load_scenario
 from .sim.simulator import Simulator
 
 
-def run_demo(out: Path, console: Console | None = None, seed: int = 0) -> int:
-    """Run the demo; returns the exit code (0)."""
+def run_demo(
+    out: Path, console: Console | None = None, seed: int = 0, plant: str = DEFAULT_PLANT
+) -> int:
+    """Run the demo on ``plant``; returns the exit code (0)."""
     console = console or Console()
     t0 = time.perf_counter()
     scenario = load_scenario("static-point")
-    sim = Simulator(default_robot())
+    sim = Simulator(default_robot(), plant=plant)
     console.print(f"[bold]{escape(scenario.name)}[/]: {escape(scenario.description)}")
     rows = []
     for method in available_methods():
@@ -35,9 +38,10 @@ def run_demo(out: Path, console: Console | None = None, seed: int = 0) -> int:
         for path in write_run(result, out, prefix=f"{method}_"):
             console.print(f"  wrote {path}")
         rows.append({"scenario": scenario.name, **result.summary()})
-    console.print(metrics_table(rows, title=f"{scenario.name}, seed {seed}"))
+    console.print(metrics_table(rows, title=f"{scenario.name} on {plant}, seed {seed}"))
     summary = {
         "scenario": scenario.name,
+        "plant": plant,
         "seed": seed,
         "runs": rows,
         "wall_time_s": time.perf_counter() - t0,

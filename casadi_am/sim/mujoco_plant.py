@@ -29,8 +29,20 @@ from ..model.platform import PlatformParameters
 from ..model.rotations import quat_to_rotation
 from .flight_controller import FlightControllerGains, flight_controller_expr
 from .mujoco_model import MujocoSettings, build_mjcf, delta_pose
-from .plant import NU, U_AFF, U_NP, U_NV, U_NW, U_PD, U_TH, U_VFF, U_WIND, U_YAW, ServoParameters
-from .plant import servo_acceleration
+from .plant import (
+    NU,
+    U_AFF,
+    U_NP,
+    U_NV,
+    U_NW,
+    U_PD,
+    U_TH,
+    U_VFF,
+    U_WIND,
+    U_YAW,
+    ServoParameters,
+    servo_acceleration,
+)
 from .plant_base import Plant, PlantInput, PlantOutputs
 
 # The controllers' state carried beside MuJoCo's: velocity and rate integrators, servo

@@ -24,15 +24,25 @@ DEFAULT_PLANT = "casadi"
 
 
 def plant_installed(name: str) -> bool:
-    """Whether the plant ``name`` can be built here (its physics engine is importable)."""
-    check_plant_name(name)
+    """Whether the plant ``name`` can be built here (its physics engine is importable).
+
+    Raises:
+        UnknownPlantError: ``name`` is not registered.
+    """
+    if name not in PLANTS:
+        raise UnknownPlantError(name, PLANTS)
     return name != "mujoco" or importlib.util.find_spec("mujoco") is not None
 
 
-def check_plant_name(name: str) -> str:
-    """Return ``name`` or raise :class:`UnknownPlantError` listing the registered plants."""
-    if name not in PLANTS:
-        raise UnknownPlantError(name, PLANTS)
+def require_plant(name: str) -> str:
+    """Return ``name`` if that plant can be built here (before a study starts its workers).
+
+    Raises:
+        UnknownPlantError: ``name`` is not registered (the message lists the plants).
+        PlantNotInstalledError: its engine is not installed (the message says how to).
+    """
+    if not plant_installed(name):
+        raise PlantNotInstalledError(name, "mujoco", "mujoco")
     return name
 
 
@@ -55,9 +65,7 @@ def make_plant(
         UnknownPlantError: ``name`` is not registered.
         PlantNotInstalledError: the plant's engine is not installed.
     """
-    if not plant_installed(name):
-        raise PlantNotInstalledError(name, "mujoco", "mujoco")
-    if name == "mujoco":
+    if require_plant(name) == "mujoco":
         from .mujoco_plant import MujocoPlant
 
         return MujocoPlant(robot, platform, servo, gains, dt)
@@ -66,4 +74,4 @@ def make_plant(
     return CasadiPlant(robot, platform, servo, gains, dt, substeps)
 
 
-__all__ = ["DEFAULT_PLANT", "PLANTS", "check_plant_name", "make_plant", "plant_installed"]
+__all__ = ["DEFAULT_PLANT", "PLANTS", "make_plant", "plant_installed", "require_plant"]

@@ -9,6 +9,7 @@ from ..allocation.allocator import ReferenceAllocator
 from ..backends.registry import DEFAULT_BACKEND, backend_class
 from ..controllers.registry import make_controller
 from ..model.chain import default_robot
+from .plants import DEFAULT_PLANT, PLANTS
 from .scenario import Scenario
 from .simulator import SimulationResult, SimulationSettings, Simulator
 
@@ -24,6 +25,7 @@ def run_scenario(
     rotation_compensation: bool | None = None,
     simulator: Simulator | None = None,
     settings: SimulationSettings | None = None,
+    plant: str = DEFAULT_PLANT,
     progress: Callable[[float], None] | None = None,
 ) -> SimulationResult:
     """Simulate ``method`` on ``scenario``.
@@ -38,13 +40,15 @@ def run_scenario(
         rotation_compensation: the allocation's rotation term; the scenario's by default.
         simulator: a simulator to reuse (building one costs about 0.1 s).
         settings: simulation settings when no simulator is given.
+        plant: the plant to build when no simulator is given (:data:`PLANTS`).
         progress: called with the simulated time as the run goes.
 
     Raises:
-        UnknownBackendError, ConfigurationError, UnreachableError: bad inputs, before the run.
+        UnknownBackendError, UnknownPlantError, ConfigurationError, UnreachableError: bad
+            inputs, before the run.
     """
     backend_class(backend)  # fail on a bad name before building anything
-    sim = simulator or Simulator(default_robot(), settings=settings)
+    sim = simulator or Simulator(default_robot(), settings=settings, plant=plant)
     comp = (
         scenario.rotation_compensation if rotation_compensation is None else rotation_compensation
     )
@@ -70,4 +74,4 @@ def with_t_p(scenario: Scenario, t_p: float) -> Scenario:
     return replace(scenario, t_p=t_p, duration=scenario.duration_for(t_p))
 
 
-__all__ = ["default_robot", "run_scenario", "with_t_p"]
+__all__ = ["PLANTS", "default_robot", "run_scenario", "with_t_p"]

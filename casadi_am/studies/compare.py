@@ -11,6 +11,7 @@ import numpy as np
 
 from ..controllers.registry import available_methods
 from ..io import save_figure
+from ..sim.plants import DEFAULT_PLANT, require_plant
 from ..sim.scenario import Scenario
 from .parallel import RunSpec, run_many, statistics
 
@@ -55,17 +56,28 @@ def compare(
     methods: Sequence[str] | None = None,
     jobs: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    plant: str = DEFAULT_PLANT,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """Every method (the registered ones when ``None``) on ``scenario`` with seeds
-    ``0 .. runs-1``.
+    ``0 .. runs-1``, on ``plant``.
 
     Returns ``(summary, series)``: the JSON-ready summary and, per method, the time series
     of seed 0 for figures.
     """
     methods = list(methods) if methods else available_methods()
-    specs = [RunSpec(scenario, m, s, keep_series=(s == 0)) for m in methods for s in range(runs)]
+    require_plant(plant)
+    specs = [
+        RunSpec(scenario, m, s, keep_series=(s == 0), plant=plant)
+        for m in methods
+        for s in range(runs)
+    ]
     results = run_many(specs, jobs, progress)
-    summary: dict[str, Any] = {"scenario": scenario.name, "runs": runs, "methods": {}}
+    summary: dict[str, Any] = {
+        "scenario": scenario.name,
+        "plant": plant,
+        "runs": runs,
+        "methods": {},
+    }
     series: dict[str, Any] = {}
     for i, m in enumerate(methods):
         group = results[i * runs : (i + 1) * runs]
@@ -80,11 +92,16 @@ def sweep_tp(
     runs: int = 21,
     jobs: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    plant: str = DEFAULT_PLANT,
 ) -> dict[str, Any]:
-    """The preset method on ``scenario`` for each preset time, seeds ``0 .. runs-1``."""
-    specs = [RunSpec(scenario, "preset", s, t_p=float(t)) for t in t_ps for s in range(runs)]
+    """The preset method on ``scenario`` for each preset time, seeds ``0 .. runs-1``, on
+    ``plant``."""
+    require_plant(plant)
+    specs = [
+        RunSpec(scenario, "preset", s, t_p=float(t), plant=plant) for t in t_ps for s in range(runs)
+    ]
     results = run_many(specs, jobs, progress)
-    out: dict[str, Any] = {"scenario": scenario.name, "runs": runs, "t_p": {}}
+    out: dict[str, Any] = {"scenario": scenario.name, "plant": plant, "runs": runs, "t_p": {}}
     for i, t in enumerate(t_ps):
         out["t_p"][str(float(t))] = summarise(results[i * runs : (i + 1) * runs])
     return out

@@ -16,10 +16,11 @@ from typing import Any
 
 import numpy as np
 
+from ..sim.plants import DEFAULT_PLANT
 from ..sim.scenario import Scenario
 from ..sim.simulator import Simulator
 
-_SIMULATOR: Simulator | None = None
+_SIMULATORS: dict[str, Simulator] = {}
 
 
 @dataclass(frozen=True)
@@ -34,6 +35,7 @@ class RunSpec:
         options: method options overriding the scenario's ``[methods.<method>]``.
         allocation: ``[allocation]`` keys overriding the scenario's.
         keep_series: also return the time and the error (for figures).
+        plant: the plant to run on (:data:`~casadi_am.sim.plants.PLANTS`).
     """
 
     scenario: Scenario
@@ -43,16 +45,17 @@ class RunSpec:
     options: dict[str, Any] = field(default_factory=dict)
     keep_series: bool = False
     allocation: dict[str, Any] = field(default_factory=dict)
+    plant: str = DEFAULT_PLANT
 
 
 def run_one(spec: RunSpec) -> dict[str, Any]:
-    """Run ``spec`` in this process (its simulator is built on first use)."""
+    """Run ``spec`` in this process (its plant's simulator is built on first use)."""
     from ..model.chain import default_robot
     from ..sim.runner import run_scenario
 
-    global _SIMULATOR
-    if _SIMULATOR is None:
-        _SIMULATOR = Simulator(default_robot())
+    sim = _SIMULATORS.get(spec.plant)
+    if sim is None:
+        sim = _SIMULATORS[spec.plant] = Simulator(default_robot(), plant=spec.plant)
     scenario = spec.scenario
     if spec.options:
         methods = dict(scenario.methods)
@@ -60,7 +63,7 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
         scenario = replace(scenario, methods=methods)
     if spec.allocation:
         scenario = scenario.with_allocation(spec.allocation)
-    res = run_scenario(scenario, spec.method, spec.seed, t_p=spec.t_p, simulator=_SIMULATOR)
+    res = run_scenario(scenario, spec.method, spec.seed, t_p=spec.t_p, simulator=sim)
     out: dict[str, Any] = {"scenario": scenario.name, "t_p": res.task.t_p, **res.summary()}
     if spec.keep_series:
         out["series"] = {"t": res.series["t"], "e": res.series["e"], "rho": res.series["rho"]}

@@ -8,15 +8,20 @@ beside the paper's in the same metrics, with the figures.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from ..exceptions import ConfigurationError
 from ..io import to_json, write_text
+from ..sim.plants import DEFAULT_PLANT, require_plant
 from ..sim.scenario import Scenario, load_scenario
 from . import paper
 from .compare import compare, plot_comparison, plot_sweep, summarise, sweep_tp
 from .parallel import RunSpec, run_many
+from .plants import arm_step
 
 SWEEP = (5.0, 10.0, 15.0, 20.0)
 
@@ -29,51 +34,91 @@ def _s(v: float | None) -> str:
     return "-" if v is None else f"{v:.2f}"
 
 
+def _experiments(
+    plant: str,
+    runs: int,
+    peg_trials: int,
+    jobs: int | None,
+    step: Callable[[str], Callable[[int, int], None] | None],
+) -> dict[str, Any]:
+    """Example 1 (every method), aerial grasping and peg-in-hole (preset) on ``plant``:
+    summaries, seed 0's series of Example 1, and peg-in-hole's mean terminal error per axis."""
+    static = load_scenario("static-point")
+    cmp_summary, cmp_series = compare(
+        static, runs, jobs=jobs, progress=step(f"Example 1 ({plant})"), plant=plant
+    )
+    groups = {}
+    for key, name, n in (
+        ("grasping", "aerial-grasping", runs),
+        ("peg_in_hole", "peg-in-hole", peg_trials),
+    ):
+        groups[key] = run_many(
+            [RunSpec(load_scenario(name), "preset", s, plant=plant) for s in range(n)],
+            jobs,
+            step(f"{name} ({plant})"),
+        )
+    peg_axes = [
+        r["terminal_error_axes_m"] for r in groups["peg_in_hole"] if r["terminal_error_axes_m"]
+    ]
+    return {
+        "example_1": cmp_summary,
+        "series": cmp_series,
+        "grasping": summarise(groups["grasping"]),
+        "peg_in_hole": summarise(groups["peg_in_hole"]),
+        "peg_in_hole_terminal_axes_m": [
+            float(np.mean([a[i] for a in peg_axes])) if peg_axes else None for i in range(3)
+        ],
+    }
+
+
 def reproduce(
     out: Path,
     runs: int = 21,
     peg_trials: int = 16,
     jobs: int | None = None,
     progress: Callable[[str, int, int], None] | None = None,
+    plants: Sequence[str] = (DEFAULT_PLANT,),
 ) -> dict[str, Any]:
-    """Run every study, write ``report.md``, ``reproduce.json`` and figures into ``out``."""
+    """Run every study, write ``report.md``, ``reproduce.json`` and figures into ``out``.
+
+    Args:
+        plants: the plants (:data:`~casadi_am.sim.plants.PLANTS`). Every section runs on the
+            first; with more than one, the three experiments also run on the others and the
+            report gains a cross-plant table.
+
+    Raises:
+        UnknownPlantError, PlantNotInstalledError: a bad plant name, before any run.
+    """
+    plants = [require_plant(p) for p in dict.fromkeys(plants)]
+    if not plants:
+        raise ConfigurationError("reproduce needs at least one plant")
     t0 = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
 
     def step(name: str) -> Callable[[int, int], None] | None:
         return None if progress is None else (lambda d, n: progress(name, d, n))
 
+    main = plants[0]
     static = load_scenario("static-point")
-    cmp_summary, cmp_series = compare(static, runs, jobs=jobs, progress=step("Example 1"))
-    figures = plot_comparison(cmp_summary, cmp_series, out)
-    sweep = sweep_tp(static, SWEEP, runs, jobs=jobs, progress=step("t_p sweep"))
+    per_plant = {p: _experiments(p, runs, peg_trials, jobs, step) for p in plants}
+    first = per_plant[main]
+    figures = plot_comparison(first["example_1"], first["series"], out)
+    sweep = sweep_tp(
+        static, SWEEP, runs, jobs=jobs, progress=step(f"t_p sweep ({main})"), plant=main
+    )
     figures.append(plot_sweep(sweep, out, paper.TP_SWEEP))
-    grasp_runs = run_many(
-        [RunSpec(load_scenario("aerial-grasping"), "preset", s) for s in range(runs)],
-        jobs,
-        step("grasping"),
-    )
-    peg_runs = run_many(
-        [RunSpec(load_scenario("peg-in-hole"), "preset", s) for s in range(peg_trials)],
-        jobs,
-        step("peg-in-hole"),
-    )
-    grasp, peg = summarise(grasp_runs), summarise(peg_runs)
-    figures.append(_run_figure(static, out, "delta"))
+    figures.append(_run_figure(static, out, "delta", main))
     for name in ("aerial-grasping", "peg-in-hole"):
-        figures.append(_run_figure(load_scenario(name), out, "errors"))
+        figures.append(_run_figure(load_scenario(name), out, "errors", main))
     result = {
-        "example_1": cmp_summary,
+        "plant": main,
+        "example_1": first["example_1"],
         "tp_sweep": sweep,
-        "grasping": grasp,
-        "peg_in_hole": peg,
-        "peg_in_hole_terminal_axes_m": [
-            float(
-                sum(r["terminal_error_axes_m"][i] for r in peg_runs if r["terminal_error_axes_m"])
-                / max(1, sum(1 for r in peg_runs if r["terminal_error_axes_m"]))
-            )
-            for i in range(3)
-        ],
+        "grasping": first["grasping"],
+        "peg_in_hole": first["peg_in_hole"],
+        "peg_in_hole_terminal_axes_m": first["peg_in_hole_terminal_axes_m"],
+        "plants": {p: {k: v for k, v in r.items() if k != "series"} for p, r in per_plant.items()},
+        "arm_step": {p: arm_step(p) for p in plants} if len(plants) > 1 else {},
         "wall_time_s": time.perf_counter() - t0,
     }
     write_text(out / "reproduce.json", to_json(result) + "\n")
@@ -81,9 +126,10 @@ def reproduce(
     return result
 
 
-def _run_figure(scenario: Scenario, out: Path, kind: str) -> Path:
-    """A figure of one preset run (seed 0) as ``<kind>_<scenario>.png``: ``delta`` (the
-    decomposition of Delta) or ``errors`` (the error in its envelope, and ``|e|/rho``)."""
+def _run_figure(scenario: Scenario, out: Path, kind: str, plant: str) -> Path:
+    """A figure of one preset run (seed 0) on ``plant`` as ``<kind>_<scenario>.png``:
+    ``delta`` (the decomposition of Delta) or ``errors`` (the error in its envelope, and
+    ``|e|/rho``)."""
     import matplotlib.pyplot as plt
 
     from ..io import save_figure
@@ -91,7 +137,7 @@ def _run_figure(scenario: Scenario, out: Path, kind: str) -> Path:
     from ..sim.runner import run_scenario
 
     make = {"delta": plot_delta, "errors": plot_errors}[kind]
-    fig = make(run_scenario(scenario, "preset", 0))
+    fig = make(run_scenario(scenario, "preset", 0, plant=plant))
     path = save_figure(fig, out / f"{kind}_{scenario.name}.png")
     plt.close(fig)
     return path
@@ -121,15 +167,81 @@ def _delta_table(groups: dict[str, dict[str, Any]]) -> list[str]:
     return lines
 
 
+PLANT_TEXT = {
+    "casadi": "the project's own CasADi ODE (rigid base, the arm's moving mass lumped at the "
+    "effector, its reaction from the arm's kinematics).",
+    "mujoco": "MuJoCo (the closed-chain Delta arm with distributed link masses, its "
+    "reaction computed by the physics engine).",
+}
+
+
+def _cross_plant(r: dict[str, Any]) -> list[str]:
+    """The cross-plant section: each experiment and method on every plant, side by side."""
+    plants = r.get("plants", {})
+    if len(plants) < 2:
+        return []
+    lines = [
+        "## The same experiments on each plant",
+        "",
+        "Medians over the same seeds on each plant. `Delta` columns: median over runs of the",
+        "mean `||Delta||` over `0..t_p` [m/s], in total and from the base's lag (the source",
+        "that depends most on the arm's mass model).",
+        "",
+        "| experiment | method | plant | mean error [cm] | convergence [s] | terminal [cm] |"
+        " runs inside envelope | worst e/rho | Delta total | Delta base |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    rows = []
+    for p, res in plants.items():
+        for m, s in res["example_1"]["methods"].items():
+            rows.append(("static point", m, p, s))
+        rows.append(("aerial grasping", "preset", p, res["grasping"]))
+        rows.append(("peg-in-hole", "preset", p, res["peg_in_hole"]))
+    rows.sort(key=lambda row: (row[0], row[1]))
+    for exp, m, p, s in rows:
+        d = s.get("delta_sources") or {}
+        total = d.get("total", {}).get("mean_m_s")
+        base = d.get("base", {}).get("mean_m_s")
+        lines.append(
+            f"| {exp} | {m} | {p} | {_cm(s['mean_error_m']['median'])} | "
+            f"{_s(s['convergence_time_s']['median'])} | {_cm(s['terminal_error_m']['median'])} |"
+            f" {s['runs_inside_envelope']}/{s['runs']} | {s['worst_envelope_ratio']:.2f} | "
+            f"{'-' if total is None else f'{total:.3f}'} | "
+            f"{'-' if base is None else f'{base:.3f}'} |"
+        )
+    lines += [
+        "",
+        "Where the plants differ, the mechanisms are known and measured (`docs/plants.md`):",
+        "the CasADi plant lumps the arm's moving mass at the effector, which overstates the",
+        "base's reaction to an arm motion; MuJoCo's servos are stiff position loops, not ideal,",
+        "so the Delta joints sag under gravity and lag the servo model by the loop's",
+        "compliance; and MuJoCo's loop closures are soft. Measured by the same open-loop step",
+        "of one servo on each plant (`casadi_am/studies/plants.py`, `arm_step`):",
+        "",
+        "| plant | servo step [rad] | peak base deviation [mm] | largest loop gap [mm] |"
+        " joint error at the end [mrad] |",
+        "|---|---|---|---|---|",
+    ]
+    for p, a in r.get("arm_step", {}).items():
+        gap = a["max_closure_error_m"]
+        lines.append(
+            f"| {p} | {a['angle_rad']:g} | {1e3 * a['peak_base_deviation_m']:.1f} | "
+            f"{'-' if gap is None else f'{1e3 * gap:.3f}'} | {1e3 * a['joint_error_rad']:.2f} |"
+        )
+    lines.append("")
+    return lines
+
+
 def render(r: dict[str, Any], figures: list[str]) -> str:
     """The Markdown report."""
     e1 = r["example_1"]["methods"]
     lines = [
         "# The paper's Section V in the casadi-am simulator",
         "",
-        f"Generated by `casadi-am reproduce` in {r['wall_time_s']:.0f} s. The plant is this",
-        "project's simulator (PX4-style flight controller, motor and servo lag, arm reaction,",
-        "the paper's sensor noise), not Gazebo; the numbers are ours, measured, beside the",
+        f"Generated by `casadi-am reproduce` in {r['wall_time_s']:.0f} s, on the "
+        f"`{r['plant']}` plant: {PLANT_TEXT[r['plant']]}",
+        "Both plants share the PX4-style flight controller, the motor and servo lag and the",
+        "paper's sensor noise; neither is Gazebo. The numbers are ours, measured, beside the",
         "paper's in the same metrics. Baseline gains come from the tuning protocol",
         "(`casadi_am/studies/tuning.py`), recorded in the scenario files.",
         "",
@@ -263,6 +375,7 @@ def render(r: dict[str, Any], figures: list[str]) -> str:
         "- The paper's rotation term is off in every run (through the base's acceleration",
         "  feed-forward it makes this loop oscillate; see `docs/paper.md`).",
         "",
+        *_cross_plant(r),
         "Figures: " + ", ".join(figures),
         "",
     ]
