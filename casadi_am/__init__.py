@@ -47,8 +47,10 @@ from .exceptions import (
     MeasurementError,
     NotResetError,
     OutputNotEmptyError,
+    PlantNotInstalledError,
     SimulationDivergedError,
     UnknownBackendError,
+    UnknownPlantError,
     UnreachableError,
 )
 from .model import (
@@ -108,6 +110,7 @@ __all__ = [
     "MeasurementError",
     "NotResetError",
     "OutputNotEmptyError",
+    "PlantNotInstalledError",
     "PlatformParameters",
     "PresetController",
     "PresetTrackingLaw",
@@ -122,6 +125,7 @@ __all__ = [
     "TrackingGains",
     "TrackingStep",
     "UnknownBackendError",
+    "UnknownPlantError",
     "UnreachableError",
     "__version__",
     "allocation_qp_function",

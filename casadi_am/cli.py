@@ -23,7 +23,7 @@ from .backends.settings import PRESETS
 from .codegen.steps import SOLVERS
 from .controllers.registry import available_methods
 from .exceptions import CasadiAmError, ConfigurationError, LemmaWarning
-from .sim.plants import DEFAULT_PLANT, PLANTS
+from .sim.plants import DEFAULT_PLANT, PLANTS, require_plant
 from .studies.tuning import GRIDS
 
 # Off a terminal Rich would cut tables to 80 columns ("casadi-..."): give them room instead.
@@ -199,6 +199,10 @@ def run_simulate(args: argparse.Namespace) -> int:
         from .plots import animate_run
 
         console.print(f"wrote {animate_run(result, args.animate)}")
+    if args.render:
+        from .sim.mujoco_render import render_run
+
+        console.print(f"wrote {render_run(result, args.render)}")
     if args.json:
         write_json(args.json, summary)
     return 0
@@ -242,6 +246,11 @@ def _build_simulate(p: argparse.ArgumentParser) -> None:
         metavar="PATH",
         help="write an animation of the run (base, Delta legs, effector, target, envelope), .gif",
     )
+    p.add_argument(
+        "--render",
+        metavar="PATH",
+        help="write the run rendered by MuJoCo offscreen (EGL), .gif (the mujoco extra)",
+    )
 
 
 # ------------------------------------------------------------------------------ studies
@@ -260,12 +269,13 @@ def _study_progress(label: str):  # type: ignore[no-untyped-def]
     task = bar.add_task(label, total=None)
     last = [time.monotonic()]
 
-    def update(done: int, total: int) -> None:
+    def update(done: int, total: int, part: str = "") -> None:
         bar.update(task, completed=done, total=total)
         now = time.monotonic()
         if not console.is_terminal and (now - last[0] >= PROGRESS_EVERY or done == total):
             last[0] = now
-            print(f"{label}: {done}/{total} runs", file=sys.stderr, flush=True)
+            where = f"{label}, {part}" if part else label
+            print(f"{where}: {done}/{total} runs", file=sys.stderr, flush=True)
 
     return bar, update
 
@@ -421,7 +431,7 @@ def run_reproduce(args: argparse.Namespace) -> int:
 
     def progress(name: str, done: int, total: int) -> None:
         bar.update(bar.task_ids[0], description=name)
-        update(done, total)
+        update(done, total, name)
 
     with bar:
         result = reproduce(
@@ -585,12 +595,19 @@ def _build_bench_step(p: argparse.ArgumentParser) -> None:
 # ------------------------------------------------------------------------------ bench-plant
 def run_bench_plant(args: argparse.Namespace) -> int:
     from .io import write_json
+    from .sim.mujoco_model import MujocoSettings
     from .studies.plants import arm_step, bench_plants
 
     bar, update = _study_progress("bench-plant")
     with bar:
         rows = bench_plants(args.plant, args.scenarios, args.method, args.repeats, update)
     steps = [arm_step(p) for p in args.plant]
+    if "mujoco" in args.plant:
+        steps += [
+            arm_step("mujoco", mujoco=MujocoSettings(timestep=h))
+            for h in args.mujoco_timesteps
+            if h != MujocoSettings().timestep
+        ]
     table = Table(title=f"{args.method} runs, median of {args.repeats} per plant, side by side")
     for col in (
         "scenario",
@@ -615,12 +632,21 @@ def run_bench_plant(args: argparse.Namespace) -> int:
     shown = report_console(args)
     shown.print(table)
     steps_table = Table(title="open-loop step of one servo (0.75 rad), base set-point held")
-    for col in ("plant", "peak base deviation (mm)", "largest loop gap (mm)", "joint error (mrad)"):
+    for col in (
+        "plant",
+        "MuJoCo step (ms)",
+        "plant step (us / period)",
+        "peak base deviation (mm)",
+        "largest loop gap (mm)",
+        "joint error (mrad)",
+    ):
         steps_table.add_column(col, justify="left" if col == "plant" else "right")
     for a in steps:
-        gap = a["max_closure_error_m"]
+        gap, h = a["max_closure_error_m"], a["timestep_s"]
         steps_table.add_row(
             a["plant"],
+            "-" if h is None else f"{1e3 * h:g}",
+            f"{a['step_us']:.0f}",
             f"{1e3 * a['peak_base_deviation_m']:.1f}",
             "-" if gap is None else f"{1e3 * gap:.3f}",
             f"{1e3 * a['joint_error_rad']:.2f}",
@@ -652,6 +678,15 @@ def _build_bench_plant(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--method", default="preset", help=f"one of {', '.join(available_methods())}")
     p.add_argument("--repeats", type=_count, default=3, help="runs per scenario and plant")
+    p.add_argument(
+        "--mujoco-timesteps",
+        nargs="+",
+        type=float,
+        default=[0.001, 0.002],
+        metavar="S",
+        help="MuJoCo steps [s] to measure the arm step's loop gap and cost at (the runs use "
+        "the default, 0.001)",
+    )
     p.add_argument("--json", help="write the rows as JSON to PATH, or -")
 
 
@@ -793,13 +828,16 @@ def check_outputs(args: argparse.Namespace) -> None:
     out = getattr(args, "out", None)
     if out and Path(out).exists() and not Path(out).is_dir():
         raise ConfigurationError(f"--out {out}: is a file; expected a folder (new or existing)")
-    for flag in ("json", "plot", "export", "animate"):
+    for flag in ("json", "plot", "export", "animate", "render"):
         target = getattr(args, flag, None)
         if target and target != "-" and Path(target).is_dir():
             raise ConfigurationError(f"--{flag} {target}: is a folder; expected a file path")
-    animate = getattr(args, "animate", None)
-    if animate and Path(animate).suffix.lower() != ".gif":
-        raise ConfigurationError(f"--animate {animate}: the animation is written as .gif")
+    for flag in ("animate", "render"):
+        target = getattr(args, flag, None)
+        if target and Path(target).suffix.lower() != ".gif":
+            raise ConfigurationError(f"--{flag} {target}: the animation is written as .gif")
+    if getattr(args, "render", None):
+        require_plant("mujoco")  # the renderer is MuJoCo's, whatever the plant
     plot = getattr(args, "plot", None)
     if plot and Path(plot).suffix.lower() not in FIGURE_SUFFIXES:
         raise ConfigurationError(

@@ -43,6 +43,8 @@ def test_every_error_survives_pickling():
         ex.MeasurementError: ex.MeasurementError("p_E", [np.nan, 0.0, 0.0]),
         ex.UnknownBackendError: ex.UnknownBackendError("nope", ["daqp", "osqp"]),
         ex.BackendNotInstalledError: ex.BackendNotInstalledError("piqp", "piqp", "solvers"),
+        ex.UnknownPlantError: ex.UnknownPlantError("gazebo", ["casadi", "mujoco"]),
+        ex.PlantNotInstalledError: ex.PlantNotInstalledError("mujoco", "mujoco", "mujoco"),
     }
     classes = [
         c

@@ -194,3 +194,31 @@ def test_bench_plant_cli(capsys):
     assert {r["plant"] for r in data["runs"]} == set(PLANTS)
     assert all(r["realtime_factor_median"] > 1.0 for r in data["runs"])
     assert {a["plant"] for a in data["arm_step"]} == set(PLANTS)
+
+
+def test_offscreen_render_of_a_run(tmp_path):
+    """MuJoCo's renderer (EGL) draws a recorded run: one frame per 1/fps s, not blank, and
+    the vehicle moves between the first and the last frame."""
+    from dataclasses import replace
+
+    from PIL import Image
+
+    from casadi_am.sim.mujoco_render import render_run
+
+    res = run_scenario(load_scenario("peg-in-hole"), "preset", 0)
+    short = replace(res, series={k: v[:200] for k, v in res.series.items()})
+    path = render_run(short, tmp_path / "run.gif", fps=10, size=(120, 160))
+    with Image.open(path) as im:
+        assert im.n_frames == 20
+        frames = []
+        for i in (0, im.n_frames - 1):
+            im.seek(i)
+            frames.append(np.asarray(im.convert("RGB"), dtype=float))
+    assert frames[0].shape == (120, 160, 3)
+    assert frames[0].mean() > 5.0  # something was drawn
+    assert np.abs(frames[0] - frames[1]).mean() > 0.5  # and it moved
+
+
+def test_render_needs_a_gif(tmp_path, capsys):
+    assert main(["simulate", "--render", str(tmp_path / "run.mp4")]) == 2
+    assert "is written as .gif" in capsys.readouterr().err

@@ -2,14 +2,22 @@
 
 from .flight_controller import FlightControllerGains
 from .metrics import RunMetrics, compute_metrics
+from .mujoco_model import ArmMassSplit, MujocoSettings
+from .mujoco_plant import MujocoPlant
 from .plant import ServoParameters
+from .plants import DEFAULT_PLANT, PLANTS
 from .scenario import BUILT_IN, Scenario, load_scenario
 from .sensors import SensorNoise, Wind
 from .simulator import SimulationDivergedError, SimulationResult, SimulationSettings, Simulator
 
 __all__ = [
     "BUILT_IN",
+    "DEFAULT_PLANT",
+    "PLANTS",
+    "ArmMassSplit",
     "FlightControllerGains",
+    "MujocoPlant",
+    "MujocoSettings",
     "RunMetrics",
     "Scenario",
     "SensorNoise",

@@ -174,6 +174,17 @@ def build_mjcf(
     )
     _sub(opt, "flag", contact="disable")
     world = _sub(root, "worldbody")
+    # For rendering only (no effect on the physics): a camera that follows the vehicle from
+    # the side with the image's up along -z (MuJoCo's free camera takes +z as up), and light.
+    _sub(
+        world,
+        "camera",
+        name="chase",
+        mode="trackcom",
+        pos="0.4 1.6 -0.5",
+        xyaxes="1 0 0 0 -0.3 -1",
+    )
+    _sub(world, "light", name="sun", mode="trackcom", pos="0 0 -3", dir="0 0 1", directional="true")
     base = _sub(world, "body", name="base", pos="0 0 0")
     _sub(base, "freejoint", name="base")
     _sub(
@@ -188,6 +199,25 @@ def build_mjcf(
         # Rows of motor_geometry: thrust, roll (-y T), pitch (x T), yaw (k T).
         pos = np.array([geom[2, i], -geom[1, i], 0.0])
         _sub(base, "site", name=f"rotor{i + 1}", pos=_vec(pos), size="0.02")
+        # The frame's arm and rotor disc, massless (the inertial above holds the mass).
+        _sub(
+            base,
+            "geom",
+            type="capsule",
+            fromto=_vec(np.r_[np.zeros(3), pos]),
+            size="0.012",
+            mass="0",
+            rgba="0.2 0.2 0.25 1",
+        )
+        _sub(
+            base,
+            "geom",
+            type="cylinder",
+            pos=_vec(pos + np.array([0.0, 0.0, -0.03])),
+            size="0.19 0.003",
+            mass="0",
+            rgba="0.3 0.5 0.9 0.35",
+        )
     for i in range(3):
         sh, el, tip, axis = pose.shoulders[i], pose.elbows[i], pose.tips[i], pose.axes[i]
         upper = _sub(base, "body", name=f"upper_arm{i + 1}", pos=_vec(sh))
@@ -199,6 +229,7 @@ def build_mjcf(
             fromto=_vec(np.r_[np.zeros(3), el - sh]),
             size=f"{rad:.6g}",
             mass=f"{split.upper_arms * m_a / 3.0:.12g}",
+            rgba="0.85 0.85 0.85 1",
         )
         fore = _sub(upper, "body", name=f"forearm{i + 1}", pos=_vec(el - sh))
         d = tip - el
@@ -223,6 +254,7 @@ def build_mjcf(
             fromto=_vec(np.r_[np.zeros(3), d]),
             size=f"{rad:.6g}",
             mass=f"{split.forearms * m_a / 3.0:.12g}",
+            rgba="0.7 0.7 0.75 1",
         )
         _sub(fore, "site", name=f"tip{i + 1}", pos=_vec(d), size="0.005")
     eff = _sub(base, "body", name="effector", pos=_vec(pose.effector))
@@ -235,6 +267,7 @@ def build_mjcf(
         type="cylinder",
         size=f"{g.effector_radius:.6g} 0.005",
         mass=f"{split.effector * m_a:.12g}",
+        rgba="0.9 0.4 0.1 1",
     )
     for i in range(3):
         _sub(eff, "site", name=f"effector{i + 1}", pos=_vec(pose.tips[i] - pose.effector))

@@ -17,7 +17,9 @@ same equations by RK4. Frames and outputs are those of the CasADi plant.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -49,6 +51,16 @@ from .plant_base import Plant, PlantInput, PlantOutputs
 # crank angles and speeds.
 _C_IV, _C_IW, _C_TH, _C_THD = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12)
 _NC = 12
+
+
+def import_mujoco() -> Any:
+    """``import mujoco`` (the ``mujoco`` extra), with its offscreen OpenGL back end defaulting
+    to EGL (headless; MuJoCo reads ``MUJOCO_GL`` once, at its first import, so it is set
+    here, before any import of MuJoCo by this package, unless the user set it)."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import mujoco
+
+    return mujoco
 
 
 def actuation_function(
@@ -156,8 +168,7 @@ class MujocoPlant(Plant):
         dt: float,
         settings: MujocoSettings | None = None,
     ) -> None:
-        import mujoco  # the `mujoco` extra
-
+        mujoco = import_mujoco()
         self._mj = mujoco
         self.settings = settings or MujocoSettings()
         n = round(dt / self.settings.timestep)
@@ -227,6 +238,15 @@ class MujocoPlant(Plant):
         act[:] = self.platform.total_mass * self.platform.gravity / 4.0
         c[_C_TH] = theta
         return x
+
+    def qpos_at(self, p_B: np.ndarray, R_B: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """MuJoCo's ``qpos`` of the pose: base at ``p_B`` [m] with attitude ``R_B``, Delta
+        joints ``q`` [rad], the loops closed (to show a recorded run, for instance)."""
+        qpos = np.zeros(self.model.nq)
+        qpos[0:3] = p_B
+        self._mj.mju_mat2Quat(qpos[3:7], np.ascontiguousarray(R_B, dtype=float).ravel())
+        self._assemble(qpos, np.asarray(q, dtype=float))
+        return qpos
 
     def _assemble(self, qpos: np.ndarray, q: np.ndarray) -> None:
         """Write into ``qpos`` the arm's joints that close its loops at Delta joints ``q``."""

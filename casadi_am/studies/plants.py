@@ -11,6 +11,8 @@ from typing import Any
 import numpy as np
 
 from ..model.chain import default_robot
+from ..sim.mujoco_model import MujocoSettings
+from ..sim.mujoco_plant import MujocoPlant
 from ..sim.plant_base import Plant, PlantInput, PlantOutputs
 from ..sim.plants import require_plant
 from ..sim.runner import run_scenario
@@ -19,20 +21,31 @@ from ..sim.simulator import Simulator
 
 
 def arm_step(
-    plant: str, angle: float = 0.75, leg: int = 0, duration: float = 1.5
+    plant: str,
+    angle: float = 0.75,
+    leg: int = 0,
+    duration: float = 1.5,
+    mujoco: MujocoSettings | None = None,
 ) -> dict[str, Any]:
     """Hover, then step one servo by ``angle`` [rad] with the base's set-point held, and
     measure how far the base is pushed.
 
     The step starts from the simulator's initial pose (the arm at the centre of its box).
+    ``mujoco`` sets MuJoCo's step and solver (its defaults when ``None``).
 
     Returns:
         ``peak_base_deviation_m`` (norm) and ``peak_base_deviation`` (3,) [m], the largest
         base displacement during ``duration`` [s]; ``max_closure_error_m``, the largest gap
         in the arm's loops (``None`` for a plant without loops); ``joint_error_rad``, the
-        Delta joint's distance from its commanded value at the end.
+        Delta joint's distance from its commanded value at the end; ``step_us``, the median
+        wall time of the plant's step per control period [us]; ``timestep_s``, MuJoCo's
+        step (``None`` for the CasADi plant).
     """
     sim = Simulator(default_robot(), plant=require_plant(plant))
+    if plant == "mujoco" and mujoco is not None:
+        sim.plant = MujocoPlant(
+            sim.robot, sim.platform, sim.servo, sim.gains, sim.settings.dt, mujoco
+        )
     robot, dt = sim.robot, sim.settings.dt
     x = sim.initial_state(np.zeros(3))
     out0 = sim.plant.outputs(x)
@@ -41,9 +54,11 @@ def arm_step(
     z = np.zeros(3)
     u = PlantInput(out0.p_B, z, z, 0.0, robot.arm.servos_from_joints(q_cmd), z, z, z, z)
     closure = getattr(sim.plant, "closure_error", None)
-    dev, gaps = [], []
+    dev, gaps, times = [], [], []
     for _ in range(round(duration / dt)):
+        t0 = time.perf_counter()
         x = sim.plant.step(x, u)
+        times.append(time.perf_counter() - t0)
         out = sim.plant.outputs(x)
         dev.append(out.p_B - out0.p_B)
         if closure is not None:
@@ -58,6 +73,8 @@ def arm_step(
         "peak_base_deviation": dev_arr[i].tolist(),
         "max_closure_error_m": float(max(gaps)) if gaps else None,
         "joint_error_rad": float(np.max(np.abs(out.q - q_cmd))),
+        "step_us": float(np.median(times) * 1e6),
+        "timestep_s": sim.plant.settings.timestep if isinstance(sim.plant, MujocoPlant) else None,
     }
 
 

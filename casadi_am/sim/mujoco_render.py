@@ -1,0 +1,104 @@
+"""A recorded run drawn by MuJoCo's offscreen renderer (EGL, headless) as a GIF.
+
+Each frame poses the MuJoCo model at the run's recorded base position, attitude and Delta
+joints (whichever plant the run came from), adds the target and the envelope box around it,
+and renders from the ``chase`` camera, which follows the vehicle. Needs the ``mujoco`` extra
+and an EGL library (Debian's ``libegl1``); ``MUJOCO_GL`` is set to ``egl`` unless the user
+chose another back end before MuJoCo was first imported.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..exceptions import ConfigurationError
+from ..io import atomic_write
+
+
+def render_run(
+    result: Any,
+    path: str | os.PathLike[str],
+    fps: int = 20,
+    size: tuple[int, int] = (360, 480),
+) -> Path:
+    """Write ``result`` (a :class:`~casadi_am.sim.SimulationResult`) as a GIF, ``fps`` frames
+    per simulated second, each ``size`` = (height, width) pixels; atomically.
+
+    Raises:
+        ConfigurationError: MuJoCo cannot open an offscreen OpenGL context here (the
+            message says what to install).
+    """
+    from PIL import Image
+
+    from ..model.chain import default_robot
+    from ..model.platform import PlatformParameters
+    from .flight_controller import FlightControllerGains
+    from .mujoco_plant import MujocoPlant, import_mujoco
+    from .plant import ServoParameters
+
+    plant = MujocoPlant(
+        default_robot(), PlatformParameters(), ServoParameters(), FlightControllerGains(), 0.01
+    )
+    mujoco = import_mujoco()
+    m, d = plant.model, plant.data
+    try:
+        renderer = mujoco.Renderer(m, *size)
+    except Exception as err:  # the GL back end raises its own types
+        raise ConfigurationError(
+            f"MuJoCo cannot render offscreen here ({err}); install an EGL library (Debian: "
+            "apt-get install libegl1) or set MUJOCO_GL=osmesa with libosmesa6"
+        ) from err
+    s = result.series
+    dt = float(s["t"][1] - s["t"][0]) if len(s["t"]) > 1 else 0.01
+    stride = max(1, round(1.0 / (fps * dt)))
+    target = np.asarray(result.task.target, dtype=float)
+    frames = []
+    try:
+        for k in range(0, len(s["t"]), stride):
+            d.qpos[:] = plant.qpos_at(s["p_B"][k], s["R_B"][k], s["q"][k])
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            mujoco.mj_camlight(m, d)
+            renderer.update_scene(d, camera="chase")
+            _add_marker(renderer.scene, mujoco, target, np.zeros(3), (0.9, 0.1, 0.1, 1.0))
+            _add_marker(renderer.scene, mujoco, target, s["rho"][k], (0.1, 0.8, 0.2, 0.12))
+            frames.append(Image.fromarray(renderer.render()))
+    finally:
+        renderer.close()
+
+    def write(tmp: Path) -> None:
+        frames[0].save(
+            tmp,
+            format="GIF",
+            save_all=True,
+            append_images=frames[1:],
+            duration=round(1000 / fps),
+            loop=0,
+        )
+
+    return atomic_write(path, write)
+
+
+def _add_marker(
+    scene: Any, mujoco: Any, centre: np.ndarray, half: np.ndarray, rgba: tuple[float, ...]
+) -> None:
+    """A sphere at ``centre`` (``half`` all zero) or a box of half-widths ``half`` [m]."""
+    if scene.ngeom >= scene.maxgeom:
+        return
+    box = bool(np.any(half > 0))
+    mujoco.mjv_initGeom(
+        scene.geoms[scene.ngeom],
+        mujoco.mjtGeom.mjGEOM_BOX if box else mujoco.mjtGeom.mjGEOM_SPHERE,
+        np.asarray(half if box else [0.025, 0.0, 0.0], dtype=float),
+        np.asarray(centre, dtype=float),
+        np.eye(3).ravel(),
+        np.asarray(rgba, dtype=np.float32),
+    )
+    scene.ngeom += 1
+
+
+__all__ = ["render_run"]
