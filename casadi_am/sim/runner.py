@@ -9,7 +9,7 @@ from ..allocation.allocator import ReferenceAllocator
 from ..backends.registry import DEFAULT_BACKEND, backend_class
 from ..controllers.registry import make_controller
 from ..model.chain import default_robot
-from .plants import DEFAULT_PLANT, PLANTS
+from .plants import DEFAULT_PLANT
 from .scenario import Scenario
 from .simulator import SimulationResult, SimulationSettings, Simulator
 
@@ -40,7 +40,7 @@ def run_scenario(
         rotation_compensation: the allocation's rotation term; the scenario's by default.
         simulator: a simulator to reuse (building one costs about 0.1 s).
         settings: simulation settings when no simulator is given.
-        plant: the plant to build when no simulator is given (:data:`PLANTS`).
+        plant: the plant to build when no simulator is given (:data:`~casadi_am.sim.plants.PLANTS`).
         progress: called with the simulated time as the run goes.
 
     Raises:
@@ -74,4 +74,4 @@ def with_t_p(scenario: Scenario, t_p: float) -> Scenario:
     return replace(scenario, t_p=t_p, duration=scenario.duration_for(t_p))
 
 
-__all__ = ["PLANTS", "default_robot", "run_scenario", "with_t_p"]
+__all__ = ["default_robot", "run_scenario", "with_t_p"]

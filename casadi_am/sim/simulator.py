@@ -2,9 +2,10 @@
 
 Each control period: read the true state, add sensor noise to what the controller measures,
 run the controller, turn its joint reference into servo crank commands through the four-bar
-linkage, and advance the plant (flight controller inside) by one period with CasADi's
-fixed-step RK4, built once as the Function ``plant_step``. One seed fixes every random draw,
-so two runs with the same seed are identical.
+linkage, and advance the plant (flight controller inside) by one period: by default the
+project's CasADi ODE with fixed-step RK4 (the Function ``plant_step``, built once), or MuJoCo
+(``plant="mujoco"``). One seed fixes every random draw, so two runs with the same seed are
+identical.
 """
 
 from __future__ import annotations
@@ -38,7 +39,8 @@ class SimulationSettings:
 
     Attributes:
         dt: control period [s] (100 Hz).
-        plant_rate: integration rate of the plant [Hz] (500 to 1000).
+        plant_rate: integration rate of the CasADi plant [Hz] (500 to 1000); MuJoCo keeps its
+            own step (:class:`~casadi_am.sim.mujoco_model.MujocoSettings`).
         noise: sensor noise.
         wind: wind model.
         yaw: yaw set-point [rad].
@@ -79,7 +81,7 @@ class SimulationResult:
     wall_time_s: float
     warnings: list[str] = field(default_factory=list)
     delta_summary: dict[str, Any] | None = None
-    plant: str = "casadi"
+    plant: str = DEFAULT_PLANT
 
     @property
     def realtime_factor(self) -> float:
