@@ -24,6 +24,7 @@ from .codegen.steps import SOLVERS
 from .controllers.registry import available_methods
 from .exceptions import CasadiAmError, ConfigurationError, LemmaWarning
 from .sim.plants import DEFAULT_PLANT, PLANTS, require_plant
+from .studies.parallel import Execution
 from .studies.tuning import GRIDS
 
 # Off a terminal Rich would cut tables to 80 columns ("casadi-..."): give them room instead.
@@ -84,6 +85,33 @@ def _plant(parser: argparse.ArgumentParser, many: bool = False) -> None:
             else ""
         ),
     )
+
+
+def _execution_options(parser: argparse.ArgumentParser) -> None:
+    """``--jobs``, ``--dask`` and ``--compiled`` of the studies (see ``Execution``)."""
+    parser.add_argument(
+        "--jobs", type=_count, help="processes, or local Dask workers (default: the core count)"
+    )
+    parser.add_argument(
+        "--dask",
+        metavar="ADDRESS",
+        help="run on a Dask cluster: its scheduler's address (tcp://host:8786), or 'local' to "
+        "start a LocalCluster of --jobs workers here (the cluster extra)",
+    )
+    _compiled_option(parser)
+
+
+def _compiled_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--compiled",
+        action="store_true",
+        help="the generated-C path: the preset method's whole control period in C, the other "
+        "methods in Python on the plant in C (needs gcc; same numbers to rounding)",
+    )
+
+
+def _execution(args: argparse.Namespace) -> Execution:
+    return Execution(jobs=args.jobs, dask=args.dask, compiled=args.compiled)
 
 
 def _vec3(parser: argparse.ArgumentParser, flag: str, help_: str, required: bool = False) -> None:
@@ -185,6 +213,7 @@ def run_simulate(args: argparse.Namespace) -> int:
             rotation_compensation=True if args.rotation_compensation else None,
             progress=lambda t: bar.update(task, completed=t),
             plant=args.plant,
+            compiled=args.compiled,
         )
     for w in result.warnings:
         console.print(f"[yellow]warning:[/] {w}")
@@ -231,6 +260,7 @@ def _build_simulate(p: argparse.ArgumentParser) -> None:
         help="QP backend of the allocator",
     )
     _plant(p)
+    _compiled_option(p)
     p.add_argument("--paper-c", action="store_true", help="use the paper's c (breaks Lemma 1)")
     p.add_argument(
         "--rotation-compensation",
@@ -289,10 +319,12 @@ def run_tune(args: argparse.Namespace) -> int:
     with bar:
         if args.allocation:
             scenarios = [load_scenario(name) for name in BUILT_IN]
-            result = tune_allocation(scenarios, seeds=args.seeds, jobs=args.jobs, progress=update)
+            result = tune_allocation(
+                scenarios, seeds=args.seeds, jobs=_execution(args), progress=update
+            )
         else:
             scenario = load_scenario(args.scenario)
-            result = tune(scenario, args.methods, args.seeds, args.jobs, update)
+            result = tune(scenario, args.methods, args.seeds, _execution(args), update)
     report_console(args).print(toml_tables(result), markup=False, highlight=False)
     if args.json:
         write_json(args.json, result)
@@ -321,7 +353,7 @@ def _build_tune(p: argparse.ArgumentParser) -> None:
         default=[1000, 1001, 1002],
         help="tuning seeds",
     )
-    p.add_argument("--jobs", type=_count, help="processes (default: the core count)")
+    _execution_options(p)
     p.add_argument("--json", help="write the grid and the choice as JSON to PATH, or -")
 
 
@@ -334,7 +366,12 @@ def run_compare(args: argparse.Namespace) -> int:
     bar, update = _study_progress("compare")
     with bar:
         summary, series = compare(
-            load_scenario(args.scenario), args.runs, args.methods, args.jobs, update, args.plant
+            load_scenario(args.scenario),
+            args.runs,
+            args.methods,
+            _execution(args),
+            update,
+            args.plant,
         )
     rows = []
     for m, s in summary["methods"].items():
@@ -373,7 +410,7 @@ def _build_compare(p: argparse.ArgumentParser) -> None:
         help="methods to compare (default: every registered one, "
         f"{', '.join(available_methods())})",
     )
-    p.add_argument("--jobs", type=_count, help="processes (default: the core count)")
+    _execution_options(p)
     _plant(p)
     p.add_argument("--json", help="write the statistics as JSON to PATH, or -")
     p.add_argument("--out", help="folder for the figures")
@@ -388,7 +425,7 @@ def run_sweep_tp(args: argparse.Namespace) -> int:
     bar, update = _study_progress("t_p sweep")
     with bar:
         result = sweep_tp(
-            load_scenario(args.scenario), args.t_p, args.runs, args.jobs, update, args.plant
+            load_scenario(args.scenario), args.t_p, args.runs, _execution(args), update, args.plant
         )
     table = Table(title=f"terminal error against t_p on {args.plant}, {args.runs} runs each")
     # Metres, as in every other command's tables and JSON.
@@ -418,7 +455,7 @@ def _build_sweep_tp(p: argparse.ArgumentParser) -> None:
         "--t-p", nargs="+", type=float, default=[5.0, 10.0, 15.0, 20.0], help="preset times [s]"
     )
     p.add_argument("--runs", type=_count, default=21, help="runs (seeds 0..N-1)")
-    p.add_argument("--jobs", type=_count, help="processes (default: the core count)")
+    _execution_options(p)
     _plant(p)
     p.add_argument("--json", help="write the statistics as JSON to PATH, or -")
     p.add_argument("--out", help="folder for the figure")
@@ -435,7 +472,7 @@ def run_reproduce(args: argparse.Namespace) -> int:
 
     with bar:
         result = reproduce(
-            Path(args.out), args.runs, args.peg_trials, args.jobs, progress, args.plant
+            Path(args.out), args.runs, args.peg_trials, _execution(args), progress, args.plant
         )
     out.print(f"wrote {Path(args.out) / 'report.md'} in {result['wall_time_s']:.0f} s")
     return 0
@@ -446,7 +483,7 @@ def _build_reproduce(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="folder for report.md, JSON and figures")
     p.add_argument("--runs", type=_count, default=21, help="runs per method and per t_p")
     p.add_argument("--peg-trials", type=_count, default=16, help="peg-in-hole trials")
-    p.add_argument("--jobs", type=_count, help="processes (default: the core count)")
+    _execution_options(p)
     _plant(p, many=True)
 
 
@@ -535,13 +572,14 @@ def _build_codegen(p: argparse.ArgumentParser) -> None:
 def run_demo(args: argparse.Namespace) -> int:
     from .demo import run_demo as demo
 
-    return demo(Path(args.out), console=out, plant=args.plant)
+    return demo(Path(args.out), console=out, plant=args.plant, compiled=args.compiled)
 
 
 @command("demo", "the main job: run the paper's static-point experiment and report it", run_demo)
 def _build_demo(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="casadi-am-demo", help="folder for figures and summary")
     _plant(p)
+    _compiled_option(p)
 
 
 # ------------------------------------------------------------------------------ bench-step

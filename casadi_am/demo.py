@@ -24,17 +24,22 @@ from .sim.simulator import Simulator
 
 
 def run_demo(
-    out: Path, console: Console | None = None, seed: int = 0, plant: str = DEFAULT_PLANT
+    out: Path,
+    console: Console | None = None,
+    seed: int = 0,
+    plant: str = DEFAULT_PLANT,
+    compiled: bool = False,
 ) -> int:
-    """Run the demo on ``plant``; returns the exit code (0)."""
+    """Run the demo on ``plant`` (``compiled``: the generated-C path); returns the exit code
+    (0)."""
     console = console or Console()
     t0 = time.perf_counter()
     scenario = load_scenario("static-point")
-    sim = Simulator(default_robot(), plant=plant)
+    sim = Simulator(default_robot(), plant=plant, compiled=compiled)
     console.print(f"[bold]{escape(scenario.name)}[/]: {escape(scenario.description)}")
     rows = []
     for method in available_methods():
-        result = run_scenario(scenario, method, seed, simulator=sim)
+        result = run_scenario(scenario, method, seed, simulator=sim, compiled=compiled)
         for path in write_run(result, out, prefix=f"{method}_"):
             console.print(f"  wrote {path}")
         rows.append({"scenario": scenario.name, **result.summary()})

@@ -425,3 +425,18 @@ def test_animation_of_a_run(tmp_path, sim):
     path = animate_run(res, tmp_path / "run.gif", robot=ROBOT, stride=20)
     with Image.open(path) as im:
         assert im.format == "GIF" and im.n_frames == 5
+
+
+def test_z_shares_are_the_law_error_dynamics():
+    """The filter form of ``z_shares`` equals the forward-Euler recursion it stands for."""
+    from casadi_am.sim.delta import z_shares
+
+    rng = np.random.default_rng(3)
+    lam, k, dt = np.array([0.2, 0.3, 0.25]), np.array([1.2, 1.0, 1.5]), 0.01
+    sources = {"a": rng.standard_normal((400, 3)), "b": rng.standard_normal((400, 3))}
+    got = z_shares(sources, lam, k, dt)
+    for name, delta in sources.items():
+        z, w = np.zeros(3), np.zeros(3)
+        for i in range(delta.shape[0]):
+            np.testing.assert_allclose(got[name][i], z, atol=1e-12)
+            z, w = z + dt * (-lam * z - k * (z + lam * w) + delta[i]), w + dt * z

@@ -27,6 +27,7 @@ import numpy as np
 from ..backends.base import Backend, QPProblem, Solution
 from ..backends.registry import DEFAULT_BACKEND, make_backend
 from ..backends.settings import SolverSettings
+from ..compiled import compile_functions
 from ..exceptions import ConfigurationError, LimitsError, NotResetError, check_finite
 from ..fastfn import FastFunction
 from ..model._trig import Expr
@@ -127,9 +128,13 @@ class ReferenceAllocator:
         centric: the end-effector-centric reference update; :class:`EffectorCentric`
             defaults when ``None``; ``EffectorCentric(enabled=False)`` is the paper's
             free-running integration.
+        compiled: evaluate ``allocation_qp`` and ``reference_update`` as generated C
+            (:mod:`casadi_am.compiled`; the same expressions, built once and cached; needs
+            gcc). Controllers built on the allocator follow it (the MPC's cost).
 
     Raises:
         UnreachableError: the arm box is not inside the Delta workspace.
+        ConfigurationError: ``compiled`` without a C compiler.
         UnknownBackendError, BackendNotInstalledError: a bad backend name.
     """
 
@@ -143,6 +148,7 @@ class ReferenceAllocator:
         settings: SolverSettings | None = None,
         rotation_compensation: bool = False,
         centric: EffectorCentric | None = None,
+        compiled: bool = False,
     ) -> None:
         if not (np.isfinite(dt) and dt > 0):
             raise ConfigurationError(f"dt = {dt!r} s: the control period must be positive")
@@ -156,12 +162,17 @@ class ReferenceAllocator:
         self.qp_function = allocation_qp_function(
             self.robot, self.limits, self.weights, self.dt, rotation_compensation
         )
-        self._qp = FastFunction(self.qp_function)
         self.centric = centric or EffectorCentric()
         self.update_function = reference_update_function(
             self.robot, self.limits, self.centric, self.dt
         )
-        self._update = FastFunction(self.update_function)
+        self.compiled = compiled
+        qp_fn, update_fn = self.qp_function, self.update_function
+        if compiled:
+            built = compile_functions("cam_allocation", [qp_fn, update_fn])
+            qp_fn, update_fn = built[qp_fn.name()], built[update_fn.name()]
+        self._qp = FastFunction(qp_fn)
+        self._update = FastFunction(update_fn)
         self._s_d: np.ndarray | None = None
         self.sdot_prev = np.zeros(6)
         self.last_qp: AllocationQP | None = None

@@ -27,6 +27,7 @@ from typing import ClassVar
 import casadi as ca
 import numpy as np
 
+from ..compiled import cache_dir
 from ..exceptions import BackendError, BackendNotInstalledError
 from ..fastfn import FastFunction
 from .base import Backend, Capabilities, QPProblem, Solution
@@ -40,11 +41,6 @@ _SOLVERS = ("qrqp", *QP_LIBRARIES)
 _QRQP: dict[str, FastFunction] = {}
 """One loaded qrqp (and evaluation buffer) per compiled library: it keeps no state between
 calls, so backend instances can share it."""
-
-
-def cache_dir() -> Path:
-    """Where compiled solvers are kept."""
-    return Path(os.environ.get("CASADI_AM_CACHE", Path.home() / ".cache" / "casadi-am"))
 
 
 def compiler_available(solver: str) -> bool:

@@ -34,6 +34,7 @@ from ..allocation.allocator import ReferenceAllocator, fallback_command
 from ..backends.base import Backend, QPProblem, Solution
 from ..backends.registry import DEFAULT_BACKEND, make_backend
 from ..backends.settings import SolverSettings
+from ..compiled import compile_functions
 from ..exceptions import ConfigurationError
 from ..fastfn import FastFunction
 from ..model._trig import Expr
@@ -115,7 +116,10 @@ class MpcController(Controller):
         self.backend: Backend = make_backend(
             self.settings.backend, SolverSettings(tolerance=self.settings.tolerance)
         )
-        self._cost = FastFunction(mpc_cost_function(allocator, self.settings))
+        cost = mpc_cost_function(allocator, self.settings)
+        if allocator.compiled:  # the allocator's Functions are generated C: so is the cost
+            cost = compile_functions("cam_mpc_cost", [cost])[cost.name()]
+        self._cost = FastFunction(cost)
         eye = np.eye(6)
         # Position rows, stage k: dt x_k + r dt sum_{j<k} x_j (r = 1: s_{k+1} - s_0).
         self._rate = dt / np.maximum(dt, allocator.limits.approach_time)
@@ -153,16 +157,16 @@ class MpcController(Controller):
         ub[:6] = np.minimum(v, prev + a)
         # The maximum-braking plan, and the position bounds widened to contain it: the row of
         # stage k is r (bound - s_0) and holds the plan where bound reaches pos + dt vel / r.
+        # Braking, each stage's speed drops by a towards 0 and is held within v:
+        # |vel_k| = max(0, min(|prev| - k a, v - (k - 1) a)), k = 1..N, in closed form.
         rate = self._rate
-        vel, pos = prev.copy(), s0.copy()
-        p_lo, p_hi = np.empty((N, 6)), np.empty((N, 6))
-        for k in range(N):
-            vel = np.clip(0.0, vel - a, vel + a)
-            vel = np.clip(vel, -v, v)
-            reach = pos + dt * vel / rate
-            p_lo[k] = np.minimum(lim.s_min, reach)
-            p_hi[k] = np.maximum(lim.s_max, reach)
-            pos = pos + dt * vel
+        k = np.arange(1, N + 1)[:, None]
+        speed = np.maximum(0.0, np.minimum(np.abs(prev) - k * a, v - (k - 1) * a))
+        vel = np.sign(prev) * speed
+        pos = s0 + dt * np.vstack([np.zeros(6), np.cumsum(vel, axis=0)[:-1]])
+        reach = pos + dt * vel / rate
+        p_lo = np.minimum(lim.s_min, reach)
+        p_hi = np.maximum(lim.s_max, reach)
         relaxed = np.any((p_lo < lim.s_min) | (p_hi > lim.s_max), axis=0)
         l_rows = np.concatenate(
             [(rate * (p_lo - s0)).ravel(), np.full(6 * (N - 1), -1.0) * np.tile(a, N - 1)]

@@ -16,6 +16,7 @@ import casadi as ca
 import numpy as np
 
 from ..exceptions import GeometryError, check_finite, check_rotation
+from ..fastfn import FastFunction
 from ._trig import Expr
 from .delta import DeltaArm
 from .fourbar import FourBar
@@ -76,7 +77,7 @@ class AerialManipulator:
         R_B = ca.SX.sym("R_B", 3, 3)
         p_E = self.end_effector_expr(s[:3], R_B, s[3:])
         J = ca.jacobian(p_E, s)
-        return ca.Function("allocation_jacobian", [R_B], [J], ["R_B"], ["J"])
+        return ca.Function("allocation_jacobian", [R_B], [ca.densify(J)], ["R_B"], ["J"])
 
     @cached_property
     def velocity_function(self) -> ca.Function:
@@ -115,8 +116,12 @@ class AerialManipulator:
 
     def jacobian(self, R_B: np.ndarray) -> np.ndarray:
         """(3, 6) allocation Jacobian ``[I_3, R_B R_D^B]`` for attitude ``R_B`` (3, 3)."""
-        R_B = check_finite("R_B", R_B, (3, 3))
-        return np.asarray(self.jacobian_function(R_B), dtype=float)
+        return self._fast_jacobian(check_finite("R_B", R_B, (3, 3)))[0]
+
+    @cached_property
+    def _fast_jacobian(self) -> FastFunction:
+        """``allocation_jacobian`` on buffers (called every period by the baselines)."""
+        return FastFunction(self.jacobian_function)
 
     def end_effector_velocity(
         self, R_B: np.ndarray, p_E_D: np.ndarray, sdot: np.ndarray, omega: np.ndarray

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..compiled import compile_functions
 from ..fastfn import FastFunction
 from ..model.chain import AerialManipulator
 from ..model.platform import PlatformParameters
@@ -41,6 +42,9 @@ class CasadiPlant(Plant):
         robot, platform, servo, gains: the model.
         dt: control period [s].
         substeps: RK4 steps per period.
+        compiled: evaluate ``plant_step`` and ``plant_outputs`` as generated C
+            (:mod:`casadi_am.compiled`; built once and cached, needs gcc), the same
+            expressions about eight times faster than CasADi's virtual machine.
     """
 
     name = "casadi"
@@ -53,14 +57,21 @@ class CasadiPlant(Plant):
         gains: FlightControllerGains,
         dt: float,
         substeps: int,
+        compiled: bool = False,
     ) -> None:
         self.dt = dt
         self.platform = platform
+        self.compiled = compiled
         self.step_function = plant_step_function(
             robot, platform, servo, gains, dt, substeps
         ).expand()
-        self._step = FastFunction(self.step_function)
-        self._outputs = FastFunction(plant_outputs_function(robot))
+        self.outputs_function = plant_outputs_function(robot)
+        step, outputs = self.step_function, self.outputs_function
+        if compiled:
+            built = compile_functions("cam_plant", [step, outputs])
+            step, outputs = built[step.name()], built[outputs.name()]
+        self._step = FastFunction(step)
+        self._outputs = FastFunction(outputs)
         self._u = np.zeros(NU)
 
     def initial_state(self, p_B: np.ndarray, theta: np.ndarray) -> np.ndarray:

@@ -102,17 +102,27 @@ def z_shares(
 ) -> dict[str, np.ndarray]:
     """Each source's share of ``z`` (n, 3) [m]: the source filtered through the preset law's
     error dynamics ``zdot = -Lambda z - K (z + Lambda w) + Delta``, ``wdot = z``, from rest
-    (forward Euler at ``dt``, as the law is discretised)."""
-    out = {}
-    for name, delta in sources.items():
-        z = np.zeros(3)
-        w = np.zeros(3)
-        zs = np.empty_like(delta)
-        for k in range(delta.shape[0]):
-            zs[k] = z
-            z, w = z + dt * (-Lambda * z - K * (z + Lambda * w) + delta[k]), w + dt * z
-        out[name] = zs
-    return out
+    (forward Euler at ``dt``, as the law is discretised; ``z_k`` is the value before the
+    step's ``Delta_k`` acts).
+
+    Per axis that recursion is the linear filter ``z/Delta = dt (q^-1 - q^-2) / (1 - (a + 1)
+    q^-1 + (a + dt^2 K Lambda) q^-2)``, ``a = 1 - dt (Lambda + K)``, applied to every
+    source at once by :func:`scipy.signal.lfilter`.
+    """
+    from scipy.signal import lfilter
+
+    names = list(sources)
+    if not names:
+        return {}
+    stack = np.stack([sources[n] for n in names], axis=-1)  # (n, 3, S)
+    out = np.empty_like(stack)
+    lam, k = np.broadcast_to(Lambda, (3,)), np.broadcast_to(K, (3,))
+    for ax in range(3):
+        a = 1.0 - dt * (lam[ax] + k[ax])
+        num = [0.0, dt, -dt]
+        den = [1.0, -(a + 1.0), a + dt * dt * k[ax] * lam[ax]]
+        out[:, ax, :] = lfilter(num, den, stack[:, ax, :], axis=0)
+    return {n: out[:, :, i] for i, n in enumerate(names)}
 
 
 def summarize(

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import importlib.util
 
-from ..exceptions import PlantNotInstalledError, UnknownPlantError
+from ..exceptions import ConfigurationError, PlantNotInstalledError, UnknownPlantError
 from ..model.chain import AerialManipulator
 from ..model.platform import PlatformParameters
 from .flight_controller import FlightControllerGains
@@ -54,24 +54,32 @@ def make_plant(
     gains: FlightControllerGains,
     dt: float,
     substeps: int,
+    compiled: bool = False,
 ) -> Plant:
     """Build the plant ``name`` for a control period ``dt`` [s].
 
     Args:
         substeps: integration steps per period of the CasADi plant (MuJoCo keeps its own
             step, :class:`~casadi_am.sim.mujoco_model.MujocoSettings`).
+        compiled: the CasADi plant as generated C.
 
     Raises:
         UnknownPlantError: ``name`` is not registered.
         PlantNotInstalledError: the plant's engine is not installed.
+        ConfigurationError: ``compiled`` for MuJoCo (its physics is MuJoCo's own C already).
     """
     if require_plant(name) == "mujoco":
         from .mujoco_plant import MujocoPlant
 
+        if compiled:
+            raise ConfigurationError(
+                "--compiled applies to the casadi plant (MuJoCo's physics is compiled already);"
+                " run the mujoco plant without it"
+            )
         return MujocoPlant(robot, platform, servo, gains, dt)
     from .casadi_plant import CasadiPlant
 
-    return CasadiPlant(robot, platform, servo, gains, dt, substeps)
+    return CasadiPlant(robot, platform, servo, gains, dt, substeps, compiled=compiled)
 
 
 __all__ = ["DEFAULT_PLANT", "PLANTS", "make_plant", "plant_installed", "require_plant"]

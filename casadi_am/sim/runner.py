@@ -26,6 +26,7 @@ def run_scenario(
     simulator: Simulator | None = None,
     settings: SimulationSettings | None = None,
     plant: str = DEFAULT_PLANT,
+    compiled: bool = False,
     progress: Callable[[float], None] | None = None,
 ) -> SimulationResult:
     """Simulate ``method`` on ``scenario``.
@@ -41,6 +42,9 @@ def run_scenario(
         simulator: a simulator to reuse (building one costs about 0.1 s).
         settings: simulation settings when no simulator is given.
         plant: the plant to build when no simulator is given (:data:`~casadi_am.sim.plants.PLANTS`).
+        compiled: the generated-C path: the preset method's whole period in C
+            (:meth:`Simulator.run_compiled`), the other methods in Python on the compiled
+            plant; a simulator built here is built compiled.
         progress: called with the simulated time as the run goes.
 
     Raises:
@@ -48,7 +52,7 @@ def run_scenario(
             inputs, before the run.
     """
     backend_class(backend)  # fail on a bad name before building anything
-    sim = simulator or Simulator(default_robot(), settings=settings, plant=plant)
+    sim = simulator or Simulator(default_robot(), settings=settings, plant=plant, compiled=compiled)
     comp = (
         scenario.rotation_compensation if rotation_compensation is None else rotation_compensation
     )
@@ -62,11 +66,13 @@ def run_scenario(
         backend=backend,
         rotation_compensation=comp,
         centric=scenario.centric,
+        compiled=compiled,
     )
     controller = make_controller(method, allocator, scenario.gains, scenario.methods.get(method))
     task = scenario.task(use_paper_c=use_paper_c, t_p=t_p)
     duration = scenario.duration_for(t_p)
-    return sim.run(controller, task, scenario.start, duration, seed=seed, progress=progress)
+    run = sim.run_compiled if compiled and method == "preset" else sim.run
+    return run(controller, task, scenario.start, duration, seed=seed, progress=progress)
 
 
 def with_t_p(scenario: Scenario, t_p: float) -> Scenario:

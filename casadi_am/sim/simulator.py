@@ -246,8 +246,12 @@ class Simulator:
             :class:`~casadi_am.sim.plant_base.Plant` with the same control period. The
             CasADi plant when ``None``.
 
+        compiled: build a named CasADi plant as generated C (:mod:`casadi_am.compiled`);
+            :meth:`run_compiled` runs the preset method's whole period in C.
+
     Raises:
         UnknownPlantError, PlantNotInstalledError: a bad plant name.
+        ConfigurationError: ``compiled`` with the MuJoCo plant, or without a C compiler.
     """
 
     def __init__(
@@ -259,6 +263,7 @@ class Simulator:
         gains: FlightControllerGains | None = None,
         settings: SimulationSettings | None = None,
         plant: Plant | str | None = None,
+        compiled: bool = False,
     ) -> None:
         self.robot = robot or AerialManipulator()
         self.platform = platform or PlatformParameters()
@@ -275,8 +280,10 @@ class Simulator:
                 self.gains,
                 self.settings.dt,
                 self.settings.substeps,
+                compiled=compiled,
             )
         self.plant: Plant = plant
+        self._loops: dict[tuple[Any, ...], Any] = {}
         if abs(self.plant.dt - self.settings.dt) > 1e-12:
             raise ConfigurationError(
                 f"the plant advances by {self.plant.dt} s per call, the simulation's control "
@@ -415,6 +422,47 @@ class Simulator:
                 progress(t)
         wall = time.perf_counter() - t_wall
         return self._result(controller, task, rec, seed, wall, warnings_seen)
+
+    def run_compiled(
+        self,
+        controller: Controller,
+        task: Task,
+        start: np.ndarray,
+        duration: float,
+        seed: int = 0,
+        progress: Callable[[float], None] | None = None,
+    ) -> SimulationResult:
+        """As :meth:`run` for the preset method, with each control period (controller and
+        plant) one call into generated C (:mod:`casadi_am.sim.compiled_loop`): the same seed
+        gives the same run to rounding (the tests bound the difference), about 15 times
+        faster. The compiled loop of a controller configuration is built once per simulator.
+
+        Raises:
+            ConfigurationError: not the preset method, not the CasADi plant, or no compiler.
+            UnreachableError, SimulationDivergedError: as :meth:`run`.
+        """
+        from ..controllers.preset import PresetController
+        from .compiled_loop import CompiledPresetLoop
+
+        if not isinstance(controller, PresetController):
+            raise ConfigurationError(
+                f"the compiled loop runs the preset method, not {controller.name!r} (the "
+                "other methods run in Python, on the compiled plant)"
+            )
+        al = controller.allocator
+        key = (
+            id(al.robot),
+            repr(al.limits),
+            repr(al.weights),
+            repr(al.centric),
+            al.rotation_compensation,
+            al.dt,
+            repr(controller.gains),
+        )
+        loop = self._loops.get(key)
+        if loop is None:
+            loop = self._loops[key] = CompiledPresetLoop(self, controller)
+        return loop.run(self, controller, task, start, duration, seed, progress)
 
     def _result(
         self,

@@ -13,7 +13,7 @@ from ..controllers.registry import available_methods
 from ..io import save_figure
 from ..sim.plants import DEFAULT_PLANT, require_plant
 from ..sim.scenario import Scenario
-from .parallel import RunSpec, run_many, statistics
+from .parallel import Execution, RunSpec, run_many, statistics
 
 METRICS = ("mean_error_m", "convergence_time_s", "terminal_error_m")
 
@@ -54,7 +54,7 @@ def compare(
     scenario: Scenario,
     runs: int = 21,
     methods: Sequence[str] | None = None,
-    jobs: int | None = None,
+    jobs: Execution | int | None = None,
     progress: Callable[[int, int], None] | None = None,
     plant: str = DEFAULT_PLANT,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -90,7 +90,7 @@ def sweep_tp(
     scenario: Scenario,
     t_ps: Sequence[float],
     runs: int = 21,
-    jobs: int | None = None,
+    jobs: Execution | int | None = None,
     progress: Callable[[int, int], None] | None = None,
     plant: str = DEFAULT_PLANT,
 ) -> dict[str, Any]:

@@ -20,7 +20,7 @@ from ..sim.plants import DEFAULT_PLANT, require_plant
 from ..sim.scenario import Scenario, load_scenario
 from . import paper
 from .compare import compare, plot_comparison, plot_sweep, summarise, sweep_tp
-from .parallel import RunSpec, run_many
+from .parallel import Execution, RunSpec, execution, run_many
 from .plants import arm_step
 
 SWEEP = (5.0, 10.0, 15.0, 20.0)
@@ -38,7 +38,7 @@ def _experiments(
     plant: str,
     runs: int,
     peg_trials: int,
-    jobs: int | None,
+    jobs: Execution | int | None,
     step: Callable[[str], Callable[[int, int], None] | None],
 ) -> dict[str, Any]:
     """Example 1 (every method), aerial grasping and peg-in-hole (preset) on ``plant``:
@@ -75,7 +75,7 @@ def reproduce(
     out: Path,
     runs: int = 21,
     peg_trials: int = 16,
-    jobs: int | None = None,
+    jobs: Execution | int | None = None,
     progress: Callable[[str, int, int], None] | None = None,
     plants: Sequence[str] = (DEFAULT_PLANT,),
 ) -> dict[str, Any]:
@@ -107,9 +107,10 @@ def reproduce(
         static, SWEEP, runs, jobs=jobs, progress=step(f"t_p sweep ({main})"), plant=main
     )
     figures.append(plot_sweep(sweep, out, paper.TP_SWEEP))
-    figures.append(_run_figure(static, out, "delta", main))
+    compiled = execution(jobs).compiled
+    figures.append(_run_figure(static, out, "delta", main, compiled))
     for name in ("aerial-grasping", "peg-in-hole"):
-        figures.append(_run_figure(load_scenario(name), out, "errors", main))
+        figures.append(_run_figure(load_scenario(name), out, "errors", main, compiled))
     result = {
         "plant": main,
         "example_1": first["example_1"],
@@ -126,7 +127,7 @@ def reproduce(
     return result
 
 
-def _run_figure(scenario: Scenario, out: Path, kind: str, plant: str) -> Path:
+def _run_figure(scenario: Scenario, out: Path, kind: str, plant: str, compiled: bool) -> Path:
     """A figure of one preset run (seed 0) on ``plant`` as ``<kind>_<scenario>.png``:
     ``delta`` (the decomposition of Delta) or ``errors`` (the error in its envelope, and
     ``|e|/rho``)."""
@@ -137,7 +138,7 @@ def _run_figure(scenario: Scenario, out: Path, kind: str, plant: str) -> Path:
     from ..sim.runner import run_scenario
 
     make = {"delta": plot_delta, "errors": plot_errors}[kind]
-    fig = make(run_scenario(scenario, "preset", 0, plant=plant))
+    fig = make(run_scenario(scenario, "preset", 0, plant=plant, compiled=compiled))
     path = save_figure(fig, out / f"{kind}_{scenario.name}.png")
     plt.close(fig)
     return path

@@ -26,7 +26,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from ..sim.scenario import Scenario
-from .parallel import RunSpec, run_many, statistics
+from .parallel import Execution, RunSpec, run_many, statistics
 
 TUNING_SEEDS = (1000, 1001, 1002)
 
@@ -57,7 +57,7 @@ def tune_allocation(
     methods: Sequence[str] = ALLOCATION_METHODS,
     seeds: Sequence[int] = TUNING_SEEDS,
     grid: dict[str, list[Any]] | None = None,
-    jobs: int | None = None,
+    jobs: Execution | int | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> dict[str, Any]:
     """Run the allocation protocol (module docstring); returns the grid's scores and the
@@ -102,7 +102,7 @@ def tune(
     scenario: Scenario,
     methods: Sequence[str] = ("clik", "mpc"),
     seeds: Sequence[int] = TUNING_SEEDS,
-    jobs: int | None = None,
+    jobs: Execution | int | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> dict[str, Any]:
     """Run the protocol; returns per method the chosen options and the whole grid's scores."""

@@ -1,0 +1,280 @@
+r"""The preset method's closed loop as generated C: a whole control period in one Function.
+
+``preset_period`` composes, symbolically, exactly the Functions the Python path evaluates one
+by one: ``plant_outputs`` (the true state), the measurement noise, ``preset_law`` (the
+tracking law), ``allocation_qp`` (the QP data), the QP solve (CasADi's ``qrqp``, generated
+into the source; the Python path's default is DAQP, both exact active-set solvers at
+tolerance 1e-10) with the allocator's acceptance check and its fallback ``clip(-H^{-1} g,
+lb, ub)``, ``reference_update`` (the effector-centric update and the Delta inverse
+kinematics), the four-bar servo map, and ``plant_step``. ``mapaccum`` folds it over a chunk
+of periods; the chunk and the single period are compiled together
+(:mod:`casadi_am.compiled`), so a run is a few calls into C with the noise and the wind
+drawn beforehand from the same generator, in the same order, as the Python path.
+
+What the compiled loop does not do: call a per-period Python hook (``on_step``), raise on a
+bad measurement (the plant's are finite by construction; a non-finite plant state still
+raises :class:`~casadi_am.exceptions.SimulationDivergedError`, checked after each chunk), or
+time the QP per period (``solve_time`` is NaN). Everything the Python path records, the
+``Delta`` decomposition included, is recorded.
+
+Accumulated state ``xa`` = plant state (29), ``z_int`` (3), ``s`` (6), ``sdot_prev`` (6).
+Per-period inputs: ``t`` [s], the noise row (7 x 3, the order of
+:meth:`Simulator.draw_noise`), the wind (3) [m/s]. Constant: ``p_O``, ``pdot_O``, ``e0``,
+``b``, ``c`` (3 each) and ``decay``.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+import casadi as ca
+import numpy as np
+
+from ..allocation.allocator import fallback_function
+from ..backends.base import acceptance_tolerance
+from ..codegen.steps import QP_TOLERANCE, conic_solver
+from ..compiled import compile_functions
+from ..controllers.base import Task
+from ..controllers.preset import PresetController
+from ..exceptions import ConfigurationError, SimulationDivergedError
+from ..fastfn import FastFunction
+from ..tracking.law import preset_law_function
+from .casadi_plant import CasadiPlant
+from .plant import NX, X_P
+
+if TYPE_CHECKING:
+    from .simulator import SimulationResult, Simulator
+
+NA = NX + 15
+"""Size of the accumulated state."""
+CHUNK = 100
+"""Periods per call into C."""
+
+# The recorded quantities, in the order of the period's ``rec`` output, with their sizes.
+RECORD = (
+    ("p_E", 3),
+    ("p_B_meas", 3),
+    ("p_B", 3),
+    ("R_B", 9),
+    ("q", 3),
+    ("alpha", 3),
+    ("pdot_Ed", 3),
+    ("p_B_d", 3),
+    ("q_d", 3),
+    ("sdot", 6),
+    ("plan", 3),
+    ("unclipped", 3),
+    ("reference", 3),
+    ("resolved", 1),
+    ("fallback", 1),
+)
+_SLICES = {}
+_i = 0
+for _name, _n in RECORD:
+    _SLICES[_name] = slice(_i, _i + _n)
+    _i += _n
+NREC = _i
+
+
+def preset_period_function(sim: Simulator, controller: PresetController) -> ca.Function:
+    """``preset_period(xa, t, noise[21], wind[3], task[16]) -> (xa_next, rec)``: one control
+    period of ``controller`` on ``sim``'s CasADi plant (module docstring)."""
+    plant = sim.plant
+    if not isinstance(plant, CasadiPlant):
+        raise ConfigurationError(
+            f"the compiled loop runs on the casadi plant, not on {plant.name!r}; run without "
+            "--compiled on that plant"
+        )
+    al, gains, dt = controller.allocator, controller.gains, controller.dt
+    xa, t = ca.MX.sym("xa", NA), ca.MX.sym("t")
+    noise, wind, par = ca.MX.sym("noise", 21), ca.MX.sym("wind", 3), ca.MX.sym("task", 16)
+    x, z_int, s, sdot_prev = xa[:NX], xa[NX : NX + 3], xa[NX + 3 : NX + 9], xa[NX + 9 :]
+    d = [noise[3 * i : 3 * i + 3] for i in range(7)]
+    p_O, pdot_O, e0, b, c = (par[3 * i : 3 * i + 3] for i in range(5))
+    decay = par[15]
+    p_E, _, R, q, omega = plant.outputs_function(x)
+    p_B = x[X_P]
+    p_E_m, p_B_m = p_E + d[0], p_B + d[1]
+    omega_m, q_m = omega + ca.mtimes(R, d[2]), q + d[3]
+    pdot_Ed, z_next, _, _, alpha = preset_law_function()(
+        t, p_E_m, p_O, pdot_O, z_int, e0, b, c, decay, gains.Lambda, gains.K, dt
+    )
+    H, g, lb, ub, resolved, offset = al.qp_function(R, omega_m, q_m, s, sdot_prev, pdot_Ed)
+    x_qp = conic_solver("qrqp", tolerance=QP_TOLERANCE)(h=H, g=g, lbx=lb, ubx=ub)["x"]
+    violation = ca.fmax(ca.mmax(lb - x_qp), ca.mmax(x_qp - ub))
+    finite = ca.mmin(ca.fabs(x_qp) < np.inf)
+    failed = ca.logic_or(violation > acceptance_tolerance(QP_TOLERANCE), ca.logic_not(finite))
+    sdot = (
+        ca.if_else(
+            failed,
+            fallback_function(6)(H, g, lb, ub),
+            ca.fmin(ca.fmax(x_qp, lb), ub),
+        )
+        + offset
+    )
+    s_next, p_B_d, plan, unclipped, arm_ref, q_d = al.update_function(s, sdot, p_B_m, R, omega_m)
+    theta = sim.robot.arm.servo_functions[1](q_d)[0]
+    u = ca.vertcat(
+        p_B_d,
+        sdot[:3],
+        (sdot[:3] - sdot_prev[:3]) / dt,
+        sim.settings.yaw,
+        theta,
+        wind,
+        d[4],
+        d[5],
+        d[6],
+    )
+    x_next = plant.step_function(x, u)
+    rec = ca.vertcat(
+        p_E,
+        p_B_m,
+        p_B,
+        ca.vec(R),
+        q,
+        alpha,
+        pdot_Ed,
+        p_B_d,
+        q_d,
+        sdot,
+        plan,
+        unclipped,
+        arm_ref,
+        ca.mmax(ca.fabs(resolved)) > 0,
+        failed,
+    )
+    return ca.Function(
+        "preset_period",
+        [xa, t, noise, wind, par],
+        [ca.vertcat(x_next, z_next, s_next, sdot), rec],
+        ["xa", "t", "noise", "wind", "task"],
+        ["xa_next", "rec"],
+    )
+
+
+class CompiledPresetLoop:
+    """The compiled period and chunk of one controller configuration on one simulator.
+
+    Building it costs the code generation (about a second) and, the first time on this
+    machine, the compilation (cached by the source's hash).
+    """
+
+    def __init__(self, sim: Simulator, controller: PresetController, chunk: int = CHUNK) -> None:
+        period = preset_period_function(sim, controller)
+        acc = period.mapaccum(chunk)  # named after ``period``; renamed below for the library
+        many = ca.Function(
+            "preset_chunk", acc.mx_in(), acc.call(acc.mx_in()), acc.name_in(), acc.name_out()
+        )
+        built = compile_functions("cam_preset_loop", [period, many])
+        self.chunk = chunk
+        self._one = FastFunction(built["preset_period"])
+        self._many = FastFunction(built["preset_chunk"])
+
+    def run(
+        self,
+        sim: Simulator,
+        controller: PresetController,
+        task: Task,
+        start: np.ndarray,
+        duration: float,
+        seed: int = 0,
+        progress: Callable[[float], None] | None = None,
+    ) -> SimulationResult:
+        """As :meth:`Simulator.run` (same seed, same draws), in chunks of compiled periods."""
+        from .simulator import _Recorder
+
+        start = np.asarray(start, dtype=float)
+        target = np.asarray(task.target, dtype=float)
+        sim.check_reachable(start, "start")
+        sim.check_reachable(target, "target")
+        s = sim.settings
+        rng = np.random.default_rng(seed)
+        n = round(duration / s.dt)
+        x0 = sim.initial_state(start)
+        draws = sim.draw_noise(rng, n)
+        gust = np.zeros(3)
+        winds = np.empty((n, 3))
+        for k in range(n):  # the Python path draws the gusts in this order, one per period
+            gust = s.wind.step(gust, s.dt, rng)
+            winds[k] = np.asarray(s.wind.mean) + gust
+        t_wall = time.perf_counter()
+        out0 = sim.plant.outputs(x0)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            controller.reset(task, sim.measure(0.0, out0, draws[0]))
+        tr = controller.trajectory
+        assert tr is not None
+        al = controller.allocator
+        par = np.concatenate(
+            [
+                target,
+                task.target_velocity,
+                tr.e0,
+                tr.b,
+                np.asarray(tr.c, float),
+                [tr.envelope.decay],
+            ]
+        )
+        xa = np.concatenate([x0, controller.law.z_int, al.s_d, al.sdot_prev])
+        rec_all = np.empty((NREC, n))
+        noise = draws.reshape(n, 21).T
+        times = np.arange(n) * s.dt
+        k = 0
+        while k < n:
+            m = self.chunk if n - k >= self.chunk else 1
+            fn = self._many if m == self.chunk else self._one
+            sl = slice(k, k + m)
+            states, rec = fn(xa, times[sl], noise[:, sl], winds[sl].T, np.tile(par, (m, 1)).T)
+            states = states.reshape(NA, m) if states.ndim > 1 else states[:, None]
+            rec_all[:, sl] = rec.reshape(NREC, m) if rec.ndim > 1 else rec[:, None]
+            xa = states[:, -1].copy()
+            if not np.all(np.isfinite(xa[:NX])):
+                raise SimulationDivergedError(
+                    f"the plant state became non-finite by t = {(k + m) * s.dt:.3f} s"
+                )
+            k += m
+            if progress is not None:
+                progress(k * s.dt)
+        out_end = sim.plant.outputs(xa[:NX])
+        wall = time.perf_counter() - t_wall
+        rec_obj = _fill(_Recorder(n), rec_all, out_end, target, s.dt)
+        al.s_d, al.sdot_prev = xa[NX + 3 : NX + 9], xa[NX + 9 :]
+        controller.law.z_int = xa[NX : NX + 3].copy()
+        return sim._result(controller, task, rec_obj, seed, wall, [str(w.message) for w in caught])
+
+
+def _fill(rec, data: np.ndarray, out_end, target: np.ndarray, dt: float):  # type: ignore[no-untyped-def]
+    """The recorder of the Python path, filled from the compiled loop's ``rec`` rows."""
+    n = rec.n
+    col = {name: data[sl].T for name, sl in _SLICES.items()}
+    p_E_next = np.vstack([col["p_E"][1:], out_end.p_E])
+    sr = rec.series
+    sr["p_E"][:] = col["p_E"]
+    sr["p_B"][:] = col["p_B_meas"]
+    sr["e"][:] = col["p_E"] - target
+    sr["alpha"][:] = col["alpha"]
+    sr["pdot_Ed"][:] = col["pdot_Ed"]
+    sr["p_B_d"][:] = col["p_B_d"]
+    sr["q"][:] = col["q"]
+    sr["q_d"][:] = col["q_d"]
+    sr["delta"][:] = (p_E_next - col["p_E"]) / dt - col["pdot_Ed"]
+    rec.alloc["sdot"][:] = col["sdot"]
+    rec.alloc["plan"][:] = col["plan"]
+    rec.alloc["unclipped"][:] = col["unclipped"]
+    rec.alloc["reference"][:] = col["reference"]
+    rec.flags["fallback"][:] = col["fallback"][:, 0] > 0.5
+    rec.flags["resolved"][:] = col["resolved"][:, 0] > 0.5
+    rec.flags["clamped"][:] = np.any(np.abs(col["reference"] - col["unclipped"]) > 1e-12, axis=1)
+    rec.solve_time[:] = np.nan
+    R = col["R_B"].reshape(n, 3, 3).transpose(0, 2, 1)  # column-major vec(R) per row
+    p_B_true = col["p_B"]
+    rec.truth["p_B"][:n], rec.truth_R[:n] = p_B_true, R
+    rec.truth["r"][:n] = np.einsum("kji,kj->ki", R, col["p_E"] - p_B_true)
+    rec.state(n, out_end)
+    return rec
+
+
+__all__ = ["CHUNK", "CompiledPresetLoop", "preset_period_function"]
