@@ -487,6 +487,113 @@ def _build_reproduce(p: argparse.ArgumentParser) -> None:
     _plant(p, many=True)
 
 
+def run_robustness(args: argparse.Namespace) -> int:
+    from .io import write_json
+    from .sim.scenario import load_scenario
+    from .studies.robustness import DISTURBANCES, limits_of_promise, robustness, write_results
+
+    def axis(values: list[str], flag: str) -> tuple[str, list[float]]:
+        name, *rest = values
+        if name not in DISTURBANCES:
+            raise ConfigurationError(
+                f"{flag} {name}: unknown disturbance; known: {', '.join(DISTURBANCES)}"
+            )
+        try:
+            nums = [float(v) for v in rest] if rest else list(DISTURBANCES[name][2])
+        except ValueError:
+            raise ConfigurationError(f"{flag} {' '.join(values)}: values must be numbers") from None
+        return name, nums
+
+    x, y = axis(args.x, "--x"), axis(args.y, "--y")
+    bar, update = _study_progress("robustness")
+    with bar:
+        result = robustness(
+            load_scenario(args.scenario),
+            x,
+            y,
+            args.methods,
+            args.runs,
+            _execution(args),
+            update,
+            args.plant,
+        )
+    table = Table(title=f"{result['scenario']}: {args.runs} runs per cell")
+    for col in ("method", x[0], y[0], "inside", "converged", "terminal median (cm)", "p95 (cm)"):
+        table.add_column(col, justify="left" if col == "method" else "right")
+    for c in result["cells"]:
+        tm, tp = c["terminal_median_m"], c["terminal_p95_m"]
+        table.add_row(
+            c["method"],
+            f"{c[x[0]]:g}",
+            f"{c[y[0]]:g}",
+            f"{c['inside_fraction']:.2f}",
+            f"{c['converged_fraction']:.2f}",
+            "-" if tm is None else f"{100 * tm:.2f}",
+            "-" if tp is None else f"{100 * tp:.2f}",
+        )
+    shown = report_console(args)
+    shown.print(table)
+    if "preset" in result["methods"]:
+        for row in limits_of_promise(result):
+            first = row[f"first_{x[0]}_outside"]
+            shown.print(
+                f"preset, {y[0]} = {row[y[0]]:g}: "
+                + (
+                    "inside in every run over the whole range"
+                    if first is None
+                    else f"leaves its envelope from {x[0]} = {first:g}"
+                )
+            )
+    shown.print(
+        f"{len(result['cells']) * args.runs} runs in {result['wall_time_s']:.1f} s "
+        f"({result['runs_per_second']:.1f} runs/s)"
+    )
+    if args.out:
+        for path in write_results(result, Path(args.out)):
+            console.print(f"wrote {path}")
+    if args.json:
+        write_json(args.json, result)
+    return 0
+
+
+@command(
+    "robustness",
+    "where the envelope promise holds: a grid of two disturbances (wind, gust, payload, "
+    "latency, noise), many runs per cell and method",
+    run_robustness,
+)
+def _build_robustness(p: argparse.ArgumentParser) -> None:
+    from .studies.robustness import DISTURBANCES
+
+    names = ", ".join(f"{k} [{v[1]}]" for k, v in DISTURBANCES.items())
+    p.add_argument("--scenario", default="static-point", help="built-in name or TOML file")
+    p.add_argument(
+        "--x",
+        nargs="+",
+        default=["wind"],
+        metavar="NAME [V ...]",
+        help=f"first axis: a disturbance ({names}) and its values (default: its grid)",
+    )
+    p.add_argument(
+        "--y",
+        nargs="+",
+        default=["payload"],
+        metavar="NAME [V ...]",
+        help="second axis, as --x",
+    )
+    p.add_argument(
+        "--methods",
+        nargs="+",
+        default=None,
+        help=f"methods (default: every registered one, {', '.join(available_methods())})",
+    )
+    p.add_argument("--runs", type=_count, default=20, help="runs per cell and method")
+    _plant(p)
+    _execution_options(p)
+    p.add_argument("--json", help="write the grid as JSON to PATH, or -")
+    p.add_argument("--out", help="folder for robustness.json, .csv and the heat maps")
+
+
 # ------------------------------------------------------------------------------ codegen
 def run_codegen(args: argparse.Namespace) -> int:
     from .codegen import CodegenOptions, build, check, generate

@@ -348,8 +348,8 @@ def test_a_plant_behind_the_interface_and_the_on_step_hook(sim):
         def __init__(self, inner: CasadiPlant) -> None:
             self.inner, self.dt, self.calls = inner, inner.dt, 0
 
-        def initial_state(self, p_B, theta):
-            return self.inner.initial_state(p_B, theta)
+        def initial_state(self, p_B, theta, payload=0.0):
+            return self.inner.initial_state(p_B, theta, payload)
 
         def step(self, x, u):
             self.calls += 1

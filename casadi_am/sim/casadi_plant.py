@@ -17,6 +17,7 @@ from .flight_controller import FlightControllerGains
 from .plant import (
     NU,
     U_AFF,
+    U_MP,
     U_NP,
     U_NV,
     U_NW,
@@ -60,7 +61,7 @@ class CasadiPlant(Plant):
         compiled: bool = False,
     ) -> None:
         self.dt = dt
-        self.platform = platform
+        self.platform, self.gains = platform, gains
         self.compiled = compiled
         self.step_function = plant_step_function(
             robot, platform, servo, gains, dt, substeps
@@ -74,14 +75,15 @@ class CasadiPlant(Plant):
         self._outputs = FastFunction(outputs)
         self._u = np.zeros(NU)
 
-    def initial_state(self, p_B: np.ndarray, theta: np.ndarray) -> np.ndarray:
-        return hover_state(self.platform, p_B, theta)
+    def initial_state(self, p_B: np.ndarray, theta: np.ndarray, payload: float = 0.0) -> np.ndarray:
+        return hover_state(self.platform, p_B, theta, payload, self.gains)
 
     def step(self, x: np.ndarray, u: PlantInput) -> np.ndarray:
         v = self._u
         v[U_PD], v[U_VFF], v[U_AFF], v[U_YAW] = u.p_B_d, u.v_B_ff, u.a_B_ff, u.yaw
         v[U_TH], v[U_WIND] = u.theta_cmd, u.wind
         v[U_NP], v[U_NV], v[U_NW] = u.noise_position, u.noise_velocity, u.noise_gyro
+        v[U_MP] = u.payload
         return self._step(x, v)[0]
 
     def outputs(self, x: np.ndarray) -> PlantOutputs:

@@ -17,10 +17,11 @@ raises :class:`~casadi_am.exceptions.SimulationDivergedError`, checked after eac
 time the QP per period (``solve_time`` is NaN). Everything the Python path records, the
 ``Delta`` decomposition included, is recorded.
 
-Accumulated state ``xa`` = plant state (29), ``z_int`` (3), ``s`` (6), ``sdot_prev`` (6).
-Per-period inputs: ``t`` [s], the noise row (7 x 3, the order of
-:meth:`Simulator.draw_noise`), the wind (3) [m/s]. Constant: ``p_O``, ``pdot_O``, ``e0``,
-``b``, ``c`` (3 each) and ``decay``.
+Accumulated state ``xa`` = plant state (29), ``z_int`` (3), ``s`` (6), ``sdot_prev`` (6),
+and with a measurement latency of ``L`` periods the last ``L`` measurements (21 each:
+``p_E``, ``p_B``, ``R_B``, ``omega``, ``q``). Per-period inputs: ``t`` [s], the noise row
+(7 x 3, the order of :meth:`Simulator.draw_noise`), the wind (3) [m/s]. Constant: ``p_O``,
+``pdot_O``, ``e0``, ``b``, ``c`` (3 each), ``decay`` and the unmodelled payload [kg].
 """
 
 from __future__ import annotations
@@ -49,7 +50,11 @@ if TYPE_CHECKING:
     from .simulator import SimulationResult, Simulator
 
 NA = NX + 15
-"""Size of the accumulated state."""
+"""Size of the accumulated state without a latency buffer."""
+NM = 21
+"""Size of one buffered measurement."""
+NPAR = 17
+"""Size of the constant task input."""
 CHUNK = 100
 """Periods per call into C."""
 
@@ -80,8 +85,9 @@ NREC = _i
 
 
 def preset_period_function(sim: Simulator, controller: PresetController) -> ca.Function:
-    """``preset_period(xa, t, noise[21], wind[3], task[16]) -> (xa_next, rec)``: one control
-    period of ``controller`` on ``sim``'s CasADi plant (module docstring)."""
+    """``preset_period(xa, t, noise[21], wind[3], task[17]) -> (xa_next, rec)``: one control
+    period of ``controller`` on ``sim``'s CasADi plant, with ``sim.settings.latency`` (module
+    docstring)."""
     plant = sim.plant
     if not isinstance(plant, CasadiPlant):
         raise ConfigurationError(
@@ -89,16 +95,23 @@ def preset_period_function(sim: Simulator, controller: PresetController) -> ca.F
             "--compiled on that plant"
         )
     al, gains, dt = controller.allocator, controller.gains, controller.dt
-    xa, t = ca.MX.sym("xa", NA), ca.MX.sym("t")
-    noise, wind, par = ca.MX.sym("noise", 21), ca.MX.sym("wind", 3), ca.MX.sym("task", 16)
-    x, z_int, s, sdot_prev = xa[:NX], xa[NX : NX + 3], xa[NX + 3 : NX + 9], xa[NX + 9 :]
+    lat = sim.settings.latency
+    xa, t = ca.MX.sym("xa", NA + NM * lat), ca.MX.sym("t")
+    noise, wind, par = ca.MX.sym("noise", 21), ca.MX.sym("wind", 3), ca.MX.sym("task", NPAR)
+    x, z_int, s, sdot_prev = xa[:NX], xa[NX : NX + 3], xa[NX + 3 : NX + 9], xa[NX + 9 : NA]
     d = [noise[3 * i : 3 * i + 3] for i in range(7)]
     p_O, pdot_O, e0, b, c = (par[3 * i : 3 * i + 3] for i in range(5))
-    decay = par[15]
-    p_E, _, R, q, omega = plant.outputs_function(x)
+    decay, payload = par[15], par[16]
+    p_E, _, R_true, q, omega = plant.outputs_function(x)
     p_B = x[X_P]
-    p_E_m, p_B_m = p_E + d[0], p_B + d[1]
-    omega_m, q_m = omega + ca.mtimes(R, d[2]), q + d[3]
+    now = ca.vertcat(
+        p_E + d[0], p_B + d[1], ca.vec(R_true), omega + ca.mtimes(R_true, d[2]), q + d[3]
+    )
+    # The controller's measurement: this period's, or the oldest of the buffer.
+    used = xa[NA : NA + NM] if lat else now
+    buffer = ca.vertcat(xa[NA + NM :], now) if lat else ca.MX(0, 1)
+    p_E_m, p_B_m = used[0:3], used[3:6]
+    R, omega_m, q_m = ca.reshape(used[6:15], 3, 3), used[15:18], used[18:21]
     pdot_Ed, z_next, _, _, alpha = preset_law_function()(
         t, p_E_m, p_O, pdot_O, z_int, e0, b, c, decay, gains.Lambda, gains.K, dt
     )
@@ -127,13 +140,14 @@ def preset_period_function(sim: Simulator, controller: PresetController) -> ca.F
         d[4],
         d[5],
         d[6],
+        payload,
     )
     x_next = plant.step_function(x, u)
     rec = ca.vertcat(
         p_E,
         p_B_m,
         p_B,
-        ca.vec(R),
+        ca.vec(R_true),
         q,
         alpha,
         pdot_Ed,
@@ -149,7 +163,7 @@ def preset_period_function(sim: Simulator, controller: PresetController) -> ca.F
     return ca.Function(
         "preset_period",
         [xa, t, noise, wind, par],
-        [ca.vertcat(x_next, z_next, s_next, sdot), rec],
+        [ca.vertcat(x_next, z_next, s_next, sdot, buffer), rec],
         ["xa", "t", "noise", "wind", "task"],
         ["xa_next", "rec"],
     )
@@ -170,6 +184,7 @@ class CompiledPresetLoop:
         )
         built = compile_functions("cam_preset_loop", [period, many])
         self.chunk = chunk
+        self.latency = sim.settings.latency
         self._one = FastFunction(built["preset_period"])
         self._many = FastFunction(built["preset_chunk"])
 
@@ -205,6 +220,11 @@ class CompiledPresetLoop:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             controller.reset(task, sim.measure(0.0, out0, draws[0]))
+        if sim.settings.latency != self.latency:
+            raise ConfigurationError(
+                f"this compiled loop was built for a latency of {self.latency} periods, the "
+                f"simulator's is {sim.settings.latency}"
+            )
         tr = controller.trajectory
         assert tr is not None
         al = controller.allocator
@@ -215,10 +235,14 @@ class CompiledPresetLoop:
                 tr.e0,
                 tr.b,
                 np.asarray(tr.c, float),
-                [tr.envelope.decay],
+                [tr.envelope.decay, s.payload],
             ]
         )
-        xa = np.concatenate([x0, controller.law.z_int, al.s_d, al.sdot_prev])
+        m0 = sim.measure(0.0, out0, draws[0])
+        first = np.concatenate([m0.p_E, m0.p_B, m0.R_B.ravel(order="F"), m0.omega, m0.q])
+        xa = np.concatenate(
+            [x0, controller.law.z_int, al.s_d, al.sdot_prev, np.tile(first, self.latency)]
+        )
         rec_all = np.empty((NREC, n))
         noise = draws.reshape(n, 21).T
         times = np.arange(n) * s.dt
@@ -228,7 +252,7 @@ class CompiledPresetLoop:
             fn = self._many if m == self.chunk else self._one
             sl = slice(k, k + m)
             states, rec = fn(xa, times[sl], noise[:, sl], winds[sl].T, np.tile(par, (m, 1)).T)
-            states = states.reshape(NA, m) if states.ndim > 1 else states[:, None]
+            states = states.reshape(xa.size, m) if states.ndim > 1 else states[:, None]
             rec_all[:, sl] = rec.reshape(NREC, m) if rec.ndim > 1 else rec[:, None]
             xa = states[:, -1].copy()
             if not np.all(np.isfinite(xa[:NX])):
@@ -241,7 +265,7 @@ class CompiledPresetLoop:
         out_end = sim.plant.outputs(xa[:NX])
         wall = time.perf_counter() - t_wall
         rec_obj = _fill(_Recorder(n), rec_all, out_end, target, s.dt)
-        al.s_d, al.sdot_prev = xa[NX + 3 : NX + 9], xa[NX + 9 :]
+        al.s_d, al.sdot_prev = xa[NX + 3 : NX + 9], xa[NX + 9 : NA]
         controller.law.z_int = xa[NX : NX + 3].copy()
         return sim._result(controller, task, rec_obj, seed, wall, [str(w.message) for w in caught])
 

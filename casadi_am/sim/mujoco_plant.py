@@ -43,6 +43,7 @@ from .plant import (
     U_WIND,
     U_YAW,
     ServoParameters,
+    hover_integrator,
     servo_acceleration,
 )
 from .plant_base import Plant, PlantInput, PlantOutputs
@@ -178,7 +179,7 @@ class MujocoPlant(Plant):
                 f"{self.settings.timestep} s"
             )
         self.dt, self.substeps = dt, n
-        self.robot, self.platform = robot, platform
+        self.robot, self.platform, self.gains = robot, platform, gains
         # Defined at mid joint range (the symmetric pose of DeltaArm.centre).
         lo, hi = robot.arm.joint_limits
         self.home = 0.5 * (lo + hi)
@@ -212,6 +213,7 @@ class MujocoPlant(Plant):
             ]
         )
         self._home_pose = delta_pose(robot, self.home)
+        self._effector_mass = float(m.body_mass[self._effector])
         self._actuation = FastFunction(
             actuation_function(robot, platform, servo, gains, self.settings)
         )
@@ -228,14 +230,16 @@ class MujocoPlant(Plant):
         d = self.data
         return np.concatenate([d.qpos, d.qvel, d.act, d.qacc_warmstart, c])
 
-    def initial_state(self, p_B: np.ndarray, theta: np.ndarray) -> np.ndarray:
-        """Hovering at ``p_B``, level, servos at ``theta``, the arm's loops closed exactly."""
+    def initial_state(self, p_B: np.ndarray, theta: np.ndarray, payload: float = 0.0) -> np.ndarray:
+        """Hovering at ``p_B``, level, servos at ``theta``, the arm's loops closed exactly,
+        ``payload`` [kg] on the effector."""
         q = self.robot.arm.joints_from_servos(np.asarray(theta, dtype=float))
         x = np.zeros(self.layout.size)
         qpos, _, act, _, c = self.layout.split(x)
         qpos[0:3], qpos[3:7] = p_B, [1.0, 0.0, 0.0, 0.0]
         self._assemble(qpos, q)
-        act[:] = self.platform.total_mass * self.platform.gravity / 4.0
+        act[:] = (self.platform.total_mass + payload) * self.platform.gravity / 4.0
+        c[_C_IV] = hover_integrator(self.platform, self.gains, payload)
         c[_C_TH] = theta
         return x
 
@@ -283,6 +287,7 @@ class MujocoPlant(Plant):
         v[U_PD], v[U_VFF], v[U_AFF], v[U_YAW] = u.p_B_d, u.v_B_ff, u.a_B_ff, u.yaw
         v[U_TH], v[U_WIND] = u.theta_cmd, u.wind
         v[U_NP], v[U_NV], v[U_NW] = u.noise_position, u.noise_velocity, u.noise_gyro
+        m.body_mass[self._effector] = self._effector_mass + u.payload
         sens, xfrc = self._sens, d.xfrc_applied[self._base]
         for _ in range(self.substeps):
             sens[0:3], sens[3:6] = d.qpos[0:3], d.qvel[0:3]

@@ -14,10 +14,12 @@ i_v       3     the flight controller's velocity integrator
 i_w       3     the flight controller's body-rate integrator
 ========  ====  =====================================================================
 
-Input ``u`` (25): ``p_B,d`` (3), velocity feed-forward (3), acceleration feed-forward (3)
+Input ``u`` (26): ``p_B,d`` (3), velocity feed-forward (3), acceleration feed-forward (3)
 [m/s^2], yaw set-point (1), servo crank
-commands (3), wind velocity (3) [m/s], and the flight controller's sensor noise held over
-the period: position (3) [m], velocity (3) [m/s], gyroscope (3) [rad/s].
+commands (3), wind velocity (3) [m/s], the flight controller's sensor noise held over
+the period: position (3) [m], velocity (3) [m/s], gyroscope (3) [rad/s], and an unmodelled
+payload at the effector (1) [kg]: mass the plant carries and the flight controller does not
+know about (it adds to the lumped moving mass; the controllers keep the nominal model).
 
 Effects that make the base lag its reference (the paper's ``Delta``): the cascade itself,
 first-order motor lag with saturation, translational drag against the wind, servo lag and
@@ -44,12 +46,13 @@ from ..model.rotations import quat_to_rotation
 from .flight_controller import FlightControllerGains, flight_controller_expr, motor_geometry
 
 NX = 29
-NU = 25
+NU = 26
 X_P, X_V, X_Q, X_W = slice(0, 3), slice(3, 6), slice(6, 10), slice(10, 13)
 X_T, X_TH, X_THD = slice(13, 17), slice(17, 20), slice(20, 23)
 X_IV, X_IW = slice(23, 26), slice(26, 29)
 U_PD, U_VFF, U_AFF, U_YAW = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 10)
 U_TH, U_WIND, U_NP, U_NV, U_NW = (slice(i, i + 3) for i in (10, 13, 16, 19, 22))
+U_MP = slice(25, 26)
 
 
 @dataclass(frozen=True)
@@ -90,8 +93,9 @@ def plant_ode(
     thrust, theta, theta_dot = x[X_T], x[X_TH], x[X_THD]
     i_v, i_w = x[X_IV], x[X_IW]
     R = quat_to_rotation(quat)
-    m = platform.total_mass
-    m_a = platform.arm_moving_mass
+    payload = u[U_MP.start]
+    m = platform.total_mass + payload
+    m_a = platform.arm_moving_mass + payload
     g_vec = ca.DM([0.0, 0.0, platform.gravity])
 
     # Flight controller on noisy measurements.
@@ -128,9 +132,12 @@ def plant_ode(
     a_B = (f_thrust + m * g_vec + f_drag - m_a * ca.mtimes(R, rel_acc)) / m
     a_E = a_B + ca.mtimes(R, rel_acc)
     f_arm_body = ca.mtimes(R.T, m_a * (g_vec - a_E))
-    J = platform.inertia + m_a * _point_inertia(robot)
+    J0 = platform.inertia + platform.arm_moving_mass * _point_inertia(robot)
     tau = wrench[1:] + ca.cross(r, f_arm_body)
-    w_dot = ca.mtimes(ca.DM(np.linalg.inv(J)), tau - ca.cross(w, ca.mtimes(ca.DM(J), w)))
+    # The payload adds its point inertia at the home pose, so J is an expression of it.
+    J = ca.DM(J0) + payload * ca.DM(_point_inertia(robot))
+    rhs = tau - ca.cross(w, ca.mtimes(J, w))
+    w_dot = ca.solve(J, rhs)
     omega_quat = ca.vertcat(
         ca.horzcat(0, -w[0], -w[1], -w[2]),
         ca.horzcat(w[0], 0, w[2], -w[1]),
@@ -203,20 +210,41 @@ def plant_step_function(
     return ca.Function("plant_step", [x0, uu], [xf], ["x0", "u"], ["xf"])
 
 
-def hover_state(platform: PlatformParameters, p_B: np.ndarray, theta: np.ndarray) -> np.ndarray:
-    """(29,) state hovering at ``p_B`` [m], level, servos at ``theta`` [rad], at rest."""
+def hover_state(
+    platform: PlatformParameters,
+    p_B: np.ndarray,
+    theta: np.ndarray,
+    payload: float = 0.0,
+    gains: FlightControllerGains | None = None,
+) -> np.ndarray:
+    """(29,) state hovering at ``p_B`` [m], level, servos at ``theta`` [rad], at rest, with
+    ``payload`` [kg] at the effector (see :func:`hover_integrator`)."""
     x = np.zeros(NX)
     x[X_P] = p_B
     x[X_Q] = [1.0, 0.0, 0.0, 0.0]
-    x[X_T] = platform.total_mass * platform.gravity / 4.0
+    x[X_T] = (platform.total_mass + payload) * platform.gravity / 4.0
     x[X_TH] = theta
+    x[X_IV] = hover_integrator(platform, gains or FlightControllerGains(), payload)
     return x
+
+
+def hover_integrator(
+    platform: PlatformParameters, gains: FlightControllerGains, payload: float
+) -> np.ndarray:
+    """(3,) the flight controller's velocity integrator after hovering long with an unmodelled
+    ``payload`` [kg]: it holds the extra weight, ``m a_z = -payload g`` (the vehicle took the
+    payload on before the task starts; the integrator is within its bound for payloads up to
+    ``vel_i_max vel_i_z m / g``, 4.6 kg with the defaults)."""
+    i_v = np.zeros(3)
+    i_v[2] = -payload * platform.gravity / (platform.total_mass * gains.vel_i[1])
+    return np.clip(i_v, -gains.vel_i_max, gains.vel_i_max)
 
 
 __all__ = [
     "NU",
     "NX",
     "U_AFF",
+    "U_MP",
     "U_NP",
     "U_NV",
     "U_NW",
@@ -236,6 +264,7 @@ __all__ = [
     "X_W",
     "ServoParameters",
     "arm_offset_expr",
+    "hover_integrator",
     "hover_state",
     "plant_ode",
     "plant_outputs_function",

@@ -28,6 +28,7 @@ class PlantInput:
         noise_position: (3,) the flight controller's position-measurement noise [m].
         noise_velocity: (3,) its velocity-estimate noise [m/s].
         noise_gyro: (3,) its gyroscope noise [rad/s].
+        payload: unmodelled mass at the effector [kg] (the controllers do not know it).
     """
 
     p_B_d: np.ndarray
@@ -39,6 +40,7 @@ class PlantInput:
     noise_position: np.ndarray
     noise_velocity: np.ndarray
     noise_gyro: np.ndarray
+    payload: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -70,8 +72,10 @@ class Plant(ABC):
     """Its name in results and reports (``casadi``, ``mujoco``, ...)."""
 
     @abstractmethod
-    def initial_state(self, p_B: np.ndarray, theta: np.ndarray) -> np.ndarray:
-        """The state hovering at ``p_B`` (3,) [m], level, servos at ``theta`` (3,) [rad]."""
+    def initial_state(self, p_B: np.ndarray, theta: np.ndarray, payload: float = 0.0) -> np.ndarray:
+        """The state hovering at ``p_B`` (3,) [m], level, servos at ``theta`` (3,) [rad],
+        carrying ``payload`` [kg] at the effector (the flight controller's integrator already
+        holding its weight, :func:`~casadi_am.sim.plant.hover_integrator`)."""
 
     @abstractmethod
     def step(self, x: np.ndarray, u: PlantInput) -> np.ndarray:

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..exceptions import ConfigurationError
+
 
 @dataclass(frozen=True)
 class SensorNoise:
@@ -32,6 +34,18 @@ class SensorNoise:
     accel: float = 0.04
     velocity_filter: float = 0.1
     joint: float = 0.0
+
+    def scaled(self, factor: float) -> SensorNoise:
+        """Every standard deviation multiplied by ``factor`` (>= 0)."""
+        if not (np.isfinite(factor) and factor >= 0.0):
+            raise ConfigurationError(f"noise factor {factor!r}: expected a number >= 0")
+        return SensorNoise(
+            self.position * factor,
+            self.gyro * factor,
+            self.accel * factor,
+            self.velocity_filter,
+            self.joint * factor,
+        )
 
     @property
     def velocity(self) -> float:

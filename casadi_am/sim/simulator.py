@@ -10,10 +10,12 @@ identical.
 
 from __future__ import annotations
 
+import copy
 import time
 import warnings
+from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -44,6 +46,11 @@ class SimulationSettings:
         noise: sensor noise.
         wind: wind model.
         yaw: yaw set-point [rad].
+        payload: an unmodelled mass at the effector [kg]: the plant carries it, the flight
+            controller and the kinematic controllers keep the nominal model (0: none).
+        latency: control periods between a measurement and the controller's use of it
+            (the controller knows the current time; the data is ``latency`` periods old;
+            0: none).
     """
 
     dt: float = 0.01
@@ -51,6 +58,16 @@ class SimulationSettings:
     noise: SensorNoise = field(default_factory=SensorNoise)
     wind: Wind = field(default_factory=Wind)
     yaw: float = 0.0
+    payload: float = 0.0
+    latency: int = 0
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.payload) and self.payload >= 0.0):
+            raise ConfigurationError(f"payload = {self.payload!r} kg: expected a mass >= 0")
+        if int(self.latency) != self.latency or self.latency < 0:
+            raise ConfigurationError(
+                f"latency = {self.latency!r}: expected a whole number of control periods >= 0"
+            )
 
     @property
     def substeps(self) -> int:
@@ -290,6 +307,23 @@ class Simulator:
                 f"period is {self.settings.dt} s: they must be equal"
             )
 
+    def with_settings(self, settings: SimulationSettings) -> Simulator:
+        """This simulator with other settings (noise, wind, payload, latency, yaw), sharing
+        its plant and its compiled loops: cheap, for studies that vary the disturbances.
+
+        Raises:
+            ConfigurationError: ``settings`` changes the control period or the plant's rate
+                (the plant is built for them).
+        """
+        if (settings.dt, settings.substeps) != (self.settings.dt, self.settings.substeps):
+            raise ConfigurationError(
+                f"settings with dt = {settings.dt} s and {settings.substeps} substeps: the "
+                f"plant is built for dt = {self.settings.dt} s and {self.settings.substeps}"
+            )
+        other = copy.copy(self)
+        other.settings = settings
+        return other
+
     # ------------------------------------------------------------------ checks
     def reachable_box(self) -> tuple[np.ndarray, np.ndarray]:
         """(lower, upper) of end-effector positions reachable level [m]: flight volume plus
@@ -319,7 +353,7 @@ class Simulator:
         arm = 0.5 * (self.limits.arm_lower + self.limits.arm_upper)
         p_B = start - (self.robot.R_D_B @ arm + self.robot.p_C_B)
         theta = self.robot.arm.servos_from_joints(self.robot.arm.ik(arm))
-        return self.plant.initial_state(p_B, theta)
+        return self.plant.initial_state(p_B, theta, self.settings.payload)
 
     # ------------------------------------------------------------------ the stages of a step
     def draw_noise(self, rng: np.random.Generator, n: int) -> np.ndarray:
@@ -361,6 +395,7 @@ class Simulator:
             d[4],
             d[5],
             d[6],
+            self.settings.payload,
         )
 
     # ------------------------------------------------------------------ run
@@ -400,10 +435,16 @@ class Simulator:
         t_wall = time.perf_counter()
         out = self.plant.outputs(x)
         rec.state(0, out)
+        delayed: deque[Measurement] = deque()
         for k in range(n):
             t = k * s.dt
             d = draws[k]
             meas = self.measure(t, out, d)
+            if s.latency:  # the controller gets the measurement of ``latency`` periods ago
+                delayed.append(meas)
+                if len(delayed) > s.latency + 1:
+                    delayed.popleft()
+                meas = replace(delayed[0], t=t)
             if k == 0:
                 with warnings.catch_warnings(record=True) as caught:
                     warnings.simplefilter("always")
@@ -458,6 +499,8 @@ class Simulator:
             al.rotation_compensation,
             al.dt,
             repr(controller.gains),
+            self.settings.latency,
+            self.settings.yaw,
         )
         loop = self._loops.get(key)
         if loop is None:

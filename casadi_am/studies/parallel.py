@@ -79,6 +79,8 @@ class RunSpec:
         keep_series: also return the time and the error (for figures).
         plant: the plant to run on (:data:`~casadi_am.sim.plants.PLANTS`).
         compiled: the generated-C path (:func:`~casadi_am.sim.runner.run_scenario`).
+        disturbances: values of :data:`~casadi_am.studies.robustness.DISTURBANCES` (wind,
+            gust, payload, latency, noise) applied to the simulation settings.
     """
 
     scenario: Scenario
@@ -90,6 +92,7 @@ class RunSpec:
     allocation: dict[str, Any] = field(default_factory=dict)
     plant: str = DEFAULT_PLANT
     compiled: bool = False
+    disturbances: dict[str, float] = field(default_factory=dict)
 
 
 def run_one(spec: RunSpec) -> dict[str, Any]:
@@ -102,6 +105,10 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     sim = sims.get(key)
     if sim is None:
         sim = sims[key] = Simulator(default_robot(), plant=spec.plant, compiled=spec.compiled)
+    if spec.disturbances:
+        from .robustness import disturbed_settings
+
+        sim = sim.with_settings(disturbed_settings(sim.settings, spec.disturbances))
     scenario = spec.scenario
     if spec.options:
         methods = dict(scenario.methods)

@@ -1,0 +1,250 @@
+"""``casadi-am robustness``: where the envelope promise holds, over a grid of disturbances.
+
+Each disturbance is a plant or sensor parameter, zero (or one, for the noise multiplier) in
+every shipped scenario, so that the scenarios are unchanged:
+
+==========  ===================================================================  ==========
+name        physical meaning                                                     unit
+==========  ===================================================================  ==========
+wind        steady wind along the inertial x axis (drag pushes the base)         m/s
+gust        standard deviation of the gusts on each axis (Ornstein-Uhlenbeck,     m/s
+            2 s correlation time)
+payload     mass at the effector that neither the flight controller nor the      kg
+            kinematic controllers know about (the vehicle took it on and has
+            hovered with it: the flight controller's integrator holds its weight)
+latency     control periods between a measurement and the controller's use of it  periods
+noise       multiplier of every sensor noise of the paper (GPS, gyroscope,        -
+            accelerometer)
+==========  ===================================================================  ==========
+
+For each cell of a two-dimensional grid and each method, ``runs`` seeded runs; per cell: the
+fraction of runs inside the envelope at every step, the fraction converged by ``t_p``, and the
+median and 95th percentile of the terminal error (over the runs that converged).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..controllers.registry import available_methods
+from ..exceptions import ConfigurationError
+from ..io import save_figure, to_json, write_text
+from ..sim.plants import DEFAULT_PLANT, require_plant
+from ..sim.scenario import Scenario
+from ..sim.sensors import Wind
+from ..sim.simulator import SimulationSettings
+from .parallel import Execution, RunSpec, run_many
+
+DISTURBANCES: dict[str, tuple[str, str, tuple[float, ...]]] = {
+    "wind": ("steady wind along x", "m/s", (0.0, 1.0, 2.0, 3.0, 4.0)),
+    "gust": ("gust standard deviation", "m/s", (0.0, 0.5, 1.0, 1.5, 2.0)),
+    "payload": ("unmodelled payload at the effector", "kg", (0.0, 0.1, 0.2, 0.3, 0.4)),
+    "latency": ("measurement latency", "periods", (0.0, 1.0, 2.0, 3.0, 4.0)),
+    "noise": ("sensor-noise multiplier", "x", (1.0, 5.0, 10.0, 20.0, 50.0)),
+}
+"""Each disturbance: (meaning, unit, default grid)."""
+
+METRICS = {
+    "inside_fraction": "fraction of runs inside the envelope at every step",
+    "converged_fraction": "fraction of runs converged by t_p",
+    "terminal_median_m": "median terminal error [m]",
+    "terminal_p95_m": "95th percentile of the terminal error [m]",
+}
+
+
+def check_disturbance(name: str, values: Sequence[float]) -> tuple[float, ...]:
+    """``values`` of disturbance ``name``, checked.
+
+    Raises:
+        ConfigurationError: an unknown name (the known ones are listed), a negative value,
+            a latency that is not a whole number, a noise multiplier below 0.
+    """
+    if name not in DISTURBANCES:
+        raise ConfigurationError(f"unknown disturbance {name!r}; known: {', '.join(DISTURBANCES)}")
+    vals = tuple(float(v) for v in values)
+    if not vals:
+        raise ConfigurationError(f"{name}: give at least one value")
+    if any(not np.isfinite(v) or v < 0 for v in vals):
+        raise ConfigurationError(f"{name} values {list(vals)}: expected numbers >= 0")
+    if name == "latency" and any(v != int(v) for v in vals):
+        raise ConfigurationError(f"latency values {list(vals)}: expected whole periods")
+    return vals
+
+
+def disturbed_settings(base: SimulationSettings, values: dict[str, float]) -> SimulationSettings:
+    """``base`` with the disturbances ``values`` (names of :data:`DISTURBANCES`) applied."""
+    wind = base.wind
+    if "wind" in values or "gust" in values:
+        mean = (values.get("wind", wind.mean[0]), wind.mean[1], wind.mean[2])
+        wind = Wind(mean, values.get("gust", wind.gust_std), wind.gust_time)
+    noise = base.noise.scaled(values["noise"]) if "noise" in values else base.noise
+    return replace(
+        base,
+        wind=wind,
+        noise=noise,
+        payload=values.get("payload", base.payload),
+        latency=int(values.get("latency", base.latency)),
+    )
+
+
+def robustness(
+    scenario: Scenario,
+    x: tuple[str, Sequence[float]],
+    y: tuple[str, Sequence[float]],
+    methods: Sequence[str] | None = None,
+    runs: int = 20,
+    jobs: Execution | int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    plant: str = DEFAULT_PLANT,
+) -> dict[str, Any]:
+    """The grid ``x`` by ``y`` (each ``(name, values)``) for every method, ``runs`` seeds per
+    cell (0 .. runs-1).
+
+    Raises:
+        ConfigurationError: a bad disturbance, the same one on both axes, an unknown method.
+    """
+    xn, xv = x[0], check_disturbance(*x)
+    yn, yv = y[0], check_disturbance(*y)
+    if xn == yn:
+        raise ConfigurationError(f"both axes are {xn!r}: choose two different disturbances")
+    methods = list(methods) if methods else available_methods()
+    for m in methods:
+        if m not in available_methods():
+            raise ConfigurationError(
+                f"unknown method {m!r}; available methods: {', '.join(available_methods())}"
+            )
+    require_plant(plant)
+    cells = [(m, a, b) for m in methods for a in xv for b in yv]
+    specs = [
+        RunSpec(scenario, m, seed, plant=plant, disturbances={xn: a, yn: b})
+        for m, a, b in cells
+        for seed in range(runs)
+    ]
+    t0 = time.perf_counter()
+    results = run_many(specs, jobs, progress)
+    wall = time.perf_counter() - t0
+    rows = []
+    for i, (m, a, b) in enumerate(cells):
+        group = results[i * runs : (i + 1) * runs]
+        rows.append({"method": m, xn: a, yn: b, "runs": runs, **cell_metrics(group, scenario.t_p)})
+    return {
+        "scenario": scenario.name,
+        "plant": plant,
+        "methods": methods,
+        "x": {"name": xn, "values": list(xv), "unit": DISTURBANCES[xn][1]},
+        "y": {"name": yn, "values": list(yv), "unit": DISTURBANCES[yn][1]},
+        "runs_per_cell": runs,
+        "cells": rows,
+        "wall_time_s": wall,
+        "runs_per_second": len(specs) / wall,
+    }
+
+
+def cell_metrics(group: Sequence[dict[str, Any]], t_p: float) -> dict[str, Any]:
+    """The metrics of one cell (see :data:`METRICS`) from its runs' summaries."""
+    n = len(group)
+    terminal = np.array([r["terminal_error_m"] for r in group if r["terminal_error_m"] is not None])
+    conv = [r["convergence_time_s"] for r in group]
+    return {
+        "inside_fraction": sum(r["envelope_violation_steps"] == 0 for r in group) / n,
+        "converged_fraction": sum(c is not None and c <= t_p + 1e-9 for c in conv) / n,
+        "terminal_median_m": float(np.median(terminal)) if terminal.size else None,
+        "terminal_p95_m": float(np.percentile(terminal, 95)) if terminal.size else None,
+        "terminal_defined": int(terminal.size),
+        "worst_envelope_ratio": float(max(r["worst_envelope_ratio"] for r in group)),
+    }
+
+
+def limits_of_promise(result: dict[str, Any], method: str = "preset") -> list[dict[str, Any]]:
+    """For each value on the y axis, the smallest x at which ``method`` leaves its envelope in
+    some run (``None``: it holds over the whole x range)."""
+    xn, yn = result["x"]["name"], result["y"]["name"]
+    out = []
+    for b in result["y"]["values"]:
+        broken = [
+            c[xn]
+            for c in result["cells"]
+            if c["method"] == method and c[yn] == b and c["inside_fraction"] < 1.0
+        ]
+        out.append({yn: b, f"first_{xn}_outside": min(broken) if broken else None})
+    return out
+
+
+def write_results(result: dict[str, Any], out: Path) -> list[Path]:
+    """``robustness.json``, ``robustness.csv`` and one heat map per metric in ``out``
+    (each written atomically)."""
+    paths = [write_text(out / "robustness.json", to_json(result) + "\n")]
+    buf = io.StringIO()
+    cols = list(result["cells"][0])
+    w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
+    w.writeheader()
+    for row in result["cells"]:
+        w.writerow({k: "" if v is None else v for k, v in row.items()})
+    paths.append(write_text(out / "robustness.csv", buf.getvalue()))
+    for metric in METRICS:
+        paths.append(plot_metric(result, metric, out / f"robustness_{metric}.png"))
+    return paths
+
+
+def plot_metric(result: dict[str, Any], metric: str, path: Path) -> Path:
+    """A heat map of ``metric`` over the grid, one panel per method."""
+    import matplotlib.pyplot as plt
+
+    xn, yn = result["x"]["name"], result["y"]["name"]
+    xv, yv = result["x"]["values"], result["y"]["values"]
+    methods = result["methods"]
+    fraction = metric.endswith("fraction")
+    fig, axes = plt.subplots(
+        1, len(methods), figsize=(3.6 * len(methods) + 0.8, 3.4), squeeze=False
+    )
+    grids = []
+    for m in methods:
+        grid = np.full((len(yv), len(xv)), np.nan)
+        for c in result["cells"]:
+            if c["method"] == m and c[metric] is not None:
+                grid[yv.index(c[yn]), xv.index(c[xn])] = c[metric] * (1.0 if fraction else 100.0)
+        grids.append(grid)
+    finite = np.concatenate([g[np.isfinite(g)] for g in grids]) if grids else np.array([])
+    vmin, vmax = (0.0, 1.0) if fraction else (0.0, float(finite.max()) if finite.size else 1.0)
+    cmap = "RdYlGn" if fraction else "viridis"
+    for ax, m, grid in zip(axes[0], methods, grids, strict=True):
+        im = ax.imshow(grid, origin="lower", cmap=cmap, vmin=vmin, vmax=vmax, aspect="auto")
+        for i in range(len(yv)):
+            for j in range(len(xv)):
+                if np.isfinite(grid[i, j]):
+                    txt = f"{grid[i, j]:.2f}" if fraction else f"{grid[i, j]:.1f}"
+                    ax.text(j, i, txt, ha="center", va="center", fontsize=7)
+        ax.set_xticks(range(len(xv)), [f"{v:g}" for v in xv])
+        ax.set_yticks(range(len(yv)), [f"{v:g}" for v in yv])
+        ax.set_xlabel(f"{DISTURBANCES[xn][0]} [{DISTURBANCES[xn][1]}]", fontsize=8)
+        ax.set_ylabel(f"{DISTURBANCES[yn][0]} [{DISTURBANCES[yn][1]}]", fontsize=8)
+        ax.set_title(m, fontsize=9)
+    label = METRICS[metric].replace("[m]", "[cm]")
+    fig.colorbar(im, ax=axes[0].tolist(), shrink=0.85, label=label)
+    fig.suptitle(
+        f"{result['scenario']}: {label}, {result['runs_per_cell']} runs per cell", fontsize=9
+    )
+    path = save_figure(fig, path)
+    plt.close(fig)
+    return path
+
+
+__all__ = [
+    "DISTURBANCES",
+    "METRICS",
+    "cell_metrics",
+    "check_disturbance",
+    "disturbed_settings",
+    "limits_of_promise",
+    "plot_metric",
+    "robustness",
+    "write_results",
+]
