@@ -40,9 +40,15 @@ def compiler_available() -> bool:
     return shutil.which("gcc") is not None
 
 
-def compile_functions(name: str, functions: Sequence[ca.Function]) -> dict[str, ca.Function]:
+def compile_functions(
+    name: str, functions: Sequence[ca.Function], link: Sequence[str] = ()
+) -> dict[str, ca.Function]:
     """``functions`` generated into one C file, compiled (or found in the cache) and loaded:
     the loaded Functions by name, with the same inputs and outputs as the originals.
+
+    Args:
+        link: static libraries of CasADi's wheel to link (``libdaqpstat.a`` for a DAQP
+            ``conic`` inside the functions); CasADi's headers are on the include path.
 
     Raises:
         ConfigurationError: no C compiler, or the build failed (its message included).
@@ -59,8 +65,9 @@ def compile_functions(name: str, functions: Sequence[ca.Function]) -> dict[str, 
         cg.generate(tmp + os.sep)
         source = Path(tmp, f"{name}.c").read_text(encoding="utf-8")
     key = hashlib.sha256(
-        "\0".join((ca.CasadiMeta.version(), " ".join(FLAGS), source)).encode()
+        "\0".join((ca.CasadiMeta.version(), " ".join(FLAGS), *link, source)).encode()
     ).hexdigest()[:16]
+    root = Path(ca.__file__).parent
     folder = cache_dir() / f"{name}_{key}"
     lib = folder / f"lib{name}.so"
     if not lib.exists():
@@ -69,7 +76,16 @@ def compile_functions(name: str, functions: Sequence[ca.Function]) -> dict[str, 
         src.write_text(source, encoding="utf-8")
         part = folder / f".lib{name}.{os.getpid()}.tmp"
         proc = subprocess.run(
-            ["gcc", *FLAGS, "-o", str(part), str(src), "-lm"],
+            [
+                "gcc",
+                *FLAGS,
+                f"-I{root / 'include'}",
+                "-o",
+                str(part),
+                str(src),
+                *(str(root / lib) for lib in link),
+                "-lm",
+            ],
             capture_output=True,
             text=True,
             check=False,

@@ -1,13 +1,16 @@
-r"""The preset method's closed loop as generated C: a whole control period in one Function.
+r"""The closed loop of the allocated methods (preset, CLIK) as generated C: a whole control
+period in one Function.
 
-``preset_period`` composes, symbolically, exactly the Functions the Python path evaluates one
-by one: ``plant_outputs`` (the true state), the measurement noise, ``preset_law`` (the
-tracking law), ``allocation_qp`` (the QP data), the QP solve (CasADi's ``qrqp``, generated
-into the source; the Python path's default is DAQP, both exact active-set solvers at
-tolerance 1e-10) with the allocator's acceptance check and its fallback ``clip(-H^{-1} g,
-lb, ub)``, ``reference_update`` (the effector-centric update and the Delta inverse
-kinematics), the four-bar servo map, and ``plant_step``. ``mapaccum`` folds it over a chunk
-of periods; the chunk and the single period are compiled together
+``<method>_period`` composes, symbolically, exactly the Functions the Python path evaluates
+one by one: ``plant_outputs`` (the true state), the measurement noise, the method's law
+(``preset_law``, or CLIK's filtered proportional-derivative law), ``allocation_qp`` (the QP
+data), the QP solve (DAQP, the Python path's default, through CasADi's ``conic`` linked with
+the DAQP library CasADi's wheel ships, exact at tolerance 1e-10; CasADi's generated ``qrqp``
+where that library is missing, which fails on a few hard problems that DAQP solves) with the
+allocator's acceptance check and its fallback ``clip(-H^{-1} g, lb, ub)``,
+``reference_update`` (the effector-centric update and the Delta inverse kinematics), the
+four-bar servo map, and ``plant_step``. ``mapaccum`` folds it over a chunk of periods; the
+chunk and the single period are compiled together
 (:mod:`casadi_am.compiled`), so a run is a few calls into C with the noise and the wind
 drawn beforehand from the same generator, in the same order, as the Python path.
 
@@ -17,11 +20,13 @@ raises :class:`~casadi_am.exceptions.SimulationDivergedError`, checked after eac
 time the QP per period (``solve_time`` is NaN). Everything the Python path records, the
 ``Delta`` decomposition included, is recorded.
 
-Accumulated state ``xa`` = plant state (29), ``z_int`` (3), ``s`` (6), ``sdot_prev`` (6),
-and with a measurement latency of ``L`` periods the last ``L`` measurements (21 each:
-``p_E``, ``p_B``, ``R_B``, ``omega``, ``q``). Per-period inputs: ``t`` [s], the noise row
-(7 x 3, the order of :meth:`Simulator.draw_noise`), the wind (3) [m/s]. Constant: ``p_O``,
-``pdot_O``, ``e0``, ``b``, ``c`` (3 each), ``decay`` and the unmodelled payload [kg].
+Accumulated state ``xa`` = plant state (29), the law's state (preset: ``z_int``, 3; CLIK:
+the previous error and the filtered error rate, 6), ``s`` (6), ``sdot_prev`` (6), and with a
+measurement latency of ``L`` periods the last ``L`` measurements (21 each: ``p_E``, ``p_B``,
+``R_B``, ``omega``, ``q``). Per-period inputs: ``t`` [s], the noise row (7 x 3, the order of
+:meth:`Simulator.draw_noise`), the wind (3) [m/s]. Constant (17): ``p_O``, ``pdot_O``, and
+for the preset method ``e0``, ``b``, ``c`` (3 each) and ``decay`` (zeros for CLIK), then the
+unmodelled payload [kg].
 """
 
 from __future__ import annotations
@@ -29,16 +34,20 @@ from __future__ import annotations
 import time
 import warnings
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
 
 from ..allocation.allocator import fallback_function
 from ..backends.base import acceptance_tolerance
+from ..backends.generated import QP_LIBRARIES, compiler_available
 from ..codegen.steps import QP_TOLERANCE, conic_solver
 from ..compiled import compile_functions
-from ..controllers.base import Task
+from ..controllers.allocated import AllocatedController
+from ..controllers.base import Controller, Task
+from ..controllers.clik import ClikController
 from ..controllers.preset import PresetController
 from ..exceptions import ConfigurationError, SimulationDivergedError
 from ..fastfn import FastFunction
@@ -49,8 +58,6 @@ from .plant import NX, X_P
 if TYPE_CHECKING:
     from .simulator import SimulationResult, Simulator
 
-NA = NX + 15
-"""Size of the accumulated state without a latency buffer."""
 NM = 21
 """Size of one buffered measurement."""
 NPAR = 17
@@ -84,39 +91,121 @@ for _name, _n in RECORD:
 NREC = _i
 
 
-def preset_period_function(sim: Simulator, controller: PresetController) -> ca.Function:
-    """``preset_period(xa, t, noise[21], wind[3], task[17]) -> (xa_next, rec)``: one control
-    period of ``controller`` on ``sim``'s CasADi plant, with ``sim.settings.latency`` (module
-    docstring)."""
+@dataclass(frozen=True)
+class _Law:
+    """A method's law in the compiled loop: its state size, its expression, and how its
+    state and parameters come from (and go back to) the Python controller."""
+
+    n: int
+    expr: Callable[[ca.MX, ca.MX, ca.MX, ca.MX], tuple[Any, ...]]
+    """``(t, p_E measured, task[16], state) -> (pdot_Ed, state_next, alpha)``."""
+    state: Callable[[], np.ndarray]
+    params: Callable[[Task], np.ndarray]
+    store: Callable[[np.ndarray], None]
+
+
+def _law(controller: AllocatedController) -> _Law:
+    """The compiled form of ``controller``'s law (preset or CLIK).
+
+    Raises:
+        ConfigurationError: another method.
+    """
+    dt = controller.dt
+    if isinstance(controller, PresetController):
+        pre, gains = controller, controller.gains
+
+        def preset(t: ca.MX, p_E: ca.MX, par: ca.MX, z: ca.MX) -> tuple[Any, ...]:
+            p_O, pdot_O, e0, b, c = (par[3 * i : 3 * i + 3] for i in range(5))
+            pdot_Ed, z_next, _, _, alpha = preset_law_function()(
+                t, p_E, p_O, pdot_O, z, e0, b, c, par[15], gains.Lambda, gains.K, dt
+            )
+            return pdot_Ed, z_next, alpha
+
+        def preset_params(task: Task) -> np.ndarray:
+            tr = pre.trajectory
+            assert tr is not None
+            c = np.asarray(tr.c, float)
+            return np.concatenate(
+                [task.target, task.target_velocity, tr.e0, tr.b, c, [tr.envelope.decay]]
+            )
+
+        def preset_store(v: np.ndarray) -> None:
+            pre.law.z_int = v.copy()
+
+        return _Law(3, preset, lambda: pre.law.z_int.copy(), preset_params, preset_store)
+    if isinstance(controller, ClikController):
+        clik = controller
+        a = dt / (clik.rate_filter + dt)
+
+        def law(t: ca.MX, p_E: ca.MX, par: ca.MX, st: ca.MX) -> tuple[Any, ...]:
+            e = p_E - par[0:3]
+            edot = (1 - a) * st[3:6] + a * (e - st[0:3]) / dt
+            pdot_Ed = par[3:6] - clik.Kp * e - clik.Kd * edot
+            return pdot_Ed, ca.vertcat(e, edot), ca.DM.nan(3)
+
+        def clik_params(task: Task) -> np.ndarray:
+            return np.concatenate([task.target, task.target_velocity, np.zeros(10)])
+
+        def clik_store(v: np.ndarray) -> None:
+            clik._e_prev, clik._edot = v[:3].copy(), v[3:].copy()
+
+        return _Law(
+            6, law, lambda: np.concatenate([clik._e_prev, clik._edot]), clik_params, clik_store
+        )
+    raise ConfigurationError(
+        f"the compiled loop runs the preset method and CLIK, not {controller.name!r} (which "
+        "runs in Python, on the compiled plant)"
+    )
+
+
+def loop_solver() -> str:
+    """The QP solver of the compiled loop: ``daqp`` where CasADi's wheel has its library,
+    else ``qrqp``."""
+    return "daqp" if compiler_available("daqp") else "qrqp"
+
+
+def supports_compiled_loop(controller: Controller) -> bool:
+    """Whether ``controller``'s whole period can run as generated C."""
+    return isinstance(controller, (PresetController, ClikController))
+
+
+def period_function(sim: Simulator, controller: AllocatedController) -> ca.Function:
+    """``<method>_period(xa, t, noise[21], wind[3], task[17]) -> (xa_next, rec)``: one
+    control period of ``controller`` on ``sim``'s CasADi plant, with ``sim.settings.latency``
+    (module docstring).
+
+    Raises:
+        ConfigurationError: not the CasADi plant, or a method without a compiled law.
+    """
     plant = sim.plant
     if not isinstance(plant, CasadiPlant):
         raise ConfigurationError(
             f"the compiled loop runs on the casadi plant, not on {plant.name!r}; run without "
             "--compiled on that plant"
         )
-    al, gains, dt = controller.allocator, controller.gains, controller.dt
+    law = _law(controller)
+    al, dt = controller.allocator, controller.dt
     lat = sim.settings.latency
-    xa, t = ca.MX.sym("xa", NA + NM * lat), ca.MX.sym("t")
+    na = NX + law.n + 12
+    xa, t = ca.MX.sym("xa", na + NM * lat), ca.MX.sym("t")
     noise, wind, par = ca.MX.sym("noise", 21), ca.MX.sym("wind", 3), ca.MX.sym("task", NPAR)
-    x, z_int, s, sdot_prev = xa[:NX], xa[NX : NX + 3], xa[NX + 3 : NX + 9], xa[NX + 9 : NA]
+    x, law_state = xa[:NX], xa[NX : NX + law.n]
+    s, sdot_prev = xa[NX + law.n : na - 6], xa[na - 6 : na]
     d = [noise[3 * i : 3 * i + 3] for i in range(7)]
-    p_O, pdot_O, e0, b, c = (par[3 * i : 3 * i + 3] for i in range(5))
-    decay, payload = par[15], par[16]
+    payload = par[16]
     p_E, _, R_true, q, omega = plant.outputs_function(x)
     p_B = x[X_P]
     now = ca.vertcat(
         p_E + d[0], p_B + d[1], ca.vec(R_true), omega + ca.mtimes(R_true, d[2]), q + d[3]
     )
     # The controller's measurement: this period's, or the oldest of the buffer.
-    used = xa[NA : NA + NM] if lat else now
-    buffer = ca.vertcat(xa[NA + NM :], now) if lat else ca.MX(0, 1)
+    used = xa[na : na + NM] if lat else now
+    buffer = ca.vertcat(xa[na + NM :], now) if lat else ca.MX(0, 1)
     p_E_m, p_B_m = used[0:3], used[3:6]
     R, omega_m, q_m = ca.reshape(used[6:15], 3, 3), used[15:18], used[18:21]
-    pdot_Ed, z_next, _, _, alpha = preset_law_function()(
-        t, p_E_m, p_O, pdot_O, z_int, e0, b, c, decay, gains.Lambda, gains.K, dt
-    )
+    pdot_Ed, law_next, alpha = law.expr(t, p_E_m, par, law_state)
     H, g, lb, ub, resolved, offset = al.qp_function(R, omega_m, q_m, s, sdot_prev, pdot_Ed)
-    x_qp = conic_solver("qrqp", tolerance=QP_TOLERANCE)(h=H, g=g, lbx=lb, ubx=ub)["x"]
+    x_qp = conic_solver(loop_solver(), tolerance=QP_TOLERANCE)(h=H, g=g, lbx=lb, ubx=ub)["x"]
     violation = ca.fmax(ca.mmax(lb - x_qp), ca.mmax(x_qp - ub))
     finite = ca.mmin(ca.fabs(x_qp) < np.inf)
     failed = ca.logic_or(violation > acceptance_tolerance(QP_TOLERANCE), ca.logic_not(finite))
@@ -161,37 +250,40 @@ def preset_period_function(sim: Simulator, controller: PresetController) -> ca.F
         failed,
     )
     return ca.Function(
-        "preset_period",
+        f"{controller.name}_period",
         [xa, t, noise, wind, par],
-        [ca.vertcat(x_next, z_next, s_next, sdot, buffer), rec],
+        [ca.vertcat(x_next, law_next, s_next, sdot, buffer), rec],
         ["xa", "t", "noise", "wind", "task"],
         ["xa_next", "rec"],
     )
 
 
-class CompiledPresetLoop:
+class CompiledLoop:
     """The compiled period and chunk of one controller configuration on one simulator.
 
     Building it costs the code generation (about a second) and, the first time on this
     machine, the compilation (cached by the source's hash).
     """
 
-    def __init__(self, sim: Simulator, controller: PresetController, chunk: int = CHUNK) -> None:
-        period = preset_period_function(sim, controller)
+    def __init__(self, sim: Simulator, controller: AllocatedController, chunk: int = CHUNK) -> None:
+        period = period_function(sim, controller)
+        name = controller.name
         acc = period.mapaccum(chunk)  # named after ``period``; renamed below for the library
         many = ca.Function(
-            "preset_chunk", acc.mx_in(), acc.call(acc.mx_in()), acc.name_in(), acc.name_out()
+            f"{name}_chunk", acc.mx_in(), acc.call(acc.mx_in()), acc.name_in(), acc.name_out()
         )
-        built = compile_functions("cam_preset_loop", [period, many])
+        solver = loop_solver()
+        link = [QP_LIBRARIES[solver]] if solver in QP_LIBRARIES else []
+        built = compile_functions(f"cam_{name}_loop", [period, many], link)
         self.chunk = chunk
         self.latency = sim.settings.latency
-        self._one = FastFunction(built["preset_period"])
-        self._many = FastFunction(built["preset_chunk"])
+        self._one = FastFunction(built[f"{name}_period"])
+        self._many = FastFunction(built[f"{name}_chunk"])
 
     def run(
         self,
         sim: Simulator,
-        controller: PresetController,
+        controller: AllocatedController,
         task: Task,
         start: np.ndarray,
         duration: float,
@@ -225,24 +317,13 @@ class CompiledPresetLoop:
                 f"this compiled loop was built for a latency of {self.latency} periods, the "
                 f"simulator's is {sim.settings.latency}"
             )
-        tr = controller.trajectory
-        assert tr is not None
+        law = _law(controller)
         al = controller.allocator
-        par = np.concatenate(
-            [
-                target,
-                task.target_velocity,
-                tr.e0,
-                tr.b,
-                np.asarray(tr.c, float),
-                [tr.envelope.decay, s.payload],
-            ]
-        )
+        par = np.concatenate([law.params(task), [s.payload]])
         m0 = sim.measure(0.0, out0, draws[0])
         first = np.concatenate([m0.p_E, m0.p_B, m0.R_B.ravel(order="F"), m0.omega, m0.q])
-        xa = np.concatenate(
-            [x0, controller.law.z_int, al.s_d, al.sdot_prev, np.tile(first, self.latency)]
-        )
+        xa = np.concatenate([x0, law.state(), al.s_d, al.sdot_prev, np.tile(first, self.latency)])
+        na = NX + law.n + 12
         rec_all = np.empty((NREC, n))
         noise = draws.reshape(n, 21).T
         times = np.arange(n) * s.dt
@@ -265,8 +346,8 @@ class CompiledPresetLoop:
         out_end = sim.plant.outputs(xa[:NX])
         wall = time.perf_counter() - t_wall
         rec_obj = _fill(_Recorder(n), rec_all, out_end, target, s.dt)
-        al.s_d, al.sdot_prev = xa[NX + 3 : NX + 9], xa[NX + 9 : NA]
-        controller.law.z_int = xa[NX : NX + 3].copy()
+        law.store(xa[NX : NX + law.n])
+        al.s_d, al.sdot_prev = xa[NX + law.n : na - 6], xa[na - 6 : na]
         return sim._result(controller, task, rec_obj, seed, wall, [str(w.message) for w in caught])
 
 
@@ -301,4 +382,4 @@ def _fill(rec, data: np.ndarray, out_end, target: np.ndarray, dt: float):  # typ
     return rec
 
 
-__all__ = ["CHUNK", "CompiledPresetLoop", "preset_period_function"]
+__all__ = ["CHUNK", "CompiledLoop", "period_function", "supports_compiled_loop"]

@@ -9,6 +9,7 @@ from ..allocation.allocator import ReferenceAllocator
 from ..backends.registry import DEFAULT_BACKEND, backend_class
 from ..controllers.registry import make_controller
 from ..model.chain import default_robot
+from .compiled_loop import supports_compiled_loop
 from .plants import DEFAULT_PLANT
 from .scenario import Scenario
 from .simulator import SimulationResult, SimulationSettings, Simulator
@@ -71,7 +72,7 @@ def run_scenario(
     controller = make_controller(method, allocator, scenario.gains, scenario.methods.get(method))
     task = scenario.task(use_paper_c=use_paper_c, t_p=t_p)
     duration = scenario.duration_for(t_p)
-    run = sim.run_compiled if compiled and method == "preset" else sim.run
+    run = sim.run_compiled if compiled and supports_compiled_loop(controller) else sim.run
     return run(controller, task, scenario.start, duration, seed=seed, progress=progress)
 
 

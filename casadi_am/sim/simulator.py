@@ -473,22 +473,23 @@ class Simulator:
         seed: int = 0,
         progress: Callable[[float], None] | None = None,
     ) -> SimulationResult:
-        """As :meth:`run` for the preset method, with each control period (controller and
-        plant) one call into generated C (:mod:`casadi_am.sim.compiled_loop`): the same seed
-        gives the same run to rounding (the tests bound the difference), about 15 times
-        faster. The compiled loop of a controller configuration is built once per simulator.
+        """As :meth:`run` for the preset method and CLIK, with each control period
+        (controller and plant) one call into generated C (:mod:`casadi_am.sim.compiled_loop`):
+        the same seed gives the same run to rounding (the tests bound the difference), 10 to
+        20 times faster. The compiled loop of a controller configuration is built once per
+        simulator.
 
         Raises:
-            ConfigurationError: not the preset method, not the CasADi plant, or no compiler.
+            ConfigurationError: another method, not the CasADi plant, or no compiler.
             UnreachableError, SimulationDivergedError: as :meth:`run`.
         """
-        from ..controllers.preset import PresetController
-        from .compiled_loop import CompiledPresetLoop
+        from ..controllers.allocated import AllocatedController
+        from .compiled_loop import CompiledLoop, supports_compiled_loop
 
-        if not isinstance(controller, PresetController):
+        if not (supports_compiled_loop(controller) and isinstance(controller, AllocatedController)):
             raise ConfigurationError(
-                f"the compiled loop runs the preset method, not {controller.name!r} (the "
-                "other methods run in Python, on the compiled plant)"
+                f"the compiled loop runs the preset method and CLIK, not {controller.name!r} "
+                "(which runs in Python, on the compiled plant)"
             )
         al = controller.allocator
         key = (
@@ -498,13 +499,15 @@ class Simulator:
             repr(al.centric),
             al.rotation_compensation,
             al.dt,
-            repr(controller.gains),
+            controller.name,
+            repr(getattr(controller, "gains", None)),
+            repr([getattr(controller, k, None) for k in ("Kp", "Kd", "rate_filter")]),
             self.settings.latency,
             self.settings.yaw,
         )
         loop = self._loops.get(key)
         if loop is None:
-            loop = self._loops[key] = CompiledPresetLoop(self, controller)
+            loop = self._loops[key] = CompiledLoop(self, controller)
         return loop.run(self, controller, task, start, duration, seed, progress)
 
     def _result(
