@@ -737,6 +737,59 @@ def _build_bench_step(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", help="write the result as JSON to PATH, or - for stdout")
 
 
+# ------------------------------------------------------------------------------ bench-sim
+def run_bench_sim(args: argparse.Namespace) -> int:
+    from .bench.sim import bench_sim
+    from .io import write_json
+
+    bar, update = _study_progress("bench-sim")
+    with bar:
+        rows = bench_sim(args.scenarios, args.methods, args.repeats, update)
+    table = Table(title=f"closed-loop runs, median of {args.repeats} per path, interleaved")
+    for col in (
+        "scenario",
+        "method",
+        "Python RTF",
+        "compiled RTF",
+        "speed-up",
+        "Python wall (s)",
+        "compiled wall (s)",
+        "max |e_C - e_Py| (m)",
+    ):
+        table.add_column(col, justify="left" if col in ("scenario", "method") else "right")
+    for r in rows:
+        table.add_row(
+            escape(r["scenario"]),
+            r["method"],
+            f"{r['python_rtf']:.1f}",
+            f"{r['compiled_rtf']:.1f}",
+            f"{r['speedup']:.1f}x",
+            f"{r['python_wall_s']:.3f}",
+            f"{r['compiled_wall_s']:.3f}",
+            f"{r['max_error_difference_m']:.1e}",
+        )
+    report_console(args).print(table)
+    if args.json:
+        write_json(args.json, rows)
+    return 0
+
+
+@command(
+    "bench-sim",
+    "real-time factor of closed-loop runs, Python path against --compiled, side by side",
+    run_bench_sim,
+)
+def _build_bench_sim(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--scenarios", nargs="+", default=["static-point"], help="built-in names or TOML files"
+    )
+    p.add_argument(
+        "--methods", nargs="+", default=list(available_methods()), help="methods to time"
+    )
+    p.add_argument("--repeats", type=_count, default=5, help="runs per path")
+    p.add_argument("--json", help="write the rows as JSON to PATH, or -")
+
+
 # ------------------------------------------------------------------------------ bench-plant
 def run_bench_plant(args: argparse.Namespace) -> int:
     from .io import write_json
