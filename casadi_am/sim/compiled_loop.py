@@ -165,8 +165,17 @@ def loop_solver() -> str:
 
 
 def supports_compiled_loop(controller: Controller) -> bool:
-    """Whether ``controller``'s whole period can run as generated C."""
-    return isinstance(controller, (PresetController, ClikController))
+    """Whether ``controller``'s whole period can run as generated C: the preset method and
+    CLIK on the DAQP backend (the loop's solver; with another backend, or for the MPC, the
+    controller runs in Python on the compiled plant).
+
+    The MPC is left in Python on purpose: its period compiled with CasADi's DAQP ``conic``
+    ran at a real-time factor of 5 against 11 in Python (the N = 20 condensed QP, static
+    point; CasADi's plugin sets the problem up again on every call).
+    """
+    if isinstance(controller, (PresetController, ClikController)):
+        return controller.allocator.backend.name == loop_solver() == "daqp"
+    return False
 
 
 def period_function(sim: Simulator, controller: AllocatedController) -> ca.Function:
