@@ -171,7 +171,7 @@ def supports_compiled_loop(controller: Controller) -> bool:
 
     The MPC is left in Python on purpose: its period compiled with CasADi's DAQP ``conic``
     ran at a real-time factor of 5 against 11 in Python (the N = 20 condensed QP, static
-    point; CasADi's plugin sets the problem up again on every call).
+    point, measured in this project).
     """
     if isinstance(controller, (PresetController, ClikController)):
         return controller.allocator.backend.name == loop_solver() == "daqp"

@@ -1,0 +1,142 @@
+"""The compiled path: generated C that gives the Python path's numbers, faster."""
+
+import os
+
+import numpy as np
+import pytest
+
+from casadi_am import ConfigurationError
+from casadi_am.compiled import compile_functions
+from casadi_am.sim import Simulator, load_scenario
+from casadi_am.sim.runner import default_robot, run_scenario
+from casadi_am.sim.sensors import SensorNoise, Wind
+from casadi_am.sim.simulator import SimulationSettings
+
+# The two paths evaluate the same expressions; the compiled one in C (other rounding), with
+# the same QP solver (DAQP). Over a whole closed-loop run they agree to 1e-12 m; the bound
+# leaves room for a compiler's other rounding, far below any physical effect.
+TOLERANCE = 1e-9
+
+DISTURBED = SimulationSettings(
+    wind=Wind((2.0, 0.0, 0.0), 0.5), noise=SensorNoise().scaled(3.0), payload=0.1, latency=2
+)
+
+
+@pytest.fixture(scope="module")
+def sims():
+    return Simulator(default_robot()), Simulator(default_robot(), compiled=True)
+
+
+@pytest.mark.parametrize(
+    ("scenario", "method", "settings"),
+    [
+        ("static-point", "preset", None),
+        ("peg-in-hole", "preset", DISTURBED),
+        ("aerial-grasping", "clik", DISTURBED),
+        ("static-point", "mpc", None),
+    ],
+)
+def test_compiled_path_gives_the_python_numbers(sims, scenario, method, settings):
+    py, cc = sims
+    if settings is not None:
+        py, cc = py.with_settings(settings), cc.with_settings(settings)
+    sc = load_scenario(scenario)
+    a = run_scenario(sc, method, 7, simulator=py)
+    b = run_scenario(sc, method, 7, simulator=cc, compiled=True)
+    for key in ("e", "p_B_d", "q_d", "delta", "pdot_Ed"):
+        np.testing.assert_allclose(b.series[key], a.series[key], atol=TOLERANCE, rtol=0)
+    ma, mb = a.metrics, b.metrics
+    assert mb.envelope_violation_steps == ma.envelope_violation_steps
+    assert mb.convergence_time_s == ma.convergence_time_s
+    assert mb.fallbacks == ma.fallbacks and mb.clamps == ma.clamps
+    assert mb.terminal_error_m == pytest.approx(ma.terminal_error_m, abs=TOLERANCE)
+    if a.delta_summary is not None:
+        got = b.delta_summary["total"]["mean_m_s"]
+        assert got == pytest.approx(a.delta_summary["total"]["mean_m_s"], abs=TOLERANCE)
+
+
+def test_compiled_loop_is_faster(sims):
+    """Not a timing test of a figure (bench-sim measures that): the compiled run of the same
+    seed must not be slower than the Python one, which would mean it is not compiled."""
+    py, cc = sims
+    sc = load_scenario("peg-in-hole")
+    run_scenario(sc, "preset", 0, simulator=cc, compiled=True)
+    a = run_scenario(sc, "preset", 0, simulator=py)
+    b = run_scenario(sc, "preset", 0, simulator=cc, compiled=True)
+    assert b.wall_time_s < a.wall_time_s
+
+
+def test_compiled_loop_refuses_what_it_cannot_run(sims):
+    py, cc = sims
+    from casadi_am.allocation import ReferenceAllocator
+    from casadi_am.controllers.registry import make_controller
+
+    sc = load_scenario("static-point")
+    al = ReferenceAllocator(cc.robot, cc.limits, dt=0.01)
+    mpc = make_controller("mpc", al, sc.gains, sc.methods.get("mpc"))
+    with pytest.raises(ConfigurationError, match="runs in Python"):
+        cc.run_compiled(mpc, sc.task(), sc.start, 1.0)
+    with pytest.raises(ConfigurationError, match="casadi plant"):
+        Simulator(default_robot(), plant="mujoco", compiled=True)
+
+
+def test_disturbance_settings_are_validated():
+    with pytest.raises(ConfigurationError, match="payload"):
+        SimulationSettings(payload=-0.1)
+    with pytest.raises(ConfigurationError, match="latency"):
+        SimulationSettings(latency=1.5)
+    with pytest.raises(ConfigurationError, match="noise factor"):
+        SensorNoise().scaled(-1.0)
+    with pytest.raises(ConfigurationError, match="plant is built"):
+        Simulator(default_robot()).with_settings(SimulationSettings(dt=0.02))
+
+
+def test_latency_delays_what_the_controller_sees(sims):
+    """With a latency of L periods the controller's measurement of the effector is the
+    plant's of L periods earlier (up to the 0.1 mm position noise); its clock is not late."""
+    from casadi_am.allocation import ReferenceAllocator
+    from casadi_am.controllers.registry import make_controller
+
+    py, _ = sims
+    sim = py.with_settings(SimulationSettings(latency=3))
+    sc = load_scenario("static-point")
+    ctrl = make_controller("preset", ReferenceAllocator(sim.robot, sim.limits), sc.gains)
+    seen = []
+    res = sim.run(ctrl, sc.task(), sc.start, 2.0, on_step=lambda m, c: seen.append(m))
+    p_E = res.series["p_E"]
+    measured = np.array([m.p_E for m in seen])
+    assert np.allclose([m.t for m in seen], res.series["t"])
+    np.testing.assert_allclose(measured[3:], p_E[:-3], atol=1e-3)
+    assert np.abs(measured[3:] - p_E[3:]).max() > 5e-3  # and it is not the current one
+
+
+def test_payload_is_carried_and_unknown_to_the_flight_controller(sims):
+    """A payload the flight controller does not know: the vehicle still hovers (its
+    integrator holds the weight) and the error grows with the mass."""
+    py, _ = sims
+    sc = load_scenario("static-point")
+    worst = [
+        run_scenario(
+            sc, "preset", 0, simulator=py.with_settings(SimulationSettings(payload=m))
+        ).metrics.worst_envelope_ratio
+        for m in (0.0, 0.3)
+    ]
+    assert worst[1] > worst[0]
+
+
+def test_compile_cache_is_reused(tmp_path, monkeypatch):
+    import casadi as ca
+
+    monkeypatch.setenv("CASADI_AM_CACHE", str(tmp_path))
+    x = ca.SX.sym("x", 2)
+    fn = ca.Function("twice", [x], [2 * x])
+    built = compile_functions("cam_test", [fn])["twice"]
+    assert np.allclose(np.asarray(built([1.0, 2.0])).ravel(), [2.0, 4.0])
+    (lib,) = tmp_path.glob("cam_test_*/libcam_test.so")
+    stamp = lib.stat().st_mtime_ns
+    compile_functions("cam_test", [fn])
+    assert lib.stat().st_mtime_ns == stamp  # found, not rebuilt
+    fn2 = ca.Function("twice", [x], [3 * x])
+    compile_functions("cam_test", [fn2])
+    assert len(list(tmp_path.glob("cam_test_*"))) == 2  # another source, another library
+    assert os.access(lib, os.R_OK)

@@ -1,0 +1,125 @@
+"""The robustness study: disturbances by name, a grid of cells, its metrics and outputs."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from casadi_am import ConfigurationError
+from casadi_am.cli import main
+from casadi_am.sim import load_scenario
+from casadi_am.sim.simulator import SimulationSettings
+from casadi_am.studies.parallel import Execution
+from casadi_am.studies.robustness import (
+    DISTURBANCES,
+    METRICS,
+    cell_metrics,
+    check_disturbance,
+    disturbed_settings,
+    limits_of_promise,
+    robustness,
+    write_results,
+)
+
+
+def test_disturbances_map_onto_the_settings():
+    base = SimulationSettings()
+    s = disturbed_settings(
+        base, {"wind": 3.0, "gust": 0.5, "payload": 0.2, "latency": 2.0, "noise": 4.0}
+    )
+    assert s.wind.mean == (3.0, 0.0, 0.0) and s.wind.gust_std == 0.5
+    assert s.payload == 0.2 and s.latency == 2
+    assert s.noise.position == pytest.approx(4 * base.noise.position)
+    assert s.noise.velocity == pytest.approx(4 * base.noise.velocity)
+    assert disturbed_settings(base, {}) == base  # every disturbance off by default
+
+
+@pytest.mark.parametrize(
+    ("name", "values", "match"),
+    [
+        ("rain", [1.0], "unknown disturbance"),
+        ("wind", [-1.0], ">= 0"),
+        ("latency", [0.5], "whole periods"),
+        ("payload", [], "at least one value"),
+    ],
+)
+def test_bad_disturbances_are_refused(name, values, match):
+    with pytest.raises(ConfigurationError, match=match):
+        check_disturbance(name, values)
+
+
+def test_the_same_disturbance_on_both_axes_is_refused():
+    with pytest.raises(ConfigurationError, match="both axes"):
+        robustness(load_scenario("peg-in-hole"), ("wind", [0.0]), ("wind", [1.0]), runs=1)
+
+
+def test_cell_metrics():
+    runs = [
+        {
+            "envelope_violation_steps": 0,
+            "convergence_time_s": 3.0,
+            "terminal_error_m": 0.01,
+            "worst_envelope_ratio": 0.8,
+        },
+        {
+            "envelope_violation_steps": 4,
+            "convergence_time_s": 6.0,
+            "terminal_error_m": 0.03,
+            "worst_envelope_ratio": 1.2,
+        },
+        {
+            "envelope_violation_steps": 0,
+            "convergence_time_s": None,
+            "terminal_error_m": None,
+            "worst_envelope_ratio": 0.9,
+        },
+    ]
+    m = cell_metrics(runs, t_p=5.0)
+    assert m["inside_fraction"] == pytest.approx(2 / 3)
+    assert m["converged_fraction"] == pytest.approx(1 / 3)
+    assert m["terminal_median_m"] == pytest.approx(0.02)
+    assert m["terminal_p95_m"] == pytest.approx(np.percentile([0.01, 0.03], 95))
+    assert m["terminal_defined"] == 2 and m["worst_envelope_ratio"] == 1.2
+
+
+def test_a_small_grid_finds_where_the_promise_breaks(tmp_path):
+    """The preset method holds its envelope without a payload and loses it with an
+    unmodelled 0.3 kg (a finding of this project, docs/robustness.md)."""
+    result = robustness(
+        load_scenario("static-point"),
+        ("wind", [0.0, 2.0]),
+        ("payload", [0.0, 0.3]),
+        methods=["preset"],
+        runs=2,
+        jobs=Execution(jobs=1, compiled=True),
+    )
+    cells = {(c["wind"], c["payload"]): c for c in result["cells"]}
+    assert cells[(0.0, 0.0)]["inside_fraction"] == 1.0
+    assert cells[(0.0, 0.3)]["inside_fraction"] < 1.0
+    limits = limits_of_promise(result)
+    assert limits[0]["first_wind_outside"] is None
+    assert limits[1]["first_wind_outside"] == 0.0
+    paths = write_results(result, tmp_path)
+    assert {p.name for p in paths} == {
+        "robustness.json",
+        "robustness.csv",
+        *(f"robustness_{m}.png" for m in METRICS),
+    }
+    rows = list(csv.DictReader((tmp_path / "robustness.csv").open()))
+    assert len(rows) == 4 and float(rows[0]["inside_fraction"]) == 1.0
+    assert json.loads((tmp_path / "robustness.json").read_text())["runs_per_cell"] == 2
+
+
+def test_robustness_cli(capsys):
+    argv = ["robustness", "--scenario", "peg-in-hole", "--x", "latency", "0", "3"]
+    argv += ["--y", "noise", "1", "--methods", "preset", "clik", "--runs", "1"]
+    assert main([*argv, "--jobs", "1", "--compiled", "--json", "-"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["x"] == {"name": "latency", "values": [0.0, 3.0], "unit": "periods"}
+    assert len(data["cells"]) == 4
+
+
+def test_robustness_cli_unknown_disturbance(capsys):
+    assert main(["robustness", "--x", "rain", "1"]) == 2
+    assert "known: " + ", ".join(DISTURBANCES) in capsys.readouterr().err
