@@ -67,7 +67,7 @@ def test_compiled_loop_is_faster(sims):
 
 
 def test_compiled_loop_refuses_what_it_cannot_run(sims):
-    py, cc = sims
+    _, cc = sims
     from casadi_am.allocation import ReferenceAllocator
     from casadi_am.controllers.registry import make_controller
 
