@@ -203,7 +203,11 @@ def plot_metric(result: dict[str, Any], metric: str, path: Path) -> Path:
     methods = result["methods"]
     fraction = metric.endswith("fraction")
     fig, axes = plt.subplots(
-        1, len(methods), figsize=(3.6 * len(methods) + 0.8, 3.4), squeeze=False
+        1,
+        len(methods),
+        figsize=(3.4 * len(methods) + 1.2, 3.6),
+        squeeze=False,
+        layout="constrained",
     )
     grids = []
     for m in methods:
@@ -225,10 +229,10 @@ def plot_metric(result: dict[str, Any], metric: str, path: Path) -> Path:
         ax.set_xticks(range(len(xv)), [f"{v:g}" for v in xv])
         ax.set_yticks(range(len(yv)), [f"{v:g}" for v in yv])
         ax.set_xlabel(f"{DISTURBANCES[xn][0]} [{DISTURBANCES[xn][1]}]", fontsize=8)
-        ax.set_ylabel(f"{DISTURBANCES[yn][0]} [{DISTURBANCES[yn][1]}]", fontsize=8)
         ax.set_title(m, fontsize=9)
+    axes[0][0].set_ylabel(f"{DISTURBANCES[yn][0]} [{DISTURBANCES[yn][1]}]", fontsize=8)
     label = METRICS[metric].replace("[m]", "[cm]")
-    fig.colorbar(im, ax=axes[0].tolist(), shrink=0.85, label=label)
+    fig.colorbar(im, ax=axes[0].tolist(), shrink=0.9)
     fig.suptitle(
         f"{result['scenario']}: {label}, {result['runs_per_cell']} runs per cell", fontsize=9
     )
