@@ -1,5 +1,6 @@
-"""pytest-benchmark timing of a closed-loop run on each plant (``--benchmark-enable`` to
-measure; ``casadi-am bench-plant`` measures the plants side by side in one run)."""
+"""pytest-benchmark timing of a closed-loop run on each plant and on the compiled path
+(``--benchmark-enable`` to measure; ``casadi-am bench-plant`` and ``casadi-am bench-sim``
+measure them side by side in one run)."""
 
 import pytest
 
@@ -14,3 +15,17 @@ def test_static_point_run(benchmark, plant):
     sc = load_scenario("static-point")
     res = benchmark.pedantic(run_scenario, args=(sc,), kwargs={"simulator": sim}, rounds=1)
     assert res.metrics.convergence_time_s is not None
+
+
+@pytest.mark.parametrize("method", ["preset", "clik"])
+def test_static_point_run_compiled(benchmark, method):
+    sim = Simulator(default_robot(), compiled=True)
+    sc = load_scenario("static-point")
+    run_scenario(sc, method, simulator=sim, compiled=True)  # build (and compile) once
+    res = benchmark.pedantic(
+        run_scenario,
+        args=(sc, method),
+        kwargs={"simulator": sim, "compiled": True},
+        rounds=3,
+    )
+    assert res.metrics.envelope_violation_steps == 0
