@@ -5,10 +5,12 @@ import pytest
 
 from casadi_am import (
     BackendNotInstalledError,
+    ConfigurationError,
     LimitsError,
     MeasurementError,
     UnknownBackendError,
 )
+from casadi_am.allocation import ReferenceAllocator
 from casadi_am.backends import (
     PRESETS,
     QPProblem,
@@ -277,3 +279,98 @@ def test_persistent_means_state_between_calls(name):
         assert differs > 0
     elif backend.solve(probs[0]).iterations is not None:
         assert differs == 0
+
+
+# Measured on allocation_problems(40, seed=5) at each preset (the residual and gap check of
+# bench-qp); every other (backend, preset) pair must reach all 40.
+KNOWN_MISSES = {
+    # HiGHS's QP solver is stopped by feasibility tolerances only: no bound on the duality
+    # gap, which stays above 1e-9 on every problem and above 1e-6 on a few.
+    ("highs", "mid"): "duality gap",
+    ("highs", "high"): "duality gap",
+    ("casadi-highs", "mid"): "duality gap",
+    ("casadi-highs", "high"): "duality gap",
+    # The generated OSQP 0.6 step runs without polishing (it allocates) and OSQP 0.6 does
+    # not check the duality gap: at 1e-3 the gap is left above the preset on some problems.
+    ("c-osqp", "low"): "duality gap",
+    ("c-osqp", "high"): "duality gap",
+    ("c-daqp", "low"): "DAQP's primal tolerance is capped at 1e-6, the dual check is not",
+}
+
+
+@pytest.mark.parametrize(
+    ("name", "preset"), list(itertools.product(available_backends(), ["low", "mid", "high"]))
+)
+def test_every_backend_is_asked_for_what_it_is_judged_by(name, preset):
+    """The tolerance mapping makes each solver stop where the acceptance check (absolute
+    primal and dual residuals and duality gap within the preset) holds: the relative parts
+    of the solvers' stopping rules are 0."""
+    tol = PRESETS[preset]
+    backend = make_backend(name, SolverSettings.preset(preset))
+    ok = sum(
+        bool(sol.found and residuals(qp, sol).within(tol))
+        for sol, qp in ((backend.solve(qp), qp) for _, qp in PRESET_PROBLEMS)
+    )
+    if (name, preset) in KNOWN_MISSES:
+        # Measured and explained above: if it stops missing, the table (and the README's
+        # backend table) must say so.
+        assert ok < len(PRESET_PROBLEMS), f"{name} at {preset} now reaches every problem"
+    else:
+        assert ok == len(PRESET_PROBLEMS), f"{name} at {preset}: {ok}/{len(PRESET_PROBLEMS)}"
+
+
+PRESET_PROBLEMS = allocation_problems(40, seed=5)
+
+
+def test_no_backend_without_a_time_bound():
+    """Every backend gets the time limit as its own option, or is bounded by an iteration
+    cap (or by its method), as :mod:`casadi_am.backends.settings` documents."""
+    from casadi_am.backends.settings import solver_options
+
+    bounded_by_iterations = {"proxqp", "piqp", "casadi-qrqp", "c-qrqp", "casadi-osqp"}
+    bounded_by_iterations |= {"c-osqp", "casadi-daqp", "c-daqp"}
+    settings = SolverSettings(time_limit=0.004)
+    for name in available_backends():
+        if name == "quadprog":
+            continue  # a finite dual active-set method with no options at all
+        opts = solver_options(name, settings)
+        flat = {**opts, **opts.get("osqp", {}), **opts.get("daqp", {}), **opts.get("highs", {})}
+        if name in bounded_by_iterations:
+            assert any(k in flat for k in ("max_iter", "iter_limit")), name
+        else:
+            assert flat.get("time_limit", flat.get("CPUtime")) == 0.004, name
+    with pytest.raises(ConfigurationError, match="time_limit"):
+        SolverSettings(time_limit=0.0)
+
+
+def test_a_solver_that_would_hang_is_stopped_and_the_controller_falls_back():
+    """HiGHS does not return on the MPC's first QP of the static-point run (measured: not
+    after 28 minutes without a limit); with the 10 ms limit it returns "not found" at once,
+    and the MPC takes its fallback."""
+    import time
+
+    from casadi_am.allocation import ReferenceAllocator
+    from casadi_am.controllers.registry import make_controller
+    from casadi_am.sim import Simulator, load_scenario
+    from casadi_am.sim.runner import default_robot
+
+    sc = load_scenario("static-point")
+    sim = Simulator(default_robot())
+    opts = {**sc.methods.get("mpc", {}), "backend": "highs"}
+    mpc = make_controller("mpc", ReferenceAllocator(sim.robot, sim.limits), sc.gains, opts)
+    meas = sim.measure(0.0, sim.plant.outputs(sim.initial_state(sc.start)), np.zeros((7, 3)))
+    mpc.reset(sc.task(), meas)
+    t0 = time.perf_counter()
+    cmd = mpc.step(meas)
+    assert time.perf_counter() - t0 < 1.0
+    assert cmd.fallback
+    assert np.all(np.isfinite(cmd.q_d)) and np.all(np.isfinite(cmd.p_B_d))
+
+
+def test_the_allocator_falls_back_when_its_solver_runs_out_of_time():
+    al = ReferenceAllocator(backend="highs", settings=SolverSettings(time_limit=1e-9))
+    al.reset(np.array([0.0, 0.0, -2.0]), np.array([0.0, 0.0, 0.24]))
+    q = al.robot.arm.ik(np.array([0.0, 0.0, 0.24]))
+    st = al.step(np.eye(3), np.zeros(3), q, np.array([0.3, -0.2, 0.1]))
+    assert st.fallback and not st.solution.found
+    assert "time limit" in st.solution.status.lower()

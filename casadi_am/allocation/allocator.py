@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cache
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -59,13 +60,20 @@ def fallback_expr(H: Expr, g: Expr, lb: Expr, ub: Expr) -> Expr:
     return ca.fmin(ca.fmax(ca.solve(H, -g), lb), ub)
 
 
+SX_FALLBACK_MAX = 12
+"""Largest QP (variables) whose fallback is built as SX, straight-line code; above it (the
+MPC's 6N variables) MX, whose linear solve factorises at run time: the SX inverse of the
+MPC's 120 x 120 Hessian took 2 s to build, on the first fallback of a run."""
+
+
 def fallback_function(n: int, name: str = "fallback") -> ca.Function:
-    """``name(H[n x n], g, lb, ub) -> x``: :func:`fallback_expr` as a CasADi Function (SX)."""
-    H, g = ca.SX.sym("H", n, n), ca.SX.sym("g", n)
-    lb, ub = ca.SX.sym("lb", n), ca.SX.sym("ub", n)
-    return ca.Function(
-        name, [H, g, lb, ub], [fallback_expr(H, g, lb, ub)], ["H", "g", "lb", "ub"], ["x"]
-    )
+    """``name(H[n x n], g, lb, ub) -> x``: :func:`fallback_expr` as a CasADi Function (SX up
+    to :data:`SX_FALLBACK_MAX` variables, MX above)."""
+    sym: Any = ca.SX if n <= SX_FALLBACK_MAX else ca.MX
+    H, g = sym.sym("H", n, n), sym.sym("g", n)
+    lb, ub = sym.sym("lb", n), sym.sym("ub", n)
+    args: list[Any] = [H, g, lb, ub]
+    return ca.Function(name, args, [fallback_expr(H, g, lb, ub)], ["H", "g", "lb", "ub"], ["x"])
 
 
 @cache

@@ -7,6 +7,20 @@ the QP is flat along the null space of ``[I, R]`` (curvature ``W``, about 1e-3),
 amplifies the interior-point solvers' residual about a thousandfold in ``x``, so 1e-9 left
 PIQP and Clarabel at 2-4e-6 from the reference. OSQP's own defaults stop near 1e-3, so its
 accuracy is raised and solution polishing turned on.
+
+The tolerance is absolute, as the acceptance check of ``bench-qp`` (primal and dual
+residuals and duality gap, :mod:`casadi_am.backends.kkt`): every relative part of a solver's
+stopping rule is set to 0 (OSQP's ``eps_rel``, Clarabel's ``tol_gap_rel``, ProxQP's and
+PIQP's), so that what the solver is asked to reach is what it is judged by.
+
+Every backend is bounded in time. :attr:`SolverSettings.time_limit` (default: the 10 ms
+control period) is passed as the solver's own limit where it has one (OSQP, Clarabel, DAQP,
+HiGHS, and through CasADi HiGHS and qpOASES); the others are bounded by their iteration
+cap (ProxQP, PIQP, qrqp, and CasADi's OSQP 0.6 and DAQP, whose interfaces take no time
+limit) or by their method (quadprog, a dual active-set method, finishes in a bounded number
+of steps on these small QPs). A solver stopped by its limit reports no solution, and the
+allocator takes its fallback. Generated C steps take no wall-clock limit (a microcontroller
+may have no clock); their solvers' iteration caps bound them.
 """
 
 from __future__ import annotations
@@ -25,11 +39,22 @@ class SolverSettings:
         tolerance: absolute primal/dual/gap tolerance, dimensionless as the QP data.
         max_iter: iteration limit.
         verbose: let the solver print.
+        time_limit: wall time a solver may take [s] (the module docstring says how each
+            backend honours it); the 10 ms control period by default, ``None`` for none.
     """
 
     tolerance: float = 1e-10
     max_iter: int = 10_000
     verbose: bool = False
+    time_limit: float | None = 0.01
+
+    def __post_init__(self) -> None:
+        if self.time_limit is not None and not self.time_limit > 0:
+            from ..exceptions import ConfigurationError
+
+            raise ConfigurationError(
+                f"time_limit = {self.time_limit!r} s: expected a positive time, or None"
+            )
 
     @classmethod
     def preset(cls, name: str) -> SolverSettings:
@@ -49,10 +74,12 @@ def solver_options(solver: str, s: SolverSettings) -> dict[str, Any]:
     if solver.startswith("c-"):  # generated C: the CasADi plugin it was generated from
         return solver_options("casadi-" + solver[2:], s)
     tol = s.tolerance
+    limit: dict[str, float] = {} if s.time_limit is None else {"time_limit": s.time_limit}
     if solver == "osqp":  # OSQP >= 1.0, native API
         return {
+            **limit,
             "eps_abs": tol,
-            "eps_rel": tol,
+            "eps_rel": 0.0,
             "eps_prim_inf": tol,
             "eps_dual_inf": tol,
             "polishing": True,
@@ -61,11 +88,12 @@ def solver_options(solver: str, s: SolverSettings) -> dict[str, Any]:
             "warm_starting": True,
         }
     if solver == "daqp":
-        return {"primal_tol": min(tol, 1e-6), "iter_limit": s.max_iter}
+        return {**limit, "primal_tol": min(tol, 1e-6), "iter_limit": s.max_iter}
     if solver == "clarabel":
         return {
+            **limit,
             "tol_gap_abs": tol,
-            "tol_gap_rel": tol,
+            "tol_gap_rel": 0.0,
             "tol_feas": tol,
             "tol_ktratio": max(tol, 1e-10),
             "max_iter": min(s.max_iter, 200),
@@ -93,6 +121,7 @@ def solver_options(solver: str, s: SolverSettings) -> dict[str, Any]:
         }
     if solver == "highs":
         return {
+            **limit,
             "primal_feasibility_tolerance": max(tol, 1e-10),
             "dual_feasibility_tolerance": max(tol, 1e-10),
             "output_flag": s.verbose,
@@ -116,7 +145,7 @@ def solver_options(solver: str, s: SolverSettings) -> dict[str, Any]:
             "error_on_fail": False,
             "osqp": {
                 "eps_abs": tol,
-                "eps_rel": tol,
+                "eps_rel": 0.0,
                 "polish": True,
                 "max_iter": s.max_iter,
                 "verbose": s.verbose,
@@ -133,6 +162,7 @@ def solver_options(solver: str, s: SolverSettings) -> dict[str, Any]:
             "print_time": False,
             "error_on_fail": False,
             "highs": {
+                **limit,
                 "primal_feasibility_tolerance": max(tol, 1e-10),
                 "dual_feasibility_tolerance": max(tol, 1e-10),
                 "output_flag": s.verbose,
@@ -145,6 +175,7 @@ def solver_options(solver: str, s: SolverSettings) -> dict[str, Any]:
             "printLevel": "tabular" if s.verbose else "none",
             "terminationTolerance": max(tol, 1e-12),
             "nWSR": s.max_iter,
+            **({} if s.time_limit is None else {"CPUtime": s.time_limit}),
         }
     from ..exceptions import ConfigurationError
 
