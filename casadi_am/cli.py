@@ -910,15 +910,13 @@ def run_bench_qp(args: argparse.Namespace) -> int:
             console.print(f"exported {len(ps.problems)} problems to {args.export}")
         names = args.backends or None
         result = bench_qp(ps, names, args.preset, tick=lambda n: bar.update(task, description=n))
-    rows = sorted(
-        result["backends"].items(),
-        key=lambda kv: (-kv[1]["success_rate"], kv[1]["shifted_geomean_us"]),
-    )
+    key = "shifted_geomean_us" if args.metric == "project" else "qpbenchmark_geomean_s"
+    rows = sorted(result["backends"].items(), key=lambda kv: (-kv[1]["success_rate"], kv[1][key]))
     table = Table(title=f"{result['count']} {args.problems} QPs, preset {args.preset}")
     for col in (
         "backend",
         "success",
-        "shgeom (us)",
+        "shgeom (us)" if args.metric == "project" else "qpbenchmark shgeom (us)",
         "median (us)",
         "p99 (us)",
         "max error",
@@ -930,7 +928,9 @@ def run_bench_qp(args: argparse.Namespace) -> int:
         table.add_row(
             name,
             f"{100 * r['success_rate']:.1f}%",
-            f"{r['shifted_geomean_us']:.1f}",
+            f"{r['shifted_geomean_us']:.1f}"
+            if args.metric == "project"
+            else f"{1e6 * r['qpbenchmark_geomean_s']:.1f}",
             f"{r['median_us']:.1f}",
             f"{r['p99_us']:.1f}",
             "-" if r["max_error"] is None else f"{r['max_error']:.1e}",
@@ -976,6 +976,14 @@ def _build_bench_qp(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", help="write the results as JSON to PATH, or -")
     p.add_argument("--out", help="folder for the Markdown report and the figure")
     p.add_argument("--export", help="write the problem set with references to PATH (.npz)")
+    p.add_argument(
+        "--metric",
+        choices=["project", "qpbenchmark"],
+        default="project",
+        help="the shifted geometric mean shown and ranked by: the project's (shift 10 us, "
+        "every failure charged 10 ms) or qpbenchmark's (shift 10 s, only an unsolved "
+        "problem charged the time limit); the JSON has both",
+    )
 
 
 # ------------------------------------------------------------------------------ main

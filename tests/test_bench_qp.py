@@ -91,3 +91,30 @@ def test_small_benchmark_writes_outputs(tmp_path):
     md = markdown(result)
     assert "| daqp |" in md and "shifted geomean" in md
     assert plot(result, tmp_path / "f.png").stat().st_size > 5000
+
+
+def test_both_shifted_geometric_means_and_what_they_charge():
+    """The project's mean charges every failure 10 ms on a 10 us shift; qpbenchmark's only
+    charges an unsolved problem the time limit, on a 10 s shift."""
+    from casadi_am.backends.base import Backend, Capabilities, Solution
+    from casadi_am.bench.problems import ProblemSet
+    from casadi_am.bench.qp import FAILURE_TIME_US, QPBENCHMARK_SHIFT_S, run_backend
+
+    from .factories import allocation_problems
+
+    probs = [qp for _, qp in allocation_problems(4, seed=2)]
+
+    class Wrong(Backend):
+        name = "test-wrong"
+        capabilities = Capabilities()
+
+        def _solve(self, problem, x0, y0):  # "found", and wrong: the box centre
+            return Solution(x=0.5 * (problem.lb + problem.ub), found=True, status="ok")
+
+    ps = ProblemSet("t", probs, np.arange(4), np.zeros((4, 6)))
+    r = run_backend("test-wrong", ps, "mid", make=lambda n, s: Wrong(s))
+    assert r["success_rate"] == 0.0
+    assert r["shifted_geomean_us"] == pytest.approx(FAILURE_TIME_US)  # all charged 10 ms
+    # qpbenchmark keeps an inaccurate answer's own (microsecond) time: about 0 on a 10 s shift
+    assert 0.0 <= r["qpbenchmark_geomean_s"] < 1e-3
+    assert QPBENCHMARK_SHIFT_S == 10.0

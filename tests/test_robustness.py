@@ -112,11 +112,13 @@ def test_a_small_grid_finds_where_the_promise_breaks(tmp_path):
 
 
 def test_robustness_cli(capsys):
-    argv = ["robustness", "--scenario", "peg-in-hole", "--x", "latency", "0", "3"]
-    argv += ["--y", "noise", "1", "--methods", "preset", "clik", "--runs", "1"]
+    # The compiled loops of these cells are those test_compiled builds (a loop is compiled
+    # once per configuration and latency; the cache keeps them).
+    argv = ["robustness", "--scenario", "peg-in-hole", "--x", "latency", "0", "2"]
+    argv += ["--y", "noise", "1", "3", "--methods", "preset", "--runs", "1"]
     assert main([*argv, "--jobs", "1", "--compiled", "--json", "-"]) == 0
     data = json.loads(capsys.readouterr().out)
-    assert data["x"] == {"name": "latency", "values": [0.0, 3.0], "unit": "periods"}
+    assert data["x"] == {"name": "latency", "values": [0.0, 2.0], "unit": "periods"}
     assert len(data["cells"]) == 4
 
 

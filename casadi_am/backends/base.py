@@ -16,7 +16,7 @@ import sys
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Iterator
-from contextlib import contextmanager, nullcontext, redirect_stdout
+from contextlib import contextmanager, redirect_stdout
 from dataclasses import dataclass, field
 from functools import cache
 from typing import Any, ClassVar
@@ -154,13 +154,15 @@ def _libc_fflush() -> None:
 
 
 def primal_violation(problem: QPProblem, x: np.ndarray) -> float:
-    """Largest violation of a bound or a row of ``problem`` at ``x`` (0 when feasible)."""
-    viol = float(max(np.max(problem.lb - x), np.max(x - problem.ub), 0.0))
-    if problem.m:
-        assert problem.A is not None and problem.l is not None and problem.u is not None
-        ax = problem.A @ x
-        viol = max(viol, float(np.max(problem.l - ax)), float(np.max(ax - problem.u)))
-    return viol
+    """Largest violation of a bound or a row of ``problem`` at ``x``: 0 when feasible, NaN
+    or infinite when ``x`` is not finite (NumPy's maximum propagates NaN)."""
+    with np.errstate(invalid="ignore"):  # inf - inf where x is infinite at an infinite bound
+        viol = np.max(np.maximum(problem.lb - x, x - problem.ub))
+        if problem.m:
+            assert problem.A is not None and problem.l is not None and problem.u is not None
+            ax = problem.A @ x
+            viol = np.max([viol, np.max(problem.l - ax), np.max(ax - problem.u)])
+    return float(np.maximum(viol, 0.0))
 
 
 class Backend(ABC):
@@ -224,17 +226,21 @@ class Backend(ABC):
         CasADi 3.8's qrqp, for one,
         can report convergence at an infeasible point.
         """
-        quiet = self.silence_c_stdout and not self.settings.verbose
         t0 = time.perf_counter()
-        with c_stdout_silenced() if quiet else nullcontext():
+        if self.silence_c_stdout and not self.settings.verbose:
+            with c_stdout_silenced():
+                sol = self._solve(problem, x0, y0)
+        else:
             sol = self._solve(problem, x0, y0)
         sol.solve_time = time.perf_counter() - t0
-        if sol.found and not np.all(np.isfinite(sol.x)):
-            sol.found = False
-            sol.status = f"non-finite solution ({sol.status})"
-        elif sol.found:
+        if sol.found:
+            # One pass for both checks: a NaN or an infinity in x makes the violation NaN
+            # or infinite, which no tolerance accepts.
             viol = primal_violation(problem, sol.x)
-            if viol > acceptance_tolerance(self.settings.tolerance):
+            if not np.isfinite(viol):
+                sol.found = False
+                sol.status = f"non-finite solution ({sol.status})"
+            elif viol > acceptance_tolerance(self.settings.tolerance):
                 sol.found = False
                 sol.status = f"infeasible point, violation {viol:.2e} ({sol.status})"
         return sol

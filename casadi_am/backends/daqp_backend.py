@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .base import Backend, Capabilities, QPProblem, Solution
-from .settings import solver_options
+from .settings import SolverSettings, solver_options
 
 _INF = 1e30
 _EQUALITY = 5  # DAQP's sense flag for an equality constraint
@@ -19,21 +19,30 @@ class DaqpBackend(Backend):
     package = "daqp"
     extra = ""
 
+    def __init__(self, settings: SolverSettings | None = None) -> None:
+        super().__init__(settings)
+        self._options = solver_options("daqp", self.settings)
+        self._no_rows = np.zeros((0, 0))
+
     def _solve(self, problem: QPProblem, x0: np.ndarray | None, y0: np.ndarray | None) -> Solution:
         import daqp
 
         n, m = problem.n, problem.m
-        A = problem.A if m else np.zeros((0, n))
-        upper = np.clip(problem.ub, -_INF, _INF)
-        lower = np.clip(problem.lb, -_INF, _INF)
         if m:
-            assert problem.l is not None and problem.u is not None
-            upper = np.concatenate([upper, np.clip(problem.u, -_INF, _INF)])
-            lower = np.concatenate([lower, np.clip(problem.l, -_INF, _INF)])
-        sense = np.where(upper == lower, _EQUALITY, 0).astype(np.int32)
-        kwargs = solver_options("daqp", self.settings)
+            assert problem.A is not None and problem.l is not None and problem.u is not None
+            A = problem.A
+            upper = np.concatenate([problem.ub, problem.u])
+            lower = np.concatenate([problem.lb, problem.l])
+        else:
+            if self._no_rows.shape[1] != n:
+                self._no_rows = np.zeros((0, n))
+            A, upper, lower = self._no_rows, problem.ub, problem.lb
+        if not (np.isfinite(upper).all() and np.isfinite(lower).all()):
+            upper, lower = np.clip(upper, -_INF, _INF), np.clip(lower, -_INF, _INF)
+        sense = (upper == lower).astype(np.int32) * _EQUALITY
+        kwargs = self._options
         if x0 is not None:
-            kwargs["primal_start"] = np.asarray(x0, dtype=float)
+            kwargs = {**kwargs, "primal_start": np.asarray(x0, dtype=float)}
         x, _, flag, info = daqp.solve(
             np.ascontiguousarray(problem.H, dtype=float),
             np.asarray(problem.g, dtype=float),
@@ -43,15 +52,15 @@ class DaqpBackend(Backend):
             sense,
             **kwargs,
         )
-        lam = np.asarray(info["lam"], dtype=float)
+        lam = info["lam"]
         return Solution(
-            x=np.asarray(x, dtype=float),
+            x=x,
             found=flag == 1,
             status=f"exitflag {flag}",
             iterations=int(info["iterations"]),
             # DAQP's "solve_time" leaves out its set-up (the factorisation): the solver's own
             # time is both.
             solver_time=float(info["solve_time"]) + float(info["setup_time"]),
-            z=lam[:n].copy(),
-            y=lam[n:].copy() if m else None,
+            z=lam[:n],
+            y=lam[n:] if m else None,
         )

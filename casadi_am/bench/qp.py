@@ -8,11 +8,16 @@ options in :mod:`casadi_am.backends.settings`):
   duality gap (:mod:`casadi_am.backends.kkt`, qpbenchmark's definitions) are all within the
   preset's tolerance. A backend that says "found" with a wrong answer counts as a failure.
 - the largest distance of a solution to the reference (over the solved problems);
-- runtime: the shifted geometric mean (qpbenchmark's ``exp(mean(log(t + sh))) - sh`` with
-  its shift ``sh = 10``, applied to runtimes in microseconds since these QPs solve in
-  microseconds; a failure is charged the 10 ms control period, as qpbenchmark charges its
-  time limit), the median and the p99, each as the wall time of the Python call and, where
-  the backend reports it, as the solver's own time;
+- runtime: two shifted geometric means ``exp(mean(log(t + sh))) - sh``, which differ in
+  their shift and in what a failure costs. The project's (``shifted_geomean_us``): runtimes
+  in microseconds with ``sh = 10`` us, suited to QPs that solve in microseconds, and every
+  failure (not found *or* found with residuals over the tolerance) charged the 10 ms control
+  period. qpbenchmark's (``qpbenchmark_geomean_s``, ``--metric qpbenchmark``): runtimes in
+  seconds with ``sh = 10`` s, only a problem not found charged the time limit (the backends'
+  ``time_limit``, 10 ms), an inaccurate answer keeping its time. With microsecond solves
+  qpbenchmark's is close to the arithmetic mean; the project's ranks a backend by its typical
+  solve and penalises every wrong answer. Then the median and the p99, each as the wall time
+  of the Python call and, where the backend reports it, as the solver's own time;
 - warm against cold start on the closed-loop sequences, for backends that warm start
   (median wall time of each, solving the sequence in order from the previous solution; a
   cold solve is given zero as its start, so that a persistent solver such as OSQP does not
@@ -39,7 +44,11 @@ from ..exceptions import ConfigurationError
 from .problems import ProblemSet
 
 SHIFT = 10.0
+"""The project's shift [us]."""
 FAILURE_TIME_US = 10_000.0
+"""What the project charges a failure [us]: the control period."""
+QPBENCHMARK_SHIFT_S = 10.0
+"""qpbenchmark's shift [s]."""
 
 
 def shifted_geomean(values: np.ndarray, shift: float = SHIFT) -> float:
@@ -69,12 +78,14 @@ def run_backend(
     backend = make(name, SolverSettings(tolerance=tol))
     wall, own, errors = [], [], []
     ok = np.zeros(len(ps.problems), dtype=bool)
+    found = np.zeros(len(ps.problems), dtype=bool)
     for i, (qp, ref) in enumerate(zip(ps.problems, ps.x_ref, strict=True)):
         t0 = time.perf_counter()
         sol = backend.solve(qp)
         wall.append((time.perf_counter() - t0) * 1e6)
         if sol.solver_time is not None:
             own.append(sol.solver_time * 1e6)
+        found[i] = sol.found
         ok[i] = sol.found and residuals(qp, sol).within(tol)
         if ok[i]:
             errors.append(float(np.max(np.abs(sol.x - ref))))
@@ -82,9 +93,12 @@ def run_backend(
             tick()
     wall_arr = np.array(wall)
     charged = np.where(ok, wall_arr, FAILURE_TIME_US)
+    limit_s = backend.settings.time_limit or FAILURE_TIME_US * 1e-6
+    charged_s = np.where(found, wall_arr * 1e-6, limit_s)
     out: dict[str, Any] = {
         "success_rate": float(ok.mean()),
         "shifted_geomean_us": shifted_geomean(charged),
+        "qpbenchmark_geomean_s": shifted_geomean(charged_s, shift=QPBENCHMARK_SHIFT_S),
         "median_us": float(np.median(wall_arr)),
         "p99_us": float(np.percentile(wall_arr, 99)),
         "solver_median_us": float(np.median(own)) if own else None,
