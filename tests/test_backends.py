@@ -328,7 +328,7 @@ def test_no_backend_without_a_time_bound():
     from casadi_am.backends.settings import solver_options
 
     bounded_by_iterations = {"proxqp", "piqp", "casadi-qrqp", "c-qrqp", "casadi-osqp"}
-    bounded_by_iterations |= {"c-osqp", "casadi-daqp", "c-daqp"}
+    bounded_by_iterations |= {"c-osqp", "casadi-daqp", "c-daqp", "casadi-highs"}
     settings = SolverSettings(time_limit=0.004)
     for name in available_backends():
         if name == "quadprog":
@@ -336,7 +336,7 @@ def test_no_backend_without_a_time_bound():
         opts = solver_options(name, settings)
         flat = {**opts, **opts.get("osqp", {}), **opts.get("daqp", {}), **opts.get("highs", {})}
         if name in bounded_by_iterations:
-            assert any(k in flat for k in ("max_iter", "iter_limit")), name
+            assert any(k in flat for k in ("max_iter", "iter_limit", "qp_iteration_limit")), name
         else:
             assert flat.get("time_limit", flat.get("CPUtime")) == 0.004, name
     with pytest.raises(ConfigurationError, match="time_limit"):
@@ -365,6 +365,16 @@ def test_a_solver_that_would_hang_is_stopped_and_the_controller_falls_back():
     assert time.perf_counter() - t0 < 1.0
     assert cmd.fallback
     assert np.all(np.isfinite(cmd.q_d)) and np.all(np.isfinite(cmd.p_B_d))
+
+
+def test_a_time_limit_is_per_call_not_per_solver_object():
+    """A backend solving call after call is not stopped by its own accumulated time (CasADi's
+    HiGHS interface was: one HiGHS object whose clock adds up)."""
+    probs = [qp for _, qp in PRESET_PROBLEMS] * 10
+    for name in available_backends():
+        backend = make_backend(name, SolverSettings(tolerance=1e-6, time_limit=0.002))
+        statuses = [backend.solve(qp) for qp in probs][-40:]
+        assert all("time" not in s.status.lower() for s in statuses), name
 
 
 def test_the_allocator_falls_back_when_its_solver_runs_out_of_time():

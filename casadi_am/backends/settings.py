@@ -15,12 +15,13 @@ PIQP's), so that what the solver is asked to reach is what it is judged by.
 
 Every backend is bounded in time. :attr:`SolverSettings.time_limit` (default: the 10 ms
 control period) is passed as the solver's own limit where it has one (OSQP, Clarabel, DAQP,
-HiGHS, and through CasADi HiGHS and qpOASES); the others are bounded by their iteration
-cap (ProxQP, PIQP, qrqp, and CasADi's OSQP 0.6 and DAQP, whose interfaces take no time
-limit) or by their method (quadprog, a dual active-set method, finishes in a bounded number
-of steps on these small QPs). A solver stopped by its limit reports no solution, and the
-allocator takes its fallback. Generated C steps take no wall-clock limit (a microcontroller
-may have no clock); their solvers' iteration caps bound them.
+HiGHS, and through CasADi qpOASES); the others are bounded by their iteration cap (ProxQP,
+PIQP, qrqp, CasADi's OSQP 0.6 and DAQP, whose interfaces take no time limit, and CasADi's
+HiGHS, whose one HiGHS object's clock adds up over calls) or by their method (quadprog, a
+dual active-set method, finishes in a bounded number of steps on these small QPs). A solver
+stopped by its limit reports no solution, and the allocator takes its fallback. Generated C
+steps take no wall-clock limit (a microcontroller may have no clock); their solvers'
+iteration caps bound them.
 """
 
 from __future__ import annotations
@@ -161,8 +162,10 @@ def solver_options(solver: str, s: SolverSettings) -> dict[str, Any]:
         return {
             "print_time": False,
             "error_on_fail": False,
+            # Not HiGHS's time limit: CasADi's interface keeps one HiGHS object, whose clock
+            # adds up over calls, so after about 200 solves every call "ran out of time".
             "highs": {
-                **limit,
+                "qp_iteration_limit": s.max_iter,
                 "primal_feasibility_tolerance": max(tol, 1e-10),
                 "dual_feasibility_tolerance": max(tol, 1e-10),
                 "output_flag": s.verbose,
