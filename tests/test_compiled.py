@@ -34,6 +34,7 @@ def sims():
         ("peg-in-hole", "preset", DISTURBED),
         ("aerial-grasping", "clik", DISTURBED),
         ("static-point", "mpc", None),
+        ("peg-in-hole", "mpc", DISTURBED),
     ],
 )
 def test_compiled_path_gives_the_python_numbers(sims, scenario, method, settings):
@@ -67,15 +68,17 @@ def test_compiled_loop_is_faster(sims):
 
 
 def test_compiled_loop_refuses_what_it_cannot_run(sims):
+    """CLIK on another backend than the loop's DAQP runs in Python; the MuJoCo plant has no
+    compiled path."""
     _, cc = sims
     from casadi_am.allocation import ReferenceAllocator
     from casadi_am.controllers.registry import make_controller
 
     sc = load_scenario("static-point")
-    al = ReferenceAllocator(cc.robot, cc.limits, dt=0.01)
-    mpc = make_controller("mpc", al, sc.gains, sc.methods.get("mpc"))
+    al = ReferenceAllocator(cc.robot, cc.limits, dt=0.01, backend="osqp")
+    clik = make_controller("clik", al, sc.gains, sc.methods.get("clik"))
     with pytest.raises(ConfigurationError, match="runs in Python"):
-        cc.run_compiled(mpc, sc.task(), sc.start, 1.0)
+        cc.run_compiled(clik, sc.task(), sc.start, 1.0)
     with pytest.raises(ConfigurationError, match="casadi plant"):
         Simulator(default_robot(), plant="mujoco", compiled=True)
 

@@ -99,6 +99,49 @@ def mpc_cost_function(allocator: ReferenceAllocator, settings: MpcSettings) -> c
     )
 
 
+def position_rate(allocator: ReferenceAllocator) -> np.ndarray:
+    """(6,) ``r = dt / max(dt, T_a)``: the share of the distance to a position limit a stage
+    may close (module docstring)."""
+    return allocator.dt / np.maximum(allocator.dt, allocator.limits.approach_time)
+
+
+def mpc_qp_function(allocator: ReferenceAllocator, settings: MpcSettings) -> ca.Function:
+    """``mpc_qp(R_B[3x3], e0[3] m, s0[6] m, prev[6] m/s) -> (H, g, lb, ub, l, u, relaxed)``:
+    the MPC's whole QP for a period but its constant row matrix ``A``: the cost
+    (:func:`mpc_cost_function`), the velocity and first-move acceleration bounds, and the
+    position and acceleration rows, the position bounds of each stage widened to contain the
+    maximum-braking plan (module docstring); ``relaxed`` (6) flags the axes widened."""
+    N, dt, lim = settings.horizon, allocator.dt, allocator.limits
+    R_B, e0 = ca.SX.sym("R_B", 3, 3), ca.SX.sym("e0", 3)
+    s0, prev = ca.SX.sym("s0", 6), ca.SX.sym("prev", 6)
+    H, g = mpc_cost_function(allocator, settings)(R_B, e0, s0)
+    v, a = ca.DM(lim.v_max), ca.DM(lim.a_max * dt)
+    rate, s_min, s_max = ca.DM(position_rate(allocator)), ca.DM(lim.s_min), ca.DM(lim.s_max)
+    lb = ca.vertcat(ca.fmax(-v, prev - a), *([-v] * (N - 1)))
+    ub = ca.vertcat(ca.fmin(v, prev + a), *([v] * (N - 1)))
+    # Braking, each stage's speed drops by a towards 0 and is held within v:
+    # |vel_k| = max(0, min(|prev| - k a, v - (k - 1) a)), k = 1..N, in closed form.
+    lo, hi, relaxed = [], [], ca.SX.zeros(6)
+    pos = s0
+    for k in range(1, N + 1):
+        vel = ca.sign(prev) * ca.fmax(0.0, ca.fmin(ca.fabs(prev) - k * a, v - (k - 1) * a))
+        reach = pos + dt * vel / rate
+        p_lo, p_hi = ca.fmin(s_min, reach), ca.fmax(s_max, reach)
+        relaxed = ca.fmax(relaxed, ca.logic_or(p_lo < s_min, p_hi > s_max))
+        lo.append(rate * (p_lo - s0))
+        hi.append(rate * (p_hi - s0))
+        pos = pos + dt * vel
+    l_rows = ca.vertcat(*lo, *([-a] * (N - 1)))
+    u_rows = ca.vertcat(*hi, *([a] * (N - 1)))
+    return ca.Function(
+        "mpc_qp",
+        [R_B, e0, s0, prev],
+        [H, g, lb, ub, l_rows, u_rows, relaxed],
+        ["R_B", "e0", "s0", "prev"],
+        ["H", "g", "lb", "ub", "l", "u", "relaxed"],
+    )
+
+
 class MpcController(Controller):
     """Error-based MPC over the allocator's model, state and limits.
 
@@ -116,13 +159,14 @@ class MpcController(Controller):
         self.backend: Backend = make_backend(
             self.settings.backend, SolverSettings(tolerance=self.settings.tolerance)
         )
-        cost = mpc_cost_function(allocator, self.settings)
-        if allocator.compiled:  # the allocator's Functions are generated C: so is the cost
-            cost = compile_functions("cam_mpc_cost", [cost])[cost.name()]
-        self._cost = FastFunction(cost)
+        self.qp_function = mpc_qp_function(allocator, self.settings)
+        qp_fn = self.qp_function
+        if allocator.compiled:  # the allocator's Functions are generated C: so is the QP's
+            qp_fn = compile_functions("cam_mpc_qp", [qp_fn])[qp_fn.name()]
+        self._qp = FastFunction(qp_fn)
         eye = np.eye(6)
         # Position rows, stage k: dt x_k + r dt sum_{j<k} x_j (r = 1: s_{k+1} - s_0).
-        self._rate = dt / np.maximum(dt, allocator.limits.approach_time)
+        self._rate = position_rate(allocator)
         pos = np.kron(np.eye(N), eye * dt) + np.kron(
             np.tril(np.ones((N, N)), -1), np.diag(self._rate) * dt
         )
@@ -146,50 +190,30 @@ class MpcController(Controller):
         """The MPC's QP for the current state, and the per-axis flags of relaxed position
         bounds (see the module docstring)."""
         task = self._require_task()
-        al, N, dt = self.allocator, self.settings.horizon, self.allocator.dt
-        lim = al.limits
-        s0, prev = al.s_d, al.sdot_prev
-        H, g = self._cost(meas.R_B, meas.p_E - task.target, s0)
-        v, a = lim.v_max, lim.a_max * dt
-        lb = np.tile(-v, N)
-        ub = np.tile(v, N)
-        lb[:6] = np.maximum(-v, prev - a)
-        ub[:6] = np.minimum(v, prev + a)
-        # The maximum-braking plan, and the position bounds widened to contain it: the row of
-        # stage k is r (bound - s_0) and holds the plan where bound reaches pos + dt vel / r.
-        # Braking, each stage's speed drops by a towards 0 and is held within v:
-        # |vel_k| = max(0, min(|prev| - k a, v - (k - 1) a)), k = 1..N, in closed form.
-        rate = self._rate
-        k = np.arange(1, N + 1)[:, None]
-        speed = np.maximum(0.0, np.minimum(np.abs(prev) - k * a, v - (k - 1) * a))
-        vel = np.sign(prev) * speed
-        pos = s0 + dt * np.vstack([np.zeros(6), np.cumsum(vel, axis=0)[:-1]])
-        reach = pos + dt * vel / rate
-        p_lo = np.minimum(lim.s_min, reach)
-        p_hi = np.maximum(lim.s_max, reach)
-        relaxed = np.any((p_lo < lim.s_min) | (p_hi > lim.s_max), axis=0)
-        l_rows = np.concatenate(
-            [(rate * (p_lo - s0)).ravel(), np.full(6 * (N - 1), -1.0) * np.tile(a, N - 1)]
+        al = self.allocator
+        H, g, lb, ub, l_rows, u_rows, relaxed = self._qp(
+            meas.R_B, meas.p_E - task.target, al.s_d, al.sdot_prev
         )
-        u_rows = np.concatenate([(rate * (p_hi - s0)).ravel(), np.tile(a, N - 1)])
         self.last_qp = QPProblem(H, g, lb, ub, self.A, l_rows, u_rows)
-        return self.last_qp, relaxed
+        return self.last_qp, relaxed > 0.5
 
-    def step(self, meas: Measurement) -> ControlCommand:
-        meas = meas.validated()
-        qp, relaxed = self.build_qp(meas)
+    def solve(self, qp: QPProblem) -> tuple[np.ndarray, Solution, bool]:
+        """The first move of ``qp``'s solution, warm started from the previous one shifted by
+        a stage, or the fallback: ``(sdot, solution, fallback)``."""
         x0 = None
         if self._X is not None:
             x0 = np.concatenate([self._X[6:], self._X[-6:]])
         sol: Solution = self.backend.solve(qp, x0=x0)
         if sol.found:
             self._X = sol.x
-            sdot = np.clip(sol.x[:6], qp.lb[:6], qp.ub[:6])
-            fallback = False
-        else:
-            self._X = None
-            sdot = fallback_command(qp)[:6]
-            fallback = True
+            return np.clip(sol.x[:6], qp.lb[:6], qp.ub[:6]), sol, False
+        self._X = None
+        return fallback_command(qp)[:6], sol, True
+
+    def step(self, meas: Measurement) -> ControlCommand:
+        meas = meas.validated()
+        qp, relaxed = self.build_qp(meas)
+        sdot, sol, fallback = self.solve(qp)
         prev = self.allocator.sdot_prev[:3].copy()
         st = self.allocator.apply(
             sdot, sol, fallback, relaxed.astype(int), meas.R_B, meas.omega, meas.p_B
@@ -198,4 +222,4 @@ class MpcController(Controller):
         return command_from_step(st, prev, self.allocator.dt, J @ sdot, {})
 
 
-__all__ = ["MpcController", "MpcSettings", "mpc_cost_function"]
+__all__ = ["MpcController", "MpcSettings", "mpc_cost_function", "mpc_qp_function", "position_rate"]

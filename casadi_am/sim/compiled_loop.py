@@ -40,14 +40,15 @@ from typing import TYPE_CHECKING, Any
 import casadi as ca
 import numpy as np
 
-from ..allocation.allocator import fallback_function
-from ..backends.base import acceptance_tolerance
+from ..allocation.allocator import ReferenceAllocator, fallback_function
+from ..backends.base import QPProblem, acceptance_tolerance
 from ..backends.generated import QP_LIBRARIES, compiler_available
 from ..codegen.steps import QP_TOLERANCE, conic_solver
 from ..compiled import compile_functions
 from ..controllers.allocated import AllocatedController
 from ..controllers.base import Controller, Task
 from ..controllers.clik import ClikController
+from ..controllers.mpc import MpcController
 from ..controllers.preset import PresetController
 from ..exceptions import ConfigurationError, SimulationDivergedError
 from ..fastfn import FastFunction
@@ -104,13 +105,14 @@ class _Law:
     store: Callable[[np.ndarray], None]
 
 
-def _law(controller: AllocatedController) -> _Law:
-    """The compiled form of ``controller``'s law (preset or CLIK).
+def _law(controller: AllocatedController | MpcController) -> _Law:
+    """The compiled form of ``controller``'s law (preset or CLIK; for the MPC an empty one,
+    its QP giving the command).
 
     Raises:
         ConfigurationError: another method.
     """
-    dt = controller.dt
+    dt = controller.allocator.dt
     if isinstance(controller, PresetController):
         pre, gains = controller, controller.gains
 
@@ -143,15 +145,19 @@ def _law(controller: AllocatedController) -> _Law:
             pdot_Ed = par[3:6] - clik.Kp * e - clik.Kd * edot
             return pdot_Ed, ca.vertcat(e, edot), ca.DM.nan(3)
 
-        def clik_params(task: Task) -> np.ndarray:
-            return np.concatenate([task.target, task.target_velocity, np.zeros(10)])
-
         def clik_store(v: np.ndarray) -> None:
             clik._e_prev, clik._edot = v[:3].copy(), v[3:].copy()
 
         return _Law(
-            6, law, lambda: np.concatenate([clik._e_prev, clik._edot]), clik_params, clik_store
+            6,
+            law,
+            lambda: np.concatenate([clik._e_prev, clik._edot]),
+            clik_like_params,
+            clik_store,
         )
+    if isinstance(controller, MpcController):
+        # No law: the QP gives the command. Its parameters are the target's, as CLIK's.
+        return _Law(0, _no_law, lambda: np.zeros(0), clik_like_params, lambda v: None)
     raise ConfigurationError(
         f"the compiled loop runs the preset method and CLIK, not {controller.name!r} (which "
         "runs in Python, on the compiled plant)"
@@ -164,44 +170,64 @@ def loop_solver() -> str:
     return "daqp" if compiler_available("daqp") else "qrqp"
 
 
+def clik_like_params(task: Task) -> np.ndarray:
+    """The task input of a method that needs only the target: ``p_O``, ``pdot_O``, zeros."""
+    return np.concatenate([task.target, task.target_velocity, np.zeros(10)])
+
+
+def _no_law(t: ca.MX, p_E: ca.MX, par: ca.MX, st: ca.MX) -> tuple[Any, ...]:
+    raise ConfigurationError("the MPC has no law of its own: its QP gives the command")
+
+
 def supports_compiled_loop(controller: Controller) -> bool:
     """Whether ``controller``'s whole period can run as generated C: the preset method and
     CLIK on the DAQP backend (the loop's solver; with another backend, or for the MPC, the
     controller runs in Python on the compiled plant).
 
-    The MPC is left in Python on purpose: its period compiled with CasADi's DAQP ``conic``
-    ran at a real-time factor of 5 against 11 in Python (the N = 20 condensed QP, static
-    point, measured in this project).
+    The MPC's period is compiled around its QP solve (:func:`mpc_functions`), which stays
+    in Python with the MPC's own backend: its period compiled whole, with CasADi's DAQP
+    ``conic``, ran at a real-time factor of 5 against 11 in Python (the N = 20 condensed QP,
+    static point, measured in this project).
     """
     if isinstance(controller, (PresetController, ClikController)):
         return controller.allocator.backend.name == loop_solver() == "daqp"
-    return False
+    return isinstance(controller, MpcController)
 
 
-def period_function(sim: Simulator, controller: AllocatedController) -> ca.Function:
-    """``<method>_period(xa, t, noise[21], wind[3], task[17]) -> (xa_next, rec)``: one
-    control period of ``controller`` on ``sim``'s CasADi plant, with ``sim.settings.latency``
-    (module docstring).
+@dataclass
+class _Symbols:
+    """The inputs of a compiled period and what every method computes from them first: the
+    true state, and the controller's (possibly delayed) measurement."""
 
-    Raises:
-        ConfigurationError: not the CasADi plant, or a method without a compiled law.
-    """
+    xa: ca.MX
+    t: ca.MX
+    noise: ca.MX
+    wind: ca.MX
+    par: ca.MX
+    na: int
+    x: ca.MX
+    law_state: ca.MX
+    s: ca.MX
+    sdot_prev: ca.MX
+    d: list[ca.MX]
+    true: tuple[ca.MX, ...]  # p_E, p_B, R_B, q
+    used: tuple[ca.MX, ...]  # the measured p_E, p_B, R_B, omega, q
+    buffer: ca.MX
+
+
+def _symbols(sim: Simulator, n_law: int) -> _Symbols:
     plant = sim.plant
     if not isinstance(plant, CasadiPlant):
         raise ConfigurationError(
             f"the compiled loop runs on the casadi plant, not on {plant.name!r}; run without "
             "--compiled on that plant"
         )
-    law = _law(controller)
-    al, dt = controller.allocator, controller.dt
     lat = sim.settings.latency
-    na = NX + law.n + 12
+    na = NX + n_law + 12
     xa, t = ca.MX.sym("xa", na + NM * lat), ca.MX.sym("t")
     noise, wind, par = ca.MX.sym("noise", 21), ca.MX.sym("wind", 3), ca.MX.sym("task", NPAR)
-    x, law_state = xa[:NX], xa[NX : NX + law.n]
-    s, sdot_prev = xa[NX + law.n : na - 6], xa[na - 6 : na]
+    x = xa[:NX]
     d = [noise[3 * i : 3 * i + 3] for i in range(7)]
-    payload = par[16]
     p_E, _, R_true, q, omega = plant.outputs_function(x)
     p_B = x[X_P]
     now = ca.vertcat(
@@ -210,37 +236,58 @@ def period_function(sim: Simulator, controller: AllocatedController) -> ca.Funct
     # The controller's measurement: this period's, or the oldest of the buffer.
     used = xa[na : na + NM] if lat else now
     buffer = ca.vertcat(xa[na + NM :], now) if lat else ca.MX(0, 1)
-    p_E_m, p_B_m = used[0:3], used[3:6]
-    R, omega_m, q_m = ca.reshape(used[6:15], 3, 3), used[15:18], used[18:21]
-    pdot_Ed, law_next, alpha = law.expr(t, p_E_m, par, law_state)
-    H, g, lb, ub, resolved, offset = al.qp_function(R, omega_m, q_m, s, sdot_prev, pdot_Ed)
-    x_qp = conic_solver(loop_solver(), tolerance=QP_TOLERANCE)(h=H, g=g, lbx=lb, ubx=ub)["x"]
-    violation = ca.fmax(ca.mmax(lb - x_qp), ca.mmax(x_qp - ub))
-    finite = ca.mmin(ca.fabs(x_qp) < np.inf)
-    failed = ca.logic_or(violation > acceptance_tolerance(QP_TOLERANCE), ca.logic_not(finite))
-    sdot = (
-        ca.if_else(
-            failed,
-            fallback_function(6)(H, g, lb, ub),
-            ca.fmin(ca.fmax(x_qp, lb), ub),
-        )
-        + offset
+    meas = (used[0:3], used[3:6], ca.reshape(used[6:15], 3, 3), used[15:18], used[18:21])
+    return _Symbols(
+        xa,
+        t,
+        noise,
+        wind,
+        par,
+        na,
+        x,
+        xa[NX : NX + n_law],
+        xa[NX + n_law : na - 6],
+        xa[na - 6 : na],
+        d,
+        (p_E, p_B, R_true, q),
+        meas,
+        buffer,
     )
-    s_next, p_B_d, plan, unclipped, arm_ref, q_d = al.update_function(s, sdot, p_B_m, R, omega_m)
+
+
+def _finish(
+    sim: Simulator,
+    al: ReferenceAllocator,
+    v: _Symbols,
+    sdot: ca.MX,
+    failed: ca.MX,
+    resolved_any: ca.MX,
+    pdot_Ed: ca.MX,
+    alpha: Any,
+    law_next: ca.MX,
+) -> tuple[ca.MX, ca.MX]:
+    """``(xa_next, rec)`` from the period's command ``sdot``: the reference update, the
+    servo map and the plant step (the tail every method shares)."""
+    plant = sim.plant
+    assert isinstance(plant, CasadiPlant)
+    _, p_B_m, R, omega_m, _ = v.used
+    s_next, p_B_d, plan, unclipped, arm_ref, q_d = al.update_function(v.s, sdot, p_B_m, R, omega_m)
     theta = sim.robot.arm.servo_functions[1](q_d)[0]
+    d = v.d
     u = ca.vertcat(
         p_B_d,
         sdot[:3],
-        (sdot[:3] - sdot_prev[:3]) / dt,
+        (sdot[:3] - v.sdot_prev[:3]) / al.dt,
         sim.settings.yaw,
         theta,
-        wind,
+        v.wind,
         d[4],
         d[5],
         d[6],
-        payload,
+        v.par[16],
     )
-    x_next = plant.step_function(x, u)
+    x_next = plant.step_function(v.x, u)
+    p_E, p_B, R_true, q = v.true
     rec = ca.vertcat(
         p_E,
         p_B_m,
@@ -255,16 +302,76 @@ def period_function(sim: Simulator, controller: AllocatedController) -> ca.Funct
         plan,
         unclipped,
         arm_ref,
-        ca.mmax(ca.fabs(resolved)) > 0,
+        resolved_any,
         failed,
     )
+    return ca.vertcat(x_next, law_next, s_next, sdot, v.buffer), rec
+
+
+def period_function(sim: Simulator, controller: AllocatedController) -> ca.Function:
+    """``<method>_period(xa, t, noise[21], wind[3], task[17]) -> (xa_next, rec)``: one
+    control period of ``controller`` on ``sim``'s CasADi plant, with ``sim.settings.latency``
+    (module docstring).
+
+    Raises:
+        ConfigurationError: not the CasADi plant, or a method without a compiled law.
+    """
+    law = _law(controller)
+    v = _symbols(sim, law.n)
+    al = controller.allocator
+    p_E_m, _, R, omega_m, q_m = v.used
+    pdot_Ed, law_next, alpha = law.expr(v.t, p_E_m, v.par, v.law_state)
+    H, g, lb, ub, resolved, offset = al.qp_function(R, omega_m, q_m, v.s, v.sdot_prev, pdot_Ed)
+    x_qp = conic_solver(loop_solver(), tolerance=QP_TOLERANCE)(h=H, g=g, lbx=lb, ubx=ub)["x"]
+    violation = ca.fmax(ca.mmax(lb - x_qp), ca.mmax(x_qp - ub))
+    finite = ca.mmin(ca.fabs(x_qp) < np.inf)
+    failed = ca.logic_or(violation > acceptance_tolerance(QP_TOLERANCE), ca.logic_not(finite))
+    fallback = fallback_function(6)(H, g, lb, ub)
+    sdot = ca.if_else(failed, fallback, ca.fmin(ca.fmax(x_qp, lb), ub)) + offset
+    resolved_any = ca.mmax(ca.fabs(resolved)) > 0
+    xa_next, rec = _finish(sim, al, v, sdot, failed, resolved_any, pdot_Ed, alpha, law_next)
     return ca.Function(
         f"{controller.name}_period",
-        [xa, t, noise, wind, par],
-        [ca.vertcat(x_next, law_next, s_next, sdot, buffer), rec],
+        [v.xa, v.t, v.noise, v.wind, v.par],
+        [xa_next, rec],
         ["xa", "t", "noise", "wind", "task"],
         ["xa_next", "rec"],
     )
+
+
+def mpc_functions(sim: Simulator, mpc: MpcController) -> tuple[ca.Function, ca.Function]:
+    """The MPC's period in two Functions around its QP solve, which stays the Python
+    path's (the DAQP package, warm started by :meth:`MpcController.solve`):
+
+    - ``mpc_pre(xa, t, noise, task) -> (H, g, lb, ub, l, u, relaxed)``: the measurement and
+      :func:`~casadi_am.controllers.mpc.mpc_qp_function`;
+    - ``mpc_post(xa, t, noise, wind, task, sdot, fallback, relaxed) -> (xa_next, rec)``: the
+      command's reference update, servo map and plant step.
+    """
+    al = mpc.allocator
+    v = _symbols(sim, 0)
+    p_E_m, _, R, _, _ = v.used
+    qp = mpc.qp_function(R, p_E_m - v.par[0:3], v.s, v.sdot_prev)
+    pre = ca.Function(
+        "mpc_pre",
+        [v.xa, v.t, v.noise, v.par],
+        list(qp),
+        ["xa", "t", "noise", "task"],
+        ["H", "g", "lb", "ub", "l", "u", "relaxed"],
+    )
+    sdot, fallback, relaxed = ca.MX.sym("sdot", 6), ca.MX.sym("fallback"), ca.MX.sym("relaxed", 6)
+    pdot_Ed = ca.mtimes(sim.robot.jacobian_function(R), sdot)
+    xa_next, rec = _finish(
+        sim, al, v, sdot, fallback, ca.mmax(relaxed) > 0, pdot_Ed, ca.DM.nan(3), ca.MX(0, 1)
+    )
+    post = ca.Function(
+        "mpc_post",
+        [v.xa, v.t, v.noise, v.wind, v.par, sdot, fallback, relaxed],
+        [xa_next, rec],
+        ["xa", "t", "noise", "wind", "task", "sdot", "fallback", "relaxed"],
+        ["xa_next", "rec"],
+    )
+    return pre, post
 
 
 class CompiledLoop:
@@ -274,7 +381,17 @@ class CompiledLoop:
     machine, the compilation (cached by the source's hash).
     """
 
-    def __init__(self, sim: Simulator, controller: AllocatedController, chunk: int = CHUNK) -> None:
+    def __init__(
+        self, sim: Simulator, controller: AllocatedController | MpcController, chunk: int = CHUNK
+    ) -> None:
+        self.chunk = chunk
+        self.latency = sim.settings.latency
+        self.mpc = isinstance(controller, MpcController)
+        if isinstance(controller, MpcController):
+            pre, post = mpc_functions(sim, controller)
+            built = compile_functions("cam_mpc_loop", [pre, post])
+            self._pre, self._post = FastFunction(built["mpc_pre"]), FastFunction(built["mpc_post"])
+            return
         period = period_function(sim, controller)
         name = controller.name
         acc = period.mapaccum(chunk)  # named after ``period``; renamed below for the library
@@ -284,15 +401,13 @@ class CompiledLoop:
         solver = loop_solver()
         link = [QP_LIBRARIES[solver]] if solver in QP_LIBRARIES else []
         built = compile_functions(f"cam_{name}_loop", [period, many], link)
-        self.chunk = chunk
-        self.latency = sim.settings.latency
         self._one = FastFunction(built[f"{name}_period"])
         self._many = FastFunction(built[f"{name}_chunk"])
 
     def run(
         self,
         sim: Simulator,
-        controller: AllocatedController,
+        controller: AllocatedController | MpcController,
         task: Task,
         start: np.ndarray,
         duration: float,
@@ -337,6 +452,9 @@ class CompiledLoop:
         noise = draws.reshape(n, 21).T
         times = np.arange(n) * s.dt
         k = 0
+        if isinstance(controller, MpcController):  # one period at a time, the QP in Python
+            xa = self._run_mpc(controller, xa, times, noise, winds, par, rec_all, progress)
+            k = n
         while k < n:
             m = self.chunk if n - k >= self.chunk else 1
             fn = self._many if m == self.chunk else self._one
@@ -358,6 +476,32 @@ class CompiledLoop:
         law.store(xa[NX : NX + law.n])
         al.s_d, al.sdot_prev = xa[NX + law.n : na - 6], xa[na - 6 : na]
         return sim._result(controller, task, rec_obj, seed, wall, [str(w.message) for w in caught])
+
+    def _run_mpc(
+        self,
+        mpc: MpcController,
+        xa: np.ndarray,
+        times: np.ndarray,
+        noise: np.ndarray,
+        winds: np.ndarray,
+        par: np.ndarray,
+        rec_all: np.ndarray,
+        progress: Callable[[float], None] | None,
+    ) -> np.ndarray:
+        """The MPC's periods: the compiled data, the Python solve, the compiled rest."""
+        for k in range(times.size):
+            H, g, lb, ub, l_rows, u_rows, relaxed = self._pre(xa, times[k], noise[:, k], par)
+            sdot, _, fallback = mpc.solve(QPProblem(H, g, lb, ub, mpc.A, l_rows, u_rows))
+            xa, rec_all[:, k] = self._post(
+                xa, times[k], noise[:, k], winds[k], par, sdot, float(fallback), relaxed
+            )
+            if not np.all(np.isfinite(xa[:NX])):
+                raise SimulationDivergedError(
+                    f"the plant state became non-finite at t = {times[k]:.3f} s"
+                )
+            if progress is not None and k % 100 == 99:
+                progress((k + 1) * (times[1] - times[0] if times.size > 1 else 0.0))
+        return xa
 
 
 def _fill(rec, data: np.ndarray, out_end, target: np.ndarray, dt: float):  # type: ignore[no-untyped-def]

@@ -473,23 +473,29 @@ class Simulator:
         seed: int = 0,
         progress: Callable[[float], None] | None = None,
     ) -> SimulationResult:
-        """As :meth:`run` for the preset method and CLIK, with each control period
-        (controller and plant) one call into generated C (:mod:`casadi_am.sim.compiled_loop`):
-        the same seed gives the same run to rounding (the tests bound the difference), 10 to
-        20 times faster. The compiled loop of a controller configuration is built once per
-        simulator.
+        """As :meth:`run`, with the control periods in generated C
+        (:mod:`casadi_am.sim.compiled_loop`): for the preset method and CLIK each period (or
+        chunk of periods) is one call, about 17 times faster; for the MPC the period is
+        compiled around its QP solve, which stays in Python. The same seed gives the same run
+        to rounding (the tests bound the difference). The compiled loop of a controller
+        configuration is built once per simulator.
 
         Raises:
             ConfigurationError: another method, not the CasADi plant, or no compiler.
             UnreachableError, SimulationDivergedError: as :meth:`run`.
         """
         from ..controllers.allocated import AllocatedController
+        from ..controllers.mpc import MpcController
         from .compiled_loop import CompiledLoop, supports_compiled_loop
 
-        if not (supports_compiled_loop(controller) and isinstance(controller, AllocatedController)):
+        if not (
+            supports_compiled_loop(controller)
+            and isinstance(controller, AllocatedController | MpcController)
+        ):
             raise ConfigurationError(
-                f"the compiled loop runs the preset method and CLIK, not {controller.name!r} "
-                "(which runs in Python, on the compiled plant)"
+                f"the compiled loop runs the preset method and CLIK on DAQP, and the MPC; not "
+                f"{controller.name!r} with this backend (which runs in Python, on the "
+                "compiled plant)"
             )
         al = controller.allocator
         key = (
@@ -501,7 +507,7 @@ class Simulator:
             al.dt,
             controller.name,
             repr(getattr(controller, "gains", None)),
-            repr([getattr(controller, k, None) for k in ("Kp", "Kd", "rate_filter")]),
+            repr([getattr(controller, k, None) for k in ("Kp", "Kd", "rate_filter", "settings")]),
             self.settings.latency,
             self.settings.yaw,
         )
