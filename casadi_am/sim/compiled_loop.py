@@ -1,5 +1,5 @@
-r"""The closed loop of the allocated methods (preset, CLIK) as generated C: a whole control
-period in one Function.
+r"""The closed loop as generated C: for the preset method and CLIK a whole control period in
+one Function; for the MPC the period around its QP solve (:func:`mpc_functions`).
 
 ``<method>_period`` composes, symbolically, exactly the Functions the Python path evaluates
 one by one: ``plant_outputs`` (the true state), the measurement noise, the method's law
@@ -159,8 +159,8 @@ def _law(controller: AllocatedController | MpcController) -> _Law:
         # No law: the QP gives the command. Its parameters are the target's, as CLIK's.
         return _Law(0, _no_law, lambda: np.zeros(0), clik_like_params, lambda v: None)
     raise ConfigurationError(
-        f"the compiled loop runs the preset method and CLIK, not {controller.name!r} (which "
-        "runs in Python, on the compiled plant)"
+        f"the compiled loop runs the preset method, CLIK and the MPC, not {controller.name!r} "
+        "(which runs in Python, on the compiled plant)"
     )
 
 
