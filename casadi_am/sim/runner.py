@@ -43,9 +43,10 @@ def run_scenario(
         simulator: a simulator to reuse (building one costs about 0.1 s).
         settings: simulation settings when no simulator is given.
         plant: the plant to build when no simulator is given (:data:`~casadi_am.sim.plants.PLANTS`).
-        compiled: the generated-C path: the preset method's whole period in C
-            (:meth:`Simulator.run_compiled`), the other methods in Python on the compiled
-            plant; a simulator built here is built compiled.
+        compiled: the generated-C path (:meth:`Simulator.run_compiled`): the preset
+            method's and CLIK's whole period in C, the MPC's around its Python QP solve;
+            other methods in Python on the compiled plant. A simulator built here is built
+            compiled.
         progress: called with the simulated time as the run goes.
 
     Raises:
