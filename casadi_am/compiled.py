@@ -24,9 +24,11 @@ import casadi as ca
 
 from .exceptions import ConfigurationError
 
-FLAGS = ("-O1", "-fPIC", "-shared", "-std=c99")
-"""Flags of the compiled simulation Functions: ``-O1`` builds the 50 000-instruction plant
-step in about 4 s and runs it as fast as ``-O2`` (21 us per control period, measured)."""
+FLAGS = ("-fPIC", "-shared", "-std=c99")
+"""Flags of the compiled simulation Functions, with an optimisation level per library:
+``-O1`` builds the 50 000-instruction plant step in about 4 s and runs it as fast as ``-O2``
+(21 us per control period, measured); the MPC's QP data (14 400 straight-line Hessian
+entries) took over 2 minutes at ``-O1`` and 5 s at ``-O0``."""
 
 
 def cache_dir() -> Path:
@@ -41,7 +43,7 @@ def compiler_available() -> bool:
 
 
 def compile_functions(
-    name: str, functions: Sequence[ca.Function], link: Sequence[str] = ()
+    name: str, functions: Sequence[ca.Function], link: Sequence[str] = (), opt: str = "-O1"
 ) -> dict[str, ca.Function]:
     """``functions`` generated into one C file, compiled (or found in the cache) and loaded:
     the loaded Functions by name, with the same inputs and outputs as the originals.
@@ -49,6 +51,7 @@ def compile_functions(
     Args:
         link: static libraries of CasADi's wheel to link (``libdaqpstat.a`` for a DAQP
             ``conic`` inside the functions); CasADi's headers are on the include path.
+        opt: gcc's optimisation level (see :data:`FLAGS`).
 
     Raises:
         ConfigurationError: no C compiler, or the build failed (its message included).
@@ -65,7 +68,7 @@ def compile_functions(
         cg.generate(tmp + os.sep)
         source = Path(tmp, f"{name}.c").read_text(encoding="utf-8")
     key = hashlib.sha256(
-        "\0".join((ca.CasadiMeta.version(), " ".join(FLAGS), *link, source)).encode()
+        "\0".join((ca.CasadiMeta.version(), opt, " ".join(FLAGS), *link, source)).encode()
     ).hexdigest()[:16]
     root = Path(ca.__file__).parent
     folder = cache_dir() / f"{name}_{key}"
@@ -78,6 +81,7 @@ def compile_functions(
         proc = subprocess.run(
             [
                 "gcc",
+                opt,
                 *FLAGS,
                 f"-I{root / 'include'}",
                 "-o",

@@ -34,7 +34,6 @@ from ..allocation.allocator import ReferenceAllocator, fallback_command
 from ..backends.base import Backend, QPProblem, Solution
 from ..backends.registry import DEFAULT_BACKEND, make_backend
 from ..backends.settings import SolverSettings
-from ..compiled import compile_functions
 from ..exceptions import ConfigurationError
 from ..fastfn import FastFunction
 from ..model._trig import Expr
@@ -159,11 +158,10 @@ class MpcController(Controller):
         self.backend: Backend = make_backend(
             self.settings.backend, SolverSettings(tolerance=self.settings.tolerance)
         )
+        # Not compiled with a compiled allocator: the compiled MPC loop
+        # (casadi_am.sim.compiled_loop) builds these expressions into its own library.
         self.qp_function = mpc_qp_function(allocator, self.settings)
-        qp_fn = self.qp_function
-        if allocator.compiled:  # the allocator's Functions are generated C: so is the QP's
-            qp_fn = compile_functions("cam_mpc_qp", [qp_fn])[qp_fn.name()]
-        self._qp = FastFunction(qp_fn)
+        self._qp = FastFunction(self.qp_function)
         eye = np.eye(6)
         # Position rows, stage k: dt x_k + r dt sum_{j<k} x_j (r = 1: s_{k+1} - s_0).
         self._rate = position_rate(allocator)

@@ -389,8 +389,11 @@ class CompiledLoop:
         self.mpc = isinstance(controller, MpcController)
         if isinstance(controller, MpcController):
             pre, post = mpc_functions(sim, controller)
-            built = compile_functions("cam_mpc_loop", [pre, post])
-            self._pre, self._post = FastFunction(built["mpc_pre"]), FastFunction(built["mpc_post"])
+            # Two libraries: the QP data's 14 400 straight-line Hessian entries at -O0 (over
+            # two minutes at -O1, 5 s at -O0), the plant's step at -O1 (twice as fast).
+            pre_c = compile_functions("cam_mpc_pre", [pre], opt="-O0")["mpc_pre"]
+            post_c = compile_functions("cam_mpc_post", [post])["mpc_post"]
+            self._pre, self._post = FastFunction(pre_c), FastFunction(post_c)
             return
         period = period_function(sim, controller)
         name = controller.name
