@@ -105,8 +105,8 @@ def _compiled_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--compiled",
         action="store_true",
-        help="the generated-C path: the preset method's whole control period in C, the other "
-        "methods in Python on the plant in C (needs gcc; same numbers to rounding)",
+        help="the generated-C path: the whole control period in C for the preset method and "
+        "CLIK, around the QP solve for the MPC (needs gcc; the same numbers to rounding)",
     )
 
 
