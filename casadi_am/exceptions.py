@@ -8,7 +8,7 @@ calling code can inspect it.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -156,13 +156,17 @@ class BackendError(CasadiAmError):
     """Base class of errors about QP backends."""
 
 
-class UnknownBackendError(BackendError, KeyError):
-    """A backend name that is not in the registry.
+class _UnknownNameError(_Picklable, KeyError):
+    """A name that is not in a registry, and the names that are (shared by the registries'
+    errors; :attr:`what` and :attr:`plural` name the registry's things).
 
     Attributes:
         name: the unknown name.
-        available: the names that are registered and installed.
+        available: the names that are registered (and, for backends, installed).
     """
+
+    what: ClassVar[str] = "name"
+    plural: ClassVar[str] = "names"
 
     def __init__(self, name: str, available: Sequence[str]) -> None:
         self._init_args = (name, list(available))
@@ -171,7 +175,24 @@ class UnknownBackendError(BackendError, KeyError):
         super().__init__(name)
 
     def __str__(self) -> str:
-        return f"unknown QP backend {self.name!r}; available backends: {', '.join(self.available)}"
+        return (
+            f"unknown {self.what} {self.name!r}; available {self.plural}: "
+            f"{', '.join(self.available)}"
+        )
+
+
+def install_hint(package: str, extra: str) -> str:
+    """The command that installs ``package`` through casadi-am's ``extra`` ("" for a core
+    dependency)."""
+    if extra:
+        return f"pip install 'casadi-am[{extra}]' (or pip install {package})"
+    return f"pip install {package} (a core dependency of casadi-am)"
+
+
+class UnknownBackendError(BackendError, _UnknownNameError):
+    """A backend name that is not in the registry (see :class:`_UnknownNameError`)."""
+
+    what, plural = "QP backend", "backends"
 
 
 class BackendNotInstalledError(BackendError, ImportError):
@@ -188,36 +209,18 @@ class BackendNotInstalledError(BackendError, ImportError):
         self.name = name
         self.package = package
         self.extra = extra
-        if not hint:
-            hint = (
-                f"pip install 'casadi-am[{extra}]' (or pip install {package})"
-                if extra
-                else f"pip install {package} (a core dependency of casadi-am)"
-            )
-        self.hint = hint
-        self._init_args = (name, package, extra, hint)
+        self.hint = hint or install_hint(package, extra)
+        self._init_args = (name, package, extra, self.hint)
         super().__init__(
             f"QP backend {name!r} needs {package!r}, which is not installed; "
-            f"install it with: {hint}"
+            f"install it with: {self.hint}"
         )
 
 
-class UnknownPlantError(CasadiAmError, KeyError):
-    """A plant name that is not registered.
+class UnknownPlantError(CasadiAmError, _UnknownNameError):
+    """A plant name that is not registered (see :class:`_UnknownNameError`)."""
 
-    Attributes:
-        name: the unknown name.
-        available: the registered names.
-    """
-
-    def __init__(self, name: str, available: Sequence[str]) -> None:
-        self._init_args = (name, list(available))
-        self.name = name
-        self.available = list(available)
-        super().__init__(name)
-
-    def __str__(self) -> str:
-        return f"unknown plant {self.name!r}; available plants: {', '.join(self.available)}"
+    what, plural = "plant", "plants"
 
 
 class PlantNotInstalledError(CasadiAmError, ImportError):
@@ -234,7 +237,7 @@ class PlantNotInstalledError(CasadiAmError, ImportError):
         self.name, self.package, self.extra = name, package, extra
         super().__init__(
             f"plant {name!r} needs {package!r}, which is not installed; install it with: "
-            f"pip install 'casadi-am[{extra}]' (or pip install {package})"
+            f"{install_hint(package, extra)}"
         )
 
 

@@ -18,7 +18,6 @@ import ctypes
 import hashlib
 import os
 import re
-import shutil
 import subprocess
 from importlib import resources
 from pathlib import Path
@@ -28,6 +27,7 @@ import casadi as ca
 import numpy as np
 
 from ..compiled import cache_dir
+from ..compiled import compiler_available as gcc_available
 from ..exceptions import BackendError, BackendNotInstalledError
 from ..fastfn import FastFunction
 from .base import Backend, Capabilities, QPProblem, Solution
@@ -44,8 +44,9 @@ calls, so backend instances can share it."""
 
 
 def compiler_available(solver: str) -> bool:
-    """Whether a generated ``solver`` can be built here."""
-    if shutil.which("gcc") is None:
+    """Whether a generated ``solver`` can be built here (gcc, and the solver's library from
+    CasADi's wheel)."""
+    if not gcc_available():
         return False
     lib = QP_LIBRARIES.get(solver)
     return lib is None or (Path(ca.__file__).parent / lib).exists()

@@ -1,8 +1,9 @@
 """The project's plant behind :class:`~casadi_am.sim.plant_base.Plant`: the CasADi ODE of
 :mod:`casadi_am.sim.plant` (flight controller inside), integrated by fixed-step RK4.
 
-This is the only place that knows the plant's state and input layout (the ``X_*`` and
-``U_*`` slices).
+The state and input layout (the ``X_*`` and ``U_*`` slices) is :mod:`casadi_am.sim.plant`'s;
+the input vector is filled by :func:`~casadi_am.sim.plant.fill_input`, which the MuJoCo plant
+shares.
 """
 
 from __future__ import annotations
@@ -16,18 +17,9 @@ from ..model.platform import PlatformParameters
 from .flight_controller import FlightControllerGains
 from .plant import (
     NU,
-    U_AFF,
-    U_MP,
-    U_NP,
-    U_NV,
-    U_NW,
-    U_PD,
-    U_TH,
-    U_VFF,
-    U_WIND,
-    U_YAW,
     X_P,
     ServoParameters,
+    fill_input,
     hover_state,
     plant_outputs_function,
     plant_step_function,
@@ -79,12 +71,7 @@ class CasadiPlant(Plant):
         return hover_state(self.platform, p_B, theta, payload, self.gains)
 
     def step(self, x: np.ndarray, u: PlantInput) -> np.ndarray:
-        v = self._u
-        v[U_PD], v[U_VFF], v[U_AFF], v[U_YAW] = u.p_B_d, u.v_B_ff, u.a_B_ff, u.yaw
-        v[U_TH], v[U_WIND] = u.theta_cmd, u.wind
-        v[U_NP], v[U_NV], v[U_NW] = u.noise_position, u.noise_velocity, u.noise_gyro
-        v[U_MP] = u.payload
-        return self._step(x, v)[0]
+        return self._step(x, fill_input(self._u, u))[0]
 
     def outputs(self, x: np.ndarray) -> PlantOutputs:
         p_E, _, R_B, q, omega = self._outputs(x)

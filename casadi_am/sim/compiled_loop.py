@@ -32,7 +32,6 @@ unmodelled payload [kg].
 from __future__ import annotations
 
 import time
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -420,25 +419,16 @@ class CompiledLoop:
         """As :meth:`Simulator.run` (same seed, same draws), in chunks of compiled periods."""
         from .simulator import _Recorder
 
-        start = np.asarray(start, dtype=float)
-        target = np.asarray(task.target, dtype=float)
-        sim.check_reachable(start, "start")
-        sim.check_reachable(target, "target")
         s = sim.settings
-        rng = np.random.default_rng(seed)
-        n = round(duration / s.dt)
-        x0 = sim.initial_state(start)
-        draws = sim.draw_noise(rng, n)
+        target, rng, n, x0, draws = sim.prepare(task, start, duration, seed)
         gust = np.zeros(3)
         winds = np.empty((n, 3))
         for k in range(n):  # the Python path draws the gusts in this order, one per period
             gust = s.wind.step(gust, s.dt, rng)
             winds[k] = np.asarray(s.wind.mean) + gust
         t_wall = time.perf_counter()
-        out0 = sim.plant.outputs(x0)
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            controller.reset(task, sim.measure(0.0, out0, draws[0]))
+        m0 = sim.measure(0.0, sim.plant.outputs(x0), draws[0])
+        warnings_seen = sim.reset(controller, task, m0)
         if sim.settings.latency != self.latency:
             raise ConfigurationError(
                 f"this compiled loop was built for a latency of {self.latency} periods, the "
@@ -447,7 +437,6 @@ class CompiledLoop:
         law = _law(controller)
         al = controller.allocator
         par = np.concatenate([law.params(task), [s.payload]])
-        m0 = sim.measure(0.0, out0, draws[0])
         first = np.concatenate([m0.p_E, m0.p_B, m0.R_B.ravel(order="F"), m0.omega, m0.q])
         xa = np.concatenate([x0, law.state(), al.s_d, al.sdot_prev, np.tile(first, self.latency)])
         na = NX + law.n + 12
@@ -478,7 +467,7 @@ class CompiledLoop:
         rec_obj = _fill(_Recorder(n), rec_all, out_end, target, s.dt)
         law.store(xa[NX : NX + law.n])
         al.s_d, al.sdot_prev = xa[NX + law.n : na - 6], xa[na - 6 : na]
-        return sim._result(controller, task, rec_obj, seed, wall, [str(w.message) for w in caught])
+        return sim._result(controller, task, rec_obj, seed, wall, warnings_seen)
 
     def _run_mpc(
         self,
@@ -503,7 +492,7 @@ class CompiledLoop:
                     f"the plant state became non-finite at t = {times[k]:.3f} s"
                 )
             if progress is not None and k % 100 == 99:
-                progress((k + 1) * (times[1] - times[0] if times.size > 1 else 0.0))
+                progress(times[k])
         return xa
 
 

@@ -43,6 +43,7 @@ from .plant import (
     U_WIND,
     U_YAW,
     ServoParameters,
+    fill_input,
     hover_integrator,
     servo_acceleration,
 )
@@ -283,10 +284,7 @@ class MujocoPlant(Plant):
         mj, m, d = self._mj, self.model, self.data
         self._load(x)
         c = x[-_NC:].copy()
-        v = self._u
-        v[U_PD], v[U_VFF], v[U_AFF], v[U_YAW] = u.p_B_d, u.v_B_ff, u.a_B_ff, u.yaw
-        v[U_TH], v[U_WIND] = u.theta_cmd, u.wind
-        v[U_NP], v[U_NV], v[U_NW] = u.noise_position, u.noise_velocity, u.noise_gyro
+        v = fill_input(self._u, u)
         m.body_mass[self._effector] = self._effector_mass + u.payload
         sens, xfrc = self._sens, d.xfrc_applied[self._base]
         for _ in range(self.substeps):

@@ -44,6 +44,7 @@ from ..model.chain import AerialManipulator
 from ..model.platform import PlatformParameters
 from ..model.rotations import quat_to_rotation
 from .flight_controller import FlightControllerGains, flight_controller_expr, motor_geometry
+from .plant_base import PlantInput
 
 NX = 29
 NU = 26
@@ -210,6 +211,15 @@ def plant_step_function(
     return ca.Function("plant_step", [x0, uu], [xf], ["x0", "u"], ["xf"])
 
 
+def fill_input(v: np.ndarray, u: PlantInput) -> np.ndarray:
+    """Write ``u`` into the input vector ``v`` (``NU``,) in the layout above; returns ``v``."""
+    v[U_PD], v[U_VFF], v[U_AFF], v[U_YAW] = u.p_B_d, u.v_B_ff, u.a_B_ff, u.yaw
+    v[U_TH], v[U_WIND] = u.theta_cmd, u.wind
+    v[U_NP], v[U_NV], v[U_NW] = u.noise_position, u.noise_velocity, u.noise_gyro
+    v[U_MP] = u.payload
+    return v
+
+
 def hover_state(
     platform: PlatformParameters,
     p_B: np.ndarray,
@@ -264,6 +274,7 @@ __all__ = [
     "X_W",
     "ServoParameters",
     "arm_offset_expr",
+    "fill_input",
     "hover_integrator",
     "hover_state",
     "plant_ode",

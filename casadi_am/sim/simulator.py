@@ -399,6 +399,34 @@ class Simulator:
         )
 
     # ------------------------------------------------------------------ run
+    def prepare(
+        self, task: Task, start: np.ndarray, duration: float, seed: int
+    ) -> tuple[np.ndarray, np.random.Generator, int, np.ndarray, np.ndarray]:
+        """What a run starts from, checked: ``(target, rng, n, x0, noise)``, the noise of all
+        ``n`` periods drawn first from the seeded ``rng`` (the gusts come after, one per
+        period), so that every loop over the same seed sees the same draws.
+
+        Raises:
+            UnreachableError: the start or the target is outside the reachable volume.
+        """
+        start = np.asarray(start, dtype=float)
+        target = np.asarray(task.target, dtype=float)
+        self.check_reachable(start, "start")
+        self.check_reachable(target, "target")
+        rng = np.random.default_rng(seed)
+        n = round(duration / self.settings.dt)
+        x0 = self.initial_state(start)
+        return target, rng, n, x0, self.draw_noise(rng, n)
+
+    @staticmethod
+    def reset(controller: Controller, task: Task, meas: Measurement) -> list[str]:
+        """``controller.reset(task, meas)``, returning the warnings it gave (a run reports
+        them instead of printing them)."""
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            controller.reset(task, meas)
+        return [str(w.message) for w in caught]
+
     def run(
         self,
         controller: Controller,
@@ -420,15 +448,8 @@ class Simulator:
                 (before the run starts).
             SimulationDivergedError: the plant state became non-finite.
         """
-        start = np.asarray(start, dtype=float)
-        target = np.asarray(task.target, dtype=float)
-        self.check_reachable(start, "start")
-        self.check_reachable(target, "target")
         s = self.settings
-        rng = np.random.default_rng(seed)
-        n = round(duration / s.dt)
-        x = self.initial_state(start)
-        draws = self.draw_noise(rng, n)
+        target, rng, n, x, draws = self.prepare(task, start, duration, seed)
         rec = _Recorder(n)
         gust = np.zeros(3)
         warnings_seen: list[str] = []
@@ -446,10 +467,7 @@ class Simulator:
                     delayed.popleft()
                 meas = replace(delayed[0], t=t)
             if k == 0:
-                with warnings.catch_warnings(record=True) as caught:
-                    warnings.simplefilter("always")
-                    controller.reset(task, meas)
-                warnings_seen = [str(w.message) for w in caught]
+                warnings_seen = self.reset(controller, task, meas)
             cmd = controller.step(meas)
             if on_step is not None:
                 on_step(meas, cmd)

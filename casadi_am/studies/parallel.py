@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from ..exceptions import ConfigurationError
+from ..exceptions import ConfigurationError, install_hint
 from ..sim.plants import DEFAULT_PLANT
 from ..sim.scenario import Scenario
 from ..sim.simulator import Simulator
@@ -177,8 +177,8 @@ def _run_dask(
         from distributed import as_completed as dask_completed
     except ImportError as err:
         raise ConfigurationError(
-            "--dask needs Dask's distributed scheduler: pip install 'casadi-am[cluster]' "
-            "(or pip install dask distributed)"
+            "--dask needs Dask's distributed scheduler: "
+            + install_hint("dask distributed", "cluster")
         ) from err
     assert ex.dask is not None
     cluster = None
