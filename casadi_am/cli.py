@@ -908,6 +908,14 @@ def run_bench_qp(args: argparse.Namespace) -> int:
         if args.export:
             problem_sets.export(ps, args.export)
             console.print(f"exported {len(ps.problems)} problems to {args.export}")
+        if args.export_qpbenchmark:
+            from .bench.qpbenchmark_set import export_test_set
+
+            module = export_test_set(ps, args.export_qpbenchmark)
+            console.print(
+                f"exported {len(ps.problems)} problems as a qpbenchmark test set: run "
+                f"`qpbenchmark {module} run --solver daqp`"
+            )
         names = args.backends or None
         result = bench_qp(ps, names, args.preset, tick=lambda n: bar.update(task, description=n))
     key = "shifted_geomean_us" if args.metric == "project" else "qpbenchmark_geomean_s"
@@ -976,6 +984,12 @@ def _build_bench_qp(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", help="write the results as JSON to PATH, or -")
     p.add_argument("--out", help="folder for the Markdown report and the figure")
     p.add_argument("--export", help="write the problem set with references to PATH (.npz)")
+    p.add_argument(
+        "--export-qpbenchmark",
+        metavar="DIR",
+        help="write the problem set into DIR as a qpbenchmark test set (a module and its "
+        "data) for qpbenchmark's own harness (the bench extra installs qpbenchmark)",
+    )
     p.add_argument(
         "--metric",
         choices=["project", "qpbenchmark"],

@@ -66,8 +66,11 @@ int cam_qp_init(cam_qp *qp, int n, int m, double tolerance) {
   /* No polishing: OSQP 1.x's polish allocates on every call (60 allocations per step here)
      and prints "Polishing not needed" whatever the verbosity (osqp/osqp#785). */
   settings.polishing = 0;
+  /* The tolerance is absolute, as the acceptance check it is judged by: no relative part,
+     and OSQP 1.x's duality-gap criterion on. */
   settings.eps_abs = tolerance;
-  settings.eps_rel = tolerance;
+  settings.eps_rel = 0.0;
+  settings.check_dualgap = 1;
   settings.max_iter = CAM_QP_MAX_ITER;
   flag = osqp_setup(&qp->solver, &qp->P, q, &qp->A, l, u, rows, n, &settings);
   if (flag != 0) {

@@ -1,5 +1,6 @@
 import json
 
+import casadi as ca
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -7,7 +8,7 @@ from scipy.spatial.transform import Rotation
 from casadi_am.allocation import ReferenceAllocator
 from casadi_am.controllers import Measurement, Task
 from casadi_am.controllers.clik import ClikController
-from casadi_am.controllers.mpc import MpcController, MpcSettings
+from casadi_am.controllers.mpc import MpcController, MpcSettings, mpc_cost_function
 from casadi_am.controllers.registry import available_methods, make_controller
 from casadi_am.exceptions import ConfigurationError
 from casadi_am.sim import Simulator, load_scenario
@@ -49,7 +50,7 @@ def test_mpc_with_one_step_equals_allocator_with_clik():
         a_mpc, MpcSettings(horizon=1, tracking_weight=1 / dt**2, backend="quadprog")
     )
     mpc.reset(task, meas)
-    qp_mpc, _ = mpc.build_qp(meas)
+    qp_mpc, _, _ = mpc.build_qp(meas)
     a_clik = ReferenceAllocator(ROBOT, dt=dt, backend="quadprog", rotation_compensation=False)
     clik = ClikController(a_clik, Kp=1 / dt)
     clik.reset(task, meas)
@@ -60,6 +61,86 @@ def test_mpc_with_one_step_equals_allocator_with_clik():
     c_clik = clik.step(meas)
     np.testing.assert_allclose(a_mpc.sdot_prev, a_clik.sdot_prev, atol=1e-9)
     np.testing.assert_allclose(c_mpc.p_B_d, c_clik.p_B_d, atol=1e-11)
+
+
+def _summed_cost_qp(al, settings, R_B, e0, s0):
+    """The MPC's ``(H, g)`` by differentiating its cost summed stage by stage (the
+    definition of the module docstring), the oracle of the structured form."""
+    N, dt, w = settings.horizon, al.dt, al.weights
+    X = ca.SX.sym("X", 6 * N)
+    J = ca.DM(ROBOT.jacobian(R_B))
+    centre = 0.5 * (al.limits.arm_lower + al.limits.arm_upper)
+    cost, e, s = 0, ca.DM(e0), ca.DM(s0)
+    for k in range(N):
+        x = X[6 * k : 6 * k + 6]
+        cost += ca.sum1(ca.DM(w.W) * x**2)
+        cost += w.center * ca.sumsqr(x[3:] + w.center_gain * (s[3:] - centre))
+        e, s = e + dt * J @ x, s + dt * x
+        cost += settings.tracking_weight * ca.sumsqr(e)
+    H, g = ca.hessian(0.5 * cost, X)
+    g = ca.substitute(g, X, ca.DM.zeros(6 * N))
+    return np.array(ca.evalf(H)), np.array(ca.evalf(g)).ravel()
+
+
+@pytest.mark.parametrize("horizon", [1, 3, 10])
+def test_structured_mpc_cost_equals_the_summed_cost(horizon):
+    al = ReferenceAllocator(ROBOT, dt=0.01, backend="daqp")
+    settings = MpcSettings(horizon=horizon, tracking_weight=0.7)
+    fn = mpc_cost_function(al, settings)
+    rng = np.random.default_rng(horizon)
+    for _ in range(3):
+        R_B = Rotation.from_rotvec(rng.normal(0, 0.4, 3)).as_matrix()
+        e0, s0 = rng.normal(0, 0.1, 3), rng.normal(0, 0.1, 6)
+        H, g, free = (np.array(v) for v in fn(R_B, e0, s0))
+        H_ref, g_ref = _summed_cost_qp(al, settings, R_B, e0, s0)
+        np.testing.assert_allclose(H, H_ref, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(g.ravel(), g_ref, rtol=0, atol=1e-14)
+        # The closed-form unconstrained minimiser (equal weights within base and arm).
+        np.testing.assert_allclose(free.ravel(), np.linalg.solve(H_ref, -g_ref), rtol=1e-10)
+
+
+def test_unconstrained_minimiser_is_nan_with_unequal_weights():
+    from casadi_am.allocation.weights import AllocationWeights
+
+    weights = AllocationWeights(base=[2e-3, 3e-3, 2e-3])
+    al = ReferenceAllocator(ROBOT, dt=0.01, backend="daqp", weights=weights)
+    _, _, free = mpc_cost_function(al, MpcSettings(horizon=3))(np.eye(3), np.ones(3), np.zeros(6))
+    assert np.all(np.isnan(np.array(free)))
+
+
+def test_unconstrained_check_gives_the_backends_solution():
+    """Along a closed loop with large targets (saturating periods and free ones), where the
+    MPC takes the unconstrained minimiser the backend, asked for 1e-10, returns the same
+    point; where it does not, the minimiser breaks a bound or row."""
+    from casadi_am.backends.base import primal_violation
+
+    R, p_B, q, p_E = _state()
+    al = ReferenceAllocator(ROBOT, dt=0.01, rotation_compensation=False)
+    mpc = MpcController(al, MpcSettings(horizon=10, tracking_weight=0.3, tolerance=1e-10))
+    task = Task(p_E + np.array([1.0, -0.5, 0.4]), 5.0, np.full(3, 4.0), np.full(3, 0.02))
+    mpc.reset(task, Measurement(0.0, p_E, p_B, R, np.zeros(3), q))
+    taken = checked = 0
+    for k in range(300):
+        q_k = ROBOT.arm.ik(np.clip(al.s_d[3:], al.limits.arm_lower, al.limits.arm_upper))
+        p_E = ROBOT.end_effector(al.s_d[:3], R, q_k)
+        meas = Measurement(k * 0.01, p_E, al.s_d[:3], R, np.zeros(3), q_k)
+        qp, _, free = mpc.build_qp(meas)
+        sol = mpc.backend.solve(qp)
+        assert sol.found
+        if free is not None:
+            taken += 1
+            np.testing.assert_allclose(free, sol.x, rtol=0, atol=1e-7)
+        else:
+            H, g, _ = (
+                np.array(v)
+                for v in mpc_cost_function(al, mpc.settings)(
+                    meas.R_B, meas.p_E - task.target, al.s_d
+                )
+            )
+            checked += primal_violation(qp, np.linalg.solve(H, -g.ravel())) > 0
+        cmd = mpc.step(meas)
+        assert not cmd.fallback
+    assert taken > 30 and checked > 30, (taken, checked)
 
 
 def test_mpc_respects_every_hard_limit_at_every_step():
@@ -77,7 +158,7 @@ def test_mpc_respects_every_hard_limit_at_every_step():
             al.s_d[:3], R, ROBOT.arm.ik(np.clip(al.s_d[3:], lim.arm_lower, lim.arm_upper))
         )
         meas = Measurement(k * 0.01, p_E, al.s_d[:3], R, np.zeros(3), ROBOT.arm.ik(al.s_d[3:]))
-        _, relaxed = mpc.build_qp(meas)
+        _, relaxed, _ = mpc.build_qp(meas)
         cmd = mpc.step(meas)
         sdot = al.sdot_prev
         assert lim.contains(al.s_d, tol=1e-9) or np.any(relaxed)

@@ -118,3 +118,81 @@ def test_both_shifted_geometric_means_and_what_they_charge():
     # qpbenchmark keeps an inaccurate answer's own (microsecond) time: about 0 on a 10 s shift
     assert 0.0 <= r["qpbenchmark_geomean_s"] < 1e-3
     assert QPBENCHMARK_SHIFT_S == 10.0
+
+
+def _rows_set():
+    """QPs with rows of every kind qpsolvers' form separates: an equality, two-sided rows,
+    one-sided rows with an infinite lower or upper side."""
+    rng = np.random.default_rng(4)
+    qps = []
+    for _ in range(4):
+        M = rng.normal(size=(5, 5))
+        A = rng.normal(size=(4, 5))
+        x = rng.normal(size=5)
+        lo = A @ x - np.array([0.0, 0.3, np.inf, 0.2])
+        up = A @ x + np.array([0.0, 0.4, 0.1, np.inf])
+        qps.append(
+            QPProblem(
+                M @ M.T + np.eye(5), rng.normal(size=5), -np.ones(5) * 2, np.ones(5) * 2, A, lo, up
+            )
+        )
+    return ProblemSet("rows", qps, np.zeros(4, int), np.array([reference(p) for p in qps]))
+
+
+def test_qpbenchmark_test_set_holds_the_same_problems(tmp_path):
+    """The exported module, loaded by qpbenchmark's own loader, yields problems whose
+    solutions (qpsolvers' DAQP on qpbenchmark's Problem) are the references."""
+    import qpsolvers
+    from qpbenchmark.benchmark import load_test_set
+
+    from casadi_am.bench.qpbenchmark_set import export_test_set
+
+    ps = _rows_set()
+    module = export_test_set(ps, tmp_path / "set")
+    assert module.name == "casadi_am_rows.py" and module.with_suffix(".npz").exists()
+    test_set = load_test_set(str(module))
+    problems = list(test_set)
+    assert [p.name for p in problems] == [f"rows_{i:05d}" for i in range(4)]
+    for p, ref in zip(problems, ps.x_ref, strict=True):
+        assert p.A.shape == (1, 5) and p.G.shape == (4, 5)  # 1 equality; 2 + 1 + 1 sides
+        x = qpsolvers.solve_problem(p, solver="daqp").x
+        np.testing.assert_allclose(x, ref, atol=1e-8)
+
+
+@pytest.mark.slow
+def test_qpbenchmark_cli_runs_on_the_export(tmp_path):
+    """``bench-qp --export-qpbenchmark`` writes a set that qpbenchmark's command line runs."""
+    import subprocess
+    import sys
+
+    from casadi_am.bench.qpbenchmark_set import export_test_set
+
+    module = export_test_set(_small_set(6), tmp_path)
+    results = tmp_path / "results.csv"
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "from qpbenchmark.benchmark import main; main()",
+            str(module),
+            "--results-path",
+            str(results),
+            "run",
+            "--solver",
+            "daqp",
+            "--author",
+            "ci",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    lines = results.read_text().splitlines()
+    # Each problem under each of qpbenchmark's settings groups, all found by DAQP.
+    groups = ("default", "low_accuracy", "mid_accuracy", "high_accuracy")
+    assert len(lines) == 1 + 6 * len(groups), lines[:3]
+    for group in groups:
+        rows = [line for line in lines[1:] if f",daqp,{group}," in line]
+        assert len(rows) == 6 and all(",True," in line for line in rows), (group, rows[:1])

@@ -55,12 +55,20 @@ class MpcSettings:
         tolerance: solver tolerance. 1e-6 (qpbenchmark's "mid"): OSQP's ADMM needs thousands
             of iterations to reach the allocator's 1e-10 on this larger, ill-conditioned QP,
             and polishing recovers the exact active set anyway.
+        unconstrained_check: before calling the backend, test the QP's unconstrained
+            minimiser (closed form, see :func:`mpc_cost_function`): where it meets every
+            bound and row it is the QP's solution (zero multipliers satisfy the KKT
+            conditions), and the backend is not called (``Solution.status`` says so). In
+            closed loop most periods are of this kind (74 % on static-point), and DAQP's
+            set-up of the dense ``6N``-variable QP is most of the MPC's time. ``False``
+            hands every QP to the backend (to compare backends on the MPC).
     """
 
     horizon: int = 10
     tracking_weight: float = 0.03
     backend: str = DEFAULT_BACKEND
     tolerance: float = 1e-6
+    unconstrained_check: bool = True
 
     def __post_init__(self) -> None:
         if self.horizon < 1 or self.tracking_weight <= 0:
@@ -70,32 +78,102 @@ class MpcSettings:
             )
 
 
+FREE_ORTHONORMALITY = 1e-9
+"""Largest ``|R'R - I|`` entry of the measured attitude's Delta-frame rotation at which the
+closed-form unconstrained minimiser is used (it assumes an orthonormal ``R``)."""
+
+
 def mpc_cost_function(allocator: ReferenceAllocator, settings: MpcSettings) -> ca.Function:
-    """``mpc_qp(R_B[3x3], e0[3] m, s0[6] m) -> (H[6N x 6N], g[6N])``, the MPC's cost."""
+    r"""``mpc_cost(R_B[3x3], e0[3] m, s0[6] m) -> (H[6N x 6N], g[6N], free[6N])``, the MPC's
+    cost and its unconstrained minimiser ``free = -H^{-1} g`` (an MX Function).
+
+    Built in its structured form rather than by differentiating the summed cost: with the
+    error after stage ``k`` equal to ``e0 + dt J sum_{j<=k} sdot_j``, the tracking part's
+    Hessian block ``(i, j)`` is ``q dt^2 (N - max(i, j)) J'J`` and its gradient block ``j``
+    at ``X = 0`` is ``q dt (N - j) J' e0`` (stages counted from 0); the effort and centring
+    parts are constant in ``H`` and affine in ``s0`` in ``g``, computed once. The
+    straight-line expansion of the same Hessian is 14 400 entries at ``N = 20`` and slow to
+    compile and to evaluate; this form is a Kronecker product of a constant matrix and the
+    6x6 ``J'J`` (equal to the expansion to rounding: tested).
+
+    The minimiser needs no factorisation per period: ``J = [I, R] = [I, I] U`` with ``U =
+    blkdiag(I, R)`` orthogonal (``R = R_B R_D^B``), so ``J'J = U' [[I, I], [I, I]] U``; when
+    the effort weights are equal within the base and within the arm (the default), the
+    effort and centring parts commute with ``I_N (x) U`` too, hence ``H = (I_N (x) U)' H_0 (I_N
+    (x) U)`` with ``H_0`` constant and ``free = -(I_N (x) U)' H_0^{-1} (I_N (x) U) g``, a
+    constant matrix times a rotated vector. With unequal weights, or an attitude whose
+    ``R'R`` is more than ``FREE_ORTHONORMALITY`` from ``I``, ``free`` is NaN (and the MPC
+    calls its backend).
+    """
     robot, dt, N = allocator.robot, allocator.dt, settings.horizon
     w = allocator.weights
     R_B = ca.SX.sym("R_B", 3, 3)
     e0, s0 = ca.SX.sym("e0", 3), ca.SX.sym("s0", 6)
     X = ca.SX.sym("X", 6 * N)
-    J = robot.jacobian_function(R_B)
     W = ca.DM(w.W)
     centre = ca.DM(0.5 * (allocator.limits.arm_lower + allocator.limits.arm_upper))
+    # The constant parts: effort and centring (no J, so small and evaluated numerically).
     cost: Expr = 0
-    e, s = e0, s0
+    s = s0
     for k in range(N):
         x = X[6 * k : 6 * k + 6]
         cost += ca.sum1(W * x**2)
         if w.center > 0:
             cost += w.center * ca.sumsqr(x[3:] + w.center_gain * (s[3:] - centre))
-        e = e + dt * ca.mtimes(J, x)
         s = s + dt * x
-        cost += settings.tracking_weight * ca.sumsqr(e)
-    cost = 0.5 * cost
-    H, g = ca.hessian(cost, X)
-    g0 = ca.substitute(g, X, ca.DM.zeros(6 * N))
-    return ca.Function(
-        "mpc_qp", [R_B, e0, s0], [ca.densify(H), ca.densify(g0)], ["R_B", "e0", "s0"], ["H", "g"]
+    H_c, g_c = ca.hessian(0.5 * cost, X)
+    g_c = ca.substitute(g_c, X, ca.DM.zeros(6 * N))
+    G_s = ca.evalf(ca.jacobian(g_c, s0))
+    g_0 = ca.evalf(ca.substitute(g_c, s0, ca.DM.zeros(6)))
+    # The tracking part, q sum_k ||e_{k+1}||^2 / 2: J'J and J'e0 in SX, the Kronecker
+    # products in MX (CasADi generates those as a loop, not as 14 400 statements).
+    J = robot.jacobian_function(R_B)
+    products = ca.Function(
+        "mpc_jacobian_products",
+        [R_B, e0],
+        [ca.mtimes(J.T, J), ca.mtimes(J.T, e0), J[:, 3:]],
     )
+    R_m, e0_m, s0_m = ca.MX.sym("R_B", 3, 3), ca.MX.sym("e0", 3), ca.MX.sym("s0", 6)
+    JtJ, Jte0, R = products(R_m, e0_m)
+    stage = np.arange(N)
+    later = N - np.maximum.outer(stage, stage)  # stages k >= max(i, j)
+    q = settings.tracking_weight
+    H_const = np.array(ca.evalf(H_c))
+    H = ca.DM(H_const) + ca.kron(ca.DM(q * dt**2 * later), JtJ)
+    g = ca.mtimes(G_s, s0_m) + g_0 + ca.kron(ca.DM(q * dt * (N - stage)), Jte0)
+    H_0 = H_const + np.kron(q * dt**2 * later, np.kron(np.ones((2, 2)), np.eye(3)))
+    # With equal weights per part, H_0 is kron(M, I_3) (axes x, y, z alike) for the 2N x 2N
+    # M of the x axis, so H_0^{-1} v is a 3 x 2N by 2N x 2N product.
+    M = H_0[0::3, 0::3]
+    if np.ptp(w.base) == 0 and np.ptp(w.arm) == 0 and np.allclose(H_0, np.kron(M, np.eye(3))):
+        G = ca.reshape(g, 6, N)
+        Gy = ca.reshape(ca.vertcat(G[:3, :], ca.mtimes(R, G[3:, :])), 3, 2 * N)
+        V = ca.reshape(ca.mtimes(Gy, ca.DM(np.linalg.inv(M))), 6, N)
+        free = -ca.vec(ca.vertcat(V[:3, :], ca.mtimes(R.T, V[3:, :])))
+        # The closed form holds for an orthonormal R only.
+        orthonormal = ca.mmax(ca.fabs(ca.mtimes(R.T, R) - ca.DM.eye(3))) <= FREE_ORTHONORMALITY
+        free = ca.if_else(orthonormal, free, ca.DM.nan(6 * N))
+    else:
+        free = ca.MX(ca.DM.nan(6 * N))
+    return ca.Function(
+        "mpc_cost",
+        [R_m, e0_m, s0_m],
+        [ca.densify(H), ca.densify(g), free],
+        ["R_B", "e0", "s0"],
+        ["H", "g", "free"],
+    )
+
+
+def mpc_rows(allocator: ReferenceAllocator, settings: MpcSettings) -> np.ndarray:
+    """(12N - 6, 6N) the MPC's constant row matrix ``A``: the position rows of each stage,
+    ``dt x_k + r dt sum_{j<k} x_j`` (``r = 1``: ``s_{k+1} - s_0``), then the acceleration rows
+    ``x_k - x_{k-1}``, ``k = 1..N-1``."""
+    N, dt, eye = settings.horizon, allocator.dt, np.eye(6)
+    pos = np.kron(np.eye(N), eye * dt) + np.kron(
+        np.tril(np.ones((N, N)), -1), np.diag(position_rate(allocator)) * dt
+    )
+    acc = np.kron(np.eye(N - 1, N) * -1 + np.eye(N - 1, N, 1), eye) if N > 1 else np.zeros((0, 6))
+    return np.vstack([pos, acc])
 
 
 def position_rate(allocator: ReferenceAllocator) -> np.ndarray:
@@ -105,15 +183,15 @@ def position_rate(allocator: ReferenceAllocator) -> np.ndarray:
 
 
 def mpc_qp_function(allocator: ReferenceAllocator, settings: MpcSettings) -> ca.Function:
-    """``mpc_qp(R_B[3x3], e0[3] m, s0[6] m, prev[6] m/s) -> (H, g, lb, ub, l, u, relaxed)``:
-    the MPC's whole QP for a period but its constant row matrix ``A``: the cost
-    (:func:`mpc_cost_function`), the velocity and first-move acceleration bounds, and the
-    position and acceleration rows, the position bounds of each stage widened to contain the
-    maximum-braking plan (module docstring); ``relaxed`` (6) flags the axes widened."""
+    """``mpc_qp(R_B[3x3], e0[3] m, s0[6] m, prev[6] m/s) -> (H, g, lb, ub, l, u, relaxed,
+    free, free_ok)``: the MPC's whole QP for a period but its constant row matrix ``A``
+    (:func:`mpc_rows`): the cost (:func:`mpc_cost_function`), the velocity and first-move
+    acceleration bounds, and the position and acceleration rows, the position bounds of each
+    stage widened to contain the maximum-braking plan (module docstring); ``relaxed`` (6)
+    flags the axes widened; ``free`` is the unconstrained minimiser and ``free_ok`` 1 where
+    it meets every bound and row exactly (then it is the QP's solution)."""
     N, dt, lim = settings.horizon, allocator.dt, allocator.limits
-    R_B, e0 = ca.SX.sym("R_B", 3, 3), ca.SX.sym("e0", 3)
     s0, prev = ca.SX.sym("s0", 6), ca.SX.sym("prev", 6)
-    H, g = mpc_cost_function(allocator, settings)(R_B, e0, s0)
     v, a = ca.DM(lim.v_max), ca.DM(lim.a_max * dt)
     rate, s_min, s_max = ca.DM(position_rate(allocator)), ca.DM(lim.s_min), ca.DM(lim.s_max)
     lb = ca.vertcat(ca.fmax(-v, prev - a), *([-v] * (N - 1)))
@@ -132,12 +210,29 @@ def mpc_qp_function(allocator: ReferenceAllocator, settings: MpcSettings) -> ca.
         pos = pos + dt * vel
     l_rows = ca.vertcat(*lo, *([-a] * (N - 1)))
     u_rows = ca.vertcat(*hi, *([a] * (N - 1)))
+    bounds = ca.Function(
+        "mpc_bounds",
+        [s0, prev],
+        [lb, ub, l_rows, u_rows, relaxed],
+        ["s0", "prev"],
+        ["lb", "ub", "l", "u", "relaxed"],
+    )
+    R_B, e0 = ca.MX.sym("R_B", 3, 3), ca.MX.sym("e0", 3)
+    s0_m, prev_m = ca.MX.sym("s0", 6), ca.MX.sym("prev", 6)
+    H, g, free = mpc_cost_function(allocator, settings)(R_B, e0, s0_m)
+    lb_m, ub_m, l_m, u_m, relaxed_m = bounds(s0_m, prev_m)
+    rows = ca.mtimes(ca.sparsify(ca.DM(mpc_rows(allocator, settings))), free)
+    # NaN (unequal weights, a non-orthonormal attitude) fails every comparison.
+    free_ok = ca.logic_and(
+        ca.logic_and(ca.mmin(free - lb_m) >= 0, ca.mmin(ub_m - free) >= 0),
+        ca.logic_and(ca.mmin(rows - l_m) >= 0, ca.mmin(u_m - rows) >= 0),
+    )
     return ca.Function(
         "mpc_qp",
-        [R_B, e0, s0, prev],
-        [H, g, lb, ub, l_rows, u_rows, relaxed],
+        [R_B, e0, s0_m, prev_m],
+        [H, g, lb_m, ub_m, l_m, u_m, relaxed_m, free, free_ok],
         ["R_B", "e0", "s0", "prev"],
-        ["H", "g", "lb", "ub", "l", "u", "relaxed"],
+        ["H", "g", "lb", "ub", "l", "u", "relaxed", "free", "free_ok"],
     )
 
 
@@ -154,7 +249,6 @@ class MpcController(Controller):
     def __init__(self, allocator: ReferenceAllocator, settings: MpcSettings | None = None) -> None:
         self.allocator = allocator
         self.settings = settings or MpcSettings()
-        N, dt = self.settings.horizon, allocator.dt
         self.backend: Backend = make_backend(
             self.settings.backend, SolverSettings(tolerance=self.settings.tolerance)
         )
@@ -162,16 +256,7 @@ class MpcController(Controller):
         # (casadi_am.sim.compiled_loop) builds these expressions into its own library.
         self.qp_function = mpc_qp_function(allocator, self.settings)
         self._qp = FastFunction(self.qp_function)
-        eye = np.eye(6)
-        # Position rows, stage k: dt x_k + r dt sum_{j<k} x_j (r = 1: s_{k+1} - s_0).
-        self._rate = position_rate(allocator)
-        pos = np.kron(np.eye(N), eye * dt) + np.kron(
-            np.tril(np.ones((N, N)), -1), np.diag(self._rate) * dt
-        )
-        acc = (
-            np.kron(np.eye(N - 1, N) * -1 + np.eye(N - 1, N, 1), eye) if N > 1 else np.zeros((0, 6))
-        )
-        self.A = np.vstack([pos, acc])
+        self.A = mpc_rows(allocator, self.settings)
         self.task: Task | None = None
         self.last_qp: QPProblem | None = None
         """The QP of the latest :meth:`build_qp` (what the solver was handed)."""
@@ -184,24 +269,33 @@ class MpcController(Controller):
         self._X = None
         self.backend.reset()
 
-    def build_qp(self, meas: Measurement) -> tuple[QPProblem, np.ndarray]:
-        """The MPC's QP for the current state, and the per-axis flags of relaxed position
-        bounds (see the module docstring)."""
+    def build_qp(self, meas: Measurement) -> tuple[QPProblem, np.ndarray, np.ndarray | None]:
+        """The MPC's QP for the current state, the per-axis flags of relaxed position bounds
+        (see the module docstring), and the QP's solution when its unconstrained minimiser
+        is feasible (else ``None``; see ``MpcSettings.unconstrained_check``)."""
         task = self._require_task()
         al = self.allocator
-        H, g, lb, ub, l_rows, u_rows, relaxed = self._qp(
+        H, g, lb, ub, l_rows, u_rows, relaxed, free, free_ok = self._qp(
             meas.R_B, meas.p_E - task.target, al.s_d, al.sdot_prev
         )
         self.last_qp = QPProblem(H, g, lb, ub, self.A, l_rows, u_rows)
-        return self.last_qp, relaxed > 0.5
+        return self.last_qp, relaxed > 0.5, free if free_ok > 0.5 else None
 
-    def solve(self, qp: QPProblem) -> tuple[np.ndarray, Solution, bool]:
-        """The first move of ``qp``'s solution, warm started from the previous one shifted by
-        a stage, or the fallback: ``(sdot, solution, fallback)``."""
+    def solve(
+        self, qp: QPProblem, free: np.ndarray | None = None
+    ) -> tuple[np.ndarray, Solution, bool]:
+        """The first move of ``qp``'s solution: ``free`` (its unconstrained minimiser, known
+        to be feasible) when given and ``MpcSettings.unconstrained_check`` is on, else the
+        backend's, warm started from the previous solution shifted by a stage, or the
+        fallback: ``(sdot, solution, fallback)``."""
+        if free is not None and self.settings.unconstrained_check:
+            self._X = free
+            sol = Solution(free, True, "unconstrained minimum (backend not called)", 0)
+            return free[:6].copy(), sol, False
         x0 = None
         if self._X is not None:
             x0 = np.concatenate([self._X[6:], self._X[-6:]])
-        sol: Solution = self.backend.solve(qp, x0=x0)
+        sol = self.backend.solve(qp, x0=x0)
         if sol.found:
             self._X = sol.x
             return np.clip(sol.x[:6], qp.lb[:6], qp.ub[:6]), sol, False
@@ -210,8 +304,8 @@ class MpcController(Controller):
 
     def step(self, meas: Measurement) -> ControlCommand:
         meas = meas.validated()
-        qp, relaxed = self.build_qp(meas)
-        sdot, sol, fallback = self.solve(qp)
+        qp, relaxed, free = self.build_qp(meas)
+        sdot, sol, fallback = self.solve(qp, free)
         prev = self.allocator.sdot_prev[:3].copy()
         st = self.allocator.apply(
             sdot, sol, fallback, relaxed.astype(int), meas.R_B, meas.omega, meas.p_B
@@ -220,4 +314,12 @@ class MpcController(Controller):
         return command_from_step(st, prev, self.allocator.dt, J @ sdot, {})
 
 
-__all__ = ["MpcController", "MpcSettings", "mpc_cost_function", "mpc_qp_function", "position_rate"]
+__all__ = [
+    "FREE_ORTHONORMALITY",
+    "MpcController",
+    "MpcSettings",
+    "mpc_cost_function",
+    "mpc_qp_function",
+    "mpc_rows",
+    "position_rate",
+]

@@ -342,8 +342,8 @@ def mpc_functions(sim: Simulator, mpc: MpcController) -> tuple[ca.Function, ca.F
     """The MPC's period in two Functions around its QP solve, which stays the Python
     path's (the DAQP package, warm started by :meth:`MpcController.solve`):
 
-    - ``mpc_pre(xa, t, noise, task) -> (H, g, lb, ub, l, u, relaxed)``: the measurement and
-      :func:`~casadi_am.controllers.mpc.mpc_qp_function`;
+    - ``mpc_pre(xa, t, noise, task) -> (H, g, lb, ub, l, u, relaxed, free, free_ok)``: the
+      measurement and :func:`~casadi_am.controllers.mpc.mpc_qp_function`;
     - ``mpc_post(xa, t, noise, wind, task, sdot, fallback, relaxed) -> (xa_next, rec)``: the
       command's reference update, servo map and plant step.
     """
@@ -356,7 +356,7 @@ def mpc_functions(sim: Simulator, mpc: MpcController) -> tuple[ca.Function, ca.F
         [v.xa, v.t, v.noise, v.par],
         list(qp),
         ["xa", "t", "noise", "task"],
-        ["H", "g", "lb", "ub", "l", "u", "relaxed"],
+        ["H", "g", "lb", "ub", "l", "u", "relaxed", "free", "free_ok"],
     )
     sdot, fallback, relaxed = ca.MX.sym("sdot", 6), ca.MX.sym("fallback"), ca.MX.sym("relaxed", 6)
     pdot_Ed = ca.mtimes(sim.robot.jacobian_function(R), sdot)
@@ -387,12 +387,8 @@ class CompiledLoop:
         self.latency = sim.settings.latency
         self.mpc = isinstance(controller, MpcController)
         if isinstance(controller, MpcController):
-            pre, post = mpc_functions(sim, controller)
-            # Two libraries: the QP data's 14 400 straight-line Hessian entries at -O0 (over
-            # two minutes at -O1, 5 s at -O0), the plant's step at -O1 (twice as fast).
-            pre_c = compile_functions("cam_mpc_pre", [pre], opt="-O0")["mpc_pre"]
-            post_c = compile_functions("cam_mpc_post", [post])["mpc_post"]
-            self._pre, self._post = FastFunction(pre_c), FastFunction(post_c)
+            built = compile_functions("cam_mpc_loop", list(mpc_functions(sim, controller)))
+            self._pre, self._post = FastFunction(built["mpc_pre"]), FastFunction(built["mpc_post"])
             return
         period = period_function(sim, controller)
         name = controller.name
@@ -482,8 +478,11 @@ class CompiledLoop:
     ) -> np.ndarray:
         """The MPC's periods: the compiled data, the Python solve, the compiled rest."""
         for k in range(times.size):
-            H, g, lb, ub, l_rows, u_rows, relaxed = self._pre(xa, times[k], noise[:, k], par)
-            sdot, _, fallback = mpc.solve(QPProblem(H, g, lb, ub, mpc.A, l_rows, u_rows))
+            H, g, lb, ub, l_rows, u_rows, relaxed, free, ok = self._pre(
+                xa, times[k], noise[:, k], par
+            )
+            qp = QPProblem(H, g, lb, ub, mpc.A, l_rows, u_rows)
+            sdot, _, fallback = mpc.solve(qp, free if ok > 0.5 else None)
             xa, rec_all[:, k] = self._post(
                 xa, times[k], noise[:, k], winds[k], par, sdot, float(fallback), relaxed
             )
