@@ -11,6 +11,7 @@ import sys
 import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from rich.console import Console
@@ -20,6 +21,7 @@ from rich.table import Table
 from . import __version__
 from .backends.registry import DEFAULT_BACKEND
 from .backends.settings import PRESETS
+from .bench.qp import BUDGET_S
 from .codegen.steps import SOLVERS
 from .controllers.registry import available_methods
 from .exceptions import CasadiAmError, ConfigurationError, LemmaWarning
@@ -893,34 +895,68 @@ def run_bench_qp(args: argparse.Namespace) -> int:
     from rich.progress import Progress
 
     from .bench import problems as problem_sets
-    from .bench.qp import bench_qp, markdown, plot
+    from .bench.qp import backend_table, bench_qp, markdown, plot
     from .io import write_json, write_text
 
+    sets, presets = list(dict.fromkeys(args.problems)), list(dict.fromkeys(args.preset))
+    if args.budget <= 0:
+        raise ConfigurationError(f"--budget {args.budget}: expected a positive time [s]")
+    if len(sets) > 1 and (args.export or args.export_qpbenchmark):
+        raise ConfigurationError("--export and --export-qpbenchmark take one --problems set")
+    results = []
     with Progress(console=console, transient=True) as bar:
         task = bar.add_task("problem set", total=None)
         step = lambda msg: bar.update(task, description=msg)  # noqa: E731
-        if args.problems == "allocation":
-            ps = problem_sets.allocation_problems(progress=step)
-        else:
-            ps = problem_sets.mpc_problems(progress=step)
-        if args.sample is not None:
-            ps = ps.sample(args.sample)
-        if args.export:
-            problem_sets.export(ps, args.export)
-            console.print(f"exported {len(ps.problems)} problems to {args.export}")
-        if args.export_qpbenchmark:
-            from .bench.qpbenchmark_set import export_test_set
+        for name in sets:
+            if name == "allocation":
+                ps = problem_sets.allocation_problems(progress=step)
+            else:
+                ps = problem_sets.mpc_problems(progress=step)
+            if args.sample is not None:
+                ps = ps.sample(args.sample)
+            if args.export:
+                problem_sets.export(ps, args.export)
+                console.print(f"exported {len(ps.problems)} problems to {args.export}")
+            if args.export_qpbenchmark:
+                from .bench.qpbenchmark_set import export_test_set
 
-            module = export_test_set(ps, args.export_qpbenchmark)
-            console.print(
-                f"exported {len(ps.problems)} problems as a qpbenchmark test set: run "
-                f"`qpbenchmark {module} run --solver daqp`"
-            )
-        names = args.backends or None
-        result = bench_qp(ps, names, args.preset, tick=lambda n: bar.update(task, description=n))
+                module = export_test_set(ps, args.export_qpbenchmark)
+                console.print(
+                    f"exported {len(ps.problems)} problems as a qpbenchmark test set: run "
+                    f"`qpbenchmark {module} run --solver daqp`"
+                )
+            names = args.backends or None
+            for preset in presets:
+                results.append(
+                    bench_qp(
+                        ps,
+                        names,
+                        preset,
+                        tick=lambda n, p=preset: bar.update(task, description=f"{n} ({p})"),
+                        budget_s=args.budget,
+                    )
+                )
+    for result in results:
+        _print_bench_qp(args, result)
+    if len(results) > 1:
+        console.print(backend_table(results))
+    if args.out:
+        out_dir = Path(args.out)
+        for result in results:
+            stem = f"bench_qp_{result['problems']}_{result['preset']}"
+            write_text(out_dir / f"{stem}.md", markdown(result))
+            console.print(f"wrote {plot(result, out_dir / f'{stem}.png')}")
+        if len(results) > 1:
+            console.print(f"wrote {write_text(out_dir / 'backends.md', backend_table(results))}")
+    if args.json:
+        write_json(args.json, results[0] if len(results) == 1 else results)
+    return 0
+
+
+def _print_bench_qp(args: argparse.Namespace, result: dict[str, Any]) -> None:
     key = "shifted_geomean_us" if args.metric == "project" else "qpbenchmark_geomean_s"
     rows = sorted(result["backends"].items(), key=lambda kv: (-kv[1]["success_rate"], kv[1][key]))
-    table = Table(title=f"{result['count']} {args.problems} QPs, preset {args.preset}")
+    table = Table(title=f"{result['count']} {result['problems']} QPs, preset {result['preset']}")
     for col in (
         "backend",
         "success",
@@ -933,9 +969,12 @@ def run_bench_qp(args: argparse.Namespace) -> int:
         table.add_column(col, justify="left" if col == "backend" else "right")
     for name, r in rows:
         ws = r["warm_start"]
+        success = f"{100 * r['success_rate']:.1f}%"
+        if r["budget_exceeded"]:
+            success += f" (budget: {r['completed']} run)"
         table.add_row(
             name,
-            f"{100 * r['success_rate']:.1f}%",
+            success,
             f"{r['shifted_geomean_us']:.1f}"
             if args.metric == "project"
             else f"{1e6 * r['qpbenchmark_geomean_s']:.1f}",
@@ -945,15 +984,6 @@ def run_bench_qp(args: argparse.Namespace) -> int:
             "-" if ws is None else f"{ws['warm_median_us']:.0f}/{ws['cold_median_us']:.0f}",
         )
     report_console(args).print(table)
-    if args.out:
-        out_dir = Path(args.out)
-        write_text(out_dir / f"bench_qp_{args.problems}_{args.preset}.md", markdown(result))
-        console.print(
-            f"wrote {plot(result, out_dir / f'bench_qp_{args.problems}_{args.preset}.png')}"
-        )
-    if args.json:
-        write_json(args.json, result)
-    return 0
 
 
 @command(
@@ -965,15 +995,26 @@ def _build_bench_qp(p: argparse.ArgumentParser) -> None:
     p.add_argument("--backends", nargs="+", help="backend names (default: all available)")
     p.add_argument(
         "--preset",
+        nargs="+",
         choices=list(PRESETS),
-        default="mid",
-        help="tolerance preset (qpbenchmark's: low 1e-3, mid 1e-6, high 1e-9)",
+        default=["mid"],
+        help="tolerance presets (qpbenchmark's: low 1e-3, mid 1e-6, high 1e-9); with several "
+        "presets or problem sets a combined backend table follows",
     )
     p.add_argument(
         "--problems",
+        nargs="+",
         choices=["allocation", "mpc"],
-        default="allocation",
-        help="the allocator's QPs or the MPC baseline's",
+        default=["allocation"],
+        help="the allocator's QPs, the MPC baseline's, or both",
+    )
+    p.add_argument(
+        "--budget",
+        type=float,
+        default=BUDGET_S,
+        metavar="SECONDS",
+        help="wall-time budget of one backend on one set at one preset; a backend over it "
+        "is not run on the rest, which count as failures",
     )
     p.add_argument(
         "--sample",

@@ -290,10 +290,6 @@ KNOWN_MISSES = {
     ("highs", "high"): "duality gap",
     ("casadi-highs", "mid"): "duality gap",
     ("casadi-highs", "high"): "duality gap",
-    # The generated OSQP 0.6 step runs without polishing (it allocates) and OSQP 0.6 does
-    # not check the duality gap: at 1e-3 the gap is left above the preset on some problems.
-    ("c-osqp", "low"): "duality gap",
-    ("c-osqp", "high"): "duality gap",
     ("c-daqp", "low"): "DAQP's primal tolerance is capped at 1e-6, the dual check is not",
 }
 

@@ -196,3 +196,39 @@ def test_qpbenchmark_cli_runs_on_the_export(tmp_path):
     for group in groups:
         rows = [line for line in lines[1:] if f",daqp,{group}," in line]
         assert len(rows) == 6 and all(",True," in line for line in rows), (group, rows[:1])
+
+
+def test_budget_stops_a_slow_backend_and_charges_the_rest():
+    """A backend over its budget is not run on the rest of the set; those problems count as
+    failures, and the warm-start comparison is skipped."""
+    import time as _time
+
+    class Slow(Backend):
+        name = "slow"
+        capabilities = Capabilities(warm_start=True)
+
+        def _solve(self, problem, x0, y0):
+            _time.sleep(0.02)
+            return Solution(reference(problem), True, "found")
+
+    ps = _small_set(20)
+    res = run_backend("slow", ps, "mid", make=lambda _name, s: Slow(s), budget_s=0.05)
+    assert res["budget_exceeded"] and 2 <= res["completed"] <= 4
+    assert res["success_rate"] <= res["completed"] / 20  # the problems not run failed
+    assert res["warm_start"] is None
+    full = run_backend("daqp", ps, "mid", budget_s=None)
+    assert not full["budget_exceeded"] and full["completed"] == 20
+
+
+def test_backend_table_has_every_set_and_preset(tmp_path):
+    from casadi_am.bench.qp import backend_table
+    from casadi_am.cli import main
+
+    ps = _small_set(10)
+    results = [bench_qp(ps, ["daqp", "osqp"], p) for p in ("low", "mid")]
+    table = backend_table(results)
+    assert "success low" in table and "success mid" in table and "shgeom mid" in table
+    assert table.count("| daqp | allocation |") == 1
+    argv = ["bench-qp", "--sample", "20", "--backends", "daqp", "--preset", "low", "mid"]
+    assert main([*argv, "--out", str(tmp_path)]) == 0
+    assert "| daqp | allocation | 100.0 % | 100.0 % |" in (tmp_path / "backends.md").read_text()

@@ -24,6 +24,11 @@ options in :mod:`casadi_am.backends.settings`):
   start from its own previous iterate).
 - "max error" is the largest ``|x - x_ref|`` against the set's reference solutions
   (:func:`~casadi_am.bench.problems.reference`: quadprog at 1e-12, or DAQP without it).
+- a time budget per backend and preset (``budget_s``, default :data:`BUDGET_S`): the
+  per-call time limits bound each solve of the backends that have a clock, but CasADi's
+  qrqp, for one, has only an iteration cap and takes seconds on some MPC problems; a backend
+  whose calls have used up the budget is not run on the rest of the set, whose problems
+  count as failures (``completed`` and ``budget_exceeded`` say so), so every run finishes.
 """
 
 from __future__ import annotations
@@ -49,6 +54,8 @@ FAILURE_TIME_US = 10_000.0
 """What the project charges a failure [us]: the control period."""
 QPBENCHMARK_SHIFT_S = 10.0
 """qpbenchmark's shift [s]."""
+BUDGET_S = 60.0
+"""Default wall-time budget of one backend on one problem set at one preset [s]."""
 
 
 def shifted_geomean(values: np.ndarray, shift: float = SHIFT) -> float:
@@ -71,17 +78,24 @@ def run_backend(
     preset: str,
     tick: Callable[[], None] | None = None,
     make: Callable[[str, SolverSettings], Backend] = make_backend,
+    budget_s: float | None = BUDGET_S,
 ) -> dict[str, Any]:
     """The protocol for one backend (see the module docstring); ``make`` builds it from its
-    name and settings (the registry by default)."""
+    name and settings (the registry by default); ``budget_s`` [s] bounds the backend's
+    total solve time on the set (``None``: no bound)."""
     tol = PRESETS[preset]
     backend = make(name, SolverSettings(tolerance=tol))
     wall, own, errors = [], [], []
     ok = np.zeros(len(ps.problems), dtype=bool)
     found = np.zeros(len(ps.problems), dtype=bool)
+    spent, completed = 0.0, len(ps.problems)
     for i, (qp, ref) in enumerate(zip(ps.problems, ps.x_ref, strict=True)):
+        if budget_s is not None and spent > budget_s:
+            completed = i
+            break
         t0 = time.perf_counter()
         sol = backend.solve(qp)
+        spent += time.perf_counter() - t0
         wall.append((time.perf_counter() - t0) * 1e6)
         if sol.solver_time is not None:
             own.append(sol.solver_time * 1e6)
@@ -91,11 +105,15 @@ def run_backend(
             errors.append(float(np.max(np.abs(sol.x - ref))))
         if tick and i % 200 == 0:
             tick()
-    wall_arr = np.array(wall)
+    # Problems left out by the budget: not found, charged as failures.
+    wall_arr = np.concatenate([wall, np.full(len(ps.problems) - completed, np.nan)])
     charged = np.where(ok, wall_arr, FAILURE_TIME_US)
     limit_s = backend.settings.time_limit or FAILURE_TIME_US * 1e-6
     charged_s = np.where(found, wall_arr * 1e-6, limit_s)
+    wall_arr = wall_arr[:completed]
     out: dict[str, Any] = {
+        "completed": completed,
+        "budget_exceeded": completed < len(ps.problems),
         "success_rate": float(ok.mean()),
         "shifted_geomean_us": shifted_geomean(charged),
         "qpbenchmark_geomean_s": shifted_geomean(charged_s, shift=QPBENCHMARK_SHIFT_S),
@@ -105,7 +123,7 @@ def run_backend(
         "max_error": max(errors) if errors else None,
         "warm_start": None,
     }
-    if backend.capabilities.warm_start:
+    if backend.capabilities.warm_start and not out["budget_exceeded"]:
         out["warm_start"] = _warm_vs_cold(name, ps, tol, make)
     return out
 
@@ -146,8 +164,9 @@ def bench_qp(
     backends: Sequence[str] | None = None,
     preset: str = "mid",
     tick: Callable[[str], None] | None = None,
+    budget_s: float | None = BUDGET_S,
 ) -> dict[str, Any]:
-    """Every backend on ``ps`` at ``preset``; JSON-ready."""
+    """Every backend on ``ps`` at ``preset``, each within ``budget_s``; JSON-ready."""
     names = list(backends) if backends else available_backends()
     result: dict[str, Any] = {
         "problems": ps.name,
@@ -156,12 +175,52 @@ def bench_qp(
         "tolerance": PRESETS[preset],
         "shift": SHIFT,
         "failure_time_us": FAILURE_TIME_US,
+        "budget_s": budget_s,
         "backends": {},
     }
     for name in names:
         on_tick = None if tick is None else functools.partial(tick, name)
-        result["backends"][name] = run_backend(name, ps, preset, on_tick)
+        result["backends"][name] = run_backend(name, ps, preset, on_tick, budget_s=budget_s)
     return result
+
+
+def backend_table(results: Sequence[dict[str, Any]]) -> str:
+    """One Markdown table from several :func:`bench_qp` results (problem sets x presets):
+    per backend and problem set, the success rate at each preset, and at the mid preset
+    (else the first) the shifted geometric mean, the median wall time and the median solver
+    time. A backend stopped by the budget is marked with its completed count."""
+    sets = list(dict.fromkeys(r["problems"] for r in results))
+    presets = list(dict.fromkeys(r["preset"] for r in results))
+    timed = "mid" if "mid" in presets else presets[0]
+    by = {(r["problems"], r["preset"]): r for r in results}
+    names = list(dict.fromkeys(n for r in results for n in r["backends"]))
+    head = ["backend", "problems", *(f"success {p}" for p in presets)]
+    head += [f"shgeom {timed} [us]", f"median {timed} [us]", f"solver median {timed} [us]"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for name in names:
+        for ps in sets:
+            cells = [name, ps]
+            for p in presets:
+                r = by.get((ps, p), {}).get("backends", {}).get(name)
+                if r is None:
+                    cells.append("-")
+                    continue
+                cell = f"{100 * r['success_rate']:.1f} %"
+                if r.get("budget_exceeded"):
+                    cell += f" (budget: {r['completed']} of {by[(ps, p)]['count']})"
+                cells.append(cell)
+            r = by.get((ps, timed), {}).get("backends", {}).get(name)
+            if r is None:
+                cells += ["-", "-", "-"]
+            else:
+                own = r["solver_median_us"]
+                cells += [
+                    f"{r['shifted_geomean_us']:.1f}",
+                    f"{r['median_us']:.1f}",
+                    "-" if own is None else f"{own:.1f}",
+                ]
+            lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def markdown(result: dict[str, Any]) -> str:
@@ -218,8 +277,10 @@ def plot(result: dict[str, Any], path: Path) -> Path:
 
 
 __all__ = [
+    "BUDGET_S",
     "FAILURE_TIME_US",
     "SHIFT",
+    "backend_table",
     "bench_qp",
     "markdown",
     "plot",
