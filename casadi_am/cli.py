@@ -708,7 +708,7 @@ def run_bench_step(args: argparse.Namespace) -> int:
             progress=lambda done, total: bar.update(task, completed=done),
         )
     rows = sorted(result["backends"].items(), key=lambda kv: kv[1]["median_us"])
-    table = Table(title=f"allocation step (build + solve), {args.cases} problems")
+    table = Table(title=f"allocation step (build + solve + apply), {args.cases} problems")
     for col in ("backend", "median (us)", "p99 (us)", "max |x - ref|", "fallbacks"):
         table.add_column(col, justify="left" if col == "backend" else "right")
     for name, r in rows:
@@ -725,7 +725,11 @@ def run_bench_step(args: argparse.Namespace) -> int:
     return 0
 
 
-@command("bench-step", "time one allocation step (build and solve) per QP backend", run_bench_step)
+@command(
+    "bench-step",
+    "time one allocation step (build, solve, apply) per QP backend, beside qpsolvers' solve_qp",
+    run_bench_step,
+)
 def _build_bench_step(p: argparse.ArgumentParser) -> None:
     p.add_argument("--backends", nargs="+", help="backend names (default: all available)")
     p.add_argument("--cases", type=_count, default=400, help="allocation problems")
@@ -927,15 +931,11 @@ def run_bench_qp(args: argparse.Namespace) -> int:
                 )
             names = args.backends or None
             for preset in presets:
-                results.append(
-                    bench_qp(
-                        ps,
-                        names,
-                        preset,
-                        tick=lambda n, p=preset: bar.update(task, description=f"{n} ({p})"),
-                        budget_s=args.budget,
-                    )
-                )
+
+                def tick(backend: str, preset: str = preset) -> None:
+                    bar.update(task, description=f"{backend} ({preset})")
+
+                results.append(bench_qp(ps, names, preset, tick=tick, budget_s=args.budget))
     for result in results:
         _print_bench_qp(args, result)
     if len(results) > 1:

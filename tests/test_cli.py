@@ -147,7 +147,11 @@ def test_json_to_stdout_parses_with_every_backend(argv, capfd):
     names = available_backends()
     assert main([*argv, "--backends", *names, "--json", "-"]) == 0
     data = json.loads(capfd.readouterr().out)
-    assert sorted(data["backends"]) == sorted(names)
+    # bench-step adds qpsolvers' solve_qp beside each solver it has.
+    own = [b for b in data["backends"] if not b.startswith("qpsolvers:")]
+    assert sorted(own) == sorted(names)
+    if argv[0] == "bench-step":
+        assert data["backends"]["qpsolvers:daqp"]["max_error"] < 1e-9
 
 
 def test_bench_qp_sample_must_be_positive(capsys):

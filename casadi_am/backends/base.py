@@ -155,14 +155,16 @@ def _libc_fflush() -> None:
 
 def primal_violation(problem: QPProblem, x: np.ndarray) -> float:
     """Largest violation of a bound or a row of ``problem`` at ``x``: 0 when feasible, NaN
-    or infinite when ``x`` is not finite (NumPy's maximum propagates NaN)."""
-    with np.errstate(invalid="ignore"):  # inf - inf where x is infinite at an infinite bound
-        viol = np.max(np.maximum(problem.lb - x, x - problem.ub))
-        if problem.m:
-            assert problem.A is not None and problem.l is not None and problem.u is not None
-            ax = problem.A @ x
-            viol = np.max([viol, np.max(problem.l - ax), np.max(ax - problem.u)])
-    return float(np.maximum(viol, 0.0))
+    when ``x`` is not finite."""
+    # Checked first, so that no inf - inf (x infinite at an infinite bound) is ever formed.
+    if not np.isfinite(x).all():
+        return float("nan")
+    viol = max((problem.lb - x).max(), (x - problem.ub).max(), 0.0)
+    if problem.m:
+        assert problem.A is not None and problem.l is not None and problem.u is not None
+        ax = problem.A @ x
+        viol = max(viol, (problem.l - ax).max(), (ax - problem.u).max())
+    return float(viol)
 
 
 class Backend(ABC):

@@ -37,11 +37,14 @@ class DaqpBackend(Backend):
             if self._no_rows.shape[1] != n:
                 self._no_rows = np.zeros((0, n))
             A, upper, lower = self._no_rows, problem.ub, problem.lb
-        if not (np.isfinite(upper).all() and np.isfinite(lower).all()):
+        # One pass: an infinite bound on either side makes the sum non-finite.
+        if not np.isfinite(upper + lower).all():
             upper, lower = np.clip(upper, -_INF, _INF), np.clip(lower, -_INF, _INF)
-        sense = (upper == lower).astype(np.int32) * _EQUALITY
+        sense = (upper == lower).astype(np.intc) * _EQUALITY
         kwargs = self._options
-        if x0 is not None:
+        # A primal start only where there are rows: on box QPs it changes nothing measurable
+        # (bench-qp: 18 us warm and cold) and takes DAQP's slower warm-start path (+1.3 us).
+        if x0 is not None and m:
             kwargs = {**kwargs, "primal_start": np.asarray(x0, dtype=float)}
         x, _, flag, info = daqp.solve(
             np.ascontiguousarray(problem.H, dtype=float),

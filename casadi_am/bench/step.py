@@ -1,11 +1,19 @@
-"""``casadi-am bench-step``: time of one allocation step (build and solve) per backend.
+"""``casadi-am bench-step``: time of one allocation step (build, solve, apply) per backend,
+beside the same step with the solve done by qpsolvers' ``solve_qp``.
 
 Every backend runs the same cases in the same order, interleaved case by case so that
 machine noise falls on all of them alike; each case is timed ``repeats`` times and the
-minimum kept (the usual way to remove scheduling noise from microsecond timings). Reported:
-median and p99 over the cases [us], and the largest distance of the solution to a
-high-accuracy reference (:func:`~casadi_am.bench.problems.reference_backend`: quadprog, an
-exact dual active-set method, at tolerance 1e-12; DAQP when only the core is installed).
+minimum kept (the usual way to remove scheduling noise from microsecond timings). A step is
+:meth:`~casadi_am.allocation.ReferenceAllocator.step`: the QP data, the backend's solve with
+the acceptance check and fallback, and the reference update. The ``qpsolvers:<solver>``
+rows time the same build and update around ``qpsolvers.solve_qp(H, g, lb=lb, ub=ub,
+solver=<solver>)`` instead of the backend (the solver's default settings; ``H`` in CSC form
+for qpsolvers' sparse-only solvers; no acceptance check; the allocator's fallback where
+``solve_qp`` returns nothing), on the same allocator state: the cost of the project's
+adapter is the difference. Reported: median and
+p99 over the cases [us], and the largest distance of the command to a high-accuracy
+reference (:func:`~casadi_am.bench.problems.reference_backend`: quadprog, an exact dual
+active-set method, at tolerance 1e-12; DAQP when only the core is installed).
 """
 
 from __future__ import annotations
@@ -15,19 +23,54 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 
 from ..allocation.allocator import ReferenceAllocator
-from ..backends.registry import available_backends
+from ..backends.base import Solution, c_stdout_silenced
+from ..backends.registry import available_backends, make_backend
 from ..backends.settings import SolverSettings
 from .cases import AllocationCase, allocation_cases
 from .problems import reference_backend
+
+QPSOLVERS_PREFIX = "qpsolvers:"
+"""Prefix of the rows that solve with ``qpsolvers.solve_qp``."""
 
 
 def _run_case(al: ReferenceAllocator, case: AllocationCase) -> tuple[np.ndarray, bool]:
     al.s_d = case.s
     al.sdot_prev = case.sdot_prev
+    st = al.step(case.R_B, case.omega, case.q, case.pdot_Ed)
+    return st.sdot, st.fallback
+
+
+def _qpsolvers_case(
+    solver: str, al: ReferenceAllocator, case: AllocationCase, quiet: bool
+) -> tuple[np.ndarray, bool]:
+    """The step with ``qpsolvers.solve_qp``; ``quiet`` silences the C library's stdout, as
+    the project's backend of the same solver does (HiGHS prints whatever its options say)."""
+    import qpsolvers
+
+    al.s_d = case.s
+    al.sdot_prev = case.sdot_prev
     qp = al.build_qp(case.R_B, case.omega, case.q, case.pdot_Ed)
-    sdot, _, fallback = al.solve(qp)
+    H = qp.H
+    if solver not in qpsolvers.dense_solvers:  # as qpsolvers asks of its sparse-only solvers
+        H = sp.csc_matrix(H)
+    if quiet:
+        with c_stdout_silenced():
+            x = qpsolvers.solve_qp(H, qp.g, lb=qp.lb, ub=qp.ub, solver=solver)
+    else:
+        x = qpsolvers.solve_qp(H, qp.g, lb=qp.lb, ub=qp.ub, solver=solver)
+    if x is None:  # not found: the allocator's fallback, so that the step still completes
+        from ..allocation.allocator import fallback_command
+
+        x, fallback = fallback_command(qp), True
+    else:
+        fallback = False
+    assert qp.resolved is not None and qp.offset is not None
+    sdot = np.clip(x, qp.lb, qp.ub) + qp.offset
+    sol = Solution(x, not fallback, "qpsolvers")
+    al.apply(sdot, sol, fallback, qp.resolved, case.R_B, case.omega)
     return sdot, fallback
 
 
@@ -51,8 +94,20 @@ def bench_step(
         ``{"cases": n, "seed": s, "reference": name, "backends": {name: {"median_us",
         "p99_us", "max_error", "fallbacks"}}}``.
     """
+    import qpsolvers
+
     names = list(backends) if backends else available_backends()
-    allocators = {b: ReferenceAllocator(backend=b) for b in names}
+    names += [f"{QPSOLVERS_PREFIX}{b}" for b in names if b in qpsolvers.available_solvers]
+    # The qpsolvers rows use the allocator for the build and the update only.
+    allocators = {
+        b: ReferenceAllocator(backend="daqp" if b.startswith(QPSOLVERS_PREFIX) else b)
+        for b in names
+    }
+    # Silenced where the project's backend silences its library (OSQP), and for HiGHS, whose
+    # banner qpsolvers' call prints and the project's backend turns off by an option.
+    quiet = {
+        b: type(make_backend(b)).silence_c_stdout or b == "highs" for b in names if ":" not in b
+    }
     reference = reference_backend()
     ref_al = ReferenceAllocator(backend=reference, settings=SolverSettings(1e-12))
     arm = ref_al.robot.arm
@@ -66,7 +121,11 @@ def bench_step(
             best = np.inf
             for _ in range(repeats):
                 t0 = time.perf_counter()
-                sdot, fb = _run_case(al, case)
+                if b.startswith(QPSOLVERS_PREFIX):
+                    solver = b.removeprefix(QPSOLVERS_PREFIX)
+                    sdot, fb = _qpsolvers_case(solver, al, case, quiet.get(solver, False))
+                else:
+                    sdot, fb = _run_case(al, case)
                 best = min(best, time.perf_counter() - t0)
             times[b].append(best)
             errors[b] = max(errors[b], float(np.max(np.abs(sdot - ref))))
@@ -91,4 +150,4 @@ def bench_step(
     return out
 
 
-__all__ = ["bench_step"]
+__all__ = ["QPSOLVERS_PREFIX", "bench_step"]
