@@ -1,4 +1,5 @@
 import json
+import sys
 
 import numpy as np
 import pytest
@@ -151,6 +152,32 @@ def test_cmake_build_finds_the_solver_library(tmp_path):
     assert run.stdout.startswith("status 0") and "q_d:" in run.stdout
 
 
+def test_folder_builds_wherever_it_is_copied(tmp_path):
+    """No path of the generating machine in the folder: copied elsewhere, ``make`` finds the
+    solver library through the interpreter it is given (``PYTHON``), and says what to set
+    when that interpreter has no casadi."""
+    import shutil
+    import subprocess
+
+    from casadi_am.codegen.generate import casadi_root
+
+    gen = generate(tmp_path / "src", CodegenOptions("controller", "daqp"))
+    for f in gen.folder.iterdir():
+        text = f.read_text(errors="replace")
+        assert str(casadi_root()) not in text and sys.prefix not in text, f.name
+    copy = tmp_path / "elsewhere" / "controller"
+    shutil.copytree(gen.folder, copy)
+    subprocess.run(
+        ["make", "-s", f"PYTHON={sys.executable}", "example"], cwd=copy, check=True, timeout=300
+    )
+    run = subprocess.run([str(copy / "example")], capture_output=True, text=True, check=True)
+    assert run.stdout.startswith("status 0")
+    bad = subprocess.run(
+        ["make", "-s", "PYTHON=/bin/false", "example"], cwd=copy, capture_output=True, text=True
+    )
+    assert bad.returncode != 0 and "CASADI_ROOT is empty" in bad.stderr
+
+
 def test_workspaces_are_independent(tmp_path):
     """Two compiled steps in one process (one workspace each) give, interleaved, what one
     gives alone: no hidden globals, even with DAQP's hot start."""
@@ -183,7 +210,9 @@ def test_solver_failure_uses_the_documented_fallback(tmp_path):
         "int cam_qp_iterations(const cam_qp *qp) { (void)qp; return 0; }\n"
         "void cam_qp_free(cam_qp *qp) { (void)qp; }\n"
     )
-    subprocess.run(["make", "-s", "cam_check"], cwd=gen.folder, check=True)
+    subprocess.run(
+        ["make", "-s", f"PYTHON={sys.executable}", "cam_check"], cwd=gen.folder, check=True
+    )
     args = random_inputs(gen, 20, seed=5)
     steps = gen.steps
     status = gen.function.name_out().index("status")

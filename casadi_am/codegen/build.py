@@ -24,7 +24,7 @@ from scipy.spatial.transform import Rotation
 
 from ..fastfn import FastFunction
 from ..io import atomic_write
-from .generate import CLOSED_LOOP_INPUTS, CodegenError, GeneratedCode, nominal_inputs
+from .generate import CLOSED_LOOP_INPUTS, CodegenError, GeneratedCode, casadi_root, nominal_inputs
 from .steps import STATUS_FALLBACK
 
 
@@ -53,7 +53,8 @@ def build(gen: GeneratedCode, targets: tuple[str, ...] = ("all",)) -> None:
     """
     if shutil.which("make") is None or shutil.which("gcc") is None:
         raise CodegenError("building generated code needs gcc and make on the PATH")
-    _run(["make", "-s", *targets], gen.folder, "make")
+    # This environment's casadi, given on the command line: the folder itself names none.
+    _run(["make", "-s", f"CASADI_ROOT={casadi_root()}", *targets], gen.folder, "make")
 
 
 class CompiledStep:

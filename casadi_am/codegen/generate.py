@@ -349,7 +349,6 @@ def _makefile(opts: CodegenOptions) -> str:
     return _render(
         "Makefile.in",
         name=opts.name,
-        casadi_root=str(casadi_root()),
         strict=" ".join(STRICT_FLAGS),
         qp_inc=qp_inc,
         qp_lib=qp_lib,
@@ -404,11 +403,13 @@ def _readme(fn: ca.Function, opts: CodegenOptions, stamp: dict[str, Any]) -> str
     link = {
         "qrqp": "Nothing else: qrqp is generated into the source.",
         "osqp": "Links OSQP's static library shipped in CasADi's Python wheel "
-        "(`$CASADI_ROOT/libosqpstatic.a`, headers in `$CASADI_ROOT/include`); "
-        "`FindCasadiQP.cmake` finds it for CMake.",
+        "(`$CASADI_ROOT/libosqpstatic.a`, headers in `$CASADI_ROOT/include`); `make` takes "
+        "`CASADI_ROOT` from the casadi package of `$PYTHON` (default `python3`) unless it "
+        "is given, and `FindCasadiQP.cmake` finds it for CMake.",
         "daqp": "Links DAQP's static library shipped in CasADi's Python wheel "
-        "(`$CASADI_ROOT/libdaqpstat.a`, headers in `$CASADI_ROOT/include`); "
-        "`FindCasadiQP.cmake` finds it for CMake.",
+        "(`$CASADI_ROOT/libdaqpstat.a`, headers in `$CASADI_ROOT/include`); `make` takes "
+        "`CASADI_ROOT` from the casadi package of `$PYTHON` (default `python3`) unless it "
+        "is given, and `FindCasadiQP.cmake` finds it for CMake.",
     }[opts.solver]
     alloc = {
         "qrqp": "Nothing is allocated, not even by `init`.",
