@@ -645,9 +645,30 @@ def run_codegen(args: argparse.Namespace) -> int:
             f"passed (tolerance {report.tolerance:.0e}, no allocation)", str(report.passed)
         )
         report_console(args).print(table)
+    if args.target_cpu:
+        from .codegen.mcu import check_mcu
+
+        mcu = check_mcu(gen, args.target_cpu)
+        result["mcu"] = mcu.as_dict()
+        table = Table(title=f"{opts.name} ({opts.solver}) on a {mcu.cpu} (QEMU MPS2-AN500)")
+        table.add_column("measure")
+        table.add_column("value", justify="right")
+        table.add_row("flash: the step's code (B)", str(mcu.code_bytes))
+        table.add_row("static data (B)", str(mcu.static_data_bytes))
+        table.add_row("RAM: the workspace struct (B)", str(mcu.workspace_bytes))
+        table.add_row("the example image, text (B)", str(mcu.example_text_bytes))
+        table.add_row(
+            f"max relative difference to the host (bound {mcu.tolerance:.0e})",
+            f"{mcu.max_rel_diff:.1e}",
+        )
+        table.add_row("passed", str(mcu.passed))
+        report_console(args).print(table)
     if args.json:
         write_json(args.json, result)
-    return 0 if not args.check or result.get("passed") else 4
+    passed = (not args.check or result.get("passed")) and (
+        not args.target_cpu or result["mcu"]["passed"]  # type: ignore[index]
+    )
+    return 0 if passed else 4
 
 
 @command("codegen", "generate C for the allocator or the whole controller step", run_codegen)
@@ -662,8 +683,17 @@ def _build_codegen(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--solver",
         choices=list(SOLVERS),
-        default="qrqp",
-        help="QP solver in the generated step (qrqp is generated into the source)",
+        default="daqp",
+        help="QP solver in the generated step: daqp (recommended: hot started, the fastest "
+        "on random and closed-loop inputs; links the DAQP library of CasADi's wheel), qrqp "
+        "(generated into the source, nothing to link: any C99 target), osqp",
+    )
+    p.add_argument(
+        "--target-cpu",
+        choices=["cortex-m7"],
+        help="also build the example for this microcontroller, run it on QEMU, compare with "
+        "the host and measure code and workspace size (qrqp; needs arm-none-eabi-gcc, "
+        "newlib and qemu-system-arm)",
     )
     p.add_argument("--prefix", default="cam", help="prefix of the C function names")
     p.add_argument("--float", action="store_true", help="single precision")

@@ -29,5 +29,6 @@ int main(void) {
     for (j = cam_out_offset[i]; j < cam_out_offset[i + 1]; ++j) printf(" %.9g", (double)out_buf[j]);
     printf("\n");
   }
+  printf("workspace_bytes %lu\n", (unsigned long)sizeof(ws));
   return status < 0 ? 1 : 0;
 }

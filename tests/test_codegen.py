@@ -355,3 +355,35 @@ def test_force_replaces_exactly_the_previous_generation(tmp_path):
     assert set(stamp["files"]) <= names
     assert names == set(stamp["files"]) | {"notes.txt"}
     assert second.options.solver == "qrqp"
+
+
+MCU = pytest.mark.skipif(
+    not __import__("casadi_am.codegen.mcu", fromlist=["x"]).mcu_tools_available(),
+    reason="arm-none-eabi-gcc, newlib and qemu-system-arm are system tools, not Python "
+    "dependencies (.ci/run installs them)",
+)
+
+
+@MCU
+@pytest.mark.parametrize(("target", "use_float"), [("controller", False), ("allocator", True)])
+def test_step_runs_on_an_emulated_cortex_m7(tmp_path, target, use_float):
+    """The qrqp step builds for a Cortex-M7 with the strict flags, runs on QEMU's MPS2-AN500
+    and prints the host's outputs (float: within the float bound); no static state."""
+    from casadi_am.codegen.mcu import check_mcu
+
+    gen = generate(tmp_path, CodegenOptions(target, "qrqp", use_float=use_float))
+    report = check_mcu(gen)
+    assert report.passed, report
+    assert report.static_data_bytes == 0
+    assert 5_000 < report.code_bytes < 100_000 and 500 < report.workspace_bytes < 20_000
+    assert "## Measured on a Cortex-M7" in (gen.folder / "README.md").read_text()
+
+
+def test_mcu_build_refuses_a_linked_solver(tmp_path):
+    from casadi_am.codegen.mcu import check_mcu
+
+    gen = generate(tmp_path, CodegenOptions("allocator", "daqp"))
+    with pytest.raises(ConfigurationError, match="--solver qrqp"):
+        check_mcu(gen)
+    with pytest.raises(ConfigurationError, match="cortex-m7"):
+        check_mcu(gen, "cortex-a53")

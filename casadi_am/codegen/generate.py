@@ -55,6 +55,8 @@ HAND_WRITTEN = (
     "cam_bench.c",
     "cam_check.c",
     "FindCasadiQP.cmake",
+    "cam_mcu_startup.c",
+    "cam_mcu.ld",
 )
 """Copied into every folder; ``cam_qp_<solver>.h/.c`` (the solver's adapter) as well."""
 
@@ -92,7 +94,11 @@ class CodegenOptions:
 
     Attributes:
         target: ``allocator`` or ``controller``.
-        solver: ``qrqp`` (self-contained), ``osqp`` or ``daqp`` (linked from CasADi's wheel).
+        solver: ``daqp`` (the recommended default: hot started from the previous working
+            set, 1.5 us median per allocator step on independent random saturating inputs
+            against 7.1 for qrqp, which starts cold; linked from CasADi's wheel, so for the
+            machines that wheel is built for), ``qrqp`` (generated into the source: nothing
+            to link, any C99 target) or ``osqp`` (linked from CasADi's wheel).
         prefix: prefix of the C function names.
         use_float: generate with ``float`` instead of ``double``.
         dt: control period [s].
@@ -102,7 +108,7 @@ class CodegenOptions:
     """
 
     target: str = "allocator"
-    solver: str = "qrqp"
+    solver: str = "daqp"
     prefix: str = "cam"
     use_float: bool = False
     dt: float = 0.01

@@ -1,0 +1,205 @@
+"""The generated step on a microcontroller: built for a Cortex-M7 and run on an emulated one.
+
+``casadi-am codegen ... --solver qrqp --target-cpu cortex-m7`` builds the folder's example
+(``make mcu``: ``arm-none-eabi-gcc`` with newlib, the folder's strict flags, ``-Os``, hard
+float) for QEMU's MPS2-AN500 board (``cam_mcu_startup.c``, ``cam_mcu.ld``), runs it there
+(``make qemu``: ``qemu-system-arm`` with semihosting for the output) and compares what it
+prints with the host build of the same example. It measures the step's code (the text of
+its objects, ``make mcu-size``), its static data, and the workspace struct the caller
+allocates (printed by the example on the target), and writes them into the folder's README.
+
+Only the qrqp step builds for the MCU as generated: the osqp and daqp steps link the host's
+static libraries from CasADi's wheel. The tools are Debian's ``gcc-arm-none-eabi``,
+``libnewlib-arm-none-eabi`` and ``qemu-system-arm``.
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from ..exceptions import ConfigurationError
+from ..io import write_text
+from .generate import CodegenError, GeneratedCode, casadi_root
+
+CPUS = ("cortex-m7",)
+"""The targets ``--target-cpu`` accepts."""
+TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-size", "qemu-system-arm", "make", "gcc")
+PACKAGES = "gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm"
+"""The Debian packages that bring :data:`TOOLS`."""
+DOUBLE_TOLERANCE = 1e-8
+"""Largest relative difference accepted between the host and the target in double: the
+example prints 9 significant digits, and the two C libraries' ``sin``, ``cos`` and ``sqrt``
+may differ in the last bit."""
+FLOAT_TOLERANCE = 1e-4
+"""The same in single precision (float's 24-bit mantissa, through the Delta kinematics)."""
+
+
+@dataclass
+class McuReport:
+    """What :func:`check_mcu` measured.
+
+    Attributes:
+        cpu: the target.
+        use_float: single precision build.
+        code_bytes: text of the step's objects (generated pieces, step, solver adapter) [B].
+        static_data_bytes: their data and bss [B] (0: the step keeps no static state).
+        workspace_bytes: ``sizeof`` the workspace struct on the target [B] (the RAM a caller
+            allocates for one step).
+        example_text_bytes: text of the whole example image (with newlib's printf) [B].
+        max_rel_diff: largest relative difference of the target's outputs to the host's.
+        tolerance: the bound it is held to.
+        passed: the target printed every output of the host, within the bound.
+    """
+
+    cpu: str
+    use_float: bool
+    code_bytes: int
+    static_data_bytes: int
+    workspace_bytes: int
+    example_text_bytes: int
+    max_rel_diff: float
+    tolerance: float
+    passed: bool
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def mcu_tools_available() -> bool:
+    """Whether every tool of :data:`TOOLS` is on the PATH."""
+    return all(shutil.which(t) for t in TOOLS)
+
+
+def _make(gen: GeneratedCode, *targets: str, timeout: float = 300) -> str:
+    cmd = ["make", "-s", f"CASADI_ROOT={casadi_root()}", *targets]
+    proc = subprocess.run(
+        cmd, cwd=gen.folder, capture_output=True, text=True, timeout=timeout, check=False
+    )
+    if proc.returncode != 0:
+        raise CodegenError(f"make {' '.join(targets)} failed:\n{proc.stdout}{proc.stderr}")
+    return proc.stdout
+
+
+def _outputs(text: str) -> dict[str, np.ndarray]:
+    """The example's ``name: v1 v2 ...`` lines."""
+    out = {}
+    for line in text.splitlines():
+        m = re.match(r"^(\w+):\s*(.*)$", line)
+        if m:
+            out[m.group(1)] = np.array([float(v) for v in m.group(2).split()])
+    return out
+
+
+def _sizes(text: str) -> tuple[int, int]:
+    """Sum of text and of data + bss over the lines of ``arm-none-eabi-size``."""
+    code = data = 0
+    for line in text.splitlines()[1:]:
+        parts = line.split()
+        if len(parts) >= 4 and parts[0].isdigit():
+            code += int(parts[0])
+            data += int(parts[1]) + int(parts[2])
+    return code, data
+
+
+def check_mcu(gen: GeneratedCode, cpu: str = "cortex-m7") -> McuReport:
+    """Build ``gen``'s example for ``cpu``, run it on QEMU and compare with the host build.
+
+    Raises:
+        ConfigurationError: an unknown ``cpu``, or a solver that links a host library.
+        CodegenError: a tool missing (the message names the Debian packages) or a failed
+            build or run (with its output).
+    """
+    if cpu not in CPUS:
+        raise ConfigurationError(f"target CPU {cpu!r}: expected one of {', '.join(CPUS)}")
+    if gen.options.solver != "qrqp":
+        raise ConfigurationError(
+            f"the {gen.options.solver} step links the host's static library from CasADi's "
+            "wheel and cannot be built for a microcontroller as generated: use --solver qrqp"
+        )
+    missing = [t for t in TOOLS if not shutil.which(t)]
+    if missing:
+        raise CodegenError(
+            f"building for {cpu} needs {', '.join(missing)} on the PATH (Debian: apt-get "
+            f"install {PACKAGES})"
+        )
+    _make(gen, "example")
+    host = subprocess.run(
+        [str(gen.folder / "example")], capture_output=True, text=True, timeout=60, check=False
+    )
+    _make(gen, "mcu")
+    code, data = _sizes(_make(gen, "mcu-size"))
+    elf = subprocess.run(
+        ["arm-none-eabi-size", "example_cm7.elf"],
+        cwd=gen.folder,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    example_text, _ = _sizes(elf.stdout)
+    run = _make(gen, "qemu", timeout=120)
+    ws = re.search(r"^workspace_bytes (\d+)$", run, re.MULTILINE)
+    if ws is None:
+        raise CodegenError(f"the example printed no workspace size on {cpu}:\n{run}")
+    ours, theirs = _outputs(run), _outputs(host.stdout)
+    tol = FLOAT_TOLERANCE if gen.options.use_float else DOUBLE_TOLERANCE
+    worst = 0.0
+    same = set(ours) == set(theirs) and bool(theirs)
+    for name, v in theirs.items():
+        w = ours.get(name)
+        if w is None or w.shape != v.shape:
+            same = False
+            continue
+        if v.size:
+            worst = max(worst, float(np.max(np.abs(w - v) / np.maximum(1.0, np.abs(v)))))
+    report = McuReport(
+        cpu,
+        gen.options.use_float,
+        code,
+        data,
+        int(ws.group(1)),
+        example_text,
+        worst,
+        tol,
+        same and worst <= tol,
+    )
+    _write_readme(gen, report)
+    return report
+
+
+def _write_readme(gen: GeneratedCode, r: McuReport) -> None:
+    """Append (or replace) the measured sizes in the folder's README."""
+    readme = gen.folder / "README.md"
+    text = readme.read_text(encoding="utf-8")
+    head = "## Measured on a Cortex-M7"
+    text = text.split(f"\n{head}")[0].rstrip("\n")
+    precision = "float" if r.use_float else "double"
+    text += (
+        f"\n\n{head}\n\n"
+        f"`make mcu` (`arm-none-eabi-gcc`, `-mcpu={r.cpu} -mthumb -mfloat-abi=hard "
+        f"-mfpu=fpv5-d16 -Os`, {precision}), run on QEMU's MPS2-AN500 (`make qemu`):\n\n"
+        "| flash: the step's code | static data | RAM: the workspace struct | the example image |\n"
+        "|---|---|---|---|\n"
+        f"| {r.code_bytes} B | {r.static_data_bytes} B | {r.workspace_bytes} B | "
+        f"{r.example_text_bytes} B (with newlib's printf) |\n\n"
+        f"The emulated target printed the host's outputs to {r.max_rel_diff:.1e} (relative; "
+        f"bound {r.tolerance:.0e}): {'passed' if r.passed else 'FAILED'}.\n"
+    )
+    write_text(readme, text)
+
+
+__all__ = [
+    "CPUS",
+    "DOUBLE_TOLERANCE",
+    "FLOAT_TOLERANCE",
+    "PACKAGES",
+    "TOOLS",
+    "McuReport",
+    "check_mcu",
+    "mcu_tools_available",
+]
