@@ -4,11 +4,21 @@
  * The vector table holds the initial stack pointer and the reset handler; the reset handler
  * turns the FPU on (the step is compiled for the hard-float ABI), zeroes .bss, sets up
  * semihosting's standard streams and calls main(); exit() ends the emulation with main's
- * status (semihosting SYS_EXIT).
+ * status (semihosting SYS_EXIT). Built with -DCAM_MCU_CHECK it starts cam_check.c instead,
+ * on cam_mcu_in.bin and cam_mcu_out.bin in QEMU's working folder.
  */
 #include <stdlib.h>
 
+#ifdef CAM_MCU_CHECK /* cam_check.c: its two files, opened on the host through semihosting */
+extern int main(int argc, char **argv);
+static char cam_mcu_arg0[] = "cam_check", cam_mcu_arg1[] = "cam_mcu_in.bin",
+            cam_mcu_arg2[] = "cam_mcu_out.bin";
+static char *cam_mcu_argv[] = {cam_mcu_arg0, cam_mcu_arg1, cam_mcu_arg2, 0};
+#define CAM_MCU_MAIN() main(3, cam_mcu_argv)
+#else
 extern int main(void);
+#define CAM_MCU_MAIN() main()
+#endif
 extern void initialise_monitor_handles(void);
 extern unsigned long __bss_start__, __bss_end__, __stack_top;
 
@@ -22,7 +32,7 @@ void cam_mcu_reset(void) {
   __asm volatile("dsb\n\tisb" ::: "memory");
   for (p = &__bss_start__; p < &__bss_end__; ++p) *p = 0;
   initialise_monitor_handles();
-  exit(main());
+  exit(CAM_MCU_MAIN());
 }
 
 void cam_mcu_fault(void) { exit(99); }

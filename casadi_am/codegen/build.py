@@ -15,6 +15,7 @@ import shutil
 import subprocess
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -120,14 +121,25 @@ def _write_inputs(path: Path, inputs: list[list[np.ndarray]]) -> None:
     atomic_write(path, write)
 
 
-def run_compiled(gen: GeneratedCode, inputs: list[list[np.ndarray]]) -> list[list[np.ndarray]]:
-    """Outputs of the compiled step (through ``cam_check``, any precision) for ``inputs``,
-    called in order with one workspace (the solver's warm start carries over)."""
+Runner = Callable[[GeneratedCode, Path, Path], None]
+"""Runs a build of ``cam_check`` from an input file to an output file."""
+
+
+def _host_check(gen: GeneratedCode, src: Path, dst: Path) -> None:
+    _run(["./cam_check", str(src), str(dst)], gen.folder, "cam_check")
+
+
+def run_compiled(
+    gen: GeneratedCode, inputs: list[list[np.ndarray]], runner: Runner = _host_check
+) -> list[list[np.ndarray]]:
+    """Outputs of the compiled step (through ``cam_check``, any precision; the host build
+    unless ``runner`` runs another) for ``inputs``, called in order with one workspace (the
+    solver's warm start carries over)."""
     fn = gen.function
     with tempfile.TemporaryDirectory() as tmp:
         src, dst = Path(tmp) / "in.bin", Path(tmp) / "out.bin"
         _write_inputs(src, inputs)
-        _run(["./cam_check", str(src), str(dst)], gen.folder, "cam_check")
+        runner(gen, src, dst)
         data = np.fromfile(dst, dtype=float)
     sizes = [fn.nnz_out(i) for i in range(fn.n_out())]
     data = data.reshape(len(inputs), sum(sizes))
@@ -174,16 +186,19 @@ def random_inputs(gen: GeneratedCode, n: int, seed: int = 0) -> list[list[np.nda
     return sets
 
 
-def compare(gen: GeneratedCode, inputs: list[list[np.ndarray]]) -> tuple[float, float, int]:
-    """The compiled step (run by ``cam_check``) against the symbolic Function evaluated by
-    CasADi in Python, over ``inputs``: ``(worst, worst_where_solved, c_fallbacks)``, the
-    largest absolute difference of all outputs over all inputs and over the inputs where the
-    C step reported success, and the number where it used the fallback."""
+def compare(
+    gen: GeneratedCode, inputs: list[list[np.ndarray]], runner: Runner = _host_check
+) -> tuple[float, float, int]:
+    """The compiled step (run by ``cam_check``, through ``runner``) against the symbolic
+    Function evaluated by CasADi in Python, over ``inputs``: ``(worst, worst_where_solved,
+    c_fallbacks)``, the largest absolute difference of all outputs over all inputs and over
+    the inputs where the C step reported success, and the number where it used the
+    fallback."""
     model = FastFunction(gen.function)
     status = gen.function.name_out().index("status")
     worst = worst_solved = 0.0
     fallbacks = 0
-    for args, compiled in zip(inputs, run_compiled(gen, inputs), strict=True):
+    for args, compiled in zip(inputs, run_compiled(gen, inputs, runner), strict=True):
         diff = max(
             float(np.max(np.abs(np.ravel(x, order="F") - y)))
             for x, y in zip(model(*args), compiled, strict=True)

@@ -567,6 +567,11 @@ def build_products(opts: CodegenOptions) -> list[str]:
         "cam_check",
         "cam_bench_asan",
         CLOSED_LOOP_INPUTS,
+        # The microcontroller build (codegen.mcu).
+        "example_cm7.elf",
+        "cam_check_cm7.elf",
+        "cam_mcu_in.bin",
+        *(f"mcu_{src.removesuffix('.c')}.o" for src in _sources(opts).split()),
     ]
 
 

@@ -19,6 +19,7 @@ import re
 import shutil
 import subprocess
 from dataclasses import asdict, dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -52,9 +53,15 @@ class McuReport:
         workspace_bytes: ``sizeof`` the workspace struct on the target [B] (the RAM a caller
             allocates for one step).
         example_text_bytes: text of the whole example image (with newlib's printf) [B].
-        max_rel_diff: largest relative difference of the target's outputs to the host's.
+        max_rel_diff: largest relative difference of the example's printed outputs on the
+            target to the host's.
         tolerance: the bound it is held to.
-        passed: the target printed every output of the host, within the bound.
+        model_inputs: input sets ``cam_check`` ran on the target (random and recorded).
+        max_abs_diff_model: largest ``|target - model|`` over them, where the target's step
+            solved (the host check's measure, :func:`~casadi_am.codegen.build.compare`).
+        model_tolerance: its bound (:func:`~casadi_am.codegen.build.check_tolerance`).
+        passed: the target printed every output of the host within ``tolerance``, and
+            agreed with the model within ``model_tolerance``.
     """
 
     cpu: str
@@ -65,6 +72,9 @@ class McuReport:
     example_text_bytes: int
     max_rel_diff: float
     tolerance: float
+    model_inputs: int
+    max_abs_diff_model: float
+    model_tolerance: float
     passed: bool
 
     def as_dict(self) -> dict[str, Any]:
@@ -107,8 +117,20 @@ def _sizes(text: str) -> tuple[int, int]:
     return code, data
 
 
-def check_mcu(gen: GeneratedCode, cpu: str = "cortex-m7") -> McuReport:
-    """Build ``gen``'s example for ``cpu``, run it on QEMU and compare with the host build.
+def _qemu_check(gen: GeneratedCode, src: Path, dst: Path) -> None:
+    """``cam_check`` on the emulated target: its files are the folder's, through
+    semihosting."""
+    shutil.copyfile(src, gen.folder / "cam_mcu_in.bin")
+    out = gen.folder / "cam_mcu_out.bin"
+    out.unlink(missing_ok=True)
+    _make(gen, "qemu-check", timeout=600)
+    shutil.move(out, dst)
+
+
+def check_mcu(gen: GeneratedCode, cpu: str = "cortex-m7", n_random: int = 300) -> McuReport:
+    """Build ``gen``'s example and check driver for ``cpu``, run them on QEMU, and compare
+    the example's outputs with the host build's and the driver's, on ``n_random`` random
+    input sets and a recorded static-point run, with the symbolic model.
 
     Raises:
         ConfigurationError: an unknown ``cpu``, or a solver that links a host library.
@@ -157,6 +179,11 @@ def check_mcu(gen: GeneratedCode, cpu: str = "cortex-m7") -> McuReport:
             continue
         if v.size:
             worst = max(worst, float(np.max(np.abs(w - v) / np.maximum(1.0, np.abs(v)))))
+    from .build import check_tolerance, compare, random_inputs, recorded_inputs
+
+    inputs = random_inputs(gen, n_random, seed=3) + recorded_inputs(gen, "static-point")[::5]
+    _, model_diff, _ = compare(gen, inputs, _qemu_check)
+    model_tol = check_tolerance(gen)
     report = McuReport(
         cpu,
         gen.options.use_float,
@@ -166,7 +193,10 @@ def check_mcu(gen: GeneratedCode, cpu: str = "cortex-m7") -> McuReport:
         example_text,
         worst,
         tol,
-        same and worst <= tol,
+        len(inputs),
+        model_diff,
+        model_tol,
+        same and worst <= tol and model_diff <= model_tol,
     )
     _write_readme(gen, report)
     return report
@@ -188,7 +218,10 @@ def _write_readme(gen: GeneratedCode, r: McuReport) -> None:
         f"| {r.code_bytes} B | {r.static_data_bytes} B | {r.workspace_bytes} B | "
         f"{r.example_text_bytes} B (with newlib's printf) |\n\n"
         f"The emulated target printed the host's outputs to {r.max_rel_diff:.1e} (relative; "
-        f"bound {r.tolerance:.0e}): {'passed' if r.passed else 'FAILED'}.\n"
+        f"bound {r.tolerance:.0e}); `cam_check` there agreed with the model to "
+        f"{r.max_abs_diff_model:.1e} on {r.model_inputs} input sets (random and a recorded "
+        f"closed-loop run; bound {r.model_tolerance:.0e}): "
+        f"{'passed' if r.passed else 'FAILED'}.\n"
     )
     write_text(readme, text)
 
