@@ -380,3 +380,14 @@ def test_the_allocator_falls_back_when_its_solver_runs_out_of_time():
     st = al.step(np.eye(3), np.zeros(3), q, np.array([0.3, -0.2, 0.1]))
     assert st.fallback and not st.solution.found
     assert "time limit" in st.solution.status.lower()
+
+
+@pytest.mark.parametrize("name", ["casadi-daqp", "casadi-qpoases"])
+def test_casadi_plugin_solver_time_is_per_call(name):
+    """CasADi sums its timings over a Function's calls; the backend reports each call's."""
+    backend = make_backend(name)
+    _, qp = allocation_problems(1, seed=2)[0]
+    times = [backend.solve(qp).solver_time for _ in range(30)]
+    assert all(t is not None and 0 <= t < 0.01 for t in times)
+    # Summed timings would grow with every call: the last would be the largest, ~30x the first.
+    assert times[-1] < 5 * np.median(times) + 1e-5

@@ -32,10 +32,12 @@ class CasadiConicBackend(Backend):
         super().__init__(settings)
         self._solver: FastFunction | None = None
         self._shape: tuple[int, int] | None = None
+        self._t_solver = 0.0  # CasADi's solver time, summed over this Function's calls
 
     def reset(self) -> None:
         self._solver = None
         self._shape = None
+        self._t_solver = 0.0
 
     def _build(self, n: int, m: int) -> FastFunction:
         sparsity = {"h": ca.Sparsity.dense(n, n), "a": ca.Sparsity.dense(m, n)}
@@ -47,17 +49,22 @@ class CasadiConicBackend(Backend):
         if self._shape != (n, m):
             self._solver = self._build(n, m)
             self._shape = (n, m)
+            self._t_solver = 0.0
         assert self._solver is not None
         res = self._solver(*conic_arguments(problem, x0, y0))
         x, _, lam_a, lam_x = res
         stats = self._solver.stats()
         iters = stats.get("iter_count")
+        total = _solver_time(stats)
+        own = None
+        if total is not None:  # CasADi sums its timings over the Function's calls
+            own, self._t_solver = max(total - self._t_solver, 0.0), total
         return Solution(
             x=x,
             found=bool(stats.get("success", False)),
             status=str(stats.get("return_status", "")),
             iterations=int(iters) if isinstance(iters, int) and iters >= 0 else None,
-            solver_time=_solver_time(stats),
+            solver_time=own,
             z=lam_x,
             y=lam_a if m else None,
         )
@@ -91,6 +98,8 @@ def conic_arguments(
 
 
 def _solver_time(stats: dict[str, object]) -> float | None:
+    """The solver's wall time [s] as CasADi's statistics give it: the sum over every call of
+    the Function so far."""
     val = stats.get("t_wall_total", stats.get("t_wall_solver"))
     return float(val) if isinstance(val, int | float) else None
 
