@@ -602,7 +602,12 @@ def run_codegen(args: argparse.Namespace) -> int:
     from .io import write_json
 
     opts = CodegenOptions(
-        target=args.target, solver=args.solver, prefix=args.prefix, use_float=args.float
+        target=args.target,
+        solver=args.solver,
+        prefix=args.prefix,
+        use_float=args.float,
+        horizon=args.horizon,
+        tracking_weight=args.tracking_weight,
     )
     gen = generate(args.out, opts, force=args.force)
     console.print(f"wrote {gen.folder} ({opts.name}_casadi.c/.h, step, adapter, build files)")
@@ -676,9 +681,10 @@ def _build_codegen(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="output folder (must be empty unless --force)")
     p.add_argument(
         "--target",
-        choices=["allocator", "controller"],
+        choices=["allocator", "controller", "mpc"],
         default="allocator",
-        help="the allocation step alone, or the whole control step (tracking law included)",
+        help="the allocation step alone, the whole control step (tracking law included), or "
+        "the MPC baseline's step (--horizon, --tracking-weight)",
     )
     p.add_argument(
         "--solver",
@@ -687,6 +693,13 @@ def _build_codegen(p: argparse.ArgumentParser) -> None:
         help="QP solver in the generated step: daqp (recommended: hot started, the fastest "
         "on random and closed-loop inputs; links the DAQP library of CasADi's wheel), qrqp "
         "(generated into the source, nothing to link: any C99 target), osqp",
+    )
+    p.add_argument("--horizon", type=int, default=10, help="the MPC's horizon N (target mpc)")
+    p.add_argument(
+        "--tracking-weight",
+        type=float,
+        default=0.03,
+        help="the MPC's tracking weight q [1/s^2] (target mpc)",
     )
     p.add_argument(
         "--target-cpu",

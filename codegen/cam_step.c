@@ -9,21 +9,51 @@
 
 size_t cam_workspace_size(void) { return sizeof(cam_workspace); }
 
+#if CAM_NA > 0
+#define CAM_A_D(ws) (ws)->A_d
+#define CAM_LBA_D(ws) (ws)->lbA_d
+#define CAM_UBA_D(ws) (ws)->ubA_d
+#else
+#define CAM_A_D(ws) NULL
+#define CAM_LBA_D(ws) NULL
+#define CAM_UBA_D(ws) NULL
+#endif
+
 int cam_init(cam_workspace *ws) {
   memset(ws, 0, sizeof(*ws));
-  return cam_qp_init(&ws->qp, CAM_NX, 0, CAM_QP_TOLERANCE);
+#if CAM_NA > 0
+  { /* the constant row matrix, once */
+    int i;
+    ws->res[0] = ws->A;
+    if (CAM_FN_ROWS(ws->arg, ws->res, ws->iw, ws->w, 0)) return -1;
+    for (i = 0; i < CAM_NA * CAM_NX; ++i) ws->A_d[i] = (double)ws->A[i];
+  }
+#endif
+  return cam_qp_init(&ws->qp, CAM_NX, CAM_NA, CAM_QP_TOLERANCE);
 }
 
 void cam_free(cam_workspace *ws) { cam_qp_free(&ws->qp); }
 
-/* The answer is accepted when finite and inside [lb, ub] up to CAM_SOLUTION_TOLERANCE. */
-static int solution_ok(const double *x, const casadi_real *lb, const casadi_real *ub) {
+/* The answer is accepted when finite and inside [lb, ub] (and its rows inside [lbA, ubA])
+   up to CAM_SOLUTION_TOLERANCE. */
+static int solution_ok(cam_workspace *ws, const double *x) {
   int i;
   for (i = 0; i < CAM_NX; ++i) {
     if (!isfinite(x[i])) return 0;
-    if (x[i] < (double)lb[i] - CAM_SOLUTION_TOLERANCE) return 0;
-    if (x[i] > (double)ub[i] + CAM_SOLUTION_TOLERANCE) return 0;
+    if (x[i] < (double)ws->lb[i] - CAM_SOLUTION_TOLERANCE) return 0;
+    if (x[i] > (double)ws->ub[i] + CAM_SOLUTION_TOLERANCE) return 0;
   }
+#if CAM_NA > 0
+  {
+    int j;
+    for (i = 0; i < CAM_NA; ++i) {
+      double r = 0;
+      for (j = 0; j < CAM_NX; ++j) r += ws->A_d[i + j * CAM_NA] * x[j];
+      if (r < ws->lbA_d[i] - CAM_SOLUTION_TOLERANCE) return 0;
+      if (r > ws->ubA_d[i] + CAM_SOLUTION_TOLERANCE) return 0;
+    }
+  }
+#endif
   return 1;
 }
 
@@ -36,12 +66,23 @@ int cam_step(cam_workspace *ws, const casadi_real *const *in, casadi_real *const
   ws->res[3] = ws->ub;
   ws->res[4] = &ws->bad;
   ws->res[5] = ws->aux;
+#if CAM_NA > 0
+  ws->res[6] = ws->lbA;
+  ws->res[7] = ws->ubA;
+  ws->res[8] = ws->free;
+  ws->res[9] = &ws->free_ok;
+#endif
   if (CAM_FN_QP(ws->arg, ws->res, ws->iw, ws->w, 0)) return -1;
   ws->fallback = 0;
   ws->steps++;
   if (ws->bad != 0) { /* a non-finite input: no solve, the references are held */
     for (i = 0; i < CAM_NX; ++i) ws->x[i] = 0;
     ws->bad_inputs++;
+#if CAM_NA > 0
+  } else if (ws->free_ok != 0) { /* the unconstrained minimiser is feasible: the solution */
+    for (i = 0; i < CAM_NX; ++i) ws->x[i] = ws->free[i];
+    ws->free_steps++;
+#endif
   } else {
     for (i = 0; i < CAM_NX * CAM_NX; ++i) ws->H_d[i] = (double)ws->H[i];
     for (i = 0; i < CAM_NX; ++i) {
@@ -49,9 +90,15 @@ int cam_step(cam_workspace *ws, const casadi_real *const *in, casadi_real *const
       ws->lb_d[i] = (double)ws->lb[i];
       ws->ub_d[i] = (double)ws->ub[i];
     }
-    if (cam_qp_solve(&ws->qp, ws->H_d, ws->g_d, NULL, NULL, NULL, ws->lb_d, ws->ub_d, ws->x_d,
-                     NULL, NULL) == 0 &&
-        solution_ok(ws->x_d, ws->lb, ws->ub)) {
+#if CAM_NA > 0
+    for (i = 0; i < CAM_NA; ++i) {
+      ws->lbA_d[i] = (double)ws->lbA[i];
+      ws->ubA_d[i] = (double)ws->ubA[i];
+    }
+#endif
+    if (cam_qp_solve(&ws->qp, ws->H_d, ws->g_d, CAM_A_D(ws), CAM_LBA_D(ws), CAM_UBA_D(ws),
+                     ws->lb_d, ws->ub_d, ws->x_d, NULL, NULL) == 0 &&
+        solution_ok(ws, ws->x_d)) {
       for (i = 0; i < CAM_NX; ++i) ws->x[i] = (casadi_real)ws->x_d[i];
     } else { /* the documented fallback, as the Python allocator's */
       ws->arg[0] = ws->H;

@@ -38,6 +38,11 @@ typedef struct {
   casadi_real H[CAM_NX * CAM_NX], g[CAM_NX], lb[CAM_NX], ub[CAM_NX], bad, aux[CAM_N_AUX];
   casadi_real x[CAM_NX], fallback;
   double H_d[CAM_NX * CAM_NX], g_d[CAM_NX], lb_d[CAM_NX], ub_d[CAM_NX], x_d[CAM_NX];
+#if CAM_NA > 0 /* a QP with rows (the MPC): A constant, set by cam_init */
+  casadi_real A[CAM_NA * CAM_NX], lbA[CAM_NA], ubA[CAM_NA], free[CAM_NX], free_ok;
+  double A_d[CAM_NA * CAM_NX], lbA_d[CAM_NA], ubA_d[CAM_NA];
+  long free_steps; /* steps whose unconstrained minimiser was the solution (no solve) */
+#endif
   const casadi_real *arg[CAM_SZ_ARG];
   casadi_real *res[CAM_SZ_RES];
   casadi_int iw[CAM_SZ_IW + 1];

@@ -26,7 +26,7 @@ from scipy.spatial.transform import Rotation
 from ..fastfn import FastFunction
 from ..io import atomic_write
 from .generate import CLOSED_LOOP_INPUTS, CodegenError, GeneratedCode, casadi_root, nominal_inputs
-from .steps import STATUS_FALLBACK
+from .steps import QP_TOLERANCE, STATUS_FALLBACK
 
 
 def _run(
@@ -281,9 +281,46 @@ def recorded_inputs(gen: GeneratedCode, scenario: str, seed: int = 0) -> list[li
                 )
             return super().step(meas)
 
-    ctrl = RecordingController(al, sc.gains)
+    if target == "mpc":
+        from ..controllers.mpc import MpcController
+
+        class RecordingMpc(MpcController):
+            """Records the MPC step's inputs, the states before the step included."""
+
+            def step(self, meas):  # type: ignore[no-untyped-def]
+                task = self._require_task()
+                records.append(
+                    [
+                        meas.R_B,
+                        meas.omega,
+                        meas.p_B,
+                        meas.p_E,
+                        task.target,
+                        self.allocator.s_d.copy(),
+                        self.allocator.sdot_prev.copy(),
+                    ]
+                )
+                return super().step(meas)
+
+        mpc_al = ReferenceAllocator(robot, dt=gen.options.dt, centric=gen.options.centric)
+        ctrl: PresetController | MpcController = RecordingMpc(mpc_al, _mpc_settings(gen))
+    else:
+        ctrl = RecordingController(al, sc.gains)
     Simulator(robot).run(ctrl, sc.task(), sc.start, sc.duration, seed=seed)
     return records
+
+
+def _mpc_settings(gen: GeneratedCode) -> Any:
+    """The Python MPC's settings for a generated MPC step (its horizon and weight; the
+    solver and tolerance of the C step)."""
+    from ..controllers.mpc import MpcSettings
+
+    return MpcSettings(
+        horizon=gen.options.horizon,
+        tracking_weight=gen.options.tracking_weight,
+        backend=f"casadi-{gen.options.solver}",
+        tolerance=QP_TOLERANCE,
+    )
 
 
 @dataclass
@@ -338,6 +375,8 @@ def python_step_time(gen: GeneratedCode, inputs: list[list[np.ndarray]]) -> floa
     law = FastFunction(preset_law_function())
     gains = TrackingGains()  # the gains the generated controller is built with by default
     names = gen.function.name_in()
+    if gen.options.target == "mpc":
+        return _python_mpc_step_time(gen, inputs)
     times = []
     for args in inputs:
         v = dict(zip(names, args, strict=True))
@@ -364,6 +403,35 @@ def python_step_time(gen: GeneratedCode, inputs: list[list[np.ndarray]]) -> floa
         sdot, sol, fb = al.solve(qp)
         resolved = qp.resolved if qp.resolved is not None else np.zeros(6)
         al.apply(sdot, sol, fb, resolved, v["R_B"], v["omega"], v["p_B"])
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times) * 1e6)
+
+
+def _python_mpc_step_time(gen: GeneratedCode, inputs: list[list[np.ndarray]]) -> float:
+    """The MPC's step through the Python library (its QP data, the unconstrained check, the
+    solve with CasADi's plugin for the same solver, the reference update), median [us]."""
+    from ..allocation.allocator import ReferenceAllocator
+    from ..controllers.base import Measurement, Task
+    from ..controllers.mpc import MpcController
+    from ..model.chain import default_robot
+
+    robot = default_robot()
+    mpc = MpcController(
+        ReferenceAllocator(robot, dt=gen.options.dt, centric=gen.options.centric),
+        _mpc_settings(gen),
+    )
+    al = mpc.allocator
+    q = robot.arm.ik(0.5 * (al.limits.arm_lower + al.limits.arm_upper))
+    times = []
+    for args in inputs:
+        v = dict(zip(gen.function.name_in(), args, strict=True))
+        mpc.task = Task(v["p_O"], 5.0, np.full(3, 1.0), np.full(3, 0.02))
+        t0 = time.perf_counter()
+        al.s_d, al.sdot_prev = v["s"], v["sdot_prev"]
+        meas = Measurement(0.0, v["p_E"], v["p_B"], v["R_B"], v["omega"], q)
+        qp, relaxed, free = mpc.build_qp(meas)
+        sdot, sol, fb = mpc.solve(qp, free)
+        al.apply(sdot, sol, fb, relaxed.astype(int), v["R_B"], v["omega"], v["p_B"])
         times.append(time.perf_counter() - t0)
     return float(np.median(times) * 1e6)
 

@@ -36,7 +36,6 @@ from ..io import write_text
 from ..model.chain import AerialManipulator
 from ..tracking.gains import TrackingGains
 from .steps import (
-    NX,
     QP_TOLERANCE,
     SOLUTION_TOLERANCE,
     SOLVERS,
@@ -44,9 +43,10 @@ from .steps import (
     allocator_step_function,
     conic_solver,
     controller_step_function,
+    mpc_step_function,
 )
 
-TARGETS = ("allocator", "controller")
+TARGETS = ("allocator", "controller", "mpc")
 HAND_WRITTEN = (
     "cam_qp.h",
     "cam_step.h",
@@ -105,6 +105,8 @@ class CodegenOptions:
         rotation_compensation: the allocation's rotation term (see the allocator).
         centric: the end-effector-centric reference update (see
             :mod:`casadi_am.allocation.update`).
+        horizon: the MPC's ``N`` (target ``mpc``; 10 by default, as ``MpcSettings``).
+        tracking_weight: the MPC's ``q`` [1/s^2] (target ``mpc``).
     """
 
     target: str = "allocator"
@@ -114,10 +116,22 @@ class CodegenOptions:
     dt: float = 0.01
     rotation_compensation: bool = False
     centric: EffectorCentric = field(default_factory=EffectorCentric)
+    horizon: int = 10
+    tracking_weight: float = 0.03
 
     def __post_init__(self) -> None:
         if self.target not in TARGETS:
             raise ConfigurationError(f"target {self.target!r}: expected one of {TARGETS}")
+        if self.target == "mpc" and self.rotation_compensation:
+            raise ConfigurationError(
+                "the MPC has no rotation-compensation term (its model holds the attitude)"
+            )
+        if not (1 <= self.horizon <= 40) or not self.tracking_weight > 0:
+            raise ConfigurationError(
+                f"MPC horizon {self.horizon}, tracking weight {self.tracking_weight}: expected "
+                "a horizon of 1 to 40 stages (the generated QP is dense, 6N variables) and a "
+                "positive weight"
+            )
         if self.solver not in SOLVERS:
             raise ConfigurationError(f"solver {self.solver!r}: expected one of {SOLVERS}")
         if not self.prefix.isidentifier():
@@ -162,6 +176,18 @@ def step_function(
     gains: TrackingGains,
 ) -> StepFunctions:
     """The symbolic step the options describe (its generated pieces and its model)."""
+    if options.target == "mpc":
+        return mpc_step_function(
+            robot,
+            limits,
+            weights,
+            options.dt,
+            options.horizon,
+            options.tracking_weight,
+            options.solver,
+            options.prefix,
+            options.centric,
+        )
     if options.target == "allocator":
         return allocator_step_function(
             robot,
@@ -237,8 +263,8 @@ def _config_header(
 /* The qrqp solver CasADi generated (in double) into {name}_qrqp.c, for cam_qp_qrqp.c. */
 #define CAM_QRQP_HEADER "{name}_qrqp.h"
 #define CAM_QRQP_FN {name}_qrqp
-#define CAM_QRQP_N {NX}
-#define CAM_QRQP_M 0
+#define CAM_QRQP_N {steps.n}
+#define CAM_QRQP_M {steps.m}
 #define CAM_QRQP_SZ_ARG {conic.sz_arg()}
 #define CAM_QRQP_SZ_RES {conic.sz_res()}
 #define CAM_QRQP_SZ_IW {conic.sz_iw()}
@@ -256,7 +282,8 @@ def _config_header(
 #define CAM_SOLUTION_TOLERANCE {SOLUTION_TOLERANCE!r}
 #define CAM_QP_MAX_ITER {SolverSettings().max_iter} /* the library's SolverSettings.max_iter */
 
-#define CAM_NX {NX}
+#define CAM_NX {steps.n} /* variables of the QP */
+#define CAM_NA {steps.m} /* rows of its A (0: a box QP) */
 #define CAM_N_IN {model.n_in()}
 #define CAM_N_OUT {model.n_out()}
 #define CAM_N_AUX {steps.qp.nnz_out("aux")}
@@ -266,6 +293,7 @@ def _config_header(
 #define CAM_FN_QP {name}_data
 #define CAM_FN_FALLBACK {name}_fallback
 #define CAM_FN_OUT {name}_output
+{f"#define CAM_FN_ROWS {name}_rows" if steps.m else ""}
 #define CAM_SZ_ARG {sz["arg"]}
 #define CAM_SZ_RES {sz["res"]}
 #define CAM_SZ_IW {sz["iw"]}
@@ -509,7 +537,7 @@ def generate(
     mark_unused_parameters(folder / f"{opts.name}_casadi.c")
     qrqp_solver = None
     if opts.solver == "qrqp":  # in double whatever the build, like the osqp and daqp adapters
-        qrqp_solver = conic_solver("qrqp", name=f"{opts.name}_qrqp")
+        qrqp_solver = conic_solver("qrqp", steps.n, steps.m, name=f"{opts.name}_qrqp")
         cg = ca.CodeGenerator(f"{opts.name}_qrqp.c", {"with_header": True})
         cg.add(qrqp_solver)
         cg.generate(str(folder) + os.sep)

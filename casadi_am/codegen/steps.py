@@ -44,6 +44,16 @@ each) and ``decay`` (1) (as ``casadi-am envelope --json`` prints them). Outputs:
 (3), ``p_B_d`` (3), ``v_B_ff`` (3), ``q_d`` (3), ``z_int_next`` (3), ``s_next`` (6),
 ``sdot`` (6), ``status`` (1). Gains, limits, weights and ``dt`` are constants.
 
+``<prefix>_mpc``: one period of the error-based MPC baseline
+(:mod:`casadi_am.controllers.mpc`): its condensed QP over ``6N`` variables with the
+position and acceleration rows (``A`` constant, from ``<prefix>_mpc_rows``), solved by the
+adapter with rows, or, where the closed-form unconstrained minimiser is feasible, taken
+without a solve (``MpcSettings.unconstrained_check``, as in Python); the first move then
+goes through the same reference update as the allocator's. Inputs: ``R_B`` (3x3),
+``omega``, ``p_B``, ``p_E``, ``p_O`` (3 each), the states ``s`` (6) and ``sdot_prev`` (6).
+Outputs: those of the allocator. Horizon, tracking weight, limits, weights and ``dt`` are
+constants.
+
 Status (the C counterpart of the Python errors and fallbacks): 0 success; 1 a non-finite
 input: the references are held (``sdot = 0``, ``s_next = s``) where Python raises
 :class:`~casadi_am.exceptions.MeasurementError`; 2 the QP solution failed its check (solver
@@ -108,6 +118,8 @@ CONTROLLER_OUTPUTS = [
     "sdot",
     "status",
 ]
+MPC_INPUTS = ["R_B", "omega", "p_B", "p_E", "p_O", "s", "sdot_prev"]
+MPC_OUTPUTS = ALLOCATOR_OUTPUTS
 _SHAPES = {"R_B": (3, 3), "s": (6, 1), "sdot_prev": (6, 1), "t": (1, 1), "decay": (1, 1)}
 
 
@@ -131,21 +143,36 @@ class StepFunctions:
     """The generated pieces of a step and the model they are checked against.
 
     Attributes:
-        qp: ``<name>_data``, inputs -> ``(H, g, lb, ub, bad, aux)``.
+        qp: ``<name>_data``, inputs -> ``(H, g, lb, ub, bad, aux)``, and for a QP with rows
+            (the MPC) also ``(l, u, free, free_ok)``: the rows' bounds, the unconstrained
+            minimiser and whether it is the solution.
         fallback: ``<name>_fallback``, ``(H, g, lb, ub) -> x``.
         out: ``<name>_output``, ``(inputs, lb, ub, bad, aux, x, fallback) -> outputs``.
         model: ``<name>``: the whole step with CasADi's ``conic`` for the solver.
+        rows: ``<name>_rows``, ``() -> A``, the constant row matrix (QPs with rows only).
     """
 
     qp: ca.Function
     fallback: ca.Function
     out: ca.Function
     model: ca.Function
+    rows: ca.Function | None = None
 
     @property
-    def pieces(self) -> tuple[ca.Function, ca.Function, ca.Function]:
+    def pieces(self) -> tuple[ca.Function, ...]:
         """What goes into the generated C file."""
-        return self.qp, self.fallback, self.out
+        extra = () if self.rows is None else (self.rows,)
+        return self.qp, self.fallback, self.out, *extra
+
+    @property
+    def n(self) -> int:
+        """Variables of the QP."""
+        return int(self.qp.size1_out(0))
+
+    @property
+    def m(self) -> int:
+        """Rows of the QP's ``A`` (0 for a box QP)."""
+        return 0 if self.rows is None else int(self.rows.size1_out(0))
 
 
 def _finite(x: Expr) -> Expr:
@@ -365,11 +392,97 @@ def controller_step_function(
     )
 
 
+def mpc_step_function(
+    robot: AerialManipulator,
+    limits: Limits,
+    weights: AllocationWeights,
+    dt: float,
+    horizon: int,
+    tracking_weight: float,
+    solver: str = "daqp",
+    prefix: str = "cam",
+    centric: EffectorCentric | None = None,
+) -> StepFunctions:
+    """``<prefix>_mpc``: see the module docstring. The QP data are
+    :func:`~casadi_am.controllers.mpc.mpc_qp_function`'s (an MX Function: its Hessian is a
+    Kronecker product, generated as a loop), so the pieces are MX Functions."""
+    from ..allocation.allocator import ReferenceAllocator
+    from ..controllers.mpc import MpcSettings, mpc_qp_function, mpc_rows
+
+    design = _Design(robot, limits, weights, dt, False, centric or EffectorCentric())
+    allocator = ReferenceAllocator(robot, limits, weights, dt, centric=design.centric)
+    settings = MpcSettings(horizon=horizon, tracking_weight=tracking_weight)
+    qp_fn = mpc_qp_function(allocator, settings)
+    A = mpc_rows(allocator, settings)
+    n, m = A.shape[1], A.shape[0]
+    name = f"{prefix}_mpc"
+    syms = [ca.MX.sym(nm, *_SHAPES.get(nm, (3, 1))) for nm in MPC_INPUTS]
+    v = dict(zip(MPC_INPUTS, syms, strict=True))
+    bad = _any_nonfinite(*syms)
+    # Where an input is not finite, the data of a safe pose (hover, at the target, at home).
+    R_c = ca.if_else(bad, ca.DM.eye(3), v["R_B"])
+    e_c = ca.if_else(bad, ca.DM.zeros(3), v["p_E"] - v["p_O"])
+    s_c = ca.if_else(bad, ca.DM(design.home), v["s"])
+    p_c = ca.if_else(bad, ca.DM.zeros(6), v["sdot_prev"])
+    H, g, lb, ub, l_rows, u_rows, _, free, free_ok = qp_fn(R_c, e_c, s_c, p_c)
+    aux = ca.MX(ca.DM.zeros(1))  # nothing besides the solution (one entry: C has no empty arrays)
+    data = [H, g, lb, ub, bad, aux, l_rows, u_rows, free, ca.logic_and(free_ok, 1 - bad)]
+    qp = ca.Function(
+        f"{name}_data", syms, data, MPC_INPUTS, [*_DATA_OUT, "l", "u", "free", "free_ok"]
+    )
+    rows = ca.Function(f"{name}_rows", [], [ca.DM(A)], [], ["A"])
+    fallback = fallback_function(n, f"{name}_fallback")
+    lb_, ub_, x_ = ca.MX.sym("lb", n), ca.MX.sym("ub", n), ca.MX.sym("x", n)
+    bad_, aux_, fb_ = ca.MX.sym("bad"), ca.MX.sym("aux"), ca.MX.sym("fallback")
+    outs = design.finish(
+        v["s"],
+        lb_[:NX],
+        ub_[:NX],
+        bad_,
+        x_[:NX],
+        fb_,
+        ca.DM.zeros(NX),
+        v["p_B"],
+        v["R_B"],
+        v["omega"],
+    )
+    out = ca.Function(
+        f"{name}_output",
+        [*syms, lb_, ub_, bad_, aux_, x_, fb_],
+        list(outs),
+        [*MPC_INPUTS, *_OUTPUT_EXTRA],
+        MPC_OUTPUTS,
+    )
+    # The model: the C step's logic with CasADi's conic for the solver.
+    args = [ca.MX.sym(nm, qp.sparsity_in(i)) for i, nm in enumerate(MPC_INPUTS)]
+    H, g, lb, ub, bad, aux, l_rows, u_rows, free, free_ok = qp(*args)
+    x = conic_solver(solver, n, m)(h=H, g=g, a=ca.DM(A), lba=l_rows, uba=u_rows, lbx=lb, ubx=ub)[
+        "x"
+    ]
+    rows_x = ca.mtimes(ca.DM(A), x)
+    viol = ca.fmax(
+        ca.fmax(ca.mmax(lb - x), ca.mmax(x - ub)),
+        ca.fmax(ca.mmax(l_rows - rows_x), ca.mmax(rows_x - u_rows)),
+    )
+    bad_x = ca.logic_or(viol > SOLUTION_TOLERANCE, _any_nonfinite(x))
+    failed = ca.logic_and(ca.logic_and(ca.logic_not(bad), ca.logic_not(free_ok)), bad_x)
+    x_used = ca.if_else(
+        bad,
+        ca.DM.zeros(n),
+        ca.if_else(free_ok, free, ca.if_else(failed, fallback(H, g, lb, ub), x)),
+    )
+    model_out = out(*args, lb, ub, bad, aux, x_used, failed)
+    model = ca.Function(name, args, list(model_out), MPC_INPUTS, MPC_OUTPUTS)
+    return StepFunctions(qp, fallback, out, model, rows)
+
+
 __all__ = [
     "ALLOCATOR_INPUTS",
     "ALLOCATOR_OUTPUTS",
     "CONTROLLER_INPUTS",
     "CONTROLLER_OUTPUTS",
+    "MPC_INPUTS",
+    "MPC_OUTPUTS",
     "NX",
     "QP_TOLERANCE",
     "SOLUTION_TOLERANCE",
@@ -381,4 +494,5 @@ __all__ = [
     "allocator_step_function",
     "conic_solver",
     "controller_step_function",
+    "mpc_step_function",
 ]
