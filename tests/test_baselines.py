@@ -250,3 +250,30 @@ def test_sweep_tp_cli(tmp_path, capsys):
     data = json.loads(capsys.readouterr().out)
     assert set(data["t_p"]) == {"3.0", "6.0"}
     assert (tmp_path / "sweep_tp.png").exists()
+
+
+def test_mpc_through_its_generated_step_runs_the_python_mpcs_loop():
+    """``backend = "c-daqp"`` runs the MPC's generated C step; the closed loop (Python loop
+    and compiled loop) gives the Python MPC's run to the solvers' tolerance."""
+    import dataclasses
+
+    from casadi_am.controllers.mpc_generated import GeneratedMpcController
+
+    sc = load_scenario("static-point")
+    methods = dict(sc.methods)
+    methods["mpc"] = {**methods.get("mpc", {}), "horizon": 6}
+    sc = dataclasses.replace(sc, methods=methods, duration=4.0)
+    sim = Simulator(ROBOT, compiled=True)
+    ref = run_scenario(sc, "mpc", simulator=sim)
+    for compiled in (False, True):
+        run = run_scenario(sc, "mpc", backend="c-daqp", simulator=sim, compiled=compiled)
+        err = np.max(np.abs(run.series["e"] - ref.series["e"]))
+        assert err < 1e-5, (compiled, err)  # the Python MPC solves to 1e-6, the C step to 1e-10
+        assert run.metrics.fallbacks == 0
+    al = ReferenceAllocator(ROBOT)
+    from casadi_am import TrackingGains
+
+    chosen = make_controller("mpc", al, TrackingGains(), {"backend": "c-daqp", "horizon": 6})
+    assert isinstance(chosen, GeneratedMpcController)
+    with pytest.raises(ConfigurationError, match="c-daqp, c-osqp"):
+        GeneratedMpcController(al, MpcSettings(backend="c-qrqp"))

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from casadi_am.codegen import CodegenOptions, OutputNotEmptyError, build, check, generate, load
-from casadi_am.codegen.build import max_difference, random_inputs, run_compiled
+from casadi_am.codegen.build import compare, max_difference, random_inputs, run_compiled
 from casadi_am.codegen.steps import STATUS_BAD_INPUT, STATUS_FALLBACK, STATUS_OK
 from casadi_am.exceptions import ConfigurationError
 
@@ -387,3 +387,56 @@ def test_mcu_build_refuses_a_linked_solver(tmp_path):
         check_mcu(gen)
     with pytest.raises(ConfigurationError, match="cortex-m7"):
         check_mcu(gen, "cortex-a53")
+
+
+@pytest.fixture(scope="module")
+def mpc_folder(tmp_path_factory):
+    from casadi_am.codegen.build import build as build_folder
+
+    gen = generate(tmp_path_factory.mktemp("mpc"), CodegenOptions("mpc", "daqp", horizon=6))
+    build_folder(gen, ("cam_check", f"lib{gen.options.name}.so"))
+    return gen
+
+
+def test_mpc_step_matches_its_model(mpc_folder):
+    """The generated MPC step (DAQP with rows, the unconstrained shortcut) against its
+    symbolic model on random saturating inputs: rounding-level agreement."""
+    worst, _, fallbacks = compare(mpc_folder, random_inputs(mpc_folder, 60, seed=8))
+    assert worst <= 1e-9 and fallbacks == 0
+
+
+def test_mpc_step_equals_the_python_mpc(mpc_folder):
+    """Along a recorded closed-loop run, the C step's command and next state equal the
+    Python MpcController's (same horizon, weight and solver at 1e-10) to 1e-8."""
+    from casadi_am.allocation import ReferenceAllocator
+    from casadi_am.codegen.build import _mpc_settings, recorded_inputs
+    from casadi_am.controllers import Measurement, Task
+    from casadi_am.controllers.mpc import MpcController
+
+    step = load(mpc_folder)
+    names = mpc_folder.function.name_in()
+    out_names = mpc_folder.function.name_out()
+    mpc = MpcController(ReferenceAllocator(), _mpc_settings(mpc_folder))
+    al = mpc.allocator
+    q = al.robot.arm.ik(0.5 * (al.limits.arm_lower + al.limits.arm_upper))
+    worst = 0.0
+    inputs = recorded_inputs(mpc_folder, "static-point")[::15]
+    for args in inputs:
+        v = dict(zip(names, args, strict=True))
+        mpc.task = Task(v["p_O"], 5.0, np.full(3, 1.0), np.full(3, 0.02))
+        al.s_d, al.sdot_prev = v["s"], v["sdot_prev"]
+        meas = Measurement(0.0, v["p_E"], v["p_B"], v["R_B"], v["omega"], q)
+        qp, relaxed, free = mpc.build_qp(meas)
+        sdot, sol, fb = mpc.solve(qp, free)
+        st = al.apply(sdot, sol, fb, relaxed.astype(int), v["R_B"], v["omega"], v["p_B"])
+        c = dict(zip(out_names, step(*args), strict=True))
+        assert c["status"][0] == 0 and not fb
+        worst = max(worst, np.max(np.abs(c["sdot"] - sdot)), np.max(np.abs(c["q_d"] - st.q_d)))
+        worst = max(worst, np.max(np.abs(c["s_next"] - al.s_d)))
+    print(f"max |C - Python MPC| over {len(inputs)} recorded periods: {worst:.1e}")
+    assert len(inputs) > 50 and worst <= 1e-8, worst
+
+
+def test_mpc_target_refuses_qrqp():
+    with pytest.raises(ConfigurationError, match="daqp"):
+        CodegenOptions("mpc", "qrqp")

@@ -89,6 +89,11 @@ class CompiledStep:
         self._in_ptr = (ptr * fn.n_in())(*(a.ctypes.data_as(ptr) for a in self._in))
         self._out_ptr = (ptr * fn.n_out())(*(a.ctypes.data_as(ptr) for a in self._out))
 
+    @property
+    def output_names(self) -> list[str]:
+        """The outputs' names, in the order :meth:`__call__` returns them."""
+        return list(self._fn.name_out())
+
     def __call__(self, *inputs: np.ndarray) -> list[np.ndarray]:
         for buf, value in zip(self._in, inputs, strict=True):
             buf[:] = np.asarray(value, dtype=float).ravel(order="F")

@@ -122,6 +122,13 @@ class CodegenOptions:
     def __post_init__(self) -> None:
         if self.target not in TARGETS:
             raise ConfigurationError(f"target {self.target!r}: expected one of {TARGETS}")
+        if self.target == "mpc" and self.solver == "qrqp":
+            raise ConfigurationError(
+                "--target mpc --solver qrqp: CasADi 3.8's qrqp needs seconds on some MPC QPs "
+                "(bench-qp: median 31 ms at N = 20, up to 9 s, 30 % solved within the "
+                "budget; cam_check did not finish 1000 random N = 10 steps in 10 minutes), so "
+                "it is not generated for the MPC; use --solver daqp (recommended) or osqp"
+            )
         if self.target == "mpc" and self.rotation_compensation:
             raise ConfigurationError(
                 "the MPC has no rotation-compensation term (its model holds the attitude)"

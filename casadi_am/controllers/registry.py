@@ -11,6 +11,7 @@ from ..tracking.gains import TrackingGains
 from .base import Controller
 from .clik import ClikController, ClikSettings
 from .mpc import MpcController, MpcSettings
+from .mpc_generated import GeneratedMpcController, generated_solver
 from .options import settings_from_options
 from .preset import PresetController
 
@@ -47,7 +48,10 @@ def _clik(allocator: ReferenceAllocator, _gains: TrackingGains, opts: dict[str, 
 
 
 def _mpc(allocator: ReferenceAllocator, _gains: TrackingGains, opts: dict[str, Any]) -> Controller:
-    return MpcController(allocator, settings_from_options(MpcSettings, opts, "[methods.mpc]"))
+    settings = settings_from_options(MpcSettings, opts, "[methods.mpc]")
+    if generated_solver(settings.backend) is not None:  # c-daqp, c-osqp: the C step
+        return GeneratedMpcController(allocator, settings)
+    return MpcController(allocator, settings)
 
 
 def _preset(

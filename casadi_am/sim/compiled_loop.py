@@ -48,6 +48,7 @@ from ..controllers.allocated import AllocatedController
 from ..controllers.base import Controller, Task
 from ..controllers.clik import ClikController
 from ..controllers.mpc import MpcController
+from ..controllers.mpc_generated import GeneratedMpcController
 from ..controllers.preset import PresetController
 from ..exceptions import ConfigurationError, SimulationDivergedError
 from ..fastfn import FastFunction
@@ -104,7 +105,7 @@ class _Law:
     store: Callable[[np.ndarray], None]
 
 
-def _law(controller: AllocatedController | MpcController) -> _Law:
+def _law(controller: AllocatedController | MpcController | GeneratedMpcController) -> _Law:
     """The compiled form of ``controller``'s law (preset or CLIK; for the MPC an empty one,
     its QP giving the command).
 
@@ -154,7 +155,7 @@ def _law(controller: AllocatedController | MpcController) -> _Law:
             clik_like_params,
             clik_store,
         )
-    if isinstance(controller, MpcController):
+    if isinstance(controller, MpcController | GeneratedMpcController):
         # No law: the QP gives the command. Its parameters are the target's, as CLIK's.
         return _Law(0, _no_law, lambda: np.zeros(0), clik_like_params, lambda v: None)
     raise ConfigurationError(
@@ -178,6 +179,45 @@ def _no_law(t: ca.MX, p_E: ca.MX, par: ca.MX, st: ca.MX) -> tuple[Any, ...]:
     raise ConfigurationError("the MPC has no law of its own: its QP gives the command")
 
 
+def generated_mpc_functions(
+    sim: Simulator, al: ReferenceAllocator
+) -> tuple[ca.Function, ca.Function]:
+    """The period of the MPC through its generated C step (``backend = "c-daqp"``), in two
+    Functions around that step:
+
+    - ``mpc_c_meas(xa, t, noise) -> (R_B, omega, p_B, p_E)``: the controller's measurement;
+    - ``mpc_c_post``: as :func:`mpc_functions`' ``mpc_post``.
+    """
+    v = _symbols(sim, 0)
+    p_E_m, p_B_m, R, omega_m, _ = v.used
+    meas = ca.Function(
+        "mpc_c_meas",
+        [v.xa, v.t, v.noise],
+        [R, omega_m, p_B_m, p_E_m],
+        ["xa", "t", "noise"],
+        ["R_B", "omega", "p_B", "p_E"],
+    )
+    return meas, _post_function(sim, al, v, "mpc_c_post")
+
+
+def _post_function(sim: Simulator, al: ReferenceAllocator, v: _Symbols, name: str) -> ca.Function:
+    """``name(xa, t, noise, wind, task, sdot, fallback, relaxed) -> (xa_next, rec)``: a
+    command's reference update, servo map and plant step."""
+    _, _, R, _, _ = v.used
+    sdot, fallback, relaxed = ca.MX.sym("sdot", 6), ca.MX.sym("fallback"), ca.MX.sym("relaxed", 6)
+    pdot_Ed = ca.mtimes(sim.robot.jacobian_function(R), sdot)
+    xa_next, rec = _finish(
+        sim, al, v, sdot, fallback, ca.mmax(relaxed) > 0, pdot_Ed, ca.DM.nan(3), ca.MX(0, 1)
+    )
+    return ca.Function(
+        name,
+        [v.xa, v.t, v.noise, v.wind, v.par, sdot, fallback, relaxed],
+        [xa_next, rec],
+        ["xa", "t", "noise", "wind", "task", "sdot", "fallback", "relaxed"],
+        ["xa_next", "rec"],
+    )
+
+
 def supports_compiled_loop(controller: Controller) -> bool:
     """Whether ``controller``'s whole period can run as generated C: the preset method and
     CLIK on the DAQP backend (the loop's solver; with another backend, or for the MPC, the
@@ -190,7 +230,7 @@ def supports_compiled_loop(controller: Controller) -> bool:
     """
     if isinstance(controller, (PresetController, ClikController)):
         return controller.allocator.backend.name == loop_solver() == "daqp"
-    return isinstance(controller, MpcController)
+    return isinstance(controller, MpcController | GeneratedMpcController)
 
 
 @dataclass
@@ -358,19 +398,7 @@ def mpc_functions(sim: Simulator, mpc: MpcController) -> tuple[ca.Function, ca.F
         ["xa", "t", "noise", "task"],
         ["H", "g", "lb", "ub", "l", "u", "relaxed", "free", "free_ok"],
     )
-    sdot, fallback, relaxed = ca.MX.sym("sdot", 6), ca.MX.sym("fallback"), ca.MX.sym("relaxed", 6)
-    pdot_Ed = ca.mtimes(sim.robot.jacobian_function(R), sdot)
-    xa_next, rec = _finish(
-        sim, al, v, sdot, fallback, ca.mmax(relaxed) > 0, pdot_Ed, ca.DM.nan(3), ca.MX(0, 1)
-    )
-    post = ca.Function(
-        "mpc_post",
-        [v.xa, v.t, v.noise, v.wind, v.par, sdot, fallback, relaxed],
-        [xa_next, rec],
-        ["xa", "t", "noise", "wind", "task", "sdot", "fallback", "relaxed"],
-        ["xa_next", "rec"],
-    )
-    return pre, post
+    return pre, _post_function(sim, al, v, "mpc_post")
 
 
 class CompiledLoop:
@@ -381,11 +409,21 @@ class CompiledLoop:
     """
 
     def __init__(
-        self, sim: Simulator, controller: AllocatedController | MpcController, chunk: int = CHUNK
+        self,
+        sim: Simulator,
+        controller: AllocatedController | MpcController | GeneratedMpcController,
+        chunk: int = CHUNK,
     ) -> None:
         self.chunk = chunk
         self.latency = sim.settings.latency
-        self.mpc = isinstance(controller, MpcController)
+        self.mpc = isinstance(controller, MpcController | GeneratedMpcController)
+        if isinstance(controller, GeneratedMpcController):
+            built = compile_functions(
+                "cam_mpc_c_loop", list(generated_mpc_functions(sim, controller.allocator))
+            )
+            self._meas = FastFunction(built["mpc_c_meas"])
+            self._post = FastFunction(built["mpc_c_post"])
+            return
         if isinstance(controller, MpcController):
             built = compile_functions("cam_mpc_loop", list(mpc_functions(sim, controller)))
             self._pre, self._post = FastFunction(built["mpc_pre"]), FastFunction(built["mpc_post"])
@@ -405,7 +443,7 @@ class CompiledLoop:
     def run(
         self,
         sim: Simulator,
-        controller: AllocatedController | MpcController,
+        controller: AllocatedController | MpcController | GeneratedMpcController,
         task: Task,
         start: np.ndarray,
         duration: float,
@@ -443,6 +481,11 @@ class CompiledLoop:
         if isinstance(controller, MpcController):  # one period at a time, the QP in Python
             xa = self._run_mpc(controller, xa, times, noise, winds, par, rec_all, progress)
             k = n
+        elif isinstance(controller, GeneratedMpcController):  # one period, the MPC in C
+            xa = self._run_generated_mpc(controller, xa, times, noise, winds, par, rec_all)
+            k = n
+            if progress is not None:
+                progress(n * s.dt)
         while k < n:
             m = self.chunk if n - k >= self.chunk else 1
             fn = self._many if m == self.chunk else self._one
@@ -464,6 +507,33 @@ class CompiledLoop:
         law.store(xa[NX : NX + law.n])
         al.s_d, al.sdot_prev = xa[NX + law.n : na - 6], xa[na - 6 : na]
         return sim._result(controller, task, rec_obj, seed, wall, warnings_seen)
+
+    def _run_generated_mpc(
+        self,
+        mpc: GeneratedMpcController,
+        xa: np.ndarray,
+        times: np.ndarray,
+        noise: np.ndarray,
+        winds: np.ndarray,
+        par: np.ndarray,
+        rec_all: np.ndarray,
+    ) -> np.ndarray:
+        """The periods of the MPC through its generated step: the compiled measurement, the
+        C step (through ``ctypes``), the compiled rest."""
+        target, zeros = par[0:3], np.zeros(6)
+        for k in range(times.size):
+            R, omega, p_B, p_E = self._meas(xa, times[k], noise[:, k])
+            sdot, status = mpc.c_step(
+                R, omega, p_B, p_E, target, xa[NX : NX + 6], xa[NX + 6 : NX + 12]
+            )
+            xa, rec_all[:, k] = self._post(
+                xa, times[k], noise[:, k], winds[k], par, sdot, float(status == 2), zeros
+            )
+            if not np.all(np.isfinite(xa[:NX])):
+                raise SimulationDivergedError(
+                    f"the plant state became non-finite at t = {times[k]:.3f} s"
+                )
+        return xa
 
     def _run_mpc(
         self,

@@ -504,11 +504,12 @@ class Simulator:
         """
         from ..controllers.allocated import AllocatedController
         from ..controllers.mpc import MpcController
+        from ..controllers.mpc_generated import GeneratedMpcController
         from .compiled_loop import CompiledLoop, supports_compiled_loop
 
         if not (
             supports_compiled_loop(controller)
-            and isinstance(controller, AllocatedController | MpcController)
+            and isinstance(controller, AllocatedController | MpcController | GeneratedMpcController)
         ):
             raise ConfigurationError(
                 f"the compiled loop runs the preset method and CLIK on DAQP, and the MPC; not "

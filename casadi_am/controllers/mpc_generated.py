@@ -1,0 +1,188 @@
+"""The MPC baseline run through its generated C step (``casadi-am codegen --target mpc``).
+
+:class:`GeneratedMpcController` is the MPC with ``backend = "c-<solver>"``: instead of
+building its QP in Python and handing it to a backend, each period is one call of the
+generated ``cam_mpc_step`` (the QP data from the same symbolic model, the unconstrained
+check, the solver adapter hot started from the previous call, the solution check and
+fallback, the reference update), loaded through ``ctypes``. The folder is generated from the
+allocator's model, limits, weights, period and effector-centric update and the MPC's
+horizon and weight, built once and kept in the compile cache
+(:func:`casadi_am.compiled.cache_dir`, keyed by the generated sources' model hash).
+
+It gives the Python MPC's commands to the solver's tolerance (tested to 1e-8 along a
+closed loop against the Python MPC on the same solver). What the C step does not output is
+not reported: the allocation's plan and its effector-centric correction (``arm_plan`` and
+``arm_unclipped`` are the reference sent, so the ``Delta`` decomposition has no correction
+or clamp share), the clamp and box-resolution flags (``False``), and the per-period solve
+time (NaN).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..allocation.allocator import ReferenceAllocator
+from ..exceptions import ConfigurationError
+from .base import ControlCommand, Controller, Measurement, Task
+from .mpc import MpcSettings
+
+GENERATED_PREFIX = "c-"
+"""An MPC backend named ``c-<solver>`` runs the generated step with that solver."""
+MPC_SOLVERS = ("daqp", "osqp")
+"""The solvers of the generated MPC step."""
+
+
+def generated_solver(backend: str) -> str | None:
+    """The solver of a ``c-<solver>`` backend name, else ``None``."""
+    return backend[len(GENERATED_PREFIX) :] if backend.startswith(GENERATED_PREFIX) else None
+
+
+class GeneratedMpcController(Controller):
+    """The MPC through its generated C step.
+
+    Args:
+        allocator: supplies the model, limits, weights, period, the effector-centric update
+            and the reference state (updated every period, as the Python MPC does).
+        settings: horizon, tracking weight; ``backend`` is ``c-daqp`` or ``c-osqp``.
+
+    Raises:
+        ConfigurationError: another backend, or rotation compensation on (the MPC's model
+            holds the attitude).
+        CodegenError: no C compiler, or the build failed.
+    """
+
+    name = "mpc"
+
+    def __init__(self, allocator: ReferenceAllocator, settings: MpcSettings) -> None:
+        solver = generated_solver(settings.backend)
+        if solver not in MPC_SOLVERS:
+            raise ConfigurationError(
+                f"MPC backend {settings.backend!r}: the generated MPC step takes "
+                f"{', '.join(GENERATED_PREFIX + s for s in MPC_SOLVERS)} (qrqp is not "
+                "generated for the MPC: seconds on some of its QPs)"
+            )
+        self.allocator = allocator
+        self.settings = settings
+        self._step = _load_step(allocator, settings, solver)
+        self._out = self._step.output_names
+        self._i_sdot, self._i_status = self._out.index("sdot"), self._out.index("status")
+        self.task: Task | None = None
+
+    def c_step(
+        self,
+        R_B: np.ndarray,
+        omega: np.ndarray,
+        p_B: np.ndarray,
+        p_E: np.ndarray,
+        p_O: np.ndarray,
+        s: np.ndarray,
+        sdot_prev: np.ndarray,
+    ) -> tuple[np.ndarray, int]:
+        """The generated step on raw inputs (the compiled loop's call): ``(sdot, status)``.
+        The allocator's state is not touched (the caller carries ``s`` and ``sdot_prev``)."""
+        out = self._step(R_B, omega, p_B, p_E, p_O, s, sdot_prev)
+        return out[self._i_sdot], int(out[self._i_status][0])
+
+    def reset(self, task: Task, meas: Measurement) -> None:
+        meas = meas.validated()
+        self.task = task
+        self.allocator.reset(meas.p_B, self.allocator.robot.arm.fk(meas.q))
+
+    def step(self, meas: Measurement) -> ControlCommand:
+        meas = meas.validated()
+        task = self._require_task()
+        al = self.allocator
+        prev = al.sdot_prev.copy()
+        out = dict(
+            zip(
+                self._out,
+                self._step(
+                    meas.R_B, meas.omega, meas.p_B, meas.p_E, task.target, al.s_d, al.sdot_prev
+                ),
+                strict=True,
+            )
+        )
+        status = int(out["status"][0])
+        if status == 1:  # not expected: the measurement was validated
+            raise ConfigurationError("the generated MPC step reported a non-finite input")
+        sdot = out["sdot"]
+        al.s_d, al.sdot_prev = out["s_next"], sdot
+        al.steps += 1
+        al.fallbacks += int(status == 2)
+        J = al.robot.jacobian(meas.R_B)
+        arm = out["p_E_D_d"]
+        return ControlCommand(
+            out["p_B_d"],
+            sdot[:3].copy(),
+            (sdot[:3] - prev[:3]) / al.dt,
+            out["q_d"],
+            J @ sdot,
+            status == 2,
+            False,
+            False,
+            float("nan"),
+            {},
+            sdot=sdot.copy(),
+            arm_plan=arm,
+            arm_unclipped=arm,
+            arm_reference=arm,
+        )
+
+
+def _load_step(allocator: ReferenceAllocator, settings: MpcSettings, solver: str):  # type: ignore[no-untyped-def]
+    """The compiled MPC step for this model, from the compile cache, generated and built
+    there the first time (into a private folder renamed into place, so that concurrent
+    workers never see a half-built one)."""
+    import os
+    import shutil
+    import tempfile
+
+    from ..codegen import CodegenOptions, generate, load
+    from ..codegen.build import build
+    from ..codegen.generate import GeneratedCode, model_hash, step_function
+    from ..compiled import cache_dir
+    from ..tracking.gains import TrackingGains
+
+    options = CodegenOptions(
+        "mpc",
+        solver,
+        dt=allocator.dt,
+        centric=allocator.centric,
+        horizon=settings.horizon,
+        tracking_weight=settings.tracking_weight,
+    )
+    robot, limits, weights, gains = (
+        allocator.robot,
+        allocator.limits,
+        allocator.weights,
+        TrackingGains(),
+    )
+    steps = step_function(options, robot, limits, weights, gains)
+    digest = model_hash(steps.model, options, robot, limits, weights, gains)
+    folder = cache_dir() / f"mpc_{solver}_{digest[:16]}"
+    library = folder / f"lib{options.name}.so"
+    if library.exists():
+        stamp = json.loads((folder / "stamp.json").read_text(encoding="utf-8"))
+        return load(GeneratedCode(folder, options, steps, stamp))
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=folder.name + ".", dir=folder.parent))
+    try:
+        gen = generate(tmp, options, robot=robot, limits=limits, weights=weights, force=True)
+        build(gen, (library.name,))
+        try:
+            os.rename(tmp, folder)
+        except OSError:  # another process got there first: use its folder
+            pass
+        else:
+            tmp = None  # type: ignore[assignment]
+    finally:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
+    stamp = json.loads((folder / "stamp.json").read_text(encoding="utf-8"))
+    return load(GeneratedCode(folder, options, steps, stamp))
+
+
+__all__ = ["GENERATED_PREFIX", "MPC_SOLVERS", "GeneratedMpcController", "generated_solver"]
