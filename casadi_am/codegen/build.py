@@ -479,7 +479,7 @@ def check(
     gen: GeneratedCode,
     n_random: int = 1000,
     scenarios: tuple[str, ...] | None = None,
-    bench_iterations: int = 20000,
+    bench_iterations: int | None = None,
     sanitizers: bool = True,
     valgrind: bool = True,
 ) -> CheckReport:
@@ -487,9 +487,13 @@ def check(
 
     The tolerance on the largest difference is :func:`check_tolerance`. The recorded
     inputs (of every built-in experiment unless ``scenarios`` names some) are written to
-    ``closed_loop_inputs.bin`` in the folder.
+    ``closed_loop_inputs.bin`` in the folder. ``bench_iterations``: steps per harness run,
+    by default 20 000 (2 000 for the MPC, whose OSQP step takes milliseconds).
     """
     from ..sim.scenario import BUILT_IN
+
+    if bench_iterations is None:
+        bench_iterations = 2000 if gen.options.target == "mpc" else 20000
 
     build(gen)
     inputs = random_inputs(gen, n_random)
