@@ -27,8 +27,9 @@ from .exceptions import ConfigurationError
 FLAGS = ("-fPIC", "-shared", "-std=c99")
 """Flags of the compiled simulation Functions, with an optimisation level per library:
 ``-O1`` builds the 50 000-instruction plant step in about 4 s and runs it as fast as ``-O2``
-(21 us per control period, measured); the MPC's QP data (14 400 straight-line Hessian
-entries) took over 2 minutes at ``-O1`` and 5 s at ``-O0``."""
+(21 us per control period, measured). (The MPC's QP data, as 14 400 straight-line Hessian
+entries, took over 2 minutes at ``-O1``; as a Kronecker product, a loop, its library builds
+in about 5 s.)"""
 
 
 def cache_dir() -> Path:

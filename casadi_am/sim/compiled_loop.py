@@ -226,7 +226,10 @@ def supports_compiled_loop(controller: Controller) -> bool:
     The MPC's period is compiled around its QP solve (:func:`mpc_functions`), which stays
     in Python with the MPC's own backend: its period compiled whole, with CasADi's DAQP
     ``conic``, ran at a real-time factor of 5 against 11 in Python (the N = 20 condensed QP,
-    static point, measured in this project).
+    static point, measured in this project): CasADi's copy of DAQP is the slower one on
+    these QPs. With a ``c-*`` backend the MPC is its generated C step
+    (:class:`~casadi_am.controllers.mpc_generated.GeneratedMpcController`), called between
+    two compiled pieces (:func:`generated_mpc_functions`).
     """
     if isinstance(controller, (PresetController, ClikController)):
         return controller.allocator.backend.name == loop_solver() == "daqp"
