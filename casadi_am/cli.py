@@ -609,6 +609,11 @@ def run_codegen(args: argparse.Namespace) -> int:
         horizon=args.horizon,
         tracking_weight=args.tracking_weight,
     )
+    if args.target_cpu and opts.solver != "qrqp":  # before anything is written
+        raise ConfigurationError(
+            f"--target-cpu {args.target_cpu} builds the qrqp step only (the {opts.solver} step "
+            "links the host's static library from CasADi's wheel): use --solver qrqp"
+        )
     gen = generate(args.out, opts, force=args.force)
     console.print(f"wrote {gen.folder} ({opts.name}_casadi.c/.h, step, adapter, build files)")
     result: dict[str, object] = {"folder": str(gen.folder), **gen.stamp}

@@ -329,3 +329,11 @@ def test_user_text_with_brackets_is_shown_as_written(tmp_path, capsys):
     )
     assert main(["simulate", "--scenario", str(path)]) == 0
     assert "trial [v2]: preset" in capsys.readouterr().out
+
+
+def test_codegen_target_cpu_refuses_a_linked_solver_before_writing(tmp_path, capsys):
+    out = tmp_path / "c"
+    assert (
+        main(["codegen", "--out", str(out), "--solver", "daqp", "--target-cpu", "cortex-m7"]) == 2
+    )
+    assert "--solver qrqp" in capsys.readouterr().err and not out.exists()
