@@ -227,7 +227,8 @@ def supports_compiled_loop(controller: Controller) -> bool:
     in Python with the MPC's own backend: its period compiled whole, with CasADi's DAQP
     ``conic``, ran at a real-time factor of 5 against 11 in Python (the N = 20 condensed QP,
     static point, measured in this project): the plugin updates a kept DAQP workspace,
-    which costs more on these QPs than the package's one-shot set-up. With a ``c-*`` backend the MPC is its generated C step
+    and DAQP's one-shot set-up (the package's) skips most of its work on QPs whose
+    unconstrained minimiser is feasible, which an update does not. With a ``c-*`` backend the MPC is its generated C step
     (:class:`~casadi_am.controllers.mpc_generated.GeneratedMpcController`), called between
     two compiled pieces (:func:`generated_mpc_functions`).
     """
