@@ -275,5 +275,6 @@ def test_mpc_through_its_generated_step_runs_the_python_mpcs_loop():
 
     chosen = make_controller("mpc", al, TrackingGains(), {"backend": "c-daqp", "horizon": 6})
     assert isinstance(chosen, GeneratedMpcController)
-    with pytest.raises(ConfigurationError, match="c-daqp, c-osqp"):
-        GeneratedMpcController(al, MpcSettings(backend="c-qrqp"))
+    for other in ("c-qrqp", "c-osqp"):
+        with pytest.raises(ConfigurationError, match="takes c-daqp"):
+            GeneratedMpcController(al, MpcSettings(backend=other))

@@ -437,6 +437,7 @@ def test_mpc_step_equals_the_python_mpc(mpc_folder):
     assert len(inputs) > 50 and worst <= 1e-8, worst
 
 
-def test_mpc_target_refuses_qrqp():
-    with pytest.raises(ConfigurationError, match="daqp"):
-        CodegenOptions("mpc", "qrqp")
+@pytest.mark.parametrize(("solver", "why"), [("qrqp", "seconds"), ("osqp", "fails its check")])
+def test_mpc_target_is_generated_with_daqp_only(solver, why):
+    with pytest.raises(ConfigurationError, match=why):
+        CodegenOptions("mpc", solver)

@@ -122,12 +122,19 @@ class CodegenOptions:
     def __post_init__(self) -> None:
         if self.target not in TARGETS:
             raise ConfigurationError(f"target {self.target!r}: expected one of {TARGETS}")
-        if self.target == "mpc" and self.solver == "qrqp":
+        if self.target == "mpc" and self.solver != "daqp":
+            why = {
+                "qrqp": "CasADi 3.8's qrqp needs seconds on some MPC QPs (bench-qp: median "
+                "31 ms at N = 20, up to 9 s, 30 % solved within the budget; cam_check did not "
+                "finish 1000 random N = 10 steps in 10 minutes)",
+                "osqp": "the generated OSQP step (no polishing: OSQP 1.x's polish allocates) "
+                "fails its check on random saturating MPC inputs (22 of 1000 fell back where "
+                "the polished model solves, max |C - model| 2.0; closed loop 1.3e-8) and takes "
+                "19 ms a step there",
+            }[self.solver]
             raise ConfigurationError(
-                "--target mpc --solver qrqp: CasADi 3.8's qrqp needs seconds on some MPC QPs "
-                "(bench-qp: median 31 ms at N = 20, up to 9 s, 30 % solved within the "
-                "budget; cam_check did not finish 1000 random N = 10 steps in 10 minutes), so "
-                "it is not generated for the MPC; use --solver daqp (recommended) or osqp"
+                f"--target mpc --solver {self.solver}: {why}; the MPC step is generated with "
+                "--solver daqp"
             )
         if self.target == "mpc" and self.rotation_compensation:
             raise ConfigurationError(

@@ -1,6 +1,6 @@
 """The MPC baseline run through its generated C step (``casadi-am codegen --target mpc``).
 
-:class:`GeneratedMpcController` is the MPC with ``backend = "c-<solver>"``: instead of
+:class:`GeneratedMpcController` is the MPC with ``backend = "c-daqp"``: instead of
 building its QP in Python and handing it to a backend, each period is one call of the
 generated ``cam_mpc_step`` (the QP data from the same symbolic model, the unconstrained
 check, the solver adapter hot started from the previous call, the solution check and
@@ -31,7 +31,7 @@ from .mpc import MpcSettings
 
 GENERATED_PREFIX = "c-"
 """An MPC backend named ``c-<solver>`` runs the generated step with that solver."""
-MPC_SOLVERS = ("daqp", "osqp")
+MPC_SOLVERS = ("daqp",)
 """The solvers of the generated MPC step."""
 
 
@@ -46,7 +46,7 @@ class GeneratedMpcController(Controller):
     Args:
         allocator: supplies the model, limits, weights, period, the effector-centric update
             and the reference state (updated every period, as the Python MPC does).
-        settings: horizon, tracking weight; ``backend`` is ``c-daqp`` or ``c-osqp``.
+        settings: horizon, tracking weight; ``backend`` is ``c-daqp``.
 
     Raises:
         ConfigurationError: another backend, or rotation compensation on (the MPC's model
@@ -61,8 +61,8 @@ class GeneratedMpcController(Controller):
         if solver not in MPC_SOLVERS:
             raise ConfigurationError(
                 f"MPC backend {settings.backend!r}: the generated MPC step takes "
-                f"{', '.join(GENERATED_PREFIX + s for s in MPC_SOLVERS)} (qrqp is not "
-                "generated for the MPC: seconds on some of its QPs)"
+                f"{', '.join(GENERATED_PREFIX + s for s in MPC_SOLVERS)} (qrqp and osqp are not "
+                "generated for the MPC: see codegen.CodegenOptions)"
             )
         self.allocator = allocator
         self.settings = settings

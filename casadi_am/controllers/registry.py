@@ -49,7 +49,7 @@ def _clik(allocator: ReferenceAllocator, _gains: TrackingGains, opts: dict[str, 
 
 def _mpc(allocator: ReferenceAllocator, _gains: TrackingGains, opts: dict[str, Any]) -> Controller:
     settings = settings_from_options(MpcSettings, opts, "[methods.mpc]")
-    if generated_solver(settings.backend) is not None:  # c-daqp, c-osqp: the C step
+    if generated_solver(settings.backend) is not None:  # c-daqp: the MPC's C step
         return GeneratedMpcController(allocator, settings)
     return MpcController(allocator, settings)
 

@@ -228,7 +228,8 @@ def supports_compiled_loop(controller: Controller) -> bool:
     ``conic``, ran at a real-time factor of 5 against 11 in Python (the N = 20 condensed QP,
     static point, measured in this project): the plugin updates a kept DAQP workspace,
     and DAQP's one-shot set-up (the package's) skips most of its work on QPs whose
-    unconstrained minimiser is feasible, which an update does not. With a ``c-*`` backend the MPC is its generated C step
+    unconstrained minimiser is feasible, which an update does not. With the ``c-daqp``
+    backend the MPC is its generated C step
     (:class:`~casadi_am.controllers.mpc_generated.GeneratedMpcController`), called between
     two compiled pieces (:func:`generated_mpc_functions`).
     """
