@@ -7,13 +7,14 @@ minimum kept (the usual way to remove scheduling noise from microsecond timings)
 :meth:`~casadi_am.allocation.ReferenceAllocator.step`: the QP data, the backend's solve with
 the acceptance check and fallback, and the reference update. The ``qpsolvers:<solver>``
 rows time the same build and update around ``qpsolvers.solve_qp(H, g, lb=lb, ub=ub,
-solver=<solver>)`` instead of the backend (the solver's default settings; ``H`` in CSC form
-for qpsolvers' sparse-only solvers; no acceptance check; the allocator's fallback where
-``solve_qp`` returns nothing), on the same allocator state: the cost of the project's
-adapter is the difference. Reported: median and
-p99 over the cases [us], and the largest distance of the command to a high-accuracy
-reference (:func:`~casadi_am.bench.problems.reference_backend`: quadprog, an exact dual
-active-set method, at tolerance 1e-12; DAQP when only the core is installed).
+solver=<solver>, **options)`` instead of the backend (for DAQP, OSQP, Clarabel, ProxQP and
+PIQP the options the project's backend passes, :data:`SAME_OPTIONS`; the others at their
+defaults; ``H`` in CSC form for qpsolvers' sparse-only solvers; no acceptance check; the
+allocator's fallback where ``solve_qp`` returns nothing), on the same allocator state: the
+cost of the project's adapter is the difference. Reported: median and p99 over the cases
+[us], and the largest distance of the command to a high-accuracy reference
+(:func:`~casadi_am.bench.problems.reference_backend`: quadprog, an exact dual active-set
+method, at tolerance 1e-12; DAQP when only the core is installed).
 """
 
 from __future__ import annotations
@@ -28,12 +29,19 @@ import scipy.sparse as sp
 from ..allocation.allocator import ReferenceAllocator
 from ..backends.base import Solution, c_stdout_silenced
 from ..backends.registry import available_backends, make_backend
-from ..backends.settings import SolverSettings
+from ..backends.settings import SolverSettings, solver_options
 from .cases import AllocationCase, allocation_cases
 from .problems import reference_backend
 
 QPSOLVERS_PREFIX = "qpsolvers:"
 """Prefix of the rows that solve with ``qpsolvers.solve_qp``."""
+SAME_OPTIONS: dict[str, dict[str, Any]] = {
+    name: solver_options(name, SolverSettings())
+    for name in ("daqp", "osqp", "clarabel", "proxqp", "piqp")
+}
+"""The options the qpsolvers rows pass for these solvers: the project's own mapping of its
+default tolerance (1e-10, absolute) and time limit, so that both rows ask the solver for the
+same thing and differ only in the call path (other solvers run at their defaults)."""
 
 
 def _run_case(al: ReferenceAllocator, case: AllocationCase) -> tuple[np.ndarray, bool]:
@@ -56,11 +64,12 @@ def _qpsolvers_case(
     H = qp.H
     if solver not in qpsolvers.dense_solvers:  # as qpsolvers asks of its sparse-only solvers
         H = sp.csc_matrix(H)
+    options = SAME_OPTIONS.get(solver, {})
     if quiet:
         with c_stdout_silenced():
-            x = qpsolvers.solve_qp(H, qp.g, lb=qp.lb, ub=qp.ub, solver=solver)
+            x = qpsolvers.solve_qp(H, qp.g, lb=qp.lb, ub=qp.ub, solver=solver, **options)
     else:
-        x = qpsolvers.solve_qp(H, qp.g, lb=qp.lb, ub=qp.ub, solver=solver)
+        x = qpsolvers.solve_qp(H, qp.g, lb=qp.lb, ub=qp.ub, solver=solver, **options)
     if x is None:  # not found: the allocator's fallback, so that the step still completes
         from ..allocation.allocator import fallback_command
 
