@@ -14,3 +14,6 @@ class PiqpBackend(QpsolversBackend):
     capabilities = Capabilities(warm_start=False, duals=True)
     package = "piqp"
     extra = "solvers"
+    fixed_as_rows = False
+    """PIQP takes ``lb == ub`` as bounds: as equality rows it was slower and less accurate
+    (bench-step, 400 problems: see the README), unlike quadprog, which needs the rows."""

@@ -14,3 +14,6 @@ class ProxqpBackend(QpsolversBackend):
     capabilities = Capabilities(warm_start=True, duals=True)
     package = "proxsuite"
     extra = "solvers"
+    fixed_as_rows = False
+    """ProxQP takes ``lb == ub`` as bounds: as equality rows it was slower and less accurate
+    (bench-step, 400 problems: see the README), unlike quadprog, which needs the rows."""
