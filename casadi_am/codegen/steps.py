@@ -65,6 +65,7 @@ failure, not finite, or outside its bounds by more than 1e-6): the allocator's f
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -297,16 +298,47 @@ def _assemble(
     out = ca.Function(
         f"{name}_output", [*syms, *extra], outs, [*in_names, *_OUTPUT_EXTRA], out_names
     )
-    args = [ca.MX.sym(n, qp.sparsity_in(i)) for i, n in enumerate(in_names)]
-    H, g, lb, ub, bad, aux = qp(*args)
-    x = conic_solver(solver)(h=H, g=g, lbx=lb, ubx=ub)["x"]
-    viol = ca.fmax(ca.mmax(lb - x), ca.mmax(x - ub))
-    bad_x = ca.logic_or(viol > SOLUTION_TOLERANCE, _any_nonfinite(x))
-    failed = ca.logic_and(ca.logic_not(bad), bad_x)
-    x_used = ca.if_else(bad, ca.DM.zeros(NX), ca.if_else(failed, fallback(H, g, lb, ub), x))
-    model_out = out(*args, lb, ub, bad, aux, x_used, failed)
-    model = ca.Function(name, args, list(model_out), in_names, out_names)
+    model = _model(name, solver, qp, fallback, out, out_names)
     return StepFunctions(qp, fallback, out, model)
+
+
+def _model(
+    name: str,
+    solver: str,
+    qp: ca.Function,
+    fallback: ca.Function,
+    out: ca.Function,
+    out_names: list[str],
+    A: np.ndarray | None = None,
+) -> ca.Function:
+    """The model of a step: ``out(inputs, ..., x)`` with ``x`` from CasADi's ``conic`` on
+    ``qp``'s data and the C step's logic around it: a non-finite input skips the solve, the
+    unconstrained minimiser is taken where ``qp`` flags it feasible (``free_ok``, QPs with
+    rows ``A``), and a solution failing the check (bounds, rows, finite) takes the fallback,
+    status 2."""
+    in_names = qp.name_in()
+    args = [ca.MX.sym(nm, qp.sparsity_in(i)) for i, nm in enumerate(in_names)]
+    d = dict(zip(qp.name_out(), qp(*args), strict=True))
+    H, g, lb, ub, bad = d["H"], d["g"], d["lb"], d["ub"], d["bad"]
+    problem: dict[str, Any] = {"h": H, "g": g, "lbx": lb, "ubx": ub}
+    A_dm = None if A is None else ca.DM(A)
+    if A_dm is not None:
+        problem |= {"a": A_dm, "lba": d["l"], "uba": d["u"]}
+    m = 0 if A_dm is None else A_dm.size1()
+    x = conic_solver(solver, H.size1(), m)(**problem)["x"]
+    viol = ca.fmax(ca.mmax(lb - x), ca.mmax(x - ub))
+    if A_dm is not None:
+        rows = ca.mtimes(A_dm, x)
+        viol = ca.fmax(viol, ca.fmax(ca.mmax(d["l"] - rows), ca.mmax(rows - d["u"])))
+    bad_x = ca.logic_or(viol > SOLUTION_TOLERANCE, _any_nonfinite(x))
+    solved = ca.if_else(bad_x, fallback(H, g, lb, ub), x)
+    failed = ca.logic_and(ca.logic_not(bad), bad_x)
+    if "free_ok" in d:
+        failed = ca.logic_and(failed, ca.logic_not(d["free_ok"]))
+        solved = ca.if_else(d["free_ok"], d["free"], solved)
+    x_used = ca.if_else(bad, ca.DM.zeros(H.size1()), solved)
+    model_out = out(*args, lb, ub, bad, d["aux"], x_used, failed)
+    return ca.Function(name, args, list(model_out), in_names, out_names)
 
 
 def allocator_step_function(
@@ -414,7 +446,7 @@ def mpc_step_function(
     settings = MpcSettings(horizon=horizon, tracking_weight=tracking_weight)
     qp_fn = mpc_qp_function(allocator, settings)
     A = mpc_rows(allocator, settings)
-    n, m = A.shape[1], A.shape[0]
+    n = A.shape[1]
     name = f"{prefix}_mpc"
     syms = [ca.MX.sym(nm, *_SHAPES.get(nm, (3, 1))) for nm in MPC_INPUTS]
     v = dict(zip(MPC_INPUTS, syms, strict=True))
@@ -453,26 +485,7 @@ def mpc_step_function(
         [*MPC_INPUTS, *_OUTPUT_EXTRA],
         MPC_OUTPUTS,
     )
-    # The model: the C step's logic with CasADi's conic for the solver.
-    args = [ca.MX.sym(nm, qp.sparsity_in(i)) for i, nm in enumerate(MPC_INPUTS)]
-    H, g, lb, ub, bad, aux, l_rows, u_rows, free, free_ok = qp(*args)
-    x = conic_solver(solver, n, m)(h=H, g=g, a=ca.DM(A), lba=l_rows, uba=u_rows, lbx=lb, ubx=ub)[
-        "x"
-    ]
-    rows_x = ca.mtimes(ca.DM(A), x)
-    viol = ca.fmax(
-        ca.fmax(ca.mmax(lb - x), ca.mmax(x - ub)),
-        ca.fmax(ca.mmax(l_rows - rows_x), ca.mmax(rows_x - u_rows)),
-    )
-    bad_x = ca.logic_or(viol > SOLUTION_TOLERANCE, _any_nonfinite(x))
-    failed = ca.logic_and(ca.logic_and(ca.logic_not(bad), ca.logic_not(free_ok)), bad_x)
-    x_used = ca.if_else(
-        bad,
-        ca.DM.zeros(n),
-        ca.if_else(free_ok, free, ca.if_else(failed, fallback(H, g, lb, ub), x)),
-    )
-    model_out = out(*args, lb, ub, bad, aux, x_used, failed)
-    model = ca.Function(name, args, list(model_out), MPC_INPUTS, MPC_OUTPUTS)
+    model = _model(name, solver, qp, fallback, out, MPC_OUTPUTS, A)
     return StepFunctions(qp, fallback, out, model, rows)
 
 
