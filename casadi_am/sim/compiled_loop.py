@@ -483,14 +483,10 @@ class CompiledLoop:
         noise = draws.reshape(n, 21).T
         times = np.arange(n) * s.dt
         k = 0
-        if isinstance(controller, MpcController):  # one period at a time, the QP in Python
-            xa = self._run_mpc(controller, xa, times, noise, winds, par, rec_all, progress)
+        if isinstance(controller, MpcController | GeneratedMpcController):  # period by period
+            command = self._mpc_command(controller, par)
+            xa = self._run_periods(command, xa, times, noise, winds, par, rec_all, progress)
             k = n
-        elif isinstance(controller, GeneratedMpcController):  # one period, the MPC in C
-            xa = self._run_generated_mpc(controller, xa, times, noise, winds, par, rec_all)
-            k = n
-            if progress is not None:
-                progress(n * s.dt)
         while k < n:
             m = self.chunk if n - k >= self.chunk else 1
             fn = self._many if m == self.chunk else self._one
@@ -513,36 +509,34 @@ class CompiledLoop:
         al.s_d, al.sdot_prev = xa[NX + law.n : na - 6], xa[na - 6 : na]
         return sim._result(controller, task, rec_obj, seed, wall, warnings_seen)
 
-    def _run_generated_mpc(
-        self,
-        mpc: GeneratedMpcController,
-        xa: np.ndarray,
-        times: np.ndarray,
-        noise: np.ndarray,
-        winds: np.ndarray,
-        par: np.ndarray,
-        rec_all: np.ndarray,
-    ) -> np.ndarray:
-        """The periods of the MPC through its generated step: the compiled measurement, the
-        C step (through ``ctypes``), the compiled rest."""
-        target, zeros = par[0:3], np.zeros(6)
-        for k in range(times.size):
-            R, omega, p_B, p_E = self._meas(xa, times[k], noise[:, k])
-            sdot, status = mpc.c_step(
-                R, omega, p_B, p_E, target, xa[NX : NX + 6], xa[NX + 6 : NX + 12]
-            )
-            xa, rec_all[:, k] = self._post(
-                xa, times[k], noise[:, k], winds[k], par, sdot, float(status == 2), zeros
-            )
-            if not np.all(np.isfinite(xa[:NX])):
-                raise SimulationDivergedError(
-                    f"the plant state became non-finite at t = {times[k]:.3f} s"
-                )
-        return xa
+    def _mpc_command(
+        self, mpc: MpcController | GeneratedMpcController, par: np.ndarray
+    ) -> Callable[[np.ndarray, float, np.ndarray], tuple[np.ndarray, float, np.ndarray]]:
+        """``command(xa, t, noise) -> (sdot, fallback, relaxed)`` of one MPC period: for the
+        Python MPC the compiled QP data and its Python solve, for the generated MPC the
+        compiled measurement and the C step (through ``ctypes``)."""
+        if isinstance(mpc, GeneratedMpcController):
+            target, zeros = par[0:3], np.zeros(6)
 
-    def _run_mpc(
+            def generated(xa: np.ndarray, t: float, noise: np.ndarray) -> Any:
+                R, omega, p_B, p_E = self._meas(xa, t, noise)
+                s_d, prev = xa[NX : NX + 6], xa[NX + 6 : NX + 12]
+                sdot, status = mpc.c_step(R, omega, p_B, p_E, target, s_d, prev)
+                return sdot, float(status == 2), zeros
+
+            return generated
+
+        def python(xa: np.ndarray, t: float, noise: np.ndarray) -> Any:
+            H, g, lb, ub, l_rows, u_rows, relaxed, free, ok = self._pre(xa, t, noise, par)
+            qp = QPProblem(H, g, lb, ub, mpc.A, l_rows, u_rows)
+            sdot, _, fallback = mpc.solve(qp, free if ok > 0.5 else None)
+            return sdot, float(fallback), relaxed
+
+        return python
+
+    def _run_periods(
         self,
-        mpc: MpcController,
+        command: Callable[[np.ndarray, float, np.ndarray], tuple[np.ndarray, float, np.ndarray]],
         xa: np.ndarray,
         times: np.ndarray,
         noise: np.ndarray,
@@ -551,15 +545,12 @@ class CompiledLoop:
         rec_all: np.ndarray,
         progress: Callable[[float], None] | None,
     ) -> np.ndarray:
-        """The MPC's periods: the compiled data, the Python solve, the compiled rest."""
+        """Period by period: ``command`` (see :meth:`_mpc_command`), then the compiled
+        reference update and plant step."""
         for k in range(times.size):
-            H, g, lb, ub, l_rows, u_rows, relaxed, free, ok = self._pre(
-                xa, times[k], noise[:, k], par
-            )
-            qp = QPProblem(H, g, lb, ub, mpc.A, l_rows, u_rows)
-            sdot, _, fallback = mpc.solve(qp, free if ok > 0.5 else None)
+            sdot, fallback, relaxed = command(xa, times[k], noise[:, k])
             xa, rec_all[:, k] = self._post(
-                xa, times[k], noise[:, k], winds[k], par, sdot, float(fallback), relaxed
+                xa, times[k], noise[:, k], winds[k], par, sdot, fallback, relaxed
             )
             if not np.all(np.isfinite(xa[:NX])):
                 raise SimulationDivergedError(
