@@ -22,6 +22,7 @@ from . import __version__
 from .backends.registry import DEFAULT_BACKEND
 from .backends.settings import PRESETS
 from .bench.qp import BUDGET_S
+from .codegen.mcu import CPUS as MCU_CPUS
 from .codegen.steps import SOLVERS
 from .controllers.registry import available_methods
 from .exceptions import CasadiAmError, ConfigurationError, LemmaWarning
@@ -609,11 +610,10 @@ def run_codegen(args: argparse.Namespace) -> int:
         horizon=args.horizon,
         tracking_weight=args.tracking_weight,
     )
-    if args.target_cpu and opts.solver != "qrqp":  # before anything is written
-        raise ConfigurationError(
-            f"--target-cpu {args.target_cpu} builds the qrqp step only (the {opts.solver} step "
-            "links the host's static library from CasADi's wheel): use --solver qrqp"
-        )
+    if args.target_cpu:  # before anything is written
+        from .codegen.mcu import require_mcu_target
+
+        require_mcu_target(args.target_cpu, opts.solver)
     gen = generate(args.out, opts, force=args.force)
     console.print(f"wrote {gen.folder} ({opts.name}_casadi.c/.h, step, adapter, build files)")
     result: dict[str, object] = {"folder": str(gen.folder), **gen.stamp}
@@ -708,7 +708,7 @@ def _build_codegen(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--target-cpu",
-        choices=["cortex-m7"],
+        choices=list(MCU_CPUS),
         help="also build the example for this microcontroller, run it on QEMU, compare with "
         "the host and measure code and workspace size (qrqp; needs arm-none-eabi-gcc, "
         "newlib and qemu-system-arm)",

@@ -46,8 +46,9 @@ def _run(
     return proc.stdout
 
 
-def build(gen: GeneratedCode, targets: tuple[str, ...] = ("all",)) -> None:
-    """Run ``make`` in the folder (strict flags: ``-std=c99 -Wall -Wextra -Werror -pedantic``).
+def build(gen: GeneratedCode, targets: tuple[str, ...] = ("all",), timeout: float = 600) -> str:
+    """Run ``make`` in the folder (strict flags: ``-std=c99 -Wall -Wextra -Werror -pedantic``);
+    returns what it printed.
 
     Raises:
         CodegenError: no C compiler or ``make``, or the build failed (with its output).
@@ -55,7 +56,8 @@ def build(gen: GeneratedCode, targets: tuple[str, ...] = ("all",)) -> None:
     if shutil.which("make") is None or shutil.which("gcc") is None:
         raise CodegenError("building generated code needs gcc and make on the PATH")
     # This environment's casadi, given on the command line: the folder itself names none.
-    _run(["make", "-s", f"CASADI_ROOT={casadi_root()}", *targets], gen.folder, "make")
+    cmd = ["make", "-s", f"CASADI_ROOT={casadi_root()}", *targets]
+    return _run(cmd, gen.folder, "make", timeout=timeout)
 
 
 class CompiledStep:

@@ -26,7 +26,8 @@ import numpy as np
 
 from ..exceptions import ConfigurationError
 from ..io import write_text
-from .generate import CodegenError, GeneratedCode, casadi_root
+from .build import build
+from .generate import CodegenError, GeneratedCode
 
 CPUS = ("cortex-m7",)
 """The targets ``--target-cpu`` accepts."""
@@ -86,16 +87,6 @@ def mcu_tools_available() -> bool:
     return all(shutil.which(t) for t in TOOLS)
 
 
-def _make(gen: GeneratedCode, *targets: str, timeout: float = 300) -> str:
-    cmd = ["make", "-s", f"CASADI_ROOT={casadi_root()}", *targets]
-    proc = subprocess.run(
-        cmd, cwd=gen.folder, capture_output=True, text=True, timeout=timeout, check=False
-    )
-    if proc.returncode != 0:
-        raise CodegenError(f"make {' '.join(targets)} failed:\n{proc.stdout}{proc.stderr}")
-    return proc.stdout
-
-
 def _outputs(text: str) -> dict[str, np.ndarray]:
     """The example's ``name: v1 v2 ...`` lines."""
     out = {}
@@ -117,13 +108,29 @@ def _sizes(text: str) -> tuple[int, int]:
     return code, data
 
 
+def require_mcu_target(cpu: str, solver: str) -> None:
+    """Check that a step with ``solver`` can be built for ``cpu`` (before anything is
+    generated).
+
+    Raises:
+        ConfigurationError: an unknown ``cpu``, or a solver that links a host library.
+    """
+    if cpu not in CPUS:
+        raise ConfigurationError(f"target CPU {cpu!r}: expected one of {', '.join(CPUS)}")
+    if solver != "qrqp":
+        raise ConfigurationError(
+            f"the {solver} step links the host's static library from CasADi's wheel and "
+            f"cannot be built for a microcontroller ({cpu}) as generated: use --solver qrqp"
+        )
+
+
 def _qemu_check(gen: GeneratedCode, src: Path, dst: Path) -> None:
     """``cam_check`` on the emulated target: its files are the folder's, through
     semihosting."""
     shutil.copyfile(src, gen.folder / "cam_mcu_in.bin")
     out = gen.folder / "cam_mcu_out.bin"
     out.unlink(missing_ok=True)
-    _make(gen, "qemu-check", timeout=600)
+    build(gen, ("qemu-check",))
     shutil.move(out, dst)
 
 
@@ -137,25 +144,19 @@ def check_mcu(gen: GeneratedCode, cpu: str = "cortex-m7", n_random: int = 300) -
         CodegenError: a tool missing (the message names the Debian packages) or a failed
             build or run (with its output).
     """
-    if cpu not in CPUS:
-        raise ConfigurationError(f"target CPU {cpu!r}: expected one of {', '.join(CPUS)}")
-    if gen.options.solver != "qrqp":
-        raise ConfigurationError(
-            f"the {gen.options.solver} step links the host's static library from CasADi's "
-            "wheel and cannot be built for a microcontroller as generated: use --solver qrqp"
-        )
+    require_mcu_target(cpu, gen.options.solver)
     missing = [t for t in TOOLS if not shutil.which(t)]
     if missing:
         raise CodegenError(
             f"building for {cpu} needs {', '.join(missing)} on the PATH (Debian: apt-get "
             f"install {PACKAGES})"
         )
-    _make(gen, "example")
+    build(gen, ("example",))
     host = subprocess.run(
         [str(gen.folder / "example")], capture_output=True, text=True, timeout=60, check=False
     )
-    _make(gen, "mcu")
-    code, data = _sizes(_make(gen, "mcu-size"))
+    build(gen, ("mcu",))
+    code, data = _sizes(build(gen, ("mcu-size",)))
     elf = subprocess.run(
         ["arm-none-eabi-size", "example_cm7.elf"],
         cwd=gen.folder,
@@ -164,7 +165,7 @@ def check_mcu(gen: GeneratedCode, cpu: str = "cortex-m7", n_random: int = 300) -
         check=True,
     )
     example_text, _ = _sizes(elf.stdout)
-    run = _make(gen, "qemu", timeout=120)
+    run = build(gen, ("qemu",), timeout=120)
     ws = re.search(r"^workspace_bytes (\d+)$", run, re.MULTILINE)
     if ws is None:
         raise CodegenError(f"the example printed no workspace size on {cpu}:\n{run}")
@@ -235,4 +236,5 @@ __all__ = [
     "McuReport",
     "check_mcu",
     "mcu_tools_available",
+    "require_mcu_target",
 ]
