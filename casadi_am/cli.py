@@ -22,6 +22,7 @@ from . import __version__
 from .backends.registry import DEFAULT_BACKEND
 from .backends.settings import PRESETS
 from .bench.qp import BUDGET_S
+from .codegen.generate import CodegenOptions
 from .codegen.mcu import CPUS as MCU_CPUS
 from .codegen.steps import SOLVERS
 from .controllers.registry import available_methods
@@ -699,11 +700,16 @@ def _build_codegen(p: argparse.ArgumentParser) -> None:
         "on random and closed-loop inputs; links the DAQP library of CasADi's wheel), qrqp "
         "(generated into the source, nothing to link: any C99 target), osqp",
     )
-    p.add_argument("--horizon", type=int, default=10, help="the MPC's horizon N (target mpc)")
+    p.add_argument(
+        "--horizon",
+        type=int,
+        default=CodegenOptions.horizon,
+        help="the MPC's horizon N (target mpc)",
+    )
     p.add_argument(
         "--tracking-weight",
         type=float,
-        default=0.03,
+        default=CodegenOptions.tracking_weight,
         help="the MPC's tracking weight q [1/s^2] (target mpc)",
     )
     p.add_argument(

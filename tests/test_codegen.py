@@ -425,13 +425,11 @@ def test_mpc_step_equals_the_python_mpc(mpc_folder):
         v = dict(zip(names, args, strict=True))
         mpc.task = Task(v["p_O"], 5.0, np.full(3, 1.0), np.full(3, 0.02))
         al.s_d, al.sdot_prev = v["s"], v["sdot_prev"]
-        meas = Measurement(0.0, v["p_E"], v["p_B"], v["R_B"], v["omega"], q)
-        qp, relaxed, free = mpc.build_qp(meas)
-        sdot, sol, fb = mpc.solve(qp, free)
-        st = al.apply(sdot, sol, fb, relaxed.astype(int), v["R_B"], v["omega"], v["p_B"])
+        cmd = mpc.step(Measurement(0.0, v["p_E"], v["p_B"], v["R_B"], v["omega"], q))
         c = dict(zip(out_names, step(*args), strict=True))
-        assert c["status"][0] == 0 and not fb
-        worst = max(worst, np.max(np.abs(c["sdot"] - sdot)), np.max(np.abs(c["q_d"] - st.q_d)))
+        assert c["status"][0] == 0 and not cmd.fallback
+        assert cmd.sdot is not None
+        worst = max(worst, np.max(np.abs(c["sdot"] - cmd.sdot)), np.max(np.abs(c["q_d"] - cmd.q_d)))
         worst = max(worst, np.max(np.abs(c["s_next"] - al.s_d)))
     print(f"max |C - Python MPC| over {len(inputs)} recorded periods: {worst:.1e}")
     assert len(inputs) > 50 and worst <= 1e-8, worst

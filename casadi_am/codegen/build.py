@@ -415,8 +415,9 @@ def python_step_time(gen: GeneratedCode, inputs: list[list[np.ndarray]]) -> floa
 
 
 def _python_mpc_step_time(gen: GeneratedCode, inputs: list[list[np.ndarray]]) -> float:
-    """The MPC's step through the Python library (its QP data, the unconstrained check, the
-    solve with CasADi's plugin for the same solver, the reference update), median [us]."""
+    """The MPC's step through the Python library (:meth:`MpcController.step`: its QP data, the
+    unconstrained check, the solve with CasADi's plugin for the same solver, the reference
+    update), median [us]."""
     from ..allocation.allocator import ReferenceAllocator
     from ..controllers.base import Measurement, Task
     from ..controllers.mpc import MpcController
@@ -435,10 +436,7 @@ def _python_mpc_step_time(gen: GeneratedCode, inputs: list[list[np.ndarray]]) ->
         mpc.task = Task(v["p_O"], 5.0, np.full(3, 1.0), np.full(3, 0.02))
         t0 = time.perf_counter()
         al.s_d, al.sdot_prev = v["s"], v["sdot_prev"]
-        meas = Measurement(0.0, v["p_E"], v["p_B"], v["R_B"], v["omega"], q)
-        qp, relaxed, free = mpc.build_qp(meas)
-        sdot, sol, fb = mpc.solve(qp, free)
-        al.apply(sdot, sol, fb, relaxed.astype(int), v["R_B"], v["omega"], v["p_B"])
+        mpc.step(Measurement(0.0, v["p_E"], v["p_B"], v["R_B"], v["omega"], q))
         times.append(time.perf_counter() - t0)
     return float(np.median(times) * 1e6)
 

@@ -31,6 +31,7 @@ from ..allocation.update import EffectorCentric
 from ..allocation.weights import AllocationWeights
 from ..backends.generated import QP_LIBRARIES, STRICT_FLAGS, mark_unused_parameters
 from ..backends.settings import SolverSettings
+from ..controllers.mpc import MpcSettings
 from ..exceptions import CodegenError, ConfigurationError, OutputNotEmptyError
 from ..io import write_text
 from ..model.chain import AerialManipulator
@@ -105,7 +106,7 @@ class CodegenOptions:
         rotation_compensation: the allocation's rotation term (see the allocator).
         centric: the end-effector-centric reference update (see
             :mod:`casadi_am.allocation.update`).
-        horizon: the MPC's ``N`` (target ``mpc``; 10 by default, as ``MpcSettings``).
+        horizon: the MPC's ``N`` (target ``mpc``; ``MpcSettings``' default).
         tracking_weight: the MPC's ``q`` [1/s^2] (target ``mpc``).
     """
 
@@ -116,8 +117,8 @@ class CodegenOptions:
     dt: float = 0.01
     rotation_compensation: bool = False
     centric: EffectorCentric = field(default_factory=EffectorCentric)
-    horizon: int = 10
-    tracking_weight: float = 0.03
+    horizon: int = MpcSettings.horizon
+    tracking_weight: float = MpcSettings.tracking_weight
 
     def __post_init__(self) -> None:
         if self.target not in TARGETS:

@@ -24,8 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..allocation.allocator import ReferenceAllocator
+from ..allocation.allocator import AllocationStep, ReferenceAllocator
+from ..backends.base import Solution
 from ..exceptions import ConfigurationError
+from .allocated import command_from_step
 from .base import ControlCommand, Controller, Measurement, Task
 from .mpc import MpcSettings
 
@@ -112,24 +114,14 @@ class GeneratedMpcController(Controller):
         al.s_d, al.sdot_prev = out["s_next"], sdot
         al.steps += 1
         al.fallbacks += int(status == 2)
-        J = al.robot.jacobian(meas.R_B)
         arm = out["p_E_D_d"]
-        return ControlCommand(
-            out["p_B_d"],
-            sdot[:3].copy(),
-            (sdot[:3] - prev[:3]) / al.dt,
-            out["q_d"],
-            J @ sdot,
-            status == 2,
-            False,
-            False,
-            float("nan"),
-            {},
-            sdot=sdot.copy(),
-            arm_plan=arm,
-            arm_unclipped=arm,
-            arm_reference=arm,
+        # What the C step does not output: no solve time, no plan or clamp (module docstring).
+        sol = Solution(sdot, status != 2, f"generated step, status {status}", solve_time=np.nan)
+        st = AllocationStep(
+            out["p_B_d"], arm, out["q_d"], sdot, sol, status == 2, False, np.zeros(6), arm, arm
         )
+        J = al.robot.jacobian(meas.R_B)
+        return command_from_step(st, prev[:3], al.dt, J @ sdot, {})
 
 
 def _load_step(allocator: ReferenceAllocator, settings: MpcSettings, solver: str):  # type: ignore[no-untyped-def]

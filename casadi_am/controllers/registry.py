@@ -48,6 +48,8 @@ def _clik(allocator: ReferenceAllocator, _gains: TrackingGains, opts: dict[str, 
 
 
 def _mpc(allocator: ReferenceAllocator, _gains: TrackingGains, opts: dict[str, Any]) -> Controller:
+    # The MPC's QP backend is the allocator's unless its options name one (c-daqp: the C step).
+    opts = {"backend": allocator.backend.name, **opts}
     settings = settings_from_options(MpcSettings, opts, "[methods.mpc]")
     if generated_solver(settings.backend) is not None:  # c-daqp: the MPC's C step
         return GeneratedMpcController(allocator, settings)

@@ -70,10 +70,7 @@ def run_scenario(
         centric=scenario.centric,
         compiled=compiled,
     )
-    options = dict(scenario.methods.get(method) or {})
-    if method == "mpc":  # the run's backend is the MPC's QP backend (c-*: its whole C step)
-        options["backend"] = backend
-    controller = make_controller(method, allocator, scenario.gains, options)
+    controller = make_controller(method, allocator, scenario.gains, scenario.methods.get(method))
     task = scenario.task(use_paper_c=use_paper_c, t_p=t_p)
     duration = scenario.duration_for(t_p)
     run = sim.run_compiled if compiled and supports_compiled_loop(controller) else sim.run
