@@ -224,3 +224,98 @@ def test_stepping_before_reset_is_a_clear_error(robot):
             ctrl.step(meas)
     with pytest.raises(NotResetError, match="tracking law has no task"):
         PresetTrackingLaw(TrackingGains(), dt=T).step(0.0, np.zeros(3), np.ones(3))
+
+
+def _random_steps(robot, al, seed=3, n=150):
+    """``n`` saturating steps of ``al`` from a fixed start, as (inputs, step) pairs."""
+    al.reset(np.array([0, 0, -2.4]), np.array([0.0, 0.0, 0.24]))
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        args = (
+            random_rotation(rng, 0.2),
+            rng.normal(scale=0.2, size=3),
+            robot.arm.ik(al.s_d[3:]),
+            rng.normal(scale=2.0, size=3),
+        )
+        p_B = al.s_d[:3] + rng.normal(scale=0.02, size=3)
+        out.append(al.step(*args, p_B=p_B))
+    return out
+
+
+def test_compiled_whole_step_gives_the_python_step(robot):
+    """A compiled allocator with casadi-daqp runs each step as one compiled call (solver
+    included); along a saturating run it gives the Python allocator's steps (the daqp
+    package), every field, to the solvers' tolerance."""
+    limits = Limits(arm_approach_time=0.0)  # drives the arm into its box: the box resolves
+    whole = ReferenceAllocator(robot, limits, backend="casadi-daqp", compiled=True)
+    python = ReferenceAllocator(robot, limits, backend="daqp")
+    a, b = _random_steps(robot, whole), _random_steps(robot, python)
+    assert all(st.solution.status == "compiled step" for st in a)
+    for x, y in zip(a, b, strict=True):
+        for field in ("sdot", "p_B_d", "p_E_D_d", "q_d", "p_E_D_plan", "p_E_D_unclipped"):
+            np.testing.assert_allclose(getattr(x, field), getattr(y, field), atol=1e-8)
+        assert (x.clamped, x.fallback) == (y.clamped, y.fallback)
+        np.testing.assert_array_equal(x.resolved, y.resolved)
+    assert (whole.clamps, whole.resolutions) == (python.clamps, python.resolutions)
+    assert whole.resolutions > 0  # the run does reach the limits
+
+
+def test_compiled_whole_step_checks_its_inputs(robot):
+    al = ReferenceAllocator(robot, backend="casadi-daqp", compiled=True)
+    al.reset(np.array([0, 0, -2.4]), np.array([0.0, 0.0, 0.24]))
+    q = robot.arm.ik(np.array([0.0, 0.0, 0.24]))
+    with pytest.raises(MeasurementError, match="omega"):
+        al.step(np.eye(3), np.array([0.0, np.nan, 0.0]), q, np.zeros(3))
+    with pytest.raises(MeasurementError, match="p_B"):
+        al.step(np.eye(3), np.zeros(3), q, np.zeros(3), p_B=np.array([0.0, np.inf, 0.0]))
+    with pytest.raises(MeasurementError, match="shape"):
+        al.step(np.eye(3), np.zeros(3), q, np.zeros(4))
+    # Lists convert: the same step as arrays.
+    st = al.step(np.eye(3).tolist(), [0.0, 0.0, 0.0], list(q), [0.1, 0.0, 0.0])
+    assert np.all(np.isfinite(st.sdot)) and al.steps == 1
+
+
+@pytest.mark.parametrize(
+    ("x", "failed"),
+    [
+        ([0.5, 0.5], False),
+        ([0.5, 1.0 + 1e-3], True),  # outside a bound
+        ([0.5, np.nan], True),
+        ([np.inf, 0.5], True),
+        ([0.5, 1.0 + 1e-8], False),  # within the acceptance tolerance
+    ],
+)
+def test_checked_expr_is_the_backends_rule(x, failed):
+    """The symbolic acceptance check (generated steps, compiled loop, compiled allocator)
+    accepts and rejects as Backend.solve does, and takes the fallback where it rejects."""
+    import casadi as ca
+
+    from casadi_am.allocation.allocator import checked_expr
+
+    xs, fb = ca.SX.sym("x", 2), ca.SX.sym("fb", 2)
+    used, bad = checked_expr(xs, fb, ca.DM([0, 0]), ca.DM([1, 1]), 1e-10)
+    f = ca.Function("f", [xs, fb], [used, bad])
+    u, b = f(x, [0.25, 0.75])
+    assert bool(b) is failed
+    np.testing.assert_array_equal(np.asarray(u).ravel(), [0.25, 0.75] if failed else x)
+
+
+def test_fast_function_inputs_and_outputs():
+    """FastFunction takes a column as (n,) or (n, 1) and a matrix as an array or flat in
+    CasADi's order; its outputs are new arrays, unchanged by a later call."""
+    import casadi as ca
+
+    from casadi_am.fastfn import FastFunction
+
+    M, v = ca.SX.sym("M", 2, 2), ca.SX.sym("v", 2)
+    f = FastFunction(ca.Function("f", [M, v], [ca.mtimes(M, v), M.T]))
+    A = np.array([[1.0, 2.0], [3.0, 4.0]])
+    y, At = f(A, np.array([1.0, 1.0]))
+    np.testing.assert_array_equal(y, [3.0, 7.0])
+    np.testing.assert_array_equal(At, A.T)
+    y2, _ = f(A.ravel(order="F"), np.array([[1.0], [0.0]]))
+    np.testing.assert_array_equal(y2, [1.0, 3.0])
+    np.testing.assert_array_equal(y, [3.0, 7.0])  # the first call's output is its own
+    f.load(A, [np.nan, 0.0])
+    assert not f.inputs_finite()

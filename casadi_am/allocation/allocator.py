@@ -18,6 +18,7 @@ whenever no bound is active. The step reports ``fallback=True`` and the allocato
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from functools import cache
 from typing import Any
@@ -25,7 +26,10 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..backends.base import Backend, QPProblem, Solution
+from ..backends.base import Backend, QPProblem, Solution, acceptance_tolerance
+from ..backends.casadi_conic import GENERATED_SOLVERS, CasadiConicBackend, conic_solver
+from ..backends.generated import QP_LIBRARIES
+from ..backends.generated import compiler_available as generated_available
 from ..backends.registry import DEFAULT_BACKEND, make_backend
 from ..backends.settings import SolverSettings
 from ..compiled import compile_functions
@@ -35,7 +39,7 @@ from ..model._trig import Expr
 from ..model.chain import AerialManipulator
 from .limits import Limits
 from .qp import allocation_qp_function
-from .update import EffectorCentric, reference_update_function
+from .update import UPDATE_INPUTS, UPDATE_OUTPUTS, EffectorCentric, reference_update_function
 from .weights import AllocationWeights
 
 
@@ -58,6 +62,36 @@ def fallback_expr(H: Expr, g: Expr, lb: Expr, ub: Expr) -> Expr:
     """The documented fallback, symbolic: ``clip(-H^{-1} g, lb, ub)``; the one definition
     behind :func:`fallback_command` and the generated C step's ``<name>_fallback``."""
     return ca.fmin(ca.fmax(ca.solve(H, -g), lb), ub)
+
+
+def finite_expr(x: Expr) -> Expr:
+    """Elementwise 1 where ``x`` is finite. (``|x| < inf`` is false for NaN and infinity;
+    CasADi simplifies ``x != x`` to 0, so that test would never fire.)"""
+    return ca.fabs(x) < np.inf
+
+
+def checked_expr(
+    x: Expr,
+    fallback: Expr,
+    lb: Expr,
+    ub: Expr,
+    tolerance: float,
+    rows: tuple[Expr, Expr, Expr] | None = None,
+) -> tuple[Expr, Expr]:
+    """The acceptance check of :meth:`Backend.solve <casadi_am.backends.Backend.solve>`,
+    symbolic: ``(x_used, failed)``, ``failed`` where ``x`` is not finite or violates a bound
+    (or a row ``l <= A x <= u`` of ``rows = (A, l, u)``) by more than
+    :func:`~casadi_am.backends.acceptance_tolerance` of ``tolerance``; ``x_used`` is ``x``,
+    or ``fallback`` where it failed. The one definition for the generated C steps, the
+    compiled loop and the allocator's compiled step."""
+    viol = ca.fmax(ca.mmax(lb - x), ca.mmax(x - ub))
+    if rows is not None:
+        A, l, u = rows  # noqa: E741 - the rows' bounds, as QPProblem names them
+        ax = ca.mtimes(A, x)
+        viol = ca.fmax(viol, ca.fmax(ca.mmax(l - ax), ca.mmax(ax - u)))
+    not_finite = ca.logic_not(ca.mmin(finite_expr(ca.vec(x))))
+    failed = ca.logic_or(viol > acceptance_tolerance(tolerance), not_finite)
+    return ca.if_else(failed, fallback, x), failed
 
 
 SX_FALLBACK_MAX = 12
@@ -85,6 +119,96 @@ def fallback_command(qp: QPProblem) -> np.ndarray:
     """The documented fallback: the box projection of the unconstrained minimiser,
     ``clip(-H^{-1} g, lb, ub)`` (``H`` is positive definite). Rows of ``A`` are ignored."""
     return _fallback(qp.n)(qp.H, qp.g, qp.lb, qp.ub)[0]
+
+
+def finish_function(update: ca.Function) -> ca.Function:
+    """``allocation_finish(x, lb, ub, offset, s, p_B, R_B, omega)``: the command
+    ``sdot = clip(x, lb, ub) + offset`` [m/s] and ``update`` (``reference_update``) for it,
+    with the clamp flag (``p_E_D_d`` differs from ``p_E_D_unclipped`` by more than 1e-12 m):
+    the whole step after the solve as one Function call."""
+    x, lb, ub, offset = (ca.SX.sym(n, 6) for n in ("x", "lb", "ub", "offset"))
+    s, p_B, R_B, omega = (
+        ca.SX.sym("s", 6),
+        ca.SX.sym("p_B", 3),
+        ca.SX.sym("R_B", 3, 3),
+        ca.SX.sym("omega", 3),
+    )
+    sdot = ca.fmin(ca.fmax(x, lb), ub) + offset
+    outs = update(s, sdot, p_B, R_B, omega)
+    unclipped, arm_ref = (
+        outs[UPDATE_OUTPUTS.index("p_E_D_unclipped")],
+        outs[UPDATE_OUTPUTS.index("p_E_D_d")],
+    )
+    clamped = ca.mmax(ca.fabs(arm_ref - unclipped)) > CLAMP_TOLERANCE
+    return ca.Function(
+        "allocation_finish",
+        [x, lb, ub, offset, s, p_B, R_B, omega],
+        [sdot, *outs, clamped],
+        ["x", "lb", "ub", "offset", *UPDATE_INPUTS[:1], "p_B", "R_B", "omega"],
+        ["sdot", *UPDATE_OUTPUTS, "clamped"],
+    )
+
+
+def allocation_step_function(
+    qp: ca.Function, finish: ca.Function, solver: str, tolerance: float
+) -> ca.Function:
+    """``allocation_step(R_B, omega, q, s, sdot_prev, pdot_Ed, p_B)``: a whole allocation
+    period as one Function, the solve included: ``qp`` (``allocation_qp``), CasADi's
+    ``conic`` for ``solver`` (one of the generated solvers), the acceptance check and
+    fallback (:func:`checked_expr`) and ``finish`` (``allocation_finish``). Outputs:
+    ``finish``'s, then ``x`` (the solver's answer), ``failed`` and ``resolved`` (the
+    velocity box's codes)."""
+    args = [ca.MX.sym(name, qp.sparsity_in(i)) for i, name in enumerate(qp.name_in())]
+    p_B = ca.MX.sym("p_B", 3)
+    H, g, lb, ub, code, offset = qp(*args)
+    x = conic_solver(solver, tolerance=tolerance)(h=H, g=g, lbx=lb, ubx=ub)["x"]
+    x_used, failed = checked_expr(x, fallback_function(6)(H, g, lb, ub), lb, ub, tolerance)
+    R_B, omega, s = (args[qp.index_in(n)] for n in ("R_B", "omega", "s"))
+    outs = finish(x_used, lb, ub, offset, s, p_B, R_B, omega)
+    return ca.Function(
+        "allocation_step",
+        [*args, p_B],
+        [*outs, x, failed, code],
+        [*qp.name_in(), "p_B"],
+        [*finish.name_out(), "x", "failed", "resolved"],
+    )
+
+
+CLAMP_TOLERANCE = 1e-12
+"""How far [m] the clipped arm reference may be from the unclipped one and not count as a
+clamp (rounding)."""
+
+_MEASUREMENTS = (("R_B", (3, 3)), ("omega", (3,)), ("q", (3,)), ("pdot_Ed", (3,)))
+
+
+def _shaped(*values: object) -> bool:
+    """Whether ``values`` are NumPy arrays of the measurement shapes (the fast path)."""
+    return all(
+        type(v) is np.ndarray and v.shape == shape
+        for v, (_, shape) in zip(values, _MEASUREMENTS, strict=True)
+    )
+
+
+def _shaped3(value: object) -> bool:
+    return type(value) is np.ndarray and value.shape == (3,)
+
+
+def compiled_solver(backend: Backend) -> str | None:
+    """The solver a compiled allocator builds into its whole step: the plugin of a
+    ``casadi-<solver>`` backend that CasADi generates and this machine can build, else
+    ``None`` (the step then calls the backend between two compiled pieces)."""
+    plugin = getattr(backend, "plugin", None)
+    if isinstance(backend, CasadiConicBackend) and plugin in GENERATED_SOLVERS:
+        return plugin if generated_available(plugin) else None
+    return None
+
+
+def _check_measurements(*values: object) -> list[np.ndarray]:
+    """The measurements as float arrays, or :class:`MeasurementError` naming the one that is
+    not finite or not of its shape."""
+    return [
+        check_finite(name, v, shape) for v, (name, shape) in zip(values, _MEASUREMENTS, strict=True)
+    ]
 
 
 @dataclass(frozen=True)
@@ -138,7 +262,11 @@ class ReferenceAllocator:
             free-running integration.
         compiled: evaluate ``allocation_qp`` and ``reference_update`` as generated C
             (:mod:`casadi_am.compiled`; the same expressions, built once and cached; needs
-            gcc). Controllers built on the allocator follow it (the MPC's cost).
+            gcc). Controllers built on the allocator follow it (the MPC's cost). With a
+            ``casadi-<solver>`` backend of a solver CasADi generates (``casadi-daqp``,
+            ``casadi-qrqp``, ``casadi-osqp``) the whole :meth:`step` is one compiled call,
+            the solver, its acceptance check and the fallback included
+            (``allocation_step``; no warm start between periods, the solver starts cold).
 
     Raises:
         UnreachableError: the arm box is not inside the Delta workspace.
@@ -175,12 +303,24 @@ class ReferenceAllocator:
             self.robot, self.limits, self.centric, self.dt
         )
         self.compiled = compiled
-        qp_fn, update_fn = self.qp_function, self.update_function
+        qp_fn, finish_fn = self.qp_function, finish_function(self.update_function)
+        self._whole: FastFunction | None = None
+        """The compiled whole step (``allocation_step``), with a ``casadi-<solver>``
+        backend of a generated solver and ``compiled``."""
         if compiled:
-            built = compile_functions("cam_allocation", [qp_fn, update_fn])
-            qp_fn, update_fn = built[qp_fn.name()], built[update_fn.name()]
+            solver = compiled_solver(self.backend)
+            fns = [qp_fn, finish_fn]
+            if solver is not None:
+                tol = self.backend.settings.tolerance
+                fns.append(allocation_step_function(qp_fn, finish_fn, solver, tol))
+            link = [QP_LIBRARIES[solver]] if solver in QP_LIBRARIES else []
+            built = compile_functions("cam_allocation", fns, link)
+            qp_fn, finish_fn = built[qp_fn.name()], built[finish_fn.name()]
+            if solver is not None:
+                self._whole = FastFunction(built["allocation_step"])
         self._qp = FastFunction(qp_fn)
-        self._update = FastFunction(update_fn)
+        self._finish = FastFunction(finish_fn)
+        self._unbounded = (np.full(6, -np.inf), np.full(6, np.inf), np.zeros(6))
         self._s_d: np.ndarray | None = None
         self.sdot_prev = np.zeros(6)
         self.last_qp: AllocationQP | None = None
@@ -245,15 +385,15 @@ class ReferenceAllocator:
         Raises:
             MeasurementError: a non-finite input (before any solver is called).
         """
-        args = (
-            check_finite("R_B", R_B, (3, 3)),
-            check_finite("omega", omega, (3,)),
-            check_finite("q", q, (3,)),
-            self.s_d,
-            self.sdot_prev,
-            check_finite("pdot_Ed", pdot_Ed, (3,)),
-        )
-        H, g, lb, ub, code, offset = self._qp(*args)
+        fn = self._qp
+        if _shaped(R_B, omega, q, pdot_Ed):
+            fn.load(R_B, omega, q, self.s_d, self.sdot_prev, pdot_Ed)
+            if not fn.inputs_finite():  # the state is finite: name the measurement that is not
+                _check_measurements(R_B, omega, q, pdot_Ed)
+        else:  # not arrays of the right shapes: convert, or say what was expected
+            R_B, omega, q, pdot_Ed = _check_measurements(R_B, omega, q, pdot_Ed)
+            fn.load(R_B, omega, q, self.s_d, self.sdot_prev, pdot_Ed)
+        H, g, lb, ub, code, offset = fn.run()
         self.last_qp = AllocationQP(H, g, lb, ub, resolved=code.astype(int), offset=offset)
         return self.last_qp
 
@@ -261,15 +401,19 @@ class ReferenceAllocator:
         """Solve ``qp`` with the backend, falling back as documented. Returns
         ``(sdot, solution, fallback)``: ``sdot`` is the solution clipped into ``[lb, ub]``
         plus ``qp.offset``."""
+        x, sol, fallback = self._solution(qp)
         offset = 0.0 if qp.offset is None else qp.offset
+        return np.minimum(np.maximum(x, qp.lb), qp.ub) + offset, sol, fallback
+
+    def _solution(self, qp: AllocationQP) -> tuple[np.ndarray, Solution, bool]:
+        """The backend's solution (or the fallback, already in the box), before the clip."""
         x0, y0 = self._warm if self._warm is not None else (None, None)
         sol = self.backend.solve(qp, x0=x0, y0=y0)
         if sol.found:
-            sdot = np.clip(sol.x, qp.lb, qp.ub) + offset
             self._warm = (sol.x, sol.z)
-            return sdot, sol, False
+            return sol.x, sol, False
         self._warm = None
-        return fallback_command(qp) + offset, sol, True
+        return fallback_command(qp), sol, True
 
     def step(
         self,
@@ -281,10 +425,41 @@ class ReferenceAllocator:
     ) -> AllocationStep:
         """One allocation period (see :meth:`build_qp` for the first four arguments;
         ``p_B`` (3,) is the measured base position [m], see :meth:`apply`)."""
+        if self._whole is not None:
+            return self._compiled_step(R_B, omega, q, pdot_Ed, p_B)
         qp = self.build_qp(R_B, omega, q, pdot_Ed)
-        sdot, sol, fallback = self.solve(qp)
-        assert qp.resolved is not None
-        return self.apply(sdot, sol, fallback, qp.resolved, R_B, omega, p_B)
+        x, sol, fallback = self._solution(qp)
+        assert qp.resolved is not None and qp.offset is not None
+        # R_B and omega were checked by build_qp (and are in its input buffer as loaded).
+        return self._finish_step(x, qp.lb, qp.ub, qp.offset, sol, fallback, qp.resolved, p_B)
+
+    def _compiled_step(
+        self,
+        R_B: np.ndarray,
+        omega: np.ndarray,
+        q: np.ndarray,
+        pdot_Ed: np.ndarray,
+        p_B: np.ndarray | None,
+    ) -> AllocationStep:
+        """:meth:`step` as one call of the compiled ``allocation_step``."""
+        fn = self._whole
+        assert fn is not None
+        s_d = self.s_d
+        p_B = s_d[:3] if p_B is None else p_B
+        if _shaped(R_B, omega, q, pdot_Ed) and _shaped3(p_B):
+            fn.load(R_B, omega, q, s_d, self.sdot_prev, pdot_Ed, p_B)
+            if not fn.inputs_finite():  # name the measurement that is not finite
+                _check_measurements(R_B, omega, q, pdot_Ed)
+                check_finite("p_B", p_B, (3,))
+        else:
+            R_B, omega, q, pdot_Ed = _check_measurements(R_B, omega, q, pdot_Ed)
+            fn.load(R_B, omega, q, s_d, self.sdot_prev, pdot_Ed, check_finite("p_B", p_B, (3,)))
+        t0 = time.perf_counter()
+        *outs, x, failed, code = fn.run()
+        fallback = bool(failed[0])
+        status = "compiled step: fallback" if fallback else "compiled step"
+        sol = Solution(x, not fallback, status, solve_time=time.perf_counter() - t0)
+        return self._record(outs, sol, fallback, code.astype(int))
 
     def apply(
         self,
@@ -307,21 +482,52 @@ class ReferenceAllocator:
                 where its reference is (no base-error correction).
 
         Raises:
-            MeasurementError: a non-finite ``R_B`` or ``p_B``.
+            MeasurementError: a non-finite ``R_B``, ``omega``, ``p_B`` or ``sdot``.
         """
-        R_B = check_finite("R_B", R_B, (3, 3))
-        omega = check_finite("omega", omega, (3,))
-        p_B = self.s_d[:3] if p_B is None else check_finite("p_B", p_B, (3,))
-        s_next, p_B_d, plan, unclipped, arm_ref, q_d = self._update(self.s_d, sdot, p_B, R_B, omega)
+        self._R_B = check_finite("R_B", R_B, (3, 3))
+        self._omega = check_finite("omega", omega, (3,))
+        lb, ub, zero = self._unbounded
+        x = check_finite("sdot", sdot, (6,))
+        return self._finish_step(
+            x, lb, ub, zero, sol, fallback, resolved, p_B, self._R_B, self._omega
+        )
+
+    def _finish_step(
+        self,
+        x: np.ndarray,
+        lb: np.ndarray,
+        ub: np.ndarray,
+        offset: np.ndarray,
+        sol: Solution,
+        fallback: bool,
+        resolved: np.ndarray,
+        p_B: np.ndarray | None,
+        R_B: np.ndarray | None = None,
+        omega: np.ndarray | None = None,
+    ) -> AllocationStep:
+        """``allocation_finish`` on the command and the reference state; the counters."""
+        if R_B is None or omega is None:  # the ones build_qp loaded
+            R_B, omega = self._qp.inputs[0], self._qp.inputs[1]
+        s_d = self.s_d
+        p_B = s_d[:3] if p_B is None else check_finite("p_B", p_B, (3,))
+        self._finish.load(x, lb, ub, offset, s_d, p_B, R_B, omega)
+        return self._record(self._finish.run(), sol, fallback, resolved)
+
+    def _record(
+        self, outs: list[np.ndarray], sol: Solution, fallback: bool, resolved: np.ndarray
+    ) -> AllocationStep:
+        """The step from ``allocation_finish``'s outputs: the new reference state, the
+        counters."""
+        sdot, s_next, p_B_d, plan, unclipped, arm_ref, q_d, clamped = outs
         self._s_d = s_next  # the update's own output: finite by construction
         self.sdot_prev = sdot
-        clamped = bool(np.any(np.abs(arm_ref - unclipped) > 1e-12))
+        was_clamped = bool(clamped[0])
         self.steps += 1
-        self.fallbacks += int(fallback)
-        self.clamps += int(clamped)
-        self.resolutions += int(np.any(resolved))
+        self.fallbacks += fallback
+        self.clamps += was_clamped
+        self.resolutions += bool(resolved.any())
         return AllocationStep(
-            p_B_d, arm_ref, q_d, sdot, sol, fallback, clamped, resolved, plan, unclipped
+            p_B_d, arm_ref, q_d, sdot, sol, fallback, was_clamped, resolved, plan, unclipped
         )
 
 
@@ -329,7 +535,12 @@ __all__ = [
     "AllocationQP",
     "AllocationStep",
     "ReferenceAllocator",
+    "allocation_step_function",
+    "checked_expr",
+    "compiled_solver",
     "fallback_command",
     "fallback_expr",
     "fallback_function",
+    "finish_function",
+    "finite_expr",
 ]

@@ -11,6 +11,7 @@ from __future__ import annotations
 import ctypes
 import importlib.util
 import io
+import math
 import os
 import sys
 import time
@@ -155,15 +156,18 @@ def _libc_fflush() -> None:
 
 def primal_violation(problem: QPProblem, x: np.ndarray) -> float:
     """Largest violation of a bound or a row of ``problem`` at ``x``: 0 when feasible, NaN
-    when ``x`` is not finite."""
-    # Checked first, so that no inf - inf (x infinite at an infinite bound) is ever formed.
-    if not np.isfinite(x).all():
+    when ``x`` is not finite (or so large that ``x'x`` overflows, past 1e154)."""
+    # Checked first, so that no inf - inf (x infinite at an infinite bound) is ever formed;
+    # one product is the cheapest test on the controller's small vectors.
+    if not math.isfinite(x @ x):
         return float("nan")
-    viol = max((problem.lb - x).max(), (x - problem.ub).max(), 0.0)
-    if problem.m:
-        assert problem.A is not None and problem.l is not None and problem.u is not None
+    # Python's max over the two lists: 3 times cheaper than NumPy's on 6-vectors, and x is
+    # finite here, so no NaN can reach it (an infinite bound gives -inf, never chosen).
+    viol = max(0.0, *(problem.lb - x).tolist(), *(x - problem.ub).tolist())
+    if problem.A is not None:
+        assert problem.l is not None and problem.u is not None
         ax = problem.A @ x
-        viol = max(viol, (problem.l - ax).max(), (ax - problem.u).max())
+        viol = max(viol, float((problem.l - ax).max()), float((ax - problem.u).max()))
     return float(viol)
 
 
@@ -190,6 +194,7 @@ class Backend(ABC):
 
     def __init__(self, settings: SolverSettings | None = None) -> None:
         self.settings = settings or SolverSettings()
+        self._accept = acceptance_tolerance(self.settings.tolerance)
 
     @classmethod
     def available(cls) -> bool:
@@ -236,15 +241,16 @@ class Backend(ABC):
             sol = self._solve(problem, x0, y0)
         sol.solve_time = time.perf_counter() - t0
         if sol.found:
-            # One pass for both checks: a NaN or an infinity in x makes the violation NaN
-            # or infinite, which no tolerance accepts.
+            # One pass for both checks: a NaN or an infinity in x makes the violation NaN,
+            # which no tolerance accepts.
             viol = primal_violation(problem, sol.x)
-            if not np.isfinite(viol):
+            if not viol <= self._accept:
                 sol.found = False
-                sol.status = f"non-finite solution ({sol.status})"
-            elif viol > acceptance_tolerance(self.settings.tolerance):
-                sol.found = False
-                sol.status = f"infeasible point, violation {viol:.2e} ({sol.status})"
+                sol.status = (
+                    f"non-finite solution ({sol.status})"
+                    if math.isnan(viol)
+                    else f"infeasible point, violation {viol:.2e} ({sol.status})"
+                )
         return sol
 
     def reset(self) -> None:  # noqa: B027 - optional hook, nothing to forget by default

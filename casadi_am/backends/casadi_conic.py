@@ -12,9 +12,38 @@ from typing import ClassVar
 import casadi as ca
 import numpy as np
 
+from ..exceptions import ConfigurationError
 from ..fastfn import FastFunction
 from .base import Backend, Capabilities, QPProblem, Solution
 from .settings import SolverSettings, solver_options
+
+GENERATED_SOLVERS = ("qrqp", "osqp", "daqp")
+"""The plugins CasADi can generate as C code (the generated steps' and compiled paths'
+solvers)."""
+GENERATED_TOLERANCE = 1e-10
+"""The tolerance of the generated and compiled solvers."""
+
+
+def conic_solver(
+    solver: str, n: int = 6, m: int = 0, tolerance: float = GENERATED_TOLERANCE, name: str = ""
+) -> ca.Function:
+    """The QP solver ``solver`` (one of :data:`GENERATED_SOLVERS`) as a CasADi ``conic``
+    Function for dense ``n``-variable, ``m``-row QPs (named ``name``, default
+    ``qp_<solver>``) that CasADi can generate.
+
+    Raises:
+        ConfigurationError: another solver.
+    """
+    if solver not in GENERATED_SOLVERS:
+        raise ConfigurationError(
+            f"solver {solver!r}: expected one of {', '.join(GENERATED_SOLVERS)}"
+        )
+    # No wall-clock limit in generated code (a microcontroller may have no clock): the
+    # generated steps are bounded by their solvers' iteration caps.
+    opts = solver_options(f"casadi-{solver}", SolverSettings(tolerance=tolerance, time_limit=None))
+    opts.pop("print_time", None)
+    sp = {"h": ca.Sparsity.dense(n, n), "a": ca.Sparsity.dense(m, n)}
+    return ca.conic(name or f"qp_{solver}", solver, sp, opts)
 
 
 class CasadiConicBackend(Backend):

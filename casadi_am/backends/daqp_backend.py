@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .base import Backend, Capabilities, QPProblem, Solution
@@ -9,6 +11,8 @@ from .settings import SolverSettings, solver_options
 
 _INF = 1e30
 _EQUALITY = 5  # DAQP's sense flag for an equality constraint
+_STATUS = {1: "exitflag 1"}
+"""Status texts formed once (the common case, on every call)."""
 
 
 class DaqpBackend(Backend):
@@ -27,43 +31,43 @@ class DaqpBackend(Backend):
     def _solve(self, problem: QPProblem, x0: np.ndarray | None, y0: np.ndarray | None) -> Solution:
         import daqp
 
-        n, m = problem.n, problem.m
-        if m:
-            assert problem.A is not None and problem.l is not None and problem.u is not None
-            A = problem.A
-            upper = np.concatenate([problem.ub, problem.u])
-            lower = np.concatenate([problem.lb, problem.l])
-        else:
+        A = problem.A
+        if A is None:
+            n = problem.g.shape[0]
             if self._no_rows.shape[1] != n:
                 self._no_rows = np.zeros((0, n))
             A, upper, lower = self._no_rows, problem.ub, problem.lb
-        # One pass: an infinite bound on either side makes the sum non-finite.
-        if not np.isfinite(upper + lower).all():
+        else:
+            assert problem.l is not None and problem.u is not None
+            upper = np.concatenate([problem.ub, problem.u])
+            lower = np.concatenate([problem.lb, problem.l])
+        # One product for both sides: any infinite (or NaN) bound makes it non-finite (finite
+        # bounds past 1e154 too, which the clip then leaves as they are).
+        if not math.isfinite(upper @ lower):
             upper, lower = np.clip(upper, -_INF, _INF), np.clip(lower, -_INF, _INF)
-        sense = (upper == lower).astype(np.intc) * _EQUALITY
+        sense = (upper == lower).astype(np.intc)
+        sense *= _EQUALITY
+        H = problem.H
+        if not H.flags.c_contiguous:
+            # QPProblem.H is symmetric: its transpose is the same matrix, and C-contiguous
+            # where H is column-major (a CasADi output); anything else is copied.
+            H = H.T if H.flags.f_contiguous else np.ascontiguousarray(H, dtype=float)
         kwargs = self._options
         # A primal start only where there are rows: on box QPs it changes nothing measurable
         # (bench-qp: 18 us warm and cold) and takes DAQP's slower warm-start path (+1.3 us).
-        if x0 is not None and m:
+        if x0 is not None and problem.A is not None:
             kwargs = {**kwargs, "primal_start": np.asarray(x0, dtype=float)}
-        x, _, flag, info = daqp.solve(
-            np.ascontiguousarray(problem.H, dtype=float),
-            np.asarray(problem.g, dtype=float),
-            np.ascontiguousarray(A, dtype=float),
-            upper,
-            lower,
-            sense,
-            **kwargs,
-        )
+        x, _, flag, info = daqp.solve(H, problem.g, A, upper, lower, sense, **kwargs)
         lam = info["lam"]
+        n = x.shape[0]
         return Solution(
             x=x,
             found=flag == 1,
-            status=f"exitflag {flag}",
-            iterations=int(info["iterations"]),
+            status=_STATUS.get(flag) or f"exitflag {flag}",
+            iterations=info["iterations"],
             # DAQP's "solve_time" leaves out its set-up (the factorisation): the solver's own
             # time is both.
-            solver_time=float(info["solve_time"]) + float(info["setup_time"]),
+            solver_time=info["solve_time"] + info["setup_time"],
             z=lam[:n],
-            y=lam[n:] if m else None,
+            y=None if problem.A is None else lam[n:],
         )

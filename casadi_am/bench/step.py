@@ -5,7 +5,10 @@ Every backend runs the same cases in the same order, interleaved case by case so
 machine noise falls on all of them alike; each case is timed ``repeats`` times and the
 minimum kept (the usual way to remove scheduling noise from microsecond timings). A step is
 :meth:`~casadi_am.allocation.ReferenceAllocator.step`: the QP data, the backend's solve with
-the acceptance check and fallback, and the reference update. The ``qpsolvers:<solver>``
+the acceptance check and fallback, and the reference update (the case's reference state is
+set before the clock starts). The ``compiled:<backend>`` rows are a compiled allocator with
+that ``casadi-<solver>`` backend, whose whole step is one compiled call (the solver
+included). The ``qpsolvers:<solver>``
 rows time the same build and update around ``qpsolvers.solve_qp(H, g, lb=lb, ub=ub,
 solver=<solver>, **options)`` instead of the backend (for DAQP, OSQP, Clarabel, ProxQP and
 PIQP the options the project's backend passes, :data:`SAME_OPTIONS`; the others at their
@@ -26,7 +29,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from ..allocation.allocator import ReferenceAllocator
+from ..allocation.allocator import ReferenceAllocator, compiled_solver
 from ..backends.base import Solution, c_stdout_silenced
 from ..backends.registry import available_backends, make_backend
 from ..backends.settings import SolverSettings, solver_options
@@ -35,6 +38,10 @@ from .problems import reference_backend
 
 QPSOLVERS_PREFIX = "qpsolvers:"
 """Prefix of the rows that solve with ``qpsolvers.solve_qp``."""
+COMPILED_PREFIX = "compiled:"
+"""Prefix of the rows of a compiled allocator whose whole step is one compiled call
+(``casadi-<solver>`` backends of a generated solver, see
+:func:`~casadi_am.allocation.allocator.compiled_solver`)."""
 SAME_OPTIONS: dict[str, dict[str, Any]] = {
     name: solver_options(name, SolverSettings())
     for name in ("daqp", "osqp", "clarabel", "proxqp", "piqp")
@@ -44,9 +51,13 @@ default tolerance (1e-10, absolute) and time limit, so that both rows ask the so
 same thing and differ only in the call path (other solvers run at their defaults)."""
 
 
-def _run_case(al: ReferenceAllocator, case: AllocationCase) -> tuple[np.ndarray, bool]:
+def _set_state(al: ReferenceAllocator, case: AllocationCase) -> None:
+    """The case's reference state and previous command (before the clock starts)."""
     al.s_d = case.s
     al.sdot_prev = case.sdot_prev
+
+
+def _run_case(al: ReferenceAllocator, case: AllocationCase) -> tuple[np.ndarray, bool]:
     st = al.step(case.R_B, case.omega, case.q, case.pdot_Ed)
     return st.sdot, st.fallback
 
@@ -58,8 +69,6 @@ def _qpsolvers_case(
     the project's backend of the same solver does (HiGHS prints whatever its options say)."""
     import qpsolvers
 
-    al.s_d = case.s
-    al.sdot_prev = case.sdot_prev
     qp = al.build_qp(case.R_B, case.omega, case.q, case.pdot_Ed)
     H = qp.H
     if solver not in qpsolvers.dense_solvers:  # as qpsolvers asks of its sparse-only solvers
@@ -106,12 +115,15 @@ def bench_step(
     import qpsolvers
 
     names = list(backends) if backends else available_backends()
-    names += [f"{QPSOLVERS_PREFIX}{b}" for b in names if b in qpsolvers.available_solvers]
+    allocators = {b: ReferenceAllocator(backend=b) for b in names}
+    for b in list(names):
+        if compiled_solver(allocators[b].backend) is not None:
+            allocators[f"{COMPILED_PREFIX}{b}"] = ReferenceAllocator(backend=b, compiled=True)
     # The qpsolvers rows use the allocator for the build and the update only.
-    allocators = {
-        b: ReferenceAllocator(backend="daqp" if b.startswith(QPSOLVERS_PREFIX) else b)
-        for b in names
-    }
+    for b in names:
+        if b in qpsolvers.available_solvers:
+            allocators[f"{QPSOLVERS_PREFIX}{b}"] = ReferenceAllocator(backend="daqp")
+    names = list(allocators)
     # Silenced where the project's backend silences its library (OSQP), and for HiGHS, whose
     # banner qpsolvers' call prints and the project's backend turns off by an option.
     quiet = {
@@ -125,10 +137,12 @@ def bench_step(
     errors: dict[str, float] = dict.fromkeys(names, 0.0)
     fallbacks: dict[str, int] = dict.fromkeys(names, 0)
     for k, case in enumerate(cases):
+        _set_state(ref_al, case)
         ref, _ = _run_case(ref_al, case)
         for b, al in allocators.items():
             best = np.inf
             for _ in range(repeats):
+                _set_state(al, case)
                 t0 = time.perf_counter()
                 if b.startswith(QPSOLVERS_PREFIX):
                     solver = b.removeprefix(QPSOLVERS_PREFIX)
@@ -159,4 +173,4 @@ def bench_step(
     return out
 
 
-__all__ = ["QPSOLVERS_PREFIX", "bench_step"]
+__all__ = ["COMPILED_PREFIX", "QPSOLVERS_PREFIX", "bench_step"]

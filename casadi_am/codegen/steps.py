@@ -70,22 +70,21 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..allocation.allocator import fallback_function
+from ..allocation.allocator import checked_expr, fallback_function, finite_expr
 from ..allocation.limits import Limits
 from ..allocation.qp import allocation_qp_expr
 from ..allocation.update import EffectorCentric, reference_update_expr
 from ..allocation.weights import AllocationWeights
 from ..backends.base import acceptance_tolerance
-from ..backends.settings import SolverSettings, solver_options
-from ..exceptions import ConfigurationError
+from ..backends.casadi_conic import GENERATED_SOLVERS, GENERATED_TOLERANCE, conic_solver
 from ..model._trig import Expr
 from ..model.chain import AerialManipulator
 from ..tracking.gains import TrackingGains
 from ..tracking.law import preset_law_function
 
-SOLVERS = ("qrqp", "osqp", "daqp")
+SOLVERS = GENERATED_SOLVERS
 STATUS_OK, STATUS_BAD_INPUT, STATUS_FALLBACK = 0, 1, 2
-QP_TOLERANCE = 1e-10
+QP_TOLERANCE = GENERATED_TOLERANCE
 SOLUTION_TOLERANCE = acceptance_tolerance(QP_TOLERANCE)
 """The C step's acceptance of a solution: the backends' own rule (1e-6 at 1e-10)."""
 NX = 6
@@ -122,21 +121,6 @@ CONTROLLER_OUTPUTS = [
 MPC_INPUTS = ["R_B", "omega", "p_B", "p_E", "p_O", "s", "sdot_prev"]
 MPC_OUTPUTS = ALLOCATOR_OUTPUTS
 _SHAPES = {"R_B": (3, 3), "s": (6, 1), "sdot_prev": (6, 1), "t": (1, 1), "decay": (1, 1)}
-
-
-def conic_solver(
-    solver: str, n: int = NX, m: int = 0, tolerance: float = QP_TOLERANCE, name: str = ""
-) -> ca.Function:
-    """The QP solver ``solver`` as a CasADi ``conic`` Function (named ``name``, default
-    ``qp_<solver>``) that CasADi can generate."""
-    if solver not in SOLVERS:
-        raise ConfigurationError(f"solver {solver!r}: expected one of {', '.join(SOLVERS)}")
-    # No wall-clock limit in generated code (a microcontroller may have no clock): the
-    # generated steps are bounded by their solvers' iteration caps.
-    opts = solver_options(f"casadi-{solver}", SolverSettings(tolerance=tolerance, time_limit=None))
-    opts.pop("print_time", None)
-    sp = {"h": ca.Sparsity.dense(n, n), "a": ca.Sparsity.dense(m, n)}
-    return ca.conic(name or f"qp_{solver}", solver, sp, opts)
 
 
 @dataclass(frozen=True)
@@ -176,10 +160,7 @@ class StepFunctions:
         return 0 if self.rows is None else int(self.rows.size1_out(0))
 
 
-def _finite(x: Expr) -> Expr:
-    """Elementwise 1 where ``x`` is finite. (``|x| < inf`` is false for NaN and infinity;
-    CasADi simplifies ``x != x`` to 0, so that test would never fire.)"""
-    return ca.fabs(x) < np.inf
+_finite = finite_expr
 
 
 def _any_nonfinite(*xs: Expr) -> Expr:
@@ -326,12 +307,8 @@ def _model(
         problem |= {"a": A_dm, "lba": d["l"], "uba": d["u"]}
     m = 0 if A_dm is None else A_dm.size1()
     x = conic_solver(solver, H.size1(), m)(**problem)["x"]
-    viol = ca.fmax(ca.mmax(lb - x), ca.mmax(x - ub))
-    if A_dm is not None:
-        rows = ca.mtimes(A_dm, x)
-        viol = ca.fmax(viol, ca.fmax(ca.mmax(d["l"] - rows), ca.mmax(rows - d["u"])))
-    bad_x = ca.logic_or(viol > SOLUTION_TOLERANCE, _any_nonfinite(x))
-    solved = ca.if_else(bad_x, fallback(H, g, lb, ub), x)
+    rows = None if A_dm is None else (A_dm, d["l"], d["u"])
+    solved, bad_x = checked_expr(x, fallback(H, g, lb, ub), lb, ub, QP_TOLERANCE, rows)
     failed = ca.logic_and(ca.logic_not(bad), bad_x)
     if "free_ok" in d:
         failed = ca.logic_and(failed, ca.logic_not(d["free_ok"]))

@@ -39,8 +39,8 @@ from typing import TYPE_CHECKING, Any
 import casadi as ca
 import numpy as np
 
-from ..allocation.allocator import ReferenceAllocator, fallback_function
-from ..backends.base import QPProblem, acceptance_tolerance
+from ..allocation.allocator import ReferenceAllocator, checked_expr, fallback_function
+from ..backends.base import QPProblem
 from ..backends.generated import QP_LIBRARIES, compiler_available
 from ..codegen.steps import QP_TOLERANCE, conic_solver
 from ..compiled import compile_functions
@@ -367,11 +367,8 @@ def period_function(sim: Simulator, controller: AllocatedController) -> ca.Funct
     pdot_Ed, law_next, alpha = law.expr(v.t, p_E_m, v.par, v.law_state)
     H, g, lb, ub, resolved, offset = al.qp_function(R, omega_m, q_m, v.s, v.sdot_prev, pdot_Ed)
     x_qp = conic_solver(loop_solver(), tolerance=QP_TOLERANCE)(h=H, g=g, lbx=lb, ubx=ub)["x"]
-    violation = ca.fmax(ca.mmax(lb - x_qp), ca.mmax(x_qp - ub))
-    finite = ca.mmin(ca.fabs(x_qp) < np.inf)
-    failed = ca.logic_or(violation > acceptance_tolerance(QP_TOLERANCE), ca.logic_not(finite))
-    fallback = fallback_function(6)(H, g, lb, ub)
-    sdot = ca.if_else(failed, fallback, ca.fmin(ca.fmax(x_qp, lb), ub)) + offset
+    x_used, failed = checked_expr(x_qp, fallback_function(6)(H, g, lb, ub), lb, ub, QP_TOLERANCE)
+    sdot = ca.fmin(ca.fmax(x_used, lb), ub) + offset  # the fallback is in the box already
     resolved_any = ca.mmax(ca.fabs(resolved)) > 0
     xa_next, rec = _finish(sim, al, v, sdot, failed, resolved_any, pdot_Ed, alpha, law_next)
     return ca.Function(
