@@ -58,10 +58,13 @@ class FastFunction:
             self._buf.set_arg(i, memoryview(a.ravel(order="F")))  # type: ignore[call-arg, arg-type]
         for i, a in enumerate(_views(self._res, fn, out=True)):
             self._buf.set_res(i, memoryview(a.ravel(order="F")))  # type: ignore[call-arg, arg-type]
-        # Per output: its size, and its shape where it is a matrix (None for a vector).
-        self._parts = [
-            (v.size, v.shape if v.ndim == 2 else None) for v in _views(self._res, fn, out=True)
-        ]
+        # Per output: its slice of the output buffer, and its shape where it is a matrix.
+        self._slices, self._matrices, start = [], [], 0
+        for i, v in enumerate(_views(self._res, fn, out=True)):
+            self._slices.append(slice(start, start + v.size))
+            if v.ndim == 2:
+                self._matrices.append((i, v.shape))
+            start += v.size
 
     def load(self, *args: object) -> None:
         """Copy the inputs (in the Function's order) into the input buffer."""
@@ -91,11 +94,9 @@ class FastFunction:
         if self._buf.ret() != 0:
             raise EvaluationError(f"{self.fn.name()} failed with return code {self._buf.ret()}")
         res = self._res.copy()
-        outs, start = [], 0
-        for size, shape in self._parts:
-            part = res[start : start + size]
-            outs.append(part if shape is None else part.reshape(shape, order="F"))
-            start += size
+        outs = [res[part] for part in self._slices]
+        for i, shape in self._matrices:
+            outs[i] = outs[i].reshape(shape, order="F")
         return outs
 
     def __call__(self, *args: object) -> list[np.ndarray]:

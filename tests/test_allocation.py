@@ -319,3 +319,32 @@ def test_fast_function_inputs_and_outputs():
     np.testing.assert_array_equal(y, [3.0, 7.0])  # the first call's output is its own
     f.load(A, [np.nan, 0.0])
     assert not f.inputs_finite()
+
+
+@pytest.mark.parametrize(
+    ("bad_x", "status"),
+    [(np.full(6, 50.0), "infeasible point"), (np.full(6, np.nan), "non-finite solution")],
+)
+def test_a_wrong_answer_reported_as_solved_takes_the_fallback(robot, bad_x, status):
+    """The step checks the solver's answer in its update (allocation_finish's violation) by
+    Backend.solve's rule: a point outside the box, or NaN, reported as optimal is refused and
+    the fallback used."""
+
+    class Lying(Backend):
+        name = "lying"
+        capabilities = Capabilities()
+
+        def _solve(self, problem: QPProblem, x0, y0) -> Solution:
+            return Solution(bad_x.copy(), found=True, status="optimal")
+
+    al = ReferenceAllocator(robot, backend=Lying())
+    al.reset(np.array([0, 0, -2.4]), np.array([0.0, 0.0, 0.24]))
+    q = robot.arm.ik(np.array([0.0, 0.0, 0.24]))
+    v = np.array([3.0, 0.0, 0.0])
+    qp = al.build_qp(np.eye(3), np.zeros(3), q, v)
+    st = al.step(np.eye(3), np.zeros(3), q, v)
+    assert st.fallback and al.fallbacks == 1 and not st.solution.found
+    assert st.solution.status.startswith(status)
+    assert qp.offset is not None
+    expected = np.clip(np.linalg.solve(qp.H, -qp.g), qp.lb, qp.ub) + qp.offset
+    np.testing.assert_allclose(st.sdot, expected, atol=1e-12)

@@ -95,6 +95,39 @@ def test_general_qp_with_rows(name):
     np.testing.assert_allclose(sol.x, ref, atol=1e-6)
 
 
+def _random_qp(rng, n=6, m=0):
+    M = rng.normal(size=(n, n))
+    H, g = M @ M.T + 0.1 * np.eye(n), rng.normal(size=n) * 3
+    lb, ub = -rng.random(n), rng.random(n)
+    lb[rng.random(n) < 0.3] = -np.inf
+    ub[rng.random(n) < 0.3] = np.inf
+    equal = rng.random(n) < 0.25
+    lb[equal] = ub[equal] = rng.normal(size=int(equal.sum())) * 0.3
+    if not m:
+        return QPProblem(H, g, lb, ub)
+    A, u = rng.normal(size=(m, n)), rng.random(m)
+    l = np.where(rng.random(m) < 0.5, -np.inf, -u)  # noqa: E741
+    return QPProblem(H, g, lb, ub, A, l, u)
+
+
+@pytest.mark.parametrize("m", [0, 4], ids=["box", "rows"])
+def test_daqp_takes_infinite_and_equal_bounds_as_they_are(m):
+    """The DAQP adapter passes +-inf bounds unclipped and lb == ub without equality flags
+    (daqp_backend's docstring): it must still give the reference's solutions."""
+    rng = np.random.default_rng(11)
+    backend = make_backend("daqp")
+    feasible = 0
+    for _ in range(200):
+        qp = _random_qp(rng, m=m)
+        sol = backend.solve(qp)
+        ref = solve_qp(qp, "quadprog", SolverSettings(1e-12))
+        assert sol.found == ref.found, (sol.status, ref.status)  # random rows may be infeasible
+        if ref.found:
+            feasible += 1
+            np.testing.assert_allclose(sol.x, ref.x, atol=1e-8)
+    assert feasible >= 150
+
+
 def test_capabilities_declared():
     for name in DECLARED:
         caps = backend_class(name).capabilities

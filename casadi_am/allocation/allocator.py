@@ -26,7 +26,13 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..backends.base import Backend, QPProblem, Solution, acceptance_tolerance
+from ..backends.base import (
+    Backend,
+    QPProblem,
+    Solution,
+    acceptance_tolerance,
+    reject_infeasible,
+)
 from ..backends.casadi_conic import GENERATED_SOLVERS, CasadiConicBackend, conic_solver
 from ..backends.generated import QP_LIBRARIES
 from ..backends.generated import compiler_available as generated_available
@@ -70,6 +76,20 @@ def finite_expr(x: Expr) -> Expr:
     return ca.fabs(x) < np.inf
 
 
+def violation_expr(
+    x: Expr, lb: Expr, ub: Expr, rows: tuple[Expr, Expr, Expr] | None = None
+) -> Expr:
+    """:func:`~casadi_am.backends.primal_violation`, symbolic: the largest violation of a
+    bound (or a row ``l <= A x <= u`` of ``rows = (A, l, u)``) at ``x``, 0 when feasible,
+    NaN when ``x`` is not finite."""
+    viol = ca.fmax(0, ca.fmax(ca.mmax(lb - x), ca.mmax(x - ub)))
+    if rows is not None:
+        A, l, u = rows  # noqa: E741 - the rows' bounds, as QPProblem names them
+        ax = ca.mtimes(A, x)
+        viol = ca.fmax(viol, ca.fmax(ca.mmax(l - ax), ca.mmax(ax - u)))
+    return ca.if_else(ca.mmin(finite_expr(ca.vec(x))), viol, np.nan)
+
+
 def checked_expr(
     x: Expr,
     fallback: Expr,
@@ -79,18 +99,12 @@ def checked_expr(
     rows: tuple[Expr, Expr, Expr] | None = None,
 ) -> tuple[Expr, Expr]:
     """The acceptance check of :meth:`Backend.solve <casadi_am.backends.Backend.solve>`,
-    symbolic: ``(x_used, failed)``, ``failed`` where ``x`` is not finite or violates a bound
-    (or a row ``l <= A x <= u`` of ``rows = (A, l, u)``) by more than
-    :func:`~casadi_am.backends.acceptance_tolerance` of ``tolerance``; ``x_used`` is ``x``,
-    or ``fallback`` where it failed. The one definition for the generated C steps, the
-    compiled loop and the allocator's compiled step."""
-    viol = ca.fmax(ca.mmax(lb - x), ca.mmax(x - ub))
-    if rows is not None:
-        A, l, u = rows  # noqa: E741 - the rows' bounds, as QPProblem names them
-        ax = ca.mtimes(A, x)
-        viol = ca.fmax(viol, ca.fmax(ca.mmax(l - ax), ca.mmax(ax - u)))
-    not_finite = ca.logic_not(ca.mmin(finite_expr(ca.vec(x))))
-    failed = ca.logic_or(viol > acceptance_tolerance(tolerance), not_finite)
+    symbolic: ``(x_used, failed)``, ``failed`` where :func:`violation_expr` is above
+    :func:`~casadi_am.backends.acceptance_tolerance` of ``tolerance`` or NaN; ``x_used`` is
+    ``x``, or ``fallback`` where it failed. The one definition for the generated C steps,
+    the compiled loop and the allocator's compiled step."""
+    ok = violation_expr(x, lb, ub, rows) <= acceptance_tolerance(tolerance)  # NaN: false
+    failed = ca.logic_not(ok)
     return ca.if_else(failed, fallback, x), failed
 
 
@@ -124,7 +138,8 @@ def fallback_command(qp: QPProblem) -> np.ndarray:
 def finish_function(update: ca.Function) -> ca.Function:
     """``allocation_finish(x, lb, ub, offset, s, p_B, R_B, omega)``: the command
     ``sdot = clip(x, lb, ub) + offset`` [m/s] and ``update`` (``reference_update``) for it,
-    with the clamp flag (``p_E_D_d`` differs from ``p_E_D_unclipped`` by more than 1e-12 m):
+    with the clamp flag (``p_E_D_d`` differs from ``p_E_D_unclipped`` by more than 1e-12 m)
+    and the solution's acceptance measure (``violation``, :func:`violation_expr` of ``x``):
     the whole step after the solve as one Function call."""
     x, lb, ub, offset = (ca.SX.sym(n, 6) for n in ("x", "lb", "ub", "offset"))
     s, p_B, R_B, omega = (
@@ -143,9 +158,9 @@ def finish_function(update: ca.Function) -> ca.Function:
     return ca.Function(
         "allocation_finish",
         [x, lb, ub, offset, s, p_B, R_B, omega],
-        [sdot, *outs, clamped],
+        [sdot, *outs, clamped, violation_expr(x, lb, ub)],
         ["x", "lb", "ub", "offset", *UPDATE_INPUTS[:1], "p_B", "R_B", "omega"],
-        ["sdot", *UPDATE_OUTPUTS, "clamped"],
+        ["sdot", *UPDATE_OUTPUTS, "clamped", "violation"],
     )
 
 
@@ -181,16 +196,18 @@ clamp (rounding)."""
 _MEASUREMENTS = (("R_B", (3, 3)), ("omega", (3,)), ("q", (3,)), ("pdot_Ed", (3,)))
 
 
-def _shaped(*values: object) -> bool:
-    """Whether ``values`` are NumPy arrays of the measurement shapes (the fast path)."""
-    return all(
-        type(v) is np.ndarray and v.shape == shape
-        for v, (_, shape) in zip(values, _MEASUREMENTS, strict=True)
-    )
-
-
-def _shaped3(value: object) -> bool:
-    return type(value) is np.ndarray and value.shape == (3,)
+def _shaped(R_B: object, omega: object, q: object, pdot_Ed: object, p_B: object = None) -> bool:
+    """Whether the measurements are NumPy arrays of their shapes (the fast path; ``p_B``
+    where given)."""
+    try:
+        return (
+            R_B.shape == (3, 3)  # type: ignore[attr-defined]
+            and omega.shape == q.shape == pdot_Ed.shape == (3,)  # type: ignore[attr-defined]
+            and (p_B is None or p_B.shape == (3,))  # type: ignore[attr-defined]
+            and type(R_B) is type(omega) is type(q) is type(pdot_Ed) is np.ndarray
+        )
+    except AttributeError:  # not arrays
+        return False
 
 
 def compiled_solver(backend: Backend) -> str | None:
@@ -211,7 +228,7 @@ def _check_measurements(*values: object) -> list[np.ndarray]:
     ]
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class AllocationStep:
     """Result of one allocation step.
 
@@ -321,6 +338,7 @@ class ReferenceAllocator:
         self._qp = FastFunction(qp_fn)
         self._finish = FastFunction(finish_fn)
         self._unbounded = (np.full(6, -np.inf), np.full(6, np.inf), np.zeros(6))
+        self._accept = acceptance_tolerance(self.backend.settings.tolerance)
         self._s_d: np.ndarray | None = None
         self.sdot_prev = np.zeros(6)
         self.last_qp: AllocationQP | None = None
@@ -401,19 +419,14 @@ class ReferenceAllocator:
         """Solve ``qp`` with the backend, falling back as documented. Returns
         ``(sdot, solution, fallback)``: ``sdot`` is the solution clipped into ``[lb, ub]``
         plus ``qp.offset``."""
-        x, sol, fallback = self._solution(qp)
         offset = 0.0 if qp.offset is None else qp.offset
-        return np.minimum(np.maximum(x, qp.lb), qp.ub) + offset, sol, fallback
-
-    def _solution(self, qp: AllocationQP) -> tuple[np.ndarray, Solution, bool]:
-        """The backend's solution (or the fallback, already in the box), before the clip."""
         x0, y0 = self._warm if self._warm is not None else (None, None)
         sol = self.backend.solve(qp, x0=x0, y0=y0)
         if sol.found:
             self._warm = (sol.x, sol.z)
-            return sol.x, sol, False
+            return np.minimum(np.maximum(sol.x, qp.lb), qp.ub) + offset, sol, False
         self._warm = None
-        return fallback_command(qp), sol, True
+        return fallback_command(qp) + offset, sol, True
 
     def step(
         self,
@@ -428,10 +441,26 @@ class ReferenceAllocator:
         if self._whole is not None:
             return self._compiled_step(R_B, omega, q, pdot_Ed, p_B)
         qp = self.build_qp(R_B, omega, q, pdot_Ed)
-        x, sol, fallback = self._solution(qp)
         assert qp.resolved is not None and qp.offset is not None
         # R_B and omega were checked by build_qp (and are in its input buffer as loaded).
-        return self._finish_step(x, qp.lb, qp.ub, qp.offset, sol, fallback, qp.resolved, p_B)
+        R_B, omega = self._qp.inputs[0], self._qp.inputs[1]
+        s_d = self.s_d
+        p_B = s_d[:3] if p_B is None else check_finite("p_B", p_B, (3,))
+        x0, y0 = self._warm if self._warm is not None else (None, None)
+        # The acceptance check is allocation_finish's (its violation output), not a second
+        # pass in Python: the same rule, in the same call as the update.
+        sol = self.backend.solve(qp, x0=x0, y0=y0, check=False)
+        if sol.found:
+            self._finish.load(sol.x, qp.lb, qp.ub, qp.offset, s_d, p_B, R_B, omega)
+            *outs, viol = self._finish.run()
+            reject_infeasible(sol, float(viol[0]), self._accept)
+        if sol.found:
+            self._warm = (sol.x, sol.z)
+        else:
+            self._warm = None
+            self._finish.load(fallback_command(qp), qp.lb, qp.ub, qp.offset, s_d, p_B, R_B, omega)
+            *outs, _ = self._finish.run()
+        return self._record(outs, sol, not sol.found, qp.resolved)
 
     def _compiled_step(
         self,
@@ -446,7 +475,7 @@ class ReferenceAllocator:
         assert fn is not None
         s_d = self.s_d
         p_B = s_d[:3] if p_B is None else p_B
-        if _shaped(R_B, omega, q, pdot_Ed) and _shaped3(p_B):
+        if _shaped(R_B, omega, q, pdot_Ed, p_B) and type(p_B) is np.ndarray:
             fn.load(R_B, omega, q, s_d, self.sdot_prev, pdot_Ed, p_B)
             if not fn.inputs_finite():  # name the measurement that is not finite
                 _check_measurements(R_B, omega, q, pdot_Ed)
@@ -455,7 +484,7 @@ class ReferenceAllocator:
             R_B, omega, q, pdot_Ed = _check_measurements(R_B, omega, q, pdot_Ed)
             fn.load(R_B, omega, q, s_d, self.sdot_prev, pdot_Ed, check_finite("p_B", p_B, (3,)))
         t0 = time.perf_counter()
-        *outs, x, failed, code = fn.run()
+        *outs, _, x, failed, code = fn.run()
         fallback = bool(failed[0])
         status = "compiled step: fallback" if fallback else "compiled step"
         sol = Solution(x, not fallback, status, solve_time=time.perf_counter() - t0)
@@ -484,34 +513,15 @@ class ReferenceAllocator:
         Raises:
             MeasurementError: a non-finite ``R_B``, ``omega``, ``p_B`` or ``sdot``.
         """
-        self._R_B = check_finite("R_B", R_B, (3, 3))
-        self._omega = check_finite("omega", omega, (3,))
-        lb, ub, zero = self._unbounded
-        x = check_finite("sdot", sdot, (6,))
-        return self._finish_step(
-            x, lb, ub, zero, sol, fallback, resolved, p_B, self._R_B, self._omega
-        )
-
-    def _finish_step(
-        self,
-        x: np.ndarray,
-        lb: np.ndarray,
-        ub: np.ndarray,
-        offset: np.ndarray,
-        sol: Solution,
-        fallback: bool,
-        resolved: np.ndarray,
-        p_B: np.ndarray | None,
-        R_B: np.ndarray | None = None,
-        omega: np.ndarray | None = None,
-    ) -> AllocationStep:
-        """``allocation_finish`` on the command and the reference state; the counters."""
-        if R_B is None or omega is None:  # the ones build_qp loaded
-            R_B, omega = self._qp.inputs[0], self._qp.inputs[1]
+        R_B = check_finite("R_B", R_B, (3, 3))
+        omega = check_finite("omega", omega, (3,))
+        sdot = check_finite("sdot", sdot, (6,))
         s_d = self.s_d
         p_B = s_d[:3] if p_B is None else check_finite("p_B", p_B, (3,))
-        self._finish.load(x, lb, ub, offset, s_d, p_B, R_B, omega)
-        return self._record(self._finish.run(), sol, fallback, resolved)
+        lb, ub, zero = self._unbounded
+        self._finish.load(sdot, lb, ub, zero, s_d, p_B, R_B, omega)
+        *outs, _ = self._finish.run()
+        return self._record(outs, sol, fallback, resolved)
 
     def _record(
         self, outs: list[np.ndarray], sol: Solution, fallback: bool, resolved: np.ndarray
@@ -525,7 +535,7 @@ class ReferenceAllocator:
         self.steps += 1
         self.fallbacks += fallback
         self.clamps += was_clamped
-        self.resolutions += bool(resolved.any())
+        self.resolutions += any(resolved.tolist())
         return AllocationStep(
             p_B_d, arm_ref, q_d, sdot, sol, fallback, was_clamped, resolved, plan, unclipped
         )
@@ -543,4 +553,5 @@ __all__ = [
     "fallback_function",
     "finish_function",
     "finite_expr",
+    "violation_expr",
 ]

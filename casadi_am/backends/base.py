@@ -171,6 +171,19 @@ def primal_violation(problem: QPProblem, x: np.ndarray) -> float:
     return float(viol)
 
 
+def reject_infeasible(sol: Solution, violation: float, accept: float) -> None:
+    """The acceptance rule: mark ``sol`` not found, saying why, where ``violation`` (NaN for
+    a non-finite solution, :func:`primal_violation`) is above ``accept``
+    (:func:`acceptance_tolerance`)."""
+    if not violation <= accept:
+        sol.found = False
+        sol.status = (
+            f"non-finite solution ({sol.status})"
+            if math.isnan(violation)
+            else f"infeasible point, violation {violation:.2e} ({sol.status})"
+        )
+
+
 class Backend(ABC):
     """A QP solver behind the common interface.
 
@@ -223,6 +236,7 @@ class Backend(ABC):
         problem: QPProblem,
         x0: np.ndarray | None = None,
         y0: np.ndarray | None = None,
+        check: bool = True,
     ) -> Solution:
         """Solve ``problem``, warm started from ``x0`` (and duals ``y0 = [z; y]``) if supported.
 
@@ -231,7 +245,9 @@ class Backend(ABC):
         row by more than ``FEASIBILITY_FACTOR * tolerance`` (or 1e-6, whichever is larger),
         are reported as not found (:func:`acceptance_tolerance`), whatever the solver said:
         CasADi 3.8's qrqp, for one,
-        can report convergence at an infeasible point.
+        can report convergence at an infeasible point. ``check=False`` leaves that check to
+        the caller, who applies the same rule (:func:`reject_infeasible`): the allocator's
+        step computes the violation in its compiled update.
         """
         t0 = time.perf_counter()
         if self.silence_c_stdout and not self.settings.verbose:
@@ -240,17 +256,8 @@ class Backend(ABC):
         else:
             sol = self._solve(problem, x0, y0)
         sol.solve_time = time.perf_counter() - t0
-        if sol.found:
-            # One pass for both checks: a NaN or an infinity in x makes the violation NaN,
-            # which no tolerance accepts.
-            viol = primal_violation(problem, sol.x)
-            if not viol <= self._accept:
-                sol.found = False
-                sol.status = (
-                    f"non-finite solution ({sol.status})"
-                    if math.isnan(viol)
-                    else f"infeasible point, violation {viol:.2e} ({sol.status})"
-                )
+        if check and sol.found:
+            reject_infeasible(sol, primal_violation(problem, sol.x), self._accept)
         return sol
 
     def reset(self) -> None:  # noqa: B027 - optional hook, nothing to forget by default
@@ -265,4 +272,5 @@ __all__ = [
     "Solution",
     "acceptance_tolerance",
     "primal_violation",
+    "reject_infeasible",
 ]
