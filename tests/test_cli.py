@@ -147,11 +147,15 @@ def test_json_to_stdout_parses_with_every_backend(argv, capfd):
     names = available_backends()
     assert main([*argv, "--backends", *names, "--json", "-"]) == 0
     data = json.loads(capfd.readouterr().out)
-    # bench-step adds qpsolvers' solve_qp beside each solver it has.
-    own = [b for b in data["backends"] if not b.startswith("qpsolvers:")]
+    # bench-step adds qpsolvers' solve_qp beside each solver it has, and the compiled whole
+    # step beside each casadi-<solver> backend of a generated solver.
+    own = [b for b in data["backends"] if ":" not in b]
     assert sorted(own) == sorted(names)
     if argv[0] == "bench-step":
         assert data["backends"]["qpsolvers:daqp"]["max_error"] < 1e-9
+        compiled = {b for b in data["backends"] if b.startswith("compiled:")}
+        assert compiled == {f"compiled:casadi-{s}" for s in ("daqp", "osqp", "qrqp")}
+        assert data["backends"]["compiled:casadi-daqp"]["max_error"] < 1e-9
 
 
 def test_bench_qp_sample_must_be_positive(capsys):

@@ -41,8 +41,9 @@ import numpy as np
 
 from ..allocation.allocator import ReferenceAllocator, checked_expr, fallback_function
 from ..backends.base import QPProblem
+from ..backends.casadi_conic import conic_solver
 from ..backends.generated import QP_LIBRARIES, compiler_available
-from ..codegen.steps import QP_TOLERANCE, conic_solver
+from ..codegen.steps import QP_TOLERANCE
 from ..compiled import compile_functions
 from ..controllers.allocated import AllocatedController
 from ..controllers.base import Controller, Task
