@@ -15,7 +15,7 @@ import numpy as np
 from .exceptions import ConfigurationError, EvaluationError
 
 
-def _views(block: np.ndarray, fn: ca.Function, out: bool) -> list[np.ndarray]:
+def buffer_views(block: np.ndarray, fn: ca.Function, out: bool) -> list[np.ndarray]:
     """Views of ``block`` shaped as ``fn``'s inputs (or outputs): a column vector as 1-D, a
     matrix column-major (CasADi's storage order)."""
     views, start = [], 0
@@ -51,16 +51,16 @@ class FastFunction:
         self._buf, self._eval = fn.buffer()
         self._arg = np.zeros(sum(fn.nnz_in(i) for i in range(fn.n_in())))
         self._res = np.zeros(sum(fn.nnz_out(i) for i in range(fn.n_out())))
-        self._in = _views(self._arg, fn, out=False)
+        self._in = buffer_views(self._arg, fn, out=False)
         # CasADi's inline annotations ask for a size argument that its documentation (and
         # the implementation) make optional for a memoryview.
         for i, a in enumerate(self._in):
             self._buf.set_arg(i, memoryview(a.ravel(order="F")))  # type: ignore[call-arg, arg-type]
-        for i, a in enumerate(_views(self._res, fn, out=True)):
+        for i, a in enumerate(buffer_views(self._res, fn, out=True)):
             self._buf.set_res(i, memoryview(a.ravel(order="F")))  # type: ignore[call-arg, arg-type]
         # Per output: its slice of the output buffer, and its shape where it is a matrix.
         self._slices, self._matrices, start = [], [], 0
-        for i, v in enumerate(_views(self._res, fn, out=True)):
+        for i, v in enumerate(buffer_views(self._res, fn, out=True)):
             self._slices.append(slice(start, start + v.size))
             if v.ndim == 2:
                 self._matrices.append((i, v.shape))
@@ -109,4 +109,4 @@ class FastFunction:
         return dict(self._buf.stats())
 
 
-__all__ = ["FastFunction"]
+__all__ = ["FastFunction", "buffer_views"]

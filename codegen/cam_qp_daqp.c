@@ -5,10 +5,6 @@
  * the factorisation and re-activates the constraints of the previous working set
  * (activate_constraints), then runs daqp_solve(): no allocation, and in closed loop the
  * working set is usually already the optimal one.
- *
- * With CAM_QP_SHIFT_GROUPS defined (the MPC step: stage-major constraints), the previous
- * working set is first moved one stage earlier in each group, the last stage keeping its
- * flags: the receding horizon's solution shifted, as the Python MPC shifts its primal start.
  */
 #include "cam_qp_daqp.h"
 
@@ -20,22 +16,6 @@
 static double clip_inf(double v) {
   return v > DAQP_INF ? DAQP_INF : (v < -DAQP_INF ? -DAQP_INF : v);
 }
-
-#ifdef CAM_QP_SHIFT_GROUPS
-static void shift_working_set(int *sense) {
-  /* {first constraint, stages} per group of CAM_QP_STAGE_WIDTH constraints a stage */
-  static const int group[][2] = {CAM_QP_SHIFT_GROUPS};
-  const int w = CAM_QP_STAGE_WIDTH;
-  size_t g;
-  int k, j;
-  for (g = 0; g < sizeof group / sizeof group[0]; ++g)
-    for (k = 0; k + 1 < group[g][1]; ++k)
-      for (j = 0; j < w; ++j) {
-        const int dst = group[g][0] + k * w + j;
-        sense[dst] = (sense[dst] & ~(ACTIVE | LOWER)) | (sense[dst + w] & (ACTIVE | LOWER));
-      }
-}
-#endif
 
 size_t cam_qp_size(void) { return sizeof(cam_qp); }
 
@@ -85,13 +65,12 @@ int cam_qp_solve(cam_qp *qp, const double *H, const double *g, const double *A,
   const int n = qp->n, m = qp->m, nc = n + m;
   int i, j, *sense = qp->work.sense;
   if (!qp->ready) return CAM_QP_ERR_NOT_READY;
-#ifdef CAM_QP_SHIFT_GROUPS
-  shift_working_set(sense);
-#endif
-  memcpy(qp->prob.H, H, (size_t)(n * n) * sizeof(double)); /* symmetric: either order */
+  if (!qp->least_distance) /* symmetric: either order */
+    memcpy(qp->prob.H, H, (size_t)(n * n) * sizeof(double));
   memcpy(qp->prob.f, g, (size_t)n * sizeof(double));
-  for (i = 0; i < m; ++i)
-    for (j = 0; j < n; ++j) qp->prob.A[i * n + j] = A[j * m + i]; /* DAQP: row-major */
+  if (!qp->least_distance) /* else the caller wrote them into cam_qp_rows() */
+    for (i = 0; i < m; ++i)
+      for (j = 0; j < n; ++j) qp->prob.A[i * n + j] = A[j * m + i]; /* DAQP: row-major */
   for (i = 0; i < nc; ++i) {
     double lo = i < n ? lb[i] : lbA[i - n], hi = i < n ? ub[i] : ubA[i - n];
     qp->prob.blower[i] = clip_inf(lo);
@@ -103,7 +82,8 @@ int cam_qp_solve(cam_qp *qp, const double *H, const double *g, const double *A,
     else
       sense[i] &= ~IMMUTABLE;
   }
-  if (update_ldp(UPDATE_Rinv + UPDATE_M + UPDATE_v + UPDATE_d, &qp->work) < 0) {
+  if (update_ldp((qp->least_distance ? 0 : UPDATE_Rinv) + UPDATE_M + UPDATE_v + UPDATE_d,
+                 &qp->work) < 0) {
     for (i = 0; i < nc; ++i) sense[i] = 0;
     return 1;
   }
@@ -121,6 +101,10 @@ int cam_qp_solve(cam_qp *qp, const double *H, const double *g, const double *A,
 }
 
 int cam_qp_iterations(const cam_qp *qp) { return qp->result.iter; }
+
+void cam_qp_least_distance(cam_qp *qp) { qp->least_distance = 1; }
+
+double *cam_qp_rows(cam_qp *qp) { return qp->prob.A; }
 
 void cam_qp_free(cam_qp *qp) {
   if (qp->ready) {

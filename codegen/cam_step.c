@@ -29,10 +29,28 @@ int cam_init(cam_workspace *ws) {
     for (i = 0; i < CAM_NA * CAM_NX; ++i) ws->A_d[i] = (double)ws->A[i];
   }
 #endif
+#ifdef CAM_FN_LDP
+  {
+    int i, flag;
+    for (i = 0; i < CAM_NX; ++i) {
+      ws->eye_d[i * CAM_NX + i] = 1.0;
+      ws->zlb_d[i] = -HUGE_VAL; /* z itself is free: its bounds are rows of [A; I] P */
+      ws->zub_d[i] = HUGE_VAL;
+    }
+    flag = cam_qp_init(&ws->ldp, CAM_NX, CAM_NL, CAM_QP_TOLERANCE);
+    if (flag != 0) return flag;
+    cam_qp_least_distance(&ws->ldp); /* H = I; the rows written in place (ldp_solve) */
+  }
+#endif
   return cam_qp_init(&ws->qp, CAM_NX, CAM_NA, CAM_QP_TOLERANCE);
 }
 
-void cam_free(cam_workspace *ws) { cam_qp_free(&ws->qp); }
+void cam_free(cam_workspace *ws) {
+#ifdef CAM_FN_LDP
+  cam_qp_free(&ws->ldp);
+#endif
+  cam_qp_free(&ws->qp);
+}
 
 /* The answer is accepted when finite and inside [lb, ub] (and its rows inside [lbA, ubA])
    up to CAM_SOLUTION_TOLERANCE. */
@@ -57,20 +75,100 @@ static int solution_ok(cam_workspace *ws, const double *x) {
   return 1;
 }
 
-int cam_step(cam_workspace *ws, const casadi_real *const *in, casadi_real *const *out) {
+/* H, where the data leave it out (CAM_FN_HESSIAN: computed only when a step needs it). */
+static int hessian(cam_workspace *ws, const casadi_real *const *in) {
+#ifdef CAM_FN_HESSIAN
   int i;
   for (i = 0; i < CAM_N_IN; ++i) ws->arg[i] = in[i];
   ws->res[0] = ws->H;
-  ws->res[1] = ws->g;
-  ws->res[2] = ws->lb;
-  ws->res[3] = ws->ub;
-  ws->res[4] = &ws->bad;
-  ws->res[5] = ws->aux;
+  return CAM_FN_HESSIAN(ws->arg, ws->res, ws->iw, ws->w, 0);
+#else
+  (void)ws;
+  (void)in;
+  return 0;
+#endif
+}
+
+/* The documented fallback, as the Python allocator's: x = clip(-H^-1 g, lb, ub). */
+static int take_fallback(cam_workspace *ws, const casadi_real *const *in) {
+  if (hessian(ws, in)) return -1;
+  ws->arg[0] = ws->H;
+  ws->arg[1] = ws->g;
+  ws->arg[2] = ws->lb;
+  ws->arg[3] = ws->ub;
+  ws->res[0] = ws->x;
+  if (CAM_FN_FALLBACK(ws->arg, ws->res, ws->iw, ws->w, 0)) return -1;
+  ws->fallback = 1;
+  ws->fallbacks++;
+  return 0;
+}
+
+#ifdef CAM_FN_LDP
+/* The QP in its least-distance form: min |z|^2 / 2 + fz'z s.t. [lbA; lb] <= Mt' z <= [ubA;
+   ub], x = P z, where the attitude is orthonormal (ldp_ok). Returns 1 when it handled the
+   step (x solved and checked, or the fallback taken), 0 when the dense QP must be solved,
+   -1 on an internal error. */
+static int ldp_solve(cam_workspace *ws, const casadi_real *const *in) {
+  int i;
+  ws->arg[0] = in[CAM_IN_R_B];
+  ws->arg[1] = ws->g;
+  ws->res[0] = ws->Mt;
+  ws->res[1] = ws->fz;
+  ws->res[2] = &ws->ldp_ok;
+  if (CAM_FN_LDP(ws->arg, ws->res, ws->iw, ws->w, 0)) return -1;
+  if (ws->ldp_ok == 0) return 0;
+  { /* the nonzeros into the solver's row-major rows (its zeros were written by cam_init) */
+    const casadi_int *sp = CAM_FN_LDP_SPARSITY_OUT(0), *colind = sp + 2, *row = sp + 3 + CAM_NL;
+    double *A = cam_qp_rows(&ws->ldp);
+    int j, k;
+    for (j = 0; j < CAM_NL; ++j) /* column j of Mt is row j of the rows */
+      for (k = (int)colind[j]; k < (int)colind[j + 1]; ++k)
+        A[j * CAM_NX + row[k]] = (double)ws->Mt[k];
+  }
+  for (i = 0; i < CAM_NX; ++i) ws->fz_d[i] = (double)ws->fz[i];
+  for (i = 0; i < CAM_NA; ++i) {
+    ws->lbA_d[i] = ws->lbL_d[i] = (double)ws->lbA[i];
+    ws->ubA_d[i] = ws->ubL_d[i] = (double)ws->ubA[i];
+  }
+  for (i = 0; i < CAM_NX; ++i) {
+    ws->lb_d[i] = ws->lbL_d[CAM_NA + i] = (double)ws->lb[i];
+    ws->ub_d[i] = ws->ubL_d[CAM_NA + i] = (double)ws->ub[i];
+  }
+  ws->ldp_steps++;
+  if (cam_qp_solve(&ws->ldp, ws->eye_d, ws->fz_d, NULL, ws->lbL_d, ws->ubL_d, ws->zlb_d,
+                   ws->zub_d, ws->z_d, NULL, NULL) == 0) {
+    for (i = 0; i < CAM_NX; ++i) ws->z[i] = (casadi_real)ws->z_d[i];
+    ws->arg[0] = in[CAM_IN_R_B];
+    ws->arg[1] = ws->z;
+    ws->res[0] = ws->x;
+    if (CAM_FN_LDP_X(ws->arg, ws->res, ws->iw, ws->w, 0)) return -1;
+    for (i = 0; i < CAM_NX; ++i) ws->x_d[i] = (double)ws->x[i];
+    if (solution_ok(ws, ws->x_d)) return 1;
+  }
+  return take_fallback(ws, in) < 0 ? -1 : 1;
+}
+#endif
+
+int cam_step(cam_workspace *ws, const casadi_real *const *in, casadi_real *const *out) {
+  int i;
+#ifdef CAM_FN_LDP
+  int ldp;
+#endif
+  for (i = 0; i < CAM_N_IN; ++i) ws->arg[i] = in[i];
+  i = 0;
+#ifndef CAM_FN_HESSIAN
+  ws->res[i++] = ws->H;
+#endif
+  ws->res[i++] = ws->g;
+  ws->res[i++] = ws->lb;
+  ws->res[i++] = ws->ub;
+  ws->res[i++] = &ws->bad;
+  ws->res[i++] = ws->aux;
 #if CAM_NA > 0
-  ws->res[6] = ws->lbA;
-  ws->res[7] = ws->ubA;
-  ws->res[8] = ws->free;
-  ws->res[9] = &ws->free_ok;
+  ws->res[i++] = ws->lbA;
+  ws->res[i++] = ws->ubA;
+  ws->res[i++] = ws->free;
+  ws->res[i++] = &ws->free_ok;
 #endif
   if (CAM_FN_QP(ws->arg, ws->res, ws->iw, ws->w, 0)) return -1;
   ws->fallback = 0;
@@ -83,7 +181,12 @@ int cam_step(cam_workspace *ws, const casadi_real *const *in, casadi_real *const
     for (i = 0; i < CAM_NX; ++i) ws->x[i] = ws->free[i];
     ws->free_steps++;
 #endif
+#ifdef CAM_FN_LDP
+  } else if ((ldp = ldp_solve(ws, in)) != 0) { /* solved, or the fallback, as an LDP */
+    if (ldp < 0) return -1;
+#endif
   } else {
+    if (hessian(ws, in)) return -1;
     for (i = 0; i < CAM_NX * CAM_NX; ++i) ws->H_d[i] = (double)ws->H[i];
     for (i = 0; i < CAM_NX; ++i) {
       ws->g_d[i] = (double)ws->g[i];
@@ -100,15 +203,8 @@ int cam_step(cam_workspace *ws, const casadi_real *const *in, casadi_real *const
                      ws->lb_d, ws->ub_d, ws->x_d, NULL, NULL) == 0 &&
         solution_ok(ws, ws->x_d)) {
       for (i = 0; i < CAM_NX; ++i) ws->x[i] = (casadi_real)ws->x_d[i];
-    } else { /* the documented fallback, as the Python allocator's */
-      ws->arg[0] = ws->H;
-      ws->arg[1] = ws->g;
-      ws->arg[2] = ws->lb;
-      ws->arg[3] = ws->ub;
-      ws->res[0] = ws->x;
-      if (CAM_FN_FALLBACK(ws->arg, ws->res, ws->iw, ws->w, 0)) return -1;
-      ws->fallback = 1;
-      ws->fallbacks++;
+    } else if (take_fallback(ws, in) < 0) {
+      return -1;
     }
   }
   for (i = 0; i < CAM_N_IN; ++i) ws->arg[i] = in[i];

@@ -43,6 +43,13 @@ typedef struct {
   double A_d[CAM_NA * CAM_NX], lbA_d[CAM_NA], ubA_d[CAM_NA];
   long free_steps; /* steps whose unconstrained minimiser was the solution (no solve) */
 #endif
+#ifdef CAM_FN_LDP /* the MPC's QP as a least-distance problem (cam_config.h) */
+  cam_qp ldp;       /* DAQP on it: Hessian I, rows [A; I] P, x = P z */
+  casadi_real Mt[CAM_NNZ_LDP], fz[CAM_NX], ldp_ok, z[CAM_NX]; /* Mt: its nonzeros */
+  double eye_d[CAM_NX * CAM_NX], fz_d[CAM_NX], lbL_d[CAM_NL], ubL_d[CAM_NL];
+  double zlb_d[CAM_NX], zub_d[CAM_NX], z_d[CAM_NX];
+  long ldp_steps; /* steps solved in the least-distance form */
+#endif
   const casadi_real *arg[CAM_SZ_ARG];
   casadi_real *res[CAM_SZ_RES];
   casadi_int iw[CAM_SZ_IW + 1];

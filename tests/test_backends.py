@@ -110,12 +110,15 @@ def _random_qp(rng, n=6, m=0):
     return QPProblem(H, g, lb, ub, A, l, u)
 
 
+@pytest.mark.parametrize("name", ["daqp", "piqp", "proxqp"])
 @pytest.mark.parametrize("m", [0, 4], ids=["box", "rows"])
-def test_daqp_takes_infinite_and_equal_bounds_as_they_are(m):
+def test_infinite_and_equal_bounds_as_they_are(name, m):
     """The DAQP adapter passes +-inf bounds unclipped and lb == ub without equality flags
-    (daqp_backend's docstring): it must still give the reference's solutions."""
+    (daqp_backend's docstring), PIQP and ProxQP take lb == ub as bounds and split the rows
+    into equalities and two-sided inequalities: each must still give the reference's
+    solutions."""
     rng = np.random.default_rng(11)
-    backend = make_backend("daqp")
+    backend = make_backend(name)
     feasible = 0
     for _ in range(200):
         qp = _random_qp(rng, m=m)
@@ -124,7 +127,7 @@ def test_daqp_takes_infinite_and_equal_bounds_as_they_are(m):
         assert sol.found == ref.found, (sol.status, ref.status)  # random rows may be infeasible
         if ref.found:
             feasible += 1
-            np.testing.assert_allclose(sol.x, ref.x, atol=1e-8)
+            np.testing.assert_allclose(sol.x, ref.x, atol=1e-6)
     assert feasible >= 150
 
 
@@ -296,10 +299,23 @@ def test_declared_capabilities_are_true(name):
 
 @pytest.mark.parametrize("name", available_backends())
 def test_persistent_means_state_between_calls(name):
-    """A ``persistent`` backend carries its solver state from one call to the next (its
-    iteration counts differ after a previous solve and after ``reset``); the others do not."""
+    """A ``persistent`` backend sets its solver up once per problem layout and updates it
+    afterwards (``setups`` counts the set-ups; ``reset`` forgets it); the others keep no
+    solver state from one call to the next (their iteration counts do not depend on the
+    previous call)."""
     backend = make_backend(name)
     probs = [qp for _, qp in allocation_problems(12, seed=3)]
+    if backend_class(name).capabilities.persistent:
+        for _ in range(5):  # one problem layout: one set-up
+            assert backend.solve(probs[0]).found
+        assert backend.setups == 1
+        for qp in probs:  # (a layout may change with the problem: Clarabel's fixed variables)
+            assert backend.solve(qp).found
+        before = backend.setups
+        backend.reset()
+        backend.solve(probs[0])
+        assert backend.setups == before + 1
+        return
     differs = 0
     for a, b in itertools.pairwise(probs):
         backend.reset()
@@ -308,10 +324,25 @@ def test_persistent_means_state_between_calls(name):
         backend.reset()
         fresh = backend.solve(b).iterations
         differs += int(after_a != fresh)
-    if backend_class(name).capabilities.persistent:
-        assert differs > 0
-    elif backend.solve(probs[0]).iterations is not None:
+    assert backend.setups == 0
+    if backend.solve(probs[0]).iterations is not None:
         assert differs == 0
+
+
+@pytest.mark.parametrize("name", ["osqp"])
+def test_warm_started_persistent_backends_carry_their_iterate(name):
+    """OSQP starts each solve from the previous result: its iteration counts
+    after a previous solve differ from a fresh solver's."""
+    backend = make_backend(name)
+    probs = [qp for _, qp in allocation_problems(12, seed=3)]
+    differs = 0
+    for a, b in itertools.pairwise(probs):
+        backend.reset()
+        backend.solve(a)
+        after_a = backend.solve(b).iterations
+        backend.reset()
+        differs += int(after_a != backend.solve(b).iterations)
+    assert differs > 0
 
 
 # Measured on allocation_problems(40, seed=5) at each preset (the residual and gap check of

@@ -208,6 +208,9 @@ class Backend(ABC):
     def __init__(self, settings: SolverSettings | None = None) -> None:
         self.settings = settings or SolverSettings()
         self._accept = acceptance_tolerance(self.settings.tolerance)
+        self.setups = 0
+        """How many times a persistent backend set its solver up (once per problem layout,
+        and again after :meth:`reset`); 0 for the others, which set up on every call."""
 
     @classmethod
     def available(cls) -> bool:

@@ -212,6 +212,7 @@ class GeneratedBackend(Backend):
 
                 self._ws = None
                 raise BackendError(f"{self.name}: solver set-up failed (code {flag})")
+            self.setups += 1
         self._shape = (n, m)
 
     def _solve(self, problem: QPProblem, x0: np.ndarray | None, y0: np.ndarray | None) -> Solution:

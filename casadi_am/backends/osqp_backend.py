@@ -62,6 +62,7 @@ class OsqpBackend(Backend):
         )
         self._solver = solver
         self._shape = (n, m)
+        self.setups += 1
 
     def _solve(self, problem: QPProblem, x0: np.ndarray | None, y0: np.ndarray | None) -> Solution:
         n, m = problem.n, problem.m

@@ -10,6 +10,7 @@ and times the Python path of the same work.
 from __future__ import annotations
 
 import ctypes
+import itertools
 import json
 import shutil
 import subprocess
@@ -23,7 +24,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..fastfn import FastFunction
+from ..fastfn import FastFunction, buffer_views
 from ..io import atomic_write
 from .generate import CLOSED_LOOP_INPUTS, CodegenError, GeneratedCode, casadi_root, nominal_inputs
 from .steps import QP_TOLERANCE, STATUS_FALLBACK
@@ -85,11 +86,18 @@ class CompiledStep:
         if self._lib[f"{name}_init"](self._ws) != 0:
             raise CodegenError(f"{name}_init failed (the QP solver's set-up)")
         fn = self._fn
-        self._in = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
-        self._out = [np.zeros(fn.nnz_out(i)) for i in range(fn.n_out())]
+        # One block per side, an input's or output's view into it (see casadi_am.fastfn):
+        # a call is a copy per input, the C step, and one copy of the outputs.
+        self._arg = np.zeros(sum(fn.nnz_in(i) for i in range(fn.n_in())))
+        self._res = np.zeros(sum(fn.nnz_out(i) for i in range(fn.n_out())))
+        self._in = buffer_views(self._arg, fn, out=False)
         ptr = ctypes.POINTER(ctypes.c_double)
-        self._in_ptr = (ptr * fn.n_in())(*(a.ctypes.data_as(ptr) for a in self._in))
-        self._out_ptr = (ptr * fn.n_out())(*(a.ctypes.data_as(ptr) for a in self._out))
+        in_parts = [v.ravel(order="F") for v in self._in]
+        out_parts = [v.ravel(order="F") for v in buffer_views(self._res, fn, out=True)]
+        self._in_ptr = (ptr * fn.n_in())(*(a.ctypes.data_as(ptr) for a in in_parts))
+        self._out_ptr = (ptr * fn.n_out())(*(a.ctypes.data_as(ptr) for a in out_parts))
+        bounds = np.cumsum([0] + [a.size for a in out_parts])
+        self._slices = [slice(a, b) for a, b in itertools.pairwise(bounds)]
 
     @property
     def output_names(self) -> list[str]:
@@ -97,11 +105,17 @@ class CompiledStep:
         return list(self._fn.name_out())
 
     def __call__(self, *inputs: np.ndarray) -> list[np.ndarray]:
-        for buf, value in zip(self._in, inputs, strict=True):
-            buf[:] = np.asarray(value, dtype=float).ravel(order="F")
+        """The outputs (flat, column-major) for ``inputs`` (arrays of the input shapes, or
+        flat in CasADi's order)."""
+        for view, value in zip(self._in, inputs, strict=True):
+            try:
+                view[...] = value
+            except ValueError:  # flat, or a column as (n, 1)
+                view[...] = np.asarray(value, dtype=float).reshape(view.shape, order="F")
         if self._step(self._ws, self._in_ptr, self._out_ptr) < 0:
             raise CodegenError("the compiled step reported an internal error")
-        return [o.copy() for o in self._out]
+        res = self._res.copy()
+        return [res[part] for part in self._slices]
 
     def __del__(self) -> None:
         if getattr(self, "_ws", None) is not None:

@@ -135,6 +135,11 @@ class StepFunctions:
         out: ``<name>_output``, ``(inputs, lb, ub, bad, aux, x, fallback) -> outputs``.
         model: ``<name>``: the whole step with CasADi's ``conic`` for the solver.
         rows: ``<name>_rows``, ``() -> A``, the constant row matrix (QPs with rows only).
+        ldp, ldp_x: ``<name>_ldp(R_B, g) -> (Mt, fz, ok)`` and ``<name>_ldp_x(R_B, z) -> x``,
+            the MPC's QP as a least-distance problem for DAQP
+            (:func:`~casadi_am.controllers.mpc.mpc_ldp_functions`), where it has one.
+        hessian: ``<name>_hessian(inputs) -> H``, with the least-distance form (whose
+            ``qp`` then leaves ``H`` out).
     """
 
     qp: ca.Function
@@ -142,17 +147,26 @@ class StepFunctions:
     out: ca.Function
     model: ca.Function
     rows: ca.Function | None = None
+    ldp: ca.Function | None = None
+    ldp_x: ca.Function | None = None
+    hessian: ca.Function | None = None
 
     @property
     def pieces(self) -> tuple[ca.Function, ...]:
         """What goes into the generated C file."""
-        extra = () if self.rows is None else (self.rows,)
+        extra = (self.rows, self.ldp, self.ldp_x, self.hessian)
+        extra = tuple(f for f in extra if f is not None)
         return self.qp, self.fallback, self.out, *extra
+
+    @property
+    def n_ldp(self) -> int:
+        """Rows of the least-distance form (:attr:`ldp`), 0 without one."""
+        return 0 if self.ldp is None else int(self.ldp.size2_out(0))
 
     @property
     def n(self) -> int:
         """Variables of the QP."""
-        return int(self.qp.size1_out(0))
+        return int(self.qp.size1_out("g"))
 
     @property
     def m(self) -> int:
@@ -416,7 +430,7 @@ def mpc_step_function(
     :func:`~casadi_am.controllers.mpc.mpc_qp_function`'s (an MX Function: its Hessian is a
     Kronecker product, generated as a loop), so the pieces are MX Functions."""
     from ..allocation.allocator import ReferenceAllocator
-    from ..controllers.mpc import MpcSettings, mpc_qp_function, mpc_rows
+    from ..controllers.mpc import MpcSettings, mpc_ldp_functions, mpc_qp_function, mpc_rows
 
     design = _Design(robot, limits, weights, dt, False, centric or EffectorCentric())
     allocator = ReferenceAllocator(robot, limits, weights, dt, centric=design.centric)
@@ -436,9 +450,8 @@ def mpc_step_function(
     H, g, lb, ub, l_rows, u_rows, _, free, free_ok = qp_fn(R_c, e_c, s_c, p_c)
     aux = ca.MX(ca.DM.zeros(1))  # nothing besides the solution (one entry: C has no empty arrays)
     data = [H, g, lb, ub, bad, aux, l_rows, u_rows, free, ca.logic_and(free_ok, 1 - bad)]
-    qp = ca.Function(
-        f"{name}_data", syms, data, MPC_INPUTS, [*_DATA_OUT, "l", "u", "free", "free_ok"]
-    )
+    data_names = [*_DATA_OUT, "l", "u", "free", "free_ok"]
+    qp = ca.Function(f"{name}_data", syms, data, MPC_INPUTS, data_names)
     rows = ca.Function(f"{name}_rows", [], [ca.DM(A)], [], ["A"])
     fallback = fallback_function(n, f"{name}_fallback")
     lb_, ub_, x_ = ca.MX.sym("lb", n), ca.MX.sym("ub", n), ca.MX.sym("x", n)
@@ -463,7 +476,24 @@ def mpc_step_function(
         MPC_OUTPUTS,
     )
     model = _model(name, solver, qp, fallback, out, MPC_OUTPUTS, A)
-    return StepFunctions(qp, fallback, out, model, rows)
+    forms = mpc_ldp_functions(allocator, settings) if solver == "daqp" else None
+    if forms is None:
+        return StepFunctions(qp, fallback, out, model, rows)
+    ldp, ldp_x = (_renamed(f, f"{name}{f.name().removeprefix('mpc')}") for f in forms)
+    # With the least-distance form H is needed only where that form does not apply and by
+    # the fallback: the C step's data leave it out, a piece of its own gives it on demand.
+    cost = mpc_qp_function(allocator, settings, hessian=False)(R_c, e_c, s_c, p_c)
+    g_, lb_q, ub_q, l_q, u_q, _, free_q, ok_q = cost
+    data_c = [g_, lb_q, ub_q, bad, aux, l_q, u_q, free_q, ca.logic_and(ok_q, 1 - bad)]
+    qp_c = ca.Function(f"{name}_data", syms, data_c, MPC_INPUTS, data_names[1:])
+    hessian = ca.Function(f"{name}_hessian", syms, [H], MPC_INPUTS, ["H"])
+    return StepFunctions(qp_c, fallback, out, model, rows, ldp, ldp_x, hessian)
+
+
+def _renamed(fn: ca.Function, name: str) -> ca.Function:
+    """``fn`` under another name (a generated piece carries the step's prefix)."""
+    args = [ca.MX.sym(n, fn.sparsity_in(i)) for i, n in enumerate(fn.name_in())]
+    return ca.Function(name, args, fn.call(args), fn.name_in(), fn.name_out())
 
 
 __all__ = [

@@ -26,6 +26,7 @@ Fallback when the backend fails: the allocator's rule on the first move,
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -83,9 +84,102 @@ FREE_ORTHONORMALITY = 1e-9
 closed-form unconstrained minimiser is used (it assumes an orthonormal ``R``)."""
 
 
-def mpc_cost_function(allocator: ReferenceAllocator, settings: MpcSettings) -> ca.Function:
+def _axis_factor(w: Any, H_0: np.ndarray) -> np.ndarray | None:
+    """The 2N x 2N ``M`` with ``H_0 = kron(M, I_3)`` (the x axis's Hessian; stages and parts
+    interleaved as the variables are), or ``None`` where the weights make the axes differ."""
+    M = H_0[0::3, 0::3]
+    if np.ptp(w.base) == 0 and np.ptp(w.arm) == 0 and np.allclose(H_0, np.kron(M, np.eye(3))):
+        return M
+    return None
+
+
+def _rotated_hessian(allocator: ReferenceAllocator, settings: MpcSettings) -> np.ndarray:
+    """``H_0``: the MPC's Hessian where ``R = R_B R_D^B = I`` (``H = (I_N (x) U)' H_0 (I_N (x)
+    U)`` at any attitude, see :func:`mpc_cost_function`)."""
+    R_B = allocator.robot.R_D_B.T  # R = R_B R_D^B = I
+    H = mpc_cost_function(allocator, settings)(R_B, np.zeros(3), np.zeros(6))[0]
+    return np.array(H)
+
+
+def mpc_ldp_functions(
+    allocator: ReferenceAllocator, settings: MpcSettings
+) -> tuple[ca.Function, ca.Function] | None:
+    r"""The MPC's QP as a least-distance problem, for a solver that factorises its Hessian
+    per call (DAQP: its Cholesky and inverse of the 6N x 6N ``H`` and the product ``A R^{-1}``
+    are 1 ms of the 1.2 ms a constrained N = 20 solve takes, measured): with ``y = (I_N (x)
+    U) x`` the Hessian is the constant ``H_0 = kron(M, I_3) = R_0' R_0``, and with ``z = R_0
+    y`` it is the identity. ``x = P z`` with ``P = (I_N (x) U)' R_0^{-1}`` (a constant matrix
+    and the attitude's 3 x 3 blocks: no factorisation per period), the cost ``z'z / 2 +
+    (P' g)' z``, every row and bound of ``x`` a row of ``[A; I] P``.
+
+    Returns ``(mpc_ldp, mpc_ldp_x)``, ``mpc_ldp(R_B, g) -> (Mt, fz, ok)``: ``Mt = ([A; I]
+    P)'`` (6N x (18N - 6), sparse: its structural zeros are the same at every attitude, so
+    a solver's dense row-major copy of the rows is written once and then only at ``Mt``'s
+    nonzeros; column-major ``Mt`` is the rows row-major), ``fz
+    = P' g``, ``ok`` 1 where ``R`` is orthonormal to :data:`FREE_ORTHONORMALITY` (elsewhere
+    the transformation does not hold: solve the QP as it is); ``mpc_ldp_x(R_B, z) -> x``.
+    ``None`` where the weights differ within a part (no constant ``H_0``).
+    """
+    N = settings.horizon
+    M = _axis_factor(allocator.weights, _rotated_hessian(allocator, settings))
+    if M is None:
+        return None
+    # M = L L' (Cholesky), so H_0 = kron(L', I_3)' kron(L', I_3) and R_0^{-1} = kron(L'^-1, I_3).
+    L_inv_t = np.linalg.inv(np.linalg.cholesky(M).T)
+    rows = np.vstack([mpc_rows(allocator, settings), np.eye(6 * N)])
+    # Every row of [A; I] acts on one component (part p, axis a) of x: its entries in z are
+    # C[r, i] for z's axis a (a base row: constant) or R'[a, b] C[r, i] for every axis b (an
+    # arm row), with C = rows' part-p columns times L'^-1's part-p rows. So [A; I] P is a
+    # constant matrix plus nine constant matrices scaled by the entries of R'.
+    comp = np.argmax(rows != 0, axis=1) % 6  # the component each row acts on
+    n_z = 6 * N
+    const = np.zeros((rows.shape[0], n_z))
+    scaled = np.zeros((3, 3, rows.shape[0], n_z))
+    for r, c in enumerate(comp):
+        part, axis = divmod(int(c), 3)
+        C = rows[r, c::6] @ L_inv_t[part::2, :]  # (2N,) over z's stage-parts
+        if part == 0:
+            const[r, axis::3] = C
+        else:
+            for b in range(3):
+                scaled[axis, b, r, b::3] = C
+    R_B, g, z = ca.MX.sym("R_B", 3, 3), ca.MX.sym("g", n_z), ca.MX.sym("z", n_z)
+    R = allocator.robot.jacobian_function(R_B)[:, 3:]
+    # vec(Mt) = S [1; vec(R')]: S's first column the constant entries, column 1 + (a, b) the
+    # ones scaled by R'[a, b]; one sparse product writes the whole matrix.
+    S = np.stack(
+        [const.T.ravel(order="F")]
+        + [scaled[a, b].T.ravel(order="F") for b in range(3) for a in range(3)],
+        axis=1,
+    )
+    Mt = ca.reshape(
+        ca.mtimes(ca.sparsify(ca.DM(S)), ca.vertcat(1, ca.vec(R.T))), n_z, rows.shape[0]
+    )
+    # P = (I (x) U)' kron(L'^-1, I_3) in the 3 x 2N layout of the axes: P' g rotates the
+    # arm parts of g by R and multiplies by L'^-1 from the right; P z the other way round.
+    L_dm = ca.DM(L_inv_t)
+
+    def rotate(v: Any, Q: Any) -> Any:
+        """The 3 x 2N layout of ``v`` (6N), its arm parts multiplied by ``Q``."""
+        V = ca.reshape(v, 6, N)
+        return ca.reshape(ca.vertcat(V[:3, :], ca.mtimes(Q, V[3:, :])), 3, 2 * N)
+
+    fz = ca.vec(ca.mtimes(rotate(g, R), L_dm))
+    Y = ca.reshape(ca.mtimes(ca.reshape(z, 3, 2 * N), L_dm.T), 6, N)
+    x = ca.vec(ca.vertcat(Y[:3, :], ca.mtimes(R.T, Y[3:, :])))
+    ok = ca.mmax(ca.fabs(ca.mtimes(R.T, R) - ca.DM.eye(3))) <= FREE_ORTHONORMALITY
+    ldp = ca.Function("mpc_ldp", [R_B, g], [Mt, fz, ok], ["R_B", "g"], ["Mt", "fz", "ok"])
+    back = ca.Function("mpc_ldp_x", [R_B, z], [x], ["R_B", "z"], ["x"])
+    return ldp, back
+
+
+def mpc_cost_function(
+    allocator: ReferenceAllocator, settings: MpcSettings, hessian: bool = True
+) -> ca.Function:
     r"""``mpc_cost(R_B[3x3], e0[3] m, s0[6] m) -> (H[6N x 6N], g[6N], free[6N])``, the MPC's
-    cost and its unconstrained minimiser ``free = -H^{-1} g`` (an MX Function).
+    cost and its unconstrained minimiser ``free = -H^{-1} g`` (an MX Function); without
+    ``H`` where ``hessian`` is false (``g`` and ``free`` need no ``H``: a caller that needs
+    ``H`` only some periods saves its 36N^2 entries the others).
 
     Built in its structured form rather than by differentiating the summed cost: with the
     error after stage ``k`` equal to ``e0 + dt J sum_{j<=k} sdot_j``, the tracking part's
@@ -144,8 +238,8 @@ def mpc_cost_function(allocator: ReferenceAllocator, settings: MpcSettings) -> c
     H_0 = H_const + np.kron(q * dt**2 * later, np.kron(np.ones((2, 2)), np.eye(3)))
     # With equal weights per part, H_0 is kron(M, I_3) (axes x, y, z alike) for the 2N x 2N
     # M of the x axis, so H_0^{-1} v is a 3 x 2N by 2N x 2N product.
-    M = H_0[0::3, 0::3]
-    if np.ptp(w.base) == 0 and np.ptp(w.arm) == 0 and np.allclose(H_0, np.kron(M, np.eye(3))):
+    M = _axis_factor(w, H_0)
+    if M is not None:
         G = ca.reshape(g, 6, N)
         Gy = ca.reshape(ca.vertcat(G[:3, :], ca.mtimes(R, G[3:, :])), 3, 2 * N)
         V = ca.reshape(ca.mtimes(Gy, ca.DM(np.linalg.inv(M))), 6, N)
@@ -155,13 +249,10 @@ def mpc_cost_function(allocator: ReferenceAllocator, settings: MpcSettings) -> c
         free = ca.if_else(orthonormal, free, ca.DM.nan(6 * N))
     else:
         free = ca.MX(ca.DM.nan(6 * N))
-    return ca.Function(
-        "mpc_cost",
-        [R_m, e0_m, s0_m],
-        [ca.densify(H), ca.densify(g), free],
-        ["R_B", "e0", "s0"],
-        ["H", "g", "free"],
-    )
+    outs, names = [ca.densify(H), ca.densify(g), free], ["H", "g", "free"]
+    if not hessian:
+        outs, names = outs[1:], names[1:]
+    return ca.Function("mpc_cost", [R_m, e0_m, s0_m], outs, ["R_B", "e0", "s0"], names)
 
 
 def mpc_rows(allocator: ReferenceAllocator, settings: MpcSettings) -> np.ndarray:
@@ -182,14 +273,17 @@ def position_rate(allocator: ReferenceAllocator) -> np.ndarray:
     return allocator.dt / np.maximum(allocator.dt, allocator.limits.approach_time)
 
 
-def mpc_qp_function(allocator: ReferenceAllocator, settings: MpcSettings) -> ca.Function:
+def mpc_qp_function(
+    allocator: ReferenceAllocator, settings: MpcSettings, hessian: bool = True
+) -> ca.Function:
     """``mpc_qp(R_B[3x3], e0[3] m, s0[6] m, prev[6] m/s) -> (H, g, lb, ub, l, u, relaxed,
     free, free_ok)``: the MPC's whole QP for a period but its constant row matrix ``A``
     (:func:`mpc_rows`): the cost (:func:`mpc_cost_function`), the velocity and first-move
     acceleration bounds, and the position and acceleration rows, the position bounds of each
     stage widened to contain the maximum-braking plan (module docstring); ``relaxed`` (6)
     flags the axes widened; ``free`` is the unconstrained minimiser and ``free_ok`` 1 where
-    it meets every bound and row exactly (then it is the QP's solution)."""
+    it meets every bound and row exactly (then it is the QP's solution). Without ``H`` where
+    ``hessian`` is false (see :func:`mpc_cost_function`)."""
     N, dt, lim = settings.horizon, allocator.dt, allocator.limits
     s0, prev = ca.SX.sym("s0", 6), ca.SX.sym("prev", 6)
     v, a = ca.DM(lim.v_max), ca.DM(lim.a_max * dt)
@@ -219,7 +313,8 @@ def mpc_qp_function(allocator: ReferenceAllocator, settings: MpcSettings) -> ca.
     )
     R_B, e0 = ca.MX.sym("R_B", 3, 3), ca.MX.sym("e0", 3)
     s0_m, prev_m = ca.MX.sym("s0", 6), ca.MX.sym("prev", 6)
-    H, g, free = mpc_cost_function(allocator, settings)(R_B, e0, s0_m)
+    cost = mpc_cost_function(allocator, settings, hessian)(R_B, e0, s0_m)
+    H, g, free = cost if hessian else (None, *cost)
     lb_m, ub_m, l_m, u_m, relaxed_m = bounds(s0_m, prev_m)
     rows = ca.mtimes(ca.sparsify(ca.DM(mpc_rows(allocator, settings))), free)
     # NaN (unequal weights, a non-orthonormal attitude) fails every comparison.
@@ -227,13 +322,11 @@ def mpc_qp_function(allocator: ReferenceAllocator, settings: MpcSettings) -> ca.
         ca.logic_and(ca.mmin(free - lb_m) >= 0, ca.mmin(ub_m - free) >= 0),
         ca.logic_and(ca.mmin(rows - l_m) >= 0, ca.mmin(u_m - rows) >= 0),
     )
-    return ca.Function(
-        "mpc_qp",
-        [R_B, e0, s0_m, prev_m],
-        [H, g, lb_m, ub_m, l_m, u_m, relaxed_m, free, free_ok],
-        ["R_B", "e0", "s0", "prev"],
-        ["H", "g", "lb", "ub", "l", "u", "relaxed", "free", "free_ok"],
-    )
+    outs = [H, g, lb_m, ub_m, l_m, u_m, relaxed_m, free, free_ok]
+    names = ["H", "g", "lb", "ub", "l", "u", "relaxed", "free", "free_ok"]
+    if not hessian:
+        outs, names = outs[1:], names[1:]
+    return ca.Function("mpc_qp", [R_B, e0, s0_m, prev_m], outs, ["R_B", "e0", "s0", "prev"], names)
 
 
 class MpcController(Controller):
@@ -319,6 +412,7 @@ __all__ = [
     "MpcController",
     "MpcSettings",
     "mpc_cost_function",
+    "mpc_ldp_functions",
     "mpc_qp_function",
     "mpc_rows",
     "position_rate",

@@ -128,13 +128,14 @@ def _load_step(allocator: ReferenceAllocator, settings: MpcSettings, solver: str
     """The compiled MPC step for this model, from the compile cache, generated and built
     there the first time (into a private folder renamed into place, so that concurrent
     workers never see a half-built one)."""
+    import hashlib
     import os
     import shutil
     import tempfile
 
     from ..codegen import CodegenOptions, generate, load
     from ..codegen.build import build
-    from ..codegen.generate import GeneratedCode, model_hash, step_function
+    from ..codegen.generate import GeneratedCode, generator_hash, model_hash, step_function
     from ..compiled import cache_dir
     from ..tracking.gains import TrackingGains
 
@@ -153,7 +154,8 @@ def _load_step(allocator: ReferenceAllocator, settings: MpcSettings, solver: str
         TrackingGains(),
     )
     steps = step_function(options, robot, limits, weights, gains)
-    digest = model_hash(steps.model, options, robot, limits, weights, gains)
+    model = model_hash(steps.model, options, robot, limits, weights, gains)
+    digest = hashlib.sha256((model + generator_hash()).encode()).hexdigest()
     folder = cache_dir() / f"mpc_{solver}_{digest[:16]}"
     library = folder / f"lib{options.name}.so"
     if library.exists():
