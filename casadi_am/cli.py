@@ -774,6 +774,13 @@ def run_bench_step(args: argparse.Namespace) -> int:
             str(r["fallbacks"]),
         )
     report_console(args).print(table)
+    if result["daqp_call"]:
+        calls = Table(title="the DAQP call on the same QPs (minimum of the repeats, median)")
+        for col in ("call", "median (us)", "over daqp.solve (us)"):
+            calls.add_column(col, justify="left" if col == "call" else "right")
+        for name, r in result["daqp_call"].items():
+            calls.add_row(name, f"{r['median_us']:.2f}", f"{r['over_bare_us']:.2f}")
+        report_console(args).print(calls)
     if args.json:
         write_json(args.json, result)
     return 0
@@ -804,7 +811,7 @@ def run_bench_sim(args: argparse.Namespace) -> int:
 
     bar, update = _study_progress("bench-sim")
     with bar:
-        rows = bench_sim(args.scenarios, args.methods, args.repeats, update)
+        rows = bench_sim(args.scenarios, args.methods, args.repeats, update, args.generated_mpc)
     table = Table(title=f"closed-loop runs, median of {args.repeats} per path, interleaved")
     for col in (
         "scenario",
@@ -820,7 +827,8 @@ def run_bench_sim(args: argparse.Namespace) -> int:
     for r in rows:
         table.add_row(
             escape(r["scenario"]),
-            r["method"],
+            r["method"]
+            + (f" ({r['compiled_backend']})" if r["compiled_backend"] != DEFAULT_BACKEND else ""),
             f"{r['python_rtf']:.1f}",
             f"{r['compiled_rtf']:.1f}",
             f"{r['speedup']:.1f}x",
@@ -847,6 +855,12 @@ def _build_bench_sim(p: argparse.ArgumentParser) -> None:
         "--methods", nargs="+", default=list(available_methods()), help="methods to time"
     )
     p.add_argument("--repeats", type=_count, default=5, help="runs per path")
+    p.add_argument(
+        "--generated-mpc",
+        action="store_true",
+        help="the MPC's compiled path runs its generated C step (c-daqp) against the Python "
+        "MPC (needs gcc)",
+    )
     p.add_argument("--json", help="write the rows as JSON to PATH, or -")
 
 

@@ -108,6 +108,46 @@ def test_unconstrained_minimiser_is_nan_with_unequal_weights():
     assert np.all(np.isnan(np.array(free)))
 
 
+def test_least_distance_form_has_the_qps_solution():
+    """The MPC's QP as a least-distance problem (mpc_ldp_functions: H = I, rows [A; I] P,
+    x = P z) has the QP's solution, along a saturating closed loop (constrained periods
+    included), and flags a non-orthonormal attitude."""
+    import daqp
+
+    from casadi_am.controllers.mpc import mpc_ldp_functions, mpc_rows
+
+    R, p_B, q, p_E = _state()
+    al = ReferenceAllocator(ROBOT, dt=0.01, rotation_compensation=False)
+    settings = MpcSettings(horizon=8, tracking_weight=0.3, tolerance=1e-10)
+    mpc = MpcController(al, settings)
+    ldp, back = mpc_ldp_functions(al, settings)
+    n, A = 6 * settings.horizon, mpc_rows(al, settings)
+    task = Task(p_E + np.array([1.0, -0.5, 0.4]), 5.0, np.full(3, 4.0), np.full(3, 0.02))
+    mpc.reset(task, Measurement(0.0, p_E, p_B, R, np.zeros(3), q))
+    rng, constrained = np.random.default_rng(2), 0
+    for k in range(150):
+        R_k = Rotation.from_rotvec(rng.normal(0, 0.15, 3)).as_matrix()
+        q_k = ROBOT.arm.ik(np.clip(al.s_d[3:], al.limits.arm_lower, al.limits.arm_upper))
+        p_E = ROBOT.end_effector(al.s_d[:3], R_k, q_k)
+        meas = Measurement(k * 0.01, p_E, al.s_d[:3], R_k, np.zeros(3), q_k)
+        qp, _, free = mpc.build_qp(meas)
+        ref = mpc.backend.solve(qp)
+        Mt, fz, ok = (np.array(v) for v in ldp(R_k, qp.g))
+        assert ok.item() == 1
+        up = np.concatenate([np.full(n, np.inf), qp.u, qp.ub])
+        lo = np.concatenate([np.full(n, -np.inf), qp.l, qp.lb])
+        z, _, flag, _ = daqp.solve(np.eye(n), fz.ravel(), np.ascontiguousarray(Mt.T), up, lo)
+        assert flag == 1 and ref.found
+        x = np.array(back(R_k, z)).ravel()
+        np.testing.assert_allclose(x, ref.x, rtol=0, atol=1e-8)
+        np.testing.assert_allclose(np.array(Mt).T[: A.shape[0]] @ z, A @ x, atol=1e-10)
+        constrained += free is None
+        mpc.step(meas)
+    assert constrained > 20
+    skewed = np.eye(3) + 1e-6 * np.ones((3, 3))
+    assert float(ldp(skewed, np.zeros(n))[2]) == 0
+
+
 def test_unconstrained_check_gives_the_backends_solution():
     """Along a closed loop with large targets (saturating periods and free ones), where the
     MPC takes the unconstrained minimiser the backend, asked for 1e-10, returns the same

@@ -118,6 +118,11 @@ def test_bench_step_json(tmp_path):
         r = data["backends"][name]
         assert r["median_us"] > 0 and r["p99_us"] >= r["median_us"]
         assert r["max_error"] < 1e-6
+    # The DAQP call beside daqp.solve on the same arrays: the three calls, each timed.
+    calls = data["daqp_call"]
+    assert set(calls) == {"daqp.solve", "backend", "backend, checked"}
+    assert calls["daqp.solve"]["over_bare_us"] == 0.0
+    assert all(c["median_us"] > 0 for c in calls.values())
 
 
 def test_unknown_backend_in_bench(capsys):

@@ -143,3 +143,17 @@ def test_compile_cache_is_reused(tmp_path, monkeypatch):
     compile_functions("cam_test", [fn2])
     assert len(list(tmp_path.glob("cam_test_*"))) == 2  # another source, another library
     assert os.access(lib, os.R_OK)
+
+
+def test_bench_sim_runs_the_generated_mpc_against_the_python_mpc():
+    """``bench-sim --generated-mpc``: the MPC row's compiled path is the generated C step in
+    the compiled loop, its Python path the Python MPC; the two error series agree to the
+    solvers' tolerances (the C step at 1e-10, the Python MPC at 1e-6)."""
+    from casadi_am.bench.sim import bench_sim
+
+    (row,) = bench_sim(["static-point"], ["mpc"], repeats=1, generated_mpc=True)
+    assert row["compiled_backend"] == "c-daqp" and row["method"] == "mpc"
+    assert row["compiled_rtf"] > 0 and row["python_rtf"] > 0
+    assert row["max_error_difference_m"] < 1e-4
+    (plain,) = bench_sim(["static-point"], ["preset"], repeats=1, generated_mpc=True)
+    assert plain["compiled_backend"] == "daqp"

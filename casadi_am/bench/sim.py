@@ -9,11 +9,13 @@ error series (the compiled path must give the same numbers).
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
+from ..backends.registry import DEFAULT_BACKEND
 from ..model.chain import default_robot
 from ..sim.runner import run_scenario
 from ..sim.scenario import load_scenario
@@ -25,16 +27,33 @@ def bench_sim(
     methods: Sequence[str] = ("preset", "clik", "mpc"),
     repeats: int = 5,
     progress: Callable[[int, int], None] | None = None,
+    generated_mpc: bool = False,
 ) -> list[dict[str, Any]]:
     """Rows per scenario and method: ``python_rtf``, ``compiled_rtf`` (medians), their
-    ``speedup``, the median wall times [s], and ``max_error_difference_m``."""
+    ``speedup``, the median wall times [s], and ``max_error_difference_m``.
+
+    With ``generated_mpc`` the MPC's compiled path runs its generated C step (backend
+    ``c-daqp``, :class:`~casadi_am.controllers.mpc_generated.GeneratedMpcController`) in
+    the compiled loop; its Python path stays the Python MPC (``daqp``), so the row's
+    speed-up is the generated MPC's against the Python MPC's. The two solve the same QPs
+    to their tolerances (the C step at 1e-10, the Python MPC at ``MpcSettings.tolerance``),
+    so their error series differ by about that much."""
     sims = {False: Simulator(default_robot()), True: Simulator(default_robot(), compiled=True)}
     total, done = len(scenarios) * len(methods) * (repeats + 1), 0
     rows = []
     for name in scenarios:
         sc = load_scenario(name)
         for method in methods:
-            run_scenario(sc, method, 0, simulator=sims[True], compiled=True)  # build once
+            backend = {True: DEFAULT_BACKEND, False: DEFAULT_BACKEND}
+            if generated_mpc and method == "mpc":
+                backend[True] = "c-daqp"
+            run = {
+                c: functools.partial(
+                    run_scenario, sc, method, simulator=sims[c], compiled=c, backend=backend[c]
+                )
+                for c in (False, True)
+            }
+            run[True](0)  # build once
             rtf: dict[bool, list[float]] = {False: [], True: []}
             wall: dict[bool, list[float]] = {False: [], True: []}
             diff = 0.0
@@ -42,7 +61,7 @@ def bench_sim(
             for rep in range(repeats):
                 res = {}
                 for compiled in (False, True):
-                    r = run_scenario(sc, method, rep, simulator=sims[compiled], compiled=compiled)
+                    r = run[compiled](rep)
                     res[compiled] = r
                     rtf[compiled].append(r.realtime_factor)
                     wall[compiled].append(r.wall_time_s)
@@ -57,6 +76,7 @@ def bench_sim(
                 {
                     "scenario": name,
                     "method": method,
+                    "compiled_backend": backend[True],
                     "repeats": repeats,
                     "python_rtf": py,
                     "compiled_rtf": cc,

@@ -22,6 +22,7 @@ method, at tolerance 1e-12; DAQP when only the core is installed).
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -30,7 +31,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..allocation.allocator import ReferenceAllocator, compiled_solver
-from ..backends.base import Solution, c_stdout_silenced
+from ..backends.base import QPProblem, Solution, c_stdout_silenced
 from ..backends.registry import available_backends, make_backend
 from ..backends.settings import SolverSettings, solver_options
 from .cases import AllocationCase, allocation_cases
@@ -92,6 +93,43 @@ def _qpsolvers_case(
     return sdot, fallback
 
 
+def daqp_call(problems: Sequence[QPProblem], repeats: int = 5) -> dict[str, dict[str, float]]:
+    """The project's DAQP call against ``daqp.solve`` on the same arrays, interleaved per
+    problem (minimum of ``repeats``): the bare call (the box QP's bounds and zero sense flags
+    given as DAQP takes them), the backend as the allocator's step calls it
+    (``check=False``: its acceptance check is in the compiled update), and the backend with
+    the Python acceptance check (a standalone call). Median [us] and the median paired
+    difference to the bare call [us]."""
+    import daqp
+
+    backend = make_backend("daqp")
+    kwargs = solver_options("daqp", SolverSettings())
+    rows: dict[str, list[float]] = {"daqp.solve": [], "backend": [], "backend, checked": []}
+    for qp in problems:
+        A, sense = np.zeros((0, qp.n)), np.zeros(qp.n, dtype=np.intc)
+        H = np.ascontiguousarray(qp.H)
+        calls: dict[str, Callable[[], object]] = {
+            "daqp.solve": functools.partial(daqp.solve, H, qp.g, A, qp.ub, qp.lb, sense, **kwargs),
+            "backend": functools.partial(backend.solve, qp, check=False),
+            "backend, checked": functools.partial(backend.solve, qp),
+        }
+        for name, call in calls.items():
+            best = np.inf
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                call()
+                best = min(best, time.perf_counter() - t0)
+            rows[name].append(best)
+    bare = np.array(rows["daqp.solve"])
+    return {
+        name: {
+            "median_us": float(np.median(t) * 1e6),
+            "over_bare_us": float(np.median(np.array(t) - bare) * 1e6),
+        }
+        for name, t in rows.items()
+    }
+
+
 def bench_step(
     backends: Sequence[str] | None = None,
     n_cases: int = 400,
@@ -110,7 +148,8 @@ def bench_step(
 
     Returns:
         ``{"cases": n, "seed": s, "reference": name, "backends": {name: {"median_us",
-        "p99_us", "max_error", "fallbacks"}}}``.
+        "p99_us", "max_error", "fallbacks"}}, "daqp_call": daqp_call(...)}`` (the last
+        where ``daqp`` is among the backends).
     """
     import qpsolvers
 
@@ -155,12 +194,17 @@ def bench_step(
             fallbacks[b] += int(fb)
         if progress:
             progress(k + 1, len(cases))
+    daqp_qps = []
+    for case in cases:
+        _set_state(ref_al, case)
+        daqp_qps.append(ref_al.build_qp(case.R_B, case.omega, case.q, case.pdot_Ed))
     out: dict[str, Any] = {
         "cases": n_cases,
         "seed": seed,
         "repeats": repeats,
         "reference": reference,
         "backends": {},
+        "daqp_call": daqp_call(daqp_qps, repeats) if "daqp" in names else {},
     }
     for b in names:
         t_us = np.array(times[b]) * 1e6
@@ -173,4 +217,4 @@ def bench_step(
     return out
 
 
-__all__ = ["COMPILED_PREFIX", "QPSOLVERS_PREFIX", "bench_step"]
+__all__ = ["COMPILED_PREFIX", "QPSOLVERS_PREFIX", "bench_step", "daqp_call"]

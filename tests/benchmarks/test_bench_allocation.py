@@ -40,3 +40,41 @@ def test_allocation_step_with_reference_update(benchmark):
 
     st = benchmark(step)
     assert np.all(np.isfinite(st.q_d)) and not st.fallback
+
+
+def test_compiled_whole_allocation_step(benchmark):
+    """The whole allocation period as one compiled call (casadi-daqp, compiled): the solver,
+    its acceptance check and the reference update in C."""
+    al = ReferenceAllocator(backend="casadi-daqp", compiled=True)
+    it = iter(range(10**9))
+
+    def step():
+        case, _ = CASES[next(it) % len(CASES)]
+        al.s_d, al.sdot_prev = case.s, case.sdot_prev
+        return al.step(case.R_B, case.omega, case.q, case.pdot_Ed)
+
+    st = benchmark(step)
+    assert st.solution.status == "compiled step" and not st.fallback
+
+
+@pytest.mark.parametrize("call", ["daqp.solve", "backend", "backend, checked"])
+def test_daqp_call(benchmark, call):
+    """The project's DAQP call beside ``daqp.solve`` on the same arrays (see
+    ``casadi_am.bench.step.daqp_call``)."""
+    import daqp
+
+    from casadi_am.backends import make_backend
+    from casadi_am.backends.settings import SolverSettings, solver_options
+
+    backend, kwargs = make_backend("daqp"), solver_options("daqp", SolverSettings())
+    qps = [qp for _, qp in CASES]
+    A, sense = np.zeros((0, 6)), np.zeros(6, dtype=np.intc)
+    it = iter(range(10**9))
+
+    def run():
+        qp = qps[next(it) % len(qps)]
+        if call == "daqp.solve":
+            return daqp.solve(qp.H, qp.g, A, qp.ub, qp.lb, sense, **kwargs)[2] == 1
+        return backend.solve(qp, check=call != "backend").found
+
+    assert benchmark(run)
