@@ -3,12 +3,13 @@ set up once per layout and updated (``DefaultSolver.update``) every call.
 
 The conic form: ``A_c x + s = b_c`` with ``s`` in the zero cone for the equality rows
 (``l == u``) and the fixed variables (``lb == ub``), and in the nonnegative cone for every
-finite side of the other rows and bounds. A layout is which of those exist; while it stays
-the same only the numbers change (presolve and the dropping of structural zeros are off, as
-Clarabel's data updating requires). Through qpsolvers, which builds the conic form with
-SciPy and a solver every call, an allocation QP took 690 us; set up once and updated, 49 us
-(200 allocation QPs, measured side by side). Clarabel does not warm start: the object keeps
-its set-up (the KKT system's symbolic factorisation), not an iterate.
+finite side of the other rows and bounds. A layout is which of those exist and where ``A_c``
+has nonzeros; while it stays the same only the numbers change (presolve and the dropping of
+structural zeros are off, as Clarabel's data updating requires). Through qpsolvers, which
+builds the conic form with SciPy and a solver every call, an allocation QP took 690 us; set
+up once and updated, 49 us (200 allocation QPs, measured side by side). Clarabel does not
+warm start: the object keeps its set-up (the KKT system's symbolic factorisation), not an
+iterate.
 """
 
 from __future__ import annotations
@@ -112,16 +113,15 @@ class ClarabelBackend(Backend):
         import clarabel
 
         n = p.n
-        # The sparsity kept fixed: H's upper triangle and every entry of the rows of A, the
-        # identity rows' ones (column-major order: the order of the values of an update).
+        # The sparsity kept fixed: H's upper triangle and the nonzeros of A_c at set-up
+        # (column-major order: the order of the values of an update). A later A_c with a
+        # nonzero elsewhere is a new layout (_solve); keeping every entry of A's rows instead
+        # made the MPC's KKT system dense: 40 ms an iteration, every solve out of time.
         cols, rows = np.triu_indices(n)
         order = np.lexsort((cols, rows))
         p_rows, p_cols = cols[order], rows[order]
-        pattern = np.abs(Ac) > 0
-        pattern[: int(layout.eq.sum())] = True
         start = layout.zero_rows
-        pattern[start : start + int(layout.up.sum() + layout.lo.sum())] = True
-        a_cols, a_rows = np.nonzero(pattern.T)
+        a_cols, a_rows = np.nonzero(Ac.T)
         P = sp.csc_matrix((p.H[p_rows, p_cols], (p_rows, p_cols)), shape=(n, n))
         A = sp.csc_matrix((Ac[a_rows, a_cols], (a_rows, a_cols)), shape=Ac.shape)
         settings = clarabel.DefaultSettings()
@@ -140,12 +140,17 @@ class ClarabelBackend(Backend):
         layout = _Layout.of(problem)
         Ac, b = layout.matrix(problem), layout.rhs(problem)
         key = (problem.n, layout.key())
-        if self._key != key:
+        values = None
+        if self._key == key:
+            p_rows, p_cols, a_rows, a_cols = self._index
+            values = Ac[a_rows, a_cols]
+            if np.count_nonzero(values) != np.count_nonzero(Ac):  # a nonzero off the pattern
+                values = None
+        if values is None:
             self._setup(problem, layout, Ac, b)
             self._key = key
         else:
-            p_rows, p_cols, a_rows, a_cols = self._index
-            self._solver.update(P=problem.H[p_rows, p_cols], q=problem.g, A=Ac[a_rows, a_cols], b=b)
+            self._solver.update(P=problem.H[p_rows, p_cols], q=problem.g, A=values, b=b)
         sol = self._solver.solve()
         found = sol.status == clarabel.SolverStatus.Solved
         z, y = layout.duals(np.asarray(sol.z, dtype=float), problem.n)

@@ -72,7 +72,7 @@ class PiqpBackend(Backend):
             str(status),
             int(res.info.iter),
             0.0,
-            float(res.info.run_time),
+            None,  # PIQP times itself only with compute_timings on (its run_time is 0 here)
             np.array(res.z_bu - res.z_bl),
             y,
         )
