@@ -316,25 +316,15 @@ def test_persistent_means_state_between_calls(name):
         backend.solve(probs[0])
         assert backend.setups == before + 1
         return
-    differs = 0
-    for a, b in itertools.pairwise(probs):
-        backend.reset()
-        backend.solve(a)
-        after_a = backend.solve(b).iterations
-        backend.reset()
-        fresh = backend.solve(b).iterations
-        differs += int(after_a != fresh)
+    differs = _iterations_after_a_previous_solve_differ(backend, probs)
     assert backend.setups == 0
     if backend.solve(probs[0]).iterations is not None:
         assert differs == 0
 
 
-@pytest.mark.parametrize("name", ["osqp"])
-def test_warm_started_persistent_backends_carry_their_iterate(name):
-    """OSQP starts each solve from the previous result: its iteration counts
-    after a previous solve differ from a fresh solver's."""
-    backend = make_backend(name)
-    probs = [qp for _, qp in allocation_problems(12, seed=3)]
+def _iterations_after_a_previous_solve_differ(backend, probs) -> int:
+    """For how many consecutive pairs ``(a, b)`` solving ``b`` after ``a`` takes another
+    number of iterations than solving it fresh (after ``reset``)."""
     differs = 0
     for a, b in itertools.pairwise(probs):
         backend.reset()
@@ -342,7 +332,14 @@ def test_warm_started_persistent_backends_carry_their_iterate(name):
         after_a = backend.solve(b).iterations
         backend.reset()
         differs += int(after_a != backend.solve(b).iterations)
-    assert differs > 0
+    return differs
+
+
+def test_warm_started_persistent_backend_carries_its_iterate():
+    """OSQP starts each solve from the previous result: its iteration counts after a
+    previous solve differ from a fresh solver's."""
+    probs = [qp for _, qp in allocation_problems(12, seed=3)]
+    assert _iterations_after_a_previous_solve_differ(make_backend("osqp"), probs) > 0
 
 
 # Measured on allocation_problems(40, seed=5) at each preset (the residual and gap check of

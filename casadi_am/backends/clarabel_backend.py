@@ -160,7 +160,9 @@ class ClarabelBackend(Backend):
             str(sol.status),
             int(sol.iterations),
             0.0,
-            float(sol.solve_time),
+            # Not Clarabel's solve_time: on an updated solver it grows from call to call
+            # (measured: above the call's wall time on 2 824 of 3 000 allocation QPs).
+            None,
             z,
             y,
         )

@@ -452,7 +452,9 @@ def _cmake(opts: CodegenOptions) -> str:
     )
 
 
-def _readme(fn: ca.Function, opts: CodegenOptions, stamp: dict[str, Any]) -> str:
+def _readme(
+    fn: ca.Function, opts: CodegenOptions, stamp: dict[str, Any], least_distance: bool = False
+) -> str:
     rows_in = []
     for i, n in enumerate(fn.name_in()):
         unit, what = UNITS[n]
@@ -481,6 +483,11 @@ def _readme(fn: ca.Function, opts: CodegenOptions, stamp: dict[str, Any]) -> str
     }[opts.solver]
     n = opts.name
     qrqp_file = f"; `{n}_qrqp.c/.h`: the qrqp solver, in double" if opts.solver == "qrqp" else ""
+    if least_distance:  # the MPC's pieces for DAQP (see cam_config.h)
+        qrqp_file += (
+            f"; `{n}_ldp`, `{n}_ldp_x`: the QP as a least-distance problem (Hessian the "
+            f"identity, the rows written at their nonzeros), `{n}_hessian`: `H` on demand"
+        )
     return _render(
         "README.md.in",
         n=n,
@@ -491,7 +498,7 @@ def _readme(fn: ca.Function, opts: CodegenOptions, stamp: dict[str, Any]) -> str
         casadi_version=str(stamp["casadi_version"]),
         model_hash=str(stamp["model_hash"])[:16],
         alloc=alloc,
-        qrqp_file=qrqp_file,
+        qrqp_file=qrqp_file,  # the solver's and the MPC's extra pieces
         rows_in="\n".join(rows_in),
         rows_out="\n".join(rows_out),
         link=link,
@@ -606,7 +613,7 @@ def generate(
     write_text(folder / "cam_io.h", _io_header(fn, opts, nominal))
     write_text(folder / "Makefile", _makefile(opts))
     write_text(folder / "CMakeLists.txt", _cmake(opts))
-    write_text(folder / "README.md", _readme(fn, opts, stamp))
+    write_text(folder / "README.md", _readme(fn, opts, stamp, steps.ldp is not None))
     write_text(folder / "stamp.json", json.dumps(stamp, indent=2) + "\n")
     src = resources.files("casadi_am.codegen_c")
     adapter = (f"cam_qp_{opts.solver}.h", f"cam_qp_{opts.solver}.c")

@@ -154,9 +154,8 @@ class StepFunctions:
     @property
     def pieces(self) -> tuple[ca.Function, ...]:
         """What goes into the generated C file."""
-        extra = (self.rows, self.ldp, self.ldp_x, self.hessian)
-        extra = tuple(f for f in extra if f is not None)
-        return self.qp, self.fallback, self.out, *extra
+        optional = (self.rows, self.ldp, self.ldp_x, self.hessian)
+        return self.qp, self.fallback, self.out, *(f for f in optional if f is not None)
 
     @property
     def n_ldp(self) -> int:
