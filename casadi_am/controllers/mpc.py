@@ -132,6 +132,7 @@ def mpc_ldp_functions(
     # arm row), with C = rows' part-p columns times L'^-1's part-p rows. So [A; I] P is a
     # constant matrix plus nine constant matrices scaled by the entries of R'.
     comp = np.argmax(rows != 0, axis=1) % 6  # the component each row acts on
+    assert all(set(np.flatnonzero(row) % 6) == {c} for row, c in zip(rows, comp, strict=True))
     n_z = 6 * N
     const = np.zeros((rows.shape[0], n_z))
     scaled = np.zeros((3, 3, rows.shape[0], n_z))
