@@ -145,13 +145,20 @@ def test_compile_cache_is_reused(tmp_path, monkeypatch):
     assert os.access(lib, os.R_OK)
 
 
-def test_bench_sim_runs_the_generated_mpc_against_the_python_mpc():
+def test_bench_sim_runs_the_generated_mpc_against_the_python_mpc(tmp_path):
     """``bench-sim --generated-mpc``: the MPC row's compiled path is the generated C step in
     the compiled loop, its Python path the Python MPC; the two error series agree to the
-    solvers' tolerances (the C step at 1e-10, the Python MPC at 1e-6)."""
+    solvers' tolerances (the C step at 1e-10, the Python MPC at 1e-6). (The static point with
+    a 6-stage horizon: its step builds in seconds, the scenario's 20 stages in a minute.)"""
+    from importlib import resources
+
     from casadi_am.bench.sim import bench_sim
 
-    (row,) = bench_sim(["static-point"], ["mpc"], repeats=1, generated_mpc=True)
+    text = resources.files("casadi_am.scenarios").joinpath("static-point.toml").read_text()
+    assert "horizon = 20" in text
+    short = tmp_path / "static-point-n6.toml"
+    short.write_text(text.replace("horizon = 20", "horizon = 6"))
+    (row,) = bench_sim([str(short)], ["mpc"], repeats=1, generated_mpc=True)
     assert row["compiled_backend"] == "c-daqp" and row["method"] == "mpc"
     assert row["compiled_rtf"] > 0 and row["python_rtf"] > 0
     assert row["max_error_difference_m"] < 1e-4
