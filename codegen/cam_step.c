@@ -75,6 +75,21 @@ static int solution_ok(cam_workspace *ws, const double *x) {
   return 1;
 }
 
+/* The bounds (and the rows' bounds) in double, for the solver and the solution check. */
+static void bounds_to_double(cam_workspace *ws) {
+  int i;
+  for (i = 0; i < CAM_NX; ++i) {
+    ws->lb_d[i] = (double)ws->lb[i];
+    ws->ub_d[i] = (double)ws->ub[i];
+  }
+#if CAM_NA > 0
+  for (i = 0; i < CAM_NA; ++i) {
+    ws->lbA_d[i] = (double)ws->lbA[i];
+    ws->ubA_d[i] = (double)ws->ubA[i];
+  }
+#endif
+}
+
 /* H, where the data leave it out (CAM_FN_HESSIAN: computed only when a step needs it). */
 static int hessian(cam_workspace *ws, const casadi_real *const *in) {
 #ifdef CAM_FN_HESSIAN
@@ -126,14 +141,11 @@ static int ldp_solve(cam_workspace *ws, const casadi_real *const *in) {
         A[j * CAM_NX + row[k]] = (double)ws->Mt[k];
   }
   for (i = 0; i < CAM_NX; ++i) ws->fz_d[i] = (double)ws->fz[i];
-  for (i = 0; i < CAM_NA; ++i) {
-    ws->lbA_d[i] = ws->lbL_d[i] = (double)ws->lbA[i];
-    ws->ubA_d[i] = ws->ubL_d[i] = (double)ws->ubA[i];
-  }
-  for (i = 0; i < CAM_NX; ++i) {
-    ws->lb_d[i] = ws->lbL_d[CAM_NA + i] = (double)ws->lb[i];
-    ws->ub_d[i] = ws->ubL_d[CAM_NA + i] = (double)ws->ub[i];
-  }
+  bounds_to_double(ws); /* the rows' bounds [lbA; lb], [ubA; ub] */
+  memcpy(ws->lbL_d, ws->lbA_d, sizeof ws->lbA_d);
+  memcpy(ws->lbL_d + CAM_NA, ws->lb_d, sizeof ws->lb_d);
+  memcpy(ws->ubL_d, ws->ubA_d, sizeof ws->ubA_d);
+  memcpy(ws->ubL_d + CAM_NA, ws->ub_d, sizeof ws->ub_d);
   ws->ldp_steps++;
   if (cam_qp_solve(&ws->ldp, ws->eye_d, ws->fz_d, NULL, ws->lbL_d, ws->ubL_d, ws->zlb_d,
                    ws->zub_d, ws->z_d, NULL, NULL) == 0) {
@@ -188,17 +200,8 @@ int cam_step(cam_workspace *ws, const casadi_real *const *in, casadi_real *const
   } else {
     if (hessian(ws, in)) return -1;
     for (i = 0; i < CAM_NX * CAM_NX; ++i) ws->H_d[i] = (double)ws->H[i];
-    for (i = 0; i < CAM_NX; ++i) {
-      ws->g_d[i] = (double)ws->g[i];
-      ws->lb_d[i] = (double)ws->lb[i];
-      ws->ub_d[i] = (double)ws->ub[i];
-    }
-#if CAM_NA > 0
-    for (i = 0; i < CAM_NA; ++i) {
-      ws->lbA_d[i] = (double)ws->lbA[i];
-      ws->ubA_d[i] = (double)ws->ubA[i];
-    }
-#endif
+    for (i = 0; i < CAM_NX; ++i) ws->g_d[i] = (double)ws->g[i];
+    bounds_to_double(ws);
     if (cam_qp_solve(&ws->qp, ws->H_d, ws->g_d, CAM_A_D(ws), CAM_LBA_D(ws), CAM_UBA_D(ws),
                      ws->lb_d, ws->ub_d, ws->x_d, NULL, NULL) == 0 &&
         solution_ok(ws, ws->x_d)) {

@@ -420,13 +420,20 @@ class ReferenceAllocator:
         ``(sdot, solution, fallback)``: ``sdot`` is the solution clipped into ``[lb, ub]``
         plus ``qp.offset``."""
         offset = 0.0 if qp.offset is None else qp.offset
-        x0, y0 = self._warm if self._warm is not None else (None, None)
-        sol = self.backend.solve(qp, x0=x0, y0=y0)
+        sol = self._backend_solve(qp)
+        self._remember(sol)
         if sol.found:
-            self._warm = (sol.x, sol.z)
             return np.minimum(np.maximum(sol.x, qp.lb), qp.ub) + offset, sol, False
-        self._warm = None
         return fallback_command(qp) + offset, sol, True
+
+    def _backend_solve(self, qp: AllocationQP, check: bool = True) -> Solution:
+        """The backend's solve, warm started from the previous solution."""
+        x0, y0 = self._warm if self._warm is not None else (None, None)
+        return self.backend.solve(qp, x0=x0, y0=y0, check=check)
+
+    def _remember(self, sol: Solution) -> None:
+        """The next warm start: ``sol`` where it was accepted, none after a failure."""
+        self._warm = (sol.x, sol.z) if sol.found else None
 
     def step(
         self,
@@ -446,18 +453,15 @@ class ReferenceAllocator:
         R_B, omega = self._qp.inputs[0], self._qp.inputs[1]
         s_d = self.s_d
         p_B = s_d[:3] if p_B is None else check_finite("p_B", p_B, (3,))
-        x0, y0 = self._warm if self._warm is not None else (None, None)
         # The acceptance check is allocation_finish's (its violation output), not a second
         # pass in Python: the same rule, in the same call as the update.
-        sol = self.backend.solve(qp, x0=x0, y0=y0, check=False)
+        sol = self._backend_solve(qp, check=False)
         if sol.found:
             self._finish.load(sol.x, qp.lb, qp.ub, qp.offset, s_d, p_B, R_B, omega)
             *outs, viol = self._finish.run()
             reject_infeasible(sol, float(viol[0]), self._accept)
-        if sol.found:
-            self._warm = (sol.x, sol.z)
-        else:
-            self._warm = None
+        self._remember(sol)
+        if not sol.found:
             self._finish.load(fallback_command(qp), qp.lb, qp.ub, qp.offset, s_d, p_B, R_B, omega)
             *outs, _ = self._finish.run()
         return self._record(outs, sol, not sol.found, qp.resolved)

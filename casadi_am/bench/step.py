@@ -175,9 +175,12 @@ def bench_step(
     times: dict[str, list[float]] = {b: [] for b in names}
     errors: dict[str, float] = dict.fromkeys(names, 0.0)
     fallbacks: dict[str, int] = dict.fromkeys(names, 0)
+    daqp_qps = []  # the QPs as the reference's step built them, for daqp_call
     for k, case in enumerate(cases):
         _set_state(ref_al, case)
         ref, _ = _run_case(ref_al, case)
+        assert ref_al.last_qp is not None
+        daqp_qps.append(ref_al.last_qp)
         for b, al in allocators.items():
             best = np.inf
             for _ in range(repeats):
@@ -194,10 +197,6 @@ def bench_step(
             fallbacks[b] += int(fb)
         if progress:
             progress(k + 1, len(cases))
-    daqp_qps = []
-    for case in cases:
-        _set_state(ref_al, case)
-        daqp_qps.append(ref_al.build_qp(case.R_B, case.omega, case.q, case.pdot_Ed))
     out: dict[str, Any] = {
         "cases": n_cases,
         "seed": seed,

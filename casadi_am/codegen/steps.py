@@ -173,11 +173,8 @@ class StepFunctions:
         return 0 if self.rows is None else int(self.rows.size1_out(0))
 
 
-_finite = finite_expr
-
-
 def _any_nonfinite(*xs: Expr) -> Expr:
-    return sum(ca.mmin(_finite(ca.vec(x))) for x in xs) < len(xs)
+    return sum(ca.mmin(finite_expr(ca.vec(x))) for x in xs) < len(xs)
 
 
 def _symbols(names: list[str]) -> list[ca.SX]:
