@@ -25,6 +25,7 @@ from .bench.qp import BUDGET_S
 from .codegen.generate import CodegenOptions
 from .codegen.mcu import CPUS as MCU_CPUS
 from .codegen.steps import SOLVERS
+from .controllers.mpc_generated import MPC_SOLVERS
 from .controllers.registry import available_methods
 from .exceptions import CasadiAmError, ConfigurationError, LemmaWarning
 from .sim.plants import DEFAULT_PLANT, PLANTS, require_plant
@@ -698,7 +699,8 @@ def _build_codegen(p: argparse.ArgumentParser) -> None:
         default="daqp",
         help="QP solver in the generated step: daqp (recommended: hot started, the fastest "
         "on random and closed-loop inputs; links the DAQP library of CasADi's wheel), qrqp "
-        "(generated into the source, nothing to link: any C99 target), osqp",
+        "(generated into the source, nothing to link: any C99 target; not for --target mpc), "
+        "osqp (links OSQP from CasADi's wheel)",
     )
     p.add_argument(
         "--horizon",
@@ -857,9 +859,12 @@ def _build_bench_sim(p: argparse.ArgumentParser) -> None:
     p.add_argument("--repeats", type=_count, default=5, help="runs per path")
     p.add_argument(
         "--generated-mpc",
-        action="store_true",
-        help="the MPC's compiled path runs its generated C step (c-daqp) against the Python "
-        "MPC (needs gcc)",
+        nargs="?",
+        const=MPC_SOLVERS[0],
+        choices=list(MPC_SOLVERS),
+        metavar="SOLVER",
+        help="the MPC's compiled path runs its generated C step with SOLVER (default "
+        f"{MPC_SOLVERS[0]}; one of {', '.join(MPC_SOLVERS)}) against the Python MPC (needs gcc)",
     )
     p.add_argument("--json", help="write the rows as JSON to PATH, or -")
 

@@ -70,6 +70,11 @@ int cam_qp_init(cam_qp *qp, int n, int m, double tolerance) {
      and OSQP 1.x's duality-gap criterion on. */
   settings.eps_abs = tolerance;
   settings.eps_rel = 0.0;
+  /* Infeasibility certificates to the same tolerance, as the model's: with OSQP's default
+     1e-4 a feasible MPC QP (feasible by construction) was declared primal infeasible on 3 of
+     200 random saturating steps and the step fell back where the model solves. */
+  settings.eps_prim_inf = tolerance;
+  settings.eps_dual_inf = tolerance;
   settings.check_dualgap = 1;
   settings.max_iter = CAM_QP_MAX_ITER;
   flag = osqp_setup(&qp->solver, &qp->P, q, &qp->A, l, u, rows, n, &settings);

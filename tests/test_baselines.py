@@ -292,9 +292,11 @@ def test_sweep_tp_cli(tmp_path, capsys):
     assert (tmp_path / "sweep_tp.png").exists()
 
 
-def test_mpc_through_its_generated_step_runs_the_python_mpcs_loop():
-    """``backend = "c-daqp"`` runs the MPC's generated C step; the closed loop (Python loop
-    and compiled loop) gives the Python MPC's run to the solvers' tolerance."""
+@pytest.mark.parametrize("backend", ["c-daqp", "c-osqp"])
+def test_mpc_through_its_generated_step_runs_the_python_mpcs_loop(backend):
+    """``backend = "c-daqp"`` (or ``"c-osqp"``) runs the MPC's generated C step; the closed
+    loop (Python loop and compiled loop) gives the Python MPC's run to the solvers'
+    tolerance."""
     import dataclasses
 
     from casadi_am.controllers.mpc_generated import GeneratedMpcController
@@ -306,15 +308,14 @@ def test_mpc_through_its_generated_step_runs_the_python_mpcs_loop():
     sim = Simulator(ROBOT, compiled=True)
     ref = run_scenario(sc, "mpc", simulator=sim)
     for compiled in (False, True):
-        run = run_scenario(sc, "mpc", backend="c-daqp", simulator=sim, compiled=compiled)
+        run = run_scenario(sc, "mpc", backend=backend, simulator=sim, compiled=compiled)
         err = np.max(np.abs(run.series["e"] - ref.series["e"]))
         assert err < 1e-5, (compiled, err)  # the Python MPC solves to 1e-6, the C step to 1e-10
         assert run.metrics.fallbacks == 0
     al = ReferenceAllocator(ROBOT)
     from casadi_am import TrackingGains
 
-    chosen = make_controller("mpc", al, TrackingGains(), {"backend": "c-daqp", "horizon": 6})
+    chosen = make_controller("mpc", al, TrackingGains(), {"backend": backend, "horizon": 6})
     assert isinstance(chosen, GeneratedMpcController)
-    for other in ("c-qrqp", "c-osqp"):
-        with pytest.raises(ConfigurationError, match="takes c-daqp"):
-            GeneratedMpcController(al, MpcSettings(backend=other))
+    with pytest.raises(ConfigurationError, match="takes c-daqp or c-osqp"):
+        GeneratedMpcController(al, MpcSettings(backend="c-qrqp"))

@@ -1,6 +1,7 @@
 import json
 import sys
 
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -389,25 +390,38 @@ def test_mcu_build_refuses_a_linked_solver(tmp_path):
         check_mcu(gen, "cortex-a53")
 
 
-@pytest.fixture(scope="module")
-def mpc_folder(tmp_path_factory):
+MPC_PYTHON_BOUND = {"daqp": 1e-8, "osqp": 1e-6}
+"""How close the generated MPC step is held to the Python MPC on the same solver: DAQP's
+active set gives the exact optimum both ways; the C OSQP step stops ADMM at its tolerance
+without polishing (OSQP 1.x's polish allocates) where the Python MPC's OSQP polishes."""
+
+
+@pytest.fixture(scope="module", params=["daqp", "osqp"])
+def mpc_folder(request, tmp_path_factory):
     from casadi_am.codegen.build import build as build_folder
 
-    gen = generate(tmp_path_factory.mktemp("mpc"), CodegenOptions("mpc", "daqp", horizon=6))
+    gen = generate(
+        tmp_path_factory.mktemp(f"mpc_{request.param}"),
+        CodegenOptions("mpc", request.param, horizon=6),
+    )
     build_folder(gen, ("cam_check", f"lib{gen.options.name}.so"))
     return gen
 
 
 def test_mpc_step_matches_its_model(mpc_folder):
-    """The generated MPC step (DAQP with rows, the unconstrained shortcut) against its
-    symbolic model on random saturating inputs: rounding-level agreement."""
+    """The generated MPC step (DAQP or OSQP with rows, the unconstrained shortcut) against
+    its symbolic model on random saturating inputs, to the check's bound (1e-9 for DAQP,
+    1e-6 for the unpolished OSQP), and never a fallback there."""
+    from casadi_am.codegen.build import check_tolerance
+
     worst, _, fallbacks = compare(mpc_folder, random_inputs(mpc_folder, 60, seed=8))
-    assert worst <= 1e-9 and fallbacks == 0
+    assert worst <= check_tolerance(mpc_folder) and fallbacks == 0, (worst, fallbacks)
 
 
 def test_mpc_step_equals_the_python_mpc(mpc_folder):
     """Along a recorded closed-loop run, the C step's command and next state equal the
-    Python MpcController's (same horizon, weight and solver at 1e-10) to 1e-8."""
+    Python MpcController's (same horizon, weight and solver at 1e-10) to the solver's bound
+    (:data:`MPC_PYTHON_BOUND`)."""
     from casadi_am.allocation import ReferenceAllocator
     from casadi_am.codegen.build import _mpc_settings, recorded_inputs
     from casadi_am.controllers import Measurement, Task
@@ -432,10 +446,40 @@ def test_mpc_step_equals_the_python_mpc(mpc_folder):
         worst = max(worst, np.max(np.abs(c["sdot"] - cmd.sdot)), np.max(np.abs(c["q_d"] - cmd.q_d)))
         worst = max(worst, np.max(np.abs(c["s_next"] - al.s_d)))
     print(f"max |C - Python MPC| over {len(inputs)} recorded periods: {worst:.1e}")
-    assert len(inputs) > 50 and worst <= 1e-8, worst
+    assert len(inputs) > 50 and worst <= MPC_PYTHON_BOUND[mpc_folder.options.solver], worst
 
 
-@pytest.mark.parametrize(("solver", "why"), [("qrqp", "seconds"), ("osqp", "fails its check")])
-def test_mpc_target_is_generated_with_daqp_only(solver, why):
-    with pytest.raises(ConfigurationError, match=why):
-        CodegenOptions("mpc", solver)
+def test_mpc_target_refuses_qrqp_with_its_measured_reason():
+    with pytest.raises(ConfigurationError, match="Failed to calculate search direction"):
+        CodegenOptions("mpc", "qrqp")
+
+
+@pytest.mark.parametrize("backend", ["casadi-osqp", "c-osqp"])
+def test_osqp_does_not_call_a_feasible_mpc_qp_infeasible(tmp_path, backend):
+    """The constrained MPC QPs of the check's first 75 random saturating steps (N = 10, seed
+    0; feasible by construction), solved in order by one backend (warm started, as the C
+    step solves them): with OSQP's default certificate tolerance (1e-4) while stopping at
+    1e-10, OSQP declared some of them primal infeasible (steps 57 and 73 in the C step,
+    73 in the model); the model's options and the C adapter now set the certificates to
+    the stopping tolerance, and every one is solved to the exact optimum."""
+    from casadi_am.backends.base import QPProblem
+    from casadi_am.backends.registry import make_backend, solve_qp
+    from casadi_am.backends.settings import SolverSettings
+
+    gen = generate(tmp_path, CodegenOptions("mpc", "osqp", horizon=10))
+    A = np.array(gen.steps.rows.call([])[0])
+    solver = make_backend(backend, SolverSettings(tolerance=1e-10))
+    solved = 0
+    for args in random_inputs(gen, 75):
+        data = [np.array(v) for v in gen.steps.qp.call([ca.DM(a) for a in args])]
+        H, g, lb, ub, _bad, _aux, lo, hi, _free, free_ok = data
+        if free_ok.item():  # the unconstrained minimiser is the solution: no solve
+            continue
+        qp = QPProblem(
+            H=H, g=g.ravel(), A=A, l=lo.ravel(), u=hi.ravel(), lb=lb.ravel(), ub=ub.ravel()
+        )
+        sol = solver.solve(qp)
+        assert sol.found, (solved, sol.status)
+        assert np.max(np.abs(sol.x - solve_qp(qp, "quadprog").x)) < 1e-6
+        solved += 1
+    assert solved > 60

@@ -158,9 +158,9 @@ def test_bench_sim_runs_the_generated_mpc_against_the_python_mpc(tmp_path):
     assert "horizon = 20" in text
     short = tmp_path / "static-point-n6.toml"
     short.write_text(text.replace("horizon = 20", "horizon = 6"))
-    (row,) = bench_sim([str(short)], ["mpc"], repeats=1, generated_mpc=True)
+    (row,) = bench_sim([str(short)], ["mpc"], repeats=1, generated_mpc="daqp")
     assert row["compiled_backend"] == "c-daqp" and row["method"] == "mpc"
     assert row["compiled_rtf"] > 0 and row["python_rtf"] > 0
     assert row["max_error_difference_m"] < 1e-4
-    (plain,) = bench_sim(["static-point"], ["preset"], repeats=1, generated_mpc=True)
+    (plain,) = bench_sim(["static-point"], ["preset"], repeats=1, generated_mpc="daqp")
     assert plain["compiled_backend"] == "daqp"

@@ -148,6 +148,10 @@ def solver_options(solver: str, s: SolverSettings) -> dict[str, Any]:
                 "eps_abs": tol,
                 "eps_rel": 0.0,
                 "polish": True,
+                # Certificates to the same tolerance: at OSQP's default 1e-4 it declared
+                # feasible MPC QPs primal infeasible (3 of 200 random generated-MPC steps).
+                "eps_prim_inf": tol,
+                "eps_dual_inf": tol,
                 "max_iter": s.max_iter,
                 "verbose": s.verbose,
             },

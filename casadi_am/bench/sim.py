@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from ..backends.registry import DEFAULT_BACKEND
+from ..controllers.mpc_generated import GENERATED_PREFIX
 from ..model.chain import default_robot
 from ..sim.runner import run_scenario
 from ..sim.scenario import load_scenario
@@ -27,13 +28,15 @@ def bench_sim(
     methods: Sequence[str] = ("preset", "clik", "mpc"),
     repeats: int = 5,
     progress: Callable[[int, int], None] | None = None,
-    generated_mpc: bool = False,
+    generated_mpc: str | None = None,
 ) -> list[dict[str, Any]]:
     """Rows per scenario and method: ``python_rtf``, ``compiled_rtf`` (medians), their
     ``speedup``, the median wall times [s], and ``max_error_difference_m``.
 
-    With ``generated_mpc`` the MPC's compiled path runs its generated C step (backend
-    ``c-daqp``, :class:`~casadi_am.controllers.mpc_generated.GeneratedMpcController`) in
+    With ``generated_mpc`` (a solver of
+    :data:`~casadi_am.controllers.mpc_generated.MPC_SOLVERS`) the MPC's compiled path runs its
+    generated C step with that solver (backend ``c-<solver>``,
+    :class:`~casadi_am.controllers.mpc_generated.GeneratedMpcController`) in
     the compiled loop; its Python path stays the Python MPC (``daqp``), so the row's
     speed-up is the generated MPC's against the Python MPC's. The two solve the same QPs
     to their tolerances (the C step at 1e-10, the Python MPC at ``MpcSettings.tolerance``),
@@ -46,7 +49,7 @@ def bench_sim(
         for method in methods:
             backend = {True: DEFAULT_BACKEND, False: DEFAULT_BACKEND}
             if generated_mpc and method == "mpc":
-                backend[True] = "c-daqp"
+                backend[True] = GENERATED_PREFIX + generated_mpc
             run = {
                 c: functools.partial(
                     run_scenario, sc, method, simulator=sims[c], compiled=c, backend=backend[c]

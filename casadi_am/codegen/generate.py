@@ -33,6 +33,7 @@ from ..backends.casadi_conic import conic_solver
 from ..backends.generated import QP_LIBRARIES, STRICT_FLAGS, mark_unused_parameters
 from ..backends.settings import SolverSettings
 from ..controllers.mpc import MpcSettings
+from ..controllers.mpc_generated import MPC_SOLVERS
 from ..exceptions import CodegenError, ConfigurationError, OutputNotEmptyError
 from ..io import write_text
 from ..model.chain import AerialManipulator
@@ -99,7 +100,9 @@ class CodegenOptions:
             set, 1.5 us median per allocator step on independent random saturating inputs
             against 7.1 for qrqp, which starts cold; linked from CasADi's wheel, so for the
             machines that wheel is built for), ``qrqp`` (generated into the source: nothing
-            to link, any C99 target) or ``osqp`` (linked from CasADi's wheel).
+            to link, any C99 target) or ``osqp`` (linked from CasADi's wheel). The ``mpc``
+            target takes ``daqp`` or ``osqp`` (:data:`MPC_SOLVERS`; qrqp fails on its QPs,
+            measured in the error it raises).
         prefix: prefix of the C function names.
         use_float: generate with ``float`` instead of ``double``.
         dt: control period [s].
@@ -123,19 +126,15 @@ class CodegenOptions:
     def __post_init__(self) -> None:
         if self.target not in TARGETS:
             raise ConfigurationError(f"target {self.target!r}: expected one of {TARGETS}")
-        if self.target == "mpc" and self.solver != "daqp":
-            why = {
-                "qrqp": "CasADi 3.8's qrqp needs seconds on some MPC QPs (bench-qp: median "
-                "31 ms at N = 20, up to 9 s, 30 % solved within the budget; cam_check did not "
-                "finish 1000 random N = 10 steps in 10 minutes)",
-                "osqp": "the generated OSQP step (no polishing: OSQP 1.x's polish allocates) "
-                "fails its check on random saturating MPC inputs (22 of 1000 fell back where "
-                "the polished model solves, max |C - model| 2.0; closed loop 1.3e-8) and takes "
-                "19 ms a step there",
-            }[self.solver]
+        if self.target == "mpc" and self.solver not in MPC_SOLVERS:
             raise ConfigurationError(
-                f"--target mpc --solver {self.solver}: {why}; the MPC step is generated with "
-                "--solver daqp"
+                f"--target mpc --solver {self.solver}: CasADi 3.8's qrqp fails on the MPC's "
+                "QPs (N = 10, cold as generated: 14 % of the constrained closed-loop periods of "
+                "static-point and 70 % of random saturating steps end without a solution, "
+                "'Failed to calculate search direction' or the iteration cap; warm started, "
+                "82 % of the closed-loop periods), and needs 37 ms median where it solves, "
+                "more than the 10 ms control period; the MPC step is generated with "
+                f"--solver {' or '.join(MPC_SOLVERS)}"
             )
         if self.target == "mpc" and self.rotation_compensation:
             raise ConfigurationError(
@@ -478,7 +477,9 @@ def _readme(
     }[opts.solver]
     alloc = {
         "qrqp": "Nothing is allocated, not even by `init`.",
-        "osqp": "`init` allocates OSQP's workspace once (`osqp_setup`); `step` does not allocate.",
+        "osqp": "`init` allocates OSQP's workspace once (`osqp_setup`); `step` does not "
+        "allocate: it runs ADMM without polishing (OSQP 1.x's polish allocates), so its answer "
+        "agrees with the polished model to `--check`'s bound for OSQP, 1e-6, not to rounding.",
         "daqp": "`init` allocates DAQP's workspace once (`setup_daqp`); `step` does not allocate.",
     }[opts.solver]
     n = opts.name

@@ -1,17 +1,18 @@
 """The MPC baseline run through its generated C step (``casadi-am codegen --target mpc``).
 
-:class:`GeneratedMpcController` is the MPC with ``backend = "c-daqp"``: instead of
-building its QP in Python and handing it to a backend, each period is one call of the
-generated ``cam_mpc_step`` (the QP data from the same symbolic model, the unconstrained
+:class:`GeneratedMpcController` is the MPC with ``backend = "c-daqp"`` (or ``"c-osqp"``):
+instead of building its QP in Python and handing it to a backend, each period is one call of
+the generated ``cam_mpc_step`` (the QP data from the same symbolic model, the unconstrained
 check, the solver adapter hot started from the previous call, the solution check and
 fallback, the reference update), loaded through ``ctypes``. The folder is generated from the
-allocator's model, limits, weights, period and effector-centric update and the MPC's
-horizon and weight, built once and kept in the compile cache
-(:func:`casadi_am.compiled.cache_dir`, keyed by the generated sources' model hash).
+allocator's model, limits, weights, period and effector-centric update and the MPC's horizon
+and weight, built once and kept in the compile cache (:func:`casadi_am.compiled.cache_dir`,
+keyed by the generated sources' model hash).
 
-It gives the Python MPC's commands to the solver's tolerance (tested to 1e-8 along a
-closed loop against the Python MPC on the same solver). What the C step does not output is
-not reported: the allocation's plan and its effector-centric correction (``arm_plan`` and
+It gives the Python MPC's commands to the solver's tolerance, tested along a closed loop
+against the Python MPC on the same solver: to 1e-8 with DAQP, to 1e-6 with OSQP (the C step
+runs ADMM without polishing: OSQP 1.x's polish allocates). What the C step does not output
+is not reported: the allocation's plan and its effector-centric correction (``arm_plan`` and
 ``arm_unclipped`` are the reference sent, so the ``Delta`` decomposition has no correction
 or clamp share), the clamp and box-resolution flags (``False``), and the per-period solve
 time (NaN).
@@ -33,8 +34,9 @@ from .mpc import MpcSettings
 
 GENERATED_PREFIX = "c-"
 """An MPC backend named ``c-<solver>`` runs the generated step with that solver."""
-MPC_SOLVERS = ("daqp",)
-"""The solvers of the generated MPC step."""
+MPC_SOLVERS = ("daqp", "osqp")
+"""The solvers of the generated MPC step (qrqp is refused: see
+:class:`casadi_am.codegen.CodegenOptions`)."""
 
 
 def generated_solver(backend: str) -> str | None:
@@ -48,7 +50,7 @@ class GeneratedMpcController(Controller):
     Args:
         allocator: supplies the model, limits, weights, period, the effector-centric update
             and the reference state (updated every period, as the Python MPC does).
-        settings: horizon, tracking weight; ``backend`` is ``c-daqp``.
+        settings: horizon, tracking weight; ``backend`` is ``c-daqp`` or ``c-osqp``.
 
     Raises:
         ConfigurationError: another backend, or rotation compensation on (the MPC's model
@@ -63,8 +65,8 @@ class GeneratedMpcController(Controller):
         if solver not in MPC_SOLVERS:
             raise ConfigurationError(
                 f"MPC backend {settings.backend!r}: the generated MPC step takes "
-                f"{', '.join(GENERATED_PREFIX + s for s in MPC_SOLVERS)} (qrqp and osqp are not "
-                "generated for the MPC: see codegen.CodegenOptions)"
+                f"{' or '.join(GENERATED_PREFIX + s for s in MPC_SOLVERS)} (qrqp is not generated "
+                "for the MPC: see codegen.CodegenOptions)"
             )
         self.allocator = allocator
         self.settings = settings
