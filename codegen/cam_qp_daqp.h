@@ -25,8 +25,8 @@ struct cam_qp {
 #endif
 
 /* From now on the problems are least-distance ones: H is the identity cam_qp_init set up
-   (cam_qp_solve's H is not read, nothing is factorised again) and the rows are written by
-   the caller into cam_qp_rows() (pass A = NULL to cam_qp_solve). */
+   (cam_qp_solve's H is not read, nothing is factorised again: pass H = NULL) and the rows
+   are written by the caller into cam_qp_rows() (pass A = NULL to cam_qp_solve). */
 void cam_qp_least_distance(cam_qp *qp);
 
 /* The solver's own row-major (m x n) copy of A, zero after cam_qp_init. */

@@ -33,7 +33,6 @@ int cam_init(cam_workspace *ws) {
   {
     int i, flag;
     for (i = 0; i < CAM_NX; ++i) {
-      ws->eye_d[i * CAM_NX + i] = 1.0;
       ws->zlb_d[i] = -HUGE_VAL; /* z itself is free: its bounds are rows of [A; I] P */
       ws->zub_d[i] = HUGE_VAL;
     }
@@ -147,7 +146,7 @@ static int ldp_solve(cam_workspace *ws, const casadi_real *const *in) {
   memcpy(ws->ubL_d, ws->ubA_d, sizeof ws->ubA_d);
   memcpy(ws->ubL_d + CAM_NA, ws->ub_d, sizeof ws->ub_d);
   ws->ldp_steps++;
-  if (cam_qp_solve(&ws->ldp, ws->eye_d, ws->fz_d, NULL, ws->lbL_d, ws->ubL_d, ws->zlb_d,
+  if (cam_qp_solve(&ws->ldp, NULL, ws->fz_d, NULL, ws->lbL_d, ws->ubL_d, ws->zlb_d,
                    ws->zub_d, ws->z_d, NULL, NULL) == 0) {
     for (i = 0; i < CAM_NX; ++i) ws->z[i] = (casadi_real)ws->z_d[i];
     ws->arg[0] = in[CAM_IN_R_B];

@@ -46,7 +46,7 @@ typedef struct {
 #ifdef CAM_FN_LDP /* the MPC's QP as a least-distance problem (cam_config.h) */
   cam_qp ldp;       /* DAQP on it: Hessian I, rows [A; I] P, x = P z */
   casadi_real Mt[CAM_NNZ_LDP], fz[CAM_NX], ldp_ok, z[CAM_NX]; /* Mt: its nonzeros */
-  double eye_d[CAM_NX * CAM_NX], fz_d[CAM_NX], lbL_d[CAM_NL], ubL_d[CAM_NL];
+  double fz_d[CAM_NX], lbL_d[CAM_NL], ubL_d[CAM_NL]; /* H = I is the solver's own */
   double zlb_d[CAM_NX], zub_d[CAM_NX], z_d[CAM_NX];
   long ldp_steps; /* steps solved in the least-distance form */
 #endif

@@ -452,6 +452,9 @@ def test_mpc_step_equals_the_python_mpc(mpc_folder):
 def test_mpc_target_refuses_qrqp_with_its_measured_reason():
     with pytest.raises(ConfigurationError, match="Failed to calculate search direction"):
         CodegenOptions("mpc", "qrqp")
+    # An unknown solver is named as such, not given qrqp's reason.
+    with pytest.raises(ConfigurationError, match=r"solver 'foo': expected one of"):
+        CodegenOptions("mpc", "foo")
 
 
 @pytest.mark.parametrize("backend", ["casadi-osqp", "c-osqp"])

@@ -126,6 +126,9 @@ class CodegenOptions:
     def __post_init__(self) -> None:
         if self.target not in TARGETS:
             raise ConfigurationError(f"target {self.target!r}: expected one of {TARGETS}")
+        if self.solver not in SOLVERS:
+            raise ConfigurationError(f"solver {self.solver!r}: expected one of {SOLVERS}")
+        # Every known solver but qrqp is in MPC_SOLVERS: the reason given is qrqp's.
         if self.target == "mpc" and self.solver not in MPC_SOLVERS:
             raise ConfigurationError(
                 f"--target mpc --solver {self.solver}: CasADi 3.8's qrqp fails on the MPC's "
@@ -146,8 +149,6 @@ class CodegenOptions:
                 "a horizon of 1 to 40 stages (the generated QP is dense, 6N variables) and a "
                 "positive weight"
             )
-        if self.solver not in SOLVERS:
-            raise ConfigurationError(f"solver {self.solver!r}: expected one of {SOLVERS}")
         if not self.prefix.isidentifier():
             raise ConfigurationError(f"prefix {self.prefix!r} is not a valid C identifier")
 
