@@ -611,11 +611,12 @@ def run_codegen(args: argparse.Namespace) -> int:
         use_float=args.float,
         horizon=args.horizon,
         tracking_weight=args.tracking_weight,
+        solver_source=args.solver_source,
     )
     if args.target_cpu:  # before anything is written
         from .codegen.mcu import require_mcu_target
 
-        require_mcu_target(args.target_cpu, opts.solver)
+        require_mcu_target(args.target_cpu, opts)
     gen = generate(args.out, opts, force=args.force)
     console.print(f"wrote {gen.folder} ({opts.name}_casadi.c/.h, step, adapter, build files)")
     result: dict[str, object] = {"folder": str(gen.folder), **gen.stamp}
@@ -665,9 +666,10 @@ def run_codegen(args: argparse.Namespace) -> int:
         table = Table(title=f"{opts.name} ({opts.solver}) on a {mcu.cpu} (QEMU MPS2-AN500)")
         table.add_column("measure")
         table.add_column("value", justify="right")
-        table.add_row("flash: the step's code (B)", str(mcu.code_bytes))
+        table.add_row("flash: the step's code, solver included (B)", str(mcu.code_bytes))
         table.add_row("static data (B)", str(mcu.static_data_bytes))
         table.add_row("RAM: the workspace struct (B)", str(mcu.workspace_bytes))
+        table.add_row("RAM: heap allocated by init (B)", str(mcu.heap_bytes))
         table.add_row("the example image, text (B)", str(mcu.example_text_bytes))
         table.add_row(
             f"max relative difference to the host (bound {mcu.tolerance:.0e})",
@@ -698,7 +700,8 @@ def _build_codegen(p: argparse.ArgumentParser) -> None:
         choices=list(SOLVERS),
         default="daqp",
         help="QP solver in the generated step: daqp (recommended: hot started, the fastest "
-        "on random and closed-loop inputs; links the DAQP library of CasADi's wheel), qrqp "
+        "on random and closed-loop inputs; links the DAQP library of CasADi's wheel, or "
+        "compiles DAQP's sources with --solver-source), qrqp "
         "(generated into the source, nothing to link: any C99 target; not for --target mpc), "
         "osqp (links OSQP from CasADi's wheel)",
     )
@@ -718,8 +721,16 @@ def _build_codegen(p: argparse.ArgumentParser) -> None:
         "--target-cpu",
         choices=list(MCU_CPUS),
         help="also build the example for this microcontroller, run it on QEMU, compare with "
-        "the host and measure code and workspace size (qrqp; needs arm-none-eabi-gcc, "
-        "newlib and qemu-system-arm)",
+        "the host and measure code and workspace size (qrqp, or daqp with --solver-source; "
+        "needs arm-none-eabi-gcc, newlib and qemu-system-arm)",
+    )
+    p.add_argument(
+        "--solver-source",
+        metavar="PATH|pypi",
+        help="compile the solver from its C sources in the folder instead of linking CasADi's "
+        "wheel (daqp): DAQP 0.5.1's source distribution (daqp-0.5.1.tar.gz or its unpacked "
+        "folder), or 'pypi' to download it with pip; the folder then builds with a C "
+        "compiler alone, also for --target-cpu",
     )
     p.add_argument("--prefix", default="cam", help="prefix of the C function names")
     p.add_argument("--float", action="store_true", help="single precision")

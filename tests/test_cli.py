@@ -345,4 +345,8 @@ def test_codegen_target_cpu_refuses_a_linked_solver_before_writing(tmp_path, cap
     assert (
         main(["codegen", "--out", str(out), "--solver", "daqp", "--target-cpu", "cortex-m7"]) == 2
     )
-    assert "--solver qrqp" in capsys.readouterr().err and not out.exists()
+    assert "--solver-source pypi" in capsys.readouterr().err and not out.exists()
+    args = ["codegen", "--out", str(out), "--solver", "osqp", "--target-cpu", "cortex-m7"]
+    assert main(args) == 2
+    assert "--solver qrqp, or --solver daqp --solver-source" in capsys.readouterr().err
+    assert not out.exists()

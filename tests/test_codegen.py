@@ -384,7 +384,7 @@ def test_mcu_build_refuses_a_linked_solver(tmp_path):
     from casadi_am.codegen.mcu import check_mcu
 
     gen = generate(tmp_path, CodegenOptions("allocator", "daqp"))
-    with pytest.raises(ConfigurationError, match="--solver qrqp"):
+    with pytest.raises(ConfigurationError, match="--solver-source pypi"):
         check_mcu(gen)
     with pytest.raises(ConfigurationError, match="cortex-m7"):
         check_mcu(gen, "cortex-a53")
@@ -450,8 +450,9 @@ def test_mpc_step_equals_the_python_mpc(mpc_folder):
 
 
 def test_mpc_target_refuses_qrqp_with_its_measured_reason():
-    with pytest.raises(ConfigurationError, match="Failed to calculate search direction"):
+    with pytest.raises(ConfigurationError, match="Failed to calculate search direction") as e:
         CodegenOptions("mpc", "qrqp")
+    assert "--solver daqp --solver-source pypi" in str(e.value)  # the self-contained way
     # An unknown solver is named as such, not given qrqp's reason.
     with pytest.raises(ConfigurationError, match=r"solver 'foo': expected one of"):
         CodegenOptions("mpc", "foo")

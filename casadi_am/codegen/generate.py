@@ -38,6 +38,15 @@ from ..exceptions import CodegenError, ConfigurationError, OutputNotEmptyError
 from ..io import write_text
 from ..model.chain import AerialManipulator
 from ..tracking.gains import TrackingGains
+from .solver_source import (
+    DAQP_VERSION,
+    FOLDER,
+    SOURCE_SOLVERS,
+    check_daqp_source,
+    copy_daqp_source,
+    daqp_files,
+    daqp_sources,
+)
 from .steps import (
     QP_TOLERANCE,
     SOLUTION_TOLERANCE,
@@ -95,14 +104,15 @@ class CodegenOptions:
     """What to generate.
 
     Attributes:
-        target: ``allocator`` or ``controller``.
+        target: ``allocator``, ``controller`` or ``mpc``.
         solver: ``daqp`` (the recommended default: hot started from the previous working
             set, 1.5 us median per allocator step on independent random saturating inputs
             against 7.1 for qrqp, which starts cold; linked from CasADi's wheel, so for the
-            machines that wheel is built for), ``qrqp`` (generated into the source: nothing
-            to link, any C99 target) or ``osqp`` (linked from CasADi's wheel). The ``mpc``
-            target takes ``daqp`` or ``osqp`` (:data:`MPC_SOLVERS`; qrqp fails on its QPs,
-            measured in the error it raises).
+            machines that wheel is built for, or compiled from its C sources in the folder
+            with ``solver_source``, for any C99 target), ``qrqp`` (generated into the
+            source: nothing to link, any C99 target) or ``osqp`` (linked from CasADi's
+            wheel). The ``mpc`` target takes ``daqp`` or ``osqp`` (:data:`MPC_SOLVERS`; qrqp
+            fails on its QPs, measured in the error it raises).
         prefix: prefix of the C function names.
         use_float: generate with ``float`` instead of ``double``.
         dt: control period [s].
@@ -111,6 +121,11 @@ class CodegenOptions:
             :mod:`casadi_am.allocation.update`).
         horizon: the MPC's ``N`` (target ``mpc``; ``MpcSettings``' default).
         tracking_weight: the MPC's ``q`` [1/s^2] (target ``mpc``).
+        solver_source: compile the solver from its C sources in the folder instead of linking
+            CasADi's wheel (``daqp`` only): DAQP 0.5.1's source distribution (its ``.tar.gz``
+            or unpacked folder) or ``"pypi"`` to download it (see
+            :mod:`casadi_am.codegen.solver_source`). The folder then needs only a C compiler,
+            and builds for a microcontroller.
     """
 
     target: str = "allocator"
@@ -122,6 +137,7 @@ class CodegenOptions:
     centric: EffectorCentric = field(default_factory=EffectorCentric)
     horizon: int = MpcSettings.horizon
     tracking_weight: float = MpcSettings.tracking_weight
+    solver_source: str | None = None
 
     def __post_init__(self) -> None:
         if self.target not in TARGETS:
@@ -135,9 +151,11 @@ class CodegenOptions:
                 "QPs (N = 10, cold as generated: 14 % of the constrained closed-loop periods of "
                 "static-point and 70 % of random saturating steps end without a solution, "
                 "'Failed to calculate search direction' or the iteration cap; warm started, "
-                "82 % of the closed-loop periods), and needs 37 ms median where it solves, "
-                "more than the 10 ms control period; the MPC step is generated with "
-                f"--solver {' or '.join(MPC_SOLVERS)}"
+                "82 % of the closed-loop periods; the same with CasADi 3.6.7 and 3.7.2), and "
+                "needs 37 ms median where it solves, more than the 10 ms control period; the "
+                f"MPC step is generated with --solver {' or '.join(MPC_SOLVERS)}, and with "
+                "--solver daqp --solver-source pypi it is as self-contained as qrqp would be "
+                "(DAQP compiled from its C sources: nothing to link, builds for --target-cpu)"
             )
         if self.target == "mpc" and self.rotation_compensation:
             raise ConfigurationError(
@@ -148,6 +166,12 @@ class CodegenOptions:
                 f"MPC horizon {self.horizon}, tracking weight {self.tracking_weight}: expected "
                 "a horizon of 1 to 40 stages (the generated QP is dense, 6N variables) and a "
                 "positive weight"
+            )
+        if self.solver_source is not None and self.solver not in SOURCE_SOLVERS:
+            raise ConfigurationError(
+                f"--solver-source with --solver {self.solver}: only "
+                f"{', '.join(SOURCE_SOLVERS)} is compiled from its sources (qrqp is generated "
+                "into the source anyway; OSQP's sources need its CMake configuration step)"
             )
         if not self.prefix.isidentifier():
             raise ConfigurationError(f"prefix {self.prefix!r} is not a valid C identifier")
@@ -382,8 +406,15 @@ static void cam_perturb_inputs(casadi_real *in, unsigned seed) {{
 
 
 def _sources(opts: CodegenOptions) -> str:
+    """The folder's own C sources, compiled with the strict flags (not the solver's: see
+    :func:`_solver_sources`)."""
     qrqp = f" {opts.name}_qrqp.c" if opts.solver == "qrqp" else ""
     return f"{opts.name}_casadi.c{qrqp} cam_step.c cam_qp_{opts.solver}.c"
+
+
+def _solver_sources(opts: CodegenOptions) -> list[str]:
+    """The solver's C sources copied into the folder (``solver_source``), or none."""
+    return daqp_sources() if opts.solver_source is not None else []
 
 
 def _headers(opts: CodegenOptions) -> str:
@@ -407,7 +438,9 @@ def _render(template: str, **values: str) -> str:
 
 def _makefile(opts: CodegenOptions) -> str:
     qp_inc, qp_lib = "", ""
-    if opts.solver != "qrqp":
+    if opts.solver_source is not None:
+        qp_inc = "-I."  # <daqp/daqp.h> in the folder
+    elif opts.solver != "qrqp":
         qp_inc, qp_lib = "-I$(CASADI_ROOT)/include", f"$(CASADI_ROOT)/{QP_LIBRARIES[opts.solver]}"
     return _render(
         "Makefile.in",
@@ -415,20 +448,26 @@ def _makefile(opts: CodegenOptions) -> str:
         strict=" ".join(STRICT_FLAGS),
         qp_inc=qp_inc,
         qp_lib=qp_lib,
+        qp_sources=" ".join(_solver_sources(opts)),
         sources=_sources(opts),
         headers=_headers(opts),
     )
 
 
 def _cmake(opts: CodegenOptions) -> str:
-    link = (
-        ""
-        if opts.solver == "qrqp"
-        else (
+    if opts.solver_source is not None:  # the solver's sources, without the strict warnings
+        link = (
+            f"add_library(cam_qp STATIC {' '.join(_solver_sources(opts))})\n"
+            "set_target_properties(cam_qp PROPERTIES POSITION_INDEPENDENT_CODE ON)\n"
+            "set(CAM_QP_INC ${CMAKE_CURRENT_SOURCE_DIR})\nset(CAM_QP_LIB cam_qp)\n"
+        )
+    elif opts.solver == "qrqp":
+        link = ""
+    else:
+        link = (
             "include(${CMAKE_CURRENT_SOURCE_DIR}/FindCasadiQP.cmake)\n"
             "set(CAM_QP_INC ${CASADI_QP_INCLUDE_DIR})\nset(CAM_QP_LIB ${CASADI_QP_LIBRARY})\n"
         )
-    )
     targets = []
     programs = (("example", "main.c"), ("cam_check", "cam_check.c"), ("cam_bench", "cam_bench.c"))
     for target, main in programs:
@@ -476,6 +515,15 @@ def _readme(
         "`CASADI_ROOT` from the casadi package of `$PYTHON` (default `python3`) unless it "
         "is given, and `FindCasadiQP.cmake` finds it for CMake.",
     }[opts.solver]
+    if opts.solver_source is not None:
+        link = (
+            f"Compiles DAQP {DAQP_VERSION} from its C sources in `daqp/` (copied from DAQP's "
+            "source distribution on PyPI, with its MIT licence, `daqp/LICENSE`) into "
+            "`libcam_qp.a`, and `libcam_qp_cm7.a` for `make mcu`: nothing else to link, and "
+            "no Python needed to build. DAQP's files are compiled with `QP_CFLAGS` "
+            "(`-std=c99` and `CFLAGS`), not the strict flags, which are for this folder's own "
+            "code."
+        )
     alloc = {
         "qrqp": "Nothing is allocated, not even by `init`.",
         "osqp": "`init` allocates OSQP's workspace once (`osqp_setup`); `step` does not "
@@ -517,8 +565,11 @@ def model_hash(
     gains: TrackingGains,
 ) -> str:
     """SHA-256 over the model's parameters, the options and the Function's expression."""
+    options = asdict(opts)
+    # Where the solver's sources came from is not the model (the version is checked).
+    options["solver_source"] = None if opts.solver_source is None else f"daqp {DAQP_VERSION}"
     desc = {
-        "options": asdict(opts),
+        "options": options,
         "geometry": asdict(robot.arm.geometry),
         "linkage": None if robot.arm.linkage is None else asdict(robot.arm.linkage),
         "p_C_B": robot.p_C_B.tolist(),
@@ -543,7 +594,10 @@ def generator_hash() -> str:
         if f.is_file() and not f.name.endswith((".pyc", "__init__.py"))
     )
     here = Path(__file__).parent
-    texts += [(n, (here / n).read_text(encoding="utf-8")) for n in ("generate.py", "steps.py")]
+    texts += [
+        (n, (here / n).read_text(encoding="utf-8"))
+        for n in ("generate.py", "steps.py", "solver_source.py")
+    ]
     return hashlib.sha256(repr((ca.CasadiMeta.version(), texts)).encode()).hexdigest()
 
 
@@ -561,6 +615,8 @@ def generate(
 
     Raises:
         OutputNotEmptyError: ``out`` has files and ``force`` is false.
+        ConfigurationError: ``options.solver_source`` is not DAQP 0.5.1's sources (checked
+            before anything is written).
     """
     from ..model.chain import default_robot
 
@@ -570,6 +626,8 @@ def generate(
     weights = weights or AllocationWeights()
     gains = gains or TrackingGains()
     folder = Path(out)
+    if opts.solver_source is not None:
+        check_daqp_source(opts.solver_source)  # before anything is written
     if folder.exists() and any(folder.iterdir()) and not force:
         present = sorted(p.name for p in folder.iterdir())[:5]
         raise OutputNotEmptyError(
@@ -588,6 +646,8 @@ def generate(
         cg.add(piece)
     cg.generate(str(folder) + os.sep)
     mark_unused_parameters(folder / f"{opts.name}_casadi.c")
+    if opts.solver_source is not None:
+        copy_daqp_source(opts.solver_source, folder)
     qrqp_solver = None
     if opts.solver == "qrqp":  # in double whatever the build, like the osqp and daqp adapters
         qrqp_solver = conic_solver("qrqp", steps.n, steps.m, name=f"{opts.name}_qrqp")
@@ -600,6 +660,7 @@ def generate(
         "casadi_am_version": _version(),
         "target": opts.target,
         "solver": opts.solver,
+        "solver_source": None if opts.solver_source is None else f"daqp {DAQP_VERSION}",
         "prefix": opts.prefix,
         "precision": "float" if opts.use_float else "double",
         "dt": opts.dt,
@@ -636,6 +697,8 @@ def generated_files(opts: CodegenOptions) -> list[str]:
     if opts.solver == "qrqp":
         files += [f"{n}_qrqp.c", f"{n}_qrqp.h"]
     files += ["cam_config.h", "cam_io.h", "Makefile", "CMakeLists.txt", "README.md", "stamp.json"]
+    if opts.solver_source is not None:
+        files += daqp_files()
     return [*files, *HAND_WRITTEN, f"cam_qp_{opts.solver}.h", f"cam_qp_{opts.solver}.c"]
 
 
@@ -653,6 +716,17 @@ def build_products(opts: CodegenOptions) -> list[str]:
         "cam_check_cm7.elf",
         "cam_mcu_in.bin",
         *(f"mcu_{src.removesuffix('.c')}.o" for src in _sources(opts).split()),
+        # The solver's own sources, compiled (solver_source).
+        *(
+            [
+                f"{c.removesuffix('.c')}.{t}.o"
+                for c in _solver_sources(opts)
+                for t in ("host", "cm7")
+            ]
+            + ["libcam_qp.a", "libcam_qp_cm7.a"]
+            if opts.solver_source is not None
+            else []
+        ),
     ]
 
 
@@ -668,9 +742,14 @@ def _remove_previous_generation(folder: Path) -> None:
     except (OSError, ValueError):
         return  # not a stamp of ours: leave the folder as it is
     for name in [*old.get("files", []), *old.get("build_products", [])]:
-        path = folder / str(name)
-        if Path(str(name)).name == name and path.is_file():
+        path, rel = folder / str(name), Path(str(name))
+        # A file of the folder, or of the solver's source subfolder: nothing outside.
+        inside = rel.name == name or (len(rel.parts) == 2 and rel.parts[0] == FOLDER)
+        if inside and ".." not in rel.parts and path.is_file():
             path.unlink()
+    sub = folder / FOLDER
+    if sub.is_dir() and not any(sub.iterdir()):
+        sub.rmdir()  # emptied above: it was the generator's
 
 
 def _version() -> str:

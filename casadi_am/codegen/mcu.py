@@ -1,6 +1,7 @@
 """The generated step on a microcontroller: built for a Cortex-M7 and run on an emulated one.
 
-``casadi-am codegen ... --solver qrqp --target-cpu cortex-m7`` builds the folder's example
+``casadi-am codegen ... --solver qrqp --target-cpu cortex-m7`` (or ``--solver daqp
+--solver-source pypi``: DAQP compiled from its C sources) builds the folder's example
 (``make mcu``: ``arm-none-eabi-gcc`` with newlib, the folder's strict flags, ``-Os``, hard
 float) for QEMU's MPS2-AN500 board (``cam_mcu_startup.c``, ``cam_mcu.ld``), runs it there
 (``make qemu``: ``qemu-system-arm`` with semihosting for the output) and compares what it
@@ -8,8 +9,9 @@ prints with the host build of the same example. It measures the step's code (the
 its objects, ``make mcu-size``), its static data, and the workspace struct the caller
 allocates (printed by the example on the target), and writes them into the folder's README.
 
-Only the qrqp step builds for the MCU as generated: the osqp and daqp steps link the host's
-static libraries from CasADi's wheel. The tools are Debian's ``gcc-arm-none-eabi``,
+The qrqp step, and the daqp step generated with ``solver_source``, build for the MCU: the osqp
+step, and the daqp step without it, link the host's static libraries from CasADi's wheel. The
+tools are Debian's ``gcc-arm-none-eabi``,
 ``libnewlib-arm-none-eabi`` and ``qemu-system-arm``.
 """
 
@@ -27,7 +29,8 @@ import numpy as np
 from ..exceptions import ConfigurationError
 from ..io import write_text
 from .build import build
-from .generate import CodegenError, GeneratedCode
+from .generate import CodegenError, CodegenOptions, GeneratedCode
+from .solver_source import SOURCE_SOLVERS
 
 CPUS = ("cortex-m7",)
 """The targets ``--target-cpu`` accepts."""
@@ -53,6 +56,9 @@ class McuReport:
         static_data_bytes: their data and bss [B] (0: the step keeps no static state).
         workspace_bytes: ``sizeof`` the workspace struct on the target [B] (the RAM a caller
             allocates for one step).
+        heap_bytes: what ``cam_init`` allocates on the target's heap, once [B] (newlib's
+            ``mallinfo``; 0 with qrqp, DAQP's workspace with daqp): the step's RAM is
+            ``workspace_bytes + heap_bytes``.
         example_text_bytes: text of the whole example image (with newlib's printf) [B].
         max_rel_diff: largest relative difference of the example's printed outputs on the
             target to the host's.
@@ -70,6 +76,7 @@ class McuReport:
     code_bytes: int
     static_data_bytes: int
     workspace_bytes: int
+    heap_bytes: int
     example_text_bytes: int
     max_rel_diff: float
     tolerance: float
@@ -108,8 +115,8 @@ def _sizes(text: str) -> tuple[int, int]:
     return code, data
 
 
-def require_mcu_target(cpu: str, solver: str) -> None:
-    """Check that a step with ``solver`` can be built for ``cpu`` (before anything is
+def require_mcu_target(cpu: str, options: CodegenOptions) -> None:
+    """Check that the step ``options`` describe can be built for ``cpu`` (before anything is
     generated).
 
     Raises:
@@ -117,10 +124,15 @@ def require_mcu_target(cpu: str, solver: str) -> None:
     """
     if cpu not in CPUS:
         raise ConfigurationError(f"target CPU {cpu!r}: expected one of {', '.join(CPUS)}")
-    if solver != "qrqp":
+    if options.solver != "qrqp" and options.solver_source is None:
+        hint = (
+            "add --solver-source pypi (DAQP compiled from its C sources)"
+            if options.solver in SOURCE_SOLVERS
+            else "use --solver qrqp, or --solver daqp --solver-source pypi"
+        )
         raise ConfigurationError(
-            f"the {solver} step links the host's static library from CasADi's wheel and "
-            f"cannot be built for a microcontroller ({cpu}) as generated: use --solver qrqp"
+            f"the {options.solver} step links the host's static library from CasADi's wheel "
+            f"and cannot be built for a microcontroller ({cpu}) as generated: {hint}"
         )
 
 
@@ -144,7 +156,7 @@ def check_mcu(gen: GeneratedCode, cpu: str = "cortex-m7", n_random: int = 300) -
         CodegenError: a tool missing (the message names the Debian packages) or a failed
             build or run (with its output).
     """
-    require_mcu_target(cpu, gen.options.solver)
+    require_mcu_target(cpu, gen.options)
     missing = [t for t in TOOLS if not shutil.which(t)]
     if missing:
         raise CodegenError(
@@ -167,8 +179,9 @@ def check_mcu(gen: GeneratedCode, cpu: str = "cortex-m7", n_random: int = 300) -
     example_text, _ = _sizes(elf.stdout)
     run = build(gen, ("qemu",), timeout=120)
     ws = re.search(r"^workspace_bytes (\d+)$", run, re.MULTILINE)
-    if ws is None:
-        raise CodegenError(f"the example printed no workspace size on {cpu}:\n{run}")
+    heap = re.search(r"^heap_bytes (\d+)$", run, re.MULTILINE)
+    if ws is None or heap is None:
+        raise CodegenError(f"the example printed no workspace or heap size on {cpu}:\n{run}")
     ours, theirs = _outputs(run), _outputs(host.stdout)
     tol = FLOAT_TOLERANCE if gen.options.use_float else DOUBLE_TOLERANCE
     worst = 0.0
@@ -191,6 +204,7 @@ def check_mcu(gen: GeneratedCode, cpu: str = "cortex-m7", n_random: int = 300) -
         code,
         data,
         int(ws.group(1)),
+        int(heap.group(1)),
         example_text,
         worst,
         tol,
@@ -214,9 +228,11 @@ def _write_readme(gen: GeneratedCode, r: McuReport) -> None:
         f"\n\n{head}\n\n"
         f"`make mcu` (`arm-none-eabi-gcc`, `-mcpu={r.cpu} -mthumb -mfloat-abi=hard "
         f"-mfpu=fpv5-d16 -Os`, {precision}), run on QEMU's MPS2-AN500 (`make qemu`):\n\n"
-        "| flash: the step's code | static data | RAM: the workspace struct | the example image |\n"
-        "|---|---|---|---|\n"
+        "| flash: the step's code (solver included) | static data | RAM: the workspace struct "
+        "| RAM: heap allocated by `init` | the example image |\n"
+        "|---|---|---|---|---|\n"
         f"| {r.code_bytes} B | {r.static_data_bytes} B | {r.workspace_bytes} B | "
+        f"{r.heap_bytes} B | "
         f"{r.example_text_bytes} B (with newlib's printf) |\n\n"
         f"The emulated target printed the host's outputs to {r.max_rel_diff:.1e} (relative; "
         f"bound {r.tolerance:.0e}); `cam_check` there agreed with the model to "

@@ -1,0 +1,196 @@
+"""DAQP compiled from its C sources in the generated folder, instead of linked from CasADi's wheel.
+
+The ``daqp`` step links ``libdaqpstat.a`` from CasADi's Python wheel: built for the machine the
+wheel is for (x86-64 Linux here), so the folder cannot be built for another target. With
+``CodegenOptions.solver_source`` the generator copies DAQP's C sources into the folder
+(``daqp/``, with DAQP's MIT licence) and the ``Makefile`` compiles them, for the host and for the
+microcontroller (``make mcu``): the folder then depends on nothing but a C compiler.
+
+The sources are those of DAQP's source distribution on PyPI, version :data:`DAQP_VERSION`: the
+DAQP that CasADi 3.6 to 3.8 bundle (its headers are those of the wheels' ``include/daqp`` but
+for whitespace, compared on 3.6.7, 3.7.2 and 3.8.2), the one the adapter ``cam_qp_daqp.c`` is
+written against (DAQP's API changed after it: 0.7 gave ``update_ldp`` another argument, 0.8
+renamed it ``daqp_update_ldp``).
+``solver_source`` is the downloaded ``daqp-0.5.1.tar.gz``, its unpacked folder, or ``"pypi"``
+(downloaded with ``pip download`` into the compile cache, once).
+
+DAQP's sources are compiled with ``-std=c99`` and the build's optimisation but not with the
+folder's strict flags (``-Werror``: DAQP 0.5.1 has an unused parameter and a maybe-uninitialised
+return that gcc reports); the generated code and the adapter keep them.
+"""
+
+from __future__ import annotations
+
+import email.parser
+import shutil
+import subprocess
+import sys
+import tarfile
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+from ..compiled import cache_dir
+from ..exceptions import CodegenError, ConfigurationError
+
+DAQP_VERSION = "0.5.1"
+"""The DAQP whose sources the folder compiles (see the module docstring)."""
+PYPI = "pypi"
+"""The ``solver_source`` that downloads DAQP's source distribution from PyPI."""
+SOURCE_SOLVERS = ("daqp",)
+"""The solvers whose C sources the folder can compile (qrqp is generated into the source
+anyway; OSQP's sources are not taken: its C build needs CMake's code generation of its
+configuration header)."""
+FOLDER = "daqp"
+"""The subfolder of the generated folder that holds DAQP's headers, sources and licence (one
+folder: DAQP's sources include its headers as ``"api.h"``, found beside them)."""
+DAQP_HEADERS = (
+    "api.h",
+    "auxiliary.h",
+    "bnb.h",
+    "constants.h",
+    "daqp.h",
+    "daqp_prox.h",
+    "factorization.h",
+    "types.h",
+    "utils.h",
+)
+DAQP_SOURCES = (
+    "api.c",
+    "auxiliary.c",
+    "bnb.c",
+    "daqp.c",
+    "daqp_prox.c",
+    "factorization.c",
+    "utils.c",
+)
+"""DAQP :data:`DAQP_VERSION`'s headers (``csrc/include``) and sources (``csrc/src``)."""
+
+
+def daqp_files() -> list[str]:
+    """The files :func:`copy_daqp_source` writes, relative to the generated folder."""
+    return [f"{FOLDER}/{f}" for f in (*DAQP_HEADERS, *DAQP_SOURCES, "LICENSE")]
+
+
+def daqp_sources() -> list[str]:
+    """The C sources among :func:`daqp_files` (what the ``Makefile`` compiles)."""
+    return [f"{FOLDER}/{f}" for f in DAQP_SOURCES]
+
+
+def _unpacked(spec: Path, work: Path) -> Path:
+    """The top folder of DAQP's source distribution: ``spec`` itself, or ``spec`` (a
+    ``.tar.gz``) unpacked into ``work``."""
+    if spec.is_dir():
+        return spec
+    if not spec.is_file():
+        raise ConfigurationError(
+            f"DAQP source {spec}: no such file or folder; expected daqp-{DAQP_VERSION}.tar.gz "
+            f"(pip download daqp=={DAQP_VERSION} --no-binary :all: --no-deps), its unpacked "
+            f"folder, or {PYPI!r} to download it"
+        )
+    try:
+        with tarfile.open(spec) as tar:
+            tar.extractall(work, filter="data")
+    except (tarfile.TarError, OSError) as exc:
+        raise ConfigurationError(f"DAQP source {spec} is not a readable .tar.gz: {exc}") from exc
+    tops = [p for p in work.iterdir() if p.is_dir()]
+    if len(tops) != 1:
+        raise ConfigurationError(f"DAQP source {spec}: expected one top folder, found {tops}")
+    return tops[0]
+
+
+def _checked(top: Path, spec: object) -> Path:
+    """``top``, after checking that it is DAQP :data:`DAQP_VERSION`'s source distribution."""
+    info = top / "PKG-INFO"
+    if not info.is_file():
+        raise ConfigurationError(f"DAQP source {spec}: no PKG-INFO in {top} (not an sdist)")
+    meta = email.parser.Parser().parsestr(info.read_text(encoding="utf-8", errors="replace"))
+    name, version = meta.get("Name", ""), meta.get("Version", "")
+    if name.lower() != "daqp" or version != DAQP_VERSION:
+        raise ConfigurationError(
+            f"DAQP source {spec} is {name} {version}: the adapter is written against DAQP "
+            f"{DAQP_VERSION} (the DAQP CasADi's wheel bundles; DAQP's API changed after it)"
+        )
+    subs = [f"csrc/include/{h}" for h in DAQP_HEADERS] + [f"csrc/src/{c}" for c in DAQP_SOURCES]
+    for sub in [*subs, "LICENSE"]:
+        if not (top / sub).is_file():
+            raise ConfigurationError(f"DAQP source {spec}: {sub} is missing from {top}")
+    return top
+
+
+def _download(cache: Path) -> Path:
+    """DAQP's source distribution from PyPI into ``cache`` (once), with ``pip download``."""
+    tarball = cache / f"daqp-{DAQP_VERSION}.tar.gz"
+    if tarball.is_file():
+        return tarball
+    cache.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=cache) as tmp:
+        cmd = [sys.executable, "-m", "pip", "download", f"daqp=={DAQP_VERSION}"]
+        cmd += ["--no-binary", ":all:", "--no-deps", "-d", tmp, "-q"]
+        try:
+            run = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False)
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            raise CodegenError(f"downloading DAQP {DAQP_VERSION}'s sources failed: {exc}") from exc
+        got = list(Path(tmp).glob("daqp-*.tar.gz"))
+        if run.returncode != 0 or len(got) != 1:
+            raise CodegenError(
+                f"`{' '.join(cmd)}` failed (exit {run.returncode}); download "
+                f"daqp-{DAQP_VERSION}.tar.gz from PyPI yourself and pass its path:\n"
+                f"{run.stderr[-2000:]}"
+            )
+        got[0].replace(tarball)  # atomic: a later call never sees half a file
+    return tarball
+
+
+@contextmanager
+def _source_tree(spec: str | Path) -> Iterator[Path]:
+    """The checked top folder of DAQP :data:`DAQP_VERSION`'s source distribution ``spec``
+    (unpacked into a temporary folder while the context lasts)."""
+    path = _download(cache_dir() / "sources") if str(spec) == PYPI else Path(spec)
+    with tempfile.TemporaryDirectory() as work:
+        yield _checked(_unpacked(path, Path(work)), spec)
+
+
+def check_daqp_source(spec: str | Path) -> None:
+    """Check ``spec`` (downloading it for :data:`PYPI`) before anything is generated, so that
+    a bad source leaves no half-written folder.
+
+    Raises:
+        ConfigurationError: ``spec`` is not DAQP :data:`DAQP_VERSION`'s source distribution.
+        CodegenError: the download failed (``pip``'s message, and what to do instead).
+    """
+    with _source_tree(spec):
+        pass
+
+
+def copy_daqp_source(spec: str | Path, folder: Path) -> None:
+    """Copy DAQP :data:`DAQP_VERSION`'s headers, C sources and licence (:func:`daqp_files`)
+    from ``spec`` (a ``.tar.gz``, its unpacked folder, or :data:`PYPI`) into ``folder``.
+
+    Raises:
+        ConfigurationError: ``spec`` is not DAQP :data:`DAQP_VERSION`'s source distribution.
+        CodegenError: the download failed (``pip``'s message, and what to do instead).
+    """
+    with _source_tree(spec) as top:
+        dst = folder / FOLDER
+        dst.mkdir(parents=True, exist_ok=True)
+        for h in DAQP_HEADERS:
+            shutil.copyfile(top / "csrc/include" / h, dst / h)
+        for c in DAQP_SOURCES:
+            shutil.copyfile(top / "csrc/src" / c, dst / c)
+        shutil.copyfile(top / "LICENSE", dst / "LICENSE")
+
+
+__all__ = [
+    "DAQP_HEADERS",
+    "DAQP_SOURCES",
+    "DAQP_VERSION",
+    "FOLDER",
+    "PYPI",
+    "SOURCE_SOLVERS",
+    "check_daqp_source",
+    "copy_daqp_source",
+    "daqp_files",
+    "daqp_sources",
+]
