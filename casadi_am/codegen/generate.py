@@ -171,7 +171,7 @@ class CodegenOptions:
             raise ConfigurationError(
                 f"--solver-source with --solver {self.solver}: only "
                 f"{', '.join(SOURCE_SOLVERS)} is compiled from its sources (qrqp is generated "
-                "into the source anyway; OSQP's sources need its CMake configuration step)"
+                "into the source anyway; OSQP is not offered from its sources)"
             )
         if not self.prefix.isidentifier():
             raise ConfigurationError(f"prefix {self.prefix!r} is not a valid C identifier")

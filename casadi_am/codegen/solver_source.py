@@ -40,8 +40,7 @@ PYPI = "pypi"
 """The ``solver_source`` that downloads DAQP's source distribution from PyPI."""
 SOURCE_SOLVERS = ("daqp",)
 """The solvers whose C sources the folder can compile (qrqp is generated into the source
-anyway; OSQP's sources are not taken: its C build needs CMake's code generation of its
-configuration header)."""
+anyway; OSQP is not offered from its sources: not tried)."""
 FOLDER = "daqp"
 """The subfolder of the generated folder that holds DAQP's headers, sources and licence (one
 folder: DAQP's sources include its headers as ``"api.h"``, found beside them)."""
