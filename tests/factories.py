@@ -3,7 +3,17 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from scipy.spatial.transform import Rotation
+
+from casadi_am.codegen.mcu import mcu_tools_available
+
+MCU = pytest.mark.skipif(
+    not mcu_tools_available(),
+    reason="arm-none-eabi-gcc, newlib and qemu-system-arm are system tools, not Python "
+    "dependencies (.ci/run installs them)",
+)
+"""Marks a test that builds for the Cortex-M7 and runs on QEMU."""
 
 
 def random_rotation(rng: np.random.Generator, max_angle: float = 0.5) -> np.ndarray:

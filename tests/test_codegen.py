@@ -10,6 +10,8 @@ from casadi_am.codegen.build import compare, max_difference, random_inputs, run_
 from casadi_am.codegen.steps import STATUS_BAD_INPUT, STATUS_FALLBACK, STATUS_OK
 from casadi_am.exceptions import ConfigurationError
 
+from .factories import MCU
+
 
 @pytest.fixture(scope="module")
 def qrqp_allocator(tmp_path_factory):
@@ -356,13 +358,6 @@ def test_force_replaces_exactly_the_previous_generation(tmp_path):
     assert set(stamp["files"]) <= names
     assert names == set(stamp["files"]) | {"notes.txt"}
     assert second.options.solver == "qrqp"
-
-
-MCU = pytest.mark.skipif(
-    not __import__("casadi_am.codegen.mcu", fromlist=["x"]).mcu_tools_available(),
-    reason="arm-none-eabi-gcc, newlib and qemu-system-arm are system tools, not Python "
-    "dependencies (.ci/run installs them)",
-)
 
 
 @MCU

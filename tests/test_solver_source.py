@@ -8,15 +8,11 @@ import sys
 import pytest
 
 from casadi_am.codegen import CodegenOptions, build, check, generate
-from casadi_am.codegen.mcu import check_mcu, mcu_tools_available, require_mcu_target
+from casadi_am.codegen.mcu import check_mcu, require_mcu_target
 from casadi_am.codegen.solver_source import DAQP_VERSION, PYPI, daqp_files
 from casadi_am.exceptions import ConfigurationError
 
-MCU = pytest.mark.skipif(
-    not mcu_tools_available(),
-    reason="arm-none-eabi-gcc, newlib and qemu-system-arm are system tools, not Python "
-    "dependencies (.ci/run installs them)",
-)
+from .factories import MCU
 
 
 def _example(folder, *make_args):

@@ -18,6 +18,7 @@ import json
 import os
 import shutil
 import string
+from contextlib import nullcontext
 from dataclasses import asdict, dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -42,9 +43,9 @@ from .solver_source import (
     DAQP_VERSION,
     FOLDER,
     SOURCE_SOLVERS,
-    check_daqp_source,
     copy_daqp_source,
     daqp_files,
+    daqp_source_tree,
     daqp_sources,
 )
 from .steps import (
@@ -180,6 +181,12 @@ class CodegenOptions:
     def name(self) -> str:
         """The generated C function's name."""
         return f"{self.prefix}_{self.target}"
+
+    @property
+    def source_label(self) -> str | None:
+        """What ``solver_source`` compiles (``"daqp 0.5.1"``), not where it came from: what
+        the stamp records and the model hash covers (the version is checked)."""
+        return None if self.solver_source is None else f"daqp {DAQP_VERSION}"
 
 
 @dataclass
@@ -417,6 +424,17 @@ def _solver_sources(opts: CodegenOptions) -> list[str]:
     return daqp_sources() if opts.solver_source is not None else []
 
 
+def _solver_products(opts: CodegenOptions) -> list[str]:
+    """What the ``Makefile`` builds from :func:`_solver_sources`: host and MCU objects and
+    their archives."""
+    if opts.solver_source is None:
+        return []
+    objects = [
+        f"{c.removesuffix('.c')}.{t}.o" for c in _solver_sources(opts) for t in ("host", "cm7")
+    ]
+    return [*objects, "libcam_qp.a", "libcam_qp_cm7.a"]
+
+
 def _headers(opts: CodegenOptions) -> str:
     qrqp = f" {opts.name}_qrqp.h" if opts.solver == "qrqp" else ""
     return f"{opts.name}_casadi.h{qrqp} cam_config.h cam_io.h cam_step.h cam_qp.h " + (
@@ -565,11 +583,8 @@ def model_hash(
     gains: TrackingGains,
 ) -> str:
     """SHA-256 over the model's parameters, the options and the Function's expression."""
-    options = asdict(opts)
-    # Where the solver's sources came from is not the model (the version is checked).
-    options["solver_source"] = None if opts.solver_source is None else f"daqp {DAQP_VERSION}"
     desc = {
-        "options": options,
+        "options": {**asdict(opts), "solver_source": opts.source_label},
         "geometry": asdict(robot.arm.geometry),
         "linkage": None if robot.arm.linkage is None else asdict(robot.arm.linkage),
         "p_C_B": robot.p_C_B.tolist(),
@@ -626,14 +641,29 @@ def generate(
     weights = weights or AllocationWeights()
     gains = gains or TrackingGains()
     folder = Path(out)
-    if opts.solver_source is not None:
-        check_daqp_source(opts.solver_source)  # before anything is written
-    if folder.exists() and any(folder.iterdir()) and not force:
-        present = sorted(p.name for p in folder.iterdir())[:5]
-        raise OutputNotEmptyError(
-            f"output folder {folder} is not empty ({', '.join(present)}, ...); pass force "
-            "(--force) to overwrite the files the generator writes"
-        )
+    # The solver's sources are checked before anything is written, and copied from there.
+    sources = nullcontext() if opts.solver_source is None else daqp_source_tree(opts.solver_source)
+    with sources as tree:
+        if folder.exists() and any(folder.iterdir()) and not force:
+            present = sorted(p.name for p in folder.iterdir())[:5]
+            raise OutputNotEmptyError(
+                f"output folder {folder} is not empty ({', '.join(present)}, ...); pass force "
+                "(--force) to overwrite the files the generator writes"
+            )
+        return _write(folder, opts, robot, limits, weights, gains, tree)
+
+
+def _write(
+    folder: Path,
+    opts: CodegenOptions,
+    robot: AerialManipulator,
+    limits: Limits,
+    weights: AllocationWeights,
+    gains: TrackingGains,
+    daqp_tree: Path | None,
+) -> GeneratedCode:
+    """:func:`generate`'s writing, once its inputs are checked (``daqp_tree``: DAQP's checked
+    sources, for ``solver_source``)."""
     folder.mkdir(parents=True, exist_ok=True)
     _remove_previous_generation(folder)
     steps = step_function(opts, robot, limits, weights, gains)
@@ -646,8 +676,8 @@ def generate(
         cg.add(piece)
     cg.generate(str(folder) + os.sep)
     mark_unused_parameters(folder / f"{opts.name}_casadi.c")
-    if opts.solver_source is not None:
-        copy_daqp_source(opts.solver_source, folder)
+    if daqp_tree is not None:
+        copy_daqp_source(daqp_tree, folder)
     qrqp_solver = None
     if opts.solver == "qrqp":  # in double whatever the build, like the osqp and daqp adapters
         qrqp_solver = conic_solver("qrqp", steps.n, steps.m, name=f"{opts.name}_qrqp")
@@ -660,7 +690,7 @@ def generate(
         "casadi_am_version": _version(),
         "target": opts.target,
         "solver": opts.solver,
-        "solver_source": None if opts.solver_source is None else f"daqp {DAQP_VERSION}",
+        "solver_source": opts.source_label,
         "prefix": opts.prefix,
         "precision": "float" if opts.use_float else "double",
         "dt": opts.dt,
@@ -716,17 +746,7 @@ def build_products(opts: CodegenOptions) -> list[str]:
         "cam_check_cm7.elf",
         "cam_mcu_in.bin",
         *(f"mcu_{src.removesuffix('.c')}.o" for src in _sources(opts).split()),
-        # The solver's own sources, compiled (solver_source).
-        *(
-            [
-                f"{c.removesuffix('.c')}.{t}.o"
-                for c in _solver_sources(opts)
-                for t in ("host", "cm7")
-            ]
-            + ["libcam_qp.a", "libcam_qp_cm7.a"]
-            if opts.solver_source is not None
-            else []
-        ),
+        *_solver_products(opts),
     ]
 
 

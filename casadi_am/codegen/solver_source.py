@@ -65,11 +65,18 @@ DAQP_SOURCES = (
     "utils.c",
 )
 """DAQP :data:`DAQP_VERSION`'s headers (``csrc/include``) and sources (``csrc/src``)."""
+_IN_SDIST = {
+    **{h: f"csrc/include/{h}" for h in DAQP_HEADERS},
+    **{c: f"csrc/src/{c}" for c in DAQP_SOURCES},
+    "LICENSE": "LICENSE",
+}
+"""Each file :func:`copy_daqp_source` writes into :data:`FOLDER`, and where it is in the
+source distribution."""
 
 
 def daqp_files() -> list[str]:
     """The files :func:`copy_daqp_source` writes, relative to the generated folder."""
-    return [f"{FOLDER}/{f}" for f in (*DAQP_HEADERS, *DAQP_SOURCES, "LICENSE")]
+    return [f"{FOLDER}/{f}" for f in _IN_SDIST]
 
 
 def daqp_sources() -> list[str]:
@@ -111,8 +118,7 @@ def _checked(top: Path, spec: object) -> Path:
             f"DAQP source {spec} is {name} {version}: the adapter is written against DAQP "
             f"{DAQP_VERSION} (the DAQP CasADi's wheel bundles; DAQP's API changed after it)"
         )
-    subs = [f"csrc/include/{h}" for h in DAQP_HEADERS] + [f"csrc/src/{c}" for c in DAQP_SOURCES]
-    for sub in [*subs, "LICENSE"]:
+    for sub in _IN_SDIST.values():
         if not (top / sub).is_file():
             raise ConfigurationError(f"DAQP source {spec}: {sub} is missing from {top}")
     return top
@@ -143,42 +149,29 @@ def _download(cache: Path) -> Path:
 
 
 @contextmanager
-def _source_tree(spec: str | Path) -> Iterator[Path]:
-    """The checked top folder of DAQP :data:`DAQP_VERSION`'s source distribution ``spec``
-    (unpacked into a temporary folder while the context lasts)."""
+def daqp_source_tree(spec: str | Path) -> Iterator[Path]:
+    """The top folder of DAQP :data:`DAQP_VERSION`'s source distribution ``spec`` (a
+    ``.tar.gz``, its unpacked folder, or :data:`PYPI`: downloaded once into the compile
+    cache), checked, and unpacked into a temporary folder while the context lasts. The
+    generator opens it before writing anything, so that a bad source leaves no half-written
+    folder, and copies from it (:func:`copy_daqp_source`).
+
+    Raises:
+        ConfigurationError: ``spec`` is not DAQP :data:`DAQP_VERSION`'s source distribution.
+        CodegenError: the download failed (``pip``'s message, and what to do instead).
+    """
     path = _download(cache_dir() / "sources") if str(spec) == PYPI else Path(spec)
     with tempfile.TemporaryDirectory() as work:
         yield _checked(_unpacked(path, Path(work)), spec)
 
 
-def check_daqp_source(spec: str | Path) -> None:
-    """Check ``spec`` (downloading it for :data:`PYPI`) before anything is generated, so that
-    a bad source leaves no half-written folder.
-
-    Raises:
-        ConfigurationError: ``spec`` is not DAQP :data:`DAQP_VERSION`'s source distribution.
-        CodegenError: the download failed (``pip``'s message, and what to do instead).
-    """
-    with _source_tree(spec):
-        pass
-
-
-def copy_daqp_source(spec: str | Path, folder: Path) -> None:
-    """Copy DAQP :data:`DAQP_VERSION`'s headers, C sources and licence (:func:`daqp_files`)
-    from ``spec`` (a ``.tar.gz``, its unpacked folder, or :data:`PYPI`) into ``folder``.
-
-    Raises:
-        ConfigurationError: ``spec`` is not DAQP :data:`DAQP_VERSION`'s source distribution.
-        CodegenError: the download failed (``pip``'s message, and what to do instead).
-    """
-    with _source_tree(spec) as top:
-        dst = folder / FOLDER
-        dst.mkdir(parents=True, exist_ok=True)
-        for h in DAQP_HEADERS:
-            shutil.copyfile(top / "csrc/include" / h, dst / h)
-        for c in DAQP_SOURCES:
-            shutil.copyfile(top / "csrc/src" / c, dst / c)
-        shutil.copyfile(top / "LICENSE", dst / "LICENSE")
+def copy_daqp_source(tree: Path, folder: Path) -> None:
+    """Copy DAQP's headers, C sources and licence (:func:`daqp_files`) from ``tree`` (a
+    :func:`daqp_source_tree`) into ``folder``."""
+    dst = folder / FOLDER
+    dst.mkdir(parents=True, exist_ok=True)
+    for name, sub in _IN_SDIST.items():
+        shutil.copyfile(tree / sub, dst / name)
 
 
 __all__ = [
@@ -188,8 +181,8 @@ __all__ = [
     "FOLDER",
     "PYPI",
     "SOURCE_SOLVERS",
-    "check_daqp_source",
     "copy_daqp_source",
     "daqp_files",
+    "daqp_source_tree",
     "daqp_sources",
 ]
