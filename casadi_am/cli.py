@@ -21,7 +21,6 @@ from rich.table import Table
 from . import __version__
 from .backends.registry import DEFAULT_BACKEND
 from .backends.settings import PRESETS
-from .bench.qp import BUDGET_S
 from .codegen.generate import CodegenOptions
 from .codegen.mcu import CPUS as MCU_CPUS
 from .codegen.steps import SOLVERS
@@ -104,6 +103,34 @@ def _execution_options(parser: argparse.ArgumentParser) -> None:
         "start a LocalCluster of --jobs workers here (the cluster extra)",
     )
     _compiled_option(parser)
+    _deadline_option(parser)
+
+
+def _milliseconds(text: str) -> float:
+    """An argparse type: a positive time in milliseconds."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of milliseconds") from None
+    if not (np.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text}: expected a positive time [ms]")
+    return value
+
+
+def _deadline_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--deadline-ms",
+        type=_milliseconds,
+        help="emulate a real-time budget: each QP solve may take this long [ms] (the solver's "
+        "own time limit where it has one; every miss is counted and reported). Off by "
+        "default, so that the numbers do not depend on the machine's load",
+    )
+
+
+def _deadline(args: argparse.Namespace) -> float | None:
+    """``--deadline-ms`` in seconds (``None``: no deadline)."""
+    ms = getattr(args, "deadline_ms", None)
+    return None if ms is None else ms * 1e-3
 
 
 def _compiled_option(parser: argparse.ArgumentParser) -> None:
@@ -116,7 +143,9 @@ def _compiled_option(parser: argparse.ArgumentParser) -> None:
 
 
 def _execution(args: argparse.Namespace) -> Execution:
-    return Execution(jobs=args.jobs, dask=args.dask, compiled=args.compiled)
+    return Execution(
+        jobs=args.jobs, dask=args.dask, compiled=args.compiled, deadline=_deadline(args)
+    )
 
 
 def _vec3(parser: argparse.ArgumentParser, flag: str, help_: str, required: bool = False) -> None:
@@ -219,16 +248,20 @@ def run_simulate(args: argparse.Namespace) -> int:
             progress=lambda t: bar.update(task, completed=t),
             plant=args.plant,
             compiled=args.compiled,
+            deadline=_deadline(args),
         )
     for w in result.warnings:
         console.print(f"[yellow]warning:[/] {w}")
     summary = {"scenario": scenario.name, **result.summary()}
     report_console(args).print(
-        metrics_table([summary], title=f"{scenario.name}: {args.method} on {args.plant}")
+        metrics_table(
+            [summary],
+            title=f"{scenario.name}: {args.method} on {args.plant}",
+            deadline=args.deadline_ms is not None,
+        )
     )
     if args.out:
-        for path in write_run(result, Path(args.out)):
-            console.print(f"wrote {path}")
+        _write_folder(args.out, lambda stage: write_run(result, stage))
     if args.animate:
         from .plots import animate_run
 
@@ -240,6 +273,17 @@ def run_simulate(args: argparse.Namespace) -> int:
     if args.json:
         write_json(args.json, summary)
     return 0
+
+
+def _write_folder(out_dir: str, write: Callable[[Path], list[Path]]) -> None:
+    """``write`` the files of ``--out`` into a staging folder, moved into ``out_dir`` whole
+    (:func:`~casadi_am.io.staged_folder`), and name each file written."""
+    from .io import staged_folder
+
+    with staged_folder(out_dir) as stage:
+        paths = [Path(out_dir) / p.relative_to(stage) for p in write(stage)]
+    for path in paths:
+        console.print(f"wrote {path}")
 
 
 def report_console(args: argparse.Namespace) -> Console:
@@ -266,6 +310,7 @@ def _build_simulate(p: argparse.ArgumentParser) -> None:
     )
     _plant(p)
     _compiled_option(p)
+    _deadline_option(p)
     p.add_argument("--paper-c", action="store_true", help="use the paper's c (breaks Lemma 1)")
     p.add_argument(
         "--rotation-compensation",
@@ -388,17 +433,21 @@ def run_compare(args: argparse.Namespace) -> int:
                 "terminal_error_m": s["terminal_error_m"]["median"],
                 "envelope_violation_steps": f"{s['runs_inside_envelope']}/{s['runs']} inside",
                 "fallbacks": s["fallbacks"],
+                "deadline_misses": s["deadline_misses"],
                 "max_delta_norm": s["max_delta_norm"],
                 "worst_envelope_ratio": s["worst_envelope_ratio"],
                 "delta_sources": s["delta_sources"],
             }
         )
     report_console(args).print(
-        metrics_table(rows, f"{summary['scenario']} on {args.plant}: medians of {args.runs} runs")
+        metrics_table(
+            rows,
+            f"{summary['scenario']} on {args.plant}: medians of {args.runs} runs",
+            deadline=args.deadline_ms is not None,
+        )
     )
     if args.out:
-        for path in plot_comparison(summary, series, Path(args.out)):
-            console.print(f"wrote {path}")
+        _write_folder(args.out, lambda stage: plot_comparison(summary, series, stage))
     if args.json:
         write_json(args.json, summary)
     return 0
@@ -523,7 +572,9 @@ def run_robustness(args: argparse.Namespace) -> int:
             args.plant,
         )
     table = Table(title=f"{result['scenario']}: {args.runs} runs per cell")
-    for col in ("method", x[0], y[0], "inside", "converged", "terminal median (cm)", "p95 (cm)"):
+    columns = ["method", x[0], y[0], "inside", "converged", "terminal median (cm)", "p95 (cm)"]
+    timed = args.deadline_ms is not None
+    for col in columns + (["deadline misses"] if timed else []):
         table.add_column(col, justify="left" if col == "method" else "right")
     for c in result["cells"]:
         tm, tp = c["terminal_median_m"], c["terminal_p95_m"]
@@ -535,6 +586,7 @@ def run_robustness(args: argparse.Namespace) -> int:
             f"{c['converged_fraction']:.2f}",
             "-" if tm is None else f"{100 * tm:.2f}",
             "-" if tp is None else f"{100 * tp:.2f}",
+            *([str(c["deadline_misses"])] if timed else []),
         )
     shown = report_console(args)
     shown.print(table)
@@ -554,8 +606,7 @@ def run_robustness(args: argparse.Namespace) -> int:
         f"({result['runs_per_second']:.1f} runs/s)"
     )
     if args.out:
-        for path in write_results(result, Path(args.out)):
-            console.print(f"wrote {path}")
+        _write_folder(args.out, lambda stage: write_results(result, stage))
     if args.json:
         write_json(args.json, result)
     return 0
@@ -601,8 +652,9 @@ def _build_robustness(p: argparse.ArgumentParser) -> None:
 
 # ------------------------------------------------------------------------------ codegen
 def run_codegen(args: argparse.Namespace) -> int:
-    from .codegen import CodegenOptions, build, check, generate
-    from .io import write_json
+    from .codegen import CodegenOptions, generate
+    from .codegen.generate import remove_previous_generation, require_writable
+    from .io import staged_folder, write_json
 
     opts = CodegenOptions(
         target=args.target,
@@ -617,9 +669,28 @@ def run_codegen(args: argparse.Namespace) -> int:
         from .codegen.mcu import require_mcu_target
 
         require_mcu_target(args.target_cpu, opts)
-    gen = generate(args.out, opts, force=args.force)
-    console.print(f"wrote {gen.folder} ({opts.name}_casadi.c/.h, step, adapter, build files)")
-    result: dict[str, object] = {"folder": str(gen.folder), **gen.stamp}
+    folder = Path(args.out)
+    require_writable(folder, args.force)
+    # Generated, built and checked in a staging folder, moved into --out when complete: an
+    # interrupted or failed run leaves --out as it was (the previous generation, or nothing).
+    clear = remove_previous_generation if args.force else None
+    with staged_folder(folder, clear=clear) as stage:
+        gen = generate(stage, opts)
+        result, passed = _codegen_checks(args, gen)
+    result["folder"] = str(folder)
+    console.print(f"wrote {folder} ({opts.name}_casadi.c/.h, step, adapter, build files)")
+    if args.json:
+        write_json(args.json, result)
+    return 0 if passed else 4
+
+
+def _codegen_checks(args: argparse.Namespace, gen: Any) -> tuple[dict[str, Any], bool]:
+    """``codegen``'s build, ``--check`` and ``--target-cpu`` on the generated folder: the
+    JSON result, and whether every check that ran passed."""
+    from .codegen import build, check
+
+    opts = gen.options
+    result: dict[str, Any] = {**gen.stamp}
     if args.compile or args.check:
         build(gen)
         console.print(f"compiled {gen.library.name}, example, cam_bench, cam_check")
@@ -677,12 +748,11 @@ def run_codegen(args: argparse.Namespace) -> int:
         )
         table.add_row("passed", str(mcu.passed))
         report_console(args).print(table)
-    if args.json:
-        write_json(args.json, result)
+    result.update(gen.stamp)  # with the checks' outcomes
     passed = (not args.check or result.get("passed")) and (
-        not args.target_cpu or result["mcu"]["passed"]  # type: ignore[index]
+        not args.target_cpu or result["mcu"]["passed"]
     )
-    return 0 if passed else 4
+    return result, bool(passed)
 
 
 @command("codegen", "generate C for the allocator or the whole controller step", run_codegen)
@@ -987,7 +1057,9 @@ def run_bench_qp(args: argparse.Namespace) -> int:
     from .io import write_json, write_text
 
     sets, presets = list(dict.fromkeys(args.problems)), list(dict.fromkeys(args.preset))
-    if args.budget <= 0:
+    if args.sample is not None and args.sample < 1:  # before the sets are built
+        raise ConfigurationError(f"--sample {args.sample}: expected at least 1 problem")
+    if args.budget is not None and not args.budget > 0:
         raise ConfigurationError(f"--budget {args.budget}: expected a positive time [s]")
     if len(sets) > 1 and (args.export or args.export_qpbenchmark):
         raise ConfigurationError("--export and --export-qpbenchmark take one --problems set")
@@ -1044,6 +1116,7 @@ def _print_bench_qp(args: argparse.Namespace, result: dict[str, Any]) -> None:
     for col in (
         "backend",
         "success",
+        "in 10 ms",
         "shgeom (us)" if args.metric == "project" else "qpbenchmark shgeom (us)",
         "median (us)",
         "p99 (us)",
@@ -1059,6 +1132,7 @@ def _print_bench_qp(args: argparse.Namespace, result: dict[str, Any]) -> None:
         table.add_row(
             name,
             success,
+            f"{100 * r['solved_in_period_rate']:.1f}%",
             f"{r['shifted_geomean_us']:.1f}"
             if args.metric == "project"
             else f"{1e6 * r['qpbenchmark_geomean_s']:.1f}",
@@ -1095,10 +1169,11 @@ def _build_bench_qp(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--budget",
         type=float,
-        default=BUDGET_S,
+        default=None,
         metavar="SECONDS",
         help="wall-time budget of one backend on one set at one preset; a backend over it "
-        "is not run on the rest, which count as failures",
+        "is not run on the rest, which count as failures. Off by default: a wall-clock "
+        "cut-off makes the success rate depend on the machine's load",
     )
     p.add_argument(
         "--sample",
@@ -1192,14 +1267,24 @@ def check_outputs(args: argparse.Namespace) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``casadi-am`` console script. Returns the exit code."""
+    from .interrupts import exit_code, signal_name, sigterm_raises
+
     args = build_parser().parse_args(argv)
     try:
-        check_outputs(args)
-        return int(args.handler(args))
+        with sigterm_raises():
+            check_outputs(args)
+            return int(args.handler(args))
     except CasadiAmError as err:
         # The message is plain text: Rich would read "[solvers]" or "[envelope]" as markup.
         console.print(f"[red]error:[/] {escape(str(err))}", soft_wrap=True)
         return 2
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM (interrupts.Terminated)
+        console.print(
+            f"[red]stopped[/] by {signal_name(exc)}: queued runs cancelled, workers stopped, "
+            "no output folder half-written",
+            soft_wrap=True,
+        )
+        return exit_code(exc)
 
 
 if __name__ == "__main__":

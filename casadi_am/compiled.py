@@ -1,28 +1,44 @@
-"""CasADi Functions generated to C, compiled once and loaded back (``casadi.external``).
+"""CasADi Functions generated to C, compiled once and loaded back (``casadi.external``), and
+the compile cache that keeps them.
 
 The simulator's compiled path (``--compiled``) evaluates the plant, and for the preset method
 the whole control period, as generated C instead of CasADi's virtual machine: the same
 expressions, so the same numbers (the tests compare them), several times faster.
 
 Libraries are cached in ``$CASADI_AM_CACHE`` (default ``~/.cache/casadi-am``, shared with the
-generated QP backends), keyed by a hash of the generated source, the CasADi version and the
-compiler flags: a model change makes a new library, a second process reuses the first one's.
-Building needs ``gcc``.
+generated QP backends and the generated MPC step), keyed by a hash of the generated source,
+the CasADi version and the compiler flags: a model change makes a new library, a second
+process reuses the first one's. Building needs ``gcc``.
+
+The cache is safe under concurrency and damage (:func:`cache_entry`): an entry is a folder,
+built complete in a private sibling and renamed into place in one step, with a manifest of
+its files' SHA-256 written before the rename. So many processes building the same new entry
+at once (a process pool or cluster nodes sharing ``$CASADI_AM_CACHE``) each build their own
+and one wins; none ever reads a file another is writing. An entry is checked against its
+manifest before it is used (a library is never loaded before it is checked: a truncated
+library mapped into a process kills it with SIGBUS), and rebuilt, with one
+:class:`~casadi_am.exceptions.CacheWarning`, when a file is missing or differs. A cache
+folder that cannot be written (read-only, full) gives way to a private temporary one, again
+with one warning.
 """
 
 from __future__ import annotations
 
+import errno
 import hashlib
+import json
 import os
 import shutil
 import subprocess
 import tempfile
-from collections.abc import Sequence
+import warnings
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import casadi as ca
 
-from .exceptions import ConfigurationError
+from .exceptions import CacheWarning, ConfigurationError
+from .io import umask
 
 FLAGS = ("-fPIC", "-shared", "-std=c99")
 """Flags of the compiled simulation Functions, with an optimisation level per library:
@@ -31,16 +47,155 @@ FLAGS = ("-fPIC", "-shared", "-std=c99")
 entries, took over 2 minutes at ``-O1``; as a Kronecker product, a loop, its library builds
 in about 5 s.)"""
 
+MANIFEST = "manifest.json"
+"""The file of a cache entry that lists its products with their SHA-256."""
 
-def cache_dir() -> Path:
-    """Where compiled libraries are kept (``$CASADI_AM_CACHE``, default
+_FULL = (errno.ENOSPC, errno.EDQUOT)
+_private: Path | None = None
+"""The private temporary cache used once the configured one proved unwritable."""
+
+
+def configured_cache_dir() -> Path:
+    """The cache folder the user asked for (``$CASADI_AM_CACHE``, default
     ``~/.cache/casadi-am``)."""
     return Path(os.environ.get("CASADI_AM_CACHE", Path.home() / ".cache" / "casadi-am"))
+
+
+def cache_dir() -> Path:
+    """Where compiled libraries are kept: :func:`configured_cache_dir`, or this process's
+    private temporary cache once that proved unwritable."""
+    return _private or configured_cache_dir()
 
 
 def compiler_available() -> bool:
     """Whether generated C can be compiled here (``gcc`` on the PATH)."""
     return shutil.which("gcc") is not None
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with path.open("rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _damage(folder: Path, products: Sequence[str]) -> str | None:
+    """Why the entry ``folder`` cannot be used (``None``: it is complete and intact)."""
+    try:
+        manifest = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        return f"no {MANIFEST}"
+    except (OSError, ValueError) as exc:
+        return f"unreadable {MANIFEST} ({exc})"
+    for name in products:
+        path = folder / name
+        if not path.is_file():
+            return f"{name} is missing"
+        if manifest.get(name) != _sha256(path):
+            return f"{name} ({path.stat().st_size} bytes) differs from its recorded SHA-256"
+    return None
+
+
+def _private_cache(folder: Path, exc: OSError) -> Path:
+    """Switch this process to a private temporary cache, with one warning."""
+    global _private
+    if _private is not None and folder.is_relative_to(_private):
+        raise ConfigurationError(
+            f"the compile cache cannot be written: {folder}: {exc}; set CASADI_AM_CACHE to a "
+            "writable folder"
+        ) from exc
+    try:
+        _private = Path(tempfile.mkdtemp(prefix="casadi-am-cache-"))
+    except OSError as err:
+        raise ConfigurationError(
+            f"the compile cache {folder.parent} cannot be written ({exc}), nor a temporary "
+            f"folder ({err}); set CASADI_AM_CACHE to a writable folder"
+        ) from err
+    warnings.warn(
+        f"the compile cache {configured_cache_dir()} cannot be written ({exc.strerror or exc}); "
+        f"this process compiles into {_private} instead",
+        CacheWarning,
+        stacklevel=3,
+    )
+    return _private
+
+
+def cache_entry(name: str, build: Callable[[Path], None], products: Sequence[str]) -> Path:
+    """The cache folder ``name`` holding ``products`` (file names), built if needed.
+
+    ``build(folder)`` writes the products (and whatever else it likes) into an empty private
+    folder beside the entry; the manifest of the products' SHA-256 is added and the folder
+    renamed into place. An entry another process placed first is used instead of ours. An
+    existing entry is checked against its manifest and rebuilt when damaged (one
+    :class:`~casadi_am.exceptions.CacheWarning`).
+
+    Raises:
+        ConfigurationError: neither the cache nor a temporary folder can be written.
+        Whatever ``build`` raises (the private folder is removed).
+    """
+    folder = cache_dir() / name
+    if folder.is_dir():
+        why = _damage(folder, products)
+        if why is None:
+            return folder
+        warnings.warn(
+            f"compile cache entry {folder} is damaged ({why}): rebuilding it",
+            CacheWarning,
+            stacklevel=2,
+        )
+    try:
+        return _build_entry(folder, build, products)
+    except OSError as exc:  # the cache folder cannot be written, or is full
+        if exc.errno not in _FULL and not _unwritable(folder.parent):
+            raise
+        return _build_entry(_private_cache(folder, exc) / name, build, products)
+
+
+def _unwritable(folder: Path) -> bool:
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        tempfile.TemporaryDirectory(dir=folder).cleanup()
+    except OSError:
+        return True
+    return False
+
+
+def _build_entry(folder: Path, build: Callable[[Path], None], products: Sequence[str]) -> Path:
+    """:func:`cache_entry`'s build: into a private sibling of ``folder``, then placed."""
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
+    try:
+        build(tmp)
+        manifest = {p: _sha256(tmp / p) for p in products}
+        (tmp / MANIFEST).write_text(json.dumps(manifest, indent=1) + "\n", encoding="utf-8")
+        os.chmod(tmp, 0o777 & ~umask())  # mkdtemp's folder is private; a cache is shared
+        _place(tmp, folder, products)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return folder
+
+
+def _place(tmp: Path, folder: Path, products: Sequence[str]) -> None:
+    """Rename the built entry ``tmp`` into ``folder``: over nothing, or over a damaged entry
+    (moved aside first); an intact entry another process placed meanwhile is kept."""
+    for _ in range(3):
+        try:
+            os.rename(tmp, folder)  # atomic; fails when folder exists and is not empty
+            return
+        except OSError as exc:
+            if exc.errno not in (errno.EEXIST, errno.ENOTEMPTY):
+                raise
+        if _damage(folder, products) is None:
+            return  # another process's complete entry: use it, discard ours
+        aside = Path(tempfile.mkdtemp(prefix=f".{folder.name}.damaged.", dir=folder.parent))
+        try:
+            os.rename(folder, aside / "entry")
+        except FileNotFoundError:
+            pass  # another process moved it first
+        finally:
+            shutil.rmtree(aside, ignore_errors=True)
+    raise ConfigurationError(f"compile cache entry {folder} could not be placed")
 
 
 def compile_functions(
@@ -72,33 +227,27 @@ def compile_functions(
         "\0".join((ca.CasadiMeta.version(), opt, " ".join(FLAGS), *link, source)).encode()
     ).hexdigest()[:16]
     root = Path(ca.__file__).parent
-    folder = cache_dir() / f"{name}_{key}"
-    lib = folder / f"lib{name}.so"
-    if not lib.exists():
-        folder.mkdir(parents=True, exist_ok=True)
+    lib_name = f"lib{name}.so"
+
+    def build(folder: Path) -> None:
         src = folder / f"{name}.c"
         src.write_text(source, encoding="utf-8")
-        part = folder / f".lib{name}.{os.getpid()}.tmp"
-        proc = subprocess.run(
-            [
-                "gcc",
-                opt,
-                *FLAGS,
-                f"-I{root / 'include'}",
-                "-o",
-                str(part),
-                str(src),
-                *(str(root / lib) for lib in link),
-                "-lm",
-            ],
-            capture_output=True,
-            text=True,
-            check=False,
-        )
+        cmd = ["gcc", opt, *FLAGS, f"-I{root / 'include'}", "-o", str(folder / lib_name)]
+        cmd += [str(src), *(str(root / lib) for lib in link), "-lm"]
+        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
         if proc.returncode != 0:
             raise ConfigurationError(f"compiling {name} failed: {proc.stderr[-1000:]}")
-        os.replace(part, lib)  # complete or absent, even with two processes building it
+
+    lib = cache_entry(f"{name}_{key}", build, (lib_name,)) / lib_name
     return {fn.name(): ca.external(fn.name(), str(lib)) for fn in functions}
 
 
-__all__ = ["FLAGS", "cache_dir", "compile_functions", "compiler_available"]
+__all__ = [
+    "FLAGS",
+    "MANIFEST",
+    "cache_dir",
+    "cache_entry",
+    "compile_functions",
+    "compiler_available",
+    "configured_cache_dir",
+]

@@ -114,6 +114,17 @@ class LemmaWarning(CasadiAmWarning):
         )
 
 
+class ClusterError(CasadiAmError, RuntimeError):
+    """A Dask cluster that cannot run the study: unreachable, without workers, a worker that
+    lacks what the runs need (casadi-am itself, its version, a C compiler), or a worker or
+    scheduler lost for good mid-study."""
+
+
+class CacheWarning(CasadiAmWarning):
+    """The compile cache could not be used as it was: an entry was damaged and is rebuilt, or
+    the cache folder cannot be written and a private temporary one is used instead."""
+
+
 class LimitsError(CasadiAmError, ValueError):
     """Physical limits that are inconsistent (crossing bounds, negative rates)."""
 

@@ -1,16 +1,20 @@
-"""Writing results: atomic files, JSON to a path or stdout."""
+"""Writing results: atomic files, folders written whole, JSON to a path or stdout."""
 
 from __future__ import annotations
 
 import json
 import os
+import shutil
 import sys
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from .interrupts import signals_deferred
 
 
 def _jsonable(obj: Any) -> Any:
@@ -28,7 +32,7 @@ def to_json(data: Any) -> str:
     return json.dumps(data, indent=2, default=_jsonable, allow_nan=True)
 
 
-def _umask() -> int:
+def umask() -> int:
     """The process's umask (read by setting it and setting it back)."""
     mask = os.umask(0)
     os.umask(mask)
@@ -52,7 +56,7 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[Path], None]) ->
         write(tmp_path)
         # mkstemp creates the file private (0600); a result is meant to be shared, so it
         # gets the mode a plain open() would give it: 0666 less the umask.
-        os.chmod(tmp_path, 0o666 & ~_umask())
+        os.chmod(tmp_path, 0o666 & ~umask())
         os.replace(tmp_path, dest)
     finally:
         if tmp_path.exists():
@@ -85,4 +89,53 @@ def save_figure(fig: Any, path: str | os.PathLike[str], dpi: int = 120) -> Path:
     return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format=fmt))
 
 
-__all__ = ["atomic_write", "save_figure", "to_json", "write_json", "write_text"]
+@contextmanager
+def staged_folder(
+    out: str | os.PathLike[str], clear: Callable[[Path], None] | None = None
+) -> Iterator[Path]:
+    """A private folder beside ``out`` for everything a command writes into ``out``.
+
+    When the block completes, what it wrote is moved into ``out`` in one step: the staging
+    folder renamed to ``out`` where ``out`` does not exist, else (after ``clear(out)``, which
+    removes what the new contents replace) each file renamed over its namesake in ``out``
+    (other files of ``out`` are left alone), with SIGINT and SIGTERM held back meanwhile.
+    When the block raises (an error, Ctrl-C, SIGTERM), the staging folder is removed:
+    ``out`` is left as it was, new or previous, never half-written.
+    """
+    dest = Path(out)
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(prefix=f".{dest.name}.partial-", dir=dest.parent))
+    try:
+        yield stage
+        with signals_deferred():
+            if clear is not None and dest.is_dir():
+                clear(dest)
+            _publish(stage, dest)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+
+
+def _publish(stage: Path, dest: Path) -> None:
+    """Move the contents of ``stage`` into ``dest`` (see :func:`staged_folder`)."""
+    mode = 0o777 & ~umask()  # mkdtemp's folder is private (0700), a result is shared
+    if not dest.exists():
+        os.chmod(stage, mode)
+        os.rename(stage, dest)
+        return
+    for path in sorted(stage.rglob("*")):
+        target = dest / path.relative_to(stage)
+        if path.is_dir():
+            target.mkdir(mode=mode, exist_ok=True)
+        else:
+            os.replace(path, target)
+
+
+__all__ = [
+    "atomic_write",
+    "save_figure",
+    "staged_folder",
+    "to_json",
+    "umask",
+    "write_json",
+    "write_text",
+]

@@ -18,14 +18,16 @@ from .sim.simulator import SimulationResult
 
 
 def write_run(result: SimulationResult, out: Path, prefix: str = "") -> list[Path]:
-    """Write ``timeseries.csv``, ``trajectory.png``, ``errors.png``, ``references.png``,
-    ``delta.png`` (for methods that allocate) and ``summary.json`` (each with ``prefix``)
-    into ``out``; returns the paths written."""
+    """Write ``timeseries.csv`` (the run's data, a function of its inputs and seed),
+    ``timings.csv`` (its wall-clock timings, :data:`~casadi_am.timing.TIMING_SERIES`),
+    ``trajectory.png``, ``errors.png``, ``references.png``, ``delta.png`` (for methods that
+    allocate) and ``summary.json`` (each with ``prefix``) into ``out``; returns the paths
+    written."""
     out.mkdir(parents=True, exist_ok=True)
-    names, table = result.csv_columns()
-    buf = io.StringIO()
-    np.savetxt(buf, table, delimiter=",", header=",".join(names), comments="", fmt="%.9g")
-    paths = [write_text(out / f"{prefix}timeseries.csv", buf.getvalue())]
+    paths = [
+        write_text(out / f"{prefix}timeseries.csv", _csv(*result.csv_columns())),
+        write_text(out / f"{prefix}timings.csv", _csv(*result.timing_columns())),
+    ]
     figures = [
         ("trajectory", plot_trajectory_3d),
         ("errors", plot_errors),
@@ -41,9 +43,17 @@ def write_run(result: SimulationResult, out: Path, prefix: str = "") -> list[Pat
     return paths
 
 
-def metrics_table(rows: list[dict[str, object]], title: str) -> Table:
+def _csv(names: list[str], table: np.ndarray) -> str:
+    """``table`` as CSV text under the header ``names``."""
+    buf = io.StringIO()
+    np.savetxt(buf, table, delimiter=",", header=",".join(names), comments="", fmt="%.9g")
+    return buf.getvalue()
+
+
+def metrics_table(rows: list[dict[str, object]], title: str, deadline: bool = False) -> Table:
     """A table of run metrics, one column per run. ``title`` and the method names are shown
-    as plain text (a user's scenario name may hold brackets Rich would read as markup)."""
+    as plain text (a user's scenario name may hold brackets Rich would read as markup).
+    ``deadline``: the runs had a QP deadline, whose misses get a row."""
     table = Table(title=escape(title))
     table.add_column("metric")
     for r in rows:
@@ -57,6 +67,7 @@ def metrics_table(rows: list[dict[str, object]], title: str) -> Table:
         ("max_delta_norm", "max ||Delta|| (m/s)"),
         ("mean_delta_tp", "mean ||Delta||, 0..t_p (m/s)"),
         ("fallbacks", "QP fallbacks"),
+        *([("deadline_misses", "QP deadline misses")] if deadline else []),
         ("realtime_factor", "real-time factor"),
     ]
     for key, label in keys:

@@ -15,3 +15,22 @@ def arm() -> DeltaArm:
 @pytest.fixture(scope="session")
 def robot() -> AerialManipulator:
     return AerialManipulator()
+
+
+@pytest.fixture
+def busy_cores():
+    """Two processes that keep both of CI's cores busy while a test runs: what a study under
+    ordinary machine load sees (a solve is descheduled, a pool worker waits)."""
+    import subprocess
+    import sys
+
+    procs = [
+        subprocess.Popen([sys.executable, "-c", "while True: pass"], stdin=subprocess.DEVNULL)
+        for _ in range(2)
+    ]
+    try:
+        yield procs
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait()

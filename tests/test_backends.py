@@ -379,33 +379,36 @@ def test_every_backend_is_asked_for_what_it_is_judged_by(name, preset):
 PRESET_PROBLEMS = allocation_problems(40, seed=5)
 
 
-def test_no_backend_without_a_time_bound():
-    """Every backend gets the time limit as its own option, or is bounded by an iteration
-    cap (or by its method), as :mod:`casadi_am.backends.settings` documents."""
+def test_every_backend_is_bounded_without_a_clock():
+    """With the default settings no backend gets a wall-clock limit, and each is bounded by an
+    iteration cap (or by its method), as :mod:`casadi_am.backends.settings` documents: a
+    solve's answer does not depend on the machine's load."""
     from casadi_am.backends.settings import solver_options
 
-    bounded_by_iterations = {"proxqp", "piqp", "casadi-qrqp", "c-qrqp", "casadi-osqp"}
-    bounded_by_iterations |= {"c-osqp", "casadi-daqp", "c-daqp", "casadi-highs"}
-    settings = SolverSettings(time_limit=0.004)
+    caps = ("max_iter", "iter_limit", "qp_iteration_limit", "nWSR")
     for name in available_backends():
-        if name == "quadprog":
-            continue  # a finite dual active-set method with no options at all
-        opts = solver_options(name, settings)
+        opts = solver_options(name, SolverSettings())
         flat = {**opts, **opts.get("osqp", {}), **opts.get("daqp", {}), **opts.get("highs", {})}
-        if name in bounded_by_iterations:
-            assert any(k in flat for k in ("max_iter", "iter_limit", "qp_iteration_limit")), name
-        else:
-            assert flat.get("time_limit", flat.get("CPUtime")) == 0.004, name
-    with pytest.raises(ConfigurationError, match="time_limit"):
-        SolverSettings(time_limit=0.0)
+        assert "time_limit" not in flat and "CPUtime" not in flat, name
+        if name != "quadprog":  # a finite dual active-set method with no options at all
+            assert any(isinstance(flat.get(k), int) for k in caps), name
 
 
-def test_a_solver_that_would_hang_is_stopped_and_the_controller_falls_back():
-    """HiGHS does not return on the MPC's first QP of the static-point run (measured: not
-    after 28 minutes without a limit); with the 10 ms limit it returns "not found" at once,
-    and the MPC takes its fallback."""
-    import time
+def test_a_deadline_is_the_solvers_own_limit_where_it_has_one():
+    from casadi_am.backends.settings import solver_options
 
+    clocked = {"osqp", "daqp", "clarabel", "highs", "casadi-qpoases"}
+    for name in sorted(clocked & set(available_backends())):
+        opts = solver_options(name, SolverSettings(deadline=0.004))
+        assert opts.get("time_limit", opts.get("CPUtime")) == 0.004, name
+    with pytest.raises(ConfigurationError, match="deadline"):
+        SolverSettings(deadline=0.0)
+
+
+def test_a_solver_that_would_hang_is_stopped_by_its_iteration_cap():
+    """HiGHS did not return on the MPC's first QP of the static-point run (measured: not
+    after 28 minutes without any limit); its QP iteration cap stops it, the same way on every
+    machine, and the MPC takes its fallback."""
     from casadi_am.allocation import ReferenceAllocator
     from casadi_am.controllers.registry import make_controller
     from casadi_am.sim import Simulator, load_scenario
@@ -417,30 +420,30 @@ def test_a_solver_that_would_hang_is_stopped_and_the_controller_falls_back():
     mpc = make_controller("mpc", ReferenceAllocator(sim.robot, sim.limits), sc.gains, opts)
     meas = sim.measure(0.0, sim.plant.outputs(sim.initial_state(sc.start)), np.zeros((7, 3)))
     mpc.reset(sc.task(), meas)
-    t0 = time.perf_counter()
     cmd = mpc.step(meas)
-    assert time.perf_counter() - t0 < 1.0
-    assert cmd.fallback
+    assert cmd.fallback and not cmd.deadline_missed
+    assert "iteration" in mpc.backend.solve(mpc.last_qp).status.lower()
     assert np.all(np.isfinite(cmd.q_d)) and np.all(np.isfinite(cmd.p_B_d))
 
 
-def test_a_time_limit_is_per_call_not_per_solver_object():
+def test_a_deadline_is_per_call_not_per_solver_object():
     """A backend solving call after call is not stopped by its own accumulated time (CasADi's
     HiGHS interface was: one HiGHS object whose clock adds up)."""
     probs = [qp for _, qp in PRESET_PROBLEMS] * 10
     for name in available_backends():
-        backend = make_backend(name, SolverSettings(tolerance=1e-6, time_limit=0.002))
+        backend = make_backend(name, SolverSettings(tolerance=1e-6, deadline=0.002))
         statuses = [backend.solve(qp) for qp in probs][-40:]
         assert all("time" not in s.status.lower() for s in statuses), name
 
 
 def test_the_allocator_falls_back_when_its_solver_runs_out_of_time():
-    al = ReferenceAllocator(backend="highs", settings=SolverSettings(time_limit=1e-9))
+    al = ReferenceAllocator(backend="highs", settings=SolverSettings(deadline=1e-9))
     al.reset(np.array([0.0, 0.0, -2.0]), np.array([0.0, 0.0, 0.24]))
     q = al.robot.arm.ik(np.array([0.0, 0.0, 0.24]))
     st = al.step(np.eye(3), np.zeros(3), q, np.array([0.3, -0.2, 0.1]))
     assert st.fallback and not st.solution.found
     assert "time limit" in st.solution.status.lower()
+    assert st.solution.deadline_missed
 
 
 @pytest.mark.parametrize("name", ["casadi-daqp", "casadi-qpoases"])

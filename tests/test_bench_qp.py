@@ -232,3 +232,43 @@ def test_backend_table_has_every_set_and_preset(tmp_path):
     argv = ["bench-qp", "--sample", "20", "--backends", "daqp", "--preset", "low", "mid"]
     assert main([*argv, "--out", str(tmp_path)]) == 0
     assert "| daqp | allocation | 100.0 % | 100.0 % |" in (tmp_path / "backends.md").read_text()
+
+
+def test_an_unsolved_problem_costs_qpbenchmarks_time_limit_and_nothing_in_the_period():
+    """Not found: qpbenchmark's mean charges its 10 s time limit (not the 10 ms period), and
+    the solved-within-the-period rate (a timing, beside the success rate) counts it out."""
+    from casadi_am.bench.qp import QPBENCHMARK_SHIFT_S, TIME_LIMIT_S
+
+    class Never(Backend):
+        name = "test-never"
+        capabilities = Capabilities()
+
+        def _solve(self, problem, x0, y0):
+            return Solution(x=np.full(problem.n, np.nan), found=False, status="no")
+
+    ps = _small_set(4)
+    r = run_backend("test-never", ps, "mid", make=lambda n, s: Never(s))
+    assert r["solved_in_period_rate"] == 0.0 and r["success_rate"] == 0.0
+    expected = shifted_geomean(np.full(4, TIME_LIMIT_S), shift=QPBENCHMARK_SHIFT_S)
+    assert r["qpbenchmark_geomean_s"] == pytest.approx(expected)
+    ok = run_backend("daqp", ps, "mid")
+    assert ok["success_rate"] == 1.0 and 0.0 <= ok["solved_in_period_rate"] <= 1.0
+
+
+def test_the_same_benchmark_under_load_gives_the_same_success(busy_cores):
+    """No wall-clock limit decides a success: twice, while both cores are busy, every figure
+    but the timings is the same (HiGHS and OSQP had their success rates move with load)."""
+    from casadi_am.timing import without_timings
+
+    ps = _small_set(40)
+    backends = [b for b in ("daqp", "osqp", "clarabel", "highs") if b in _available()]
+    first = without_timings(bench_qp(ps, backends, "mid"))
+    second = without_timings(bench_qp(ps, backends, "mid"))
+    assert first == second
+    assert first["budget_s"] is None and first["time_limit_s"] == 10.0
+
+
+def _available():
+    from casadi_am.backends.registry import available_backends
+
+    return available_backends()

@@ -12,6 +12,10 @@ from casadi_am.exceptions import ConfigurationError
 
 from .factories import MCU
 
+# The module's folders are built once (module fixtures), so its tests run on one worker of
+# the parallel suite (pytest-xdist's loadgroup), not twice on two.
+pytestmark = pytest.mark.xdist_group("codegen")
+
 
 @pytest.fixture(scope="module")
 def qrqp_allocator(tmp_path_factory):
@@ -106,6 +110,8 @@ def test_allocator_check_qrqp(qrqp_allocator):
     assert report.passed
     assert 0 < report.c_step_us_median < report.python_step_us_median
     assert (qrqp_allocator.folder / "closed_loop_inputs.bin").stat().st_size > 0
+    stamp = json.loads((qrqp_allocator.folder / "stamp.json").read_text())
+    assert stamp["checks"] == {"check": "passed", "mcu": "not run"}  # ran to its end
 
 
 def test_bad_input_gives_status_not_nan(qrqp_allocator):
@@ -301,7 +307,29 @@ def test_codegen_cli(tmp_path, capsys):
     )
     data = json.loads(capsys.readouterr().out)
     assert data["solver"] == "qrqp" and (out / "cam_bench").exists() and (out / "example").exists()
+    assert data["folder"] == str(out) and data["checks"]["check"] == "not run"
     assert main(["codegen", "--out", str(out)]) == 2  # not empty, no --force
+
+
+def test_an_interrupted_codegen_leaves_the_previous_folder(tmp_path, monkeypatch):
+    """The folder is generated, built and checked in a staging folder and moved into --out
+    when complete: a check interrupted (Ctrl-C) leaves the previous generation as it was, and
+    no staging folder; the command exits 130 with one line."""
+    from casadi_am import codegen
+    from casadi_am.cli import main
+
+    out = tmp_path / "gen"
+    assert main(["codegen", "--out", str(out), "--target", "allocator", "--solver", "qrqp"]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+
+    def interrupted(gen, *args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(codegen, "check", interrupted)
+    argv = ["codegen", "--out", str(out), "--solver", "daqp", "--force", "--check"]
+    assert main(argv) == 130
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert [p.name for p in tmp_path.iterdir()] == ["gen"]
 
 
 def test_python_allocator_equals_the_generated_model(qrqp_allocator):

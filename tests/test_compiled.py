@@ -1,6 +1,7 @@
 """The compiled path: generated C that gives the Python path's numbers, faster."""
 
 import os
+import warnings
 
 import numpy as np
 import pytest
@@ -164,3 +165,94 @@ def test_bench_sim_runs_the_generated_mpc_against_the_python_mpc(tmp_path):
     assert row["max_error_difference_m"] < 1e-4
     (plain,) = bench_sim(["static-point"], ["preset"], repeats=1, generated_mpc="daqp")
     assert plain["compiled_backend"] == "daqp"
+
+
+_COMPILE_ONE = """
+import sys
+import casadi as ca
+import numpy as np
+from casadi_am.compiled import compile_functions
+
+x = ca.SX.sym("x", 40)
+y = x
+for k in range(100):  # a source that takes gcc a moment: the processes overlap
+    y = ca.sin(y) * ca.cos(x) + k * 1e-3
+fn = ca.Function("busy", [x], [ca.sum1(y)])
+got = float(compile_functions("cam_race", [fn])["busy"](np.ones(40)))
+ref = float(fn(np.ones(40)))
+sys.exit(0 if got == ref else 3)
+"""
+
+
+def test_concurrent_first_compiles_of_one_configuration_all_succeed(tmp_path):
+    """Six processes compile the same new configuration into one empty cache at once (a
+    process pool on a new scenario, nodes sharing ``$CASADI_AM_CACHE``): every one succeeds,
+    one complete entry is left, and a later run uses it."""
+    import subprocess
+    import sys
+
+    env = {**os.environ, "CASADI_AM_CACHE": str(tmp_path)}
+    procs = [
+        subprocess.Popen([sys.executable, "-c", _COMPILE_ONE], env=env, stderr=subprocess.PIPE)
+        for _ in range(6)
+    ]
+    errors = [p.communicate(timeout=600)[1].decode() for p in procs]
+    assert [p.returncode for p in procs] == [0] * 6, errors
+    entries = [p for p in tmp_path.iterdir() if not p.name.startswith(".")]
+    assert len(entries) == 1 and not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+    (lib,) = entries[0].glob("libcam_race.so")
+    mtime = lib.stat().st_mtime_ns
+    again = subprocess.run([sys.executable, "-c", _COMPILE_ONE], env=env, capture_output=True)
+    assert again.returncode == 0 and b"Warning" not in again.stderr, again.stderr
+    assert lib.stat().st_mtime_ns == mtime  # used, not rebuilt
+
+
+@pytest.mark.parametrize("damage", ["truncated", "empty", "missing manifest"])
+def test_a_damaged_library_is_rebuilt_with_one_warning(tmp_path, monkeypatch, damage):
+    """A truncated library would kill the process that loads it (SIGBUS), an empty one raise
+    from ``dlopen``: each is found by its checksum before it is loaded, and rebuilt."""
+    import casadi as ca
+
+    from casadi_am.exceptions import CacheWarning
+
+    monkeypatch.setenv("CASADI_AM_CACHE", str(tmp_path))
+    x = ca.SX.sym("x", 2)
+    fn = ca.Function("twice", [x], [2 * x])
+    compile_functions("cam_damage", [fn])
+    (lib,) = tmp_path.glob("cam_damage_*/libcam_damage.so")
+    if damage == "missing manifest":
+        (lib.parent / "manifest.json").unlink()
+    else:
+        size = lib.stat().st_size
+        with lib.open("r+b") as f:
+            f.truncate(size // 2 if damage == "truncated" else 0)
+    with pytest.warns(CacheWarning, match="damaged") as record:
+        built = compile_functions("cam_damage", [fn])["twice"]
+    assert len(record) == 1
+    assert np.allclose(np.asarray(built([1.0, 2.0])).ravel(), [2.0, 4.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        compile_functions("cam_damage", [fn])  # intact now: no warning
+
+
+def test_an_unwritable_cache_falls_back_to_a_private_one(monkeypatch):
+    """A cache folder that cannot be written (here under /sys, which refuses even root) gives
+    way to a private temporary cache, with one warning naming both folders."""
+    import casadi as ca
+
+    import casadi_am.compiled as compiled
+    from casadi_am.exceptions import CacheWarning
+
+    monkeypatch.setenv("CASADI_AM_CACHE", "/sys/casadi-am-cache")
+    monkeypatch.setattr(compiled, "_private", None)
+    x = ca.SX.sym("x", 2)
+    fn = ca.Function("twice", [x], [2 * x])
+    with pytest.warns(CacheWarning, match="/sys/casadi-am-cache cannot be written") as record:
+        built = compile_functions("cam_readonly", [fn])["twice"]
+    assert len(record) == 1
+    assert np.allclose(np.asarray(built([1.0, 2.0])).ravel(), [2.0, 4.0])
+    private = compiled.cache_dir()
+    assert str(private) != "/sys/casadi-am-cache" and any(private.glob("cam_readonly_*"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        compile_functions("cam_readonly", [fn])  # found in the private cache

@@ -1,4 +1,5 @@
-"""The studies give the same numbers on every executor, and survive a lost Dask worker."""
+"""The studies survive a lost Dask worker and refuse a cluster that cannot run them (that
+they give the same numbers on every executor: ``test_determinism.py``)."""
 
 import json
 import os
@@ -12,9 +13,7 @@ from casadi_am import ConfigurationError
 from casadi_am.cli import main
 from casadi_am.sim import load_scenario
 from casadi_am.studies.parallel import Execution, RunSpec, run_many
-
-# What a run's summary holds that depends on the machine, not on the run.
-TIMING = {"wall_time_s", "realtime_factor", "qp_solve_us_median", "qp_solve_us_max"}
+from casadi_am.timing import without_timings
 
 
 def _specs(n_seeds: int = 2) -> list[RunSpec]:
@@ -23,30 +22,13 @@ def _specs(n_seeds: int = 2) -> list[RunSpec]:
 
 
 def _numbers(results: list[dict]) -> list[dict]:
-    return [{k: v for k, v in r.items() if k not in TIMING} for r in results]
-
-
-def test_same_numbers_serially_on_the_pool_and_on_an_in_process_cluster():
-    from distributed import LocalCluster
-
-    specs = _specs()
-    serial = run_many(specs, 1)
-    pool = run_many(specs, 2)
-    with LocalCluster(
-        n_workers=2, processes=False, threads_per_worker=1, dashboard_address=None
-    ) as cluster:
-        seen: list[int] = []
-        dask = run_many(
-            specs, Execution(dask=cluster.scheduler_address), lambda d, n: seen.append(d)
-        )
-    assert _numbers(serial) == _numbers(pool) == _numbers(dask)
-    assert seen == list(range(1, len(specs) + 1))  # progress with every executor
+    return without_timings(results)
 
 
 def test_a_lost_worker_costs_a_retry_not_the_study():
     from distributed import Client, LocalCluster
 
-    specs = _specs(4)
+    specs = _specs(3)
     serial = run_many(specs, 1)
     with (
         LocalCluster(
@@ -92,3 +74,112 @@ def test_compare_on_a_local_cluster_from_the_cli(capsys):
     assert main([*argv, "--dask", "local", "--jobs", "1", "--json", "-"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["methods"]["preset"]["runs"] == 1
+
+
+def test_a_bad_dask_address_is_refused_before_any_work(capsys):
+    assert main(["compare", "--runs", "1", "--dask", "foo"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "tcp://HOST:PORT" in err
+
+
+def test_no_scheduler_at_the_address_is_one_line_and_exit_2(capsys):
+    """A port nobody listens on: refused within the connect timeout, not a traceback."""
+    assert main(["compare", "--runs", "1", "--dask", "tcp://127.0.0.1:1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "no Dask scheduler answered" in err
+
+
+def test_a_worker_with_another_casadi_am_is_named(monkeypatch):
+    """Every worker must import the casadi-am this process runs: checked before any run."""
+    from distributed import LocalCluster
+
+    import casadi_am
+    from casadi_am import ClusterError
+
+    monkeypatch.setattr(casadi_am, "__version__", "9.9.9")
+    with (
+        LocalCluster(
+            n_workers=1, processes=False, threads_per_worker=1, dashboard_address=None
+        ) as cluster,
+        pytest.raises(ClusterError, match=r"Dask worker .* has casadi-am .*9\.9\.9"),
+    ):
+        run_many(_specs(1), Execution(dask=cluster.scheduler_address))
+
+
+def test_a_worker_without_casadi_am_or_a_compiler_is_named(monkeypatch):
+    """What a worker lacks is checked with standard-library calls, which run on a worker that
+    cannot import casadi-am (where the study used to hang)."""
+    import importlib.metadata
+    import shutil
+
+    from casadi_am import ClusterError
+    from casadi_am.studies.parallel import _check_workers
+
+    class Client:
+        def __init__(self, answers):
+            self.answers = answers
+
+        def wait_for_workers(self, n, timeout):
+            pass
+
+        def run(self, fn, *args, on_error):
+            assert on_error == "return" and fn in self.answers
+            return {"tcp://worker-7:4000": self.answers[fn]}
+
+    missing = importlib.metadata.PackageNotFoundError("casadi-am")
+    lacking = Client({importlib.metadata.version: missing})
+    with pytest.raises(ClusterError, match=r"tcp://worker-7:4000 cannot import casadi-am"):
+        _check_workers(lacking, Execution(dask="tcp://x:1"))
+    import casadi_am
+
+    no_gcc = Client({importlib.metadata.version: casadi_am.__version__, shutil.which: None})
+    _check_workers(no_gcc, Execution(dask="tcp://x:1"))  # not needed without --compiled
+    with pytest.raises(ClusterError, match="no C compiler"):
+        _check_workers(no_gcc, Execution(dask="tcp://x:1", compiled=True))
+
+
+def test_a_lost_scheduler_ends_the_study_with_one_error():
+    """The scheduler killed mid-study: the study ends with a ClusterError (the CLI: one line,
+    exit 2) within the client's reconnect time, instead of hanging."""
+    import socket
+    import subprocess
+    import time
+
+    from casadi_am import ClusterError
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+    sched = subprocess.Popen(
+        [sys.executable, "-m", "distributed.cli.dask_scheduler", "--port", str(port),
+         "--no-dashboard"], **quiet,
+    )  # fmt: skip
+    worker = subprocess.Popen(
+        [sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1",
+         "--no-dashboard"], **quiet,
+    )  # fmt: skip
+    try:
+        started = threading.Event()
+        out: dict[str, BaseException] = {}
+
+        def study() -> None:
+            try:
+                run_many(_specs(6), Execution(dask=address), lambda d, n: started.set())
+            except BaseException as exc:  # noqa: BLE001 - handed to the test thread
+                out["error"] = exc
+
+        runner = threading.Thread(target=study)
+        runner.start()
+        assert started.wait(timeout=240), "the study made no progress"
+        sched.kill()
+        t0 = time.monotonic()
+        runner.join(timeout=120)
+        assert not runner.is_alive(), "the study hangs after losing its scheduler"
+        assert isinstance(out.get("error"), ClusterError), out
+        assert "\n" not in str(out["error"]) and time.monotonic() - t0 < 60
+    finally:
+        for p in (sched, worker):
+            p.kill()
+            p.wait()

@@ -159,12 +159,20 @@ def test_unknown_plant_on_the_cli_lists_the_plants(capsys):
     assert "casadi" in capsys.readouterr().err
 
 
-def test_reproduce_on_two_plants_reports_them_side_by_side(tmp_path):
+@pytest.fixture(scope="module")
+def two_plant_report(tmp_path_factory):
+    """``reproduce`` on both plants, MuJoCo first, once for the tests below (a minute)."""
     from casadi_am.studies.reproduce import reproduce
 
-    result = reproduce(tmp_path, runs=1, peg_trials=1, jobs=1, plants=("mujoco", "casadi"))
+    out = tmp_path_factory.mktemp("reproduce")
+    return out, reproduce(out, runs=1, peg_trials=1, jobs=1, plants=("mujoco", "casadi"))
+
+
+@pytest.mark.xdist_group("reproduce")  # one worker builds the fixture for both
+def test_reproduce_on_two_plants_reports_them_side_by_side(two_plant_report):
+    out, result = two_plant_report
     assert result["plant"] == "mujoco" and set(result["plants"]) == {"mujoco", "casadi"}
-    report = (tmp_path / "report.md").read_text()
+    report = (out / "report.md").read_text()
     assert "on the `mujoco` plant" in report
     section = report.split("## The same experiments on each plant")[1]
     for exp in ("static point", "aerial grasping", "peg-in-hole"):
@@ -174,15 +182,19 @@ def test_reproduce_on_two_plants_reports_them_side_by_side(tmp_path):
                 for line in section.splitlines()
             )
     assert "peak base deviation" in section
-    saved = json.loads((tmp_path / "reproduce.json").read_text())
+    saved = json.loads((out / "reproduce.json").read_text())
     assert set(saved["arm_step"]) == {"mujoco", "casadi"}
 
 
-def test_reproduce_on_one_plant_has_no_cross_plant_table(tmp_path):
-    from casadi_am.studies.reproduce import reproduce
+@pytest.mark.xdist_group("reproduce")
+def test_reproduce_on_one_plant_has_no_cross_plant_table(two_plant_report):
+    """The report of the same study on MuJoCo alone (the result ``reproduce`` returns for one
+    plant: the main plant's sections, one entry under ``plants``, no arm-step table)."""
+    from casadi_am.studies.reproduce import render
 
-    reproduce(tmp_path, runs=1, peg_trials=1, jobs=1, plants=("mujoco",))
-    report = (tmp_path / "report.md").read_text()
+    out, result = two_plant_report
+    alone = {**result, "plants": {"mujoco": result["plants"]["mujoco"]}, "arm_step": {}}
+    report = render(alone, [p.name for p in out.glob("*.png")])
     assert "on the `mujoco` plant" in report
     assert "The same experiments on each plant" not in report
 

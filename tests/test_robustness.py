@@ -61,18 +61,24 @@ def test_cell_metrics():
             "convergence_time_s": 3.0,
             "terminal_error_m": 0.01,
             "worst_envelope_ratio": 0.8,
+            "fallbacks": 0,
+            "deadline_misses": 0,
         },
         {
             "envelope_violation_steps": 4,
             "convergence_time_s": 6.0,
             "terminal_error_m": 0.03,
             "worst_envelope_ratio": 1.2,
+            "fallbacks": 2,
+            "deadline_misses": 0,
         },
         {
             "envelope_violation_steps": 0,
             "convergence_time_s": None,
             "terminal_error_m": None,
             "worst_envelope_ratio": 0.9,
+            "fallbacks": 1,
+            "deadline_misses": 3,
         },
     ]
     m = cell_metrics(runs, t_p=5.0)
@@ -80,6 +86,7 @@ def test_cell_metrics():
     assert m["converged_fraction"] == pytest.approx(1 / 3)
     assert m["terminal_median_m"] == pytest.approx(0.02)
     assert m["terminal_p95_m"] == pytest.approx(np.percentile([0.01, 0.03], 95))
+    assert m["fallbacks"] == 3 and m["deadline_misses"] == 3
     assert m["terminal_defined"] == 2 and m["worst_envelope_ratio"] == 1.2
 
 

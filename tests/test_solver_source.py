@@ -120,3 +120,52 @@ def test_codegen_cli_takes_the_source(tmp_path, capsys):
         main(["codegen", "--out", str(tmp_path / "x"), "--solver", "osqp", "--solver-source", PYPI])
         == 2
     )
+
+
+def test_pypi_sources_arrive_in_an_empty_cache_checked(tmp_path, monkeypatch):
+    """``--solver-source pypi`` on a machine with empty pip and compile caches: the sdist comes
+    from the index's JSON API, is checked against its SHA-256, kept in the compile cache;
+    a damaged copy there is fetched again."""
+    import hashlib
+
+    from casadi_am.codegen import solver_source
+    from casadi_am.exceptions import CacheWarning
+
+    monkeypatch.setenv("CASADI_AM_CACHE", str(tmp_path))
+    monkeypatch.setenv("PIP_NO_CACHE_DIR", "1")
+    tarball = solver_source._download()
+    assert tarball.is_relative_to(tmp_path) and tarball.name == solver_source.SDIST
+    assert hashlib.sha256(tarball.read_bytes()).hexdigest() == solver_source.DAQP_SHA256
+    tarball.write_bytes(b"truncated")
+    with pytest.warns(CacheWarning, match="damaged"):
+        again = solver_source._download()
+    assert hashlib.sha256(again.read_bytes()).hexdigest() == solver_source.DAQP_SHA256
+
+
+def test_the_pip_command_the_errors_name_downloads_the_sources(tmp_path, monkeypatch):
+    """Where the index's JSON API is not reachable, ``pip download`` fetches the sdist with
+    DAQP alone from its sources (its build requirements as wheels, not built: with
+    ``--no-binary :all:`` pip built Cython from source and ran past 300 s); this is also the
+    command the error messages name (:data:`PIP_COMMAND`, which the fallback runs)."""
+    from casadi_am.codegen import solver_source
+
+    monkeypatch.setenv("CASADI_AM_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("PIP_NO_CACHE_DIR", "1")
+
+    def unreachable(part):
+        raise OSError("index not reachable (test)")
+
+    monkeypatch.setattr(solver_source, "_from_index", unreachable)
+    calls = []
+    real_run = subprocess.run
+
+    def recorded(cmd, **kw):
+        calls.append(cmd)
+        return real_run(cmd, **kw)
+
+    monkeypatch.setattr(subprocess, "run", recorded)
+    tarball = solver_source._download()
+    assert tarball.stat().st_size > 100_000  # and its SHA-256 was checked
+    (pip_call,) = [c for c in calls if "download" in c]
+    words = [w if i == 0 or pip_call[i - 1] != "-d" else "DIR" for i, w in enumerate(pip_call)]
+    assert words == [sys.executable, "-m", *solver_source.PIP_COMMAND.split(), "-q"]

@@ -89,6 +89,8 @@ class Solution:
         solver_time: the solver's own time, when it reports one [s].
         z: (n,) bound multipliers, when available.
         y: (m,) constraint multipliers, when available.
+        deadline_missed: the call took at least :attr:`SolverSettings.deadline` (a timing:
+            always false without a deadline).
     """
 
     x: np.ndarray
@@ -100,6 +102,7 @@ class Solution:
     z: np.ndarray | None = None
     y: np.ndarray | None = None
     extras: dict[str, object] = field(default_factory=dict)
+    deadline_missed: bool = False
 
 
 FEASIBILITY_FACTOR = 100.0
@@ -259,6 +262,8 @@ class Backend(ABC):
         else:
             sol = self._solve(problem, x0, y0)
         sol.solve_time = time.perf_counter() - t0
+        deadline = self.settings.deadline
+        sol.deadline_missed = deadline is not None and sol.solve_time >= deadline
         if check and sol.found:
             reject_infeasible(sol, primal_violation(problem, sol.x), self._accept)
         return sol

@@ -40,7 +40,7 @@ def conic_solver(
         )
     # No wall-clock limit in generated code (a microcontroller may have no clock): the
     # generated steps are bounded by their solvers' iteration caps.
-    opts = solver_options(f"casadi-{solver}", SolverSettings(tolerance=tolerance, time_limit=None))
+    opts = solver_options(f"casadi-{solver}", SolverSettings(tolerance=tolerance))
     opts.pop("print_time", None)
     sp = {"h": ca.Sparsity.dense(n, n), "a": ca.Sparsity.dense(m, n)}
     return ca.conic(name or f"qp_{solver}", solver, sp, opts)

@@ -26,7 +26,7 @@ from typing import ClassVar
 import casadi as ca
 import numpy as np
 
-from ..compiled import cache_dir
+from ..compiled import cache_entry
 from ..compiled import compiler_available as gcc_available
 from ..exceptions import BackendError, BackendNotInstalledError
 from ..fastfn import FastFunction
@@ -60,7 +60,7 @@ def _compile(folder: Path, lib: Path, sources: list[Path], what: str, strict: bo
     root = Path(ca.__file__).parent
     flags = STRICT_FLAGS if strict else ("-std=c99",)
     cmd = ["gcc", "-O3", "-fPIC", "-shared", *flags, f"-I{folder}", f"-I{root / 'include'}"]
-    cmd += ["-o", str(lib) + ".tmp", *map(str, sources)]
+    cmd += ["-o", str(lib), *map(str, sources)]
     solver_lib = QP_LIBRARIES.get(what)
     if solver_lib is not None:
         cmd.append(str(root / solver_lib))
@@ -68,7 +68,6 @@ def _compile(folder: Path, lib: Path, sources: list[Path], what: str, strict: bo
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if proc.returncode != 0:
         raise BackendError(f"building c-{what} failed: {proc.stderr[-1000:]}")
-    os.replace(str(lib) + ".tmp", lib)  # complete or absent, even with two processes
 
 
 _DEFINITION = re.compile(r"^([A-Za-z_][^;{}()]*\(([^()]*)\)) \{$", re.MULTILINE)
@@ -109,17 +108,17 @@ def qrqp_library(n: int, m: int, settings: SolverSettings) -> tuple[Path, str]:
         repr((ca.CasadiMeta.version(), "qrqp", n, m, STRICT_FLAGS, sorted(opts.items()))).encode()
     ).hexdigest()[:16]
     name = f"cqp_qrqp_{key}"
-    folder = cache_dir() / name
-    lib = folder / f"lib{name}.so"
-    if not lib.exists():
-        folder.mkdir(parents=True, exist_ok=True)
+    lib_name = f"lib{name}.so"
+
+    def build(folder: Path) -> None:
         sp = {"h": ca.Sparsity.dense(n, n), "a": ca.Sparsity.dense(m, n)}
         cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
         cg.add(ca.conic(name, "qrqp", sp, opts))
         cg.generate(str(folder) + os.sep)
         mark_unused_parameters(folder / f"{name}.c")
-        _compile(folder, lib, [folder / f"{name}.c"], "qrqp", strict=True)
-    return lib, name
+        _compile(folder, folder / lib_name, [folder / f"{name}.c"], "qrqp", strict=True)
+
+    return cache_entry(name, build, (lib_name,)) / lib_name, name
 
 
 def adapter_library(solver: str) -> Path:
@@ -130,18 +129,18 @@ def adapter_library(solver: str) -> Path:
     key = hashlib.sha256(
         repr((ca.CasadiMeta.version(), solver, STRICT_FLAGS, sorted(texts.items()))).encode()
     ).hexdigest()[:16]
-    folder = cache_dir() / f"cam_qp_{solver}_{key}"
-    lib = folder / f"libcam_qp_{solver}.so"
-    if not lib.exists():
-        folder.mkdir(parents=True, exist_ok=True)
+    lib_name = f"libcam_qp_{solver}.so"
+
+    def build(folder: Path) -> None:
         for f, text in texts.items():
             (folder / f).write_text(text, encoding="utf-8")
         (folder / "cam_config.h").write_text(
             "/* The adapter built alone, for casadi-am's c-* backends: no prefix. */\n",
             encoding="utf-8",
         )
-        _compile(folder, lib, [folder / f"cam_qp_{solver}.c"], solver, strict=True)
-    return lib
+        _compile(folder, folder / lib_name, [folder / f"cam_qp_{solver}.c"], solver, strict=True)
+
+    return cache_entry(f"cam_qp_{solver}_{key}", build, (lib_name,)) / lib_name
 
 
 class GeneratedBackend(Backend):
@@ -282,7 +281,6 @@ __all__ = [
     "QP_LIBRARIES",
     "GeneratedBackend",
     "adapter_library",
-    "cache_dir",
     "compiler_available",
     "qrqp_library",
 ]

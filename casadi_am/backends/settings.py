@@ -13,15 +13,25 @@ residuals and duality gap, :mod:`casadi_am.backends.kkt`): every relative part o
 stopping rule is set to 0 (OSQP's ``eps_rel``, Clarabel's ``tol_gap_rel``, ProxQP's and
 PIQP's), so that what the solver is asked to reach is what it is judged by.
 
-Every backend is bounded in time. :attr:`SolverSettings.time_limit` (default: the 10 ms
-control period) is passed as the solver's own limit where it has one (OSQP, Clarabel, DAQP,
-HiGHS, and through CasADi qpOASES); the others are bounded by their iteration cap (ProxQP,
-PIQP, qrqp, CasADi's OSQP 0.6 and DAQP, whose interfaces take no time limit, and CasADi's
-HiGHS, whose one HiGHS object's clock adds up over calls) or by their method (quadprog, a
-dual active-set method, finishes in a bounded number of steps on these small QPs). A solver
-stopped by its limit reports no solution, and the allocator takes its fallback. Generated C
-steps take no wall-clock limit (a microcontroller may have no clock); their solvers'
-iteration caps bound them.
+Every backend is bounded by deterministic limits, so that a solve's answer is a function of
+its inputs and never of the machine's load: an iteration cap (``max_iter``, or the solver's
+own cap where it is lower: ProxQP 100 outer iterations, Clarabel 200, PIQP 250, qrqp
+1000), HiGHS's QP iteration limit,
+qpOASES's working-set recalculations, or the method itself (quadprog, a dual active-set
+method, finishes in a bounded number of steps on these small QPs). No wall-clock limit is
+set by default: a solve that was descheduled by another process gives the same answer, only
+later.
+
+:attr:`SolverSettings.deadline` is the explicit option for whoever wants to emulate a
+real-time budget (``--deadline-ms``): it is passed as the solver's own time limit where it
+has one (OSQP, Clarabel, DAQP, HiGHS, and through CasADi qpOASES), a solver stopped by it
+reports no solution (the allocator takes its fallback), and every call that took at least
+the deadline is counted as a miss (:attr:`Solution.deadline_missed`), whatever the solver.
+With a deadline, results depend on the machine's load: the runs report their misses. The
+others take no time limit (ProxQP, PIQP, qrqp, CasADi's OSQP 0.6 and DAQP, whose interfaces
+have none, and CasADi's HiGHS, whose one HiGHS object's clock adds up over calls): their
+misses are counted, not prevented. Generated C steps take no wall-clock limit (a
+microcontroller may have no clock); their solvers' iteration caps bound them.
 """
 
 from __future__ import annotations
@@ -40,21 +50,22 @@ class SolverSettings:
         tolerance: absolute primal/dual/gap tolerance, dimensionless as the QP data.
         max_iter: iteration limit.
         verbose: let the solver print.
-        time_limit: wall time a solver may take [s] (the module docstring says how each
-            backend honours it); the 10 ms control period by default, ``None`` for none.
+        deadline: wall time a solve may take [s] (the module docstring says how each
+            backend honours it); ``None`` (the default): no wall-clock limit, so that the
+            answer does not depend on the machine's load.
     """
 
     tolerance: float = 1e-10
     max_iter: int = 10_000
     verbose: bool = False
-    time_limit: float | None = 0.01
+    deadline: float | None = None
 
     def __post_init__(self) -> None:
-        if self.time_limit is not None and not self.time_limit > 0:
+        if self.deadline is not None and not self.deadline > 0:
             from ..exceptions import ConfigurationError
 
             raise ConfigurationError(
-                f"time_limit = {self.time_limit!r} s: expected a positive time, or None"
+                f"deadline = {self.deadline!r} s: expected a positive time, or None"
             )
 
     @classmethod
@@ -75,7 +86,7 @@ def solver_options(solver: str, s: SolverSettings) -> dict[str, Any]:
     if solver.startswith("c-"):  # generated C: the CasADi plugin it was generated from
         return solver_options("casadi-" + solver[2:], s)
     tol = s.tolerance
-    limit: dict[str, float] = {} if s.time_limit is None else {"time_limit": s.time_limit}
+    limit: dict[str, float] = {} if s.deadline is None else {"time_limit": s.deadline}
     if solver == "osqp":  # OSQP >= 1.0, native API
         return {
             **limit,
@@ -102,13 +113,18 @@ def solver_options(solver: str, s: SolverSettings) -> dict[str, Any]:
         }
     if solver == "proxqp":
         # Without the duality-gap check ProxQP stops with a gap near 1e-5 on these QPs.
+        # ProxQP's max_iter caps its outer loop, each outer iteration running up to 1500
+        # inner ones (max_iter_in, which its qpsolvers interface does not take): at 10 000,
+        # proxsuite 0.8 ran 5.2 million iterations (61 s) on an infeasible random QP. 100
+        # outer iterations solve as many of both problem sets (99.7 % allocation, 87.5 %
+        # MPC at mid, measured with bench-qp at 10 000, 1 000 and 100).
         return {
             "eps_abs": tol,
             "eps_rel": 0.0,
             "check_duality_gap": True,
             "eps_duality_gap_abs": tol,
             "eps_duality_gap_rel": 0.0,
-            "max_iter": s.max_iter,
+            "max_iter": min(s.max_iter, 100),
             "verbose": s.verbose,
         }
     if solver == "piqp":
@@ -123,6 +139,8 @@ def solver_options(solver: str, s: SolverSettings) -> dict[str, Any]:
     if solver == "highs":
         return {
             **limit,
+            "qp_iteration_limit": s.max_iter,
+            "simplex_iteration_limit": s.max_iter,
             "primal_feasibility_tolerance": max(tol, 1e-10),
             "dual_feasibility_tolerance": max(tol, 1e-10),
             "output_flag": s.verbose,
@@ -182,7 +200,7 @@ def solver_options(solver: str, s: SolverSettings) -> dict[str, Any]:
             "printLevel": "tabular" if s.verbose else "none",
             "terminationTolerance": max(tol, 1e-12),
             "nWSR": s.max_iter,
-            **({} if s.time_limit is None else {"CPUtime": s.time_limit}),
+            **({} if s.deadline is None else {"CPUtime": s.deadline}),
         }
     from ..exceptions import ConfigurationError
 

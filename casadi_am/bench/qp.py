@@ -4,17 +4,23 @@ protocol of qpbenchmark so the numbers can be read beside theirs.
 Per backend and tolerance preset (low 1e-3, mid 1e-6, high 1e-9, mapped onto each backend's
 options in :mod:`casadi_am.backends.settings`):
 
-- success rate: the backend reports a solution *and* its primal residual, dual residual and
-  duality gap (:mod:`casadi_am.backends.kkt`, qpbenchmark's definitions) are all within the
-  preset's tolerance. A backend that says "found" with a wrong answer counts as a failure.
+- success rate, qpbenchmark's sense of success: the backend reports a solution *and* its
+  primal residual, dual residual and duality gap (:mod:`casadi_am.backends.kkt`,
+  qpbenchmark's definitions) are all within the preset's tolerance, within a generous time
+  limit (:data:`TIME_LIMIT_S`, qpbenchmark's 10 s). A backend that says "found" with a wrong
+  answer counts as a failure. Every backend is bounded by its iteration cap
+  (:mod:`casadi_am.backends.settings`), so that this rate is a function of the problems and
+  the backend, not of the machine's load.
+- solved within the control period (``solved_in_period_rate``, a timing): a success whose
+  call also took at most the 10 ms control period; speed, measured beside the accuracy;
 - the largest distance of a solution to the reference (over the solved problems);
 - runtime: two shifted geometric means ``exp(mean(log(t + sh))) - sh``, which differ in
   their shift and in what a failure costs. The project's (``shifted_geomean_us``): runtimes
   in microseconds with ``sh = 10`` us, suited to QPs that solve in microseconds, and every
   failure (not found *or* found with residuals over the tolerance) charged the 10 ms control
   period. qpbenchmark's (``qpbenchmark_geomean_s``, ``--metric qpbenchmark``): runtimes in
-  seconds with ``sh = 10`` s, only a problem not found charged the time limit (the backends'
-  ``time_limit``, 10 ms), an inaccurate answer keeping its time. With microsecond solves
+  seconds with ``sh = 10`` s, only a problem not found charged qpbenchmark's time limit
+  (:data:`TIME_LIMIT_S`), an inaccurate answer keeping its time. With microsecond solves
   qpbenchmark's is close to the arithmetic mean; the project's ranks a backend by its typical
   solve and penalises every wrong answer. Then the median and the p99, each as the wall time
   of the Python call and, where the backend reports it, as the solver's own time;
@@ -24,11 +30,14 @@ options in :mod:`casadi_am.backends.settings`):
   start from its own previous iterate).
 - "max error" is the largest ``|x - x_ref|`` against the set's reference solutions
   (:func:`~casadi_am.bench.problems.reference`: quadprog at 1e-12, or DAQP without it).
-- a time budget per backend and preset (``budget_s``, default :data:`BUDGET_S`): the
-  per-call time limits bound each solve of the backends that have a clock, but CasADi's
-  qrqp, for one, has only an iteration cap and takes seconds on some MPC problems; a backend
-  whose calls have used up the budget is not run on the rest of the set, whose problems
-  count as failures (``completed`` and ``budget_exceeded`` say so), so every run finishes.
+- an optional time budget per backend and preset (``budget_s``, ``--budget``; off by
+  default): a backend whose calls have used up the budget is not run on the rest of the set,
+  whose problems count as failures (``completed`` and ``budget_exceeded`` say so). It is a
+  wall-clock cut-off, so with it the success rate depends on the machine's load; without it
+  every backend runs every problem, bounded by its iteration cap.
+
+Every timing figure is under a key of :data:`~casadi_am.timing.TIMING_KEYS`; the rest of a
+result is the same on every run.
 """
 
 from __future__ import annotations
@@ -54,8 +63,10 @@ FAILURE_TIME_US = 10_000.0
 """What the project charges a failure [us]: the control period."""
 QPBENCHMARK_SHIFT_S = 10.0
 """qpbenchmark's shift [s]."""
-BUDGET_S = 60.0
-"""Default wall-time budget of one backend on one problem set at one preset [s]."""
+TIME_LIMIT_S = 10.0
+"""qpbenchmark's time limit of one solve [s]: generous, so that success measures accuracy."""
+PERIOD_US = FAILURE_TIME_US
+"""The control period [us], for ``solved_in_period_rate``."""
 
 
 def shifted_geomean(values: np.ndarray, shift: float = SHIFT) -> float:
@@ -78,13 +89,13 @@ def run_backend(
     preset: str,
     tick: Callable[[], None] | None = None,
     make: Callable[[str, SolverSettings], Backend] = make_backend,
-    budget_s: float | None = BUDGET_S,
+    budget_s: float | None = None,
 ) -> dict[str, Any]:
     """The protocol for one backend (see the module docstring); ``make`` builds it from its
     name and settings (the registry by default); ``budget_s`` [s] bounds the backend's
-    total solve time on the set (``None``: no bound)."""
+    total solve time on the set (``None``, the default: no bound)."""
     tol = PRESETS[preset]
-    backend = make(name, SolverSettings(tolerance=tol))
+    backend = make(name, SolverSettings(tolerance=tol, deadline=TIME_LIMIT_S))
     wall, own, errors = [], [], []
     ok = np.zeros(len(ps.problems), dtype=bool)
     found = np.zeros(len(ps.problems), dtype=bool)
@@ -108,13 +119,14 @@ def run_backend(
     # Problems left out by the budget: not found, charged as failures.
     wall_arr = np.concatenate([wall, np.full(len(ps.problems) - completed, np.nan)])
     charged = np.where(ok, wall_arr, FAILURE_TIME_US)
-    limit_s = backend.settings.time_limit or FAILURE_TIME_US * 1e-6
-    charged_s = np.where(found, wall_arr * 1e-6, limit_s)
+    charged_s = np.where(found, wall_arr * 1e-6, TIME_LIMIT_S)
+    in_period = ok & (np.nan_to_num(wall_arr, nan=np.inf) <= PERIOD_US)
     wall_arr = wall_arr[:completed]
     out: dict[str, Any] = {
         "completed": completed,
         "budget_exceeded": completed < len(ps.problems),
         "success_rate": float(ok.mean()),
+        "solved_in_period_rate": float(in_period.mean()),
         "shifted_geomean_us": shifted_geomean(charged),
         "qpbenchmark_geomean_s": shifted_geomean(charged_s, shift=QPBENCHMARK_SHIFT_S),
         "median_us": float(np.median(wall_arr)),
@@ -133,7 +145,7 @@ def _warm_vs_cold(
 ) -> dict[str, float]:
     times: dict[str, list[float]] = {"warm": [], "cold": []}
     for mode in ("cold", "warm"):
-        backend = make(name, SolverSettings(tolerance=tol))
+        backend = make(name, SolverSettings(tolerance=tol, deadline=TIME_LIMIT_S))
         prev_x = prev_z = None
         prev_seq = None
         for qp, seq in zip(ps.problems, ps.sequence, strict=True):
@@ -164,9 +176,9 @@ def bench_qp(
     backends: Sequence[str] | None = None,
     preset: str = "mid",
     tick: Callable[[str], None] | None = None,
-    budget_s: float | None = BUDGET_S,
+    budget_s: float | None = None,
 ) -> dict[str, Any]:
-    """Every backend on ``ps`` at ``preset``, each within ``budget_s``; JSON-ready."""
+    """Every backend on ``ps`` at ``preset`` (each within ``budget_s``, if given); JSON-ready."""
     names = list(backends) if backends else available_backends()
     result: dict[str, Any] = {
         "problems": ps.name,
@@ -175,6 +187,7 @@ def bench_qp(
         "tolerance": PRESETS[preset],
         "shift": SHIFT,
         "failure_time_us": FAILURE_TIME_US,
+        "time_limit_s": TIME_LIMIT_S,
         "budget_s": budget_s,
         "backends": {},
     }
@@ -237,9 +250,9 @@ def markdown(result: dict[str, Any]) -> str:
         f"shifted geometric mean (shift {result['shift']:g} us, failures charged "
         f"{result['failure_time_us']:g} us), median and p99 of the wall time of the Python call.",
         "",
-        "| backend | success | shifted geomean [us] | median [us] | p99 [us] | solver median [us]"
-        " | max error | warm / cold median [us] |",
-        "|---|---|---|---|---|---|---|---|",
+        "| backend | success | in 10 ms (timing) | shifted geomean [us] | median [us] | p99 [us] "
+        "| solver median [us] | max error | warm / cold median [us] |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for name, r in rows:
         ws = r["warm_start"]
@@ -247,7 +260,8 @@ def markdown(result: dict[str, Any]) -> str:
         err = "-" if r["max_error"] is None else f"{r['max_error']:.1e}"
         own = "-" if r["solver_median_us"] is None else f"{r['solver_median_us']:.1f}"
         lines.append(
-            f"| {name} | {100 * r['success_rate']:.1f} % | {r['shifted_geomean_us']:.1f} | "
+            f"| {name} | {100 * r['success_rate']:.1f} % | "
+            f"{100 * r['solved_in_period_rate']:.1f} % | {r['shifted_geomean_us']:.1f} | "
             f"{r['median_us']:.1f} | {r['p99_us']:.1f} | {own} | {err} | {wc} |"
         )
     return "\n".join(lines) + "\n"
@@ -277,9 +291,10 @@ def plot(result: dict[str, Any], path: Path) -> Path:
 
 
 __all__ = [
-    "BUDGET_S",
     "FAILURE_TIME_US",
+    "PERIOD_US",
     "SHIFT",
+    "TIME_LIMIT_S",
     "backend_table",
     "bench_qp",
     "markdown",

@@ -26,7 +26,14 @@ from scipy.spatial.transform import Rotation
 
 from ..fastfn import FastFunction, buffer_views
 from ..io import atomic_write
-from .generate import CLOSED_LOOP_INPUTS, CodegenError, GeneratedCode, casadi_root, nominal_inputs
+from .generate import (
+    CLOSED_LOOP_INPUTS,
+    CodegenError,
+    GeneratedCode,
+    casadi_root,
+    nominal_inputs,
+    record_check,
+)
 from .steps import QP_TOLERANCE, STATUS_FALLBACK
 
 
@@ -543,7 +550,7 @@ def check(
     tol = check_tolerance(gen)
     worst = max([diff, *closed.values()])
     mallocs = max(int(loop["mallocs_in_loop"]), int(stress["mallocs_in_loop"]))
-    return CheckReport(
+    report = CheckReport(
         max_abs_diff=diff,
         random_inputs=n_random,
         max_abs_diff_closed_loop=closed,
@@ -569,6 +576,8 @@ def check(
             "bench_iterations": bench_iterations,
         },
     )
+    record_check(gen, "check", report.passed)
+    return report
 
 
 __all__ = [

@@ -644,13 +644,36 @@ def generate(
     # The solver's sources are checked before anything is written, and copied from there.
     sources = nullcontext() if opts.solver_source is None else daqp_source_tree(opts.solver_source)
     with sources as tree:
-        if folder.exists() and any(folder.iterdir()) and not force:
-            present = sorted(p.name for p in folder.iterdir())[:5]
-            raise OutputNotEmptyError(
-                f"output folder {folder} is not empty ({', '.join(present)}, ...); pass force "
-                "(--force) to overwrite the files the generator writes"
-            )
+        require_writable(folder, force)
         return _write(folder, opts, robot, limits, weights, gains, tree)
+
+
+def require_writable(folder: Path, force: bool) -> None:
+    """Refuse to generate into a non-empty ``folder`` unless ``force``.
+
+    Raises:
+        OutputNotEmptyError: ``folder`` has files and ``force`` is false.
+    """
+    if folder.is_dir() and any(folder.iterdir()) and not force:
+        present = sorted(p.name for p in folder.iterdir())[:5]
+        raise OutputNotEmptyError(
+            f"output folder {folder} is not empty ({', '.join(present)}, ...); pass force "
+            "(--force) to overwrite the files the generator writes"
+        )
+
+
+CHECKS = ("check", "mcu")
+"""The checks a folder's ``stamp.json`` records (``checks``): ``check`` (host, against the
+model), ``mcu`` (the microcontroller build on QEMU); each ``not run`` until it finishes."""
+
+
+def record_check(gen: GeneratedCode, name: str, passed: bool) -> None:
+    """Record in the folder's ``stamp.json`` that the check ``name`` (:data:`CHECKS`) ran to
+    its end, and whether it passed: a folder whose check was interrupted still says
+    ``not run``."""
+    checks = gen.stamp.setdefault("checks", dict.fromkeys(CHECKS, "not run"))
+    checks[name] = "passed" if passed else "failed"
+    write_text(gen.folder / "stamp.json", json.dumps(gen.stamp, indent=2) + "\n")
 
 
 def _write(
@@ -665,7 +688,7 @@ def _write(
     """:func:`generate`'s writing, once its inputs are checked (``daqp_tree``: DAQP's checked
     sources, for ``solver_source``)."""
     folder.mkdir(parents=True, exist_ok=True)
-    _remove_previous_generation(folder)
+    remove_previous_generation(folder)
     steps = step_function(opts, robot, limits, weights, gains)
     fn = steps.model
     cg = ca.CodeGenerator(
@@ -700,6 +723,7 @@ def _write(
         "model_hash": model_hash(fn, opts, robot, limits, weights, gains),
         "files": generated_files(opts),
         "build_products": build_products(opts),
+        "checks": dict.fromkeys(CHECKS, "not run"),
     }
     nominal = nominal_inputs(fn, robot, limits)
     write_text(folder / "cam_config.h", _config_header(steps, opts, qrqp_solver))
@@ -750,7 +774,7 @@ def build_products(opts: CodegenOptions) -> list[str]:
     ]
 
 
-def _remove_previous_generation(folder: Path) -> None:
+def remove_previous_generation(folder: Path) -> None:
     """Before a forced generation: remove exactly the files the previous one listed in its
     stamp (sources and build products), so that no source or binary of another solver or
     target is left beside the new ones. Nothing else in the folder is touched."""

@@ -29,7 +29,7 @@ import numpy as np
 from ..exceptions import ConfigurationError
 from ..io import write_text
 from .build import build
-from .generate import CodegenError, CodegenOptions, GeneratedCode
+from .generate import CodegenError, CodegenOptions, GeneratedCode, record_check
 from .solver_source import SOURCE_SOLVERS
 
 CPUS = ("cortex-m7",)
@@ -214,6 +214,7 @@ def check_mcu(gen: GeneratedCode, cpu: str = "cortex-m7", n_random: int = 300) -
         same and worst <= tol and model_diff <= model_tol,
     )
     _write_readme(gen, report)
+    record_check(gen, "mcu", report.passed)
     return report
 
 

@@ -12,7 +12,12 @@ for whitespace, compared on 3.6.7, 3.7.2 and 3.8.2), the one the adapter ``cam_q
 written against (DAQP's API changed after it: 0.7 gave ``update_ldp`` another argument, 0.8
 renamed it ``daqp_update_ldp``).
 ``solver_source`` is the downloaded ``daqp-0.5.1.tar.gz``, its unpacked folder, or ``"pypi"``
-(downloaded with ``pip download`` into the compile cache, once).
+(downloaded into the compile cache, once, and checked against its SHA-256,
+:data:`DAQP_SHA256`). ``pypi`` reads the file's address from the package index pip is
+configured with (its JSON simple API, PEP 691: one small request and the 133 kB file, under a
+second), and where that fails runs ``pip download`` with the build dependencies as wheels
+(about 30 s on an empty pip cache: pip prepares an sdist's metadata by installing its build
+requirements; ``--no-binary :all:`` would build those from source, Cython included, minutes).
 
 DAQP's sources are compiled with ``-std=c99`` and the build's optimisation but not with the
 folder's strict flags (``-Werror``: DAQP 0.5.1 has an unused parameter and a maybe-uninitialised
@@ -22,22 +27,36 @@ return that gcc reports); the generated code and the adapter keep them.
 from __future__ import annotations
 
 import email.parser
+import hashlib
+import json
+import os
 import shutil
+import ssl
 import subprocess
 import sys
 import tarfile
 import tempfile
+import urllib.parse
+import urllib.request
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from ..compiled import cache_dir
+from ..compiled import cache_entry
 from ..exceptions import CodegenError, ConfigurationError
 
 DAQP_VERSION = "0.5.1"
 """The DAQP whose sources the folder compiles (see the module docstring)."""
 PYPI = "pypi"
 """The ``solver_source`` that downloads DAQP's source distribution from PyPI."""
+SDIST = f"daqp-{DAQP_VERSION}.tar.gz"
+"""The file name of DAQP's source distribution."""
+DAQP_SHA256 = "2e81a0bfa2f6e36e53c6fcc55d962c5b7f61d93a97909f6350c1fe26ce37af58"
+"""SHA-256 of :data:`SDIST` (PyPI files never change: a download that differs is refused)."""
+PIP_COMMAND = f"pip download daqp=={DAQP_VERSION} --no-deps --no-binary daqp -d DIR"
+"""A command that downloads :data:`SDIST` by hand into ``DIR``, for the error messages."""
+TIMEOUT_S = 300.0
+"""How long a download may take before it is abandoned [s] (a network bound, not a result)."""
 SOURCE_SOLVERS = ("daqp",)
 """The solvers whose C sources the folder can compile (qrqp is generated into the source
 anyway; OSQP is not offered from its sources: not tried)."""
@@ -91,9 +110,8 @@ def _unpacked(spec: Path, work: Path) -> Path:
         return spec
     if not spec.is_file():
         raise ConfigurationError(
-            f"DAQP source {spec}: no such file or folder; expected daqp-{DAQP_VERSION}.tar.gz "
-            f"(pip download daqp=={DAQP_VERSION} --no-binary :all: --no-deps), its unpacked "
-            f"folder, or {PYPI!r} to download it"
+            f"DAQP source {spec}: no such file or folder; expected {SDIST} "
+            f"({PIP_COMMAND}), its unpacked folder, or {PYPI!r} to download it"
         )
     try:
         with tarfile.open(spec) as tar:
@@ -124,28 +142,83 @@ def _checked(top: Path, spec: object) -> Path:
     return top
 
 
-def _download(cache: Path) -> Path:
-    """DAQP's source distribution from PyPI into ``cache`` (once), with ``pip download``."""
-    tarball = cache / f"daqp-{DAQP_VERSION}.tar.gz"
-    if tarball.is_file():
-        return tarball
-    cache.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=cache) as tmp:
-        cmd = [sys.executable, "-m", "pip", "download", f"daqp=={DAQP_VERSION}"]
-        cmd += ["--no-binary", ":all:", "--no-deps", "-d", tmp, "-q"]
+def _download() -> Path:
+    """DAQP's source distribution from the package index, kept in the compile cache (once;
+    :func:`~casadi_am.compiled.cache_entry`), checked against :data:`DAQP_SHA256` (see the
+    module docstring for the two ways)."""
+
+    def fetch(folder: Path) -> None:
+        part = folder / SDIST
         try:
-            run = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False)
-        except (OSError, subprocess.TimeoutExpired) as exc:
-            raise CodegenError(f"downloading DAQP {DAQP_VERSION}'s sources failed: {exc}") from exc
-        got = list(Path(tmp).glob("daqp-*.tar.gz"))
-        if run.returncode != 0 or len(got) != 1:
+            _from_index(part)
+        except (OSError, ValueError, KeyError, StopIteration) as first:
+            _with_pip(folder, first)
+        got = _sha256(part)
+        if got != DAQP_SHA256:
             raise CodegenError(
-                f"`{' '.join(cmd)}` failed (exit {run.returncode}); download "
-                f"daqp-{DAQP_VERSION}.tar.gz from PyPI yourself and pass its path:\n"
-                f"{run.stderr[-2000:]}"
+                f"the downloaded {SDIST} has SHA-256 {got}, not DAQP {DAQP_VERSION}'s "
+                f"{DAQP_SHA256}: refused; download it with `{PIP_COMMAND}` and pass its path"
             )
-        got[0].replace(tarball)  # atomic: a later call never sees half a file
-    return tarball
+
+    return cache_entry(f"sources_daqp_{DAQP_VERSION}", fetch, (SDIST,)) / SDIST
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _index_url() -> str:
+    """The package index pip installs from here: ``PIP_INDEX_URL``, pip's configured
+    ``index-url``, or pip's default (PyPI)."""
+    url = os.environ.get("PIP_INDEX_URL", "").split()
+    if url:
+        return url[0]
+    run = subprocess.run(
+        [sys.executable, "-m", "pip", "config", "get", "global.index-url"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    if run.returncode == 0 and run.stdout.strip():
+        return run.stdout.strip()
+    from pip._internal.models.index import PyPI  # pip's own default index, not restated
+
+    return str(PyPI.simple_url)
+
+
+def _from_index(part: Path) -> None:
+    """:data:`SDIST` into ``part``, its address read from the index's JSON simple API."""
+    cafile = os.environ.get("PIP_CERT") or None
+    ctx = ssl.create_default_context(cafile=cafile)
+    page = _index_url().rstrip("/") + "/daqp/"
+    req = urllib.request.Request(page, headers={"Accept": "application/vnd.pypi.simple.v1+json"})
+    with urllib.request.urlopen(req, timeout=60, context=ctx) as resp:
+        files = json.load(resp)["files"]
+    url = next(f["url"] for f in files if f["filename"] == SDIST)
+    url = urllib.parse.urljoin(page, url)
+    with urllib.request.urlopen(url, timeout=TIMEOUT_S, context=ctx) as resp:
+        part.write_bytes(resp.read())
+
+
+def _with_pip(tmp: Path, first: Exception) -> None:
+    """:data:`SDIST` into ``tmp`` with ``pip download`` (only DAQP from its sources: its
+    build requirements, which pip installs to read its metadata, come as wheels)."""
+    # The very command the error messages name.
+    cmd = [sys.executable, "-m", *PIP_COMMAND.replace("DIR", str(tmp)).split(), "-q"]
+    try:
+        run = subprocess.run(cmd, capture_output=True, text=True, timeout=TIMEOUT_S, check=False)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        raise CodegenError(
+            f"downloading DAQP {DAQP_VERSION}'s sources failed: from the index ({first}), "
+            f"then with pip ({exc}); download {SDIST} with `{PIP_COMMAND}` and pass its path"
+        ) from exc
+    if run.returncode != 0 or not (tmp / SDIST).is_file():
+        raise CodegenError(
+            f"downloading DAQP {DAQP_VERSION}'s sources failed: from the index ({first}), then "
+            f"`{' '.join(cmd)}` (exit {run.returncode}); download {SDIST} with "
+            f"`{PIP_COMMAND}` and pass its path:\n{run.stderr[-2000:]}"
+        )
 
 
 @contextmanager
@@ -160,7 +233,7 @@ def daqp_source_tree(spec: str | Path) -> Iterator[Path]:
         ConfigurationError: ``spec`` is not DAQP :data:`DAQP_VERSION`'s source distribution.
         CodegenError: the download failed (``pip``'s message, and what to do instead).
     """
-    path = _download(cache_dir() / "sources") if str(spec) == PYPI else Path(spec)
+    path = _download() if str(spec) == PYPI else Path(spec)
     with tempfile.TemporaryDirectory() as work:
         yield _checked(_unpacked(path, Path(work)), spec)
 

@@ -72,6 +72,7 @@ def command_from_step(
         arm_plan=st.p_E_D_plan,
         arm_unclipped=st.p_E_D_unclipped,
         arm_reference=st.p_E_D_d,
+        deadline_missed=st.solution.deadline_missed,
     )
 
 

@@ -93,7 +93,9 @@ class ControlCommand:
         fallback: the QP backend failed and the documented fallback was used.
         clamped: the arm reference was clamped into its box.
         resolved: the velocity box had conflicting limits on some axis.
-        solve_time: wall time of the QP solve [s].
+        solve_time: wall time of the QP solve [s] (a timing).
+        deadline_missed: the QP solve took at least its deadline
+            (:attr:`~casadi_am.backends.SolverSettings.deadline`; a timing, false without one).
         extras: method-specific values (e.g. ``alpha`` for the preset method).
         sdot: (6,) the allocation's command ``sdot*`` [m/s], for methods that allocate.
         arm_plan: (3,) the allocation's arm state (the plan) [m], Delta frame.
@@ -115,6 +117,7 @@ class ControlCommand:
     arm_plan: np.ndarray | None = None
     arm_unclipped: np.ndarray | None = None
     arm_reference: np.ndarray | None = None
+    deadline_missed: bool = False
 
 
 class Controller(ABC):

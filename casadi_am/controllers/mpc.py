@@ -343,8 +343,13 @@ class MpcController(Controller):
     def __init__(self, allocator: ReferenceAllocator, settings: MpcSettings | None = None) -> None:
         self.allocator = allocator
         self.settings = settings or MpcSettings()
+        # The allocator's deadline (SolverSettings.deadline): the MPC's QP is the solve of
+        # its control period.
         self.backend: Backend = make_backend(
-            self.settings.backend, SolverSettings(tolerance=self.settings.tolerance)
+            self.settings.backend,
+            SolverSettings(
+                tolerance=self.settings.tolerance, deadline=allocator.backend.settings.deadline
+            ),
         )
         # Not compiled with a compiled allocator: the compiled MPC loop
         # (casadi_am.sim.compiled_loop) builds these expressions into its own library.

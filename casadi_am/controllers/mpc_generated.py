@@ -128,17 +128,14 @@ class GeneratedMpcController(Controller):
 
 def _load_step(allocator: ReferenceAllocator, settings: MpcSettings, solver: str):  # type: ignore[no-untyped-def]
     """The compiled MPC step for this model, from the compile cache, generated and built
-    there the first time (into a private folder renamed into place, so that concurrent
-    workers never see a half-built one)."""
+    there the first time (:func:`~casadi_am.compiled.cache_entry`: in a private folder
+    renamed into place, checked before use)."""
     import hashlib
-    import os
-    import shutil
-    import tempfile
 
     from ..codegen import CodegenOptions, generate, load
     from ..codegen.build import build
     from ..codegen.generate import GeneratedCode, generator_hash, model_hash, step_function
-    from ..compiled import cache_dir
+    from ..compiled import cache_entry
     from ..tracking.gains import TrackingGains
 
     options = CodegenOptions(
@@ -158,25 +155,13 @@ def _load_step(allocator: ReferenceAllocator, settings: MpcSettings, solver: str
     steps = step_function(options, robot, limits, weights, gains)
     model = model_hash(steps.model, options, robot, limits, weights, gains)
     digest = hashlib.sha256((model + generator_hash()).encode()).hexdigest()
-    folder = cache_dir() / f"mpc_{solver}_{digest[:16]}"
-    library = folder / f"lib{options.name}.so"
-    if library.exists():
-        stamp = json.loads((folder / "stamp.json").read_text(encoding="utf-8"))
-        return load(GeneratedCode(folder, options, steps, stamp))
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=folder.name + ".", dir=folder.parent))
-    try:
+    library = f"lib{options.name}.so"
+
+    def make(tmp: Path) -> None:
         gen = generate(tmp, options, robot=robot, limits=limits, weights=weights, force=True)
-        build(gen, (library.name,))
-        try:
-            os.rename(tmp, folder)
-        except OSError:  # another process got there first: use its folder
-            pass
-        else:
-            tmp = None  # type: ignore[assignment]
-    finally:
-        if tmp is not None:
-            shutil.rmtree(tmp, ignore_errors=True)
+        build(gen, (library,))
+
+    folder = cache_entry(f"mpc_{solver}_{digest[:16]}", make, (library, "stamp.json"))
     stamp = json.loads((folder / "stamp.json").read_text(encoding="utf-8"))
     return load(GeneratedCode(folder, options, steps, stamp))
 

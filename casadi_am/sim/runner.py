@@ -7,7 +7,9 @@ from dataclasses import replace
 
 from ..allocation.allocator import ReferenceAllocator
 from ..backends.registry import DEFAULT_BACKEND, backend_class
+from ..backends.settings import SolverSettings
 from ..controllers.registry import make_controller
+from ..exceptions import ConfigurationError
 from ..model.chain import default_robot
 from .compiled_loop import supports_compiled_loop
 from .plants import DEFAULT_PLANT
@@ -28,6 +30,7 @@ def run_scenario(
     settings: SimulationSettings | None = None,
     plant: str = DEFAULT_PLANT,
     compiled: bool = False,
+    deadline: float | None = None,
     progress: Callable[[float], None] | None = None,
 ) -> SimulationResult:
     """Simulate ``method`` on ``scenario``.
@@ -54,6 +57,12 @@ def run_scenario(
             inputs, before the run.
     """
     backend_class(backend)  # fail on a bad name before building anything
+    if deadline is not None and compiled:
+        raise ConfigurationError(
+            "a QP deadline needs the Python loop, which times each solve: the compiled path "
+            "runs the period in C without a clock; drop --compiled or the deadline"
+        )
+    solver = SolverSettings(deadline=deadline)  # validates the deadline
     sim = simulator or Simulator(default_robot(), settings=settings, plant=plant, compiled=compiled)
     comp = (
         scenario.rotation_compensation if rotation_compensation is None else rotation_compensation
@@ -69,6 +78,7 @@ def run_scenario(
         rotation_compensation=comp,
         centric=scenario.centric,
         compiled=compiled,
+        settings=solver,
     )
     controller = make_controller(method, allocator, scenario.gains, scenario.methods.get(method))
     task = scenario.task(use_paper_c=use_paper_c, t_p=t_p)

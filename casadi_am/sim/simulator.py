@@ -25,6 +25,7 @@ from ..controllers.base import ControlCommand, Controller, Measurement, Task
 from ..exceptions import ConfigurationError, SimulationDivergedError, UnreachableError
 from ..model.chain import AerialManipulator
 from ..model.platform import PlatformParameters
+from ..timing import TIMING_SERIES
 from ..tracking.gains import TrackingGains
 from .delta import DELTA_SOURCES, DeltaInputs, decompose, summarize, z_shares
 from .flight_controller import FlightControllerGains
@@ -84,7 +85,9 @@ class SimulationResult:
     ``delta``, ``delta_<source>`` (n, 3) [m/s] for each of
     :data:`~casadi_am.sim.delta.DELTA_SOURCES` (for methods that allocate) and, for the
     preset method, each source's share of ``z``, ``z_share_<source>`` (n, 3) [m]; flags
-    ``fallback``, ``clamped``, ``resolved`` (n,); ``solve_time`` (n,) [s].
+    ``fallback``, ``clamped``, ``resolved`` (n,); the timings (:data:`TIMING_SERIES`, which
+    depend on the machine and its load, not on the run's inputs): ``solve_time`` (n,) [s] and
+    ``deadline_missed`` (n,).
     ``delta_summary``: per source over ``0..t_p``, RMS and peak of its norm and, for the
     preset method, the peak of its share of ``z`` (see :mod:`casadi_am.sim.delta`).
     """
@@ -141,6 +144,7 @@ class SimulationResult:
             "realtime_factor": self.realtime_factor,
             "qp_solve_us_median": float(np.median(solve) * 1e6),
             "qp_solve_us_max": float(np.max(solve) * 1e6),
+            "deadline_misses": int(np.sum(self.series["deadline_missed"])),
             "warnings": self.warnings,
             "delta_sources": self.delta_summary,
             "preset_trajectory": self.preset_trajectory_metrics(),
@@ -159,9 +163,17 @@ class SimulationResult:
         for key in keys:
             names += [f"{key}_{ax}" for ax in ("x", "y", "z")]
             cols.append(self.series[key])
-        for key in ("fallback", "clamped", "resolved", "solve_time"):
+        for key in ("fallback", "clamped", "resolved"):
             names.append(key)
             cols.append(self.series[key][:, None].astype(float))
+        return names, np.hstack(cols)
+
+    def timing_columns(self) -> tuple[list[str], np.ndarray]:
+        """Column names and the (n, k) table of the run's timings (:data:`TIMING_SERIES`),
+        kept apart from :meth:`csv_columns` so that the run's data do not depend on the
+        machine's load."""
+        names = ["t", *TIMING_SERIES]
+        cols = [self.series[k][:, None].astype(float) for k in names]
         return names, np.hstack(cols)
 
 
@@ -177,6 +189,7 @@ class _Recorder:
         }
         self.flags = {k: np.zeros(n, dtype=bool) for k in ("fallback", "clamped", "resolved")}
         self.solve_time = np.zeros(n)
+        self.deadline_missed = np.zeros(n, dtype=bool)
         # True states at steps 0..n and the allocation's plan, for the Delta decomposition.
         self.truth = {k: np.zeros((n + 1, 3)) for k in ("p_B", "r")}
         self.truth_R = np.zeros((n + 1, 3, 3))
@@ -223,6 +236,7 @@ class _Recorder:
         self.flags["clamped"][k] = cmd.clamped
         self.flags["resolved"][k] = cmd.resolved
         self.solve_time[k] = cmd.solve_time
+        self.deadline_missed[k] = cmd.deadline_missed
         self.state(k + 1, after)
 
     def delta_sources(self, robot: AerialManipulator, dt: float) -> dict[str, np.ndarray] | None:
@@ -562,7 +576,8 @@ class Simulator:
             series.update({f"delta_{name}": v for name, v in sources.items()})
             series.update({f"z_share_{name}": v for name, v in (shares or {}).items()})
         flags = rec.flags
-        series = {"t": t_grid, **series, **flags, "solve_time": rec.solve_time}
+        series = {"t": t_grid, **series, **flags}
+        series.update(solve_time=rec.solve_time, deadline_missed=rec.deadline_missed)
         metrics = compute_metrics(
             series["t"],
             series["e"],

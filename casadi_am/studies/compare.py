@@ -13,7 +13,7 @@ from ..controllers.registry import available_methods
 from ..io import save_figure
 from ..sim.plants import DEFAULT_PLANT, require_plant
 from ..sim.scenario import Scenario
-from .parallel import Execution, RunSpec, run_many, statistics
+from .parallel import Execution, RunSpec, execution, run_many, statistics
 
 METRICS = ("mean_error_m", "convergence_time_s", "terminal_error_m")
 
@@ -26,6 +26,7 @@ def summarise(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
     out["runs_converged"] = sum(r["convergence_time_s"] is not None for r in runs)
     out["worst_envelope_ratio"] = max(r["worst_envelope_ratio"] for r in runs)
     out["fallbacks"] = sum(r["fallbacks"] for r in runs)
+    out["deadline_misses"] = sum(r["deadline_misses"] for r in runs)
     out["qp_solve_us_median"] = float(np.median([r["qp_solve_us_median"] for r in runs]))
     out["max_delta_norm"] = float(np.median([r["max_delta_norm"] for r in runs]))
     out["delta_sources"] = _delta_medians([r.get("delta_sources") for r in runs])
@@ -76,6 +77,7 @@ def compare(
         "scenario": scenario.name,
         "plant": plant,
         "runs": runs,
+        "deadline_s": execution(jobs).deadline,
         "methods": {},
     }
     series: dict[str, Any] = {}

@@ -15,16 +15,20 @@ numbers do not depend on the executor, the number of workers or the order of com
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
 import threading
+import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import CancelledError, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
-from ..exceptions import ConfigurationError, install_hint
+from ..exceptions import ClusterError, ConfigurationError, install_hint
+from ..interrupts import ignore_interrupts
 from ..sim.plants import DEFAULT_PLANT
 from ..sim.scenario import Scenario
 from ..sim.simulator import Simulator
@@ -47,15 +51,27 @@ class Execution:
             ``LocalCluster`` of ``jobs`` worker processes here; ``None``: no Dask.
         compiled: the generated-C path (:func:`~casadi_am.sim.runner.run_scenario`): same
             numbers to rounding, faster.
+        deadline: a QP deadline [s] for every run (``--deadline-ms``), to emulate a real-time
+            budget: the one field that can change the numbers, since a solve stopped by the
+            clock depends on the machine's load; every miss is counted. ``None`` (the
+            default): the runs are functions of their specs alone.
     """
 
     jobs: int | None = None
     dask: str | None = None
     compiled: bool = False
+    deadline: float | None = None
 
     def __post_init__(self) -> None:
         if self.jobs is not None and self.jobs < 1:
             raise ConfigurationError(f"jobs = {self.jobs}: expected at least 1")
+        if self.deadline is not None and not self.deadline > 0:
+            raise ConfigurationError(f"deadline = {self.deadline!r} s: expected a positive time")
+        if self.deadline is not None and self.compiled:
+            raise ConfigurationError(
+                "a QP deadline needs the Python loop, which times each solve: the compiled "
+                "path runs the period in C without a clock; drop --compiled or --deadline-ms"
+            )
         if self.dask is not None and not self.dask.strip():
             raise ConfigurationError("dask: expected a scheduler address or 'local'")
 
@@ -81,6 +97,8 @@ class RunSpec:
         compiled: the generated-C path (:func:`~casadi_am.sim.runner.run_scenario`).
         disturbances: values of :data:`~casadi_am.studies.robustness.DISTURBANCES` (wind,
             gust, payload, latency, noise) applied to the simulation settings.
+        deadline: the QP deadline [s] (:func:`~casadi_am.sim.runner.run_scenario`); ``None``:
+            none, and the run's numbers are a function of this spec alone.
     """
 
     scenario: Scenario
@@ -93,6 +111,7 @@ class RunSpec:
     plant: str = DEFAULT_PLANT
     compiled: bool = False
     disturbances: dict[str, float] = field(default_factory=dict)
+    deadline: float | None = None
 
 
 def run_one(spec: RunSpec) -> dict[str, Any]:
@@ -117,7 +136,13 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     if spec.allocation:
         scenario = scenario.with_allocation(spec.allocation)
     res = run_scenario(
-        scenario, spec.method, spec.seed, t_p=spec.t_p, simulator=sim, compiled=spec.compiled
+        scenario,
+        spec.method,
+        spec.seed,
+        t_p=spec.t_p,
+        simulator=sim,
+        compiled=spec.compiled,
+        deadline=spec.deadline,
     )
     out: dict[str, Any] = {"scenario": scenario.name, "t_p": res.task.t_p, **res.summary()}
     if spec.keep_series:
@@ -149,6 +174,8 @@ def run_many(
     ex = execution(jobs)
     if ex.compiled:  # the compiled path is the CasADi plant's (MuJoCo's is compiled already)
         specs = [replace(s, compiled=s.plant == DEFAULT_PLANT) for s in specs]
+    if ex.deadline is not None:
+        specs = [replace(s, deadline=ex.deadline) for s in specs]
     if ex.dask is not None:
         return _run_dask(specs, ex, progress)
     n = ex.jobs or default_jobs()
@@ -159,22 +186,54 @@ def run_many(
             if progress:
                 progress(i + 1, len(specs))
     else:
-        with ProcessPoolExecutor(max_workers=n) as pool:
+        pool = ProcessPoolExecutor(max_workers=n, initializer=ignore_interrupts)
+        try:
             futures = {pool.submit(run_one, spec): i for i, spec in enumerate(specs)}
             for done, fut in enumerate(as_completed(futures), start=1):
                 results[futures[fut]] = fut.result()
                 if progress:
                     progress(done, len(specs))
+        except BaseException:  # an error, Ctrl-C or SIGTERM: stop now, not after the queue
+            _stop_pool(pool)
+            raise
+        pool.shutdown()
     return [r for r in results if r is not None]
+
+
+def _stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Cancel the queued runs and end the workers (no orphans), within about a second."""
+    # No public way to reach the workers before Python 3.14's terminate_workers().
+    workers = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in workers:
+        p.terminate()
+    for p in workers:
+        p.join(timeout=1.0)
+        if p.is_alive():
+            p.kill()
+            p.join(timeout=1.0)
+
+
+CONNECT_TIMEOUT_S = 10.0
+"""How long connecting to a Dask scheduler, and waiting for its first worker, may take [s]."""
+LOST_TIMEOUT_S = 30.0
+"""How long a study waits for a scheduler it lost to come back before it gives up [s]."""
 
 
 def _run_dask(
     specs: Sequence[RunSpec], ex: Execution, progress: Callable[[int, int], None] | None
 ) -> list[dict[str, Any]]:
-    """``run_many`` on a Dask cluster: one task per run, ``RETRIES`` retries each."""
+    """``run_many`` on a Dask cluster: one task per run, ``RETRIES`` retries each.
+
+    Raises:
+        ConfigurationError: no ``distributed``, or a malformed address (before connecting).
+        ClusterError: the scheduler cannot be reached or has no worker within
+            :data:`CONNECT_TIMEOUT_S`; a worker lacks casadi-am, runs another version, or
+            (with ``compiled``) has no C compiler; a run's worker died ``RETRIES`` times; the
+            scheduler went away for :data:`LOST_TIMEOUT_S`.
+    """
     try:
         from distributed import Client, LocalCluster
-        from distributed import as_completed as dask_completed
     except ImportError as err:
         raise ConfigurationError(
             "--dask needs Dask's distributed scheduler: "
@@ -191,20 +250,133 @@ def _run_dask(
         )
         client = Client(cluster)
     else:
-        client = Client(ex.dask)
+        client = _connect(Client, ex.dask)
     try:
+        _check_workers(client, ex)
+        # The local workers' processes, to end at once on an interrupt (their nannies would
+        # wait 4 s for a worker busy in C before killing it).
+        local = list(client.run(os.getpid).values()) if cluster is not None else []
         futures = client.map(run_one, list(specs), pure=False, retries=RETRIES)
-        index = {f.key: i for i, f in enumerate(futures)}
-        results: list[dict[str, Any] | None] = [None] * len(specs)
-        for done, fut in enumerate(dask_completed(futures), start=1):
-            results[index[fut.key]] = fut.result()
-            if progress:
-                progress(done, len(specs))
-        return [r for r in results if r is not None]
+        try:
+            return _gather(client, futures, progress)
+        except BaseException:  # an error, Ctrl-C or SIGTERM: nothing left queued
+            client.cancel(futures)
+            for pid in local:
+                with contextlib.suppress(OSError):
+                    os.kill(pid, signal.SIGKILL)
+            raise
+    except (CancelledError, OSError, TimeoutError) as exc:
+        raise ClusterError(
+            f"the Dask scheduler at {ex.dask} went away mid-study ({type(exc).__name__}: "
+            f"{_first_line(exc)}); restart it and the study"
+        ) from exc
     finally:
-        client.close()
+        client.close(timeout=2)
         if cluster is not None:
-            cluster.close()
+            cluster.close(timeout=5)
+
+
+def _connect(client_type: Any, address: str) -> Any:
+    """A client of the scheduler at ``address``, checked before any work."""
+    from distributed.comm import parse_address
+
+    try:
+        scheme, location = parse_address(address, strict=True)
+        if not location or (scheme in ("tcp", "tls") and ":" not in location):
+            raise ValueError("expected a host and a port")
+    except ValueError as exc:
+        raise ConfigurationError(
+            f"--dask {address!r}: not a scheduler address ({exc}); expected "
+            "tcp://HOST:PORT (a scheduler's port is 8786 by default) or 'local'"
+        ) from None
+    try:
+        return client_type(address, timeout=CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError) as exc:
+        raise ClusterError(
+            f"no Dask scheduler answered at {address} within {CONNECT_TIMEOUT_S:g} s "
+            f"({type(exc).__name__}: {_first_line(exc)}); start one (dask scheduler) or use "
+            "--dask local"
+        ) from None
+
+
+def _check_workers(client: Any, ex: Execution) -> None:
+    """Every worker imports the same casadi-am (and has gcc for ``compiled``)."""
+    import importlib.metadata
+    import shutil
+
+    from .. import __version__
+
+    try:
+        client.wait_for_workers(1, timeout=CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError):
+        raise ClusterError(
+            f"the Dask scheduler at {ex.dask} has no worker (none joined within "
+            f"{CONNECT_TIMEOUT_S:g} s); start one with `dask worker {ex.dask}`"
+        ) from None
+    # Standard-library functions: they unpickle on a worker that lacks casadi-am.
+    versions = client.run(importlib.metadata.version, "casadi-am", on_error="return")
+    for worker, got in sorted(versions.items()):
+        if isinstance(got, BaseException):
+            raise ClusterError(
+                f"Dask worker {worker} cannot import casadi-am ({type(got).__name__}: "
+                f"{_first_line(got)}); "
+                f"install casadi-am {__version__} (with its cluster extra) on every worker"
+            )
+        if got != __version__:
+            raise ClusterError(
+                f"Dask worker {worker} has casadi-am {got}, this process {__version__}: "
+                "install the same version on every worker"
+            )
+    if ex.compiled:
+        compilers = client.run(shutil.which, "gcc", on_error="return")
+        for worker, got in sorted(compilers.items()):
+            if not isinstance(got, str):
+                raise ClusterError(
+                    f"Dask worker {worker} has no C compiler (gcc), which --compiled needs: "
+                    "install gcc there, or run without --compiled"
+                )
+
+
+def _first_line(exc: BaseException) -> str:
+    """The first line of an exception's message (the study's error is one line)."""
+    return (str(exc).strip().splitlines() or [""])[0]
+
+
+def _gather(
+    client: Any, futures: list[Any], progress: Callable[[int, int], None] | None
+) -> list[dict[str, Any]]:
+    """The futures' results in order, as they complete; a run whose workers kept dying, and a
+    scheduler lost for :data:`LOST_TIMEOUT_S`, end the study with a :class:`ClusterError`."""
+    from distributed import KilledWorker
+    from distributed import as_completed as dask_completed
+
+    index = {f.key: i for i, f in enumerate(futures)}
+    results: list[dict[str, Any] | None] = [None] * len(futures)
+    pending = dask_completed(futures)
+    done, lost_since = 0, None
+    while done < len(futures):
+        batch = pending.next_batch(block=False)
+        if not batch:
+            lost_since = None if client.status == "running" else lost_since or time.monotonic()
+            if lost_since is not None and time.monotonic() - lost_since > LOST_TIMEOUT_S:
+                raise ClusterError(
+                    f"lost the Dask scheduler (client {client.status}) for "
+                    f"{LOST_TIMEOUT_S:g} s; restart it and the study"
+                )
+            time.sleep(0.05)
+            continue
+        for fut in batch:
+            try:
+                results[index[fut.key]] = fut.result()
+            except KilledWorker as exc:
+                raise ClusterError(
+                    f"run {index[fut.key]} of the study killed its Dask worker "
+                    f"{RETRIES + 1} times ({_first_line(exc)}); see the workers' logs"
+                ) from None
+            done += 1
+            if progress:
+                progress(done, len(futures))
+    return [r for r in results if r is not None]
 
 
 def statistics(values: Sequence[float | None]) -> dict[str, float | int | None]:

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import ConfigurationError
-from ..io import to_json, write_text
+from ..io import staged_folder, to_json, write_text
 from ..sim.plants import DEFAULT_PLANT, require_plant
 from ..sim.scenario import Scenario, load_scenario
 from . import paper
@@ -81,6 +81,10 @@ def reproduce(
 ) -> dict[str, Any]:
     """Run every study, write ``report.md``, ``reproduce.json`` and figures into ``out``.
 
+    Everything is written into a private folder beside ``out`` and moved into ``out`` when
+    the report is complete (:func:`~casadi_am.io.staged_folder`): an interrupted or failed
+    study leaves ``out`` as it was.
+
     Args:
         plants: the plants (:data:`~casadi_am.sim.plants.PLANTS`). Every section runs on the
             first; with more than one, the three experiments also run on the others and the
@@ -92,8 +96,20 @@ def reproduce(
     plants = [require_plant(p) for p in dict.fromkeys(plants)]
     if not plants:
         raise ConfigurationError("reproduce needs at least one plant")
+    with staged_folder(out) as stage:
+        return _reproduce(stage, runs, peg_trials, jobs, progress, plants)
+
+
+def _reproduce(
+    out: Path,
+    runs: int,
+    peg_trials: int,
+    jobs: Execution | int | None,
+    progress: Callable[[str, int, int], None] | None,
+    plants: Sequence[str],
+) -> dict[str, Any]:
+    """:func:`reproduce` into the staging folder ``out``."""
     t0 = time.perf_counter()
-    out.mkdir(parents=True, exist_ok=True)
 
     def step(name: str) -> Callable[[int, int], None] | None:
         return None if progress is None else (lambda d, n: progress(name, d, n))

@@ -41,7 +41,7 @@ from ..sim.plants import DEFAULT_PLANT, require_plant
 from ..sim.scenario import Scenario
 from ..sim.sensors import Wind
 from ..sim.simulator import SimulationSettings
-from .parallel import Execution, RunSpec, run_many
+from .parallel import Execution, RunSpec, execution, run_many
 
 DISTURBANCES: dict[str, tuple[str, str, tuple[float, ...]]] = {
     "wind": ("steady wind along x", "m/s", (0.0, 1.0, 2.0, 3.0, 4.0)),
@@ -142,6 +142,7 @@ def robustness(
         "x": {"name": xn, "values": list(xv), "unit": DISTURBANCES[xn][1]},
         "y": {"name": yn, "values": list(yv), "unit": DISTURBANCES[yn][1]},
         "runs_per_cell": runs,
+        "deadline_s": execution(jobs).deadline,
         "cells": rows,
         "wall_time_s": wall,
         "runs_per_second": len(specs) / wall,
@@ -160,6 +161,8 @@ def cell_metrics(group: Sequence[dict[str, Any]], t_p: float) -> dict[str, Any]:
         "terminal_p95_m": float(np.percentile(terminal, 95)) if terminal.size else None,
         "terminal_defined": int(terminal.size),
         "worst_envelope_ratio": float(max(r["worst_envelope_ratio"] for r in group)),
+        "fallbacks": int(sum(r["fallbacks"] for r in group)),
+        "deadline_misses": int(sum(r["deadline_misses"] for r in group)),
     }
 
 
