@@ -21,7 +21,7 @@ from rich.table import Table
 from . import __version__
 from .backends.registry import DEFAULT_BACKEND
 from .backends.settings import PRESETS
-from .codegen.generate import CodegenOptions
+from .codegen.generate import CodegenOptions, GeneratedCode
 from .codegen.mcu import CPUS as MCU_CPUS
 from .codegen.steps import SOLVERS
 from .controllers.mpc_generated import MPC_SOLVERS
@@ -684,7 +684,7 @@ def run_codegen(args: argparse.Namespace) -> int:
     return 0 if passed else 4
 
 
-def _codegen_checks(args: argparse.Namespace, gen: Any) -> tuple[dict[str, Any], bool]:
+def _codegen_checks(args: argparse.Namespace, gen: GeneratedCode) -> tuple[dict[str, Any], bool]:
     """``codegen``'s build, ``--check`` and ``--target-cpu`` on the generated folder: the
     JSON result, and whether every check that ran passed."""
     from .codegen import build, check

@@ -2,7 +2,8 @@
 
 Runs the paper's static-point experiment (Example 1) with every registered method (the
 preset method and the two baselines) in the closed-loop simulator, prints the metrics side by side,
-and writes each method's figures and time series and one ``summary.json`` to ``out``.
+and writes each method's figures and time series and one ``summary.json`` to ``out`` (staged:
+:func:`~casadi_am.io.staged_folder`).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from rich.console import Console
 from rich.markup import escape
 
 from .controllers.registry import available_methods
-from .io import to_json, write_text
+from .io import staged_folder, to_json, write_text
 from .model.chain import default_robot
 from .report import metrics_table, write_run
 from .sim.plants import DEFAULT_PLANT
@@ -37,20 +38,22 @@ def run_demo(
     scenario = load_scenario("static-point")
     sim = Simulator(default_robot(), plant=plant, compiled=compiled)
     console.print(f"[bold]{escape(scenario.name)}[/]: {escape(scenario.description)}")
-    rows = []
-    for method in available_methods():
-        result = run_scenario(scenario, method, seed, simulator=sim, compiled=compiled)
-        for path in write_run(result, out, prefix=f"{method}_"):
-            console.print(f"  wrote {path}")
-        rows.append({"scenario": scenario.name, **result.summary()})
-    console.print(metrics_table(rows, title=f"{scenario.name} on {plant}, seed {seed}"))
-    summary = {
-        "scenario": scenario.name,
-        "plant": plant,
-        "seed": seed,
-        "runs": rows,
-        "wall_time_s": time.perf_counter() - t0,
-    }
-    path = write_text(out / "summary.json", to_json(summary) + "\n")
-    console.print(f"wrote {path} in {summary['wall_time_s']:.1f} s")
+    rows, written = [], []
+    with staged_folder(out) as stage:  # out is complete or as it was, never half-written
+        for method in available_methods():
+            result = run_scenario(scenario, method, seed, simulator=sim, compiled=compiled)
+            written += write_run(result, stage, prefix=f"{method}_")
+            rows.append({"scenario": scenario.name, **result.summary()})
+        console.print(metrics_table(rows, title=f"{scenario.name} on {plant}, seed {seed}"))
+        summary = {
+            "scenario": scenario.name,
+            "plant": plant,
+            "seed": seed,
+            "runs": rows,
+            "wall_time_s": time.perf_counter() - t0,
+        }
+        written.append(write_text(stage / "summary.json", to_json(summary) + "\n"))
+    for path in written[:-1]:
+        console.print(f"  wrote {Path(out) / path.relative_to(stage)}")
+    console.print(f"wrote {Path(out) / 'summary.json'} in {summary['wall_time_s']:.1f} s")
     return 0

@@ -19,14 +19,18 @@ def robot() -> AerialManipulator:
 
 @pytest.fixture
 def busy_cores():
-    """Two processes that keep both of CI's cores busy while a test runs: what a study under
-    ordinary machine load sees (a solve is descheduled, a pool worker waits)."""
+    """Processes that keep both of CI's cores busy while a test runs: what a study under
+    ordinary machine load sees (a solve is descheduled, a pool worker waits). Two spinning
+    processes; one when the suite runs on two pytest-xdist workers, whose other worker keeps
+    the second core busy."""
+    import os
     import subprocess
     import sys
 
+    workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
     procs = [
         subprocess.Popen([sys.executable, "-c", "while True: pass"], stdin=subprocess.DEVNULL)
-        for _ in range(2)
+        for _ in range(max(1, 2 - (workers - 1)))
     ]
     try:
         yield procs

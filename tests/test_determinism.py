@@ -1,6 +1,6 @@
 """Same inputs, same numbers: a study's every recorded figure but its timings
 (:data:`casadi_am.timing.TIMING_KEYS`) is a function of its inputs and seeds, whatever the
-machine's load and the executor. Each test runs while two other processes keep both cores
+machine's load and the executor. Each test runs while other processes keep both cores
 busy (``busy_cores``): under the 10 ms wall-clock limit the QP solvers had before, the MPC's
 runs fell back a different number of times on every repetition."""
 
@@ -55,7 +55,7 @@ def test_a_runs_timeseries_is_byte_identical_twice_under_load(busy_cores, tmp_pa
     """``timeseries.csv`` holds the run's data only; its timings go to ``timings.csv``."""
     sc_file = tmp_path / "short.toml"
     text = files("casadi_am.scenarios").joinpath("static-point.toml").read_text()
-    sc_file.write_text(text.replace("duration = 15.0", f"duration = {SHORT}"))
+    sc_file.write_text(text.replace("duration = 15.0", "duration = 1.0"))  # the MPC's start
     outs = []
     for i in range(2):
         out = tmp_path / f"run{i}"

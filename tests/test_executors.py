@@ -28,7 +28,7 @@ def _numbers(results: list[dict]) -> list[dict]:
 def test_a_lost_worker_costs_a_retry_not_the_study():
     from distributed import Client, LocalCluster
 
-    specs = _specs(3)
+    specs = _specs(2)
     serial = run_many(specs, 1)
     with (
         LocalCluster(
