@@ -72,7 +72,8 @@ def compiler_available() -> bool:
     return shutil.which("gcc") is not None
 
 
-def _sha256(path: Path) -> str:
+def sha256_file(path: Path) -> str:
+    """The SHA-256 of the file ``path`` (hex), read in 1 MiB blocks."""
     h = hashlib.sha256()
     with path.open("rb") as f:
         for block in iter(lambda: f.read(1 << 20), b""):
@@ -92,7 +93,7 @@ def _damage(folder: Path, products: Sequence[str]) -> str | None:
         path = folder / name
         if not path.is_file():
             return f"{name} is missing"
-        if manifest.get(name) != _sha256(path):
+        if manifest.get(name) != sha256_file(path):
             return f"{name} ({path.stat().st_size} bytes) differs from its recorded SHA-256"
     return None
 
@@ -167,7 +168,7 @@ def _build_entry(folder: Path, build: Callable[[Path], None], products: Sequence
     tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
     try:
         build(tmp)
-        manifest = {p: _sha256(tmp / p) for p in products}
+        manifest = {p: sha256_file(tmp / p) for p in products}
         (tmp / MANIFEST).write_text(json.dumps(manifest, indent=1) + "\n", encoding="utf-8")
         os.chmod(tmp, 0o777 & ~umask())  # mkdtemp's folder is private; a cache is shared
         _place(tmp, folder, products)
@@ -250,4 +251,5 @@ __all__ = [
     "compile_functions",
     "compiler_available",
     "configured_cache_dir",
+    "sha256_file",
 ]

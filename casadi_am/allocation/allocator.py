@@ -492,8 +492,7 @@ class ReferenceAllocator:
         fallback = bool(failed[0])
         status = "compiled step: fallback" if fallback else "compiled step"
         sol = Solution(x, not fallback, status, solve_time=time.perf_counter() - t0)
-        deadline = self.backend.settings.deadline
-        sol.deadline_missed = deadline is not None and sol.solve_time >= deadline
+        sol.deadline_missed = self.backend.settings.missed(sol.solve_time)
         return self._record(outs, sol, fallback, code.astype(int))
 
     def apply(

@@ -262,8 +262,7 @@ class Backend(ABC):
         else:
             sol = self._solve(problem, x0, y0)
         sol.solve_time = time.perf_counter() - t0
-        deadline = self.settings.deadline
-        sol.deadline_missed = deadline is not None and sol.solve_time >= deadline
+        sol.deadline_missed = self.settings.missed(sol.solve_time)
         if check and sol.found:
             reject_infeasible(sol, primal_violation(problem, sol.x), self._accept)
         return sol

@@ -68,6 +68,11 @@ class SolverSettings:
                 f"deadline = {self.deadline!r} s: expected a positive time, or None"
             )
 
+    def missed(self, solve_time: float) -> bool:
+        """Whether a solve that took ``solve_time`` [s] missed :attr:`deadline` (at or past
+        it; never without a deadline)."""
+        return self.deadline is not None and solve_time >= self.deadline
+
     @classmethod
     def preset(cls, name: str) -> SolverSettings:
         """Settings for a qpbenchmark tolerance preset (``low``, ``mid``, ``high``)."""

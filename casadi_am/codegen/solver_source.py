@@ -27,7 +27,6 @@ return that gcc reports); the generated code and the adapter keep them.
 from __future__ import annotations
 
 import email.parser
-import hashlib
 import json
 import os
 import shutil
@@ -42,7 +41,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from ..compiled import cache_entry
+from ..compiled import cache_entry, sha256_file
 from ..exceptions import CodegenError, ConfigurationError
 
 DAQP_VERSION = "0.5.1"
@@ -153,7 +152,7 @@ def _download() -> Path:
             _from_index(part)
         except (OSError, ValueError, KeyError, StopIteration) as first:
             _with_pip(folder, first)
-        got = _sha256(part)
+        got = sha256_file(part)
         if got != DAQP_SHA256:
             raise CodegenError(
                 f"the downloaded {SDIST} has SHA-256 {got}, not DAQP {DAQP_VERSION}'s "
@@ -161,10 +160,6 @@ def _download() -> Path:
             )
 
     return cache_entry(f"sources_daqp_{DAQP_VERSION}", fetch, (SDIST,)) / SDIST
-
-
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def _index_url() -> str:
