@@ -11,6 +11,7 @@ The package follows the data flow of the controller::
     plant       (casadi_am.sim)         Simulator, scenarios, run_scenario     -> measurements
 """
 
+from ._version import __version__
 from .allocation import (
     AllocationQP,
     AllocationStep,
@@ -77,8 +78,6 @@ from .tracking import (
     design_from_metrics,
     preset_law_function,
 )
-
-__version__ = "0.1.0"
 
 __all__ = [
     "ARM_ANGLES",

@@ -165,7 +165,9 @@ def _unwritable(folder: Path) -> bool:
 def _build_entry(folder: Path, build: Callable[[Path], None], products: Sequence[str]) -> Path:
     """:func:`cache_entry`'s build: into a private sibling of ``folder``, then placed."""
     folder.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
+    # "~", not ".": CasADi's CodeGenerator.generate refuses a prefix that contains its file
+    # name ("<name>.c"), which ".<name>." followed by a random "c..." would.
+    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}~", dir=folder.parent))
     try:
         build(tmp)
         manifest = {p: sha256_file(tmp / p) for p in products}

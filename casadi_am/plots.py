@@ -17,7 +17,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
-from .model.delta import DeltaArm
+from .io import atomic_write
+from .model.chain import default_robot
+from .model.delta import ARM_ANGLES, DeltaArm
+from .sim.delta import DELTA_SOURCES
 from .tracking.preset import PresetTrajectory
 
 AXES = ("x", "y", "z")
@@ -140,7 +143,6 @@ def plot_delta(result: Any) -> Figure:
     """Theorem 1's ``Delta`` by source (:mod:`casadi_am.sim.delta`): the norm of each source
     over time with ``delta_E`` and ``t_p`` marked (left) and, for the preset method, each
     source's share of ``||z||`` (right, where a share was computed)."""
-    from .sim.delta import DELTA_SOURCES
 
     s = result.series
     t = s["t"]
@@ -177,7 +179,6 @@ def plot_delta(result: Any) -> Figure:
 def _leg_points(robot: Any, p_B: np.ndarray, R_B: np.ndarray, q: np.ndarray) -> np.ndarray:
     """(3, 4, 3): per Delta leg the shoulder, elbow, forearm end and effector centre in the
     inertial frame [m]."""
-    from .model.delta import ARM_ANGLES
 
     g = robot.arm.geometry
     p = robot.arm.fk(q)
@@ -206,9 +207,6 @@ def animate_run(
         robot: the simulated robot (:func:`casadi_am.default_robot` when ``None``).
     """
     from matplotlib.animation import FuncAnimation, PillowWriter
-
-    from .io import atomic_write
-    from .model.chain import default_robot
 
     robot = robot or default_robot()
     s = result.series

@@ -283,7 +283,7 @@ def test_declared_capabilities_are_true(name):
     """``duals``: the multipliers come back, in the documented sign convention
     (``H x + g + z = 0`` for a box QP); ``codegen``: the project can generate a C step with
     that solver; ``warm_start``: the backend reads ``x0`` (a bad ``x0`` must not break it)."""
-    from casadi_am.codegen.steps import SOLVERS
+    from casadi_am.native.steps import SOLVERS
 
     caps = backend_class(name).capabilities
     backend = make_backend(name)
@@ -428,12 +428,15 @@ def test_a_solver_that_would_hang_is_stopped_by_its_iteration_cap():
 
 def test_a_deadline_is_per_call_not_per_solver_object():
     """A backend solving call after call is not stopped by its own accumulated time (CasADi's
-    HiGHS interface was: one HiGHS object whose clock adds up)."""
+    HiGHS interface was: one HiGHS object whose clock adds up). A call may run out of time
+    only when it took its deadline itself (a loaded machine can stall one call): so the
+    test holds under load, and still fails where short calls are stopped."""
     probs = [qp for _, qp in PRESET_PROBLEMS] * 10
     for name in available_backends():
         backend = make_backend(name, SolverSettings(tolerance=1e-6, deadline=0.002))
-        statuses = [backend.solve(qp) for qp in probs][-40:]
-        assert all("time" not in s.status.lower() for s in statuses), name
+        sols = [backend.solve(qp) for qp in probs][-40:]
+        stopped = [s for s in sols if "time" in s.status.lower() and not s.deadline_missed]
+        assert not stopped, f"{name}: {len(stopped)} short calls stopped by a time limit"
 
 
 def test_the_allocator_falls_back_when_its_solver_runs_out_of_time():

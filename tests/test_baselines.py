@@ -6,9 +6,10 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from casadi_am.allocation import ReferenceAllocator
+from casadi_am.allocation.mpc_qp import MpcSettings, mpc_cost_function
 from casadi_am.controllers import Measurement, Task
 from casadi_am.controllers.clik import ClikController
-from casadi_am.controllers.mpc import MpcController, MpcSettings, mpc_cost_function
+from casadi_am.controllers.mpc import MpcController
 from casadi_am.controllers.registry import available_methods, make_controller
 from casadi_am.exceptions import ConfigurationError
 from casadi_am.sim import Simulator, load_scenario
@@ -114,7 +115,7 @@ def test_least_distance_form_has_the_qps_solution():
     included), and flags a non-orthonormal attitude."""
     import daqp
 
-    from casadi_am.controllers.mpc import mpc_ldp_functions, mpc_rows
+    from casadi_am.allocation.mpc_qp import mpc_ldp_functions, mpc_rows
 
     R, p_B, q, p_E = _state()
     al = ReferenceAllocator(ROBOT, dt=0.01, rotation_compensation=False)

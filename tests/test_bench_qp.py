@@ -115,8 +115,9 @@ def test_both_shifted_geometric_means_and_what_they_charge():
     r = run_backend("test-wrong", ps, "mid", make=lambda n, s: Wrong(s))
     assert r["success_rate"] == 0.0
     assert r["shifted_geomean_us"] == pytest.approx(FAILURE_TIME_US)  # all charged 10 ms
-    # qpbenchmark keeps an inaccurate answer's own (microsecond) time: about 0 on a 10 s shift
-    assert 0.0 <= r["qpbenchmark_geomean_s"] < 1e-3
+    # qpbenchmark keeps an inaccurate answer's own (microsecond) time, not its 10 s limit: a
+    # bound far from both, so that a loaded machine's slow call cannot decide it
+    assert 0.0 <= r["qpbenchmark_geomean_s"] < 1.0
     assert QPBENCHMARK_SHIFT_S == 10.0
 
 

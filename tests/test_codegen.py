@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from casadi_am.codegen import CodegenOptions, OutputNotEmptyError, build, check, generate, load
-from casadi_am.codegen.build import compare, max_difference, random_inputs, run_compiled
-from casadi_am.codegen.steps import STATUS_BAD_INPUT, STATUS_FALLBACK, STATUS_OK
+from casadi_am.codegen.check import compare, max_difference, random_inputs, run_compiled
 from casadi_am.exceptions import ConfigurationError
+from casadi_am.native.steps import STATUS_BAD_INPUT, STATUS_FALLBACK, STATUS_OK
 
 from .factories import MCU
 
@@ -74,7 +74,7 @@ def test_bad_options():
 def test_strict_flags_at_o0_and_o3(tmp_path, solver):
     import subprocess
 
-    from casadi_am.codegen.generate import casadi_root
+    from casadi_am.native.options import casadi_root
 
     gen = generate(tmp_path, CodegenOptions("controller", solver))
     sources = ["cam_controller_casadi.c", "cam_step.c", f"cam_qp_{solver}.c", "main.c"]
@@ -147,7 +147,7 @@ def test_cmake_build_finds_the_solver_library(tmp_path):
     """The folder's CMakeLists.txt (with FindCasadiQP.cmake for DAQP) builds and runs."""
     import subprocess
 
-    from casadi_am.codegen.generate import casadi_root
+    from casadi_am.native.options import casadi_root
 
     gen = generate(tmp_path / "src", CodegenOptions("controller", "daqp"))
     build_dir = tmp_path / "build"
@@ -168,7 +168,7 @@ def test_folder_builds_wherever_it_is_copied(tmp_path):
     import shutil
     import subprocess
 
-    from casadi_am.codegen.generate import casadi_root
+    from casadi_am.native.options import casadi_root
 
     gen = generate(tmp_path / "src", CodegenOptions("controller", "daqp"))
     for f in gen.folder.iterdir():
@@ -315,7 +315,7 @@ def test_an_interrupted_codegen_leaves_the_previous_folder(tmp_path, monkeypatch
     """The folder is generated, built and checked in a staging folder and moved into --out
     when complete: a check interrupted (Ctrl-C) leaves the previous generation as it was, and
     no staging folder; the command exits 130 with one line."""
-    from casadi_am import codegen
+    from casadi_am.cli import codegen as codegen_command
     from casadi_am.cli import main
 
     out = tmp_path / "gen"
@@ -325,7 +325,7 @@ def test_an_interrupted_codegen_leaves_the_previous_folder(tmp_path, monkeypatch
     def interrupted(gen, *args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(codegen, "check", interrupted)
+    monkeypatch.setattr(codegen_command, "check", interrupted)  # where the command calls it
     argv = ["codegen", "--out", str(out), "--solver", "daqp", "--force", "--check"]
     assert main(argv) == 130
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
@@ -337,7 +337,7 @@ def test_python_allocator_equals_the_generated_model(qrqp_allocator):
     and the symbolic model the C step is checked against compute the same references from
     the same recorded closed-loop inputs, measured base position included."""
     from casadi_am.allocation import ReferenceAllocator
-    from casadi_am.codegen.build import recorded_inputs
+    from casadi_am.codegen.check import recorded_inputs
     from casadi_am.sim.runner import default_robot
 
     gen = qrqp_allocator
@@ -421,7 +421,7 @@ without polishing (OSQP 1.x's polish allocates) where the Python MPC's OSQP poli
 
 @pytest.fixture(scope="module", params=["daqp", "osqp"])
 def mpc_folder(request, tmp_path_factory):
-    from casadi_am.codegen.build import build as build_folder
+    from casadi_am.native.build import build as build_folder
 
     gen = generate(
         tmp_path_factory.mktemp(f"mpc_{request.param}"),
@@ -435,7 +435,7 @@ def test_mpc_step_matches_its_model(mpc_folder):
     """The generated MPC step (DAQP or OSQP with rows, the unconstrained shortcut) against
     its symbolic model on random saturating inputs, to the check's bound (1e-9 for DAQP,
     1e-6 for the unpolished OSQP), and never a fallback there."""
-    from casadi_am.codegen.build import check_tolerance
+    from casadi_am.codegen.check import check_tolerance
 
     worst, _, fallbacks = compare(mpc_folder, random_inputs(mpc_folder, 60, seed=8))
     assert worst <= check_tolerance(mpc_folder) and fallbacks == 0, (worst, fallbacks)
@@ -446,7 +446,7 @@ def test_mpc_step_equals_the_python_mpc(mpc_folder):
     Python MpcController's (same horizon, weight and solver at 1e-10) to the solver's bound
     (:data:`MPC_PYTHON_BOUND`)."""
     from casadi_am.allocation import ReferenceAllocator
-    from casadi_am.codegen.build import _mpc_settings, recorded_inputs
+    from casadi_am.codegen.check import _mpc_settings, recorded_inputs
     from casadi_am.controllers import Measurement, Task
     from casadi_am.controllers.mpc import MpcController
 

@@ -256,3 +256,26 @@ def test_an_unwritable_cache_falls_back_to_a_private_one(monkeypatch):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         compile_functions("cam_readonly", [fn])  # found in the private cache
+
+
+def test_an_entry_builds_whatever_its_private_folders_random_name(tmp_path, monkeypatch):
+    """CasADi refuses to generate "<name>.c" into a folder whose path contains "<name>.c":
+    the private build folder's random part (here forced to start with "c") must not make the
+    entry's name into that."""
+    import tempfile
+
+    import casadi as ca
+
+    from casadi_am.compiled import cache_entry
+
+    monkeypatch.setenv("CASADI_AM_CACHE", str(tmp_path))
+    monkeypatch.setattr(tempfile, "_get_candidate_names", lambda: iter(["c0vouzzd", "c1abcdef"]))
+    x = ca.SX.sym("x")
+    name = "cam_random_name"
+
+    def build(folder):
+        cg = ca.CodeGenerator(f"{name}.c")
+        cg.add(ca.Function("f", [x], [x]))
+        cg.generate(str(folder) + os.sep)
+
+    assert (cache_entry(name, build, (f"{name}.c",)) / f"{name}.c").is_file()

@@ -93,10 +93,10 @@ def test_a_worker_with_another_casadi_am_is_named(monkeypatch):
     """Every worker must import the casadi-am this process runs: checked before any run."""
     from distributed import LocalCluster
 
-    import casadi_am
     from casadi_am import ClusterError
+    from casadi_am.studies import parallel
 
-    monkeypatch.setattr(casadi_am, "__version__", "9.9.9")
+    monkeypatch.setattr(parallel, "__version__", "9.9.9")  # what this process says it runs
     with (
         LocalCluster(
             n_workers=1, processes=False, threads_per_worker=1, dashboard_address=None

@@ -9,14 +9,12 @@ import pytest
 from casadi_am import ConfigurationError
 from casadi_am.cli import main
 from casadi_am.sim import load_scenario
+from casadi_am.sim.disturbances import DISTURBANCES, check_disturbance, disturbed_settings
 from casadi_am.sim.simulator import SimulationSettings
 from casadi_am.studies.parallel import Execution
 from casadi_am.studies.robustness import (
-    DISTURBANCES,
     METRICS,
     cell_metrics,
-    check_disturbance,
-    disturbed_settings,
     limits_of_promise,
     robustness,
     write_results,

@@ -9,8 +9,8 @@ import pytest
 
 from casadi_am.codegen import CodegenOptions, build, check, generate
 from casadi_am.codegen.mcu import check_mcu, require_mcu_target
-from casadi_am.codegen.solver_source import DAQP_VERSION, PYPI, daqp_files
 from casadi_am.exceptions import ConfigurationError
+from casadi_am.native.solver_source import DAQP_VERSION, PYPI, daqp_files
 
 from .factories import MCU
 
@@ -128,8 +128,8 @@ def test_pypi_sources_arrive_in_an_empty_cache_checked(tmp_path, monkeypatch):
     a damaged copy there is fetched again."""
     import hashlib
 
-    from casadi_am.codegen import solver_source
     from casadi_am.exceptions import CacheWarning
+    from casadi_am.native import solver_source
 
     monkeypatch.setenv("CASADI_AM_CACHE", str(tmp_path))
     monkeypatch.setenv("PIP_NO_CACHE_DIR", "1")
@@ -147,7 +147,7 @@ def test_the_pip_command_the_errors_name_downloads_the_sources(tmp_path, monkeyp
     DAQP alone from its sources (its build requirements as wheels, not built: with
     ``--no-binary :all:`` pip built Cython from source and ran past 300 s); this is also the
     command the error messages name (:data:`PIP_COMMAND`, which the fallback runs)."""
-    from casadi_am.codegen import solver_source
+    from casadi_am.native import solver_source
 
     monkeypatch.setenv("CASADI_AM_CACHE", str(tmp_path / "cache"))
     monkeypatch.setenv("PIP_NO_CACHE_DIR", "1")

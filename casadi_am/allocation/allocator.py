@@ -43,6 +43,7 @@ from ..exceptions import ConfigurationError, LimitsError, NotResetError, check_f
 from ..fastfn import FastFunction
 from ..model._trig import Expr
 from ..model.chain import AerialManipulator
+from ..model.platform import CONTROL_PERIOD
 from .limits import Limits
 from .qp import allocation_qp_function
 from .update import UPDATE_INPUTS, UPDATE_OUTPUTS, EffectorCentric, reference_update_function
@@ -296,7 +297,7 @@ class ReferenceAllocator:
         robot: AerialManipulator | None = None,
         limits: Limits | None = None,
         weights: AllocationWeights | None = None,
-        dt: float = 0.01,
+        dt: float = CONTROL_PERIOD,
         backend: str | Backend = DEFAULT_BACKEND,
         settings: SolverSettings | None = None,
         rotation_compensation: bool = False,

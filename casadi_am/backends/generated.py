@@ -207,8 +207,6 @@ class GeneratedBackend(Backend):
             self._pointers = [ctypes.c_void_p(b.ctypes.data) for b in self._buffers]
             flag = self._lib.cam_qp_init(self._ws, n, m, self.settings.tolerance)
             if flag != 0:
-                from ..exceptions import BackendError
-
                 self._ws = None
                 raise BackendError(f"{self.name}: solver set-up failed (code {flag})")
             self.setups += 1

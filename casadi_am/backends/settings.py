@@ -36,8 +36,11 @@ microcontroller may have no clock); their solvers' iteration caps bound them.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
+
+from ..exceptions import ConfigurationError
 
 PRESETS = {"low": 1e-3, "mid": 1e-6, "high": 1e-9}
 
@@ -62,8 +65,6 @@ class SolverSettings:
 
     def __post_init__(self) -> None:
         if self.deadline is not None and not self.deadline > 0:
-            from ..exceptions import ConfigurationError
-
             raise ConfigurationError(
                 f"deadline = {self.deadline!r} s: expected a positive time, or None"
             )
@@ -79,140 +80,202 @@ class SolverSettings:
         try:
             return cls(tolerance=PRESETS[name])
         except KeyError as err:
-            from ..exceptions import ConfigurationError
-
             raise ConfigurationError(
                 f"unknown tolerance preset {name!r}; expected one of {sorted(PRESETS)}"
             ) from err
 
 
-def solver_options(solver: str, s: SolverSettings) -> dict[str, Any]:
-    """The options that realise ``s`` for ``solver`` (a registry or CasADi plugin name)."""
-    if solver.startswith("c-"):  # generated C: the CasADi plugin it was generated from
-        return solver_options("casadi-" + solver[2:], s)
+def _time_limit(s: SolverSettings) -> dict[str, float]:
+    """The solver's own ``time_limit`` option [s]: the deadline where one is asked for."""
+    return {} if s.deadline is None else {"time_limit": s.deadline}
+
+
+def _osqp(s: SolverSettings) -> dict[str, Any]:
+    """OSQP >= 1.0, native API."""
     tol = s.tolerance
-    limit: dict[str, float] = {} if s.deadline is None else {"time_limit": s.deadline}
-    if solver == "osqp":  # OSQP >= 1.0, native API
-        return {
-            **limit,
+    return {
+        **_time_limit(s),
+        "eps_abs": tol,
+        "eps_rel": 0.0,
+        "eps_prim_inf": tol,
+        "eps_dual_inf": tol,
+        "polishing": True,
+        "max_iter": s.max_iter,
+        "verbose": s.verbose,
+        "warm_starting": True,
+    }
+
+
+def _daqp(s: SolverSettings) -> dict[str, Any]:
+    tol = s.tolerance
+    return {**_time_limit(s), "primal_tol": min(tol, 1e-6), "iter_limit": s.max_iter}
+
+
+def _clarabel(s: SolverSettings) -> dict[str, Any]:
+    tol = s.tolerance
+    return {
+        **_time_limit(s),
+        "tol_gap_abs": tol,
+        "tol_gap_rel": 0.0,
+        "tol_feas": tol,
+        "tol_ktratio": max(tol, 1e-10),
+        "max_iter": min(s.max_iter, 200),
+        "verbose": s.verbose,
+    }
+
+
+def _proxqp(s: SolverSettings) -> dict[str, Any]:
+    tol = s.tolerance
+    # Without the duality-gap check ProxQP stops with a gap near 1e-5 on these QPs.
+    # ProxQP's max_iter caps its outer loop, each outer iteration running up to 1500
+    # inner ones (max_iter_in, which its qpsolvers interface does not take): at 10 000,
+    # proxsuite 0.8 ran 5.2 million iterations (61 s) on an infeasible random QP. 100
+    # outer iterations solve as many of both problem sets (99.7 % allocation, 87.5 %
+    # MPC at mid, measured with bench-qp at 10 000, 1 000 and 100).
+    return {
+        "eps_abs": tol,
+        "eps_rel": 0.0,
+        "check_duality_gap": True,
+        "eps_duality_gap_abs": tol,
+        "eps_duality_gap_rel": 0.0,
+        "max_iter": min(s.max_iter, 100),
+        "verbose": s.verbose,
+    }
+
+
+def _piqp(s: SolverSettings) -> dict[str, Any]:
+    tol = s.tolerance
+    return {
+        "eps_abs": tol,
+        "eps_rel": 0.0,
+        "check_duality_gap": True,
+        "eps_duality_gap_abs": tol,
+        "eps_duality_gap_rel": 0.0,
+        "max_iter": min(s.max_iter, 250),
+    }
+
+
+def _highs(s: SolverSettings) -> dict[str, Any]:
+    tol = s.tolerance
+    return {
+        **_time_limit(s),
+        "qp_iteration_limit": s.max_iter,
+        "simplex_iteration_limit": s.max_iter,
+        "primal_feasibility_tolerance": max(tol, 1e-10),
+        "dual_feasibility_tolerance": max(tol, 1e-10),
+        "output_flag": s.verbose,
+    }
+
+
+def _quadprog(s: SolverSettings) -> dict[str, Any]:
+    return {}  # a dual active-set method, exact up to round-off; no tolerance
+
+
+def _casadi_qrqp(s: SolverSettings) -> dict[str, Any]:
+    tol = s.tolerance
+    return {
+        "print_iter": s.verbose,
+        "print_header": s.verbose,
+        "print_info": s.verbose,
+        "print_time": False,
+        "constr_viol_tol": tol,
+        "dual_inf_tol": tol,
+        "max_iter": min(s.max_iter, 1000),
+        "error_on_fail": False,
+    }
+
+
+def _casadi_osqp(s: SolverSettings) -> dict[str, Any]:
+    """CasADi bundles OSQP 0.6, whose option is "polish"."""
+    tol = s.tolerance
+    return {
+        "print_time": False,
+        "error_on_fail": False,
+        "osqp": {
             "eps_abs": tol,
             "eps_rel": 0.0,
+            "polish": True,
+            # Certificates to the same tolerance: at OSQP's default 1e-4 it declared
+            # feasible MPC QPs primal infeasible (3 of 200 random generated-MPC steps).
             "eps_prim_inf": tol,
             "eps_dual_inf": tol,
-            "polishing": True,
             "max_iter": s.max_iter,
             "verbose": s.verbose,
-            "warm_starting": True,
-        }
-    if solver == "daqp":
-        return {**limit, "primal_tol": min(tol, 1e-6), "iter_limit": s.max_iter}
-    if solver == "clarabel":
-        return {
-            **limit,
-            "tol_gap_abs": tol,
-            "tol_gap_rel": 0.0,
-            "tol_feas": tol,
-            "tol_ktratio": max(tol, 1e-10),
-            "max_iter": min(s.max_iter, 200),
-            "verbose": s.verbose,
-        }
-    if solver == "proxqp":
-        # Without the duality-gap check ProxQP stops with a gap near 1e-5 on these QPs.
-        # ProxQP's max_iter caps its outer loop, each outer iteration running up to 1500
-        # inner ones (max_iter_in, which its qpsolvers interface does not take): at 10 000,
-        # proxsuite 0.8 ran 5.2 million iterations (61 s) on an infeasible random QP. 100
-        # outer iterations solve as many of both problem sets (99.7 % allocation, 87.5 %
-        # MPC at mid, measured with bench-qp at 10 000, 1 000 and 100).
-        return {
-            "eps_abs": tol,
-            "eps_rel": 0.0,
-            "check_duality_gap": True,
-            "eps_duality_gap_abs": tol,
-            "eps_duality_gap_rel": 0.0,
-            "max_iter": min(s.max_iter, 100),
-            "verbose": s.verbose,
-        }
-    if solver == "piqp":
-        return {
-            "eps_abs": tol,
-            "eps_rel": 0.0,
-            "check_duality_gap": True,
-            "eps_duality_gap_abs": tol,
-            "eps_duality_gap_rel": 0.0,
-            "max_iter": min(s.max_iter, 250),
-        }
-    if solver == "highs":
-        return {
-            **limit,
+        },
+    }
+
+
+def _casadi_daqp(s: SolverSettings) -> dict[str, Any]:
+    tol = s.tolerance
+    return {
+        "print_time": False,
+        "error_on_fail": False,
+        "daqp": {"primal_tol": min(tol, 1e-6), "iter_limit": s.max_iter},
+    }
+
+
+def _casadi_highs(s: SolverSettings) -> dict[str, Any]:
+    tol = s.tolerance
+    return {
+        "print_time": False,
+        "error_on_fail": False,
+        # Not HiGHS's time limit: CasADi's interface keeps one HiGHS object, whose clock
+        # adds up over calls, so after about 200 solves every call "ran out of time".
+        "highs": {
             "qp_iteration_limit": s.max_iter,
-            "simplex_iteration_limit": s.max_iter,
             "primal_feasibility_tolerance": max(tol, 1e-10),
             "dual_feasibility_tolerance": max(tol, 1e-10),
             "output_flag": s.verbose,
-        }
-    if solver == "quadprog":
-        return {}  # a dual active-set method, exact up to round-off; no tolerance
-    if solver == "casadi-qrqp":
-        return {
-            "print_iter": s.verbose,
-            "print_header": s.verbose,
-            "print_info": s.verbose,
-            "print_time": False,
-            "constr_viol_tol": tol,
-            "dual_inf_tol": tol,
-            "max_iter": min(s.max_iter, 1000),
-            "error_on_fail": False,
-        }
-    if solver == "casadi-osqp":  # CasADi bundles OSQP 0.6, whose option is "polish"
-        return {
-            "print_time": False,
-            "error_on_fail": False,
-            "osqp": {
-                "eps_abs": tol,
-                "eps_rel": 0.0,
-                "polish": True,
-                # Certificates to the same tolerance: at OSQP's default 1e-4 it declared
-                # feasible MPC QPs primal infeasible (3 of 200 random generated-MPC steps).
-                "eps_prim_inf": tol,
-                "eps_dual_inf": tol,
-                "max_iter": s.max_iter,
-                "verbose": s.verbose,
-            },
-        }
-    if solver == "casadi-daqp":
-        return {
-            "print_time": False,
-            "error_on_fail": False,
-            "daqp": {"primal_tol": min(tol, 1e-6), "iter_limit": s.max_iter},
-        }
-    if solver == "casadi-highs":
-        return {
-            "print_time": False,
-            "error_on_fail": False,
-            # Not HiGHS's time limit: CasADi's interface keeps one HiGHS object, whose clock
-            # adds up over calls, so after about 200 solves every call "ran out of time".
-            "highs": {
-                "qp_iteration_limit": s.max_iter,
-                "primal_feasibility_tolerance": max(tol, 1e-10),
-                "dual_feasibility_tolerance": max(tol, 1e-10),
-                "output_flag": s.verbose,
-            },
-        }
-    if solver == "casadi-qpoases":
-        return {
-            "print_time": False,
-            "error_on_fail": False,
-            "printLevel": "tabular" if s.verbose else "none",
-            "terminationTolerance": max(tol, 1e-12),
-            "nWSR": s.max_iter,
-            **({} if s.deadline is None else {"CPUtime": s.deadline}),
-        }
-    from ..exceptions import ConfigurationError
+        },
+    }
 
-    raise ConfigurationError(
-        f"no settings mapping for solver {solver!r}; a backend outside the built-in table "
-        "overrides Backend.solver_options"
-    )
+
+def _casadi_qpoases(s: SolverSettings) -> dict[str, Any]:
+    tol = s.tolerance
+    return {
+        "print_time": False,
+        "error_on_fail": False,
+        "printLevel": "tabular" if s.verbose else "none",
+        "terminationTolerance": max(tol, 1e-12),
+        "nWSR": s.max_iter,
+        **({} if s.deadline is None else {"CPUtime": s.deadline}),
+    }
+
+
+_OPTIONS: dict[str, Callable[[SolverSettings], dict[str, Any]]] = {
+    "osqp": _osqp,
+    "daqp": _daqp,
+    "clarabel": _clarabel,
+    "proxqp": _proxqp,
+    "piqp": _piqp,
+    "highs": _highs,
+    "quadprog": _quadprog,
+    "casadi-qrqp": _casadi_qrqp,
+    "casadi-osqp": _casadi_osqp,
+    "casadi-daqp": _casadi_daqp,
+    "casadi-highs": _casadi_highs,
+    "casadi-qpoases": _casadi_qpoases,
+}
+"""Each built-in solver's options for the settings; a backend outside this table overrides
+:meth:`Backend.solver_options <casadi_am.backends.base.Backend.solver_options>`."""
+
+
+def solver_options(solver: str, s: SolverSettings) -> dict[str, Any]:
+    """The options that realise ``s`` for ``solver`` (a registry or CasADi plugin name).
+
+    Raises:
+        ConfigurationError: a solver without a mapping in the table.
+    """
+    if solver.startswith("c-"):  # generated C: the CasADi plugin it was generated from
+        return solver_options("casadi-" + solver[2:], s)
+    try:
+        options = _OPTIONS[solver]
+    except KeyError:
+        raise ConfigurationError(
+            f"no settings mapping for solver {solver!r}; a backend outside the built-in table "
+            "overrides Backend.solver_options"
+        ) from None
+    return options(s)
 
 
 __all__ = ["PRESETS", "SolverSettings", "solver_options"]

@@ -16,6 +16,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..allocation.limits import Limits
+from ..model.platform import CONTROL_PERIOD
 
 KINDS = ("nominal", "saturating", "near_limit", "outside_box")
 
@@ -38,7 +39,7 @@ def allocation_cases(
     limits: Limits,
     q_of: Callable[[np.ndarray], np.ndarray],
     seed: int = 0,
-    dt: float = 0.01,
+    dt: float = CONTROL_PERIOD,
 ) -> list[AllocationCase]:
     """``n`` cases, a quarter of each kind, reproducible from ``seed``.
 

@@ -31,6 +31,10 @@ from ..controllers.base import ControlCommand, Controller, Measurement
 from ..controllers.mpc import MpcController
 from ..controllers.registry import make_controller
 from ..exceptions import ConfigurationError
+from ..io import atomic_write
+from ..model.chain import default_robot
+from ..sim.scenario import BUILT_IN, load_scenario
+from ..sim.simulator import Simulator
 from .cases import allocation_cases
 
 
@@ -93,9 +97,6 @@ def _experiments(
     """Run ``method`` closed loop (seed 0) on each paper experiment in turn, calling
     ``record(index, controller)`` after every control period (through the simulator's
     ``on_step`` hook: the controller's ``last_qp`` is the QP it just solved)."""
-    from ..model.chain import default_robot
-    from ..sim.scenario import BUILT_IN, load_scenario
-    from ..sim.simulator import Simulator
 
     robot = default_robot()
     sim = Simulator(robot)
@@ -182,7 +183,6 @@ def mpc_problems(stride: int = 10, progress: Callable[[str], None] | None = None
 
 def export(ps: ProblemSet, path: str) -> None:
     """Write ``ps`` as ``.npz`` (see the module docstring), atomically."""
-    from ..io import atomic_write
 
     m = ps.problems[0].m
     arrays = {

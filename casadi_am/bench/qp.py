@@ -55,6 +55,7 @@ from ..backends.kkt import residuals
 from ..backends.registry import available_backends, make_backend
 from ..backends.settings import PRESETS, SolverSettings
 from ..exceptions import ConfigurationError
+from ..io import save_figure
 from .problems import ProblemSet
 
 SHIFT = 10.0
@@ -270,8 +271,6 @@ def markdown(result: dict[str, Any]) -> str:
 def plot(result: dict[str, Any], path: Path) -> Path:
     """Accuracy (largest error) against runtime (shifted geomean) per backend."""
     import matplotlib.pyplot as plt
-
-    from ..io import save_figure
 
     fig, ax = plt.subplots(figsize=(6.5, 4))
     for name, r in result["backends"].items():

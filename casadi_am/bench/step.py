@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from ..allocation.allocator import ReferenceAllocator, compiled_solver
+from ..allocation.allocator import ReferenceAllocator, compiled_solver, fallback_command
 from ..backends.base import QPProblem, Solution, c_stdout_silenced
 from ..backends.registry import available_backends, make_backend
 from ..backends.settings import SolverSettings, solver_options
@@ -81,8 +81,6 @@ def _qpsolvers_case(
     else:
         x = qpsolvers.solve_qp(H, qp.g, lb=qp.lb, ub=qp.ub, solver=solver, **options)
     if x is None:  # not found: the allocator's fallback, so that the step still completes
-        from ..allocation.allocator import fallback_command
-
         x, fallback = fallback_command(qp), True
     else:
         fallback = False

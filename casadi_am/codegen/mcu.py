@@ -26,11 +26,13 @@ from typing import Any
 
 import numpy as np
 
-from ..exceptions import ConfigurationError
+from ..exceptions import CodegenError, ConfigurationError
 from ..io import write_text
-from .build import build
-from .generate import CodegenError, CodegenOptions, GeneratedCode, record_check
-from .solver_source import SOURCE_SOLVERS
+from ..native.build import build
+from ..native.generate import record_check
+from ..native.options import CodegenOptions, GeneratedCode
+from ..native.solver_source import SOURCE_SOLVERS
+from .check import check_tolerance, compare, random_inputs, recorded_inputs
 
 CPUS = ("cortex-m7",)
 """The targets ``--target-cpu`` accepts."""
@@ -65,8 +67,8 @@ class McuReport:
         tolerance: the bound it is held to.
         model_inputs: input sets ``cam_check`` ran on the target (random and recorded).
         max_abs_diff_model: largest ``|target - model|`` over them, where the target's step
-            solved (the host check's measure, :func:`~casadi_am.codegen.build.compare`).
-        model_tolerance: its bound (:func:`~casadi_am.codegen.build.check_tolerance`).
+            solved (the host check's measure, :func:`~casadi_am.codegen.check.compare`).
+        model_tolerance: its bound (:func:`~casadi_am.codegen.check.check_tolerance`).
         passed: the target printed every output of the host within ``tolerance``, and
             agreed with the model within ``model_tolerance``.
     """
@@ -193,7 +195,6 @@ def check_mcu(gen: GeneratedCode, cpu: str = "cortex-m7", n_random: int = 300) -
             continue
         if v.size:
             worst = max(worst, float(np.max(np.abs(w - v) / np.maximum(1.0, np.abs(v)))))
-    from .build import check_tolerance, compare, random_inputs, recorded_inputs
 
     inputs = random_inputs(gen, n_random, seed=3) + recorded_inputs(gen, "static-point")[::5]
     _, model_diff, _ = compare(gen, inputs, _qemu_check)

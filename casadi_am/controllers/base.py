@@ -9,7 +9,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ..exceptions import NotResetError, check_finite
-from ..tracking.envelope import Envelope
+from ..tracking.envelope import EPS_RATIO, Envelope
 
 
 @dataclass(frozen=True)
@@ -67,7 +67,7 @@ class Task:
     rho0: np.ndarray
     rho_inf: np.ndarray
     c: np.ndarray | None = None
-    eps_ratio: float = 0.1
+    eps_ratio: float = EPS_RATIO
     target_velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     def envelope(self) -> Envelope:

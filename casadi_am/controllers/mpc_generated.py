@@ -20,23 +20,26 @@ time (NaN).
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 
 import numpy as np
 
 from ..allocation.allocator import AllocationStep, ReferenceAllocator
+from ..allocation.mpc_qp import MpcSettings
 from ..backends.base import Solution
+from ..compiled import cache_entry
 from ..exceptions import ConfigurationError
+from ..native.build import build, load
+from ..native.generate import generate, generator_hash, model_hash, step_function
+from ..native.options import MPC_SOLVERS, CodegenOptions, GeneratedCode
+from ..tracking.gains import TrackingGains
 from .allocated import command_from_step
 from .base import ControlCommand, Controller, Measurement, Task
-from .mpc import MpcSettings
 
 GENERATED_PREFIX = "c-"
 """An MPC backend named ``c-<solver>`` runs the generated step with that solver."""
-MPC_SOLVERS = ("daqp", "osqp")
-"""The solvers of the generated MPC step (qrqp is refused: see
-:class:`casadi_am.codegen.CodegenOptions`)."""
 
 
 def generated_solver(backend: str) -> str | None:
@@ -130,14 +133,6 @@ def _load_step(allocator: ReferenceAllocator, settings: MpcSettings, solver: str
     """The compiled MPC step for this model, from the compile cache, generated and built
     there the first time (:func:`~casadi_am.compiled.cache_entry`: in a private folder
     renamed into place, checked before use)."""
-    import hashlib
-
-    from ..codegen import CodegenOptions, generate, load
-    from ..codegen.build import build
-    from ..codegen.generate import GeneratedCode, generator_hash, model_hash, step_function
-    from ..compiled import cache_entry
-    from ..tracking.gains import TrackingGains
-
     options = CodegenOptions(
         "mpc",
         solver,
@@ -166,4 +161,4 @@ def _load_step(allocator: ReferenceAllocator, settings: MpcSettings, solver: str
     return load(GeneratedCode(folder, options, steps, stamp))
 
 
-__all__ = ["GENERATED_PREFIX", "MPC_SOLVERS", "GeneratedMpcController", "generated_solver"]
+__all__ = ["GENERATED_PREFIX", "GeneratedMpcController", "generated_solver"]

@@ -13,6 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+CONTROL_PERIOD = 0.01
+"""The kinematic controller's period [s]: 100 Hz, as in the paper's experiments."""
+
 
 @dataclass(frozen=True)
 class PlatformParameters:
@@ -59,4 +62,4 @@ class PlatformParameters:
         return np.diag(self.inertia_diag)
 
 
-__all__ = ["PlatformParameters"]
+__all__ = ["CONTROL_PERIOD", "PlatformParameters"]

@@ -34,7 +34,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -43,7 +43,6 @@ from ..allocation.allocator import ReferenceAllocator, checked_expr, fallback_fu
 from ..backends.base import QPProblem
 from ..backends.casadi_conic import conic_solver
 from ..backends.generated import QP_LIBRARIES, compiler_available
-from ..codegen.steps import QP_TOLERANCE
 from ..compiled import compile_functions
 from ..controllers.allocated import AllocatedController
 from ..controllers.base import Controller, Task
@@ -53,12 +52,12 @@ from ..controllers.mpc_generated import GeneratedMpcController
 from ..controllers.preset import PresetController
 from ..exceptions import ConfigurationError, SimulationDivergedError
 from ..fastfn import FastFunction
+from ..native.steps import QP_TOLERANCE
 from ..tracking.law import preset_law_function
 from .casadi_plant import CasadiPlant
+from .loop_host import LoopHost
 from .plant import NX, X_P
-
-if TYPE_CHECKING:
-    from .simulator import SimulationResult, Simulator
+from .recording import Recorder, SimulationResult
 
 NM = 21
 """Size of one buffered measurement."""
@@ -181,7 +180,7 @@ def _no_law(t: ca.MX, p_E: ca.MX, par: ca.MX, st: ca.MX) -> tuple[Any, ...]:
 
 
 def generated_mpc_functions(
-    sim: Simulator, al: ReferenceAllocator
+    sim: LoopHost, al: ReferenceAllocator
 ) -> tuple[ca.Function, ca.Function]:
     """The period of the MPC through its generated C step (``backend = "c-daqp"``), in two
     Functions around that step:
@@ -201,7 +200,7 @@ def generated_mpc_functions(
     return meas, _post_function(sim, al, v, "mpc_c_post")
 
 
-def _post_function(sim: Simulator, al: ReferenceAllocator, v: _Symbols, name: str) -> ca.Function:
+def _post_function(sim: LoopHost, al: ReferenceAllocator, v: _Symbols, name: str) -> ca.Function:
     """``name(xa, t, noise, wind, task, sdot, fallback, relaxed) -> (xa_next, rec)``: a
     command's reference update, servo map and plant step."""
     _, _, R, _, _ = v.used
@@ -260,7 +259,7 @@ class _Symbols:
     buffer: ca.MX
 
 
-def _symbols(sim: Simulator, n_law: int) -> _Symbols:
+def _symbols(sim: LoopHost, n_law: int) -> _Symbols:
     plant = sim.plant
     if not isinstance(plant, CasadiPlant):
         raise ConfigurationError(
@@ -301,7 +300,7 @@ def _symbols(sim: Simulator, n_law: int) -> _Symbols:
 
 
 def _finish(
-    sim: Simulator,
+    sim: LoopHost,
     al: ReferenceAllocator,
     v: _Symbols,
     sdot: ca.MX,
@@ -353,7 +352,7 @@ def _finish(
     return ca.vertcat(x_next, law_next, s_next, sdot, v.buffer), rec
 
 
-def period_function(sim: Simulator, controller: AllocatedController) -> ca.Function:
+def period_function(sim: LoopHost, controller: AllocatedController) -> ca.Function:
     """``<method>_period(xa, t, noise[21], wind[3], task[17]) -> (xa_next, rec)``: one
     control period of ``controller`` on ``sim``'s CasADi plant, with ``sim.settings.latency``
     (module docstring).
@@ -381,12 +380,12 @@ def period_function(sim: Simulator, controller: AllocatedController) -> ca.Funct
     )
 
 
-def mpc_functions(sim: Simulator, mpc: MpcController) -> tuple[ca.Function, ca.Function]:
+def mpc_functions(sim: LoopHost, mpc: MpcController) -> tuple[ca.Function, ca.Function]:
     """The MPC's period in two Functions around its QP solve, which stays the Python
     path's (the DAQP package, warm started by :meth:`MpcController.solve`):
 
     - ``mpc_pre(xa, t, noise, task) -> (H, g, lb, ub, l, u, relaxed, free, free_ok)``: the
-      measurement and :func:`~casadi_am.controllers.mpc.mpc_qp_function`;
+      measurement and :func:`~casadi_am.allocation.mpc_qp.mpc_qp_function`;
     - ``mpc_post(xa, t, noise, wind, task, sdot, fallback, relaxed) -> (xa_next, rec)``: the
       command's reference update, servo map and plant step.
     """
@@ -413,7 +412,7 @@ class CompiledLoop:
 
     def __init__(
         self,
-        sim: Simulator,
+        sim: LoopHost,
         controller: AllocatedController | MpcController | GeneratedMpcController,
         chunk: int = CHUNK,
     ) -> None:
@@ -445,7 +444,7 @@ class CompiledLoop:
 
     def run(
         self,
-        sim: Simulator,
+        sim: LoopHost,
         controller: AllocatedController | MpcController | GeneratedMpcController,
         task: Task,
         start: np.ndarray,
@@ -454,8 +453,6 @@ class CompiledLoop:
         progress: Callable[[float], None] | None = None,
     ) -> SimulationResult:
         """As :meth:`Simulator.run` (same seed, same draws), in chunks of compiled periods."""
-        from .simulator import _Recorder
-
         s = sim.settings
         target, rng, n, x0, draws = sim.prepare(task, start, duration, seed)
         gust = np.zeros(3)
@@ -502,7 +499,7 @@ class CompiledLoop:
                 progress(k * s.dt)
         out_end = sim.plant.outputs(xa[:NX])
         wall = time.perf_counter() - t_wall
-        rec_obj = _fill(_Recorder(n), rec_all, out_end, target, s.dt)
+        rec_obj = _fill(Recorder(n), rec_all, out_end, target, s.dt)
         law.store(xa[NX : NX + law.n])
         al.s_d, al.sdot_prev = xa[NX + law.n : na - 6], xa[na - 6 : na]
         return sim._result(controller, task, rec_obj, seed, wall, warnings_seen)

@@ -17,6 +17,11 @@ import numpy as np
 
 from ..exceptions import ConfigurationError
 from ..io import atomic_write
+from ..model.chain import default_robot
+from ..model.platform import PlatformParameters
+from .flight_controller import FlightControllerGains
+from .mujoco_plant import MujocoPlant, import_mujoco
+from .plant import ServoParameters
 
 
 def render_run(
@@ -33,12 +38,6 @@ def render_run(
             message says what to install).
     """
     from PIL import Image
-
-    from ..model.chain import default_robot
-    from ..model.platform import PlatformParameters
-    from .flight_controller import FlightControllerGains
-    from .mujoco_plant import MujocoPlant, import_mujoco
-    from .plant import ServoParameters
 
     plant = MujocoPlant(
         default_robot(), PlatformParameters(), ServoParameters(), FlightControllerGains(), 0.01

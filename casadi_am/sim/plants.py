@@ -9,16 +9,111 @@ arm and distributed link masses (:class:`~casadi_am.sim.mujoco_plant.MujocoPlant
 from __future__ import annotations
 
 import importlib.util
+from collections.abc import Callable
+from dataclasses import dataclass
 
 from ..exceptions import ConfigurationError, PlantNotInstalledError, UnknownPlantError
 from ..model.chain import AerialManipulator
 from ..model.platform import PlatformParameters
+from .casadi_plant import CasadiPlant
 from .flight_controller import FlightControllerGains
+from .mujoco_plant import MujocoPlant
 from .plant import ServoParameters
 from .plant_base import Plant
 
-PLANTS = ("casadi", "mujoco")
-"""The registered plant names; ``casadi`` is the default."""
+PlantBuilder = Callable[
+    [
+        AerialManipulator,
+        PlatformParameters,
+        ServoParameters,
+        FlightControllerGains,
+        float,
+        int,
+        bool,
+    ],
+    Plant,
+]
+"""``build(robot, platform, servo, gains, dt, substeps, compiled)`` -> the plant."""
+
+
+@dataclass(frozen=True)
+class PlantSpec:
+    """A plant a simulator can be built on by name.
+
+    Attributes:
+        name: the name (``--plant``).
+        build: builds it for a control period ``dt`` [s] (``substeps``: integration steps per
+            period where the plant integrates itself; ``compiled``: as generated C).
+        engine: the Python package its physics needs (``None``: none beyond the core), and
+        extra: the casadi-am extra that installs it.
+        compiles: whether ``compiled=True`` applies (a plant whose physics is C already says
+            why not in ``no_compile``).
+        description: one sentence for reports (``reproduce``'s cross-plant section).
+    """
+
+    name: str
+    build: PlantBuilder
+    description: str
+    engine: str | None = None
+    extra: str | None = None
+    compiles: bool = True
+    no_compile: str = ""
+
+
+def _casadi(
+    robot: AerialManipulator,
+    platform: PlatformParameters,
+    servo: ServoParameters,
+    gains: FlightControllerGains,
+    dt: float,
+    substeps: int,
+    compiled: bool,
+) -> Plant:
+    return CasadiPlant(robot, platform, servo, gains, dt, substeps, compiled=compiled)
+
+
+def _mujoco(
+    robot: AerialManipulator,
+    platform: PlatformParameters,
+    servo: ServoParameters,
+    gains: FlightControllerGains,
+    dt: float,
+    _substeps: int,
+    _compiled: bool,
+) -> Plant:
+    return MujocoPlant(robot, platform, servo, gains, dt)
+
+
+PLANTS: dict[str, PlantSpec] = {}
+"""The registered plants by name, in registration order; ``casadi`` is the default."""
+
+
+def register_plant(spec: PlantSpec) -> PlantSpec:
+    """Make ``spec`` available by its name (``Simulator(plant=name)``, ``--plant name``)."""
+    PLANTS[spec.name] = spec
+    return spec
+
+
+register_plant(
+    PlantSpec(
+        "casadi",
+        _casadi,
+        "the project's own CasADi ODE (rigid base, the arm's moving mass lumped at the "
+        "effector, its reaction from the arm's kinematics).",
+    )
+)
+register_plant(
+    PlantSpec(
+        "mujoco",
+        _mujoco,
+        "MuJoCo (the closed-chain Delta arm with distributed link masses, its "
+        "reaction computed by the physics engine).",
+        engine="mujoco",
+        extra="mujoco",
+        compiles=False,
+        no_compile="MuJoCo's physics is compiled already",
+    )
+)
 
 DEFAULT_PLANT = "casadi"
 
@@ -30,8 +125,9 @@ def plant_installed(name: str) -> bool:
         UnknownPlantError: ``name`` is not registered.
     """
     if name not in PLANTS:
-        raise UnknownPlantError(name, PLANTS)
-    return name != "mujoco" or importlib.util.find_spec("mujoco") is not None
+        raise UnknownPlantError(name, list(PLANTS))
+    engine = PLANTS[name].engine
+    return engine is None or importlib.util.find_spec(engine) is not None
 
 
 def require_plant(name: str) -> str:
@@ -42,7 +138,8 @@ def require_plant(name: str) -> str:
         PlantNotInstalledError: its engine is not installed (the message says how to).
     """
     if not plant_installed(name):
-        raise PlantNotInstalledError(name, "mujoco", "mujoco")
+        spec = PLANTS[name]
+        raise PlantNotInstalledError(name, str(spec.engine), str(spec.extra))
     return name
 
 
@@ -61,25 +158,28 @@ def make_plant(
     Args:
         substeps: integration steps per period of the CasADi plant (MuJoCo keeps its own
             step, :class:`~casadi_am.sim.mujoco_model.MujocoSettings`).
-        compiled: the CasADi plant as generated C.
+        compiled: the plant as generated C (where it :attr:`~PlantSpec.compiles`).
 
     Raises:
         UnknownPlantError: ``name`` is not registered.
         PlantNotInstalledError: the plant's engine is not installed.
-        ConfigurationError: ``compiled`` for MuJoCo (its physics is MuJoCo's own C already).
+        ConfigurationError: ``compiled`` for a plant that does not compile (MuJoCo).
     """
-    if require_plant(name) == "mujoco":
-        from .mujoco_plant import MujocoPlant
-
-        if compiled:
-            raise ConfigurationError(
-                "--compiled applies to the casadi plant (MuJoCo's physics is compiled already);"
-                " run the mujoco plant without it"
-            )
-        return MujocoPlant(robot, platform, servo, gains, dt)
-    from .casadi_plant import CasadiPlant
-
-    return CasadiPlant(robot, platform, servo, gains, dt, substeps, compiled=compiled)
+    spec = PLANTS[require_plant(name)]
+    if compiled and not spec.compiles:
+        raise ConfigurationError(
+            f"--compiled applies to the casadi plant ({spec.no_compile}); run the {name} plant "
+            "without it"
+        )
+    return spec.build(robot, platform, servo, gains, dt, substeps, compiled)
 
 
-__all__ = ["DEFAULT_PLANT", "PLANTS", "make_plant", "plant_installed", "require_plant"]
+__all__ = [
+    "DEFAULT_PLANT",
+    "PLANTS",
+    "PlantSpec",
+    "make_plant",
+    "plant_installed",
+    "register_plant",
+    "require_plant",
+]

@@ -17,6 +17,22 @@ from .scenario import Scenario
 from .simulator import SimulationResult, SimulationSettings, Simulator
 
 
+def deadline_settings(deadline: float | None, compiled: bool) -> SolverSettings:
+    """The QP solver settings of a run with this deadline [s] (``None``: none, the default).
+
+    Raises:
+        ConfigurationError: a deadline that is not positive, or a deadline with the compiled
+            path (it runs the period in C without a clock).
+    """
+    if deadline is not None and compiled:
+        raise ConfigurationError(
+            "a QP deadline needs the Python loop, which times each solve: the compiled path "
+            "runs the period in C without a clock; drop --compiled or the deadline "
+            "(--deadline-ms)"
+        )
+    return SolverSettings(deadline=deadline)
+
+
 def run_scenario(
     scenario: Scenario,
     method: str = "preset",
@@ -57,12 +73,7 @@ def run_scenario(
             inputs, before the run.
     """
     backend_class(backend)  # fail on a bad name before building anything
-    if deadline is not None and compiled:
-        raise ConfigurationError(
-            "a QP deadline needs the Python loop, which times each solve: the compiled path "
-            "runs the period in C without a clock; drop --compiled or the deadline"
-        )
-    solver = SolverSettings(deadline=deadline)  # validates the deadline
+    solver = deadline_settings(deadline, compiled)
     sim = simulator or Simulator(default_robot(), settings=settings, plant=plant, compiled=compiled)
     comp = (
         scenario.rotation_compensation if rotation_compensation is None else rotation_compensation
@@ -92,4 +103,4 @@ def with_t_p(scenario: Scenario, t_p: float) -> Scenario:
     return replace(scenario, t_p=t_p, duration=scenario.duration_for(t_p))
 
 
-__all__ = ["default_robot", "run_scenario", "with_t_p"]
+__all__ = ["deadline_settings", "default_robot", "run_scenario", "with_t_p"]

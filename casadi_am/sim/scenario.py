@@ -12,7 +12,9 @@ import numpy as np
 
 from ..allocation.update import EffectorCentric
 from ..controllers.base import Task
+from ..controllers.registry import check_options
 from ..exceptions import ConfigurationError
+from ..tracking.envelope import EPS_RATIO
 from ..tracking.gains import TrackingGains
 
 
@@ -68,7 +70,7 @@ class Scenario:
     t_p: float
     rho0: np.ndarray
     rho_inf: np.ndarray
-    eps_ratio: float = 0.1
+    eps_ratio: float = EPS_RATIO
     paper_c: np.ndarray | None = None
     gains: TrackingGains = field(default_factory=TrackingGains)
     methods: dict[str, dict[str, Any]] = field(default_factory=dict)
@@ -249,7 +251,6 @@ def _example(data: dict[str, Any], source: str) -> int | None:
 
 def _methods(table: Any, source: str) -> dict[str, dict[str, Any]]:
     """The ``[methods.*]`` tables, each checked against its method's settings."""
-    from ..controllers.registry import check_options
 
     if not isinstance(table, dict):
         raise ConfigurationError(f"{source}: [methods] must be a table of tables")

@@ -27,9 +27,13 @@ from typing import Any
 
 import numpy as np
 
+from .._version import __version__
 from ..exceptions import ClusterError, ConfigurationError, install_hint
 from ..interrupts import ignore_interrupts
+from ..model.chain import default_robot
+from ..sim.disturbances import disturbed_settings
 from ..sim.plants import DEFAULT_PLANT
+from ..sim.runner import deadline_settings, run_scenario
 from ..sim.scenario import Scenario
 from ..sim.simulator import Simulator
 
@@ -65,13 +69,7 @@ class Execution:
     def __post_init__(self) -> None:
         if self.jobs is not None and self.jobs < 1:
             raise ConfigurationError(f"jobs = {self.jobs}: expected at least 1")
-        if self.deadline is not None and not self.deadline > 0:
-            raise ConfigurationError(f"deadline = {self.deadline!r} s: expected a positive time")
-        if self.deadline is not None and self.compiled:
-            raise ConfigurationError(
-                "a QP deadline needs the Python loop, which times each solve: the compiled "
-                "path runs the period in C without a clock; drop --compiled or --deadline-ms"
-            )
+        deadline_settings(self.deadline, self.compiled)  # checks the deadline
         if self.dask is not None and not self.dask.strip():
             raise ConfigurationError("dask: expected a scheduler address or 'local'")
 
@@ -95,7 +93,7 @@ class RunSpec:
         keep_series: also return the time and the error (for figures).
         plant: the plant to run on (:data:`~casadi_am.sim.plants.PLANTS`).
         compiled: the generated-C path (:func:`~casadi_am.sim.runner.run_scenario`).
-        disturbances: values of :data:`~casadi_am.studies.robustness.DISTURBANCES` (wind,
+        disturbances: values of :data:`~casadi_am.sim.disturbances.DISTURBANCES` (wind,
             gust, payload, latency, noise) applied to the simulation settings.
         deadline: the QP deadline [s] (:func:`~casadi_am.sim.runner.run_scenario`); ``None``:
             none, and the run's numbers are a function of this spec alone.
@@ -116,8 +114,6 @@ class RunSpec:
 
 def run_one(spec: RunSpec) -> dict[str, Any]:
     """Run ``spec`` in this process (its plant's simulator is built on first use)."""
-    from ..model.chain import default_robot
-    from ..sim.runner import run_scenario
 
     sims: dict[tuple[str, bool], Simulator] = _LOCAL.__dict__.setdefault("simulators", {})
     key = (spec.plant, spec.compiled)
@@ -125,8 +121,6 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     if sim is None:
         sim = sims[key] = Simulator(default_robot(), plant=spec.plant, compiled=spec.compiled)
     if spec.disturbances:
-        from .robustness import disturbed_settings
-
         sim = sim.with_settings(disturbed_settings(sim.settings, spec.disturbances))
     scenario = spec.scenario
     if spec.options:
@@ -303,8 +297,6 @@ def _check_workers(client: Any, ex: Execution) -> None:
     """Every worker imports the same casadi-am (and has gcc for ``compiled``)."""
     import importlib.metadata
     import shutil
-
-    from .. import __version__
 
     try:
         client.wait_for_workers(1, timeout=CONNECT_TIMEOUT_S)

@@ -1,21 +1,6 @@
 """``casadi-am robustness``: where the envelope promise holds, over a grid of disturbances.
 
-Each disturbance is a plant or sensor parameter, zero (or one, for the noise multiplier) in
-every shipped scenario, so that the scenarios are unchanged:
-
-==========  ===================================================================  ==========
-name        physical meaning                                                     unit
-==========  ===================================================================  ==========
-wind        steady wind along the inertial x axis (drag pushes the base)         m/s
-gust        standard deviation of the gusts on each axis (Ornstein-Uhlenbeck,     m/s
-            2 s correlation time)
-payload     mass at the effector that neither the flight controller nor the      kg
-            kinematic controllers know about (the vehicle took it on and has
-            hovered with it: the flight controller's integrator holds its weight)
-latency     control periods between a measurement and the controller's use of it  periods
-noise       multiplier of every sensor noise of the paper (GPS, gyroscope,        -
-            accelerometer)
-==========  ===================================================================  ==========
+The disturbances and their units are :data:`casadi_am.sim.disturbances.DISTURBANCES`.
 
 For each cell of a two-dimensional grid and each method, ``runs`` seeded runs; per cell: the
 fraction of runs inside the envelope at every step, the fraction converged by ``t_p``, and the
@@ -28,7 +13,6 @@ import csv
 import io
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -37,20 +21,10 @@ import numpy as np
 from ..controllers.registry import available_methods
 from ..exceptions import ConfigurationError
 from ..io import save_figure, to_json, write_text
+from ..sim.disturbances import DISTURBANCES, check_disturbance
 from ..sim.plants import DEFAULT_PLANT, require_plant
 from ..sim.scenario import Scenario
-from ..sim.sensors import Wind
-from ..sim.simulator import SimulationSettings
 from .parallel import Execution, RunSpec, execution, run_many
-
-DISTURBANCES: dict[str, tuple[str, str, tuple[float, ...]]] = {
-    "wind": ("steady wind along x", "m/s", (0.0, 1.0, 2.0, 3.0, 4.0)),
-    "gust": ("gust standard deviation", "m/s", (0.0, 0.5, 1.0, 1.5, 2.0)),
-    "payload": ("unmodelled payload at the effector", "kg", (0.0, 0.1, 0.2, 0.3, 0.4)),
-    "latency": ("measurement latency", "periods", (0.0, 1.0, 2.0, 3.0, 4.0)),
-    "noise": ("sensor-noise multiplier", "x", (1.0, 5.0, 10.0, 20.0, 50.0)),
-}
-"""Each disturbance: (meaning, unit, default grid)."""
 
 METRICS = {
     "inside_fraction": "fraction of runs inside the envelope at every step",
@@ -58,41 +32,6 @@ METRICS = {
     "terminal_median_m": "median terminal error [m]",
     "terminal_p95_m": "95th percentile of the terminal error [m]",
 }
-
-
-def check_disturbance(name: str, values: Sequence[float]) -> tuple[float, ...]:
-    """``values`` of disturbance ``name``, checked.
-
-    Raises:
-        ConfigurationError: an unknown name (the known ones are listed), a negative value,
-            a latency that is not a whole number, a noise multiplier below 0.
-    """
-    if name not in DISTURBANCES:
-        raise ConfigurationError(f"unknown disturbance {name!r}; known: {', '.join(DISTURBANCES)}")
-    vals = tuple(float(v) for v in values)
-    if not vals:
-        raise ConfigurationError(f"{name}: give at least one value")
-    if any(not np.isfinite(v) or v < 0 for v in vals):
-        raise ConfigurationError(f"{name} values {list(vals)}: expected numbers >= 0")
-    if name == "latency" and any(v != int(v) for v in vals):
-        raise ConfigurationError(f"latency values {list(vals)}: expected whole periods")
-    return vals
-
-
-def disturbed_settings(base: SimulationSettings, values: dict[str, float]) -> SimulationSettings:
-    """``base`` with the disturbances ``values`` (names of :data:`DISTURBANCES`) applied."""
-    wind = base.wind
-    if "wind" in values or "gust" in values:
-        mean = (values.get("wind", wind.mean[0]), wind.mean[1], wind.mean[2])
-        wind = Wind(mean, values.get("gust", wind.gust_std), wind.gust_time)
-    noise = base.noise.scaled(values["noise"]) if "noise" in values else base.noise
-    return replace(
-        base,
-        wind=wind,
-        noise=noise,
-        payload=values.get("payload", base.payload),
-        latency=int(values.get("latency", base.latency)),
-    )
 
 
 def robustness(
@@ -139,8 +78,8 @@ def robustness(
         "scenario": scenario.name,
         "plant": plant,
         "methods": methods,
-        "x": {"name": xn, "values": list(xv), "unit": DISTURBANCES[xn][1]},
-        "y": {"name": yn, "values": list(yv), "unit": DISTURBANCES[yn][1]},
+        "x": {"name": xn, "values": list(xv), "unit": DISTURBANCES[xn].unit},
+        "y": {"name": yn, "values": list(yv), "unit": DISTURBANCES[yn].unit},
         "runs_per_cell": runs,
         "deadline_s": execution(jobs).deadline,
         "cells": rows,
@@ -231,9 +170,9 @@ def plot_metric(result: dict[str, Any], metric: str, path: Path) -> Path:
                     ax.text(j, i, txt, ha="center", va="center", fontsize=7)
         ax.set_xticks(range(len(xv)), [f"{v:g}" for v in xv])
         ax.set_yticks(range(len(yv)), [f"{v:g}" for v in yv])
-        ax.set_xlabel(f"{DISTURBANCES[xn][0]} [{DISTURBANCES[xn][1]}]", fontsize=8)
+        ax.set_xlabel(f"{DISTURBANCES[xn].meaning} [{DISTURBANCES[xn].unit}]", fontsize=8)
         ax.set_title(m, fontsize=9)
-    axes[0][0].set_ylabel(f"{DISTURBANCES[yn][0]} [{DISTURBANCES[yn][1]}]", fontsize=8)
+    axes[0][0].set_ylabel(f"{DISTURBANCES[yn].meaning} [{DISTURBANCES[yn].unit}]", fontsize=8)
     label = METRICS[metric].replace("[m]", "[cm]")
     fig.colorbar(im, ax=axes[0].tolist(), shrink=0.9)
     fig.suptitle(
@@ -245,11 +184,8 @@ def plot_metric(result: dict[str, Any], metric: str, path: Path) -> Path:
 
 
 __all__ = [
-    "DISTURBANCES",
     "METRICS",
     "cell_metrics",
-    "check_disturbance",
-    "disturbed_settings",
     "limits_of_promise",
     "plot_metric",
     "robustness",

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import EnvelopeError
-from .envelope import Envelope, as_axes
+from .envelope import EPS_RATIO, Envelope, as_axes
 from .gains import TrackingGains
 from .preset import MIN_MARGIN_FACTOR, Certificate, PresetTrajectory
 
@@ -78,7 +78,7 @@ def design_from_metrics(
     rho0: Any = None,
     v_max: float | None = None,
     gains: TrackingGains | None = None,
-    eps_ratio: float = 0.1,
+    eps_ratio: float = EPS_RATIO,
 ) -> DesignReport:
     """Design an envelope and a preset trajectory that provably fit (Lemma 1, Theorem 1).
 

@@ -14,6 +14,9 @@ import numpy as np
 
 from ..exceptions import EnvelopeError
 
+EPS_RATIO = 0.1
+"""``eps_p / ||rho_inf||``: where the decay is measured (erratum 3), 0.1 by default."""
+
 
 def as_axes(name: str, value: Any) -> np.ndarray:
     """A per-axis parameter as a (3,) float array; a scalar is used on every axis.
@@ -64,7 +67,7 @@ class Envelope:
         object.__setattr__(self, "decay", float(self.decay))
 
     @classmethod
-    def design(cls, rho0: Any, rho_inf: Any, t_p: float, eps_ratio: float = 0.1) -> Envelope:
+    def design(cls, rho0: Any, rho_inf: Any, t_p: float, eps_ratio: float = EPS_RATIO) -> Envelope:
         """Design the decay from the preset time (erratum 3).
 
         Args:
@@ -115,4 +118,4 @@ class Envelope:
         return -self.decay * (self.rho0 - self.rho_inf) * np.exp(-self.decay * t)
 
 
-__all__ = ["Envelope", "as_axes"]
+__all__ = ["EPS_RATIO", "Envelope", "as_axes"]

@@ -17,6 +17,7 @@ import numpy as np
 
 from ..exceptions import ConfigurationError, MeasurementError, NotResetError, check_finite
 from ..fastfn import FastFunction
+from ..model.platform import CONTROL_PERIOD
 from .gains import TrackingGains
 from .preset import PresetTrajectory, alpha_terms
 
@@ -77,7 +78,7 @@ class PresetTrackingLaw:
         dt: control period [s].
     """
 
-    def __init__(self, gains: TrackingGains | None = None, dt: float = 0.01) -> None:
+    def __init__(self, gains: TrackingGains | None = None, dt: float = CONTROL_PERIOD) -> None:
         if not (np.isfinite(dt) and dt > 0):
             raise ConfigurationError(f"dt = {dt!r} s: the control period must be positive")
         self.gains = gains or TrackingGains()

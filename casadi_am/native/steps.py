@@ -70,8 +70,14 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..allocation.allocator import checked_expr, fallback_function, finite_expr
+from ..allocation.allocator import (
+    ReferenceAllocator,
+    checked_expr,
+    fallback_function,
+    finite_expr,
+)
 from ..allocation.limits import Limits
+from ..allocation.mpc_qp import MpcSettings, mpc_ldp_functions, mpc_qp_function, mpc_rows
 from ..allocation.qp import allocation_qp_expr
 from ..allocation.update import EffectorCentric, reference_update_expr
 from ..allocation.weights import AllocationWeights
@@ -137,7 +143,7 @@ class StepFunctions:
         rows: ``<name>_rows``, ``() -> A``, the constant row matrix (QPs with rows only).
         ldp, ldp_x: ``<name>_ldp(R_B, g) -> (Mt, fz, ok)`` and ``<name>_ldp_x(R_B, z) -> x``,
             the MPC's QP as a least-distance problem for DAQP
-            (:func:`~casadi_am.controllers.mpc.mpc_ldp_functions`), where it has one.
+            (:func:`~casadi_am.allocation.mpc_qp.mpc_ldp_functions`), where it has one.
         hessian: ``<name>_hessian(inputs) -> H``, with the least-distance form (whose
             ``qp`` then leaves ``H`` out).
     """
@@ -423,11 +429,8 @@ def mpc_step_function(
     centric: EffectorCentric | None = None,
 ) -> StepFunctions:
     """``<prefix>_mpc``: see the module docstring. The QP data are
-    :func:`~casadi_am.controllers.mpc.mpc_qp_function`'s (an MX Function: its Hessian is a
+    :func:`~casadi_am.allocation.mpc_qp.mpc_qp_function`'s (an MX Function: its Hessian is a
     Kronecker product, generated as a loop), so the pieces are MX Functions."""
-    from ..allocation.allocator import ReferenceAllocator
-    from ..controllers.mpc import MpcSettings, mpc_ldp_functions, mpc_qp_function, mpc_rows
-
     design = _Design(robot, limits, weights, dt, False, centric or EffectorCentric())
     allocator = ReferenceAllocator(robot, limits, weights, dt, centric=design.centric)
     settings = MpcSettings(horizon=horizon, tracking_weight=tracking_weight)

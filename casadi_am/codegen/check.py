@@ -1,4 +1,4 @@
-"""Compiling a generated folder, loading it back, and verifying it against the model.
+"""Verifying a generated folder against its model (``casadi-am codegen --check``).
 
 :func:`check` compares the compiled step with the symbolic Function on random inputs and on
 the allocator inputs recorded from a closed-loop run of each paper experiment, runs the C
@@ -9,11 +9,8 @@ and times the Python path of the same work.
 
 from __future__ import annotations
 
-import ctypes
-import itertools
 import json
 import shutil
-import subprocess
 import tempfile
 import time
 from collections.abc import Callable
@@ -24,115 +21,24 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..fastfn import FastFunction, buffer_views
+from ..allocation.allocator import ReferenceAllocator
+from ..allocation.limits import Limits
+from ..allocation.mpc_qp import MpcSettings
+from ..controllers.base import Measurement, Task
+from ..controllers.mpc import MpcController
+from ..controllers.preset import PresetController
+from ..exceptions import CodegenError
+from ..fastfn import FastFunction
 from ..io import atomic_write
-from .generate import (
-    CLOSED_LOOP_INPUTS,
-    CodegenError,
-    GeneratedCode,
-    casadi_root,
-    nominal_inputs,
-    record_check,
-)
-from .steps import QP_TOLERANCE, STATUS_FALLBACK
-
-
-def _run(
-    cmd: list[str], cwd: Any, what: str, timeout: float = 600, ok_codes: tuple[int, ...] = (0,)
-) -> str:
-    try:
-        proc = subprocess.run(
-            cmd, cwd=cwd, capture_output=True, text=True, timeout=timeout, check=False
-        )
-    except (OSError, subprocess.TimeoutExpired) as err:
-        raise CodegenError(f"{what}: could not run {' '.join(cmd)}: {err}") from err
-    if proc.returncode not in ok_codes:
-        raise CodegenError(
-            f"{what} failed (exit {proc.returncode}): {' '.join(cmd)}\n{proc.stdout[-2000:]}"
-            f"\n{proc.stderr[-2000:]}"
-        )
-    return proc.stdout
-
-
-def build(gen: GeneratedCode, targets: tuple[str, ...] = ("all",), timeout: float = 600) -> str:
-    """Run ``make`` in the folder (strict flags: ``-std=c99 -Wall -Wextra -Werror -pedantic``);
-    returns what it printed.
-
-    Raises:
-        CodegenError: no C compiler or ``make``, or the build failed (with its output).
-    """
-    if shutil.which("make") is None or shutil.which("gcc") is None:
-        raise CodegenError("building generated code needs gcc and make on the PATH")
-    # This environment's casadi, given on the command line: the folder itself names none.
-    cmd = ["make", "-s", f"CASADI_ROOT={casadi_root()}", *targets]
-    return _run(cmd, gen.folder, "make", timeout=timeout)
-
-
-class CompiledStep:
-    """The compiled step called in-process through ``ctypes``, with its own workspace.
-
-    ``step(*inputs)`` takes the inputs in the order of ``gen.function`` and returns the
-    outputs as arrays; successive calls share the solver's warm start, as the C loop does.
-    Double precision only (``run_compiled`` covers float builds). Several instances are
-    independent.
-    """
-
-    def __init__(self, gen: GeneratedCode) -> None:
-        if gen.options.use_float:
-            raise CodegenError("a float build cannot be called as double; use run_compiled()")
-        if not gen.library.exists():
-            build(gen)
-        self._fn = gen.function
-        self._lib = ctypes.CDLL(str(gen.library))
-        name = gen.options.name
-        self._lib[f"{name}_workspace_size"].restype = ctypes.c_size_t
-        size = int(self._lib[f"{name}_workspace_size"]())
-        self._ws: ctypes.Array[ctypes.c_char] | None = ctypes.create_string_buffer(size)
-        self._step = self._lib[f"{name}_step"]
-        self._free = self._lib[f"{name}_free"]
-        if self._lib[f"{name}_init"](self._ws) != 0:
-            raise CodegenError(f"{name}_init failed (the QP solver's set-up)")
-        fn = self._fn
-        # One block per side, an input's or output's view into it (see casadi_am.fastfn):
-        # a call is a copy per input, the C step, and one copy of the outputs.
-        self._arg = np.zeros(sum(fn.nnz_in(i) for i in range(fn.n_in())))
-        self._res = np.zeros(sum(fn.nnz_out(i) for i in range(fn.n_out())))
-        self._in = buffer_views(self._arg, fn, out=False)
-        ptr = ctypes.POINTER(ctypes.c_double)
-        in_parts = [v.ravel(order="F") for v in self._in]
-        out_parts = [v.ravel(order="F") for v in buffer_views(self._res, fn, out=True)]
-        self._in_ptr = (ptr * fn.n_in())(*(a.ctypes.data_as(ptr) for a in in_parts))
-        self._out_ptr = (ptr * fn.n_out())(*(a.ctypes.data_as(ptr) for a in out_parts))
-        bounds = np.cumsum([0] + [a.size for a in out_parts])
-        self._slices = [slice(a, b) for a, b in itertools.pairwise(bounds)]
-
-    @property
-    def output_names(self) -> list[str]:
-        """The outputs' names, in the order :meth:`__call__` returns them."""
-        return list(self._fn.name_out())
-
-    def __call__(self, *inputs: np.ndarray) -> list[np.ndarray]:
-        """The outputs (flat, column-major) for ``inputs`` (arrays of the input shapes, or
-        flat in CasADi's order)."""
-        for view, value in zip(self._in, inputs, strict=True):
-            try:
-                view[...] = value
-            except ValueError:  # flat, or a column as (n, 1)
-                view[...] = np.asarray(value, dtype=float).reshape(view.shape, order="F")
-        if self._step(self._ws, self._in_ptr, self._out_ptr) < 0:
-            raise CodegenError("the compiled step reported an internal error")
-        res = self._res.copy()
-        return [res[part] for part in self._slices]
-
-    def __del__(self) -> None:
-        if getattr(self, "_ws", None) is not None:
-            self._free(self._ws)
-            self._ws = None
-
-
-def load(gen: GeneratedCode) -> CompiledStep:
-    """The compiled step, callable from Python (see :class:`CompiledStep`)."""
-    return CompiledStep(gen)
+from ..model.chain import default_robot
+from ..native.build import build, run_tool
+from ..native.generate import CLOSED_LOOP_INPUTS, nominal_inputs, record_check
+from ..native.options import GeneratedCode
+from ..native.steps import QP_TOLERANCE, STATUS_FALLBACK
+from ..sim.scenario import BUILT_IN, load_scenario
+from ..sim.simulator import Simulator
+from ..tracking.gains import TrackingGains
+from ..tracking.law import preset_law_function
 
 
 def _write_inputs(path: Path, inputs: list[list[np.ndarray]]) -> None:
@@ -154,7 +60,7 @@ Runner = Callable[[GeneratedCode, Path, Path], None]
 
 
 def _host_check(gen: GeneratedCode, src: Path, dst: Path) -> None:
-    _run(["./cam_check", str(src), str(dst)], gen.folder, "cam_check")
+    run_tool(["./cam_check", str(src), str(dst)], gen.folder, "cam_check")
 
 
 def run_compiled(
@@ -178,8 +84,6 @@ def run_compiled(
 def random_inputs(gen: GeneratedCode, n: int, seed: int = 0) -> list[list[np.ndarray]]:
     """``n`` random input sets: attitudes within 0.4 rad of level, joints anywhere in the arm
     box, commands up to 3 m/s (saturating), states inside and just outside the limits."""
-    from ..allocation.limits import Limits
-    from ..model.chain import default_robot
 
     rng = np.random.default_rng(seed)
     robot, limits = default_robot(), Limits()
@@ -247,11 +151,6 @@ def max_difference(gen: GeneratedCode, inputs: list[list[np.ndarray]]) -> float:
 def recorded_inputs(gen: GeneratedCode, scenario: str, seed: int = 0) -> list[list[np.ndarray]]:
     """The step's inputs at every period of a closed-loop run of ``scenario`` (preset method,
     allocator on the same QP solver through CasADi's plugin)."""
-    from ..allocation.allocator import ReferenceAllocator
-    from ..controllers.preset import PresetController
-    from ..model.chain import default_robot
-    from ..sim.scenario import load_scenario
-    from ..sim.simulator import Simulator
 
     sc = load_scenario(scenario)
     robot = default_robot()
@@ -310,7 +209,6 @@ def recorded_inputs(gen: GeneratedCode, scenario: str, seed: int = 0) -> list[li
             return super().step(meas)
 
     if target == "mpc":
-        from ..controllers.mpc import MpcController
 
         class RecordingMpc(MpcController):
             """Records the MPC step's inputs, the states before the step included."""
@@ -341,7 +239,6 @@ def recorded_inputs(gen: GeneratedCode, scenario: str, seed: int = 0) -> list[li
 def _mpc_settings(gen: GeneratedCode) -> Any:
     """The Python MPC's settings for a generated MPC step (its horizon and weight; the
     solver and tolerance of the C step)."""
-    from ..controllers.mpc import MpcSettings
 
     return MpcSettings(
         horizon=gen.options.horizon,
@@ -388,10 +285,6 @@ class CheckReport:
 def python_step_time(gen: GeneratedCode, inputs: list[list[np.ndarray]]) -> float:
     """Median time [us] of the same work through the Python library (allocator step with
     CasADi's plugin for the same solver; for the controller, the tracking law as well)."""
-    from ..allocation.allocator import ReferenceAllocator
-    from ..model.chain import default_robot
-    from ..tracking.gains import TrackingGains
-    from ..tracking.law import preset_law_function
 
     al = ReferenceAllocator(
         default_robot(),
@@ -439,10 +332,6 @@ def _python_mpc_step_time(gen: GeneratedCode, inputs: list[list[np.ndarray]]) ->
     """The MPC's step through the Python library (:meth:`MpcController.step`: its QP data, the
     unconstrained check, the solve with CasADi's plugin for the same solver, the reference
     update), median [us]."""
-    from ..allocation.allocator import ReferenceAllocator
-    from ..controllers.base import Measurement, Task
-    from ..controllers.mpc import MpcController
-    from ..model.chain import default_robot
 
     robot = default_robot()
     mpc = MpcController(
@@ -485,7 +374,7 @@ def _bench(
     runs = []
     for _ in range(repeats):
         # Exit code 3: the harness saw heap allocations in the loop: a finding to report.
-        text = _run(cmd, gen.folder, f"benchmark {program}", ok_codes=(0, 3))
+        text = run_tool(cmd, gen.folder, f"benchmark {program}", ok_codes=(0, 3))
         lines = [ln for ln in text.splitlines() if ln.startswith("{")]
         if not lines:
             raise CodegenError(f"{program} printed no result: {text[-500:]!r}")
@@ -511,7 +400,6 @@ def check(
     ``closed_loop_inputs.bin`` in the folder. ``bench_iterations``: steps per harness run,
     by default 20 000 (2 000 for the MPC, whose OSQP step takes milliseconds).
     """
-    from ..sim.scenario import BUILT_IN
 
     if bench_iterations is None:
         bench_iterations = 2000 if gen.options.target == "mpc" else 20000
@@ -540,7 +428,7 @@ def check(
     vg = "not installed"
     if valgrind and shutil.which("valgrind"):
         for cmd in (["./example"], ["./cam_bench", "300", CLOSED_LOOP_INPUTS]):
-            _run(
+            run_tool(
                 ["valgrind", "--error-exitcode=9", "--leak-check=full", "-q", *cmd],
                 gen.folder,
                 "valgrind memcheck",
@@ -583,12 +471,9 @@ def check(
 __all__ = [
     "CLOSED_LOOP_INPUTS",
     "CheckReport",
-    "CompiledStep",
-    "build",
     "check",
     "check_tolerance",
     "compare",
-    "load",
     "max_difference",
     "python_step_time",
     "random_inputs",

@@ -1,0 +1,7 @@
+"""``python -m casadi_am.cli``."""
+
+import sys
+
+from .main import main
+
+sys.exit(main())

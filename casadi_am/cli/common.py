@@ -1,0 +1,185 @@
+"""What the commands share: consoles, argument types and options, the command registry,
+folder outputs and progress."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+from rich.console import Console
+
+from ..io import staged_folder
+from ..sim.plants import DEFAULT_PLANT, PLANTS, PlantSpec
+from ..studies.parallel import Execution
+
+# Off a terminal Rich would cut tables to 80 columns ("casadi-..."): give them room instead.
+_WIDTH = None if sys.stdout.isatty() else 160
+console = Console(stderr=True, width=None if sys.stderr.isatty() else 160)
+out = Console(width=_WIDTH)
+
+Handler = Callable[[argparse.Namespace], int]
+_COMMANDS: dict[str, tuple[Callable[[argparse.ArgumentParser], None], Handler, str]] = {}
+
+
+def command(
+    name: str, help_: str, handler: Handler
+) -> Callable[[Callable[[argparse.ArgumentParser], None]], Handler]:
+    """Register a subcommand: decorate its argument builder, naming its handler."""
+
+    def deco(build: Callable[[argparse.ArgumentParser], None]) -> Handler:
+        _COMMANDS[name] = (build, handler, help_)
+        return handler
+
+    return deco
+
+
+def _whole(minimum: int, what: str) -> Callable[[str], int]:
+    """An argparse type: a whole number of at least ``minimum``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"{value}: {what} of at least {minimum}")
+        return value
+
+    return parse
+
+
+_count = _whole(1, "expected a whole number")
+"""Something counted (runs, cases, processes): at least 1."""
+_seed = _whole(0, "a seed is a whole number")
+"""A random seed: at least 0 (NumPy refuses negative seeds)."""
+
+
+def _plant_line(name: str, spec: PlantSpec) -> str:
+    extra = f" (the `{spec.extra}` extra)" if spec.extra else ""
+    return f"{name}{extra}: {spec.description.rstrip('.')}"
+
+
+def _plant(parser: argparse.ArgumentParser, many: bool = False) -> None:
+    """``--plant``: the plant to simulate on (several for the studies that compare them)."""
+    parser.add_argument(
+        "--plant",
+        choices=list(PLANTS),
+        nargs="+" if many else None,
+        default=[DEFAULT_PLANT] if many else DEFAULT_PLANT,
+        help="the plant: "
+        + "; ".join(_plant_line(n, spec) for n, spec in PLANTS.items())
+        + (
+            "; with several, every section runs on the first and the three experiments on "
+            "each, side by side"
+            if many
+            else ""
+        ),
+    )
+
+
+def _execution_options(parser: argparse.ArgumentParser) -> None:
+    """``--jobs``, ``--dask`` and ``--compiled`` of the studies (see ``Execution``)."""
+    parser.add_argument(
+        "--jobs", type=_count, help="processes, or local Dask workers (default: the core count)"
+    )
+    parser.add_argument(
+        "--dask",
+        metavar="ADDRESS",
+        help="run on a Dask cluster: its scheduler's address (tcp://host:8786), or 'local' to "
+        "start a LocalCluster of --jobs workers here (the cluster extra)",
+    )
+    _compiled_option(parser)
+    _deadline_option(parser)
+
+
+def _milliseconds(text: str) -> float:
+    """An argparse type: a positive time in milliseconds."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of milliseconds") from None
+    if not (np.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text}: expected a positive time [ms]")
+    return value
+
+
+def _deadline_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--deadline-ms",
+        type=_milliseconds,
+        help="emulate a real-time budget: each QP solve may take this long [ms] (the solver's "
+        "own time limit where it has one; every miss is counted and reported). Off by "
+        "default, so that the numbers do not depend on the machine's load",
+    )
+
+
+def _deadline(args: argparse.Namespace) -> float | None:
+    """``--deadline-ms`` in seconds (``None``: no deadline)."""
+    ms = getattr(args, "deadline_ms", None)
+    return None if ms is None else ms * 1e-3
+
+
+def _compiled_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--compiled",
+        action="store_true",
+        help="the generated-C path: the whole control period in C for the preset method and "
+        "CLIK, around the QP solve for the MPC (needs gcc; the same numbers to rounding)",
+    )
+
+
+def _execution(args: argparse.Namespace) -> Execution:
+    return Execution(
+        jobs=args.jobs, dask=args.dask, compiled=args.compiled, deadline=_deadline(args)
+    )
+
+
+def _vec3(parser: argparse.ArgumentParser, flag: str, help_: str, required: bool = False) -> None:
+    parser.add_argument(
+        flag, nargs=3, type=float, metavar=("X", "Y", "Z"), help=help_, required=required
+    )
+
+
+def _write_folder(out_dir: str, write: Callable[[Path], list[Path]]) -> None:
+    """``write`` the files of ``--out`` into a staging folder, moved into ``out_dir`` whole
+    (:func:`~casadi_am.io.staged_folder`), and name each file written."""
+
+    with staged_folder(out_dir) as stage:
+        paths = [Path(out_dir) / p.relative_to(stage) for p in write(stage)]
+    for path in paths:
+        console.print(f"wrote {path}")
+
+
+def report_console(args: argparse.Namespace) -> Console:
+    """Where tables go: stdout, unless the JSON goes there (then stderr)."""
+    return console if getattr(args, "json", None) == "-" else out
+
+
+# What the studies share.
+PROGRESS_EVERY = 10.0
+"""[s] between the progress lines a long job writes to stderr when it is not a terminal."""
+
+
+def _study_progress(label: str):  # type: ignore[no-untyped-def]
+    """A progress bar on a terminal; elsewhere (a log, CI) a plain line on stderr every
+    :data:`PROGRESS_EVERY` seconds and at the end, so a long job is never silent."""
+    import time
+
+    from rich.progress import Progress
+
+    bar = Progress(console=console, transient=True, disable=not console.is_terminal)
+    task = bar.add_task(label, total=None)
+    last = [time.monotonic()]
+
+    def update(done: int, total: int, part: str = "") -> None:
+        bar.update(task, completed=done, total=total)
+        now = time.monotonic()
+        if not console.is_terminal and (now - last[0] >= PROGRESS_EVERY or done == total):
+            last[0] = now
+            where = f"{label}, {part}" if part else label
+            print(f"{where}: {done}/{total} runs", file=sys.stderr, flush=True)
+
+    return bar, update

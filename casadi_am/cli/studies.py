@@ -1,0 +1,308 @@
+"""The studies over many runs: ``tune``, ``compare``, ``sweep-tp``, ``reproduce``,
+``robustness``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rich.table import Table
+
+from ..controllers.registry import available_methods
+from ..exceptions import ConfigurationError
+from ..io import write_json
+from ..report import metrics_table
+from ..sim.disturbances import DISTURBANCES
+from ..sim.scenario import BUILT_IN, load_scenario
+from ..studies import paper
+from ..studies.compare import compare, plot_comparison, plot_sweep, sweep_tp
+from ..studies.reproduce import reproduce
+from ..studies.robustness import limits_of_promise, robustness, write_results
+from ..studies.tuning import GRIDS, toml_tables, tune, tune_allocation
+from .common import (
+    _count,
+    _execution,
+    _execution_options,
+    _plant,
+    _seed,
+    _study_progress,
+    _write_folder,
+    command,
+    console,
+    out,
+    report_console,
+)
+
+
+def run_tune(args: argparse.Namespace) -> int:
+
+    bar, update = _study_progress("tuning")
+    with bar:
+        if args.allocation:
+            scenarios = [load_scenario(name) for name in BUILT_IN]
+            result = tune_allocation(
+                scenarios, seeds=args.seeds, jobs=_execution(args), progress=update
+            )
+        else:
+            scenario = load_scenario(args.scenario)
+            result = tune(scenario, args.methods, args.seeds, _execution(args), update)
+    report_console(args).print(toml_tables(result), markup=False, highlight=False)
+    if args.json:
+        write_json(args.json, result)
+    return 0
+
+
+@command("tune", "choose the baselines' gains by the tuning protocol (studies/tuning.py)", run_tune)
+def _build_tune(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--allocation",
+        action="store_true",
+        help="tune the allocation's parameters on the three experiments instead of the "
+        "baselines' gains (studies/tuning.py)",
+    )
+    p.add_argument("--scenario", default="static-point", help="built-in name or TOML file")
+    p.add_argument(
+        "--methods",
+        nargs="+",
+        default=list(GRIDS),
+        help="the baselines to tune (those with a tuning grid)",
+    )
+    p.add_argument(
+        "--seeds",
+        nargs="+",
+        type=_seed,
+        default=[1000, 1001, 1002],
+        help="tuning seeds",
+    )
+    _execution_options(p)
+    p.add_argument("--json", help="write the grid and the choice as JSON to PATH, or -")
+
+
+def run_compare(args: argparse.Namespace) -> int:
+
+    bar, update = _study_progress("compare")
+    with bar:
+        summary, series = compare(
+            load_scenario(args.scenario),
+            args.runs,
+            args.methods,
+            _execution(args),
+            update,
+            args.plant,
+        )
+    rows = []
+    for m, s in summary["methods"].items():
+        rows.append(
+            {
+                "method": m,
+                "mean_error_m": s["mean_error_m"]["median"],
+                "convergence_time_s": s["convergence_time_s"]["median"],
+                "terminal_error_m": s["terminal_error_m"]["median"],
+                "envelope_violation_steps": f"{s['runs_inside_envelope']}/{s['runs']} inside",
+                "fallbacks": s["fallbacks"],
+                "deadline_misses": s["deadline_misses"],
+                "max_delta_norm": s["max_delta_norm"],
+                "worst_envelope_ratio": s["worst_envelope_ratio"],
+                "delta_sources": s["delta_sources"],
+            }
+        )
+    report_console(args).print(
+        metrics_table(
+            rows,
+            f"{summary['scenario']} on {args.plant}: medians of {args.runs} runs",
+            deadline=args.deadline_ms is not None,
+        )
+    )
+    if args.out:
+        _write_folder(args.out, lambda stage: plot_comparison(summary, series, stage))
+    if args.json:
+        write_json(args.json, summary)
+    return 0
+
+
+@command("compare", "the three methods on one scenario, many noisy runs in parallel", run_compare)
+def _build_compare(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenario", default="static-point", help="built-in name or TOML file")
+    p.add_argument("--runs", type=_count, default=21, help="runs (seeds 0..N-1)")
+    p.add_argument(
+        "--methods",
+        nargs="+",
+        default=None,
+        help="methods to compare (default: every registered one, "
+        f"{', '.join(available_methods())})",
+    )
+    _execution_options(p)
+    _plant(p)
+    p.add_argument("--json", help="write the statistics as JSON to PATH, or -")
+    p.add_argument("--out", help="folder for the figures")
+
+
+def run_sweep_tp(args: argparse.Namespace) -> int:
+
+    bar, update = _study_progress("t_p sweep")
+    with bar:
+        result = sweep_tp(
+            load_scenario(args.scenario), args.t_p, args.runs, _execution(args), update, args.plant
+        )
+    table = Table(title=f"terminal error against t_p on {args.plant}, {args.runs} runs each")
+    # Metres, as in every other command's tables and JSON.
+    for col in ("t_p (s)", "terminal error (m)", "sd (m)", "convergence (s)", "inside envelope"):
+        table.add_column(col, justify="right")
+    for t, s in result["t_p"].items():
+        te = s["terminal_error_m"]
+        table.add_row(
+            t,
+            "-" if te["median"] is None else f"{te['median']:.4g}",
+            "-" if te["std"] is None else f"{te['std']:.2g}",
+            str(s["convergence_time_s"]["median"]),
+            f"{s['runs_inside_envelope']}/{s['runs']}",
+        )
+    report_console(args).print(table)
+    if args.out:
+        console.print(f"wrote {plot_sweep(result, Path(args.out), paper.TP_SWEEP)}")
+    if args.json:
+        write_json(args.json, result)
+    return 0
+
+
+@command("sweep-tp", "terminal error of the preset method against the preset time", run_sweep_tp)
+def _build_sweep_tp(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenario", default="static-point", help="built-in name or TOML file")
+    p.add_argument(
+        "--t-p", nargs="+", type=float, default=[5.0, 10.0, 15.0, 20.0], help="preset times [s]"
+    )
+    p.add_argument("--runs", type=_count, default=21, help="runs (seeds 0..N-1)")
+    _execution_options(p)
+    _plant(p)
+    p.add_argument("--json", help="write the statistics as JSON to PATH, or -")
+    p.add_argument("--out", help="folder for the figure")
+
+
+def run_reproduce(args: argparse.Namespace) -> int:
+
+    bar, update = _study_progress("reproduce")
+
+    def progress(name: str, done: int, total: int) -> None:
+        bar.update(bar.task_ids[0], description=name)
+        update(done, total, name)
+
+    with bar:
+        result = reproduce(
+            Path(args.out), args.runs, args.peg_trials, _execution(args), progress, args.plant
+        )
+    out.print(f"wrote {Path(args.out) / 'report.md'} in {result['wall_time_s']:.0f} s")
+    return 0
+
+
+@command("reproduce", "the paper's Section V as a Markdown report with figures", run_reproduce)
+def _build_reproduce(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", required=True, help="folder for report.md, JSON and figures")
+    p.add_argument("--runs", type=_count, default=21, help="runs per method and per t_p")
+    p.add_argument("--peg-trials", type=_count, default=16, help="peg-in-hole trials")
+    _execution_options(p)
+    _plant(p, many=True)
+
+
+def run_robustness(args: argparse.Namespace) -> int:
+
+    def axis(values: list[str], flag: str) -> tuple[str, list[float]]:
+        name, *rest = values
+        if name not in DISTURBANCES:
+            raise ConfigurationError(
+                f"{flag} {name}: unknown disturbance; known: {', '.join(DISTURBANCES)}"
+            )
+        try:
+            nums = [float(v) for v in rest] if rest else list(DISTURBANCES[name].grid)
+        except ValueError:
+            raise ConfigurationError(f"{flag} {' '.join(values)}: values must be numbers") from None
+        return name, nums
+
+    x, y = axis(args.x, "--x"), axis(args.y, "--y")
+    bar, update = _study_progress("robustness")
+    with bar:
+        result = robustness(
+            load_scenario(args.scenario),
+            x,
+            y,
+            args.methods,
+            args.runs,
+            _execution(args),
+            update,
+            args.plant,
+        )
+    table = Table(title=f"{result['scenario']}: {args.runs} runs per cell")
+    columns = ["method", x[0], y[0], "inside", "converged", "terminal median (cm)", "p95 (cm)"]
+    timed = args.deadline_ms is not None
+    for col in columns + (["deadline misses"] if timed else []):
+        table.add_column(col, justify="left" if col == "method" else "right")
+    for c in result["cells"]:
+        tm, tp = c["terminal_median_m"], c["terminal_p95_m"]
+        table.add_row(
+            c["method"],
+            f"{c[x[0]]:g}",
+            f"{c[y[0]]:g}",
+            f"{c['inside_fraction']:.2f}",
+            f"{c['converged_fraction']:.2f}",
+            "-" if tm is None else f"{100 * tm:.2f}",
+            "-" if tp is None else f"{100 * tp:.2f}",
+            *([str(c["deadline_misses"])] if timed else []),
+        )
+    shown = report_console(args)
+    shown.print(table)
+    if "preset" in result["methods"]:
+        for row in limits_of_promise(result):
+            first = row[f"first_{x[0]}_outside"]
+            shown.print(
+                f"preset, {y[0]} = {row[y[0]]:g}: "
+                + (
+                    "inside in every run over the whole range"
+                    if first is None
+                    else f"leaves its envelope from {x[0]} = {first:g}"
+                )
+            )
+    shown.print(
+        f"{len(result['cells']) * args.runs} runs in {result['wall_time_s']:.1f} s "
+        f"({result['runs_per_second']:.1f} runs/s)"
+    )
+    if args.out:
+        _write_folder(args.out, lambda stage: write_results(result, stage))
+    if args.json:
+        write_json(args.json, result)
+    return 0
+
+
+@command(
+    "robustness",
+    "where the envelope promise holds: a grid of two disturbances (wind, gust, payload, "
+    "latency, noise), many runs per cell and method",
+    run_robustness,
+)
+def _build_robustness(p: argparse.ArgumentParser) -> None:
+
+    names = ", ".join(f"{k} [{v.unit}]" for k, v in DISTURBANCES.items())
+    p.add_argument("--scenario", default="static-point", help="built-in name or TOML file")
+    p.add_argument(
+        "--x",
+        nargs="+",
+        default=["wind"],
+        metavar="NAME [V ...]",
+        help=f"first axis: a disturbance ({names}) and its values (default: its grid)",
+    )
+    p.add_argument(
+        "--y",
+        nargs="+",
+        default=["payload"],
+        metavar="NAME [V ...]",
+        help="second axis, as --x",
+    )
+    p.add_argument(
+        "--methods",
+        nargs="+",
+        default=None,
+        help=f"methods (default: every registered one, {', '.join(available_methods())})",
+    )
+    p.add_argument("--runs", type=_count, default=20, help="runs per cell and method")
+    _plant(p)
+    _execution_options(p)
+    p.add_argument("--json", help="write the grid as JSON to PATH, or -")
+    p.add_argument("--out", help="folder for robustness.json, .csv and the heat maps")

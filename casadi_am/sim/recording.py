@@ -1,0 +1,208 @@
+"""The record of one closed-loop run: its time series, filled period by period
+(:class:`Recorder`), and the result they make (:class:`SimulationResult`, with the metrics and
+the ``Delta`` decomposition). The Python loop and the compiled loop fill the same record.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..controllers.base import ControlCommand, Measurement, Task
+from ..model.chain import AerialManipulator
+from ..timing import TIMING_SERIES
+from .delta import DELTA_SOURCES, DeltaInputs, decompose
+from .metrics import RunMetrics, compute_metrics
+from .plant_base import PlantOutputs
+from .plants import DEFAULT_PLANT
+
+
+@dataclass
+class SimulationResult:
+    """Time series of one run (one row per control step) and its metrics.
+
+    Arrays: ``t`` (n,), ``p_E``, ``p_B``, ``e``, ``rho``, ``alpha`` (NaN for methods without
+    one), ``pdot_Ed``, ``p_B_d``, ``q``, ``q_d``, ``delta`` (n, 3) [SI]; the sources of
+    ``delta``, ``delta_<source>`` (n, 3) [m/s] for each of
+    :data:`~casadi_am.sim.delta.DELTA_SOURCES` (for methods that allocate) and, for the
+    preset method, each source's share of ``z``, ``z_share_<source>`` (n, 3) [m]; flags
+    ``fallback``, ``clamped``, ``resolved`` (n,); the timings (:data:`TIMING_SERIES`, which
+    depend on the machine and its load, not on the run's inputs): ``solve_time`` (n,) [s] and
+    ``deadline_missed`` (n,).
+    ``delta_summary``: per source over ``0..t_p``, RMS and peak of its norm and, for the
+    preset method, the peak of its share of ``z`` (see :mod:`casadi_am.sim.delta`).
+    """
+
+    method: str
+    seed: int
+    task: Task
+    series: dict[str, np.ndarray]
+    metrics: RunMetrics
+    sim_time_s: float
+    wall_time_s: float
+    warnings: list[str] = field(default_factory=list)
+    delta_summary: dict[str, Any] | None = None
+    plant: str = DEFAULT_PLANT
+
+    @property
+    def realtime_factor(self) -> float:
+        """Simulated time over wall time."""
+        return self.sim_time_s / self.wall_time_s
+
+    def preset_trajectory_metrics(self) -> dict[str, Any] | None:
+        """The paper's metrics of the preset trajectory ``alpha`` itself, as if it were the
+        error (mean error, convergence time, terminal error): what the design asks of the
+        loop. ``None`` for methods without one."""
+        s = self.series
+        if not np.all(np.isfinite(s["alpha"])):
+            return None
+        m = compute_metrics(
+            s["t"],
+            s["alpha"],
+            s["rho"],
+            np.asarray(self.task.rho_inf, dtype=float),
+            s["delta"],
+            s["fallback"],
+            s["clamped"],
+            s["resolved"],
+        )
+        return {
+            "mean_error_m": m.mean_error_m,
+            "convergence_time_s": m.convergence_time_s,
+            "terminal_error_m": m.terminal_error_m,
+        }
+
+    def summary(self) -> dict[str, Any]:
+        """Metrics and run facts as a JSON-ready dict."""
+        solve = self.series["solve_time"]
+        return {
+            "method": self.method,
+            "plant": self.plant,
+            "seed": self.seed,
+            **self.metrics.as_dict(),
+            "sim_time_s": self.sim_time_s,
+            "wall_time_s": self.wall_time_s,
+            "realtime_factor": self.realtime_factor,
+            "qp_solve_us_median": float(np.median(solve) * 1e6),
+            "qp_solve_us_max": float(np.max(solve) * 1e6),
+            "deadline_misses": int(np.sum(self.series["deadline_missed"])),
+            "warnings": self.warnings,
+            "delta_sources": self.delta_summary,
+            "preset_trajectory": self.preset_trajectory_metrics(),
+        }
+
+    def csv_columns(self) -> tuple[list[str], np.ndarray]:
+        """Column names and the (n, k) table written by ``--out``."""
+        names, cols = ["t"], [self.series["t"][:, None]]
+        keys = ["p_E", "p_B", "e", "rho", "alpha", "pdot_Ed", "p_B_d", "q", "q_d", "delta"]
+        keys += [
+            f"{kind}_{src}"
+            for kind in ("delta", "z_share")
+            for src in DELTA_SOURCES
+            if f"{kind}_{src}" in self.series
+        ]
+        for key in keys:
+            names += [f"{key}_{ax}" for ax in ("x", "y", "z")]
+            cols.append(self.series[key])
+        for key in ("fallback", "clamped", "resolved"):
+            names.append(key)
+            cols.append(self.series[key][:, None].astype(float))
+        return names, np.hstack(cols)
+
+    def timing_columns(self) -> tuple[list[str], np.ndarray]:
+        """Column names and the (n, k) table of the run's timings (:data:`TIMING_SERIES`),
+        kept apart from :meth:`csv_columns` so that the run's data do not depend on the
+        machine's load."""
+        names = ["t", *TIMING_SERIES]
+        cols = [self.series[k][:, None].astype(float) for k in names]
+        return names, np.hstack(cols)
+
+
+class Recorder:
+    """The time series of a run, filled one control step at a time (see
+    :class:`SimulationResult` for the arrays)."""
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+        self.series: dict[str, np.ndarray] = {
+            k: np.full((n, 3), np.nan)
+            for k in ("p_E", "p_B", "e", "alpha", "pdot_Ed", "p_B_d", "q", "q_d", "delta")
+        }
+        self.flags = {k: np.zeros(n, dtype=bool) for k in ("fallback", "clamped", "resolved")}
+        self.solve_time = np.zeros(n)
+        self.deadline_missed = np.zeros(n, dtype=bool)
+        # True states at steps 0..n and the allocation's plan, for the Delta decomposition.
+        self.truth = {k: np.zeros((n + 1, 3)) for k in ("p_B", "r")}
+        self.truth_R = np.zeros((n + 1, 3, 3))
+        self.alloc = {
+            k: np.full((n, d), np.nan)
+            for k, d in (("sdot", 6), ("plan", 3), ("unclipped", 3), ("reference", 3))
+        }
+
+    def state(self, k: int, out: PlantOutputs) -> None:
+        """The true state at step ``k`` (0..n)."""
+        self.truth["p_B"][k], self.truth_R[k] = out.p_B, out.R_B
+        self.truth["r"][k] = out.R_B.T @ (out.p_E - out.p_B)
+
+    def step(
+        self,
+        k: int,
+        dt: float,
+        meas: Measurement,
+        before: PlantOutputs,
+        after: PlantOutputs,
+        cmd: ControlCommand,
+        target: np.ndarray,
+    ) -> None:
+        """Control step ``k``: the measurement, the command, and the plant before and after."""
+        sr = self.series
+        sr["p_E"][k] = before.p_E
+        sr["p_B"][k] = meas.p_B
+        sr["e"][k] = before.p_E - target
+        sr["alpha"][k] = cmd.extras.get("alpha", np.full(3, np.nan))
+        sr["pdot_Ed"][k] = cmd.pdot_Ed
+        sr["p_B_d"][k] = cmd.p_B_d
+        sr["q"][k] = before.q
+        sr["q_d"][k] = cmd.q_d
+        sr["delta"][k] = (after.p_E - before.p_E) / dt - cmd.pdot_Ed
+        for key, val in (
+            ("sdot", cmd.sdot),
+            ("plan", cmd.arm_plan),
+            ("unclipped", cmd.arm_unclipped),
+            ("reference", cmd.arm_reference),
+        ):
+            if val is not None:
+                self.alloc[key][k] = val
+        self.flags["fallback"][k] = cmd.fallback
+        self.flags["clamped"][k] = cmd.clamped
+        self.flags["resolved"][k] = cmd.resolved
+        self.solve_time[k] = cmd.solve_time
+        self.deadline_missed[k] = cmd.deadline_missed
+        self.state(k + 1, after)
+
+    def delta_sources(self, robot: AerialManipulator, dt: float) -> dict[str, np.ndarray] | None:
+        """The decomposition of ``delta`` (``None`` when some step did not allocate)."""
+        if not self.n or not np.all(np.isfinite(self.alloc["sdot"])):
+            return None
+        alloc = self.alloc
+        return decompose(
+            DeltaInputs(
+                dt,
+                self.truth["p_B"],
+                self.truth_R,
+                self.truth["r"],
+                (self.truth["r"] - robot.p_C_B) @ robot.R_D_B,
+                robot.R_D_B,
+                self.series["pdot_Ed"],
+                alloc["sdot"],
+                alloc["plan"],
+                alloc["unclipped"],
+                alloc["reference"],
+                alloc["plan"][0] - dt * alloc["sdot"][0, 3:],
+            )
+        )
+
+
+__all__ = ["Recorder", "SimulationResult"]

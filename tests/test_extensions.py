@@ -1,0 +1,115 @@
+"""Each kind of extension is one class (or function) and one registration line, and then
+reachable from the command line like a built-in one (CONTRIBUTING.md, "Adding an extension").
+
+Each registration here goes through ``monkeypatch`` so that it is undone after the test; in a
+user's code it is the plain call named in each test's docstring.
+"""
+
+import json
+from dataclasses import replace
+
+import numpy as np
+
+from casadi_am.backends import registry as backends
+from casadi_am.backends.daqp_backend import DaqpBackend
+from casadi_am.cli import main
+from casadi_am.controllers import registry as controllers
+from casadi_am.controllers.clik import ClikController
+from casadi_am.sim import disturbances, plants
+from casadi_am.sim.casadi_plant import CasadiPlant
+from casadi_am.sim.disturbances import Disturbance
+from casadi_am.sim.plants import PlantSpec
+from casadi_am.sim.sensors import Wind
+
+RUN_NUMBERS = ("mean_error_m", "terminal_error_m", "worst_envelope_ratio", "final_error_m")
+
+
+def _simulate(tmp_path, *args):
+    out = tmp_path / "run.json"
+    assert main(["simulate", "--scenario", "peg-in-hole", *args, "--json", str(out)]) == 0
+    return json.loads(out.read_text())
+
+
+def _numbers(summary):
+    return {k: summary[k] for k in RUN_NUMBERS}
+
+
+class RenamedDaqp(DaqpBackend):
+    """DAQP under a name of its own."""
+
+    name = "renamed-daqp"
+
+
+def test_a_backend_is_a_class_and_one_line(tmp_path, monkeypatch):
+    """``casadi_am.backends.registry.register(RenamedDaqp)``."""
+    monkeypatch.setitem(backends._REGISTRY, RenamedDaqp.name, RenamedDaqp)
+    assert RenamedDaqp.name in backends.available_backends()
+    ours = _simulate(tmp_path, "--backend", "renamed-daqp")
+    ref = _simulate(tmp_path, "--backend", "daqp")
+    assert _numbers(ours) == _numbers(ref)  # the same solver: the same run
+
+
+class GentleClik(ClikController):
+    """CLIK at a quarter of its tuned gain."""
+
+    name = "gentle-clik"
+
+
+def _gentle(allocator, _gains, _options):
+    return GentleClik(allocator, Kp=0.5)
+
+
+def test_a_controller_is_a_class_and_one_line(tmp_path, monkeypatch):
+    """``casadi_am.register_controller("gentle-clik", _gentle)``."""
+    monkeypatch.setitem(controllers._FACTORIES, "gentle-clik", _gentle)
+    gentle = _simulate(tmp_path, "--method", "gentle-clik")
+    clik = _simulate(tmp_path, "--method", "clik")
+    assert gentle["method"] == "gentle-clik"
+    # Lower gain, slower approach: a larger mean error than the tuned CLIK's.
+    assert gentle["mean_error_m"] > clik["mean_error_m"]
+
+
+class CountingPlant(CasadiPlant):
+    """The CasADi plant, counting its periods."""
+
+    name = "counting"
+    periods = 0
+
+    def step(self, x, u):
+        CountingPlant.periods += 1
+        return super().step(x, u)
+
+
+def _counting(robot, platform, servo, gains, dt, substeps, compiled):
+    return CountingPlant(robot, platform, servo, gains, dt, substeps, compiled=compiled)
+
+
+def test_a_plant_is_a_class_and_one_line(tmp_path, monkeypatch):
+    """``casadi_am.sim.plants.register_plant(PlantSpec("counting", _counting, ...))``."""
+    spec = PlantSpec("counting", _counting, "the CasADi plant, counting its periods.")
+    monkeypatch.setitem(plants.PLANTS, spec.name, spec)
+    CountingPlant.periods = 0
+    ours = _simulate(tmp_path, "--plant", "counting")
+    ref = _simulate(tmp_path)
+    assert ours["plant"] == "counting"
+    assert CountingPlant.periods == round(ours["sim_time_s"] / 0.01)
+    assert _numbers(ours) == _numbers(ref)  # the same physics: the same run
+
+
+def _crosswind(s, v):
+    return replace(s, wind=Wind((s.wind.mean[0], v, s.wind.mean[2]), s.wind.gust_std))
+
+
+def test_a_disturbance_is_one_entry(tmp_path, monkeypatch):
+    """``DISTURBANCES["crosswind"] = Disturbance(...)`` in casadi_am.sim.disturbances."""
+    entry = Disturbance("steady wind along y", "m/s", (0.0, 2.0), _crosswind)
+    monkeypatch.setitem(disturbances.DISTURBANCES, "crosswind", entry)
+    out = tmp_path / "grid.json"
+    argv = ["robustness", "--scenario", "peg-in-hole", "--x", "crosswind", "--y", "noise", "1"]
+    argv += ["--methods", "preset", "--runs", "1", "--jobs", "1", "--json", str(out)]
+    assert main(argv) == 0
+    data = json.loads(out.read_text())
+    assert data["x"] == {"name": "crosswind", "values": [0.0, 2.0], "unit": "m/s"}
+    terminal = [c["terminal_median_m"] for c in data["cells"] if c["method"] == "preset"]
+    assert len(terminal) == 2 and np.all(np.isfinite(terminal))
+    assert terminal[0] != terminal[1]  # the wind reached the plant
