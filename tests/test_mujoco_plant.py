@@ -165,7 +165,10 @@ def two_plant_report(tmp_path_factory):
     from casadi_am.studies.reproduce import reproduce
 
     out = tmp_path_factory.mktemp("reproduce")
-    return out, reproduce(out, runs=1, peg_trials=1, jobs=1, plants=("mujoco", "casadi"))
+    # One preset time: the sweep is not what these tests look at.
+    return out, reproduce(
+        out, runs=1, peg_trials=1, jobs=1, plants=("mujoco", "casadi"), sweep=(5.0,)
+    )
 
 
 @pytest.mark.xdist_group("reproduce")  # one worker builds the fixture for both

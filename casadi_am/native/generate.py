@@ -317,6 +317,7 @@ def build_products(opts: CodegenOptions) -> list[str]:
     """The files ``make`` and ``check`` write into the folder (listed in ``stamp.json``)."""
     return [
         f"lib{opts.name}.so",
+        *(f"{src.removesuffix('.c')}.step.o" for src in sources(opts).split()),
         "example",
         "cam_bench",
         "cam_check",

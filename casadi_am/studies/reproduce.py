@@ -81,6 +81,7 @@ def reproduce(
     jobs: Execution | int | None = None,
     progress: Callable[[str, int, int], None] | None = None,
     plants: Sequence[str] = (DEFAULT_PLANT,),
+    sweep: Sequence[float] = SWEEP,
 ) -> dict[str, Any]:
     """Run every study, write ``report.md``, ``reproduce.json`` and figures into ``out``.
 
@@ -92,15 +93,20 @@ def reproduce(
         plants: the plants (:data:`~casadi_am.sim.plants.PLANTS`). Every section runs on the
             first; with more than one, the three experiments also run on the others and the
             report gains a cross-plant table.
+        sweep: the preset times [s] of the preset-time sweep (:data:`SWEEP`: the paper's
+            5 to 20 s; fewer for a quick look).
 
     Raises:
         UnknownPlantError, PlantNotInstalledError: a bad plant name, before any run.
+        ConfigurationError: no plant, or a sweep without a positive preset time.
     """
     plants = [require_plant(p) for p in dict.fromkeys(plants)]
     if not plants:
         raise ConfigurationError("reproduce needs at least one plant")
+    if not sweep or not all(t > 0 for t in sweep):
+        raise ConfigurationError(f"sweep {list(sweep)}: expected one or more preset times > 0 s")
     with staged_folder(out) as stage:
-        return _reproduce(stage, runs, peg_trials, jobs, progress, plants)
+        return _reproduce(stage, runs, peg_trials, jobs, progress, plants, sweep)
 
 
 def _reproduce(
@@ -110,6 +116,7 @@ def _reproduce(
     jobs: Execution | int | None,
     progress: Callable[[str, int, int], None] | None,
     plants: Sequence[str],
+    sweep_times: Sequence[float],
 ) -> dict[str, Any]:
     """:func:`reproduce` into the staging folder ``out``."""
     t0 = time.perf_counter()
@@ -123,7 +130,7 @@ def _reproduce(
     first = per_plant[main]
     figures = plot_comparison(first["example_1"], first["series"], out)
     sweep = sweep_tp(
-        static, SWEEP, runs, jobs=jobs, progress=step(f"t_p sweep ({main})"), plant=main
+        static, sweep_times, runs, jobs=jobs, progress=step(f"t_p sweep ({main})"), plant=main
     )
     figures.append(plot_sweep(sweep, out, paper.TP_SWEEP))
     compiled = execution(jobs).compiled
