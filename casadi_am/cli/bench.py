@@ -24,12 +24,12 @@ from ..sim.mujoco_model import MujocoSettings
 from ..sim.plants import PLANTS
 from ..studies.plants import arm_step, bench_plants
 from .common import (
-    _count,
-    _seed,
-    _study_progress,
     command,
     console,
+    count_type,
     report_console,
+    seed_type,
+    study_progress,
 )
 
 
@@ -78,21 +78,21 @@ def run_bench_step(args: argparse.Namespace) -> int:
 )
 def _build_bench_step(p: argparse.ArgumentParser) -> None:
     p.add_argument("--backends", nargs="+", help="backend names (default: all available)")
-    p.add_argument("--cases", type=_count, default=400, help="allocation problems")
+    p.add_argument("--cases", type=count_type, default=400, help="allocation problems")
     p.add_argument(
         "--repeats",
-        type=_count,
+        type=count_type,
         default=5,
         help="timings per problem, the minimum kept",
     )
-    p.add_argument("--seed", type=_seed, default=0, help="seed of the cases")
+    p.add_argument("--seed", type=seed_type, default=0, help="seed of the cases")
     p.add_argument("--json", help="write the result as JSON to PATH, or - for stdout")
 
 
 # ------------------------------------------------------------------------------ bench-sim
 def run_bench_sim(args: argparse.Namespace) -> int:
 
-    bar, update = _study_progress("bench-sim")
+    bar, update = study_progress("bench-sim")
     with bar:
         rows = bench_sim(args.scenarios, args.methods, args.repeats, update, args.generated_mpc)
     table = Table(title=f"closed-loop runs, median of {args.repeats} per path, interleaved")
@@ -137,7 +137,7 @@ def _build_bench_sim(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--methods", nargs="+", default=list(available_methods()), help="methods to time"
     )
-    p.add_argument("--repeats", type=_count, default=5, help="runs per path")
+    p.add_argument("--repeats", type=count_type, default=5, help="runs per path")
     p.add_argument(
         "--generated-mpc",
         nargs="?",
@@ -153,7 +153,7 @@ def _build_bench_sim(p: argparse.ArgumentParser) -> None:
 # ------------------------------------------------------------------------------ bench-plant
 def run_bench_plant(args: argparse.Namespace) -> int:
 
-    bar, update = _study_progress("bench-plant")
+    bar, update = study_progress("bench-plant")
     with bar:
         rows = bench_plants(args.plant, args.scenarios, args.method, args.repeats, update)
     steps = [arm_step(p) for p in args.plant]
@@ -232,7 +232,7 @@ def _build_bench_plant(p: argparse.ArgumentParser) -> None:
         help="built-in names or TOML files",
     )
     p.add_argument("--method", default="preset", help=f"one of {', '.join(available_methods())}")
-    p.add_argument("--repeats", type=_count, default=3, help="runs per scenario and plant")
+    p.add_argument("--repeats", type=count_type, default=3, help="runs per scenario and plant")
     p.add_argument(
         "--mujoco-timesteps",
         nargs="+",

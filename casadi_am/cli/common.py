@@ -16,12 +16,12 @@ from ..sim.plants import DEFAULT_PLANT, PLANTS, PlantSpec
 from ..studies.parallel import Execution
 
 # Off a terminal Rich would cut tables to 80 columns ("casadi-..."): give them room instead.
-_WIDTH = None if sys.stdout.isatty() else 160
+WIDTH = None if sys.stdout.isatty() else 160
 console = Console(stderr=True, width=None if sys.stderr.isatty() else 160)
-out = Console(width=_WIDTH)
+out = Console(width=WIDTH)
 
 Handler = Callable[[argparse.Namespace], int]
-_COMMANDS: dict[str, tuple[Callable[[argparse.ArgumentParser], None], Handler, str]] = {}
+COMMANDS: dict[str, tuple[Callable[[argparse.ArgumentParser], None], Handler, str]] = {}
 
 
 def command(
@@ -30,13 +30,13 @@ def command(
     """Register a subcommand: decorate its argument builder, naming its handler."""
 
     def deco(build: Callable[[argparse.ArgumentParser], None]) -> Handler:
-        _COMMANDS[name] = (build, handler, help_)
+        COMMANDS[name] = (build, handler, help_)
         return handler
 
     return deco
 
 
-def _whole(minimum: int, what: str) -> Callable[[str], int]:
+def whole_number(minimum: int, what: str) -> Callable[[str], int]:
     """An argparse type: a whole number of at least ``minimum``."""
 
     def parse(text: str) -> int:
@@ -51,9 +51,9 @@ def _whole(minimum: int, what: str) -> Callable[[str], int]:
     return parse
 
 
-_count = _whole(1, "expected a whole number")
+count_type = whole_number(1, "expected a whole number")
 """Something counted (runs, cases, processes): at least 1."""
-_seed = _whole(0, "a seed is a whole number")
+seed_type = whole_number(0, "a seed is a whole number")
 """A random seed: at least 0 (NumPy refuses negative seeds)."""
 
 
@@ -62,7 +62,7 @@ def _plant_line(name: str, spec: PlantSpec) -> str:
     return f"{name}{extra}: {spec.description.rstrip('.')}"
 
 
-def _plant(parser: argparse.ArgumentParser, many: bool = False) -> None:
+def plant_option(parser: argparse.ArgumentParser, many: bool = False) -> None:
     """``--plant``: the plant to simulate on (several for the studies that compare them)."""
     parser.add_argument(
         "--plant",
@@ -80,10 +80,10 @@ def _plant(parser: argparse.ArgumentParser, many: bool = False) -> None:
     )
 
 
-def _execution_options(parser: argparse.ArgumentParser) -> None:
+def execution_options(parser: argparse.ArgumentParser) -> None:
     """``--jobs``, ``--dask`` and ``--compiled`` of the studies (see ``Execution``)."""
     parser.add_argument(
-        "--jobs", type=_count, help="processes, or local Dask workers (default: the core count)"
+        "--jobs", type=count_type, help="processes, or local Dask workers (default: the core count)"
     )
     parser.add_argument(
         "--dask",
@@ -91,11 +91,11 @@ def _execution_options(parser: argparse.ArgumentParser) -> None:
         help="run on a Dask cluster: its scheduler's address (tcp://host:8786), or 'local' to "
         "start a LocalCluster of --jobs workers here (the cluster extra)",
     )
-    _compiled_option(parser)
-    _deadline_option(parser)
+    compiled_option(parser)
+    deadline_option(parser)
 
 
-def _milliseconds(text: str) -> float:
+def milliseconds(text: str) -> float:
     """An argparse type: a positive time in milliseconds."""
     try:
         value = float(text)
@@ -106,23 +106,23 @@ def _milliseconds(text: str) -> float:
     return value
 
 
-def _deadline_option(parser: argparse.ArgumentParser) -> None:
+def deadline_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--deadline-ms",
-        type=_milliseconds,
+        type=milliseconds,
         help="emulate a real-time budget: each QP solve may take this long [ms] (the solver's "
         "own time limit where it has one; every miss is counted and reported). Off by "
         "default, so that the numbers do not depend on the machine's load",
     )
 
 
-def _deadline(args: argparse.Namespace) -> float | None:
+def deadline_of(args: argparse.Namespace) -> float | None:
     """``--deadline-ms`` in seconds (``None``: no deadline)."""
     ms = getattr(args, "deadline_ms", None)
     return None if ms is None else ms * 1e-3
 
 
-def _compiled_option(parser: argparse.ArgumentParser) -> None:
+def compiled_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--compiled",
         action="store_true",
@@ -131,19 +131,21 @@ def _compiled_option(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _execution(args: argparse.Namespace) -> Execution:
+def execution_of(args: argparse.Namespace) -> Execution:
     return Execution(
-        jobs=args.jobs, dask=args.dask, compiled=args.compiled, deadline=_deadline(args)
+        jobs=args.jobs, dask=args.dask, compiled=args.compiled, deadline=deadline_of(args)
     )
 
 
-def _vec3(parser: argparse.ArgumentParser, flag: str, help_: str, required: bool = False) -> None:
+def vec3_option(
+    parser: argparse.ArgumentParser, flag: str, help_: str, required: bool = False
+) -> None:
     parser.add_argument(
         flag, nargs=3, type=float, metavar=("X", "Y", "Z"), help=help_, required=required
     )
 
 
-def _write_folder(out_dir: str, write: Callable[[Path], list[Path]]) -> None:
+def write_folder(out_dir: str, write: Callable[[Path], list[Path]]) -> None:
     """``write`` the files of ``--out`` into a staging folder, moved into ``out_dir`` whole
     (:func:`~casadi_am.io.staged_folder`), and name each file written."""
 
@@ -163,7 +165,7 @@ PROGRESS_EVERY = 10.0
 """[s] between the progress lines a long job writes to stderr when it is not a terminal."""
 
 
-def _study_progress(label: str):  # type: ignore[no-untyped-def]
+def study_progress(label: str):  # type: ignore[no-untyped-def]
     """A progress bar on a terminal; elsewhere (a log, CI) a plain line on stderr every
     :data:`PROGRESS_EVERY` seconds and at the end, so a long job is never silent."""
     import time

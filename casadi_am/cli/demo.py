@@ -7,10 +7,10 @@ from pathlib import Path
 
 from ..demo import run_demo as demo
 from .common import (
-    _compiled_option,
-    _plant,
     command,
+    compiled_option,
     out,
+    plant_option,
 )
 
 
@@ -22,5 +22,5 @@ def run_demo(args: argparse.Namespace) -> int:
 @command("demo", "the main job: run the paper's static-point experiment and report it", run_demo)
 def _build_demo(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="casadi-am-demo", help="folder for figures and summary")
-    _plant(p)
-    _compiled_option(p)
+    plant_option(p)
+    compiled_option(p)

@@ -13,10 +13,10 @@ from ..io import save_figure, write_json
 from ..plots import plot_envelope
 from ..tracking import Envelope, PresetTrajectory
 from .common import (
-    _vec3,
     command,
     console,
     report_console,
+    vec3_option,
 )
 
 
@@ -75,12 +75,12 @@ def run_envelope(args: argparse.Namespace) -> int:
     run_envelope,
 )
 def _build_envelope(p: argparse.ArgumentParser) -> None:
-    _vec3(p, "--e0", "initial tracking error [m]", required=True)
-    _vec3(p, "--edot0", "initial error rate [m/s] (default 0)")
-    _vec3(p, "--rho0", "initial envelope half-width [m]", required=True)
-    _vec3(p, "--rho-inf", "steady-state envelope half-width [m]", required=True)
+    vec3_option(p, "--e0", "initial tracking error [m]", required=True)
+    vec3_option(p, "--edot0", "initial error rate [m/s] (default 0)")
+    vec3_option(p, "--rho0", "initial envelope half-width [m]", required=True)
+    vec3_option(p, "--rho-inf", "steady-state envelope half-width [m]", required=True)
     p.add_argument("--t-p", type=float, required=True, help="preset time [s]")
-    _vec3(p, "--c", "preset-trajectory parameter c [1/s] (default: from Lemma 1)")
+    vec3_option(p, "--c", "preset-trajectory parameter c [1/s] (default: from Lemma 1)")
     p.add_argument("--eps-ratio", type=float, default=0.1, help="eps_p / ||rho_inf||")
     p.add_argument("--json", help="write the result as JSON to PATH, or - for stdout")
     p.add_argument("--plot", help="write the figure to PATH (.png, .pdf, .svg)")

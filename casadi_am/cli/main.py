@@ -14,7 +14,7 @@ from ..interrupts import exit_code, signal_name, sigterm_raises
 from ..sim.plants import require_plant
 from . import bench, codegen, demo, envelope, simulate, studies  # noqa: F401  (register)
 from .common import (
-    _COMMANDS,
+    COMMANDS,
     Handler,
     console,
 )
@@ -37,7 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name, (add_arguments, handler, help_) in sorted(_COMMANDS.items(), key=_group):
+    for name, (add_arguments, handler, help_) in sorted(COMMANDS.items(), key=_group):
         sp = sub.add_parser(
             name,
             help=help_,

@@ -15,15 +15,15 @@ from ..sim.mujoco_render import render_run
 from ..sim.runner import run_scenario
 from ..sim.scenario import load_scenario
 from .common import (
-    _compiled_option,
-    _deadline,
-    _deadline_option,
-    _plant,
-    _seed,
-    _write_folder,
     command,
+    compiled_option,
     console,
+    deadline_of,
+    deadline_option,
+    plant_option,
     report_console,
+    seed_type,
+    write_folder,
 )
 
 
@@ -45,7 +45,7 @@ def run_simulate(args: argparse.Namespace) -> int:
             progress=lambda t: bar.update(task, completed=t),
             plant=args.plant,
             compiled=args.compiled,
-            deadline=_deadline(args),
+            deadline=deadline_of(args),
         )
     for w in result.warnings:
         console.print(f"[yellow]warning:[/] {w}")
@@ -58,7 +58,7 @@ def run_simulate(args: argparse.Namespace) -> int:
         )
     )
     if args.out:
-        _write_folder(args.out, lambda stage: write_run(result, stage))
+        write_folder(args.out, lambda stage: write_run(result, stage))
     if args.animate:
         console.print(f"wrote {animate_run(result, args.animate)}")
     if args.render:
@@ -78,16 +78,16 @@ def _build_simulate(p: argparse.ArgumentParser) -> None:
         default="preset",
         help=f"controller: {', '.join(available_methods())}",
     )
-    p.add_argument("--seed", type=_seed, default=0, help="noise seed")
+    p.add_argument("--seed", type=seed_type, default=0, help="noise seed")
     p.add_argument("--t-p", type=float, help="preset time [s] (default: the scenario's)")
     p.add_argument(
         "--backend",
         default=DEFAULT_BACKEND,
         help="QP backend of the allocator",
     )
-    _plant(p)
-    _compiled_option(p)
-    _deadline_option(p)
+    plant_option(p)
+    compiled_option(p)
+    deadline_option(p)
     p.add_argument("--paper-c", action="store_true", help="use the paper's c (breaks Lemma 1)")
     p.add_argument(
         "--rotation-compensation",

@@ -20,32 +20,32 @@ from ..studies.reproduce import reproduce
 from ..studies.robustness import limits_of_promise, robustness, write_results
 from ..studies.tuning import GRIDS, toml_tables, tune, tune_allocation
 from .common import (
-    _count,
-    _execution,
-    _execution_options,
-    _plant,
-    _seed,
-    _study_progress,
-    _write_folder,
     command,
     console,
+    count_type,
+    execution_of,
+    execution_options,
     out,
+    plant_option,
     report_console,
+    seed_type,
+    study_progress,
+    write_folder,
 )
 
 
 def run_tune(args: argparse.Namespace) -> int:
 
-    bar, update = _study_progress("tuning")
+    bar, update = study_progress("tuning")
     with bar:
         if args.allocation:
             scenarios = [load_scenario(name) for name in BUILT_IN]
             result = tune_allocation(
-                scenarios, seeds=args.seeds, jobs=_execution(args), progress=update
+                scenarios, seeds=args.seeds, jobs=execution_of(args), progress=update
             )
         else:
             scenario = load_scenario(args.scenario)
-            result = tune(scenario, args.methods, args.seeds, _execution(args), update)
+            result = tune(scenario, args.methods, args.seeds, execution_of(args), update)
     report_console(args).print(toml_tables(result), markup=False, highlight=False)
     if args.json:
         write_json(args.json, result)
@@ -70,23 +70,23 @@ def _build_tune(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--seeds",
         nargs="+",
-        type=_seed,
+        type=seed_type,
         default=[1000, 1001, 1002],
         help="tuning seeds",
     )
-    _execution_options(p)
+    execution_options(p)
     p.add_argument("--json", help="write the grid and the choice as JSON to PATH, or -")
 
 
 def run_compare(args: argparse.Namespace) -> int:
 
-    bar, update = _study_progress("compare")
+    bar, update = study_progress("compare")
     with bar:
         summary, series = compare(
             load_scenario(args.scenario),
             args.runs,
             args.methods,
-            _execution(args),
+            execution_of(args),
             update,
             args.plant,
         )
@@ -114,7 +114,7 @@ def run_compare(args: argparse.Namespace) -> int:
         )
     )
     if args.out:
-        _write_folder(args.out, lambda stage: plot_comparison(summary, series, stage))
+        write_folder(args.out, lambda stage: plot_comparison(summary, series, stage))
     if args.json:
         write_json(args.json, summary)
     return 0
@@ -123,7 +123,7 @@ def run_compare(args: argparse.Namespace) -> int:
 @command("compare", "the three methods on one scenario, many noisy runs in parallel", run_compare)
 def _build_compare(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", default="static-point", help="built-in name or TOML file")
-    p.add_argument("--runs", type=_count, default=21, help="runs (seeds 0..N-1)")
+    p.add_argument("--runs", type=count_type, default=21, help="runs (seeds 0..N-1)")
     p.add_argument(
         "--methods",
         nargs="+",
@@ -131,18 +131,23 @@ def _build_compare(p: argparse.ArgumentParser) -> None:
         help="methods to compare (default: every registered one, "
         f"{', '.join(available_methods())})",
     )
-    _execution_options(p)
-    _plant(p)
+    execution_options(p)
+    plant_option(p)
     p.add_argument("--json", help="write the statistics as JSON to PATH, or -")
     p.add_argument("--out", help="folder for the figures")
 
 
 def run_sweep_tp(args: argparse.Namespace) -> int:
 
-    bar, update = _study_progress("t_p sweep")
+    bar, update = study_progress("t_p sweep")
     with bar:
         result = sweep_tp(
-            load_scenario(args.scenario), args.t_p, args.runs, _execution(args), update, args.plant
+            load_scenario(args.scenario),
+            args.t_p,
+            args.runs,
+            execution_of(args),
+            update,
+            args.plant,
         )
     table = Table(title=f"terminal error against t_p on {args.plant}, {args.runs} runs each")
     # Metres, as in every other command's tables and JSON.
@@ -171,16 +176,16 @@ def _build_sweep_tp(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--t-p", nargs="+", type=float, default=[5.0, 10.0, 15.0, 20.0], help="preset times [s]"
     )
-    p.add_argument("--runs", type=_count, default=21, help="runs (seeds 0..N-1)")
-    _execution_options(p)
-    _plant(p)
+    p.add_argument("--runs", type=count_type, default=21, help="runs (seeds 0..N-1)")
+    execution_options(p)
+    plant_option(p)
     p.add_argument("--json", help="write the statistics as JSON to PATH, or -")
     p.add_argument("--out", help="folder for the figure")
 
 
 def run_reproduce(args: argparse.Namespace) -> int:
 
-    bar, update = _study_progress("reproduce")
+    bar, update = study_progress("reproduce")
 
     def progress(name: str, done: int, total: int) -> None:
         bar.update(bar.task_ids[0], description=name)
@@ -188,7 +193,7 @@ def run_reproduce(args: argparse.Namespace) -> int:
 
     with bar:
         result = reproduce(
-            Path(args.out), args.runs, args.peg_trials, _execution(args), progress, args.plant
+            Path(args.out), args.runs, args.peg_trials, execution_of(args), progress, args.plant
         )
     out.print(f"wrote {Path(args.out) / 'report.md'} in {result['wall_time_s']:.0f} s")
     return 0
@@ -197,10 +202,10 @@ def run_reproduce(args: argparse.Namespace) -> int:
 @command("reproduce", "the paper's Section V as a Markdown report with figures", run_reproduce)
 def _build_reproduce(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="folder for report.md, JSON and figures")
-    p.add_argument("--runs", type=_count, default=21, help="runs per method and per t_p")
-    p.add_argument("--peg-trials", type=_count, default=16, help="peg-in-hole trials")
-    _execution_options(p)
-    _plant(p, many=True)
+    p.add_argument("--runs", type=count_type, default=21, help="runs per method and per t_p")
+    p.add_argument("--peg-trials", type=count_type, default=16, help="peg-in-hole trials")
+    execution_options(p)
+    plant_option(p, many=True)
 
 
 def run_robustness(args: argparse.Namespace) -> int:
@@ -218,7 +223,7 @@ def run_robustness(args: argparse.Namespace) -> int:
         return name, nums
 
     x, y = axis(args.x, "--x"), axis(args.y, "--y")
-    bar, update = _study_progress("robustness")
+    bar, update = study_progress("robustness")
     with bar:
         result = robustness(
             load_scenario(args.scenario),
@@ -226,7 +231,7 @@ def run_robustness(args: argparse.Namespace) -> int:
             y,
             args.methods,
             args.runs,
-            _execution(args),
+            execution_of(args),
             update,
             args.plant,
         )
@@ -265,7 +270,7 @@ def run_robustness(args: argparse.Namespace) -> int:
         f"({result['runs_per_second']:.1f} runs/s)"
     )
     if args.out:
-        _write_folder(args.out, lambda stage: write_results(result, stage))
+        write_folder(args.out, lambda stage: write_results(result, stage))
     if args.json:
         write_json(args.json, result)
     return 0
@@ -301,8 +306,8 @@ def _build_robustness(p: argparse.ArgumentParser) -> None:
         default=None,
         help=f"methods (default: every registered one, {', '.join(available_methods())})",
     )
-    p.add_argument("--runs", type=_count, default=20, help="runs per cell and method")
-    _plant(p)
-    _execution_options(p)
+    p.add_argument("--runs", type=count_type, default=20, help="runs per cell and method")
+    plant_option(p)
+    execution_options(p)
     p.add_argument("--json", help="write the grid as JSON to PATH, or -")
     p.add_argument("--out", help="folder for robustness.json, .csv and the heat maps")
