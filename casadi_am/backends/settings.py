@@ -124,6 +124,17 @@ def _clarabel(s: SolverSettings) -> dict[str, Any]:
     }
 
 
+def _absolute_gap(tol: float) -> dict[str, Any]:
+    """ProxQP's and PIQP's (same-named) absolute stopping rule, the duality gap included."""
+    return {
+        "eps_abs": tol,
+        "eps_rel": 0.0,
+        "check_duality_gap": True,
+        "eps_duality_gap_abs": tol,
+        "eps_duality_gap_rel": 0.0,
+    }
+
+
 def _proxqp(s: SolverSettings) -> dict[str, Any]:
     tol = s.tolerance
     # Without the duality-gap check ProxQP stops with a gap near 1e-5 on these QPs.
@@ -133,11 +144,7 @@ def _proxqp(s: SolverSettings) -> dict[str, Any]:
     # outer iterations solve as many of both problem sets (99.7 % allocation, 87.5 %
     # MPC at mid, measured with bench-qp at 10 000, 1 000 and 100).
     return {
-        "eps_abs": tol,
-        "eps_rel": 0.0,
-        "check_duality_gap": True,
-        "eps_duality_gap_abs": tol,
-        "eps_duality_gap_rel": 0.0,
+        **_absolute_gap(tol),
         "max_iter": min(s.max_iter, 100),
         "verbose": s.verbose,
     }
@@ -146,11 +153,7 @@ def _proxqp(s: SolverSettings) -> dict[str, Any]:
 def _piqp(s: SolverSettings) -> dict[str, Any]:
     tol = s.tolerance
     return {
-        "eps_abs": tol,
-        "eps_rel": 0.0,
-        "check_duality_gap": True,
-        "eps_duality_gap_abs": tol,
-        "eps_duality_gap_rel": 0.0,
+        **_absolute_gap(tol),
         "max_iter": min(s.max_iter, 250),
     }
 
@@ -171,6 +174,10 @@ def _quadprog(s: SolverSettings) -> dict[str, Any]:
     return {}  # a dual active-set method, exact up to round-off; no tolerance
 
 
+_CASADI_CONIC = {"print_time": False, "error_on_fail": False}
+"""Every CasADi conic plugin's: no timing printout, a failed solve reported, not raised."""
+
+
 def _casadi_qrqp(s: SolverSettings) -> dict[str, Any]:
     tol = s.tolerance
     return {
@@ -189,8 +196,7 @@ def _casadi_osqp(s: SolverSettings) -> dict[str, Any]:
     """CasADi bundles OSQP 0.6, whose option is "polish"."""
     tol = s.tolerance
     return {
-        "print_time": False,
-        "error_on_fail": False,
+        **_CASADI_CONIC,
         "osqp": {
             "eps_abs": tol,
             "eps_rel": 0.0,
@@ -208,8 +214,7 @@ def _casadi_osqp(s: SolverSettings) -> dict[str, Any]:
 def _casadi_daqp(s: SolverSettings) -> dict[str, Any]:
     tol = s.tolerance
     return {
-        "print_time": False,
-        "error_on_fail": False,
+        **_CASADI_CONIC,
         "daqp": {"primal_tol": min(tol, 1e-6), "iter_limit": s.max_iter},
     }
 
@@ -217,8 +222,7 @@ def _casadi_daqp(s: SolverSettings) -> dict[str, Any]:
 def _casadi_highs(s: SolverSettings) -> dict[str, Any]:
     tol = s.tolerance
     return {
-        "print_time": False,
-        "error_on_fail": False,
+        **_CASADI_CONIC,
         # Not HiGHS's time limit: CasADi's interface keeps one HiGHS object, whose clock
         # adds up over calls, so after about 200 solves every call "ran out of time".
         "highs": {
@@ -233,8 +237,7 @@ def _casadi_highs(s: SolverSettings) -> dict[str, Any]:
 def _casadi_qpoases(s: SolverSettings) -> dict[str, Any]:
     tol = s.tolerance
     return {
-        "print_time": False,
-        "error_on_fail": False,
+        **_CASADI_CONIC,
         "printLevel": "tabular" if s.verbose else "none",
         "terminationTolerance": max(tol, 1e-12),
         "nWSR": s.max_iter,

@@ -90,6 +90,17 @@ DISTURBANCES: dict[str, Disturbance] = {
 """The disturbances by name; adding one is one entry here."""
 
 
+def _entry(name: str) -> Disturbance:
+    """The disturbance ``name``.
+
+    Raises:
+        ConfigurationError: an unknown name (the known ones are listed).
+    """
+    if name not in DISTURBANCES:
+        raise ConfigurationError(f"unknown disturbance {name!r}; known: {', '.join(DISTURBANCES)}")
+    return DISTURBANCES[name]
+
+
 def check_disturbance(name: str, values: Sequence[float]) -> tuple[float, ...]:
     """``values`` of disturbance ``name``, checked.
 
@@ -97,17 +108,14 @@ def check_disturbance(name: str, values: Sequence[float]) -> tuple[float, ...]:
         ConfigurationError: an unknown name (the known ones are listed), a negative value,
             a whole-number disturbance (latency) given a fraction.
     """
-    if name not in DISTURBANCES:
-        raise ConfigurationError(f"unknown disturbance {name!r}; known: {', '.join(DISTURBANCES)}")
+    entry = _entry(name)
     vals = tuple(float(v) for v in values)
     if not vals:
         raise ConfigurationError(f"{name}: give at least one value")
     if any(not np.isfinite(v) or v < 0 for v in vals):
         raise ConfigurationError(f"{name} values {list(vals)}: expected numbers >= 0")
-    if DISTURBANCES[name].whole and any(v != int(v) for v in vals):
-        raise ConfigurationError(
-            f"{name} values {list(vals)}: expected whole {DISTURBANCES[name].unit}"
-        )
+    if entry.whole and any(v != int(v) for v in vals):
+        raise ConfigurationError(f"{name} values {list(vals)}: expected whole {entry.unit}")
     return vals
 
 
@@ -119,11 +127,7 @@ def disturbed_settings(base: SimulationSettings, values: dict[str, float]) -> Si
     """
     settings = base
     for name, value in values.items():
-        if name not in DISTURBANCES:
-            raise ConfigurationError(
-                f"unknown disturbance {name!r}; known: {', '.join(DISTURBANCES)}"
-            )
-        settings = DISTURBANCES[name].apply(settings, value)
+        settings = _entry(name).apply(settings, value)
     return settings
 
 
