@@ -16,6 +16,7 @@ if not matplotlib.get_backend().lower().startswith(("module://", "qt", "tk", "gt
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
 
 from .io import atomic_write
 from .model.chain import default_robot
@@ -52,9 +53,7 @@ def plot_workspace(arm: DeltaArm, box: Any = None, n: int = 21) -> Figure:
     if box is not None:
         lo, hi = (np.asarray(v, dtype=float) for v in box)
         ax2.add_patch(
-            plt.Rectangle(
-                (lo[0], lo[2]), hi[0] - lo[0], hi[2] - lo[2], fill=False, color="r", lw=1.5
-            )
+            Rectangle((lo[0], lo[2]), hi[0] - lo[0], hi[2] - lo[2], fill=False, color="r", lw=1.5)
         )
         ax2.text(lo[0], lo[2], "allocator box", color="r", fontsize=8, va="bottom")
     fig.tight_layout()
@@ -191,7 +190,8 @@ def _leg_points(robot: Any, p_B: np.ndarray, R_B: np.ndarray, q: np.ndarray) -> 
         joint = p + g.effector_radius * u
         legs.append([shoulder, elbow, joint, p])
     pts = np.asarray(legs) @ robot.R_D_B.T + robot.p_C_B  # Delta frame -> body frame
-    return pts @ R_B.T + p_B  # body -> inertial
+    inertial: np.ndarray = pts @ R_B.T + p_B  # body -> inertial
+    return inertial
 
 
 def animate_run(

@@ -17,25 +17,27 @@ from .plots import plot_delta, plot_errors, plot_references, plot_trajectory_3d
 from .sim.simulator import SimulationResult
 
 
-def write_run(result: SimulationResult, out: Path, prefix: str = "") -> list[Path]:
+def write_run(
+    result: SimulationResult, out: Path, prefix: str = "", figures: bool = True
+) -> list[Path]:
     """Write ``timeseries.csv`` (the run's data, a function of its inputs and seed),
     ``timings.csv`` (its wall-clock timings, :data:`~casadi_am.timing.TIMING_SERIES`),
-    ``trajectory.png``, ``errors.png``, ``references.png``, ``delta.png`` (for methods that
-    allocate) and ``summary.json`` (each with ``prefix``) into ``out``; returns the paths
-    written."""
+    where ``figures``: ``trajectory.png``, ``errors.png``, ``references.png``, ``delta.png``
+    (for methods that allocate), and ``summary.json`` (each with ``prefix``) into ``out``;
+    returns the paths written."""
     out.mkdir(parents=True, exist_ok=True)
     paths = [
         write_text(out / f"{prefix}timeseries.csv", _csv(*result.csv_columns())),
         write_text(out / f"{prefix}timings.csv", _csv(*result.timing_columns())),
     ]
-    figures = [
+    drawn = [
         ("trajectory", plot_trajectory_3d),
         ("errors", plot_errors),
         ("references", plot_references),
     ]
     if result.delta_summary is not None:
-        figures.append(("delta", plot_delta))
-    for name, make in figures:
+        drawn.append(("delta", plot_delta))
+    for name, make in drawn if figures else []:
         fig = make(result)
         paths.append(save_figure(fig, out / f"{prefix}{name}.png"))
         plt.close(fig)

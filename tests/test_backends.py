@@ -1,4 +1,7 @@
 import itertools
+import re
+import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -27,32 +30,37 @@ from casadi_am.backends.registry import _installed
 
 from .factories import allocation_problems
 
-# Every declared backend must be installed by `pip install casadi-am[all]`: a missing one is
-# a failure, never a skip.
-DECLARED = [
-    "osqp",
-    "daqp",
-    "clarabel",
-    "proxqp",
-    "piqp",
-    "quadprog",
-    "highs",
-    "casadi-qrqp",
-    "casadi-osqp",
-    "casadi-daqp",
-    "casadi-highs",
-    "casadi-qpoases",
-    "c-qrqp",
-    "c-osqp",
-    "c-daqp",
-]
+# The backends are the registry's table: every one must be installed by
+# `pip install casadi-am[all]` (a missing one is a failure, never a skip), and each names the
+# extra that installs it (test_each_backend_names_the_extra_that_installs_it).
+DECLARED = known_backends()
 PROBLEMS = allocation_problems(48, seed=1)
 REFERENCE = [solve_qp(qp, "quadprog", settings=SolverSettings(1e-12)).x for _, qp in PROBLEMS]
 
 
 def test_every_declared_backend_is_available():
-    assert set(DECLARED) == set(known_backends())
+    assert len(DECLARED) >= 15  # the built-in table (a backend dropped from it would shrink it)
     assert available_backends() == known_backends()
+
+
+def _requirement_names(requirements: list[str]) -> set[str]:
+    """``["daqp>=0.11", ...]`` -> ``{"daqp", ...}``."""
+    return {re.split(r"[<>=!~\[; ]", r, maxsplit=1)[0].lower() for r in requirements}
+
+
+def test_each_backend_names_the_extra_that_installs_it():
+    """Each backend's ``package`` is a requirement of its ``extra`` in ``pyproject.toml`` (the
+    core dependencies where the extra is ""), and ``all`` installs that extra: what a user's
+    BackendNotInstalledError tells them to install does install it."""
+    meta = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())["project"]
+    extras = meta["optional-dependencies"]
+    all_extras = set(re.search(r"\[(.*)\]", extras["all"][0]).group(1).split(","))
+    for name in DECLARED:
+        cls = backend_class(name)
+        reqs = meta["dependencies"] if cls.extra == "" else extras.get(cls.extra)
+        assert reqs is not None, f"{name}: extra {cls.extra!r} is not in pyproject.toml"
+        assert cls.package.lower() in _requirement_names(reqs), (name, cls.package, cls.extra)
+        assert cls.extra == "" or cls.extra in all_extras, (name, cls.extra)
 
 
 @pytest.mark.parametrize("name", DECLARED)

@@ -273,3 +273,21 @@ def _available():
     from casadi_am.backends.registry import available_backends
 
     return available_backends()
+
+
+def test_a_sampled_set_solves_only_the_references_it_keeps(monkeypatch):
+    """``allocation_problems(sample=k)`` / ``mpc_problems(sample=k)`` keep the problems
+    ``ProblemSet.sample(k)`` keeps, with the same references, and solve no other."""
+    from casadi_am.bench import problems as sets
+
+    full = _rows_set()  # 4 problems with rows and their references
+    qps, seq = list(full.problems), list(range(4))
+    solved = []
+    monkeypatch.setattr(sets, "reference", lambda p: solved.append(p) or reference(p))
+    picked = sets._with_references("rows", qps, seq, 2, None)
+    want = ProblemSet("rows", qps, np.array(seq), full.x_ref).sample(2)
+    assert [p is q for p, q in zip(picked.problems, want.problems, strict=True)] == [True] * 2
+    assert np.array_equal(picked.sequence, want.sequence)
+    np.testing.assert_array_equal(picked.x_ref, want.x_ref)
+    assert len(solved) == 2
+    assert sets._with_references("rows", qps, seq, None, None).x_ref.shape == (4, 5)

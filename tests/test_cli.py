@@ -140,7 +140,7 @@ def test_every_subcommand_has_help():
     "argv",
     [
         ["bench-step", "--cases", "8", "--repeats", "1"],
-        ["bench-qp", "--problems", "allocation", "--sample", "40"],
+        ["bench-qp", "--problems", "allocation", "--sample", "8"],
     ],
     ids=["bench-step", "bench-qp"],
 )

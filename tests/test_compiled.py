@@ -2,6 +2,7 @@
 
 import os
 import warnings
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -43,6 +44,11 @@ def test_compiled_path_gives_the_python_numbers(sims, scenario, method, settings
     if settings is not None:
         py, cc = py.with_settings(settings), cc.with_settings(settings)
     sc = load_scenario(scenario)
+    if method == "mpc":
+        # The Python MPC is the slow side (a QP per period); the two paths agree period by
+        # period, so the move to t_p and the terminal window's start (t_p + 2 s) show it as
+        # well as the whole hold would.
+        sc = replace(sc, duration=sc.task().t_p + 2.0)
     a = run_scenario(sc, method, 7, simulator=py)
     b = run_scenario(sc, method, 7, simulator=cc, compiled=True)
     for key in ("e", "p_B_d", "q_d", "delta", "pdot_Ed"):
@@ -57,15 +63,19 @@ def test_compiled_path_gives_the_python_numbers(sims, scenario, method, settings
         assert got == pytest.approx(a.delta_summary["total"]["mean_m_s"], abs=TOLERANCE)
 
 
-def test_compiled_loop_is_faster(sims):
-    """Not a timing test of a figure (bench-sim measures that): the compiled run of the same
-    seed must not be slower than the Python one, which would mean it is not compiled."""
-    py, cc = sims
-    sc = load_scenario("peg-in-hole")
-    run_scenario(sc, "preset", 0, simulator=cc, compiled=True)
-    a = run_scenario(sc, "preset", 0, simulator=py)
-    b = run_scenario(sc, "preset", 0, simulator=cc, compiled=True)
-    assert b.wall_time_s < a.wall_time_s
+def test_compiled_path_runs_no_python_control_step(sims, monkeypatch):
+    """The compiled run of the preset method is compiled: the Python controller's step is never
+    called (its speed is bench-sim's to measure, not a unit test's)."""
+    from casadi_am.controllers.allocated import AllocatedController
+
+    _, cc = sims
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the compiled loop called the Python control step")
+
+    monkeypatch.setattr(AllocatedController, "step", refuse)
+    res = run_scenario(load_scenario("peg-in-hole"), "preset", 0, simulator=cc, compiled=True)
+    assert res.metrics.envelope_violation_steps == 0
 
 
 def test_compiled_loop_refuses_what_it_cannot_run(sims):

@@ -60,6 +60,7 @@ def test_a_runs_timeseries_is_byte_identical_twice_under_load(busy_cores, tmp_pa
     for i in range(2):
         out = tmp_path / f"run{i}"
         argv = ["simulate", "--scenario", str(sc_file), "--method", "mpc", "--out", str(out)]
+        argv += ["--no-figures"]  # the data is the subject; test_sim draws the figures
         assert main(argv) == 0
         outs.append(out)
     a, b = ((o / "timeseries.csv").read_bytes() for o in outs)
@@ -68,6 +69,7 @@ def test_a_runs_timeseries_is_byte_identical_twice_under_load(busy_cores, tmp_pa
     assert "solve_time" not in header and "deadline" not in header
     timing_header = (outs[0] / "timings.csv").read_text().splitlines()[0]
     assert timing_header == "t,solve_time,deadline_missed"
+    assert not list(outs[0].glob("*.png"))
 
 
 def test_a_deadline_is_counted_and_reported(capsys):

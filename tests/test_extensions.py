@@ -9,17 +9,23 @@ import json
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
+from casadi_am import ConfigurationError
 from casadi_am.backends import registry as backends
 from casadi_am.backends.daqp_backend import DaqpBackend
 from casadi_am.cli import main
+from casadi_am.codegen import CodegenOptions, build, generate, max_difference, random_inputs
+from casadi_am.codegen.check import run_compiled
 from casadi_am.controllers import registry as controllers
 from casadi_am.controllers.clik import ClikController
+from casadi_am.native.targets import TARGETS, CodegenTarget
 from casadi_am.sim import disturbances, plants
 from casadi_am.sim.casadi_plant import CasadiPlant
 from casadi_am.sim.disturbances import Disturbance
 from casadi_am.sim.plants import PlantSpec
 from casadi_am.sim.sensors import Wind
+from casadi_am.tracking.gains import TrackingGains
 
 RUN_NUMBERS = ("mean_error_m", "terminal_error_m", "worst_envelope_ratio", "final_error_m")
 
@@ -113,3 +119,33 @@ def test_a_disturbance_is_one_entry(tmp_path, monkeypatch):
     terminal = [c["terminal_median_m"] for c in data["cells"] if c["method"] == "preset"]
     assert len(terminal) == 2 and np.all(np.isfinite(terminal))
     assert terminal[0] != terminal[1]  # the wind reached the plant
+
+
+def _eager_controller(options, robot, limits, weights, gains):
+    """The controller's step with twice the tracking gains, under the target's name."""
+    eager = TrackingGains(Lambda=2 * gains.Lambda, K=2 * gains.K, delta_E=gains.delta_E)
+    return TARGETS["controller"].build(options, robot, limits, weights, eager)
+
+
+def test_a_codegen_target_is_one_spec_and_one_line(tmp_path, monkeypatch, capsys):
+    """``casadi_am.native.targets.register_target(CodegenTarget("eager", ...))``: generated,
+    built and checked against its model from the command line (on random inputs alone: it
+    has no closed-loop entry)."""
+    spec = CodegenTarget("eager", "the controller, twice the gains", _eager_controller)
+    monkeypatch.setitem(TARGETS, spec.name, spec)
+    out = tmp_path / "gen"
+    argv = ["codegen", "--target", "eager", "--solver", "qrqp", "--out", str(out)]
+    assert main([*argv, "--compile", "--json", "-"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["target"] == "eager" and (out / "libcam_eager.so").exists()
+    gen = generate(tmp_path / "again", CodegenOptions("eager", "qrqp"))
+    build(gen)
+    assert max_difference(gen, random_inputs(gen, 30)) <= 1e-9
+    plain = generate(tmp_path / "plain", CodegenOptions("controller", "qrqp"))
+    build(plain)
+    args = random_inputs(plain, 20)
+    i = gen.function.name_out().index("pdot_Ed")
+    ours, theirs = (np.array([o[i] for o in run_compiled(g, args)]) for g in (gen, plain))
+    assert np.max(np.abs(ours - theirs)) > 1e-3  # the other gains reached the C step
+    with pytest.raises(ConfigurationError, match="C identifier"):
+        CodegenTarget("eager-controller", "", _eager_controller)

@@ -185,3 +185,37 @@ def test_every_subpackage_is_installed():
     listed = set(meta["tool"]["setuptools"]["packages"])
     found = {_module(p) for p in PACKAGE.rglob("__init__.py")}
     assert found <= listed, f"subpackages missing from pyproject.toml: {sorted(found - listed)}"
+
+
+MAX_FUNCTION_LINES = 80
+MAX_FILE_LINES = 600
+
+
+def _sizes(root: Path) -> tuple[dict[str, int], dict[str, int]]:
+    """Lines per module and per function (``module:function``) under ``root``."""
+    files, functions = {}, {}
+    for path in sorted(root.rglob("*.py")):
+        text = path.read_text(encoding="utf-8")
+        name = str(path.relative_to(root))
+        files[name] = len(text.splitlines())
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                assert node.end_lineno is not None
+                functions[f"{name}:{node.name}"] = node.end_lineno - node.lineno + 1
+    return files, functions
+
+
+def test_no_function_over_80_lines_and_no_file_over_600():
+    """One rule per function, one concept per file: what a reader takes in at once."""
+    files, functions = _sizes(PACKAGE)
+    long_files = {k: n for k, n in files.items() if n > MAX_FILE_LINES}
+    long_functions = {k: n for k, n in functions.items() if n > MAX_FUNCTION_LINES}
+    assert not long_files, long_files
+    assert not long_functions, long_functions
+
+
+def test_the_size_walk_sees_a_planted_long_function(tmp_path):
+    body = "\n".join(f"    x{i} = {i}" for i in range(MAX_FUNCTION_LINES))
+    (tmp_path / "m.py").write_text(f"def long():\n{body}\n")
+    _, functions = _sizes(tmp_path)
+    assert functions["m.py:long"] == MAX_FUNCTION_LINES + 1

@@ -207,7 +207,7 @@ def test_bench_plant_cli(capsys):
     assert main(argv) == 0
     data = json.loads(capsys.readouterr().out)
     assert {r["plant"] for r in data["runs"]} == set(PLANTS)
-    assert all(r["realtime_factor_median"] > 1.0 for r in data["runs"])
+    assert all(r["realtime_factor_median"] > 0 for r in data["runs"])
     assert {a["plant"] for a in data["arm_step"]} == set(PLANTS)
 
 

@@ -330,7 +330,7 @@ class ReferenceAllocator:
             fns = [qp_fn, finish_fn]
             if solver is not None:
                 tol = self.backend.settings.tolerance
-                fns.append(allocation_step_function(qp_fn, finish_fn, solver, tol))
+                fns.append(self.step_function(solver, tol))
             link = [QP_LIBRARIES[solver]] if solver in QP_LIBRARIES else []
             built = compile_functions("cam_allocation", fns, link)
             qp_fn, finish_fn = built[qp_fn.name()], built[finish_fn.name()]
@@ -367,6 +367,28 @@ class ReferenceAllocator:
     @s_d.setter
     def s_d(self, value: np.ndarray) -> None:
         self._s_d = check_finite("s_d", value, (6,)).copy()
+
+    def step_function(self, solver: str, tolerance: float) -> ca.Function:
+        """This allocator's whole period as one symbolic Function, ``allocation_step``
+        (:func:`allocation_step_function`: the QP data, CasADi's ``conic`` for ``solver``,
+        the acceptance check and fallback, the clip and offset, the reference update), for
+        callers that compose it into a larger Function (the compiled loop)."""
+        return allocation_step_function(
+            self.qp_function, finish_function(self.update_function), solver, tolerance
+        )
+
+    def fingerprint(self) -> tuple[object, ...]:
+        """What a compiled form of this allocator depends on (hashable): the model (by
+        identity), the limits, weights and effector-centric update (by value), the rotation
+        term and the period; the backend is not in it (the compiled loop solves with its own)."""
+        return (
+            id(self.robot),
+            repr(self.limits),
+            repr(self.weights),
+            repr(self.centric),
+            self.rotation_compensation,
+            self.dt,
+        )
 
     def reset(self, p_B: np.ndarray, p_E_D: np.ndarray, sdot: np.ndarray | None = None) -> None:
         """Start from the measured state: ``s_d = [p_B; p_E^D]``, previous command ``sdot``.

@@ -266,7 +266,8 @@ def mpc_rows(allocator: ReferenceAllocator, settings: MpcSettings) -> np.ndarray
 def position_rate(allocator: ReferenceAllocator) -> np.ndarray:
     """(6,) ``r = dt / max(dt, T_a)``: the share of the distance to a position limit a stage
     may close (module docstring)."""
-    return allocator.dt / np.maximum(allocator.dt, allocator.limits.approach_time)
+    rate: np.ndarray = allocator.dt / np.maximum(allocator.dt, allocator.limits.approach_time)
+    return rate
 
 
 def mpc_qp_function(

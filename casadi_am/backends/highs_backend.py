@@ -25,9 +25,9 @@ def _quiet_highs() -> Any:
         def enableCallbacks(self) -> None:
             # The constructor calls this; it is the first call that logs (the banner).
             self.setOptionValue("output_flag", False)
-            super().enableCallbacks()
+            super().enableCallbacks()  # type: ignore[no-untyped-call]
 
-    return _QuietHighs()
+    return _QuietHighs()  # type: ignore[no-untyped-call]
 
 
 class HighsBackend(Backend):

@@ -63,14 +63,44 @@ class ProblemSet:
         Raises:
             ConfigurationError: ``count < 1``.
         """
-        if count < 1:
-            raise ConfigurationError(f"sample size {count}: expected at least 1 problem")
-        if count >= len(self.problems):
+        idx = _sample_indices(len(self.problems), count)
+        if idx is None:
             return self
-        idx = np.linspace(0, len(self.problems) - 1, count).round().astype(int)
         return ProblemSet(
             self.name, [self.problems[i] for i in idx], self.sequence[idx], self.x_ref[idx]
         )
+
+
+def _sample_indices(n: int, count: int | None) -> np.ndarray | None:
+    """The indices of ``count`` evenly spaced items of ``n`` (``None``: all of them).
+
+    Raises:
+        ConfigurationError: ``count < 1``.
+    """
+    if count is None:
+        return None
+    if count < 1:
+        raise ConfigurationError(f"sample size {count}: expected at least 1 problem")
+    if count >= n:
+        return None
+    return np.linspace(0, n - 1, count).round().astype(int)
+
+
+def _with_references(
+    name: str,
+    problems: list[QPProblem],
+    seq: list[int],
+    sample: int | None,
+    progress: Callable[[str], None] | None,
+) -> ProblemSet:
+    """The set of ``problems`` (``sample`` of them, as :meth:`ProblemSet.sample` picks them)
+    with their references, solved for the problems kept only."""
+    idx = _sample_indices(len(problems), sample)
+    if idx is not None:
+        problems, seq = [problems[i] for i in idx], [seq[i] for i in idx]
+    if progress:
+        progress("reference solutions")
+    return ProblemSet(name, problems, np.array(seq), np.array([reference(p) for p in problems]))
 
 
 def reference_backend() -> str:
@@ -136,9 +166,12 @@ def _recorded(
 
 
 def allocation_problems(
-    n_stress: int = 400, progress: Callable[[str], None] | None = None
+    n_stress: int = 400,
+    progress: Callable[[str], None] | None = None,
+    sample: int | None = None,
 ) -> ProblemSet:
-    """The allocation problem set (see the module docstring)."""
+    """The allocation problem set (see the module docstring); ``sample``: that many of its
+    problems, as :meth:`ProblemSet.sample` picks them (their references alone solved)."""
     problems: list[QPProblem] = []
     seq: list[int] = []
     for k, method in enumerate(("preset", "clik")):
@@ -155,15 +188,16 @@ def allocation_problems(
         qp = src.build_qp(case.R_B, case.omega, case.q, case.pdot_Ed)
         problems.append(QPProblem(qp.H, qp.g, qp.lb, qp.ub))
         seq.append(-1)
-    if progress:
-        progress("reference solutions")
-    return ProblemSet(
-        "allocation", problems, np.array(seq), np.array([reference(p) for p in problems])
-    )
+    return _with_references("allocation", problems, seq, sample, progress)
 
 
-def mpc_problems(stride: int = 10, progress: Callable[[str], None] | None = None) -> ProblemSet:
-    """The MPC problem set: every ``stride``-th period of MPC runs on the experiments."""
+def mpc_problems(
+    stride: int = 10,
+    progress: Callable[[str], None] | None = None,
+    sample: int | None = None,
+) -> ProblemSet:
+    """The MPC problem set: every ``stride``-th period of MPC runs on the experiments;
+    ``sample`` as in :func:`allocation_problems`."""
     problems: list[QPProblem] = []
     seq: list[int] = []
     count = [0]
@@ -176,9 +210,7 @@ def mpc_problems(stride: int = 10, progress: Callable[[str], None] | None = None
         count[0] += 1
 
     _experiments("mpc", record, progress)
-    if progress:
-        progress("reference solutions")
-    return ProblemSet("mpc", problems, np.array(seq), np.array([reference(p) for p in problems]))
+    return _with_references("mpc", problems, seq, sample, progress)
 
 
 def export(ps: ProblemSet, path: str) -> None:

@@ -128,6 +128,22 @@ def daqp_call(problems: Sequence[QPProblem], repeats: int = 5) -> dict[str, dict
     }
 
 
+def _rows(names: list[str]) -> dict[str, ReferenceAllocator]:
+    """The benchmark's rows: an allocator per backend, one with the compiled step where the
+    backend has one (``compiled:<name>``), and one per backend qpsolvers also offers
+    (``qpsolvers:<name>``, whose allocator builds and updates; qpsolvers solves)."""
+    import qpsolvers
+
+    allocators = {b: ReferenceAllocator(backend=b) for b in names}
+    for b in names:
+        if compiled_solver(allocators[b].backend) is not None:
+            allocators[f"{COMPILED_PREFIX}{b}"] = ReferenceAllocator(backend=b, compiled=True)
+    for b in names:
+        if b in qpsolvers.available_solvers:
+            allocators[f"{QPSOLVERS_PREFIX}{b}"] = ReferenceAllocator(backend="daqp")
+    return allocators
+
+
 def bench_step(
     backends: Sequence[str] | None = None,
     n_cases: int = 400,
@@ -149,17 +165,7 @@ def bench_step(
         "p99_us", "max_error", "fallbacks"}}, "daqp_call": daqp_call(...)}`` (the last
         where ``daqp`` is among the backends).
     """
-    import qpsolvers
-
-    names = list(backends) if backends else available_backends()
-    allocators = {b: ReferenceAllocator(backend=b) for b in names}
-    for b in list(names):
-        if compiled_solver(allocators[b].backend) is not None:
-            allocators[f"{COMPILED_PREFIX}{b}"] = ReferenceAllocator(backend=b, compiled=True)
-    # The qpsolvers rows use the allocator for the build and the update only.
-    for b in names:
-        if b in qpsolvers.available_solvers:
-            allocators[f"{QPSOLVERS_PREFIX}{b}"] = ReferenceAllocator(backend="daqp")
+    allocators = _rows(list(backends) if backends else available_backends())
     names = list(allocators)
     # Silenced where the project's backend silences its library (OSQP), and for HiGHS, whose
     # banner qpsolvers' call prints and the project's backend turns off by an option.
@@ -204,14 +210,20 @@ def bench_step(
         "daqp_call": daqp_call(daqp_qps, repeats) if "daqp" in names else {},
     }
     for b in names:
-        t_us = np.array(times[b]) * 1e6
-        out["backends"][b] = {
-            "median_us": float(np.median(t_us)),
-            "p99_us": float(np.percentile(t_us, 99)),
-            "max_error": errors[b],
-            "fallbacks": fallbacks[b],
-        }
+        out["backends"][b] = _row_summary(times[b], errors[b], fallbacks[b])
     return out
+
+
+def _row_summary(times: list[float], error: float, fallbacks: int) -> dict[str, Any]:
+    """A row's median and p99 time [us] (timings), largest error against the reference and
+    fallbacks."""
+    t_us = np.array(times) * 1e6
+    return {
+        "median_us": float(np.median(t_us)),
+        "p99_us": float(np.percentile(t_us, 99)),
+        "max_error": error,
+        "fallbacks": fallbacks,
+    }
 
 
 __all__ = ["COMPILED_PREFIX", "QPSOLVERS_PREFIX", "bench_step", "daqp_call"]

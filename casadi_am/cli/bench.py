@@ -262,11 +262,9 @@ def run_bench_qp(args: argparse.Namespace) -> int:
         step = lambda msg: bar.update(task, description=msg)  # noqa: E731
         for name in sets:
             if name == "allocation":
-                ps = problem_sets.allocation_problems(progress=step)
+                ps = problem_sets.allocation_problems(progress=step, sample=args.sample)
             else:
-                ps = problem_sets.mpc_problems(progress=step)
-            if args.sample is not None:
-                ps = ps.sample(args.sample)
+                ps = problem_sets.mpc_problems(progress=step, sample=args.sample)
             if args.export:
                 problem_sets.export(ps, args.export)
                 console.print(f"exported {len(ps.problems)} problems to {args.export}")

@@ -15,6 +15,7 @@ from ..io import staged_folder, write_json
 from ..native.generate import remove_previous_generation, require_writable
 from ..native.options import GeneratedCode
 from ..native.steps import SOLVERS
+from ..native.targets import TARGETS
 from .common import (
     command,
     console,
@@ -118,15 +119,15 @@ def _codegen_checks(args: argparse.Namespace, gen: GeneratedCode) -> tuple[dict[
     return result, bool(passed)
 
 
-@command("codegen", "generate C for the allocator or the whole controller step", run_codegen)
+@command("codegen", "generate C for a step: the allocator, the controller, the MPC", run_codegen)
 def _build_codegen(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="output folder (must be empty unless --force)")
     p.add_argument(
         "--target",
-        choices=["allocator", "controller", "mpc"],
+        choices=list(TARGETS),
         default="allocator",
-        help="the allocation step alone, the whole control step (tracking law included), or "
-        "the MPC baseline's step (--horizon, --tracking-weight)",
+        help="; ".join(f"{t.name}: {t.help}" for t in TARGETS.values())
+        + " (the MPC: --horizon, --tracking-weight)",
     )
     p.add_argument(
         "--solver",

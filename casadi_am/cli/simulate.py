@@ -58,7 +58,7 @@ def run_simulate(args: argparse.Namespace) -> int:
         )
     )
     if args.out:
-        write_folder(args.out, lambda stage: write_run(result, stage))
+        write_folder(args.out, lambda stage: write_run(result, stage, figures=args.figures))
     if args.animate:
         console.print(f"wrote {animate_run(result, args.animate)}")
     if args.render:
@@ -98,6 +98,13 @@ def _build_simulate(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--json", help="write the summary as JSON to PATH, or - for stdout")
     p.add_argument("--out", help="folder for the time series (CSV) and figures")
+    p.add_argument(
+        "--figures",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="with --out, also draw the run's figures (--no-figures: the CSV files and "
+        "summary.json only; a figure takes about a second to draw)",
+    )
     p.add_argument(
         "--animate",
         metavar="PATH",

@@ -12,7 +12,7 @@ from ..controllers.registry import available_methods
 from ..exceptions import ConfigurationError
 from ..io import write_json
 from ..report import metrics_table
-from ..sim.disturbances import DISTURBANCES
+from ..sim.disturbances import DISTURBANCES, disturbance
 from ..sim.scenario import BUILT_IN, load_scenario
 from ..studies import paper
 from ..studies.compare import compare, plot_comparison, plot_sweep, sweep_tp
@@ -82,7 +82,7 @@ def run_compare(args: argparse.Namespace) -> int:
 
     bar, update = study_progress("compare")
     with bar:
-        summary, series = compare(
+        summary, first = compare(
             load_scenario(args.scenario),
             args.runs,
             args.methods,
@@ -114,7 +114,7 @@ def run_compare(args: argparse.Namespace) -> int:
         )
     )
     if args.out:
-        write_folder(args.out, lambda stage: plot_comparison(summary, series, stage))
+        write_folder(args.out, lambda stage: plot_comparison(summary, first, stage))
     if args.json:
         write_json(args.json, summary)
     return 0
@@ -212,12 +212,12 @@ def run_robustness(args: argparse.Namespace) -> int:
 
     def axis(values: list[str], flag: str) -> tuple[str, list[float]]:
         name, *rest = values
-        if name not in DISTURBANCES:
-            raise ConfigurationError(
-                f"{flag} {name}: unknown disturbance; known: {', '.join(DISTURBANCES)}"
-            )
         try:
-            nums = [float(v) for v in rest] if rest else list(DISTURBANCES[name].grid)
+            entry = disturbance(name)
+        except ConfigurationError as exc:
+            raise ConfigurationError(f"{flag}: {exc}") from None
+        try:
+            nums = [float(v) for v in rest] if rest else list(entry.grid)
         except ValueError:
             raise ConfigurationError(f"{flag} {' '.join(values)}: values must be numbers") from None
         return name, nums
@@ -278,8 +278,8 @@ def run_robustness(args: argparse.Namespace) -> int:
 
 @command(
     "robustness",
-    "where the envelope promise holds: a grid of two disturbances (wind, gust, payload, "
-    "latency, noise), many runs per cell and method",
+    f"where the envelope promise holds: a grid of two disturbances ({', '.join(DISTURBANCES)}), "
+    "many runs per cell and method",
     run_robustness,
 )
 def _build_robustness(p: argparse.ArgumentParser) -> None:

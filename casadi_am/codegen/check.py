@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 import shutil
 import tempfile
-import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -21,12 +20,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..allocation.allocator import ReferenceAllocator
 from ..allocation.limits import Limits
-from ..allocation.mpc_qp import MpcSettings
-from ..controllers.base import Measurement, Task
-from ..controllers.mpc import MpcController
-from ..controllers.preset import PresetController
 from ..exceptions import CodegenError
 from ..fastfn import FastFunction
 from ..io import atomic_write
@@ -34,11 +28,10 @@ from ..model.chain import default_robot
 from ..native.build import build, run_tool
 from ..native.generate import CLOSED_LOOP_INPUTS, nominal_inputs, record_check
 from ..native.options import GeneratedCode
-from ..native.steps import QP_TOLERANCE, STATUS_FALLBACK
-from ..sim.scenario import BUILT_IN, load_scenario
-from ..sim.simulator import Simulator
-from ..tracking.gains import TrackingGains
-from ..tracking.law import preset_law_function
+from ..native.steps import STATUS_FALLBACK
+from ..native.targets import TARGETS
+from ..sim.scenario import BUILT_IN
+from .closed_loop import python_step_time, recorded_inputs
 
 
 def _write_inputs(path: Path, inputs: list[list[np.ndarray]]) -> None:
@@ -148,106 +141,6 @@ def max_difference(gen: GeneratedCode, inputs: list[list[np.ndarray]]) -> float:
     return compare(gen, inputs)[0]
 
 
-def recorded_inputs(gen: GeneratedCode, scenario: str, seed: int = 0) -> list[list[np.ndarray]]:
-    """The step's inputs at every period of a closed-loop run of ``scenario`` (preset method,
-    allocator on the same QP solver through CasADi's plugin)."""
-
-    sc = load_scenario(scenario)
-    robot = default_robot()
-    records: list[list[np.ndarray]] = []
-    target = gen.options.target
-
-    class Recorder(ReferenceAllocator):
-        def step(self, R_B, omega, q, pdot_Ed, p_B=None):  # type: ignore[no-untyped-def]
-            if target == "allocator":
-                records.append(
-                    [
-                        np.asarray(R_B),
-                        np.asarray(omega),
-                        np.asarray(q),
-                        np.asarray(p_B),
-                        np.asarray(pdot_Ed),
-                        self.s_d.copy(),
-                        self.sdot_prev.copy(),
-                    ]
-                )
-            return super().step(R_B, omega, q, pdot_Ed, p_B)
-
-    al = Recorder(
-        robot,
-        dt=gen.options.dt,
-        backend=f"casadi-{gen.options.solver}",
-        rotation_compensation=gen.options.rotation_compensation,
-        centric=gen.options.centric,
-    )
-
-    class RecordingController(PresetController):
-        """Records the controller step's inputs, the states before the step included."""
-
-        def step(self, meas):  # type: ignore[no-untyped-def]
-            tr, task = self.law.trajectory, self.task
-            if target == "controller" and tr is not None and task is not None:
-                records.append(
-                    [
-                        np.array([meas.t]),
-                        meas.p_E,
-                        task.target,
-                        task.target_velocity,
-                        meas.R_B,
-                        meas.omega,
-                        meas.q,
-                        meas.p_B,
-                        self.law.z_int.copy(),
-                        al.s_d.copy(),
-                        al.sdot_prev.copy(),
-                        tr.e0,
-                        tr.b,
-                        np.asarray(tr.c, dtype=float),
-                        np.array([tr.envelope.decay]),
-                    ]
-                )
-            return super().step(meas)
-
-    if target == "mpc":
-
-        class RecordingMpc(MpcController):
-            """Records the MPC step's inputs, the states before the step included."""
-
-            def step(self, meas):  # type: ignore[no-untyped-def]
-                task = self._require_task()
-                records.append(
-                    [
-                        meas.R_B,
-                        meas.omega,
-                        meas.p_B,
-                        meas.p_E,
-                        task.target,
-                        self.allocator.s_d.copy(),
-                        self.allocator.sdot_prev.copy(),
-                    ]
-                )
-                return super().step(meas)
-
-        mpc_al = ReferenceAllocator(robot, dt=gen.options.dt, centric=gen.options.centric)
-        ctrl: PresetController | MpcController = RecordingMpc(mpc_al, _mpc_settings(gen))
-    else:
-        ctrl = RecordingController(al, sc.gains)
-    Simulator(robot).run(ctrl, sc.task(), sc.start, sc.duration, seed=seed)
-    return records
-
-
-def _mpc_settings(gen: GeneratedCode) -> Any:
-    """The Python MPC's settings for a generated MPC step (its horizon and weight; the
-    solver and tolerance of the C step)."""
-
-    return MpcSettings(
-        horizon=gen.options.horizon,
-        tracking_weight=gen.options.tracking_weight,
-        backend=f"casadi-{gen.options.solver}",
-        tolerance=QP_TOLERANCE,
-    )
-
-
 @dataclass
 class CheckReport:
     """What :func:`check` measured (JSON-ready).
@@ -280,75 +173,6 @@ class CheckReport:
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
-
-
-def python_step_time(gen: GeneratedCode, inputs: list[list[np.ndarray]]) -> float:
-    """Median time [us] of the same work through the Python library (allocator step with
-    CasADi's plugin for the same solver; for the controller, the tracking law as well)."""
-
-    al = ReferenceAllocator(
-        default_robot(),
-        dt=gen.options.dt,
-        backend=f"casadi-{gen.options.solver}",
-        rotation_compensation=gen.options.rotation_compensation,
-        centric=gen.options.centric,
-    )
-    law = FastFunction(preset_law_function())
-    gains = TrackingGains()  # the gains the generated controller is built with by default
-    names = gen.function.name_in()
-    if gen.options.target == "mpc":
-        return _python_mpc_step_time(gen, inputs)
-    times = []
-    for args in inputs:
-        v = dict(zip(names, args, strict=True))
-        t0 = time.perf_counter()
-        if gen.options.target == "controller":
-            pdot = law(
-                v["t"],
-                v["p_E"],
-                v["p_O"],
-                v["pdot_O"],
-                v["z_int"],
-                v["e0"],
-                v["b"],
-                v["c"],
-                v["decay"],
-                gains.Lambda,
-                gains.K,
-                gen.options.dt,
-            )[0]
-        else:
-            pdot = v["pdot_Ed"]
-        al.s_d, al.sdot_prev = v["s"], v["sdot_prev"]
-        qp = al.build_qp(v["R_B"], v["omega"], v["q"], pdot)
-        sdot, sol, fb = al.solve(qp)
-        resolved = qp.resolved if qp.resolved is not None else np.zeros(6)
-        al.apply(sdot, sol, fb, resolved, v["R_B"], v["omega"], v["p_B"])
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times) * 1e6)
-
-
-def _python_mpc_step_time(gen: GeneratedCode, inputs: list[list[np.ndarray]]) -> float:
-    """The MPC's step through the Python library (:meth:`MpcController.step`: its QP data, the
-    unconstrained check, the solve with CasADi's plugin for the same solver, the reference
-    update), median [us]."""
-
-    robot = default_robot()
-    mpc = MpcController(
-        ReferenceAllocator(robot, dt=gen.options.dt, centric=gen.options.centric),
-        _mpc_settings(gen),
-    )
-    al = mpc.allocator
-    q = robot.arm.ik(0.5 * (al.limits.arm_lower + al.limits.arm_upper))
-    times = []
-    for args in inputs:
-        v = dict(zip(gen.function.name_in(), args, strict=True))
-        mpc.task = Task(v["p_O"], 5.0, np.full(3, 1.0), np.full(3, 0.02))
-        t0 = time.perf_counter()
-        al.s_d, al.sdot_prev = v["s"], v["sdot_prev"]
-        mpc.step(Measurement(0.0, v["p_E"], v["p_B"], v["R_B"], v["omega"], q))
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times) * 1e6)
 
 
 def check_tolerance(gen: GeneratedCode) -> float:
@@ -385,40 +209,11 @@ def _bench(
     return best
 
 
-def check(
-    gen: GeneratedCode,
-    n_random: int = 1000,
-    scenarios: tuple[str, ...] | None = None,
-    bench_iterations: int | None = None,
-    sanitizers: bool = True,
-    valgrind: bool = True,
-) -> CheckReport:
-    """Build and verify ``gen`` (see the module docstring).
-
-    The tolerance on the largest difference is :func:`check_tolerance`. The recorded
-    inputs (of every built-in experiment unless ``scenarios`` names some) are written to
-    ``closed_loop_inputs.bin`` in the folder. ``bench_iterations``: steps per harness run,
-    by default 20 000 (2 000 for the MPC, whose OSQP step takes milliseconds).
-    """
-
-    if bench_iterations is None:
-        bench_iterations = 2000 if gen.options.target == "mpc" else 20000
-
-    build(gen)
-    inputs = random_inputs(gen, n_random)
-    recorded = {sc: recorded_inputs(gen, sc) for sc in (scenarios or BUILT_IN)}
-    results = {"random": compare(gen, inputs)} | {
-        sc: compare(gen, rec) for sc, rec in recorded.items()
-    }
-    # In float, qrqp can fail on the rounded data where the double model does not; the step
-    # then reports it (status 2) and the bound applies where it reports success.
-    pick = 1 if gen.options.use_float else 0
-    diff = results["random"][pick]
-    closed = {sc: results[sc][pick] for sc in recorded}
-    every = [args for rec in recorded.values() for args in rec]
-    _write_inputs(gen.folder / CLOSED_LOOP_INPUTS, every)
-    loop = _bench(gen, "cam_bench", bench_iterations, recorded=True, repeats=BENCH_REPEATS)
-    stress = _bench(gen, "cam_bench", bench_iterations, recorded=False, repeats=BENCH_REPEATS)
+def _memory_checks(gen: GeneratedCode, sanitizers: bool, valgrind: bool) -> tuple[str, str]:
+    """The sanitizer build (AddressSanitizer and UBSan) on both benchmark workloads, and
+    valgrind's memcheck on the example and the recorded workload: ``(sanitizers, valgrind)``,
+    each ``"clean"``, ``"skipped"`` or ``"not installed"`` (a finding raises
+    :class:`~casadi_am.exceptions.CodegenError` from the run)."""
     san = "skipped"
     if sanitizers:
         build(gen, ("sanitize",))
@@ -435,6 +230,44 @@ def check(
                 ok_codes=(0, 3),
             )
         vg = "clean"
+    return san, vg
+
+
+def check(
+    gen: GeneratedCode,
+    n_random: int = 1000,
+    scenarios: tuple[str, ...] | None = None,
+    bench_iterations: int | None = None,
+    sanitizers: bool = True,
+    valgrind: bool = True,
+) -> CheckReport:
+    """Build and verify ``gen`` (see the module docstring).
+
+    The tolerance on the largest difference is :func:`check_tolerance`. The recorded
+    inputs (of every built-in experiment unless ``scenarios`` names some) are written to
+    ``closed_loop_inputs.bin`` in the folder. ``bench_iterations``: steps per harness run,
+    by default the target's (:data:`~casadi_am.native.targets.TARGETS`).
+    """
+
+    if bench_iterations is None:
+        bench_iterations = TARGETS[gen.options.target].bench_iterations
+
+    build(gen)
+    inputs = random_inputs(gen, n_random)
+    recorded = {sc: recorded_inputs(gen, sc) for sc in (scenarios or BUILT_IN)}
+    results = {"random": compare(gen, inputs)} | {
+        sc: compare(gen, rec) for sc, rec in recorded.items()
+    }
+    # In float, qrqp can fail on the rounded data where the double model does not; the step
+    # then reports it (status 2) and the bound applies where it reports success.
+    pick = 1 if gen.options.use_float else 0
+    diff = results["random"][pick]
+    closed = {sc: results[sc][pick] for sc in recorded}
+    every = [args for rec in recorded.values() for args in rec]
+    _write_inputs(gen.folder / CLOSED_LOOP_INPUTS, every)
+    loop = _bench(gen, "cam_bench", bench_iterations, recorded=True, repeats=BENCH_REPEATS)
+    stress = _bench(gen, "cam_bench", bench_iterations, recorded=False, repeats=BENCH_REPEATS)
+    san, vg = _memory_checks(gen, sanitizers, valgrind)
     tol = check_tolerance(gen)
     worst = max([diff, *closed.values()])
     mallocs = max(int(loop["mallocs_in_loop"]), int(stress["mallocs_in_loop"]))

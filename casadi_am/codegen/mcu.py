@@ -32,7 +32,8 @@ from ..native.build import build
 from ..native.generate import record_check
 from ..native.options import CodegenOptions, GeneratedCode
 from ..native.solver_source import SOURCE_SOLVERS
-from .check import check_tolerance, compare, random_inputs, recorded_inputs
+from .check import check_tolerance, compare, random_inputs
+from .closed_loop import recorded_inputs
 
 CPUS = ("cortex-m7",)
 """The targets ``--target-cpu`` accepts."""

@@ -7,7 +7,9 @@ from abc import abstractmethod
 import numpy as np
 
 from ..allocation.allocator import AllocationStep, ReferenceAllocator
+from ..exceptions import ConfigurationError
 from .base import ControlCommand, Controller, Measurement, Task
+from .compiled_form import CompiledLaw
 
 
 class AllocatedController(Controller):
@@ -38,6 +40,36 @@ class AllocatedController(Controller):
     @abstractmethod
     def _velocity(self, meas: Measurement) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Desired end-effector velocity (3,) [m/s] and method-specific extras."""
+
+    # The compiled form (casadi_am.controllers.compiled_form), for ``compiled_form = "law"``.
+
+    def compiled_law(self) -> CompiledLaw:
+        """This controller's law, symbolically.
+
+        Raises:
+            ConfigurationError: a method without one (it runs in Python).
+        """
+        raise ConfigurationError(f"the {self.name} controller has no compiled law")
+
+    def law_state(self) -> np.ndarray:
+        """The state the law carries between periods (``CompiledLaw.n_state``,)."""
+        return np.zeros(0)
+
+    def set_law_state(self, state: np.ndarray) -> None:
+        """Continue from ``state`` (as :meth:`law_state` gives it)."""
+
+    def task_parameters(self, task: Task) -> dict[str, np.ndarray]:
+        """The task's parameters the law reads, by name (``TASK_PARAMETERS``)."""
+        return {"p_O": task.target, "pdot_O": task.target_velocity}
+
+    def law_fingerprint(self) -> tuple[object, ...]:
+        """The law's gains (hashable), for :meth:`fingerprint`."""
+        return ()
+
+    def fingerprint(self) -> tuple[object, ...]:
+        if self.compiled_form is None:
+            return super().fingerprint()
+        return (self.name, self.law_fingerprint(), self.allocator.fingerprint())
 
     def step(self, meas: Measurement) -> ControlCommand:
         meas = meas.validated()

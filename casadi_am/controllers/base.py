@@ -8,7 +8,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ..exceptions import NotResetError, check_finite
+from ..exceptions import ConfigurationError, NotResetError, check_finite
 from ..tracking.envelope import EPS_RATIO, Envelope
 
 
@@ -125,6 +125,21 @@ class Controller(ABC):
 
     name: ClassVar[str]
     task: Task | None = None
+    compiled_form: ClassVar[str | None] = None
+    """How the compiled loop runs this controller (:mod:`casadi_am.controllers.compiled_form`):
+    ``"law"``, ``"mpc"``, ``"mpc-c"``, or ``None`` (in Python only)."""
+
+    def fingerprint(self) -> tuple[object, ...]:
+        """What this controller's compiled form depends on (hashable; the compiled loop's
+        cache key): its method, its gains or settings, its allocator's fingerprint.
+
+        Raises:
+            ConfigurationError: a controller without a compiled form.
+        """
+        raise ConfigurationError(
+            f"the {self.name} controller has no compiled form: it runs in Python (on the "
+            "compiled plant)"
+        )
 
     def _require_task(self) -> Task:
         """The task of :meth:`reset`.

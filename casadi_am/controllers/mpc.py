@@ -28,6 +28,7 @@ class MpcController(Controller):
     """
 
     name = "mpc"
+    compiled_form = "mpc"
 
     def __init__(self, allocator: ReferenceAllocator, settings: MpcSettings | None = None) -> None:
         self.allocator = allocator
@@ -49,6 +50,9 @@ class MpcController(Controller):
         self.last_qp: QPProblem | None = None
         """The QP of the latest :meth:`build_qp` (what the solver was handed)."""
         self._X: np.ndarray | None = None
+
+    def fingerprint(self) -> tuple[object, ...]:
+        return (self.name, repr(self.settings), self.allocator.fingerprint())
 
     def reset(self, task: Task, meas: Measurement) -> None:
         meas = meas.validated()

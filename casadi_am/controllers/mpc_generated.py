@@ -62,6 +62,7 @@ class GeneratedMpcController(Controller):
     """
 
     name = "mpc"
+    compiled_form = "mpc-c"
 
     def __init__(self, allocator: ReferenceAllocator, settings: MpcSettings) -> None:
         solver = generated_solver(settings.backend)
@@ -92,6 +93,9 @@ class GeneratedMpcController(Controller):
         The allocator's state is not touched (the caller carries ``s`` and ``sdot_prev``)."""
         out = self._step(R_B, omega, p_B, p_E, p_O, s, sdot_prev)
         return out[self._i_sdot], int(out[self._i_status][0])
+
+    def fingerprint(self) -> tuple[object, ...]:
+        return (self.name, "c", repr(self.settings), self.allocator.fingerprint())
 
     def reset(self, task: Task, meas: Measurement) -> None:
         meas = meas.validated()

@@ -3,16 +3,18 @@
 from __future__ import annotations
 
 import warnings
+from typing import Any
 
 import numpy as np
 
 from ..allocation.allocator import ReferenceAllocator
-from ..exceptions import LemmaWarning
+from ..exceptions import LemmaWarning, NotResetError
 from ..tracking.gains import TrackingGains
-from ..tracking.law import PresetTrackingLaw
+from ..tracking.law import PresetTrackingLaw, preset_law_function
 from ..tracking.preset import PresetTrajectory
 from .allocated import AllocatedController
 from .base import Measurement, Task
+from .compiled_form import CompiledLaw
 
 
 class PresetController(AllocatedController):
@@ -29,6 +31,7 @@ class PresetController(AllocatedController):
     """
 
     name = "preset"
+    compiled_form = "law"
 
     def __init__(self, allocator: ReferenceAllocator, gains: TrackingGains | None = None) -> None:
         super().__init__(allocator)
@@ -59,6 +62,46 @@ class PresetController(AllocatedController):
         task = self._require_task()
         st = self.law.step(meas.t, meas.p_E, task.target, task.target_velocity)
         return st.pdot_Ed, {"alpha": st.alpha, "sigma": st.sigma}
+
+    def compiled_law(self) -> CompiledLaw:
+        """``preset_law`` (the Function :class:`PresetTrackingLaw` evaluates), state
+        ``z_int`` (3,)."""
+        gains, dt = self.gains, self.dt
+
+        def expr(t: Any, p_E: Any, par: dict[str, Any], z: Any) -> tuple[Any, Any, Any]:
+            pdot_Ed, z_next, _, _, alpha = preset_law_function()(
+                t, p_E, par["p_O"], par["pdot_O"], z, par["e0"], par["b"], par["c"],
+                par["decay"], gains.Lambda, gains.K, dt,
+            )  # fmt: skip
+            return pdot_Ed, z_next, alpha
+
+        return CompiledLaw(3, expr)
+
+    def law_state(self) -> np.ndarray:
+        return self.law.z_int.copy()
+
+    def set_law_state(self, state: np.ndarray) -> None:
+        self.law.z_int = np.asarray(state, dtype=float).copy()
+
+    def task_parameters(self, task: Task) -> dict[str, np.ndarray]:
+        """The target and the preset trajectory designed at :meth:`reset`.
+
+        Raises:
+            NotResetError: before :meth:`reset`.
+        """
+        tr = self.trajectory
+        if tr is None:
+            raise NotResetError("the preset controller has no trajectory: call reset first")
+        return {
+            **super().task_parameters(task),
+            "e0": tr.e0,
+            "b": tr.b,
+            "c": np.asarray(tr.c, dtype=float),
+            "decay": np.array([tr.envelope.decay]),
+        }
+
+    def law_fingerprint(self) -> tuple[object, ...]:
+        return (repr(self.gains),)
 
 
 __all__ = ["PresetController"]

@@ -112,7 +112,8 @@ class AerialManipulator:
     def end_effector_from_state(self, s: np.ndarray, R_B: np.ndarray) -> np.ndarray:
         """(3,) end-effector position [m] from the allocation state ``s = [p_B; p_E^D]`` (6,)."""
         s = check_finite("s", s, (6,))
-        return s[:3] + R_B @ (self.R_D_B @ s[3:] + self.p_C_B)
+        p_E: np.ndarray = s[:3] + R_B @ (self.R_D_B @ s[3:] + self.p_C_B)
+        return p_E
 
     def jacobian(self, R_B: np.ndarray) -> np.ndarray:
         """(3, 6) allocation Jacobian ``[I_3, R_B R_D^B]`` for attitude ``R_B`` (3, 3)."""

@@ -28,6 +28,7 @@ from .steps import (
     SOLUTION_TOLERANCE,
     StepFunctions,
 )
+from .targets import TARGETS
 
 
 def _c_array(values: list[float] | np.ndarray, ctype: str = "casadi_real") -> str:
@@ -115,7 +116,7 @@ def io_header(fn: ca.Function, opts: CodegenOptions, nominal: list[np.ndarray]) 
     in_off = _offsets([fn.nnz_in(i) for i in range(fn.n_in())])
     out_off = _offsets([fn.nnz_out(i) for i in range(fn.n_out())])
     flat = np.concatenate([v.ravel(order="F") for v in nominal])
-    perturbed = "pdot_Ed" if opts.target == "allocator" else "p_E"
+    perturbed = TARGETS[opts.target].perturbed_input
     k = fn.name_in().index(perturbed)
     names_in = ", ".join(f'"{n}"' for n in fn.name_in())
     names_out = ", ".join(f'"{n}"' for n in fn.name_out())

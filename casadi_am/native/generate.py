@@ -57,10 +57,8 @@ from .solver_source import (
 from .steps import (
     QP_TOLERANCE,
     StepFunctions,
-    allocator_step_function,
-    controller_step_function,
-    mpc_step_function,
 )
+from .targets import TARGETS
 
 
 def step_function(
@@ -70,41 +68,9 @@ def step_function(
     weights: AllocationWeights,
     gains: TrackingGains,
 ) -> StepFunctions:
-    """The symbolic step the options describe (its generated pieces and its model)."""
-    if options.target == "mpc":
-        return mpc_step_function(
-            robot,
-            limits,
-            weights,
-            options.dt,
-            options.horizon,
-            options.tracking_weight,
-            options.solver,
-            options.prefix,
-            options.centric,
-        )
-    if options.target == "allocator":
-        return allocator_step_function(
-            robot,
-            limits,
-            weights,
-            options.dt,
-            options.solver,
-            options.prefix,
-            options.rotation_compensation,
-            options.centric,
-        )
-    return controller_step_function(
-        robot,
-        limits,
-        weights,
-        gains,
-        options.dt,
-        options.solver,
-        options.prefix,
-        options.rotation_compensation,
-        options.centric,
-    )
+    """The symbolic step the options describe (its generated pieces and its model): its
+    target's builder (:data:`~casadi_am.native.targets.TARGETS`)."""
+    return TARGETS[options.target].build(options, robot, limits, weights, gains)
 
 
 def nominal_inputs(fn: ca.Function, robot: AerialManipulator, limits: Limits) -> list[np.ndarray]:

@@ -21,10 +21,8 @@ from .steps import (
     SOLVERS,
     StepFunctions,
 )
+from .targets import MPC_SOLVERS, TARGETS
 
-TARGETS = ("allocator", "controller", "mpc")
-MPC_SOLVERS = ("daqp", "osqp")
-"""The solvers of the generated MPC step (qrqp is refused: see :class:`CodegenOptions`)."""
 HAND_WRITTEN = (
     "cam_qp.h",
     "cam_step.h",
@@ -108,26 +106,12 @@ class CodegenOptions:
 
     def __post_init__(self) -> None:
         if self.target not in TARGETS:
-            raise ConfigurationError(f"target {self.target!r}: expected one of {TARGETS}")
+            raise ConfigurationError(f"target {self.target!r}: expected one of {list(TARGETS)}")
         if self.solver not in SOLVERS:
             raise ConfigurationError(f"solver {self.solver!r}: expected one of {SOLVERS}")
-        # Every known solver but qrqp is in MPC_SOLVERS: the reason given is qrqp's.
-        if self.target == "mpc" and self.solver not in MPC_SOLVERS:
-            raise ConfigurationError(
-                f"--target mpc --solver {self.solver}: CasADi 3.8's qrqp fails on the MPC's "
-                "QPs (N = 10, cold as generated: 14 % of the constrained closed-loop periods of "
-                "static-point and 70 % of random saturating steps end without a solution, "
-                "'Failed to calculate search direction' or the iteration cap; warm started, "
-                "82 % of the closed-loop periods; the same with CasADi 3.6.7 and 3.7.2), and "
-                "needs 37 ms median where it solves, more than the 10 ms control period; the "
-                f"MPC step is generated with --solver {' or '.join(MPC_SOLVERS)}, and with "
-                "--solver daqp --solver-source pypi it is as self-contained as qrqp would be "
-                "(DAQP compiled from its C sources: nothing to link, builds for --target-cpu)"
-            )
-        if self.target == "mpc" and self.rotation_compensation:
-            raise ConfigurationError(
-                "the MPC has no rotation-compensation term (its model holds the attitude)"
-            )
+        rules = TARGETS[self.target].validate
+        if rules is not None:
+            rules(self)
         if not (1 <= self.horizon <= 40) or not self.tracking_weight > 0:
             raise ConfigurationError(
                 f"MPC horizon {self.horizon}, tracking weight {self.tracking_weight}: expected "

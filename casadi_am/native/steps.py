@@ -340,11 +340,11 @@ def allocator_step_function(
     weights: AllocationWeights,
     dt: float,
     solver: str = "qrqp",
-    prefix: str = "cam",
+    name: str = "cam_allocator",
     rotation_compensation: bool = False,
     centric: EffectorCentric | None = None,
 ) -> StepFunctions:
-    """``<prefix>_allocator``: see the module docstring."""
+    """``<prefix>_allocator`` (``name``): see the module docstring."""
     design = _Design(
         robot, limits, weights, dt, rotation_compensation, centric or EffectorCentric()
     )
@@ -356,7 +356,7 @@ def allocator_step_function(
     lb_, ub_, bad_, aux_, x_, fb_ = extra
     outs = design.finish(s, lb_, ub_, bad_, x_, fb_, aux_, p_B, R_B, omega)
     return _assemble(
-        f"{prefix}_allocator",
+        name,
         solver,
         syms,
         [H, g, lb, ub, bad, offset],
@@ -374,11 +374,11 @@ def controller_step_function(
     gains: TrackingGains,
     dt: float,
     solver: str = "qrqp",
-    prefix: str = "cam",
+    name: str = "cam_controller",
     rotation_compensation: bool = False,
     centric: EffectorCentric | None = None,
 ) -> StepFunctions:
-    """``<prefix>_controller``: see the module docstring."""
+    """``<prefix>_controller`` (``name``): see the module docstring."""
     design = _Design(
         robot, limits, weights, dt, rotation_compensation, centric or EffectorCentric()
     )
@@ -406,7 +406,7 @@ def controller_step_function(
         s, lb_, ub_, bad_, x_, fb_, aux_[6:], p_B, R_B, omega
     )
     return _assemble(
-        f"{prefix}_controller",
+        name,
         solver,
         syms,
         [H, g, lb, ub, bad, aux],
@@ -425,10 +425,10 @@ def mpc_step_function(
     horizon: int,
     tracking_weight: float,
     solver: str = "daqp",
-    prefix: str = "cam",
+    name: str = "cam_mpc",
     centric: EffectorCentric | None = None,
 ) -> StepFunctions:
-    """``<prefix>_mpc``: see the module docstring. The QP data are
+    """``<prefix>_mpc`` (``name``): see the module docstring. The QP data are
     :func:`~casadi_am.allocation.mpc_qp.mpc_qp_function`'s (an MX Function: its Hessian is a
     Kronecker product, generated as a loop), so the pieces are MX Functions."""
     design = _Design(robot, limits, weights, dt, False, centric or EffectorCentric())
@@ -437,7 +437,6 @@ def mpc_step_function(
     qp_fn = mpc_qp_function(allocator, settings)
     A = mpc_rows(allocator, settings)
     n = A.shape[1]
-    name = f"{prefix}_mpc"
     syms = [ca.MX.sym(nm, *_SHAPES.get(nm, (3, 1))) for nm in MPC_INPUTS]
     v = dict(zip(MPC_INPUTS, syms, strict=True))
     bad = _any_nonfinite(*syms)

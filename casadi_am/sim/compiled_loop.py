@@ -24,9 +24,13 @@ Accumulated state ``xa`` = plant state (29), the law's state (preset: ``z_int``,
 the previous error and the filtered error rate, 6), ``s`` (6), ``sdot_prev`` (6), and with a
 measurement latency of ``L`` periods the last ``L`` measurements (21 each: ``p_E``, ``p_B``,
 ``R_B``, ``omega``, ``q``). Per-period inputs: ``t`` [s], the noise row (7 x 3, the order of
-:meth:`Simulator.draw_noise`), the wind (3) [m/s]. Constant (17): ``p_O``, ``pdot_O``, and
-for the preset method ``e0``, ``b``, ``c`` (3 each) and ``decay`` (zeros for CLIK), then the
-unmodelled payload [kg].
+:meth:`Simulator.draw_noise`), the wind (3) [m/s]. Constant: the task's parameters by name
+(:data:`~casadi_am.controllers.compiled_form.TASK_PARAMETERS`: ``p_O``, ``pdot_O``, for the
+preset method ``e0``, ``b``, ``c``, ``decay``, and the unmodelled payload [kg]).
+
+The loop asks the controller only what :mod:`casadi_am.controllers.compiled_form` names: how
+it compiles (``compiled_form``), its law (``compiled_law``), the state that law carries, its
+task's parameters, and a fingerprint (the cache key of :meth:`Simulator.run_compiled`).
 """
 
 from __future__ import annotations
@@ -34,26 +38,24 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import casadi as ca
 import numpy as np
 
-from ..allocation.allocator import ReferenceAllocator, checked_expr, fallback_function
+from ..allocation.allocator import ReferenceAllocator
+from ..allocation.update import UPDATE_OUTPUTS
 from ..backends.base import QPProblem
-from ..backends.casadi_conic import conic_solver
 from ..backends.generated import QP_LIBRARIES, compiler_available
 from ..compiled import compile_functions
 from ..controllers.allocated import AllocatedController
 from ..controllers.base import Controller, Task
-from ..controllers.clik import ClikController
+from ..controllers.compiled_form import TASK_PARAMETERS
 from ..controllers.mpc import MpcController
 from ..controllers.mpc_generated import GeneratedMpcController
-from ..controllers.preset import PresetController
 from ..exceptions import ConfigurationError, SimulationDivergedError
 from ..fastfn import FastFunction
 from ..native.steps import QP_TOLERANCE
-from ..tracking.law import preset_law_function
 from .casadi_plant import CasadiPlant
 from .loop_host import LoopHost
 from .plant import NX, X_P
@@ -61,8 +63,6 @@ from .recording import Recorder, SimulationResult
 
 NM = 21
 """Size of one buffered measurement."""
-NPAR = 17
-"""Size of the constant task input."""
 CHUNK = 100
 """Periods per call into C."""
 
@@ -92,91 +92,10 @@ for _name, _n in RECORD:
 NREC = _i
 
 
-@dataclass(frozen=True)
-class _Law:
-    """A method's law in the compiled loop: its state size, its expression, and how its
-    state and parameters come from (and go back to) the Python controller."""
-
-    n: int
-    expr: Callable[[ca.MX, ca.MX, ca.MX, ca.MX], tuple[Any, ...]]
-    """``(t, p_E measured, task[16], state) -> (pdot_Ed, state_next, alpha)``."""
-    state: Callable[[], np.ndarray]
-    params: Callable[[Task], np.ndarray]
-    store: Callable[[np.ndarray], None]
-
-
-def _law(controller: AllocatedController | MpcController | GeneratedMpcController) -> _Law:
-    """The compiled form of ``controller``'s law (preset or CLIK; for the MPC an empty one,
-    its QP giving the command).
-
-    Raises:
-        ConfigurationError: another method.
-    """
-    dt = controller.allocator.dt
-    if isinstance(controller, PresetController):
-        pre, gains = controller, controller.gains
-
-        def preset(t: ca.MX, p_E: ca.MX, par: ca.MX, z: ca.MX) -> tuple[Any, ...]:
-            p_O, pdot_O, e0, b, c = (par[3 * i : 3 * i + 3] for i in range(5))
-            pdot_Ed, z_next, _, _, alpha = preset_law_function()(
-                t, p_E, p_O, pdot_O, z, e0, b, c, par[15], gains.Lambda, gains.K, dt
-            )
-            return pdot_Ed, z_next, alpha
-
-        def preset_params(task: Task) -> np.ndarray:
-            tr = pre.trajectory
-            assert tr is not None
-            c = np.asarray(tr.c, float)
-            return np.concatenate(
-                [task.target, task.target_velocity, tr.e0, tr.b, c, [tr.envelope.decay]]
-            )
-
-        def preset_store(v: np.ndarray) -> None:
-            pre.law.z_int = v.copy()
-
-        return _Law(3, preset, lambda: pre.law.z_int.copy(), preset_params, preset_store)
-    if isinstance(controller, ClikController):
-        clik = controller
-        a = dt / (clik.rate_filter + dt)
-
-        def law(t: ca.MX, p_E: ca.MX, par: ca.MX, st: ca.MX) -> tuple[Any, ...]:
-            e = p_E - par[0:3]
-            edot = (1 - a) * st[3:6] + a * (e - st[0:3]) / dt
-            pdot_Ed = par[3:6] - clik.Kp * e - clik.Kd * edot
-            return pdot_Ed, ca.vertcat(e, edot), ca.DM.nan(3)
-
-        def clik_store(v: np.ndarray) -> None:
-            clik._e_prev, clik._edot = v[:3].copy(), v[3:].copy()
-
-        return _Law(
-            6,
-            law,
-            lambda: np.concatenate([clik._e_prev, clik._edot]),
-            clik_like_params,
-            clik_store,
-        )
-    if isinstance(controller, MpcController | GeneratedMpcController):
-        # No law: the QP gives the command. Its parameters are the target's, as CLIK's.
-        return _Law(0, _no_law, lambda: np.zeros(0), clik_like_params, lambda v: None)
-    raise ConfigurationError(
-        f"the compiled loop runs the preset method, CLIK and the MPC, not {controller.name!r} "
-        "(which runs in Python, on the compiled plant)"
-    )
-
-
 def loop_solver() -> str:
     """The QP solver of the compiled loop: ``daqp`` where CasADi's wheel has its library,
     else ``qrqp``."""
     return "daqp" if compiler_available("daqp") else "qrqp"
-
-
-def clik_like_params(task: Task) -> np.ndarray:
-    """The task input of a method that needs only the target: ``p_O``, ``pdot_O``, zeros."""
-    return np.concatenate([task.target, task.target_velocity, np.zeros(10)])
-
-
-def _no_law(t: ca.MX, p_E: ca.MX, par: ca.MX, st: ca.MX) -> tuple[Any, ...]:
-    raise ConfigurationError("the MPC has no law of its own: its QP gives the command")
 
 
 def generated_mpc_functions(
@@ -203,11 +122,12 @@ def generated_mpc_functions(
 def _post_function(sim: LoopHost, al: ReferenceAllocator, v: _Symbols, name: str) -> ca.Function:
     """``name(xa, t, noise, wind, task, sdot, fallback, relaxed) -> (xa_next, rec)``: a
     command's reference update, servo map and plant step."""
-    _, _, R, _, _ = v.used
+    _, p_B_m, R, omega_m, _ = v.used
     sdot, fallback, relaxed = ca.MX.sym("sdot", 6), ca.MX.sym("fallback"), ca.MX.sym("relaxed", 6)
     pdot_Ed = ca.mtimes(sim.robot.jacobian_function(R), sdot)
+    update = tuple(al.update_function(v.s, sdot, p_B_m, R, omega_m))
     xa_next, rec = _finish(
-        sim, al, v, sdot, fallback, ca.mmax(relaxed) > 0, pdot_Ed, ca.DM.nan(3), ca.MX(0, 1)
+        sim, al, v, sdot, update, fallback, ca.mmax(relaxed) > 0, pdot_Ed, ca.DM.nan(3), ca.MX(0, 1)
     )
     return ca.Function(
         name,
@@ -233,9 +153,11 @@ def supports_compiled_loop(controller: Controller) -> bool:
     (:class:`~casadi_am.controllers.mpc_generated.GeneratedMpcController`), called between
     two compiled pieces (:func:`generated_mpc_functions`).
     """
-    if isinstance(controller, (PresetController, ClikController)):
-        return controller.allocator.backend.name == loop_solver() == "daqp"
-    return isinstance(controller, MpcController | GeneratedMpcController)
+    form = controller.compiled_form
+    if form == "law":
+        al = cast(AllocatedController, controller).allocator
+        return al.backend.name == loop_solver() == "daqp"
+    return form in ("mpc", "mpc-c")
 
 
 @dataclass
@@ -269,7 +191,8 @@ def _symbols(sim: LoopHost, n_law: int) -> _Symbols:
     lat = sim.settings.latency
     na = NX + n_law + 12
     xa, t = ca.MX.sym("xa", na + NM * lat), ca.MX.sym("t")
-    noise, wind, par = ca.MX.sym("noise", 21), ca.MX.sym("wind", 3), ca.MX.sym("task", NPAR)
+    noise, wind = ca.MX.sym("noise", 21), ca.MX.sym("wind", 3)
+    par = ca.MX.sym("task", TASK_PARAMETERS.size)
     x = xa[:NX]
     d = [noise[3 * i : 3 * i + 3] for i in range(7)]
     p_E, _, R_true, q, omega = plant.outputs_function(x)
@@ -304,18 +227,20 @@ def _finish(
     al: ReferenceAllocator,
     v: _Symbols,
     sdot: ca.MX,
+    update: tuple[ca.MX, ...],
     failed: ca.MX,
     resolved_any: ca.MX,
     pdot_Ed: ca.MX,
     alpha: Any,
     law_next: ca.MX,
 ) -> tuple[ca.MX, ca.MX]:
-    """``(xa_next, rec)`` from the period's command ``sdot``: the reference update, the
-    servo map and the plant step (the tail every method shares)."""
+    """``(xa_next, rec)`` from the period's command ``sdot`` and its reference update
+    (``update``: ``reference_update``'s outputs): the servo map and the plant step (the tail
+    every method shares)."""
     plant = sim.plant
     assert isinstance(plant, CasadiPlant)
-    _, p_B_m, R, omega_m, _ = v.used
-    s_next, p_B_d, plan, unclipped, arm_ref, q_d = al.update_function(v.s, sdot, p_B_m, R, omega_m)
+    s_next, p_B_d, plan, unclipped, arm_ref, q_d = update
+    p_B_m = v.used[1]
     theta = sim.robot.arm.servo_functions[1](q_d)[0]
     d = v.d
     u = ca.vertcat(
@@ -328,7 +253,7 @@ def _finish(
         d[4],
         d[5],
         d[6],
-        v.par[16],
+        TASK_PARAMETERS.split(v.par)["payload"],
     )
     x_next = plant.step_function(v.x, u)
     p_E, p_B, R_true, q = v.true
@@ -353,24 +278,32 @@ def _finish(
 
 
 def period_function(sim: LoopHost, controller: AllocatedController) -> ca.Function:
-    """``<method>_period(xa, t, noise[21], wind[3], task[17]) -> (xa_next, rec)``: one
-    control period of ``controller`` on ``sim``'s CasADi plant, with ``sim.settings.latency``
-    (module docstring).
+    """``<method>_period(xa, t, noise[21], wind[3], task) -> (xa_next, rec)``: one control
+    period of ``controller`` (its :meth:`~AllocatedController.compiled_law` and its
+    allocator's ``allocation_step``, solved by the loop's solver) on ``sim``'s CasADi plant,
+    with ``sim.settings.latency`` (module docstring; ``task``: :data:`TASK_PARAMETERS`).
 
     Raises:
         ConfigurationError: not the CasADi plant, or a method without a compiled law.
     """
-    law = _law(controller)
-    v = _symbols(sim, law.n)
+    law = controller.compiled_law()
+    v = _symbols(sim, law.n_state)
     al = controller.allocator
-    p_E_m, _, R, omega_m, q_m = v.used
-    pdot_Ed, law_next, alpha = law.expr(v.t, p_E_m, v.par, v.law_state)
-    H, g, lb, ub, resolved, offset = al.qp_function(R, omega_m, q_m, v.s, v.sdot_prev, pdot_Ed)
-    x_qp = conic_solver(loop_solver(), tolerance=QP_TOLERANCE)(h=H, g=g, lbx=lb, ubx=ub)["x"]
-    x_used, failed = checked_expr(x_qp, fallback_function(6)(H, g, lb, ub), lb, ub, QP_TOLERANCE)
-    sdot = ca.fmin(ca.fmax(x_used, lb), ub) + offset  # the fallback is in the box already
-    resolved_any = ca.mmax(ca.fabs(resolved)) > 0
-    xa_next, rec = _finish(sim, al, v, sdot, failed, resolved_any, pdot_Ed, alpha, law_next)
+    p_E_m, p_B_m, R, omega_m, q_m = v.used
+    pdot_Ed, law_next, alpha = law.expr(v.t, p_E_m, TASK_PARAMETERS.split(v.par), v.law_state)
+    step = al.step_function(loop_solver(), QP_TOLERANCE)
+    out = dict(
+        zip(
+            step.name_out(),
+            step(R, omega_m, q_m, v.s, v.sdot_prev, pdot_Ed, p_B_m),
+            strict=True,
+        )
+    )
+    update = tuple(out[n] for n in UPDATE_OUTPUTS)
+    resolved_any = ca.mmax(ca.fabs(out["resolved"])) > 0
+    xa_next, rec = _finish(
+        sim, al, v, out["sdot"], update, out["failed"], resolved_any, pdot_Ed, alpha, law_next
+    )
     return ca.Function(
         f"{controller.name}_period",
         [v.xa, v.t, v.noise, v.wind, v.par],
@@ -392,7 +325,7 @@ def mpc_functions(sim: LoopHost, mpc: MpcController) -> tuple[ca.Function, ca.Fu
     al = mpc.allocator
     v = _symbols(sim, 0)
     p_E_m, _, R, _, _ = v.used
-    qp = mpc.qp_function(R, p_E_m - v.par[0:3], v.s, v.sdot_prev)
+    qp = mpc.qp_function(R, p_E_m - TASK_PARAMETERS.split(v.par)["p_O"], v.s, v.sdot_prev)
     pre = ca.Function(
         "mpc_pre",
         [v.xa, v.t, v.noise, v.par],
@@ -410,27 +343,27 @@ class CompiledLoop:
     machine, the compilation (cached by the source's hash).
     """
 
-    def __init__(
-        self,
-        sim: LoopHost,
-        controller: AllocatedController | MpcController | GeneratedMpcController,
-        chunk: int = CHUNK,
-    ) -> None:
+    def __init__(self, sim: LoopHost, controller: Controller, chunk: int = CHUNK) -> None:
         self.chunk = chunk
         self.latency = sim.settings.latency
-        self.mpc = isinstance(controller, MpcController | GeneratedMpcController)
-        if isinstance(controller, GeneratedMpcController):
-            built = compile_functions(
-                "cam_mpc_c_loop", list(generated_mpc_functions(sim, controller.allocator))
-            )
+        self.form = controller.compiled_form
+        if self.form == "mpc-c":
+            al = cast(GeneratedMpcController, controller).allocator
+            built = compile_functions("cam_mpc_c_loop", list(generated_mpc_functions(sim, al)))
             self._meas = FastFunction(built["mpc_c_meas"])
             self._post = FastFunction(built["mpc_c_post"])
             return
-        if isinstance(controller, MpcController):
-            built = compile_functions("cam_mpc_loop", list(mpc_functions(sim, controller)))
+        if self.form == "mpc":
+            mpc = cast(MpcController, controller)
+            built = compile_functions("cam_mpc_loop", list(mpc_functions(sim, mpc)))
             self._pre, self._post = FastFunction(built["mpc_pre"]), FastFunction(built["mpc_post"])
             return
-        period = period_function(sim, controller)
+        if self.form != "law":
+            raise ConfigurationError(
+                f"the compiled loop runs the preset method, CLIK and the MPC, not "
+                f"{controller.name!r} (which runs in Python, on the compiled plant)"
+            )
+        period = period_function(sim, cast(AllocatedController, controller))
         name = controller.name
         acc = period.mapaccum(chunk)  # named after ``period``; renamed below for the library
         many = ca.Function(
@@ -445,7 +378,7 @@ class CompiledLoop:
     def run(
         self,
         sim: LoopHost,
-        controller: AllocatedController | MpcController | GeneratedMpcController,
+        controller: Controller,
         task: Task,
         start: np.ndarray,
         duration: float,
@@ -468,17 +401,24 @@ class CompiledLoop:
                 f"this compiled loop was built for a latency of {self.latency} periods, the "
                 f"simulator's is {sim.settings.latency}"
             )
-        law = _law(controller)
-        al = controller.allocator
-        par = np.concatenate([law.params(task), [s.payload]])
+        lawful = cast(AllocatedController, controller) if self.form == "law" else None
+        al: ReferenceAllocator = cast(Any, controller).allocator
+        params = (
+            lawful.task_parameters(task)
+            if lawful is not None
+            else {"p_O": task.target, "pdot_O": task.target_velocity}
+        )
+        par = TASK_PARAMETERS.pack({**params, "payload": [s.payload]})
+        law_state = lawful.law_state() if lawful is not None else np.zeros(0)
         first = np.concatenate([m0.p_E, m0.p_B, m0.R_B.ravel(order="F"), m0.omega, m0.q])
-        xa = np.concatenate([x0, law.state(), al.s_d, al.sdot_prev, np.tile(first, self.latency)])
-        na = NX + law.n + 12
+        xa = np.concatenate([x0, law_state, al.s_d, al.sdot_prev, np.tile(first, self.latency)])
+        n_law = law_state.size
+        na = NX + n_law + 12
         rec_all = np.empty((NREC, n))
         noise = draws.reshape(n, 21).T
         times = np.arange(n) * s.dt
         k = 0
-        if isinstance(controller, MpcController | GeneratedMpcController):  # period by period
+        if self.form in ("mpc", "mpc-c"):  # period by period
             command = self._mpc_command(controller, par)
             xa = self._run_periods(command, xa, times, noise, winds, par, rec_all, progress)
             k = n
@@ -500,26 +440,30 @@ class CompiledLoop:
         out_end = sim.plant.outputs(xa[:NX])
         wall = time.perf_counter() - t_wall
         rec_obj = _fill(Recorder(n), rec_all, out_end, target, s.dt)
-        law.store(xa[NX : NX + law.n])
-        al.s_d, al.sdot_prev = xa[NX + law.n : na - 6], xa[na - 6 : na]
+        if lawful is not None:
+            lawful.set_law_state(xa[NX : NX + n_law])
+        al.s_d, al.sdot_prev = xa[NX + n_law : na - 6], xa[na - 6 : na]
         return sim._result(controller, task, rec_obj, seed, wall, warnings_seen)
 
     def _mpc_command(
-        self, mpc: MpcController | GeneratedMpcController, par: np.ndarray
+        self, controller: Controller, par: np.ndarray
     ) -> Callable[[np.ndarray, float, np.ndarray], tuple[np.ndarray, float, np.ndarray]]:
         """``command(xa, t, noise) -> (sdot, fallback, relaxed)`` of one MPC period: for the
         Python MPC the compiled QP data and its Python solve, for the generated MPC the
         compiled measurement and the C step (through ``ctypes``)."""
-        if isinstance(mpc, GeneratedMpcController):
-            target, zeros = par[0:3], np.zeros(6)
+        if self.form == "mpc-c":
+            generated_mpc = cast(GeneratedMpcController, controller)
+            target, zeros = TASK_PARAMETERS.split(par)["p_O"], np.zeros(6)
 
             def generated(xa: np.ndarray, t: float, noise: np.ndarray) -> Any:
                 R, omega, p_B, p_E = self._meas(xa, t, noise)
                 s_d, prev = xa[NX : NX + 6], xa[NX + 6 : NX + 12]
-                sdot, status = mpc.c_step(R, omega, p_B, p_E, target, s_d, prev)
+                sdot, status = generated_mpc.c_step(R, omega, p_B, p_E, target, s_d, prev)
                 return sdot, float(status == 2), zeros
 
             return generated
+
+        mpc = cast(MpcController, controller)
 
         def python(xa: np.ndarray, t: float, noise: np.ndarray) -> Any:
             H, g, lb, ub, l_rows, u_rows, relaxed, free, ok = self._pre(xa, t, noise, par)

@@ -85,7 +85,12 @@ def decompose(d: DeltaInputs) -> dict[str, np.ndarray]:
     cut_prev = _prev(cut, np.zeros(3))
     da = d.a[1:] - d.a[:-1]
     sdot_B, sdot_A = d.sdot[:, :3], d.sdot[:, 3:]
-    apply = lambda v: np.einsum("nij,nj->ni", M, v)  # noqa: E731
+
+    def apply(v: np.ndarray) -> np.ndarray:
+        """``v`` (n, 3) in the Delta frame, rotated into the inertial frame."""
+        rotated: np.ndarray = np.einsum("nij,nj->ni", M, v)
+        return rotated
+
     out = {
         "base": (d.p_B[1:] - d.p_B[:-1]) / dt - sdot_B,
         "rotation": np.einsum("nij,nj->ni", d.R_B[1:] - R_now, d.r[1:]) / dt,

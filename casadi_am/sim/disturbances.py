@@ -90,7 +90,7 @@ DISTURBANCES: dict[str, Disturbance] = {
 """The disturbances by name; adding one is one entry here."""
 
 
-def _entry(name: str) -> Disturbance:
+def disturbance(name: str) -> Disturbance:
     """The disturbance ``name``.
 
     Raises:
@@ -108,7 +108,7 @@ def check_disturbance(name: str, values: Sequence[float]) -> tuple[float, ...]:
         ConfigurationError: an unknown name (the known ones are listed), a negative value,
             a whole-number disturbance (latency) given a fraction.
     """
-    entry = _entry(name)
+    entry = disturbance(name)
     vals = tuple(float(v) for v in values)
     if not vals:
         raise ConfigurationError(f"{name}: give at least one value")
@@ -127,8 +127,14 @@ def disturbed_settings(base: SimulationSettings, values: dict[str, float]) -> Si
     """
     settings = base
     for name, value in values.items():
-        settings = _entry(name).apply(settings, value)
+        settings = disturbance(name).apply(settings, value)
     return settings
 
 
-__all__ = ["DISTURBANCES", "Disturbance", "check_disturbance", "disturbed_settings"]
+__all__ = [
+    "DISTURBANCES",
+    "Disturbance",
+    "check_disturbance",
+    "disturbance",
+    "disturbed_settings",
+]

@@ -160,9 +160,6 @@ def build_mjcf(
             (the universal joint would be singular there).
     """
     pose = delta_pose(robot, home)
-    split = settings.mass_split
-    m_a = platform.arm_moving_mass
-    rad = settings.link_radius
     root = ET.Element("mujoco", model="casadi_am_aerial_manipulator")
     _sub(root, "compiler", angle="radian", autolimits="true")
     opt = _sub(
@@ -185,6 +182,22 @@ def build_mjcf(
         xyaxes="1 0 0 0 -0.3 -1",
     )
     _sub(world, "light", name="sun", mode="trackcom", pos="0 0 -3", dir="0 0 1", directional="true")
+    base = _base(world, platform)
+    for i in range(3):
+        _leg(base, i, pose, home, settings, platform.arm_moving_mass)
+    _effector(base, robot, pose, settings, platform.arm_moving_mass)
+    eq = _sub(root, "equality")
+    solref = _vec(np.asarray(settings.closure_solref))
+    for i in range(3):
+        _sub(eq, "connect", site1=f"tip{i + 1}", site2=f"effector{i + 1}", solref=solref)
+    _actuators(_sub(root, "actuator"), platform, settings)
+    ET.indent(root)
+    return ET.tostring(root, encoding="unicode")
+
+
+def _base(world: ET.Element, platform: PlatformParameters) -> ET.Element:
+    """The base: a free body with the frame's mass and inertia, four rotor sites (where the
+    motors act) and massless frame arms and rotor discs (for rendering)."""
     base = _sub(world, "body", name="base", pos="0 0 0")
     _sub(base, "freejoint", name="base")
     _sub(
@@ -218,45 +231,73 @@ def build_mjcf(
             mass="0",
             rgba="0.3 0.5 0.9 0.35",
         )
-    for i in range(3):
-        sh, el, tip, axis = pose.shoulders[i], pose.elbows[i], pose.tips[i], pose.axes[i]
-        upper = _sub(base, "body", name=f"upper_arm{i + 1}", pos=_vec(sh))
-        _sub(upper, "joint", name=f"q{i + 1}", type="hinge", axis=_vec(axis), ref=f"{home[i]:.12g}")
-        _sub(
-            upper,
-            "geom",
-            type="capsule",
-            fromto=_vec(np.r_[np.zeros(3), el - sh]),
-            size=f"{rad:.6g}",
-            mass=f"{split.upper_arms * m_a / 3.0:.12g}",
-            rgba="0.85 0.85 0.85 1",
+    return base
+
+
+def _leg(
+    base: ET.Element,
+    i: int,
+    pose: DeltaPose,
+    home: np.ndarray,
+    settings: MujocoSettings,
+    m_a: float,
+) -> None:
+    """Leg ``i``: the upper arm on its servo hinge ``q<i+1>``, the forearm on a universal
+    joint (two hinges) at the elbow, and the site its loop closes on.
+
+    Raises:
+        ConfigurationError: the forearm lies along the shoulder axis at ``home``.
+    """
+    split, rad = settings.mass_split, settings.link_radius
+    sh, el, tip, axis = pose.shoulders[i], pose.elbows[i], pose.tips[i], pose.axes[i]
+    upper = _sub(base, "body", name=f"upper_arm{i + 1}", pos=_vec(sh))
+    _sub(upper, "joint", name=f"q{i + 1}", type="hinge", axis=_vec(axis), ref=f"{home[i]:.12g}")
+    _sub(
+        upper,
+        "geom",
+        type="capsule",
+        fromto=_vec(np.r_[np.zeros(3), el - sh]),
+        size=f"{rad:.6g}",
+        mass=f"{split.upper_arms * m_a / 3.0:.12g}",
+        rgba="0.85 0.85 0.85 1",
+    )
+    fore = _sub(upper, "body", name=f"forearm{i + 1}", pos=_vec(el - sh))
+    d = tip - el
+    cross = np.cross(d, axis)
+    if np.linalg.norm(cross) < 1e-6 * np.linalg.norm(d):
+        raise ConfigurationError(
+            f"leg {i + 1}: the forearm lies along the shoulder axis at the home pose "
+            f"q = {home.tolist()} rad; choose another home pose"
         )
-        fore = _sub(upper, "body", name=f"forearm{i + 1}", pos=_vec(el - sh))
-        d = tip - el
-        cross = np.cross(d, axis)
-        if np.linalg.norm(cross) < 1e-6 * np.linalg.norm(d):
-            raise ConfigurationError(
-                f"leg {i + 1}: the forearm lies along the shoulder axis at the home pose "
-                f"q = {home.tolist()} rad; choose another home pose"
-            )
-        _sub(fore, "joint", name=f"elbow{i + 1}a", type="hinge", axis=_vec(axis))
-        _sub(
-            fore,
-            "joint",
-            name=f"elbow{i + 1}b",
-            type="hinge",
-            axis=_vec(cross / np.linalg.norm(cross)),
-        )
-        _sub(
-            fore,
-            "geom",
-            type="capsule",
-            fromto=_vec(np.r_[np.zeros(3), d]),
-            size=f"{rad:.6g}",
-            mass=f"{split.forearms * m_a / 3.0:.12g}",
-            rgba="0.7 0.7 0.75 1",
-        )
-        _sub(fore, "site", name=f"tip{i + 1}", pos=_vec(d), size="0.005")
+    _sub(fore, "joint", name=f"elbow{i + 1}a", type="hinge", axis=_vec(axis))
+    _sub(
+        fore,
+        "joint",
+        name=f"elbow{i + 1}b",
+        type="hinge",
+        axis=_vec(cross / np.linalg.norm(cross)),
+    )
+    _sub(
+        fore,
+        "geom",
+        type="capsule",
+        fromto=_vec(np.r_[np.zeros(3), d]),
+        size=f"{rad:.6g}",
+        mass=f"{split.forearms * m_a / 3.0:.12g}",
+        rgba="0.7 0.7 0.75 1",
+    )
+    _sub(fore, "site", name=f"tip{i + 1}", pos=_vec(d), size="0.005")
+
+
+def _effector(
+    base: ET.Element,
+    robot: AerialManipulator,
+    pose: DeltaPose,
+    settings: MujocoSettings,
+    m_a: float,
+) -> None:
+    """The effector plate on three slides along the Delta frame's axes, with the three sites
+    the legs close on."""
     eff = _sub(base, "body", name="effector", pos=_vec(pose.effector))
     for k, name in enumerate("xyz"):
         _sub(eff, "joint", name=f"effector_{name}", type="slide", axis=_vec(robot.R_D_B[:, k]))
@@ -266,16 +307,17 @@ def build_mjcf(
         "geom",
         type="cylinder",
         size=f"{g.effector_radius:.6g} 0.005",
-        mass=f"{split.effector * m_a:.12g}",
+        mass=f"{settings.mass_split.effector * m_a:.12g}",
         rgba="0.9 0.4 0.1 1",
     )
     for i in range(3):
         _sub(eff, "site", name=f"effector{i + 1}", pos=_vec(pose.tips[i] - pose.effector))
-    eq = _sub(root, "equality")
-    solref = _vec(np.asarray(settings.closure_solref))
-    for i in range(3):
-        _sub(eq, "connect", site1=f"tip{i + 1}", site2=f"effector{i + 1}", solref=solref)
-    act = _sub(root, "actuator")
+
+
+def _actuators(act: ET.Element, platform: PlatformParameters, settings: MujocoSettings) -> None:
+    """Four motors (first-order thrust lag, thrust and yaw torque at their rotor sites) and
+    three servos (position loops on ``q1..q3``)."""
+    geom = motor_geometry(platform)
     for i in range(4):
         _sub(
             act,
@@ -299,8 +341,6 @@ def build_mjcf(
             biastype="affine",
             biasprm=f"0 {-kp:.12g} {-kv:.12g}",
         )
-    ET.indent(root)
-    return ET.tostring(root, encoding="unicode")
 
 
 __all__ = ["ArmMassSplit", "DeltaPose", "MujocoSettings", "build_mjcf", "delta_pose"]

@@ -72,7 +72,8 @@ class Wind:
         if self.gust_std == 0.0:
             return gust
         a = np.exp(-dt / self.gust_time)
-        return a * gust + self.gust_std * np.sqrt(1.0 - a * a) * rng.standard_normal(3)
+        nxt: np.ndarray = a * gust + self.gust_std * np.sqrt(1.0 - a * a) * rng.standard_normal(3)
+        return nxt
 
 
 __all__ = ["SensorNoise", "Wind"]

@@ -21,10 +21,7 @@ from typing import Any
 import numpy as np
 
 from ..allocation.limits import Limits
-from ..controllers.allocated import AllocatedController
 from ..controllers.base import ControlCommand, Controller, Measurement, Task
-from ..controllers.mpc import MpcController
-from ..controllers.mpc_generated import GeneratedMpcController
 from ..exceptions import ConfigurationError, SimulationDivergedError, UnreachableError
 from ..model.chain import AerialManipulator
 from ..model.platform import PlatformParameters
@@ -164,7 +161,8 @@ class Simulator:
                 noise.gyro,
             ]
         )
-        return rng.standard_normal((n, 7, 3)) * scale[None, :, None]
+        draws: np.ndarray = rng.standard_normal((n, 7, 3)) * scale[None, :, None]
+        return draws
 
     @staticmethod
     def measure(t: float, out: PlantOutputs, d: np.ndarray) -> Measurement:
@@ -295,29 +293,15 @@ class Simulator:
             UnreachableError, SimulationDivergedError: as :meth:`run`.
         """
 
-        if not (
-            supports_compiled_loop(controller)
-            and isinstance(controller, AllocatedController | MpcController | GeneratedMpcController)
-        ):
+        if not supports_compiled_loop(controller):
             raise ConfigurationError(
                 f"the compiled loop runs the preset method and CLIK on DAQP, and the MPC; not "
                 f"{controller.name!r} with this backend (which runs in Python, on the "
                 "compiled plant)"
             )
-        al = controller.allocator
-        key = (
-            id(al.robot),
-            repr(al.limits),
-            repr(al.weights),
-            repr(al.centric),
-            al.rotation_compensation,
-            al.dt,
-            controller.name,
-            repr(getattr(controller, "gains", None)),
-            repr([getattr(controller, k, None) for k in ("Kp", "Kd", "rate_filter", "settings")]),
-            self.settings.latency,
-            self.settings.yaw,
-        )
+        # What the compiled period depends on: the controller's configuration (its own
+        # fingerprint, the allocator's included) and the simulator's.
+        key = (controller.fingerprint(), self.settings.latency, self.settings.yaw)
         loop = self._loops.get(key)
         if loop is None:
             loop = self._loops[key] = CompiledLoop(self, controller)

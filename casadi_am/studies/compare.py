@@ -12,6 +12,7 @@ import numpy as np
 from ..controllers.registry import available_methods
 from ..io import save_figure
 from ..sim.plants import DEFAULT_PLANT, require_plant
+from ..sim.recording import SimulationResult
 from ..sim.scenario import Scenario
 from .parallel import Execution, RunSpec, execution, run_many, statistics
 
@@ -62,13 +63,13 @@ def compare(
     """Every method (the registered ones when ``None``) on ``scenario`` with seeds
     ``0 .. runs-1``, on ``plant``.
 
-    Returns ``(summary, series)``: the JSON-ready summary and, per method, the time series
-    of seed 0 for figures.
+    Returns ``(summary, first)``: the JSON-ready summary and, per method, the run of seed 0
+    (:class:`~casadi_am.sim.recording.SimulationResult`), for figures.
     """
     methods = list(methods) if methods else available_methods()
     require_plant(plant)
     specs = [
-        RunSpec(scenario, m, s, keep_series=(s == 0), plant=plant)
+        RunSpec(scenario, m, s, keep_result=(s == 0), plant=plant)
         for m in methods
         for s in range(runs)
     ]
@@ -80,12 +81,12 @@ def compare(
         "deadline_s": execution(jobs).deadline,
         "methods": {},
     }
-    series: dict[str, Any] = {}
+    first: dict[str, SimulationResult] = {}
     for i, m in enumerate(methods):
         group = results[i * runs : (i + 1) * runs]
         summary["methods"][m] = summarise(group)
-        series[m] = group[0]["series"]
-    return summary, series
+        first[m] = group[0]["result"]
+    return summary, first
 
 
 def sweep_tp(
@@ -109,14 +110,17 @@ def sweep_tp(
     return out
 
 
-def plot_comparison(summary: dict[str, Any], series: dict[str, Any], out: Path) -> list[Path]:
-    """As the paper's Fig. 3 (b) and (c): ``||e||`` over time per method (seed 0), and the
-    statistics of mean error and convergence time."""
+def plot_comparison(
+    summary: dict[str, Any], runs: dict[str, SimulationResult], out: Path
+) -> list[Path]:
+    """As the paper's Fig. 3 (b) and (c): ``||e||`` over time per method (``runs``: each
+    method's run of seed 0, as :func:`compare` returns them), and the statistics of mean error
+    and convergence time."""
     paths = []
     fig, ax = plt.subplots(figsize=(7, 3.6))
-    for m, s in series.items():
-        ax.semilogy(s["t"], np.linalg.norm(s["e"], axis=1), label=m)
-    first = next(iter(series.values()))
+    for m, r in runs.items():
+        ax.semilogy(r.series["t"], np.linalg.norm(r.series["e"], axis=1), label=m)
+    first = next(iter(runs.values())).series
     ax.semilogy(
         first["t"],
         np.linalg.norm(first["rho"], axis=1),

@@ -90,7 +90,8 @@ class RunSpec:
         t_p: preset time override [s].
         options: method options overriding the scenario's ``[methods.<method>]``.
         allocation: ``[allocation]`` keys overriding the scenario's.
-        keep_series: also return the time and the error (for figures).
+        keep_result: also return the run itself (its
+            :class:`~casadi_am.sim.recording.SimulationResult`, under ``"result"``), for figures.
         plant: the plant to run on (:data:`~casadi_am.sim.plants.PLANTS`).
         compiled: the generated-C path (:func:`~casadi_am.sim.runner.run_scenario`).
         disturbances: values of :data:`~casadi_am.sim.disturbances.DISTURBANCES` (wind,
@@ -104,7 +105,7 @@ class RunSpec:
     seed: int
     t_p: float | None = None
     options: dict[str, Any] = field(default_factory=dict)
-    keep_series: bool = False
+    keep_result: bool = False
     allocation: dict[str, Any] = field(default_factory=dict)
     plant: str = DEFAULT_PLANT
     compiled: bool = False
@@ -139,8 +140,8 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
         deadline=spec.deadline,
     )
     out: dict[str, Any] = {"scenario": scenario.name, "t_p": res.task.t_p, **res.summary()}
-    if spec.keep_series:
-        out["series"] = {"t": res.series["t"], "e": res.series["e"], "rho": res.series["rho"]}
+    if spec.keep_result:
+        out["result"] = res
     return out
 
 
@@ -272,7 +273,7 @@ def _run_dask(
 
 def _connect(client_type: Any, address: str) -> Any:
     """A client of the scheduler at ``address``, checked before any work."""
-    from distributed.comm import parse_address
+    from distributed.comm.addressing import parse_address
 
     try:
         scheme, location = parse_address(address, strict=True)

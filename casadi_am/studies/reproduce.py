@@ -12,6 +12,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+import matplotlib.pyplot as plt
 import numpy as np
 
 from ..exceptions import ConfigurationError
@@ -19,11 +20,11 @@ from ..io import save_figure, staged_folder, to_json, write_text
 from ..plots import plot_delta, plot_errors
 from ..sim.delta import DELTA_SOURCES
 from ..sim.plants import DEFAULT_PLANT, PLANTS, require_plant
-from ..sim.runner import run_scenario
-from ..sim.scenario import Scenario, load_scenario
+from ..sim.recording import SimulationResult
+from ..sim.scenario import load_scenario
 from . import paper
 from .compare import compare, plot_comparison, plot_sweep, summarise, sweep_tp
-from .parallel import Execution, RunSpec, execution, run_many
+from .parallel import Execution, RunSpec, run_many
 from .plants import arm_step
 
 SWEEP = (5.0, 10.0, 15.0, 20.0)
@@ -45,9 +46,11 @@ def _experiments(
     step: Callable[[str], Callable[[int, int], None] | None],
 ) -> dict[str, Any]:
     """Example 1 (every method), aerial grasping and peg-in-hole (preset) on ``plant``:
-    summaries, seed 0's series of Example 1, and peg-in-hole's mean terminal error per axis."""
+    summaries, the runs of seed 0 (``"first"``: Example 1's per method; ``"preset_runs"``:
+    the preset method's per scenario, for its figures) and peg-in-hole's mean terminal error
+    per axis."""
     static = load_scenario("static-point")
-    cmp_summary, cmp_series = compare(
+    cmp_summary, cmp_first = compare(
         static, runs, jobs=jobs, progress=step(f"Example 1 ({plant})"), plant=plant
     )
     groups = {}
@@ -56,7 +59,10 @@ def _experiments(
         ("peg_in_hole", "peg-in-hole", peg_trials),
     ):
         groups[key] = run_many(
-            [RunSpec(load_scenario(name), "preset", s, plant=plant) for s in range(n)],
+            [
+                RunSpec(load_scenario(name), "preset", s, plant=plant, keep_result=(s == 0))
+                for s in range(n)
+            ],
             jobs,
             step(f"{name} ({plant})"),
         )
@@ -65,7 +71,12 @@ def _experiments(
     ]
     return {
         "example_1": cmp_summary,
-        "series": cmp_series,
+        "first": cmp_first,
+        "preset_runs": {
+            "static-point": cmp_first["preset"],
+            "aerial-grasping": groups["grasping"][0]["result"],
+            "peg-in-hole": groups["peg_in_hole"][0]["result"],
+        },
         "grasping": summarise(groups["grasping"]),
         "peg_in_hole": summarise(groups["peg_in_hole"]),
         "peg_in_hole_terminal_axes_m": [
@@ -128,15 +139,15 @@ def _reproduce(
     static = load_scenario("static-point")
     per_plant = {p: _experiments(p, runs, peg_trials, jobs, step) for p in plants}
     first = per_plant[main]
-    figures = plot_comparison(first["example_1"], first["series"], out)
+    figures = plot_comparison(first["example_1"], first["first"], out)
     sweep = sweep_tp(
         static, sweep_times, runs, jobs=jobs, progress=step(f"t_p sweep ({main})"), plant=main
     )
     figures.append(plot_sweep(sweep, out, paper.TP_SWEEP))
-    compiled = execution(jobs).compiled
-    figures.append(_run_figure(static, out, "delta", main, compiled))
+    preset_runs = first["preset_runs"]
+    figures.append(_run_figure(preset_runs["static-point"], out, "delta", "static-point"))
     for name in ("aerial-grasping", "peg-in-hole"):
-        figures.append(_run_figure(load_scenario(name), out, "errors", main, compiled))
+        figures.append(_run_figure(preset_runs[name], out, "errors", name))
     result = {
         "plant": main,
         "example_1": first["example_1"],
@@ -144,7 +155,7 @@ def _reproduce(
         "grasping": first["grasping"],
         "peg_in_hole": first["peg_in_hole"],
         "peg_in_hole_terminal_axes_m": first["peg_in_hole_terminal_axes_m"],
-        "plants": {p: {k: v for k, v in r.items() if k != "series"} for p, r in per_plant.items()},
+        "plants": {p: _without_runs(r) for p, r in per_plant.items()},
         "arm_step": {p: arm_step(p) for p in plants} if len(plants) > 1 else {},
         "wall_time_s": time.perf_counter() - t0,
     }
@@ -153,15 +164,18 @@ def _reproduce(
     return result
 
 
-def _run_figure(scenario: Scenario, out: Path, kind: str, plant: str, compiled: bool) -> Path:
-    """A figure of one preset run (seed 0) on ``plant`` as ``<kind>_<scenario>.png``:
-    ``delta`` (the decomposition of Delta) or ``errors`` (the error in its envelope, and
-    ``|e|/rho``)."""
-    import matplotlib.pyplot as plt
+def _without_runs(r: dict[str, Any]) -> dict[str, Any]:
+    """:func:`_experiments`'s result without its runs (the JSON-ready part)."""
+    return {k: v for k, v in r.items() if k not in ("first", "preset_runs")}
 
+
+def _run_figure(run: SimulationResult, out: Path, kind: str, scenario: str) -> Path:
+    """A figure of one preset run (seed 0, from the experiments) as
+    ``<kind>_<scenario>.png``: ``delta`` (the decomposition of Delta) or ``errors`` (the error
+    in its envelope, and ``|e|/rho``)."""
     make = {"delta": plot_delta, "errors": plot_errors}[kind]
-    fig = make(run_scenario(scenario, "preset", 0, plant=plant, compiled=compiled))
-    path = save_figure(fig, out / f"{kind}_{scenario.name}.png")
+    fig = make(run)
+    path = save_figure(fig, out / f"{kind}_{scenario}.png")
     plt.close(fig)
     return path
 
@@ -247,8 +261,8 @@ def _cross_plant(r: dict[str, Any]) -> list[str]:
 
 
 def render(r: dict[str, Any], figures: list[str]) -> str:
-    """The Markdown report."""
-    e1 = r["example_1"]["methods"]
+    """The Markdown report: each example, Delta's decomposition, where we differ, and the
+    cross-plant table where there is more than one plant."""
     lines = [
         "# The paper's Section V in the casadi-am simulator",
         "",
@@ -259,6 +273,22 @@ def render(r: dict[str, Any], figures: list[str]) -> str:
         "paper's in the same metrics. Baseline gains come from the tuning protocol",
         "(`casadi_am/studies/tuning.py`), recorded in the scenario files.",
         "",
+        *_example_1(r),
+        *_sweep(r),
+        *_grasping_and_peg(r),
+        *_delta_section(r),
+        *_differences(r),
+        *_cross_plant(r),
+        "Figures: " + ", ".join(figures),
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def _example_1(r: dict[str, Any]) -> list[str]:
+    """Example 1: each method beside the paper, and the orderings."""
+    e1 = r["example_1"]["methods"]
+    lines = [
         f"## Example 1: static point ({r['example_1']['runs']} runs per method)",
         "",
         "| method | mean error [cm] (sd) | paper [cm] (sd) | convergence [s] | paper [s] |"
@@ -292,6 +322,13 @@ def render(r: dict[str, Any], figures: list[str]) -> str:
         "",
         "![error over time](compare_error.png) ![statistics](compare_statistics.png)",
         "",
+    ]
+    return lines
+
+
+def _sweep(r: dict[str, Any]) -> list[str]:
+    """Example 1b: the preset-time sweep."""
+    lines = [
         f"## Example 1b: preset-time sweep ({r['tp_sweep']['runs']} runs each)",
         "",
         "| t_p [s] | terminal error [cm] (sd) | paper [cm] | alpha's own terminal error [cm] |"
@@ -308,11 +345,14 @@ def render(r: dict[str, Any], figures: list[str]) -> str:
             f"| {_cm(own)} | {_s(s['convergence_time_s']['median'])} | "
             f"{s['runs_inside_envelope']}/{s['runs']} |"
         )
+    return lines
+
+
+def _grasping_and_peg(r: dict[str, Any]) -> list[str]:
+    """Examples 2 and 3: aerial grasping and peg-in-hole beside the paper."""
     g, p = r["grasping"], r["peg_in_hole"]
-    delta_mean = e1["preset"]["delta_sources"]["total"]["mean_m_s"]
-    delta_e = load_scenario("static-point").gains.delta_E
     ax = r["peg_in_hole_terminal_axes_m"]
-    lines += [
+    return [
         "",
         "![terminal error against t_p](sweep_tp.png)",
         "",
@@ -341,6 +381,13 @@ def render(r: dict[str, Any], figures: list[str]) -> str:
         "",
         "![peg-in-hole, preset, seed 0: error in its envelope](errors_peg-in-hole.png)",
         "",
+    ]
+
+
+def _delta_section(r: dict[str, Any]) -> list[str]:
+    """Theorem 1's Delta by source, per method and experiment."""
+    e1, g, p = r["example_1"]["methods"], r["grasping"], r["peg_in_hole"]
+    return [
         "## Theorem 1's Delta, measured",
         "",
         "Theorem 1 assumes `||Delta|| <= delta_E = 0.01 m/s`, `Delta = pdot_E - pdot_E,d`. Each",
@@ -362,6 +409,14 @@ def render(r: dict[str, Any], figures: list[str]) -> str:
         "",
         f"![Delta by source, static point, preset, seed 0](delta_{'static-point'}.png)",
         "",
+    ]
+
+
+def _differences(r: dict[str, Any]) -> list[str]:
+    """Where our numbers differ from the paper's, and the mechanisms."""
+    delta_mean = r["example_1"]["methods"]["preset"]["delta_sources"]["total"]["mean_m_s"]
+    delta_e = load_scenario("static-point").gains.delta_E
+    return [
         "## Where we differ, and why",
         "",
         "- Orderings: the preset method now follows its preset trajectory `alpha` to within",
@@ -389,11 +444,7 @@ def render(r: dict[str, Any], figures: list[str]) -> str:
         "- The paper's rotation term is off in every run (through the base's acceleration",
         "  feed-forward it makes this loop oscillate; see `docs/paper.md`).",
         "",
-        *_cross_plant(r),
-        "Figures: " + ", ".join(figures),
-        "",
     ]
-    return "\n".join(lines)
 
 
 __all__ = ["SWEEP", "render", "reproduce"]

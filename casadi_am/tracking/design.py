@@ -8,6 +8,7 @@ for the given gains and whether ``t_p`` is long enough for the speed limit.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -102,9 +103,37 @@ def design_from_metrics(
     if rho0 is None:
         rho0 = np.maximum(RHO0_FACTOR * np.abs(e0), np.abs(e0) + 2.0 * rho_inf)
     rho0 = as_axes("rho0", rho0)
-    messages: list[str] = []
-
     delta_z = gains.delta_z
+    eps, theorem_holds, messages = _lemma_eps(delta_z, e0, rho0, rho_inf)
+    traj = _build(e0, edot0, rho0, rho_inf, t_p, eps_ratio, eps)
+    cert = traj.certify()
+    peak = _peak_speed(traj)
+    speed_ok = v_max is None or peak <= v_max
+    min_t_p: float | None = None
+    if not speed_ok:
+        assert v_max is not None
+        min_t_p = _shortest_t_p(
+            lambda tp: _build(e0, edot0, rho0, rho_inf, tp, eps_ratio, eps), t_p, v_max
+        )
+        messages.append(
+            f"t_p = {t_p:g} s is too short for v_max = {v_max:g} m/s: the preset trajectory "
+            f"needs {peak:.3g} m/s"
+            + (f"; the shortest admissible t_p is {min_t_p:.3g} s" if min_t_p else "")
+        )
+    if not cert.certified:
+        raise EnvelopeError("c", traj.c, f"the designed trajectory failed certification ({cert})")
+    return DesignReport(
+        traj.envelope, traj, cert, delta_z, theorem_holds, peak, speed_ok, min_t_p, tuple(messages)
+    )
+
+
+def _lemma_eps(
+    delta_z: float, e0: np.ndarray, rho0: np.ndarray, rho_inf: np.ndarray
+) -> tuple[np.ndarray | None, bool, list[str]]:
+    """Lemma 1's ``eps`` (Theorem 1's ``delta_z`` where the theorem holds and the margin
+    ``rho0 - |e0|`` leaves room for it, else ``None``: Lemma 1's default), whether Theorem 1
+    holds, and what was decided, in words."""
+    messages: list[str] = []
     bound = np.minimum(rho_inf, rho0 - np.abs(e0))
     theorem_holds = bool(np.all(delta_z < bound))
     if theorem_holds:
@@ -127,38 +156,29 @@ def design_from_metrics(
             "Lemma 1 with the default eps instead of delta_z, so Theorem 1's c condition is "
             "not guaranteed; widen rho0 for the full guarantee"
         )
-    traj = _build(e0, edot0, rho0, rho_inf, t_p, eps_ratio, eps)
-    cert = traj.certify()
-    peak = _peak_speed(traj)
-    speed_ok = v_max is None or peak <= v_max
-    min_t_p: float | None = None
-    if not speed_ok:
-        assert v_max is not None
-        lo, hi = t_p, t_p
-        for _ in range(30):
-            hi *= 2.0
-            if _peak_speed(_build(e0, edot0, rho0, rho_inf, hi, eps_ratio, eps)) <= v_max:
-                break
+    return eps, theorem_holds, messages
+
+
+def _shortest_t_p(
+    build: Callable[[float], PresetTrajectory], t_p: float, v_max: float
+) -> float | None:
+    """The shortest preset time [s] above ``t_p`` whose trajectory (``build(t_p)``) has a
+    peak speed within ``v_max`` [m/s] (doubling, then 50 bisection steps), or ``None`` when
+    none up to 2^30 t_p has."""
+    lo, hi = t_p, t_p
+    for _ in range(30):
+        hi *= 2.0
+        if _peak_speed(build(hi)) <= v_max:
+            break
+    else:
+        return None
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        if _peak_speed(build(mid)) <= v_max:
+            hi = mid
         else:
-            hi = float("nan")
-        if np.isfinite(hi):
-            for _ in range(50):
-                mid = 0.5 * (lo + hi)
-                if _peak_speed(_build(e0, edot0, rho0, rho_inf, mid, eps_ratio, eps)) <= v_max:
-                    hi = mid
-                else:
-                    lo = mid
-            min_t_p = hi
-        messages.append(
-            f"t_p = {t_p:g} s is too short for v_max = {v_max:g} m/s: the preset trajectory "
-            f"needs {peak:.3g} m/s"
-            + (f"; the shortest admissible t_p is {min_t_p:.3g} s" if min_t_p else "")
-        )
-    if not cert.certified:
-        raise EnvelopeError("c", traj.c, f"the designed trajectory failed certification ({cert})")
-    return DesignReport(
-        traj.envelope, traj, cert, delta_z, theorem_holds, peak, speed_ok, min_t_p, tuple(messages)
-    )
+            lo = mid
+    return hi
 
 
 __all__ = ["RHO0_FACTOR", "DesignReport", "design_from_metrics"]

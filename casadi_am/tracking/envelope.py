@@ -110,12 +110,14 @@ class Envelope:
     def rho(self, t: Any) -> np.ndarray:
         """Half-width at time(s) ``t`` [s]: (3,) for a scalar, (n, 3) for an (n,) array [m]."""
         t = np.asarray(t, dtype=float)[..., None]
-        return (self.rho0 - self.rho_inf) * np.exp(-self.decay * t) + self.rho_inf
+        rho: np.ndarray = (self.rho0 - self.rho_inf) * np.exp(-self.decay * t) + self.rho_inf
+        return rho
 
     def rho_dot(self, t: Any) -> np.ndarray:
         """Time derivative of :meth:`rho` [m/s], same shapes."""
         t = np.asarray(t, dtype=float)[..., None]
-        return -self.decay * (self.rho0 - self.rho_inf) * np.exp(-self.decay * t)
+        rate: np.ndarray = -self.decay * (self.rho0 - self.rho_inf) * np.exp(-self.decay * t)
+        return rate
 
 
 __all__ = ["EPS_RATIO", "Envelope", "as_axes"]
