@@ -256,6 +256,12 @@ class ConfigurationError(CasadiAmError, ValueError):
     """A scenario file or settings object that is malformed."""
 
 
+class InfeasibleTaskError(ConfigurationError):
+    """A task whose envelope the vehicle cannot keep (the designer's verdict,
+    :func:`casadi_am.tracking.feasibility.check_feasibility`): what breaks, where, when, and the
+    smallest feasible preset time. ``--allow-infeasible`` runs it anyway."""
+
+
 class EvaluationError(CasadiAmError, RuntimeError):
     """A CasADi Function failed to evaluate (its return code is in the message)."""
 

@@ -32,6 +32,8 @@ import numpy as np
 
 from ..exceptions import LimitsError, UnreachableError
 from ..model.delta import DeltaArm
+from ..model.platform import FLIGHT_CONTROLLER_TILT, PlatformParameters
+from ..tracking.feasibility import ARM_MARGIN, BASE_MARGIN, Capacity
 
 
 def _vec(name: str, value: Any) -> np.ndarray:
@@ -143,4 +145,25 @@ class Limits:
         return bool(np.all(s >= self.s_min - tol) and np.all(s <= self.s_max + tol))
 
 
-__all__ = ["Limits"]
+def capacity(
+    limits: Limits | None = None,
+    platform: PlatformParameters | None = None,
+    tilt: float = FLIGHT_CONTROLLER_TILT,
+) -> Capacity:
+    """What a vehicle with the allocation's ``limits``, the ``platform``'s gravity and the
+    flight controller's ``tilt`` limit [rad] delivers at the effector
+    (:class:`~casadi_am.tracking.feasibility.Capacity`): the base's speed and acceleration
+    (horizontally within ``g tan(tilt)``) derated by ``BASE_MARGIN``, the arm's speed, and
+    half its box derated by ``ARM_MARGIN``."""
+    limits = limits or Limits()
+    g = (platform or PlatformParameters()).gravity
+    tilt_acc = np.array([g * np.tan(tilt), g * np.tan(tilt), np.inf])
+    return Capacity(
+        BASE_MARGIN * limits.base_velocity,
+        BASE_MARGIN * np.minimum(limits.base_acceleration, tilt_acc),
+        limits.arm_velocity.copy(),
+        ARM_MARGIN * 0.5 * (limits.arm_upper - limits.arm_lower),
+    )
+
+
+__all__ = ["Limits", "capacity"]

@@ -5,14 +5,16 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
 from rich.console import Console
 
-from ..io import staged_folder
+from ..exceptions import InfeasibleTaskError
+from ..io import staged_folder, write_json
 from ..sim.plants import DEFAULT_PLANT, PLANTS, PlantSpec
+from ..sim.scenario import Scenario
 from ..studies.parallel import Execution
 
 # Off a terminal Rich would cut tables to 80 columns ("casadi-..."): give them room instead.
@@ -122,11 +124,16 @@ def deadline_of(args: argparse.Namespace) -> float | None:
     return None if ms is None else ms * 1e-3
 
 
+def switch(parser: argparse.ArgumentParser, flag: str, help_: str) -> None:
+    """An on/off flag, off by default."""
+    parser.add_argument(flag, action="store_true", help=help_)
+
+
 def compiled_option(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
+    switch(
+        parser,
         "--compiled",
-        action="store_true",
-        help="the generated-C path: the whole control period in C for the preset method and "
+        "the generated-C path: the whole control period in C for the preset method and "
         "CLIK, around the QP solve for the MPC (needs gcc; the same numbers to rounding)",
     )
 
@@ -143,6 +150,51 @@ def vec3_option(
     parser.add_argument(
         flag, nargs=3, type=float, metavar=("X", "Y", "Z"), help=help_, required=required
     )
+
+
+def allow_infeasible_option(parser: argparse.ArgumentParser) -> None:
+    """``--allow-infeasible``: run a preset-method task the vehicle cannot keep."""
+    switch(
+        parser,
+        "--allow-infeasible",
+        "run the preset method on a task whose envelope the vehicle cannot keep by the "
+        "designer's verdict (casadi-am envelope --scenario); the summary says it was infeasible",
+    )
+
+
+def vehicle_verdict_of(
+    scenario: Scenario, t_p: float | None, methods: Sequence[str], allow: bool
+) -> dict[str, object]:
+    """The designer's verdict on ``scenario`` at ``t_p`` (JSON-ready), checked before any run.
+
+    Raises:
+        InfeasibleTaskError: infeasible, the preset method among ``methods``, and not
+            ``allow``: one line naming what breaks and the smallest feasible preset time.
+    """
+    verdict = scenario.feasibility(t_p)
+    if not verdict.feasible and "preset" in methods and not allow:
+        shortest = verdict.min_feasible_t_p
+        raise InfeasibleTaskError(
+            f"scenario {scenario.name!r} is not feasible for the vehicle: {verdict.reason}; "
+            + (
+                f"the smallest feasible preset time is {shortest:.2f} s (--t-p)"
+                if shortest is not None
+                else "no preset time up to 64 times this one is"
+            )
+            + ", or run it anyway with --allow-infeasible"
+        )
+    return verdict.as_dict()
+
+
+def write_outputs(
+    args: argparse.Namespace, result: object, write: Callable[[Path], list[Path]]
+) -> None:
+    """A study's ``--out`` folder (``write(stage)``, as :func:`write_folder`) and ``--json``
+    (``result``), where asked for."""
+    if args.out:
+        write_folder(args.out, write)
+    if args.json:
+        write_json(args.json, result)
 
 
 def write_folder(out_dir: str, write: Callable[[Path], list[Path]]) -> None:

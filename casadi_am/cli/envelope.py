@@ -6,12 +6,17 @@ import argparse
 import warnings
 
 import numpy as np
+from rich.markup import escape
 from rich.table import Table
 
-from ..exceptions import LemmaWarning
+from ..allocation.limits import capacity
+from ..exceptions import ConfigurationError, LemmaWarning
 from ..io import save_figure, write_json
 from ..plots import plot_envelope
+from ..sim.scenario import load_scenario
 from ..tracking import Envelope, PresetTrajectory
+from ..tracking.design import task_trajectory, vehicle_verdict
+from ..tracking.feasibility import Feasibility
 from .common import (
     command,
     console,
@@ -20,19 +25,49 @@ from .common import (
 )
 
 
+def _trajectory(args: argparse.Namespace) -> tuple[PresetTrajectory, Feasibility, float]:
+    """The trajectory, the vehicle's verdict and the preset time: a scenario's (as the
+    preset controller designs it at the start), or the one the options describe."""
+    if args.scenario is not None:
+        sc = load_scenario(args.scenario)
+        task = sc.task(t_p=args.t_p)
+        traj, caught = task_trajectory(task.envelope(), sc.start - sc.target, sc.gains, task.c)
+        verdict = sc.feasibility(args.t_p)
+        t_p = task.t_p
+    else:
+        missing = [f for f in ("e0", "rho0", "rho_inf", "t_p") if getattr(args, f) is None]
+        if missing:
+            raise ConfigurationError(
+                "envelope needs --scenario NAME|FILE, or all of --e0, --rho0, --rho-inf and "
+                f"--t-p (missing: {', '.join('--' + m.replace('_', '-') for m in missing)})"
+            )
+        t_p = args.t_p
+
+        def build(tp: float) -> PresetTrajectory:
+            env = Envelope.design(args.rho0, args.rho_inf, tp, args.eps_ratio)
+            return PresetTrajectory(env, args.e0, args.edot0 or np.zeros(3), c=args.c)
+
+        with warnings.catch_warnings(record=True) as seen:
+            warnings.simplefilter("always", LemmaWarning)
+            traj = build(t_p)
+        caught = [w.message for w in seen if isinstance(w.message, LemmaWarning)]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", LemmaWarning)
+            verdict = vehicle_verdict(build, t_p, capacity())
+    for w in caught:
+        console.print(f"[yellow]warning:[/] {w}")
+    return traj, verdict, t_p
+
+
 def run_envelope(args: argparse.Namespace) -> int:
 
-    env = Envelope.design(args.rho0, args.rho_inf, args.t_p, args.eps_ratio)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", LemmaWarning)
-        traj = PresetTrajectory(env, args.e0, args.edot0 or np.zeros(3), c=args.c)
-    for w in caught:
-        console.print(f"[yellow]warning:[/] {w.message}")
+    traj, verdict, t_p = _trajectory(args)
+    env = traj.envelope
     cert = traj.certify()
     data = {
         "decay": env.decay,
-        "eps_p": env.eps_p(args.t_p),
-        "t_p": args.t_p,
+        "eps_p": env.eps_p(t_p),
+        "t_p": t_p,
         "rho0": env.rho0,
         "rho_inf": env.rho_inf,
         "e0": traj.e0,
@@ -46,6 +81,7 @@ def run_envelope(args: argparse.Namespace) -> int:
         "worst_margin": cert.worst_margin,
         "worst_margin_time": cert.worst_margin_time,
         "worst_axis": "xyz"[cert.worst_axis],
+        **verdict.as_dict(),
     }
     table = Table(title="performance envelope and preset trajectory")
     table.add_column("quantity")
@@ -55,31 +91,48 @@ def run_envelope(args: argparse.Namespace) -> int:
         table.add_row(key, *(f"{v:.4g}" for v in np.asarray(data[key], dtype=float)))
     shown = report_console(args)  # results on stdout, unless the JSON goes there
     shown.print(table)
-    verdict = "[green]certified[/]" if cert.certified else "[red]NOT certified[/]"
+    certified = "[green]certified[/]" if cert.certified else "[red]NOT certified[/]"
     shown.print(
-        f"l_E = {env.decay:.4g} 1/s, eps_p = {data['eps_p']:.4g} m; {verdict}: worst margin "
+        f"l_E = {env.decay:.4g} 1/s, eps_p = {data['eps_p']:.4g} m; {certified}: worst margin "
         f"{cert.worst_margin:.4g} m at t = {cert.worst_margin_time:.3g} s on axis "
         f"{data['worst_axis']}"
     )
+    if verdict.feasible:
+        shown.print(
+            "[green]feasible for the vehicle[/]: smallest margin per axis "
+            + ", ".join(f"{100 * m:.1f} cm" for m in verdict.margin)
+        )
+    else:
+        shortest = verdict.min_feasible_t_p
+        shown.print(
+            f"[red]NOT feasible for the vehicle[/]: {escape(verdict.reason)}; smallest feasible "
+            + ("t_p: none up to 64 times this one" if shortest is None else f"t_p {shortest:.2f} s")
+        )
     if args.json:
         write_json(args.json, data)
     if args.plot:
         save_figure(plot_envelope(traj), args.plot)
-    return 0 if cert.certified else 3
+    return 3 if not cert.certified else 0 if verdict.feasible else 4
 
 
 @command(
     "envelope",
-    "design an envelope and a preset trajectory and certify them (exit code 3 when the "
-    "certification fails)",
+    "design an envelope and a preset trajectory, certify them and judge them against the "
+    "vehicle's limits (exit code 3 when the certification fails, 4 when the vehicle cannot "
+    "keep the envelope)",
     run_envelope,
 )
 def _build_envelope(p: argparse.ArgumentParser) -> None:
-    vec3_option(p, "--e0", "initial tracking error [m]", required=True)
+    p.add_argument(
+        "--scenario",
+        help="built-in name or TOML file: its task, from its start, as the preset controller "
+        "designs it (instead of --e0, --rho0, --rho-inf; --t-p overrides its preset time)",
+    )
+    vec3_option(p, "--e0", "initial tracking error [m]")
     vec3_option(p, "--edot0", "initial error rate [m/s] (default 0)")
-    vec3_option(p, "--rho0", "initial envelope half-width [m]", required=True)
-    vec3_option(p, "--rho-inf", "steady-state envelope half-width [m]", required=True)
-    p.add_argument("--t-p", type=float, required=True, help="preset time [s]")
+    vec3_option(p, "--rho0", "initial envelope half-width [m]")
+    vec3_option(p, "--rho-inf", "steady-state envelope half-width [m]")
+    p.add_argument("--t-p", type=float, help="preset time [s]")
     vec3_option(p, "--c", "preset-trajectory parameter c [1/s] (default: from Lemma 1)")
     p.add_argument("--eps-ratio", type=float, default=0.1, help="eps_p / ||rho_inf||")
     p.add_argument("--json", help="write the result as JSON to PATH, or - for stdout")

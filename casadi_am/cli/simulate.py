@@ -15,6 +15,7 @@ from ..sim.mujoco_render import render_run
 from ..sim.runner import run_scenario
 from ..sim.scenario import load_scenario
 from .common import (
+    allow_infeasible_option,
     command,
     compiled_option,
     console,
@@ -23,6 +24,7 @@ from .common import (
     plant_option,
     report_console,
     seed_type,
+    vehicle_verdict_of,
     write_folder,
 )
 
@@ -31,6 +33,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     from rich.progress import Progress
 
     scenario = load_scenario(args.scenario)
+    verdict = vehicle_verdict_of(scenario, args.t_p, [args.method], args.allow_infeasible)
     duration = scenario.duration_for(args.t_p)
     with Progress(console=console, transient=True) as bar:
         task = bar.add_task(escape(f"{scenario.name} / {args.method}"), total=duration)
@@ -49,7 +52,7 @@ def run_simulate(args: argparse.Namespace) -> int:
         )
     for w in result.warnings:
         console.print(f"[yellow]warning:[/] {w}")
-    summary = {"scenario": scenario.name, **result.summary()}
+    summary = {"scenario": scenario.name, **result.summary(), "vehicle_verdict": verdict}
     report_console(args).print(
         metrics_table(
             [summary],
@@ -88,6 +91,7 @@ def _build_simulate(p: argparse.ArgumentParser) -> None:
     plant_option(p)
     compiled_option(p)
     deadline_option(p)
+    allow_infeasible_option(p)
     p.add_argument("--paper-c", action="store_true", help="use the paper's c (breaks Lemma 1)")
     p.add_argument(
         "--rotation-compensation",

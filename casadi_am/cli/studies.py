@@ -20,6 +20,7 @@ from ..studies.reproduce import reproduce
 from ..studies.robustness import limits_of_promise, robustness, write_results
 from ..studies.tuning import GRIDS, toml_tables, tune, tune_allocation
 from .common import (
+    allow_infeasible_option,
     command,
     console,
     count_type,
@@ -30,7 +31,10 @@ from .common import (
     report_console,
     seed_type,
     study_progress,
+    switch,
+    vehicle_verdict_of,
     write_folder,
+    write_outputs,
 )
 
 
@@ -54,10 +58,10 @@ def run_tune(args: argparse.Namespace) -> int:
 
 @command("tune", "choose the baselines' gains by the tuning protocol (studies/tuning.py)", run_tune)
 def _build_tune(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
+    switch(
+        p,
         "--allocation",
-        action="store_true",
-        help="tune the allocation's parameters on the three experiments instead of the "
+        "tune the allocation's parameters on the three experiments instead of the "
         "baselines' gains (studies/tuning.py)",
     )
     p.add_argument("--scenario", default="static-point", help="built-in name or TOML file")
@@ -80,10 +84,13 @@ def _build_tune(p: argparse.ArgumentParser) -> None:
 
 def run_compare(args: argparse.Namespace) -> int:
 
+    scenario = load_scenario(args.scenario)
+    methods = args.methods or available_methods()
+    verdict = vehicle_verdict_of(scenario, None, methods, args.allow_infeasible)
     bar, update = study_progress("compare")
     with bar:
         summary, first = compare(
-            load_scenario(args.scenario),
+            scenario,
             args.runs,
             args.methods,
             execution_of(args),
@@ -113,6 +120,7 @@ def run_compare(args: argparse.Namespace) -> int:
             deadline=args.deadline_ms is not None,
         )
     )
+    summary["vehicle_verdict"] = verdict
     if args.out:
         write_folder(args.out, lambda stage: plot_comparison(summary, first, stage))
     if args.json:
@@ -133,6 +141,7 @@ def _build_compare(p: argparse.ArgumentParser) -> None:
     )
     execution_options(p)
     plant_option(p)
+    allow_infeasible_option(p)
     p.add_argument("--json", help="write the statistics as JSON to PATH, or -")
     p.add_argument("--out", help="folder for the figures")
 
@@ -269,10 +278,7 @@ def run_robustness(args: argparse.Namespace) -> int:
         f"{len(result['cells']) * args.runs} runs in {result['wall_time_s']:.1f} s "
         f"({result['runs_per_second']:.1f} runs/s)"
     )
-    if args.out:
-        write_folder(args.out, lambda stage: write_results(result, stage))
-    if args.json:
-        write_json(args.json, result)
+    write_outputs(args, result, lambda stage: write_results(result, stage))
     return 0
 
 

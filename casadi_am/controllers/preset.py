@@ -9,6 +9,7 @@ import numpy as np
 
 from ..allocation.allocator import ReferenceAllocator
 from ..exceptions import LemmaWarning, NotResetError
+from ..tracking.design import task_trajectory
 from ..tracking.gains import TrackingGains
 from ..tracking.law import PresetTrackingLaw, preset_law_function
 from ..tracking.preset import PresetTrajectory
@@ -41,19 +42,9 @@ class PresetController(AllocatedController):
         self.lemma_warnings: list[LemmaWarning] = []
 
     def _reset_law(self, task: Task, meas: Measurement) -> None:
-        env = task.envelope()
-        e0 = meas.p_E - task.target
-        delta_z = self.gains.delta_z
-        margin = env.rho0 - np.abs(e0)
-        fits = bool(
-            np.all(delta_z < np.minimum(env.rho_inf, margin)) and np.all(margin >= 2 * delta_z)
+        self.trajectory, self.lemma_warnings = task_trajectory(
+            task.envelope(), meas.p_E - task.target, self.gains, task.c
         )
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always", LemmaWarning)
-            self.trajectory = PresetTrajectory(
-                env, e0, np.zeros(3), c=task.c, eps=delta_z if fits and delta_z > 0 else None
-            )
-        self.lemma_warnings = [w.message for w in caught if isinstance(w.message, LemmaWarning)]
         for w in self.lemma_warnings:
             warnings.warn(w, stacklevel=3)
         self.law.reset(self.trajectory)

@@ -15,6 +15,9 @@ import numpy as np
 
 CONTROL_PERIOD = 0.01
 """The kinematic controller's period [s]: 100 Hz, as in the paper's experiments."""
+FLIGHT_CONTROLLER_TILT = float(np.deg2rad(35.0))
+"""The flight controller's tilt limit [rad] (PX4's ``MPC_TILTMAX_AIR`` default, 35 deg): the
+horizontal acceleration it can command is at most ``g tan(tilt)``."""
 
 
 @dataclass(frozen=True)
@@ -62,4 +65,4 @@ class PlatformParameters:
         return np.diag(self.inertia_diag)
 
 
-__all__ = ["CONTROL_PERIOD", "PlatformParameters"]
+__all__ = ["CONTROL_PERIOD", "FLIGHT_CONTROLLER_TILT", "PlatformParameters"]

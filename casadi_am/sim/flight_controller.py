@@ -21,7 +21,7 @@ import casadi as ca
 import numpy as np
 
 from ..model._trig import Expr
-from ..model.platform import PlatformParameters
+from ..model.platform import FLIGHT_CONTROLLER_TILT, PlatformParameters
 
 
 @dataclass(frozen=True)
@@ -47,7 +47,7 @@ class FlightControllerGains:
     vel_i: tuple[float, float] = (0.4, 2.0)
     vel_i_max: float = 2.0
     vel_max: tuple[float, float] = (3.0, 1.5)
-    tilt_max: float = np.deg2rad(35.0)
+    tilt_max: float = FLIGHT_CONTROLLER_TILT
     att_p: tuple[float, float, float] = (6.5, 6.5, 2.8)
     rate_p: tuple[float, float, float] = (17.0, 17.0, 8.0)
     rate_i: tuple[float, float, float] = (22.7, 22.7, 10.7)

@@ -10,11 +10,14 @@ from typing import Any
 
 import numpy as np
 
+from ..allocation.limits import Limits, capacity
 from ..allocation.update import EffectorCentric
 from ..controllers.base import Task
 from ..controllers.registry import check_options
 from ..exceptions import ConfigurationError
+from ..tracking.design import task_trajectory, vehicle_verdict
 from ..tracking.envelope import EPS_RATIO
+from ..tracking.feasibility import Feasibility
 from ..tracking.gains import TrackingGains
 
 
@@ -118,6 +121,26 @@ class Scenario:
             c=self.paper_c if use_paper_c else None,
             eps_ratio=self.eps_ratio,
         )
+
+    def feasibility(
+        self, t_p: float | None = None, limits: Limits | None = None, use_paper_c: bool = False
+    ) -> Feasibility:
+        """Whether the vehicle (the allocation's ``limits``, the flight controller's tilt
+        limit) keeps this scenario's promise with the preset method's trajectory from the
+        start (:func:`~casadi_am.tracking.feasibility.check_feasibility`), with the smallest
+        feasible preset time.
+
+        Raises:
+            EnvelopeError: an envelope that cannot contain the initial error.
+        """
+        task = self.task(use_paper_c, t_p)
+        e0 = self.start - self.target
+
+        def build(tp: float) -> Any:
+            env = replace(task, t_p=tp).envelope()
+            return task_trajectory(env, e0, self.gains, task.c)[0]
+
+        return vehicle_verdict(build, task.t_p, capacity(limits))
 
 
 _SCHEMA: dict[str, set[str]] = {

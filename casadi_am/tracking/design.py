@@ -8,14 +8,16 @@ for the given gains and whether ``t_p`` is long enough for the speed limit.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
-from ..exceptions import EnvelopeError
+from ..exceptions import EnvelopeError, LemmaWarning
 from .envelope import EPS_RATIO, Envelope, as_axes
+from .feasibility import Capacity, Feasibility, check_feasibility, min_feasible_t_p
 from .gains import TrackingGains
 from .preset import MIN_MARGIN_FACTOR, Certificate, PresetTrajectory
 
@@ -39,6 +41,9 @@ class DesignReport:
         min_t_p: the shortest preset time meeting the speed limit [s], when it is violated
             and one exists.
         messages: human-readable findings, one per line.
+        feasibility: whether the vehicle keeps the promise
+            (:func:`~casadi_am.tracking.feasibility.check_feasibility`, with the smallest
+            feasible preset time), where a ``capacity`` was given.
     """
 
     envelope: Envelope
@@ -50,6 +55,7 @@ class DesignReport:
     speed_ok: bool
     min_t_p: float | None
     messages: tuple[str, ...]
+    feasibility: Feasibility | None = None
 
 
 def _peak_speed(traj: PresetTrajectory, samples: int = 4001) -> float:
@@ -80,6 +86,7 @@ def design_from_metrics(
     v_max: float | None = None,
     gains: TrackingGains | None = None,
     eps_ratio: float = EPS_RATIO,
+    capacity: Capacity | None = None,
 ) -> DesignReport:
     """Design an envelope and a preset trajectory that provably fit (Lemma 1, Theorem 1).
 
@@ -92,6 +99,10 @@ def design_from_metrics(
         v_max: the end-effector's speed limit [m/s], if any.
         gains: the tracking gains; the paper's (0.2, 1.2, delta_E = 0.01) by default.
         eps_ratio: ``eps_p / ||rho_inf||``.
+        capacity: what the vehicle delivers at the effector
+            (:func:`casadi_am.allocation.limits.capacity`); with it, the report says whether
+            the vehicle keeps the promise and, where not, the smallest preset time at which
+            it would.
 
     Raises:
         EnvelopeError: inputs that admit no design (see :class:`PresetTrajectory`).
@@ -122,9 +133,66 @@ def design_from_metrics(
         )
     if not cert.certified:
         raise EnvelopeError("c", traj.c, f"the designed trajectory failed certification ({cert})")
+    feasibility = None
+    if capacity is not None:
+        feasibility = vehicle_verdict(
+            lambda tp: _build(e0, edot0, rho0, rho_inf, tp, eps_ratio, eps), t_p, capacity
+        )
+        messages.append(
+            "feasible for the vehicle"
+            if feasibility.feasible
+            else f"NOT feasible for the vehicle: {feasibility.reason}; the smallest feasible "
+            f"preset time is {_seconds(feasibility.min_feasible_t_p)}"
+        )
     return DesignReport(
-        traj.envelope, traj, cert, delta_z, theorem_holds, peak, speed_ok, min_t_p, tuple(messages)
+        traj.envelope,
+        traj,
+        cert,
+        delta_z,
+        theorem_holds,
+        peak,
+        speed_ok,
+        min_t_p,
+        tuple(messages),
+        feasibility,
     )
+
+
+def _seconds(t: float | None) -> str:
+    return "beyond 64 times this one" if t is None else f"{t:.2f} s"
+
+
+def vehicle_verdict(
+    build: Callable[[float], PresetTrajectory], t_p: float, capacity: Capacity
+) -> Feasibility:
+    """:func:`~casadi_am.tracking.feasibility.check_feasibility` of ``build(t_p)``, with the
+    smallest feasible preset time where it is infeasible."""
+    verdict = check_feasibility(build(t_p), capacity)
+    if verdict.feasible:
+        return replace(verdict, min_feasible_t_p=t_p)
+    return replace(verdict, min_feasible_t_p=min_feasible_t_p(build, t_p, capacity))
+
+
+def task_trajectory(
+    envelope: Envelope, e0: Any, gains: TrackingGains, c: Any = None
+) -> tuple[PresetTrajectory, list[LemmaWarning]]:
+    """The preset trajectory the preset controller designs at the start of a task: from the
+    measured initial error ``e0`` (3,) [m], at rest (``edot0 = 0``), ``c`` given or from
+    Lemma 1 with ``eps`` = Theorem 1's ``delta_z`` where it fits inside ``rho_inf`` and the
+    margin ``rho0 - |e0|`` (and Lemma 1's default ``eps`` elsewhere); with the Lemma's
+    warnings (a given ``c`` that breaks it), caught and returned."""
+    e0 = np.asarray(e0, dtype=float)
+    delta_z = gains.delta_z
+    margin = envelope.rho0 - np.abs(e0)
+    fits = bool(
+        np.all(delta_z < np.minimum(envelope.rho_inf, margin)) and np.all(margin >= 2 * delta_z)
+    )
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", LemmaWarning)
+        traj = PresetTrajectory(
+            envelope, e0, np.zeros(3), c=c, eps=delta_z if fits and delta_z > 0 else None
+        )
+    return traj, [w.message for w in caught if isinstance(w.message, LemmaWarning)]
 
 
 def _lemma_eps(
@@ -181,4 +249,10 @@ def _shortest_t_p(
     return hi
 
 
-__all__ = ["RHO0_FACTOR", "DesignReport", "design_from_metrics"]
+__all__ = [
+    "RHO0_FACTOR",
+    "DesignReport",
+    "design_from_metrics",
+    "task_trajectory",
+    "vehicle_verdict",
+]

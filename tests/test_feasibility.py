@@ -1,0 +1,175 @@
+"""The designer knows the vehicle: a promise is judged against what base and arm deliver
+(casadi_am.tracking.feasibility), and the verdict agrees with the closed loop."""
+
+import json
+import re
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from casadi_am import InfeasibleTaskError, design_from_metrics
+from casadi_am.allocation.limits import Limits, capacity
+from casadi_am.cli import main
+from casadi_am.cli.common import vehicle_verdict_of
+from casadi_am.sim import Simulator, load_scenario
+from casadi_am.sim.runner import default_robot, run_scenario
+from casadi_am.sim.scenario import BUILT_IN
+from casadi_am.tracking.feasibility import Capacity, effector_lag
+
+
+@pytest.mark.parametrize("name", BUILT_IN)
+def test_every_shipped_scenario_is_feasible(name):
+    verdict = load_scenario(name).feasibility()
+    assert verdict.feasible, verdict.reason
+    assert np.all(verdict.margin > 0) and verdict.min_feasible_t_p == load_scenario(name).t_p
+
+
+def test_a_preset_time_too_short_is_infeasible_with_the_shortest_one():
+    """Static point at t_p = 3 s asks 1.2 m/s and 11 m/s^2 on x against the base's 1.3 m/s
+    and 2.1 m/s^2 (after the margin): refused, with a shortest feasible t_p between 3 and 5 s
+    (the shipped one), at which it is feasible."""
+    sc = load_scenario("static-point")
+    verdict = sc.feasibility(t_p=3.0)
+    assert not verdict.feasible and verdict.axis == 0 and "on x" in verdict.reason
+    assert verdict.peak_acceleration[0] > 10 > verdict.capacity.base_acceleration[0]
+    shortest = verdict.min_feasible_t_p
+    assert shortest is not None and 3.0 < shortest < 5.0
+    assert sc.feasibility(t_p=shortest).feasible
+
+
+@pytest.fixture(scope="module")
+def compiled_sim():
+    return Simulator(default_robot(), compiled=True)
+
+
+def _move(dx: float, t_p: float):
+    """Static point with a target ``dx`` [m] along x from the start, ``rho0 = 2 |e0|`` (at
+    least ``|e0| + 2 rho_inf``), at preset time ``t_p``."""
+    sc = load_scenario("static-point")
+    target = sc.start + np.array([dx, 0.0, 0.0])
+    e = np.abs(sc.start - target)
+    rho0 = np.maximum(2 * e, e + 2 * sc.rho_inf)
+    return replace(sc, target=target, t_p=t_p, rho0=rho0, duration=t_p + 7.0)
+
+
+def test_the_verdict_agrees_with_the_closed_loop(compiled_sim):
+    """Refused tasks break their envelope in closed loop; a 2.5 m move refused at 5 s keeps
+    it at the suggested preset time (one seed each, the compiled loop)."""
+
+    def worst(sc):
+        res = run_scenario(sc, "preset", 0, simulator=compiled_sim, compiled=True)
+        return res.metrics.worst_envelope_ratio
+
+    sc = load_scenario("static-point")
+    assert not sc.feasibility(t_p=3.0).feasible
+    assert worst(replace(sc, t_p=3.0, duration=10.0)) > 1
+    refused = _move(2.5, 5.0).feasibility()
+    assert not refused.feasible and worst(_move(2.5, 5.0)) > 1
+    t_p = refused.min_feasible_t_p
+    assert t_p is not None and 5.0 < t_p < 10.0
+    assert _move(2.5, t_p).feasibility().feasible and worst(_move(2.5, t_p)) < 1
+
+
+def test_capacity_reads_the_limits_and_the_tilt():
+    """The horizontal acceleration is the smaller of the allocation's limit and g tan(tilt)."""
+    cap = capacity(Limits(base_acceleration=20.0))
+    np.testing.assert_allclose(cap.base_acceleration[:2], 0.85 * 9.81 * np.tan(np.deg2rad(35)))
+    assert cap.base_acceleration[2] == pytest.approx(0.85 * 20.0)
+    assert np.all(cap.arm_stroke == pytest.approx(0.5 * 0.5 * np.array([0.16, 0.16, 0.08])))
+
+
+def test_the_arm_takes_up_what_its_stroke_allows():
+    """A demand faster than the base for a short while: the arm's stroke takes up the lag
+    (no effector lag); for longer, the effector falls behind."""
+    cap = Capacity(np.full(3, 1.0), np.full(3, 100.0), np.full(3, 1.0), np.full(3, 0.05))
+    dt = 0.01
+    for seconds, lags in ((0.05, False), (0.5, True)):
+        n = int(seconds / dt)
+        v = np.zeros((200, 3))
+        v[:n, 0] = 1.5  # 0.5 m/s above the base's limit
+        alpha = np.cumsum(v, axis=0) * dt
+        lag = effector_lag(alpha, v, cap, dt)
+        assert (lag[:, 0].max() > 1e-3) == lags
+        assert lag[:, 1:].max() == 0.0
+
+
+def test_the_design_api_gives_the_verdict():
+    e0 = np.array([-1.0, 1.0, -0.6])
+    report = design_from_metrics(e0, 0.02, 3.0, rho0=[2.0, 2.0, 1.2], capacity=capacity())
+    assert report.feasibility is not None and not report.feasibility.feasible
+    assert any("NOT feasible for the vehicle" in m for m in report.messages)
+    assert report.feasibility.min_feasible_t_p is not None
+    assert design_from_metrics(e0, 0.02, 5.0, rho0=[2.0, 2.0, 1.2]).feasibility is None
+
+
+def test_the_cli_refuses_an_infeasible_preset_task_in_one_line(capsys, tmp_path):
+    assert main(["simulate", "--t-p", "3", "--json", str(tmp_path / "s.json")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    shortest = float(re.search(r"smallest feasible preset time is ([0-9.]+) s", err).group(1))
+    assert 3.0 < shortest < 5.0 and "--allow-infeasible" in err
+    assert not (tmp_path / "s.json").exists()
+    argv = ["simulate", "--t-p", "3", "--compiled", "--allow-infeasible", "--json", "-"]
+    assert main(argv) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["vehicle_verdict"]["feasible"] is False
+    assert data["envelope_violation_steps"] > 0  # the verdict was right
+    sc = load_scenario("static-point")
+    with pytest.raises(InfeasibleTaskError):
+        vehicle_verdict_of(sc, 3.0, ["clik", "preset"], False)
+    # CLIK alone is run against the same envelope: not refused, its verdict reported.
+    assert vehicle_verdict_of(sc, 3.0, ["clik"], False)["feasible"] is False
+    assert main(["envelope", "--scenario", "static-point", "--t-p", "3"]) == 4
+
+
+def test_envelope_of_a_scenario_prints_the_verdict(capsys):
+    assert main(["envelope", "--scenario", "peg-in-hole", "--json", "-"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["feasible"] is True and data["min_feasible_t_p_s"] == 5.0
+    assert len(data["margin_m"]) == 3 and data["capacity"]["arm_stroke_m"]
+    assert main(["envelope", "--e0", "1", "1", "1"]) == 2
+    assert "--scenario" in capsys.readouterr().err
+
+
+def test_drawn_tasks_are_reachable_and_the_same_for_a_seed():
+    from casadi_am.studies.soundness import DISTANCE, draw_tasks
+
+    a, b = draw_tasks(12, seed=3), draw_tasks(12, seed=3)
+    assert [t.target.tolist() for t in a] == [t.target.tolist() for t in b]
+    for t in a:
+        d = np.linalg.norm(t.target - t.start)
+        assert DISTANCE[0] <= d <= DISTANCE[1] and -3.5 < t.target[2] < -0.7
+        assert np.all(t.rho0 > np.abs(t.start - t.target)) and t.duration > t.t_p
+
+
+def test_soundness_counts_each_verdict_against_its_outcome():
+    from casadi_am.studies.soundness import summarise
+
+    def row(kind, feasible, kept):
+        return {"kind": kind, "feasible": feasible, "kept": kept}
+
+    rows = [
+        row("asked", True, True),
+        row("asked", True, False),
+        row("asked", False, False),
+        row("suggested", False, True),
+        row("asked", False, True),
+    ]
+    s = summarise(rows)
+    assert s["accepted"] == 2 and s["refused"] == 2
+    assert s["soundness"] == 0.5 and s["precision_of_refusal"] == 0.5
+    assert s["soundness_at_suggested_t_p"] == 1.0 and s["accepted_fraction"] == 0.5
+    assert summarise([])["soundness"] is None
+
+
+def test_the_soundness_command_runs_and_writes_its_files(tmp_path, capsys):
+    argv = ["soundness", "--tasks", "3", "--seeds", "1", "--compiled", "--jobs", "1"]
+    assert main([*argv, "--out", str(tmp_path), "--json", "-"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["tasks"] == 3 and data["accepted"] + data["refused"] + data["no_design"] == 3
+    assert {p.name for p in tmp_path.iterdir()} >= {
+        "soundness.json",
+        "soundness.csv",
+        "soundness.png",
+    }
