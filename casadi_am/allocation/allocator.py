@@ -109,6 +109,34 @@ def checked_expr(
     return ca.if_else(failed, fallback, x), failed
 
 
+def checked_solve_expr(
+    H: Expr,
+    g: Expr,
+    lb: Expr,
+    ub: Expr,
+    solver: str,
+    tolerance: float,
+    rows: tuple[Expr, Expr, Expr] | None = None,
+    fallback: ca.Function | None = None,
+) -> tuple[Expr, Expr, Expr]:
+    """Solve, check, fall back, symbolically: ``(x, x_used, failed)``, ``x`` CasADi's
+    ``conic`` for ``solver`` at ``tolerance`` on the QP (``rows``: ``(A, l, u)``), ``x_used``
+    and ``failed`` its :func:`checked_expr` against ``fallback`` (by default
+    :func:`fallback_function`). The one composition of the allocator's compiled step, the
+    compiled loop (through it) and the generated C steps' models."""
+    n = int(H.size1())
+    problem: dict[str, Any] = {"h": H, "g": g, "lbx": lb, "ubx": ub}
+    m = 0
+    if rows is not None:
+        A, lo, hi = rows
+        problem |= {"a": A, "lba": lo, "uba": hi}
+        m = int(A.size1())
+    x = conic_solver(solver, n, m, tolerance=tolerance)(**problem)["x"]
+    fb = (fallback or fallback_function(n))(H, g, lb, ub)
+    x_used, failed = checked_expr(x, fb, lb, ub, tolerance, rows)
+    return x, x_used, failed
+
+
 SX_FALLBACK_MAX = 12
 """Largest QP (variables) whose fallback is built as SX, straight-line code; above it (the
 MPC's 6N variables) MX, whose linear solve factorises at run time: the SX inverse of the
@@ -177,8 +205,7 @@ def allocation_step_function(
     args = [ca.MX.sym(name, qp.sparsity_in(i)) for i, name in enumerate(qp.name_in())]
     p_B = ca.MX.sym("p_B", 3)
     H, g, lb, ub, code, offset = qp(*args)
-    x = conic_solver(solver, tolerance=tolerance)(h=H, g=g, lbx=lb, ubx=ub)["x"]
-    x_used, failed = checked_expr(x, fallback_function(6)(H, g, lb, ub), lb, ub, tolerance)
+    x, x_used, failed = checked_solve_expr(H, g, lb, ub, solver, tolerance)
     R_B, omega, s = (args[qp.index_in(n)] for n in ("R_B", "omega", "s"))
     outs = finish(x_used, lb, ub, offset, s, p_B, R_B, omega)
     return ca.Function(

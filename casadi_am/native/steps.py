@@ -65,14 +65,13 @@ failure, not finite, or outside its bounds by more than 1e-6): the allocator's f
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import casadi as ca
 import numpy as np
 
 from ..allocation.allocator import (
     ReferenceAllocator,
-    checked_expr,
+    checked_solve_expr,
     fallback_function,
     finite_expr,
 )
@@ -317,14 +316,8 @@ def _model(
     args = [ca.MX.sym(nm, qp.sparsity_in(i)) for i, nm in enumerate(in_names)]
     d = dict(zip(qp.name_out(), qp(*args), strict=True))
     H, g, lb, ub, bad = d["H"], d["g"], d["lb"], d["ub"], d["bad"]
-    problem: dict[str, Any] = {"h": H, "g": g, "lbx": lb, "ubx": ub}
-    A_dm = None if A is None else ca.DM(A)
-    if A_dm is not None:
-        problem |= {"a": A_dm, "lba": d["l"], "uba": d["u"]}
-    m = 0 if A_dm is None else A_dm.size1()
-    x = conic_solver(solver, H.size1(), m)(**problem)["x"]
-    rows = None if A_dm is None else (A_dm, d["l"], d["u"])
-    solved, bad_x = checked_expr(x, fallback(H, g, lb, ub), lb, ub, QP_TOLERANCE, rows)
+    rows = None if A is None else (ca.DM(A), d["l"], d["u"])
+    _, solved, bad_x = checked_solve_expr(H, g, lb, ub, solver, QP_TOLERANCE, rows, fallback)
     failed = ca.logic_and(ca.logic_not(bad), bad_x)
     if "free_ok" in d:
         failed = ca.logic_and(failed, ca.logic_not(d["free_ok"]))
