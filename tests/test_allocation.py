@@ -291,7 +291,7 @@ def test_checked_expr_is_the_backends_rule(x, failed):
     accepts and rejects as Backend.solve does, and takes the fallback where it rejects."""
     import casadi as ca
 
-    from casadi_am.allocation.allocator import checked_expr
+    from casadi_am.allocation.step import checked_expr
 
     xs, fb = ca.SX.sym("x", 2), ca.SX.sym("fb", 2)
     used, bad = checked_expr(xs, fb, ca.DM([0, 0]), ca.DM([1, 1]), 1e-10)

@@ -30,7 +30,8 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from ..allocation.allocator import ReferenceAllocator, compiled_solver, fallback_command
+from ..allocation.allocator import ReferenceAllocator, compiled_solver
+from ..allocation.step import fallback_command
 from ..backends.base import QPProblem, Solution, c_stdout_silenced
 from ..backends.registry import available_backends, make_backend
 from ..backends.settings import SolverSettings, solver_options

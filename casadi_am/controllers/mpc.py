@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..allocation.allocator import ReferenceAllocator, fallback_command
+from ..allocation.allocator import ReferenceAllocator
 from ..allocation.mpc_qp import MpcSettings, mpc_qp_function, mpc_rows
+from ..allocation.step import fallback_command
 from ..backends.base import Backend, QPProblem, Solution
 from ..backends.registry import make_backend
 from ..backends.settings import SolverSettings

@@ -69,15 +69,15 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..allocation.allocator import (
-    ReferenceAllocator,
+from ..allocation.allocator import ReferenceAllocator
+from ..allocation.limits import Limits
+from ..allocation.mpc_qp import MpcSettings, mpc_ldp_functions, mpc_qp_function, mpc_rows
+from ..allocation.qp import allocation_qp_expr
+from ..allocation.step import (
     checked_solve_expr,
     fallback_function,
     finite_expr,
 )
-from ..allocation.limits import Limits
-from ..allocation.mpc_qp import MpcSettings, mpc_ldp_functions, mpc_qp_function, mpc_rows
-from ..allocation.qp import allocation_qp_expr
 from ..allocation.update import EffectorCentric, reference_update_expr
 from ..allocation.weights import AllocationWeights
 from ..backends.base import acceptance_tolerance
