@@ -46,10 +46,13 @@ class TargetCheck:
     python_step_time: Callable[[GeneratedCode, Inputs], float]
 
 
-def _allocator(gen: GeneratedCode) -> ReferenceAllocator:
-    """The Python allocator of a generated step: CasADi's plugin for the same solver."""
+def _allocator(
+    gen: GeneratedCode, cls: type[ReferenceAllocator] = ReferenceAllocator
+) -> ReferenceAllocator:
+    """The Python allocator (``cls``) of a generated step: CasADi's plugin for the same
+    solver."""
     o = gen.options
-    return ReferenceAllocator(
+    return cls(
         default_robot(),
         dt=o.dt,
         backend=f"casadi-{o.solver}",
@@ -87,15 +90,7 @@ def _recording_allocator(gen: GeneratedCode, gains: TrackingGains, records: Inpu
             )
             return super().step(R_B, omega, q, pdot_Ed, p_B)
 
-    o = gen.options
-    al = Recorder(
-        default_robot(),
-        dt=o.dt,
-        backend=f"casadi-{o.solver}",
-        rotation_compensation=o.rotation_compensation,
-        centric=o.centric,
-    )
-    return PresetController(al, gains)
+    return PresetController(_allocator(gen, Recorder), gains)
 
 
 def _recording_controller(gen: GeneratedCode, gains: TrackingGains, records: Inputs) -> Controller:
