@@ -12,11 +12,13 @@ process reuses the first one's. Building needs ``gcc``.
 
 The cache is safe under concurrency and damage (:func:`cache_entry`): an entry is a folder,
 built complete in a private sibling and renamed into place in one step, with a manifest of
-its files' SHA-256 written before the rename. So many processes building the same new entry
-at once (a process pool or cluster nodes sharing ``$CASADI_AM_CACHE``) each build their own
-and one wins; none ever reads a file another is writing. An entry is checked against its
-manifest before it is used (a library is never loaded before it is checked: a truncated
-library mapped into a process kills it with SIGBUS), and rebuilt, with one
+its files' SHA-256 written before the rename. Processes that need the same new entry at once
+(a process pool or cluster nodes sharing ``$CASADI_AM_CACHE``) take turns on an advisory lock
+(``flock`` on ``.<entry>.lock`` beside it): the first builds, the others wait and use its
+entry instead of compiling the same source again. Where the file system has no ``flock``
+each builds its own and one wins; none ever reads a file another is writing. An entry is
+checked against its manifest before it is used (a library is never loaded before it is
+checked: a truncated library mapped into a process kills it with SIGBUS), and rebuilt, with one
 :class:`~casadi_am.exceptions.CacheWarning`, when a file is missing or differs. A cache
 folder that cannot be written (read-only, full) gives way to a private temporary one, again
 with one warning.
@@ -24,6 +26,7 @@ with one warning.
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import hashlib
 import json
@@ -32,7 +35,7 @@ import shutil
 import subprocess
 import tempfile
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
 import casadi as ca
@@ -136,21 +139,58 @@ def cache_entry(name: str, build: Callable[[Path], None], products: Sequence[str
         Whatever ``build`` raises (the private folder is removed).
     """
     folder = cache_dir() / name
-    if folder.is_dir():
-        why = _damage(folder, products)
-        if why is None:
+    if _usable(folder, products, warn=False):
+        return folder
+    with _turn(folder):  # another process building this entry finishes first
+        if _usable(folder, products, warn=True):
             return folder
+        try:
+            return _build_entry(folder, build, products)
+        except OSError as exc:  # the cache folder cannot be written, or is full
+            if exc.errno not in _FULL and not _unwritable(folder.parent):
+                raise
+            return _build_entry(_private_cache(folder, exc) / name, build, products)
+
+
+def _usable(folder: Path, products: Sequence[str], warn: bool) -> bool:
+    """Whether the entry ``folder`` exists and is intact; a damaged one warns (once, when
+    ``warn``: on the check made before rebuilding it)."""
+    if not folder.is_dir():
+        return False
+    why = _damage(folder, products)
+    if why is not None and warn:
         warnings.warn(
             f"compile cache entry {folder} is damaged ({why}): rebuilding it",
             CacheWarning,
-            stacklevel=2,
+            stacklevel=3,
         )
+    return why is None
+
+
+@contextlib.contextmanager
+def _turn(folder: Path) -> Iterator[None]:
+    """Hold the advisory lock of the entry ``folder`` (module docstring). Where it cannot be
+    taken (no ``fcntl``, a read-only cache, a file system without ``flock``) go on without it:
+    the atomic rename of :func:`_place` is what keeps the cache correct, the lock only saves
+    the duplicate compiles. The lock file is removed by its holder, after the entry is
+    placed."""
+    lock = folder.parent / f".{folder.name}.lock"
     try:
-        return _build_entry(folder, build, products)
-    except OSError as exc:  # the cache folder cannot be written, or is full
-        if exc.errno not in _FULL and not _unwritable(folder.parent):
-            raise
-        return _build_entry(_private_cache(folder, exc) / name, build, products)
+        import fcntl
+
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666)
+    except (ImportError, OSError):
+        yield
+        return
+    try:
+        with contextlib.suppress(OSError):  # no flock here: go on without it
+            fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(lock)
+        os.close(fd)
 
 
 def _unwritable(folder: Path) -> bool:

@@ -181,8 +181,11 @@ _COMPILE_ONE = """
 import sys
 import casadi as ca
 import numpy as np
+import casadi_am.compiled as cc
 from casadi_am.compiled import compile_functions
 
+build = cc._build_entry
+cc._build_entry = lambda *a: (print("built", flush=True), build(*a))[1]
 x = ca.SX.sym("x", 40)
 y = x
 for k in range(100):  # a source that takes gcc a moment: the processes overlap
@@ -197,17 +200,24 @@ sys.exit(0 if got == ref else 3)
 def test_concurrent_first_compiles_of_one_configuration_all_succeed(tmp_path):
     """Six processes compile the same new configuration into one empty cache at once (a
     process pool on a new scenario, nodes sharing ``$CASADI_AM_CACHE``): every one succeeds,
-    one complete entry is left, and a later run uses it."""
+    one of them compiles (the others wait on the entry's lock and use its library), one
+    complete entry is left, and a later run uses it."""
     import subprocess
     import sys
 
     env = {**os.environ, "CASADI_AM_CACHE": str(tmp_path)}
     procs = [
-        subprocess.Popen([sys.executable, "-c", _COMPILE_ONE], env=env, stderr=subprocess.PIPE)
+        subprocess.Popen(
+            [sys.executable, "-c", _COMPILE_ONE],
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+        )
         for _ in range(6)
     ]
-    errors = [p.communicate(timeout=600)[1].decode() for p in procs]
-    assert [p.returncode for p in procs] == [0] * 6, errors
+    outs, errors = zip(*(p.communicate(timeout=600) for p in procs), strict=True)
+    assert [p.returncode for p in procs] == [0] * 6, [e.decode() for e in errors]
+    assert sum(o.count(b"built") for o in outs) == 1
     entries = [p for p in tmp_path.iterdir() if not p.name.startswith(".")]
     assert len(entries) == 1 and not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
     (lib,) = entries[0].glob("libcam_race.so")

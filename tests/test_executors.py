@@ -6,6 +6,7 @@ import os
 import signal
 import sys
 import threading
+from dataclasses import replace
 
 import pytest
 
@@ -16,8 +17,9 @@ from casadi_am.studies.parallel import Execution, RunSpec, run_many
 from casadi_am.timing import without_timings
 
 
-def _specs(n_seeds: int = 2) -> list[RunSpec]:
+def _specs(n_seeds: int = 2, duration: float | None = None) -> list[RunSpec]:
     sc = load_scenario("peg-in-hole")
+    sc = sc if duration is None else replace(sc, duration=duration)
     return [RunSpec(sc, m, s) for m in ("preset", "clik") for s in range(n_seeds)]
 
 
@@ -28,7 +30,8 @@ def _numbers(results: list[dict]) -> list[dict]:
 def test_a_lost_worker_costs_a_retry_not_the_study():
     from distributed import Client, LocalCluster
 
-    specs = _specs(2)
+    # Runs of 3 s (about a second each): the worker is killed while two of them run.
+    specs = _specs(2, duration=3.0)
     serial = run_many(specs, 1)
     with (
         LocalCluster(
