@@ -258,8 +258,8 @@ class ConfigurationError(CasadiAmError, ValueError):
 
 class InfeasibleTaskError(ConfigurationError):
     """A task whose envelope the vehicle cannot keep (the designer's verdict,
-    :func:`casadi_am.tracking.feasibility.check_feasibility`): what breaks, where, when, and the
-    smallest feasible preset time. ``--allow-infeasible`` runs it anyway."""
+    :func:`casadi_am.tracking.feasibility.check_feasibility`): what breaks, where, when, the
+    suggested and the smallest feasible preset time. ``--allow-infeasible`` runs it anyway."""
 
 
 class EvaluationError(CasadiAmError, RuntimeError):

@@ -43,3 +43,17 @@ def allocation_problems(n: int = 40, seed: int = 0):
         al.s_d, al.sdot_prev = case.s, case.sdot_prev
         out.append((case, al.build_qp(case.R_B, case.omega, case.q, case.pdot_Ed)))
     return out
+
+
+def move_task(dx: float, t_p: float):
+    """Static point with a target ``dx`` [m] along x from the start, ``rho0 = 2 |e0|`` (at
+    least ``|e0| + 2 rho_inf``), at preset time ``t_p``, simulated for ``t_p + 7`` s."""
+    from dataclasses import replace
+
+    from casadi_am.sim import load_scenario
+
+    sc = load_scenario("static-point")
+    target = sc.start + np.array([dx, 0.0, 0.0])
+    e = np.abs(sc.start - target)
+    rho0 = np.maximum(2 * e, e + 2 * sc.rho_inf)
+    return replace(sc, target=target, t_p=t_p, rho0=rho0, duration=t_p + 7.0)

@@ -15,7 +15,9 @@ from casadi_am.cli.common import vehicle_verdict_of
 from casadi_am.sim import Simulator, load_scenario
 from casadi_am.sim.runner import default_robot, run_scenario
 from casadi_am.sim.scenario import BUILT_IN
-from casadi_am.tracking.feasibility import Capacity, effector_lag
+from casadi_am.tracking.feasibility import SUGGESTION_FACTOR, Capacity, effector_lag
+
+from .factories import move_task
 
 
 @pytest.mark.parametrize("name", BUILT_IN)
@@ -43,16 +45,6 @@ def compiled_sim():
     return Simulator(default_robot(), compiled=True)
 
 
-def _move(dx: float, t_p: float):
-    """Static point with a target ``dx`` [m] along x from the start, ``rho0 = 2 |e0|`` (at
-    least ``|e0| + 2 rho_inf``), at preset time ``t_p``."""
-    sc = load_scenario("static-point")
-    target = sc.start + np.array([dx, 0.0, 0.0])
-    e = np.abs(sc.start - target)
-    rho0 = np.maximum(2 * e, e + 2 * sc.rho_inf)
-    return replace(sc, target=target, t_p=t_p, rho0=rho0, duration=t_p + 7.0)
-
-
 def test_the_verdict_agrees_with_the_closed_loop(compiled_sim):
     """Refused tasks break their envelope in closed loop; a 2.5 m move refused at 5 s keeps
     it at the suggested preset time (one seed each, the compiled loop)."""
@@ -64,11 +56,12 @@ def test_the_verdict_agrees_with_the_closed_loop(compiled_sim):
     sc = load_scenario("static-point")
     assert not sc.feasibility(t_p=3.0).feasible
     assert worst(replace(sc, t_p=3.0, duration=10.0)) > 1
-    refused = _move(2.5, 5.0).feasibility()
-    assert not refused.feasible and worst(_move(2.5, 5.0)) > 1
-    t_p = refused.min_feasible_t_p
-    assert t_p is not None and 5.0 < t_p < 10.0
-    assert _move(2.5, t_p).feasibility().feasible and worst(_move(2.5, t_p)) < 1
+    refused = move_task(2.5, 5.0).feasibility()
+    assert not refused.feasible and worst(move_task(2.5, 5.0)) > 1
+    t_p, suggested = refused.min_feasible_t_p, refused.suggested_t_p
+    assert t_p is not None and 5.0 < t_p < 10.0 and suggested == SUGGESTION_FACTOR * t_p
+    assert move_task(2.5, suggested).feasibility().feasible
+    assert worst(move_task(2.5, suggested)) < 1
 
 
 def test_capacity_reads_the_limits_and_the_tilt():
@@ -107,8 +100,10 @@ def test_the_cli_refuses_an_infeasible_preset_task_in_one_line(capsys, tmp_path)
     assert main(["simulate", "--t-p", "3", "--json", str(tmp_path / "s.json")]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1
-    shortest = float(re.search(r"smallest feasible preset time is ([0-9.]+) s", err).group(1))
+    shortest = float(re.search(r"smallest feasible preset time .* is ([0-9.]+) s", err).group(1))
+    suggested = float(re.search(r"use --t-p ([0-9.]+)", err).group(1))
     assert 3.0 < shortest < 5.0 and "--allow-infeasible" in err
+    assert suggested == pytest.approx(SUGGESTION_FACTOR * shortest, abs=0.01)
     assert not (tmp_path / "s.json").exists()
     argv = ["simulate", "--t-p", "3", "--compiled", "--allow-infeasible", "--json", "-"]
     assert main(argv) == 0
@@ -127,6 +122,7 @@ def test_envelope_of_a_scenario_prints_the_verdict(capsys):
     assert main(["envelope", "--scenario", "peg-in-hole", "--json", "-"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["feasible"] is True and data["min_feasible_t_p_s"] == 5.0
+    assert data["suggested_t_p_s"] == 5.0  # a feasible task keeps its own
     assert len(data["margin_m"]) == 3 and data["capacity"]["arm_stroke_m"]
     assert main(["envelope", "--e0", "1", "1", "1"]) == 2
     assert "--scenario" in capsys.readouterr().err

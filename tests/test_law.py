@@ -16,7 +16,7 @@ def test_function_is_named():
     fn = preset_law_function()
     assert fn.name() == "preset_law"
     assert fn.name_out() == ["pdot_Ed", "z_int_next", "z", "sigma", "alpha"]
-    assert "Lambda" in fn.name_in()
+    assert "Lambda" in fn.name_in() and fn.name_in()[-1] == "v_sat"
 
 
 def test_law_formula_and_zero_start():
@@ -90,3 +90,105 @@ def test_time_before_the_start_is_refused():
     law.reset(report.trajectory)
     with pytest.raises(MeasurementError, match="before the task started"):
         law.step(-1.0, np.zeros(3), np.ones(3))
+
+
+def _law_after_a_step(speed_limit, anti_windup=True):
+    """One step of the law 1 m behind its preset trajectory on x: the request is about 1.9 m/s
+    on x, 0.5 m/s on y and 0.3 m/s on z."""
+    p_O = np.array([1.0, -1.0, -1.5])
+    p_E0 = np.array([0.0, 0.0, -2.1])
+    tr = PresetTrajectory(Envelope.design([2, 2, 1.2], 0.02, 5.0), p_E0 - p_O)
+    law = PresetTrackingLaw(TrackingGains(anti_windup=anti_windup), 0.01, speed_limit)
+    law.reset(tr)
+    law.z_int = np.array([0.1, 0.0, 0.0])
+    st = law.step(1.0, tr.alpha(1.0) + p_O - np.array([1.0, 0.0, 0.0]), p_O)
+    return law, st, tr
+
+
+def test_anti_windup_takes_the_part_beyond_the_speed_limit_out_of_the_integral():
+    """``z_int <- z_int + dt (z - d / K)``, ``d = clip(pdot_Ed, -v, v) - pdot_Ed``: only on the
+    axis whose request passes the limit, by exactly that part."""
+    free, st0, _ = _law_after_a_step(None)
+    limit = np.array([0.3, 1.5, 1.0])
+    law, st, _ = _law_after_a_step(limit)
+    np.testing.assert_array_equal(st.pdot_Ed, st0.pdot_Ed)  # the request is the paper's
+    assert st.pdot_Ed[0] > limit[0] and np.all(np.abs(st.pdot_Ed[1:]) < limit[1:])
+    d = np.clip(st.pdot_Ed, -limit, limit) - st.pdot_Ed
+    np.testing.assert_allclose(law.z_int, free.z_int - 0.01 * d / 1.2, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(law.z_int[1:], free.z_int[1:])  # within the limit: no change
+
+
+def test_within_the_speed_limit_the_law_is_the_papers_to_the_bit():
+    free, st0, _ = _law_after_a_step(None)
+    law, st, _ = _law_after_a_step(np.full(3, 5.0))
+    off, st_off, _ = _law_after_a_step(np.array([0.3, 1.5, 1.0]), anti_windup=False)
+    for other, step in ((law, st), (off, st_off)):
+        np.testing.assert_array_equal(other.z_int, free.z_int)
+        np.testing.assert_array_equal(step.pdot_Ed, st0.pdot_Ed)
+    assert np.all(np.isinf(off.v_sat))
+
+
+def test_generated_controller_step_unwinds_as_the_python_law():
+    """The generated controller step's model (what its C is checked against) gives the
+    Python law's request and next integral on a saturating input."""
+    from casadi_am import Limits
+    from casadi_am.allocation.weights import AllocationWeights
+    from casadi_am.native.steps import CONTROLLER_INPUTS, controller_step_function
+    from casadi_am.sim.runner import default_robot
+
+    limits = Limits()
+    law, st, tr = _law_after_a_step(limits.base_velocity)
+    paper, _, _ = _law_after_a_step(None)
+    assert np.any(np.abs(st.pdot_Ed) > limits.base_velocity)  # the case under test
+    assert np.any(paper.z_int != law.z_int)
+    robot = default_robot()
+    fn = controller_step_function(robot, limits, AllocationWeights(), TrackingGains(), 0.01)
+    p_O = np.array([1.0, -1.0, -1.5])
+    q = robot.arm.ik(robot.arm.centre())
+    values = {
+        "t": 1.0,
+        "p_E": tr.alpha(1.0) + p_O - np.array([1.0, 0.0, 0.0]),
+        "p_O": p_O,
+        "pdot_O": np.zeros(3),
+        "R_B": np.eye(3),
+        "omega": np.zeros(3),
+        "q": q,
+        "p_B": np.array([0.0, 0.0, -1.8]),
+        "z_int": np.array([0.1, 0.0, 0.0]),
+        "s": np.concatenate([[0.0, 0.0, -1.8], robot.arm.centre()]),
+        "sdot_prev": np.zeros(6),
+        "e0": tr.e0,
+        "b": tr.b,
+        "c": np.asarray(tr.c, dtype=float),
+        "decay": tr.envelope.decay,
+    }
+    out = fn.model(*(values[n] for n in CONTROLLER_INPUTS))
+    names = fn.model.name_out()
+    pdot = np.asarray(out[names.index("pdot_Ed")]).ravel()
+    z_next = np.asarray(out[names.index("z_int_next")]).ravel()
+    np.testing.assert_allclose(pdot, st.pdot_Ed, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(z_next, law.z_int, rtol=0, atol=1e-13)
+
+
+def test_no_integral_wind_up_in_closed_loop():
+    """A 2.5 m move at t_p = 5 s asks about 2.4 m/s against the base's 1.5: without the
+    anti-windup the integral winds up and the error settles after 10 s (measured: 9.96 s,
+    terminal 6.5 cm); with it, by t_p (3.45 s, 1.5 cm). The compiled loop (where the law is
+    part of the compiled period) gives the Python loop's run."""
+    from dataclasses import replace
+
+    from casadi_am.sim import Simulator
+    from casadi_am.sim.runner import default_robot, run_scenario
+
+    from .factories import move_task
+
+    sc = move_task(2.5, 5.0)
+    cc = Simulator(default_robot(), compiled=True)
+    on = run_scenario(sc, "preset", 0, simulator=cc, compiled=True)
+    paper = replace(sc, gains=replace(sc.gains, anti_windup=False))
+    off = run_scenario(paper, "preset", 0).metrics  # Python: no second library to compile
+    assert on.metrics.convergence_time_s is not None
+    assert on.metrics.convergence_time_s <= sc.t_p < (off.convergence_time_s or np.inf)
+    assert on.metrics.terminal_error_m < 0.5 * off.terminal_error_m
+    py = run_scenario(sc, "preset", 0)
+    np.testing.assert_allclose(on.series["e"], py.series["e"], rtol=0, atol=1e-9)

@@ -173,12 +173,13 @@ def vehicle_verdict_of(
     """
     verdict = scenario.feasibility(t_p)
     if not verdict.feasible and "preset" in methods and not allow:
-        shortest = verdict.min_feasible_t_p
+        shortest, suggested = verdict.min_feasible_t_p, verdict.suggested_t_p
         raise InfeasibleTaskError(
             f"scenario {scenario.name!r} is not feasible for the vehicle: {verdict.reason}; "
             + (
-                f"the smallest feasible preset time is {shortest:.2f} s (--t-p)"
-                if shortest is not None
+                f"use --t-p {suggested:.2f} (the smallest feasible preset time by the model is "
+                f"{shortest:.2f} s)"
+                if shortest is not None and suggested is not None
                 else "no preset time up to 64 times this one is"
             )
             + ", or run it anyway with --allow-infeasible"

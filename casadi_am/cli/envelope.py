@@ -103,10 +103,15 @@ def run_envelope(args: argparse.Namespace) -> int:
             + ", ".join(f"{100 * m:.1f} cm" for m in verdict.margin)
         )
     else:
-        shortest = verdict.min_feasible_t_p
+        shortest, suggested = verdict.min_feasible_t_p, verdict.suggested_t_p
         shown.print(
-            f"[red]NOT feasible for the vehicle[/]: {escape(verdict.reason)}; smallest feasible "
-            + ("t_p: none up to 64 times this one" if shortest is None else f"t_p {shortest:.2f} s")
+            f"[red]NOT feasible for the vehicle[/]: {escape(verdict.reason)}; "
+            + (
+                "no feasible t_p up to 64 times this one"
+                if shortest is None or suggested is None
+                else f"suggested t_p {suggested:.2f} s (smallest feasible by the model "
+                f"{shortest:.2f} s)"
+            )
         )
     if args.json:
         write_json(args.json, data)

@@ -25,7 +25,7 @@ from ..native.steps import QP_TOLERANCE
 from ..sim.scenario import load_scenario
 from ..sim.simulator import Simulator
 from ..tracking.gains import TrackingGains
-from ..tracking.law import preset_law_function
+from ..tracking.law import anti_windup_speed, preset_law_function
 
 Inputs = list[list[np.ndarray]]
 """Input sets of a step, each in the order of the step's inputs."""
@@ -154,6 +154,7 @@ def _allocation_time(gen: GeneratedCode, inputs: Inputs, with_law: bool) -> floa
     al = _allocator(gen)
     law = FastFunction(preset_law_function())
     gains = TrackingGains()  # the gains the generated controller is built with by default
+    v_sat = anti_windup_speed(gains, al.limits.base_velocity)
     names = gen.function.name_in()
     times = []
     for args in inputs:
@@ -161,7 +162,7 @@ def _allocation_time(gen: GeneratedCode, inputs: Inputs, with_law: bool) -> floa
         t0 = time.perf_counter()
         if with_law:
             law_in = [v[n] for n in ("t", "p_E", "p_O", "pdot_O", "z_int", "e0", "b", "c")]
-            pdot = law(*law_in, v["decay"], gains.Lambda, gains.K, gen.options.dt)[0]
+            pdot = law(*law_in, v["decay"], gains.Lambda, gains.K, gen.options.dt, v_sat)[0]
         else:
             pdot = v["pdot_Ed"]
         al.s_d, al.sdot_prev = v["s"], v["sdot_prev"]

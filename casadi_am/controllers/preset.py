@@ -37,7 +37,9 @@ class PresetController(AllocatedController):
     def __init__(self, allocator: ReferenceAllocator, gains: TrackingGains | None = None) -> None:
         super().__init__(allocator)
         self.gains = gains or TrackingGains()
-        self.law = PresetTrackingLaw(self.gains, dt=allocator.dt)
+        self.law = PresetTrackingLaw(
+            self.gains, dt=allocator.dt, speed_limit=allocator.limits.base_velocity
+        )
         self.trajectory: PresetTrajectory | None = None
         self.lemma_warnings: list[LemmaWarning] = []
 
@@ -57,12 +59,12 @@ class PresetController(AllocatedController):
     def compiled_law(self) -> CompiledLaw:
         """``preset_law`` (the Function :class:`PresetTrackingLaw` evaluates), state
         ``z_int`` (3,)."""
-        gains, dt = self.gains, self.dt
+        gains, dt, v_sat = self.gains, self.dt, self.law.v_sat
 
         def expr(t: Any, p_E: Any, par: dict[str, Any], z: Any) -> tuple[Any, Any, Any]:
             pdot_Ed, z_next, _, _, alpha = preset_law_function()(
                 t, p_E, par["p_O"], par["pdot_O"], z, par["e0"], par["b"], par["c"],
-                par["decay"], gains.Lambda, gains.K, dt,
+                par["decay"], gains.Lambda, gains.K, dt, v_sat,
             )  # fmt: skip
             return pdot_Ed, z_next, alpha
 
@@ -92,7 +94,7 @@ class PresetController(AllocatedController):
         }
 
     def law_fingerprint(self) -> tuple[object, ...]:
-        return (repr(self.gains),)
+        return (repr(self.gains), tuple(self.law.v_sat))
 
 
 __all__ = ["PresetController"]

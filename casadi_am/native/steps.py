@@ -42,7 +42,8 @@ state, the allocation, integration and Delta inverse kinematics. Inputs: ``t`` [
 ``z_int`` (3), ``s`` (6), ``sdot_prev`` (6), and the task parameters ``e0``, ``b``, ``c`` (3
 each) and ``decay`` (1) (as ``casadi-am envelope --json`` prints them). Outputs: ``pdot_Ed``
 (3), ``p_B_d`` (3), ``v_B_ff`` (3), ``q_d`` (3), ``z_int_next`` (3), ``s_next`` (6),
-``sdot`` (6), ``status`` (1). Gains, limits, weights and ``dt`` are constants.
+``sdot`` (6), ``status`` (1). Gains, limits, weights and ``dt`` are constants (the law's
+anti-windup takes the base's speed limit, as the Python controller's does).
 
 ``<prefix>_mpc``: one period of the error-based MPC baseline
 (:mod:`casadi_am.controllers.mpc`): its condensed QP over ``6N`` variables with the
@@ -85,7 +86,7 @@ from ..backends.casadi_conic import GENERATED_SOLVERS, GENERATED_TOLERANCE, coni
 from ..model._trig import Expr
 from ..model.chain import AerialManipulator
 from ..tracking.gains import TrackingGains
-from ..tracking.law import preset_law_function
+from ..tracking.law import anti_windup_speed, preset_law_function
 
 SOLVERS = GENERATED_SOLVERS
 STATUS_OK, STATUS_BAD_INPUT, STATUS_FALLBACK = 0, 1, 2
@@ -384,7 +385,8 @@ def controller_step_function(
         for n in law_names
     ]
     law = preset_law_function()
-    pdot_Ed, z_next, _, _, _ = law(*safe, ca.DM(gains.Lambda), ca.DM(gains.K), dt)
+    v_sat = ca.DM(anti_windup_speed(gains, limits.base_velocity))
+    pdot_Ed, z_next, _, _, _ = law(*safe, ca.DM(gains.Lambda), ca.DM(gains.K), dt, v_sat)
     pdot_Ed = ca.if_else(bad_law, ca.DM.zeros(3), pdot_Ed)
     R_B, omega, q, p_B, s, sdot_prev = (
         v[n] for n in ("R_B", "omega", "q", "p_B", "s", "sdot_prev")

@@ -157,7 +157,7 @@ _SCHEMA: dict[str, set[str]] = {
         "methods",
     },
     "envelope": {"t_p", "rho0", "rho_inf", "eps_ratio", "paper_c", "paper_rho0"},
-    "gains": {"Lambda", "K", "delta_E"},
+    "gains": {"Lambda", "K", "delta_E", "anti_windup"},
 }
 """The keys a scenario file may have, at the top level and in ``[envelope]`` and ``[gains]``
 (``[allocation]`` and ``[methods.*]`` are checked by their own readers)."""
@@ -208,6 +208,13 @@ def _num(data: dict[str, Any], key: str, where: str, default: float | None = Non
     if not _is_number(val) or not np.isfinite(val):
         raise ConfigurationError(f"{where}: {key} = {val!r} must be a finite number")
     return float(val)
+
+
+def _flag(data: dict[str, Any], key: str, where: str, default: bool) -> bool:
+    val = data.get(key, default)
+    if not isinstance(val, bool):
+        raise ConfigurationError(f"{where}: {key} = {val!r} must be true or false")
+    return val
 
 
 _ALLOCATION_KEYS = {
@@ -309,6 +316,7 @@ def parse_scenario(data: dict[str, Any], source: str) -> Scenario:
             if isinstance(gains.get("K"), list)
             else _num(gains, "K", where, float(defaults.K[0])),
             delta_E=_num(gains, "delta_E", where, defaults.delta_E),
+            anti_windup=_flag(gains, "anti_windup", where, defaults.anti_windup),
         )
     except (ValueError, TypeError) as err:
         raise ConfigurationError(f"{where}: {err}") from err

@@ -6,8 +6,8 @@ start (a target 0.2-3 m away, at most 20 deg above or below the horizontal; ``t_
 ``rho_inf`` 1-5 cm; ``rho0 = (1 + f) |e0| + 2 rho_inf`` with ``f`` 0.05-1.5, from tight to
 loose).
 The designer judges each; every task runs with the preset method for ``K`` seeds (the refused
-ones too, to see whether refusing was right), and each refused task once more at the smallest
-feasible preset time the designer suggested. Reported:
+ones too, to see whether refusing was right), and each refused task once more at the preset
+time the designer suggested (``SUGGESTION_FACTOR`` times the smallest feasible one). Reported:
 
 - **accepted**: the fraction of tasks the designer accepts;
 - **soundness**: the fraction of accepted tasks that kept their envelope in every seed;
@@ -120,7 +120,7 @@ def soundness(
         if v is None:
             continue
         runs.append((i, "asked", sc))
-        suggested = v["min_feasible_t_p_s"]
+        suggested = v["suggested_t_p_s"]
         if not v["feasible"] and suggested is not None:
             runs.append((i, "suggested", replace(sc, t_p=suggested, duration=suggested + SETTLE)))
     specs = [RunSpec(sc, "preset", s, plant=plant) for _, _, sc in runs for s in range(seeds)]
@@ -139,6 +139,7 @@ def soundness(
                 "rho_inf_m": float(sc.rho_inf[0]),
                 "feasible": bool(v["feasible"]),
                 "min_feasible_t_p_s": v["min_feasible_t_p_s"],
+                "suggested_t_p_s": v["suggested_t_p_s"],
                 "kept": all(r["envelope_violation_steps"] == 0 for r in group),
                 "worst_envelope_ratio": max(r["worst_envelope_ratio"] for r in group),
             }

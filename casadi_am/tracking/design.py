@@ -141,8 +141,9 @@ def design_from_metrics(
         messages.append(
             "feasible for the vehicle"
             if feasibility.feasible
-            else f"NOT feasible for the vehicle: {feasibility.reason}; the smallest feasible "
-            f"preset time is {_seconds(feasibility.min_feasible_t_p)}"
+            else f"NOT feasible for the vehicle: {feasibility.reason}; suggested preset time "
+            f"{_seconds(feasibility.suggested_t_p)} (the smallest feasible by the model: "
+            f"{_seconds(feasibility.min_feasible_t_p)})"
         )
     return DesignReport(
         traj.envelope,

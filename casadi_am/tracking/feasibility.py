@@ -19,7 +19,8 @@ with a model of what the allocation can deliver (:class:`Capacity`):
   time.
 
 The verdict (:class:`Feasibility`) is feasible, or infeasible with the axis, the time, the
-demand against the capacity, and the smallest feasible preset time (:func:`min_feasible_t_p`).
+demand against the capacity, the smallest feasible preset time (:func:`min_feasible_t_p`, the
+model's boundary) and the suggested one, :data:`SUGGESTION_FACTOR` times longer.
 It is a model, not a proof: ``casadi-am soundness`` measures how often its verdicts hold in
 closed loop.
 """
@@ -48,6 +49,13 @@ TRACKING_TIME = 0.1
 ``alpha`` and the flight controller's position loop lag a moving reference by about a time
 constant times its speed, which the model does not simulate). Calibrated with ``casadi-am
 soundness --seed 0`` and evaluated on other generator seeds (``docs/feasibility.md``)."""
+SUGGESTION_FACTOR = 1.2
+"""The preset time suggested for a refused task, as a multiple of the smallest feasible one:
+the model's boundary has no margin left (there, 10 of 31 refused tasks broke their envelope in
+closed loop, by 1.00-2.07, mostly on z from the base's altitude error under hard horizontal
+acceleration, which the per-axis model does not see). The smallest factor on a 0.1 grid that
+kept the envelope in every seed of every refused task of the calibration sets (generator seeds
+0 and 2, 100 tasks, 3 seeds each: 59 tasks); evaluated on other seeds (``docs/feasibility.md``)."""
 RECOVERY_TIME = 1.0
 """[s] over which the base aims to make up its lag behind ``alpha`` (the allocation's
 velocity tracking pulls it back at about this rate once the demand allows)."""
@@ -89,7 +97,8 @@ class Feasibility:
         time: when it breaks first [s], or ``None``.
         reason: one line, what the vehicle cannot do.
         min_feasible_t_p: the smallest preset time [s] the same task is feasible at, where
-            computed (``None``: not asked, or none up to 64 times ``t_p``).
+            computed (``None``: not asked, or none up to 64 times ``t_p``): the model's
+            boundary; a feasible task's own ``t_p``.
     """
 
     feasible: bool
@@ -101,6 +110,14 @@ class Feasibility:
     time: float | None = None
     reason: str = ""
     min_feasible_t_p: float | None = None
+
+    @property
+    def suggested_t_p(self) -> float | None:
+        """The preset time [s] to use instead: a feasible task's own, a refused one's
+        :data:`SUGGESTION_FACTOR` times :attr:`min_feasible_t_p` (``None`` where that is)."""
+        if self.min_feasible_t_p is None or self.feasible:
+            return self.min_feasible_t_p
+        return SUGGESTION_FACTOR * self.min_feasible_t_p
 
     def as_dict(self) -> dict[str, object]:
         """The verdict as JSON-ready values (arrays as lists, per axis x, y, z)."""
@@ -119,6 +136,7 @@ class Feasibility:
             "time_s": self.time,
             "reason": self.reason,
             "min_feasible_t_p_s": self.min_feasible_t_p,
+            "suggested_t_p_s": self.suggested_t_p,
         }
 
 

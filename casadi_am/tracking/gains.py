@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from ..exceptions import EnvelopeError
+from ..exceptions import ConfigurationError, EnvelopeError
 from .envelope import as_axes
 
 
@@ -20,11 +20,15 @@ class TrackingGains:
         K: (3,) diagonal of the sliding-vector gain ``K`` [1/s].
         delta_E: assumed bound on the velocity-tracking error ``||Delta||`` [m/s]
             (Theorem 1); the paper uses 0.01.
+        anti_windup: take what the allocation did not deliver back out of the integral
+            state (back-calculation with gain ``1/K``, :mod:`casadi_am.tracking.law`); off is
+            the paper's law.
     """
 
     Lambda: Any = 0.2
     K: Any = 1.2
     delta_E: float = 0.01
+    anti_windup: bool = True
 
     def __post_init__(self) -> None:
         lam = as_axes("Lambda", self.Lambda)
@@ -35,6 +39,8 @@ class TrackingGains:
             raise EnvelopeError("K", k, "must be positive on every axis")
         if not (np.isfinite(self.delta_E) and self.delta_E >= 0):
             raise EnvelopeError("delta_E", self.delta_E, "must be non-negative [m/s]")
+        if not isinstance(self.anti_windup, bool):
+            raise ConfigurationError(f"anti_windup = {self.anti_windup!r}: expected True or False")
         object.__setattr__(self, "Lambda", lam)
         object.__setattr__(self, "K", k)
 

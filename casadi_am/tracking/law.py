@@ -5,6 +5,21 @@ r"""The preset-performance tracking law (paper eq. for ``pdot_E,d``, Section III
 advanced by forward Euler each control period, ``z_int <- z_int + dt z``; since
 ``alpha(0) = e(0)`` (erratum 6), ``z(0) = 0`` and ``sigma(0) = 0``. The paper calls the sliding
 vector ``s``; here it is ``sigma``, and ``s`` stays the allocation state.
+
+**Anti-windup** (not in the paper; ``TrackingGains.anti_windup``, on by default). The part
+of the request beyond the base's speed limit ``v_sat`` (the allocation's ``base_velocity``),
+``d = clip(pdot_E,d, -v_sat, v_sat) - pdot_E,d`` per axis, is what no allocation delivers
+for longer than the arm's stroke lasts; it is taken back out of the integral by
+back-calculation, ``z_int <- z_int + dt (z - d / K)``. The gain ``1/K`` keeps ``d`` out of
+the law's slow mode: with ``zdot = -Lambda z - K sigma + Delta``, ``mu = z + K z_int`` obeys
+``mudot = -Lambda mu + Delta - d``, so what the platform could not deliver leaves through
+the fast mode (``e^{-K t}``, 0.83 s at the paper's gains) instead of winding up the slow one
+(``e^{-Lambda t}``, 5 s). Only speed saturation is unwound: what the acceleration limits
+hold back is delayed, not lost (measured on static-point at ``t_p`` = 3 s: of the 28.5 cm
+the QP did not deliver on x, the base made up 18 cm afterwards), and unwinding it made the
+loop slower. Where the request is within the speed limit, ``d = 0`` and the law is the
+paper's to the last bit; ``v_sat = inf`` turns it off. ``docs/anti-windup.md`` gives the
+argument, Theorem 1 for the modified law and the measurements.
 """
 
 from __future__ import annotations
@@ -28,7 +43,8 @@ def preset_law_function() -> ca.Function:
 
     Inputs: ``t`` [s] (time since the task started), ``p_E`` (3) [m], ``p_O`` (3) [m],
     ``pdot_O`` (3) [m/s], ``z_int`` (3) [m s], and the parameters ``e0`` (3) [m], ``b`` (3)
-    [m/s], ``c`` (3) [1/s], ``decay`` [1/s], ``Lambda`` (3) [1/s], ``K`` (3) [1/s], ``dt`` [s].
+    [m/s], ``c`` (3) [1/s], ``decay`` [1/s], ``Lambda`` (3) [1/s], ``K`` (3) [1/s], ``dt`` [s],
+    ``v_sat`` (3) [m/s] (the anti-windup's speed limit, module docstring; ``inf``: off).
     Outputs: ``pdot_Ed`` (3) [m/s], ``z_int_next`` (3), ``z`` (3) [m], ``sigma`` (3) [m],
     ``alpha`` (3) [m].
     """
@@ -37,20 +53,36 @@ def preset_law_function() -> ca.Function:
     e0, b, c = (ca.SX.sym(n, 3) for n in ("e0", "b", "c"))
     decay = ca.SX.sym("decay")
     lam, k = ca.SX.sym("Lambda", 3), ca.SX.sym("K", 3)
-    dt = ca.SX.sym("dt")
+    dt, v_sat = ca.SX.sym("dt"), ca.SX.sym("v_sat", 3)
     alpha, alpha_dot, _ = alpha_terms(t, e0, b, c, decay, m=ca)
     z = (p_E - p_O) - alpha
     sigma = z + lam * z_int
     pdot_Ed = pdot_O + alpha_dot - lam * z - k * sigma
-    inputs = [t, p_E, p_O, pdot_O, z_int, e0, b, c, decay, lam, k, dt]
+    undelivered = ca.fmin(ca.fmax(pdot_Ed, -v_sat), v_sat) - pdot_Ed  # 0 within the limit
+    inputs = [t, p_E, p_O, pdot_O, z_int, e0, b, c, decay, lam, k, dt, v_sat]
     names = ["t", "p_E", "p_O", "pdot_O", "z_int", "e0", "b", "c", "decay", "Lambda", "K", "dt"]
     return ca.Function(
         "preset_law",
         inputs,
-        [pdot_Ed, z_int + dt * z, z, sigma, alpha],
-        names,
+        [pdot_Ed, z_int + dt * (z - undelivered / k), z, sigma, alpha],
+        [*names, "v_sat"],
         ["pdot_Ed", "z_int_next", "z", "sigma", "alpha"],
     )
+
+
+def anti_windup_speed(gains: TrackingGains, speed_limit: np.ndarray | None) -> np.ndarray:
+    """The law's ``v_sat`` input (3,) [m/s]: ``speed_limit`` with ``gains.anti_windup``,
+    else ``inf`` (the paper's law).
+
+    Raises:
+        ConfigurationError: a speed limit that is not 3 positive numbers.
+    """
+    if speed_limit is None or not gains.anti_windup:
+        return np.full(3, np.inf)
+    v = np.broadcast_to(np.asarray(speed_limit, dtype=float), (3,)).copy()
+    if not np.all(v > 0):
+        raise ConfigurationError(f"speed_limit = {v.tolist()} m/s: must be positive per axis")
+    return v
 
 
 @dataclass(frozen=True)
@@ -74,15 +106,28 @@ class PresetTrackingLaw:
     """The tracking law with its integrator state.
 
     Args:
-        gains: ``Lambda``, ``K`` (and ``delta_E``, used only by the designer).
+        gains: ``Lambda``, ``K``, ``anti_windup`` (and ``delta_E``, used only by the
+            designer).
         dt: control period [s].
+        speed_limit: (3,) the base's speed limit [m/s] (the allocation's
+            ``Limits.base_velocity``), the anti-windup's ``v_sat`` (module docstring);
+            ``None``, or ``gains.anti_windup`` off: the paper's law.
+
+    Raises:
+        ConfigurationError: a period or speed limit that is not positive.
     """
 
-    def __init__(self, gains: TrackingGains | None = None, dt: float = CONTROL_PERIOD) -> None:
+    def __init__(
+        self,
+        gains: TrackingGains | None = None,
+        dt: float = CONTROL_PERIOD,
+        speed_limit: np.ndarray | None = None,
+    ) -> None:
         if not (np.isfinite(dt) and dt > 0):
             raise ConfigurationError(f"dt = {dt!r} s: the control period must be positive")
         self.gains = gains or TrackingGains()
         self.dt = float(dt)
+        self.v_sat = anti_windup_speed(self.gains, speed_limit)
         self._fn = FastFunction(preset_law_function())
         self.trajectory: PresetTrajectory | None = None
         self.z_int = np.zeros(3)
@@ -103,6 +148,7 @@ class PresetTrackingLaw:
             self.gains.Lambda,
             self.gains.K,
             np.array(self.dt),
+            self.v_sat,
         )
 
     def _require(self) -> PresetTrajectory:
@@ -139,4 +185,4 @@ class PresetTrackingLaw:
         return TrackingStep(pdot_Ed, z, sigma, alpha)
 
 
-__all__ = ["PresetTrackingLaw", "TrackingStep", "preset_law_function"]
+__all__ = ["PresetTrackingLaw", "TrackingStep", "anti_windup_speed", "preset_law_function"]
