@@ -192,3 +192,14 @@ def test_no_integral_wind_up_in_closed_loop():
     assert on.metrics.terminal_error_m < 0.5 * off.terminal_error_m
     py = run_scenario(sc, "preset", 0)
     np.testing.assert_allclose(on.series["e"], py.series["e"], rtol=0, atol=1e-9)
+
+
+def test_bad_anti_windup_inputs_are_typed_errors():
+    from casadi_am import ConfigurationError
+
+    with pytest.raises(ConfigurationError, match="anti_windup = 1: expected True or False"):
+        TrackingGains(anti_windup=1)
+    with pytest.raises(ConfigurationError, match="speed_limit"):
+        PresetTrackingLaw(TrackingGains(), 0.01, np.array([1.0, -1.0, 1.0]))
+    with pytest.raises(ConfigurationError, match="one or 3 positive numbers"):
+        PresetTrackingLaw(TrackingGains(), 0.01, np.ones(4))

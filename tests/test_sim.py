@@ -326,6 +326,16 @@ def test_method_tables_are_validated(tmp_path, table, match):
     assert "m.toml" in str(info.value)
 
 
+def test_the_gains_table_turns_the_anti_windup_off(tmp_path):
+    """``anti_windup = false`` is the paper's law; a string is not a boolean."""
+    assert load_scenario(_small_scenario(tmp_path / "a.toml")).gains.anti_windup is True
+    off = _small_scenario(tmp_path / "b.toml", "[gains]\nanti_windup = false\n")
+    assert load_scenario(off).gains.anti_windup is False
+    bad = _small_scenario(tmp_path / "c.toml", '[gains]\nanti_windup = "no"\n')
+    with pytest.raises(ConfigurationError, match=r"c.toml \[gains\]: anti_windup = 'no' must be"):
+        load_scenario(bad)
+
+
 def test_built_in_scenarios_are_the_packaged_files():
     from importlib import resources
 

@@ -138,13 +138,7 @@ def design_from_metrics(
         feasibility = vehicle_verdict(
             lambda tp: _build(e0, edot0, rho0, rho_inf, tp, eps_ratio, eps), t_p, capacity
         )
-        messages.append(
-            "feasible for the vehicle"
-            if feasibility.feasible
-            else f"NOT feasible for the vehicle: {feasibility.reason}; suggested preset time "
-            f"{_seconds(feasibility.suggested_t_p)} (the smallest feasible by the model: "
-            f"{_seconds(feasibility.min_feasible_t_p)})"
-        )
+        messages.append(_verdict_message(feasibility))
     return DesignReport(
         traj.envelope,
         traj,
@@ -156,6 +150,16 @@ def design_from_metrics(
         min_t_p,
         tuple(messages),
         feasibility,
+    )
+
+
+def _verdict_message(verdict: Feasibility) -> str:
+    if verdict.feasible:
+        return "feasible for the vehicle"
+    return (
+        f"NOT feasible for the vehicle: {verdict.reason}; suggested preset time "
+        f"{_seconds(verdict.suggested_t_p)} (the smallest feasible by the model: "
+        f"{_seconds(verdict.min_feasible_t_p)})"
     )
 
 

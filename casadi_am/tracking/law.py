@@ -65,7 +65,7 @@ def preset_law_function() -> ca.Function:
         "preset_law",
         inputs,
         [pdot_Ed, z_int + dt * (z - undelivered / k), z, sigma, alpha],
-        [*names, "v_sat"],
+        [*names, "v_sat"],  # the anti-windup's input last: the paper's inputs keep their places
         ["pdot_Ed", "z_int_next", "z", "sigma", "alpha"],
     )
 
@@ -79,7 +79,12 @@ def anti_windup_speed(gains: TrackingGains, speed_limit: np.ndarray | None) -> n
     """
     if speed_limit is None or not gains.anti_windup:
         return np.full(3, np.inf)
-    v = np.broadcast_to(np.asarray(speed_limit, dtype=float), (3,)).copy()
+    try:
+        v = np.broadcast_to(np.asarray(speed_limit, dtype=float), (3,)).copy()
+    except ValueError as err:
+        raise ConfigurationError(
+            f"speed_limit = {speed_limit!r}: expected one or 3 positive numbers [m/s]"
+        ) from err
     if not np.all(v > 0):
         raise ConfigurationError(f"speed_limit = {v.tolist()} m/s: must be positive per axis")
     return v
