@@ -173,16 +173,10 @@ def vehicle_verdict_of(
     """
     verdict = scenario.feasibility(t_p)
     if not verdict.feasible and "preset" in methods and not allow:
-        shortest, suggested = verdict.min_feasible_t_p, verdict.suggested_t_p
+        use = "" if verdict.suggested_t_p is None else f": use --t-p {verdict.suggested_t_p:.2f}"
         raise InfeasibleTaskError(
             f"scenario {scenario.name!r} is not feasible for the vehicle: {verdict.reason}; "
-            + (
-                f"use --t-p {suggested:.2f} (the smallest feasible preset time by the model is "
-                f"{shortest:.2f} s)"
-                if shortest is not None and suggested is not None
-                else "no preset time up to 64 times this one is"
-            )
-            + ", or run it anyway with --allow-infeasible"
+            f"{verdict.advice}{use}, or run it anyway with --allow-infeasible"
         )
     return verdict.as_dict()
 

@@ -103,15 +103,9 @@ def run_envelope(args: argparse.Namespace) -> int:
             + ", ".join(f"{100 * m:.1f} cm" for m in verdict.margin)
         )
     else:
-        shortest, suggested = verdict.min_feasible_t_p, verdict.suggested_t_p
         shown.print(
             f"[red]NOT feasible for the vehicle[/]: {escape(verdict.reason)}; "
-            + (
-                "no feasible t_p up to 64 times this one"
-                if shortest is None or suggested is None
-                else f"suggested t_p {suggested:.2f} s (smallest feasible by the model "
-                f"{shortest:.2f} s)"
-            )
+            f"{escape(verdict.advice)}"
         )
     if args.json:
         write_json(args.json, data)

@@ -94,7 +94,7 @@ class PresetController(AllocatedController):
         }
 
     def law_fingerprint(self) -> tuple[object, ...]:
-        return (repr(self.gains), tuple(self.law.v_sat))
+        return (repr(self.gains),)  # v_sat follows from them and the allocator's limits
 
 
 __all__ = ["PresetController"]

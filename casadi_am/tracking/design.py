@@ -17,7 +17,13 @@ import numpy as np
 
 from ..exceptions import EnvelopeError, LemmaWarning
 from .envelope import EPS_RATIO, Envelope, as_axes
-from .feasibility import Capacity, Feasibility, check_feasibility, min_feasible_t_p
+from .feasibility import (
+    Capacity,
+    Feasibility,
+    check_feasibility,
+    min_feasible_t_p,
+    smallest_preset_time,
+)
 from .gains import TrackingGains
 from .preset import MIN_MARGIN_FACTOR, Certificate, PresetTrajectory
 
@@ -116,15 +122,21 @@ def design_from_metrics(
     rho0 = as_axes("rho0", rho0)
     delta_z = gains.delta_z
     eps, theorem_holds, messages = _lemma_eps(delta_z, e0, rho0, rho_inf)
-    traj = _build(e0, edot0, rho0, rho_inf, t_p, eps_ratio, eps)
+
+    def build(tp: float) -> PresetTrajectory:
+        return _build(e0, edot0, rho0, rho_inf, tp, eps_ratio, eps)
+
+    traj = build(t_p)
     cert = traj.certify()
     peak = _peak_speed(traj)
     speed_ok = v_max is None or peak <= v_max
     min_t_p: float | None = None
     if not speed_ok:
         assert v_max is not None
-        min_t_p = _shortest_t_p(
-            lambda tp: _build(e0, edot0, rho0, rho_inf, tp, eps_ratio, eps), t_p, v_max
+        limit = v_max
+        # Doubling up to 2^30 t_p, then bisection to 2^-50 (to double precision).
+        min_t_p = smallest_preset_time(
+            lambda tp: _peak_speed(build(tp)) <= limit, t_p, doublings=30, rel_tol=2.0**-50
         )
         messages.append(
             f"t_p = {t_p:g} s is too short for v_max = {v_max:g} m/s: the preset trajectory "
@@ -135,9 +147,7 @@ def design_from_metrics(
         raise EnvelopeError("c", traj.c, f"the designed trajectory failed certification ({cert})")
     feasibility = None
     if capacity is not None:
-        feasibility = vehicle_verdict(
-            lambda tp: _build(e0, edot0, rho0, rho_inf, tp, eps_ratio, eps), t_p, capacity
-        )
+        feasibility = vehicle_verdict(build, t_p, capacity)
         messages.append(_verdict_message(feasibility))
     return DesignReport(
         traj.envelope,
@@ -156,15 +166,7 @@ def design_from_metrics(
 def _verdict_message(verdict: Feasibility) -> str:
     if verdict.feasible:
         return "feasible for the vehicle"
-    return (
-        f"NOT feasible for the vehicle: {verdict.reason}; suggested preset time "
-        f"{_seconds(verdict.suggested_t_p)} (the smallest feasible by the model: "
-        f"{_seconds(verdict.min_feasible_t_p)})"
-    )
-
-
-def _seconds(t: float | None) -> str:
-    return "beyond 64 times this one" if t is None else f"{t:.2f} s"
+    return f"NOT feasible for the vehicle: {verdict.reason}; {verdict.advice}"
 
 
 def vehicle_verdict(
@@ -230,28 +232,6 @@ def _lemma_eps(
             "not guaranteed; widen rho0 for the full guarantee"
         )
     return eps, theorem_holds, messages
-
-
-def _shortest_t_p(
-    build: Callable[[float], PresetTrajectory], t_p: float, v_max: float
-) -> float | None:
-    """The shortest preset time [s] above ``t_p`` whose trajectory (``build(t_p)``) has a
-    peak speed within ``v_max`` [m/s] (doubling, then 50 bisection steps), or ``None`` when
-    none up to 2^30 t_p has."""
-    lo, hi = t_p, t_p
-    for _ in range(30):
-        hi *= 2.0
-        if _peak_speed(build(hi)) <= v_max:
-            break
-    else:
-        return None
-    for _ in range(50):
-        mid = 0.5 * (lo + hi)
-        if _peak_speed(build(mid)) <= v_max:
-            hi = mid
-        else:
-            lo = mid
-    return hi
 
 
 __all__ = [

@@ -119,6 +119,18 @@ class Feasibility:
             return self.min_feasible_t_p
         return SUGGESTION_FACTOR * self.min_feasible_t_p
 
+    @property
+    def advice(self) -> str:
+        """What to do instead, one clause: the suggested and the smallest feasible preset
+        time, or that none up to 64 times this one is feasible."""
+        shortest, suggested = self.min_feasible_t_p, self.suggested_t_p
+        if shortest is None or suggested is None:
+            return "no preset time up to 64 times this one is feasible"
+        return (
+            f"suggested preset time {suggested:.2f} s (the smallest feasible preset time by "
+            f"the model is {shortest:.2f} s)"
+        )
+
     def as_dict(self) -> dict[str, object]:
         """The verdict as JSON-ready values (arrays as lists, per axis x, y, z)."""
         return {
@@ -210,17 +222,27 @@ def min_feasible_t_p(
     def ok(tp: float) -> bool:
         return check_feasibility(build(tp), capacity, dt).feasible
 
-    if ok(t_p):
-        return t_p
+    return t_p if ok(t_p) else smallest_preset_time(ok, t_p, doublings=6, rel_tol=0.01)
+
+
+def smallest_preset_time(
+    ok: Callable[[float], bool], t_p: float, doublings: int, rel_tol: float
+) -> float | None:
+    """The smallest preset time [s] above ``t_p`` at which ``ok`` holds, for an ``ok`` that
+    fails at ``t_p`` and holds from some longer time on: ``t_p`` doubled up to ``doublings``
+    times, then bisection until the bracket is within ``rel_tol`` of its upper end (the
+    value returned, where ``ok`` holds); ``None`` when no doubling passes. The one search of
+    the designer's shortest preset times (the vehicle's, and the speed limit's in
+    :func:`~casadi_am.tracking.design.design_from_metrics`)."""
     lo, hi = t_p, t_p
-    for _ in range(6):
+    for _ in range(doublings):
         hi *= 2.0
         if ok(hi):
             break
         lo = hi
     else:
         return None
-    while hi - lo > 0.01 * hi:
+    while hi - lo > rel_tol * hi:
         mid = 0.5 * (lo + hi)
         lo, hi = (lo, mid) if ok(mid) else (mid, hi)
     return hi
@@ -236,4 +258,5 @@ __all__ = [
     "check_feasibility",
     "effector_lag",
     "min_feasible_t_p",
+    "smallest_preset_time",
 ]
