@@ -43,12 +43,16 @@ import casadi as ca
 from .exceptions import CacheWarning, ConfigurationError
 from .io import umask
 
-FLAGS = ("-fPIC", "-shared", "-std=c99")
-"""Flags of the compiled simulation Functions, with an optimisation level per library:
-``-O1`` builds the 50 000-instruction plant step in about 4 s and runs it as fast as ``-O2``
-(21 us per control period, measured). (The MPC's QP data, as 14 400 straight-line Hessian
-entries, took over 2 minutes at ``-O1``; as a Kronecker product, a loop, its library builds
-in about 5 s.)"""
+FLAGS = ("-fPIC", "-shared", "-std=c99", "-Wl,--no-undefined")
+"""Flags of the compiled simulation Functions, with an optimisation level per library (every
+symbol resolved when the library is linked: one it calls and does not link would end the
+process that loads it, with exit code 127 and a line from the dynamic loader, where the build
+fails with a message instead):
+``-O1`` builds the 27 000-instruction plant step in about 6 s and runs it as fast as ``-O2``
+(21 us per control period, measured); the compiled loops call that library instead of
+generating the plant again (``needs`` of :func:`compile_functions`). (The MPC's QP data, as
+14 400 straight-line Hessian entries, took over 2 minutes at ``-O1``; as a Kronecker
+product, a loop, its library builds in about 5 s.)"""
 
 MANIFEST = "manifest.json"
 """The file of a cache entry that lists its products with their SHA-256."""
@@ -242,7 +246,11 @@ def _place(tmp: Path, folder: Path, products: Sequence[str]) -> None:
 
 
 def compile_functions(
-    name: str, functions: Sequence[ca.Function], link: Sequence[str] = (), opt: str = "-O1"
+    name: str,
+    functions: Sequence[ca.Function],
+    link: Sequence[str] = (),
+    opt: str = "-O1",
+    needs: Sequence[Path] = (),
 ) -> dict[str, ca.Function]:
     """``functions`` generated into one C file, compiled (or found in the cache) and loaded:
     the loaded Functions by name, with the same inputs and outputs as the originals.
@@ -251,10 +259,26 @@ def compile_functions(
         link: static libraries of CasADi's wheel to link (``libdaqpstat.a`` for a DAQP
             ``conic`` inside the functions); CasADi's headers are on the include path.
         opt: gcc's optimisation level (see :data:`FLAGS`).
+        needs: libraries of this cache (:func:`compile_library`) whose Functions
+            ``functions`` call as externals (``casadi.external``): linked by path, found
+            at load time through the library's run path, and part of the cache key.
 
     Raises:
         ConfigurationError: no C compiler, or the build failed (its message included).
     """
+    lib = compile_library(name, functions, link, opt, needs)
+    return {fn.name(): ca.external(fn.name(), str(lib)) for fn in functions}
+
+
+def compile_library(
+    name: str,
+    functions: Sequence[ca.Function],
+    link: Sequence[str] = (),
+    opt: str = "-O1",
+    needs: Sequence[Path] = (),
+) -> Path:
+    """The path of the cached library of ``functions`` (see :func:`compile_functions`),
+    built where it is missing."""
     if not compiler_available():
         raise ConfigurationError(
             "the compiled path needs gcc on the PATH (Debian: apt-get install gcc); run "
@@ -266,8 +290,9 @@ def compile_functions(
             cg.add(fn)
         cg.generate(tmp + os.sep)
         source = Path(tmp, f"{name}.c").read_text(encoding="utf-8")
+    needed = [str(Path(p).resolve()) for p in needs]
     key = hashlib.sha256(
-        "\0".join((ca.CasadiMeta.version(), opt, " ".join(FLAGS), *link, source)).encode()
+        "\0".join((ca.CasadiMeta.version(), opt, " ".join(FLAGS), *link, *needed, source)).encode()
     ).hexdigest()[:16]
     root = Path(ca.__file__).parent
     lib_name = f"lib{name}.so"
@@ -276,13 +301,14 @@ def compile_functions(
         src = folder / f"{name}.c"
         src.write_text(source, encoding="utf-8")
         cmd = ["gcc", opt, *FLAGS, f"-I{root / 'include'}", "-o", str(folder / lib_name)]
-        cmd += [str(src), *(str(root / lib) for lib in link), "-lm"]
-        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        cmd += [str(src), *(str(root / lib) for lib in link)]
+        for path in map(Path, needed):
+            cmd += [f"-L{path.parent}", f"-l:{path.name}", f"-Wl,-rpath,{path.parent}"]
+        proc = subprocess.run([*cmd, "-lm"], capture_output=True, text=True, check=False)
         if proc.returncode != 0:
             raise ConfigurationError(f"compiling {name} failed: {proc.stderr[-1000:]}")
 
-    lib = cache_entry(f"{name}_{key}", build, (lib_name,)) / lib_name
-    return {fn.name(): ca.external(fn.name(), str(lib)) for fn in functions}
+    return cache_entry(f"{name}_{key}", build, (lib_name,)) / lib_name
 
 
 __all__ = [
@@ -291,6 +317,7 @@ __all__ = [
     "cache_dir",
     "cache_entry",
     "compile_functions",
+    "compile_library",
     "compiler_available",
     "configured_cache_dir",
     "sha256_file",

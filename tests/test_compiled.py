@@ -156,6 +156,40 @@ def test_compile_cache_is_reused(tmp_path, monkeypatch):
     assert os.access(lib, os.R_OK)
 
 
+def test_a_library_calls_another_librarys_functions_instead_of_generating_them(
+    tmp_path, monkeypatch
+):
+    """What the compiled loops do with the plant: call its compiled Functions and link its
+    library, whose path is part of the caller's cache key."""
+    import subprocess
+
+    import casadi as ca
+
+    from casadi_am.compiled import compile_library
+
+    monkeypatch.setenv("CASADI_AM_CACHE", str(tmp_path))
+    x = ca.SX.sym("x", 2)
+    inner_lib = compile_library("cam_inner", [ca.Function("inner", [x], [ca.sin(x) * 7.0])])
+    inner = ca.external("inner", str(inner_lib))
+    y = ca.MX.sym("y", 2)
+    outer = ca.Function("outer", [y], [inner(y) + 1.0])
+    built = compile_functions("cam_outer", [outer], needs=(inner_lib,))["outer"]
+    v = np.array([0.3, -1.2])
+    assert np.array_equal(np.asarray(built(v)).ravel(), np.sin(v) * 7.0 + 1.0)
+    (entry,) = tmp_path.glob("cam_outer_*")
+    assert "sin(" not in (entry / "cam_outer.c").read_text()  # inner's body is not generated
+    dyn = subprocess.run(
+        ["readelf", "-d", str(entry / "libcam_outer.so")], capture_output=True, text=True
+    ).stdout
+    assert "libcam_inner.so" in dyn and str(inner_lib.parent) in dyn  # linked, with its path
+    # Without the library it calls, the build fails with a message (it used to link, and
+    # loading it ended the process with the dynamic loader's exit code 127).
+    with pytest.raises(
+        ConfigurationError, match=r"(?s)compiling cam_outer failed.*reference to .inner"
+    ):
+        compile_library("cam_outer", [outer])
+
+
 def test_bench_sim_runs_the_generated_mpc_against_the_python_mpc(tmp_path):
     """``bench-sim --generated-mpc``: the MPC row's compiled path is the generated C step in
     the compiled loop, its Python path the Python MPC; the two error series agree to the

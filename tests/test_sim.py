@@ -75,6 +75,22 @@ def test_arm_reaction_pushes_the_base_the_other_way():
     assert v_x[5] < 0.0 and v_x.min() < -1e-3
 
 
+def test_the_plants_shared_subexpressions_give_the_same_bits(sim):
+    """The simulator's plant step (repeated subexpressions computed once) equals the plain
+    expansion to the last bit, in fewer instructions."""
+    plain = STEP.fn
+    shared = sim.plant.step_function
+    assert shared.n_instructions() < 0.9 * plain.n_instructions()
+    fast = FastFunction(shared)
+    rng = np.random.default_rng(4)
+    x0, u0 = _hover()
+    for _ in range(50):
+        x = x0 + 0.05 * rng.standard_normal(x0.size)
+        u = u0 + 0.1 * rng.standard_normal(NU)
+        u[-1] = abs(u[-1])  # a payload is a mass
+        assert np.array_equal(fast(x, u)[0], STEP(x, u)[0])
+
+
 @pytest.mark.parametrize("name", BUILT_IN)
 def test_experiments_converge_by_the_preset_time(sim, name):
     """Preset method, Lemma-1 c: convergence by t_p and an error within ||rho_inf|| at the end.

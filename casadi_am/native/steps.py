@@ -445,7 +445,9 @@ def mpc_step_function(
     data = [H, g, lb, ub, bad, aux, l_rows, u_rows, free, ca.logic_and(free_ok, 1 - bad)]
     data_names = [*_DATA_OUT, "l", "u", "free", "free_ok"]
     qp = ca.Function(f"{name}_data", syms, data, MPC_INPUTS, data_names)
-    rows = ca.Function(f"{name}_rows", [], [ca.DM(A)], [], ["A"])
+    # An MX constant: generated as one static array and a copy. As SX it is one statement
+    # per entry (6840 at N = 10), which took gcc 30 s at -O3 for nothing.
+    rows = ca.Function(f"{name}_rows", [], [ca.MX(ca.DM(A))], [], ["A"])
     fallback = fallback_function(n, f"{name}_fallback")
     lb_, ub_, x_ = ca.MX.sym("lb", n), ca.MX.sym("ub", n), ca.MX.sym("x", n)
     bad_, aux_, fb_ = ca.MX.sym("bad"), ca.MX.sym("aux"), ca.MX.sym("fallback")

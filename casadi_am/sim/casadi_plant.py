@@ -8,9 +8,12 @@ shares.
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import casadi as ca
 import numpy as np
 
-from ..compiled import compile_functions
+from ..compiled import compile_library
 from ..fastfn import FastFunction
 from ..model.chain import AerialManipulator
 from ..model.platform import PlatformParameters
@@ -55,17 +58,29 @@ class CasadiPlant(Plant):
         self.dt = dt
         self.platform, self.gains = platform, gains
         self.compiled = compiled
-        self.step_function = plant_step_function(
-            robot, platform, servo, gains, dt, substeps
-        ).expand()
+        self.step_function = _shared(
+            plant_step_function(robot, platform, servo, gains, dt, substeps).expand()
+        )
         self.outputs_function = plant_outputs_function(robot)
         step, outputs = self.step_function, self.outputs_function
+        self._library: Path | None = None
         if compiled:
-            built = compile_functions("cam_plant", [step, outputs])
-            step, outputs = built[step.name()], built[outputs.name()]
+            step, outputs, _ = self.compiled_parts()
         self._step = FastFunction(step)
         self._outputs = FastFunction(outputs)
         self._u = np.zeros(NU)
+
+    def compiled_parts(self) -> tuple[ca.Function, ca.Function, Path]:
+        """``plant_step`` and ``plant_outputs`` as generated C (built once, cached; needs
+        gcc) and their library: the compiled loops call these instead of generating the
+        plant again into each loop's own library (most of its source), and link the
+        library."""
+        fns = [self.step_function, self.outputs_function]
+        if self._library is None:
+            self._library = compile_library("cam_plant", fns)
+        lib = str(self._library)
+        step, outputs = (ca.external(fn.name(), lib) for fn in fns)
+        return step, outputs, self._library
 
     def initial_state(self, p_B: np.ndarray, theta: np.ndarray, payload: float = 0.0) -> np.ndarray:
         return hover_state(self.platform, p_B, theta, payload, self.gains)
@@ -76,6 +91,17 @@ class CasadiPlant(Plant):
     def outputs(self, x: np.ndarray) -> PlantOutputs:
         p_E, _, R_B, q, omega = self._outputs(x)
         return PlantOutputs(p_E, x[X_P].copy(), R_B, q, omega)
+
+
+def _shared(fn: ca.Function) -> ca.Function:
+    """``fn`` (an SX Function) with its repeated subexpressions computed once (``ca.cse``):
+    the RK4 stages repeat the kinematics of the arm, so the plant step has 18 % fewer
+    instructions (27 334 against 33 184), runs 20 % faster in CasADi's virtual machine and
+    generates 18 % less C; the same operations on the same values, so the same numbers to the
+    last bit (tested)."""
+    args = [ca.SX.sym(n, fn.sparsity_in(i)) for i, n in enumerate(fn.name_in())]
+    outs = ca.cse(fn.call(args))
+    return ca.Function(fn.name(), args, outs, fn.name_in(), fn.name_out())
 
 
 __all__ = ["CasadiPlant"]

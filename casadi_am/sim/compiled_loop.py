@@ -38,6 +38,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, cast
 
 import casadi as ca
@@ -195,7 +196,7 @@ def _symbols(sim: LoopHost, n_law: int) -> _Symbols:
     par = ca.MX.sym("task", TASK_PARAMETERS.size)
     x = xa[:NX]
     d = [noise[3 * i : 3 * i + 3] for i in range(7)]
-    p_E, _, R_true, q, omega = plant.outputs_function(x)
+    p_E, _, R_true, q, omega = plant.compiled_parts()[1](x)
     p_B = x[X_P]
     now = ca.vertcat(
         p_E + d[0], p_B + d[1], ca.vec(R_true), omega + ca.mtimes(R_true, d[2]), q + d[3]
@@ -220,6 +221,14 @@ def _symbols(sim: LoopHost, n_law: int) -> _Symbols:
         meas,
         buffer,
     )
+
+
+def _plant_library(sim: LoopHost) -> tuple[Path]:
+    """The compiled plant's library, which every loop's library calls and links (the plant is
+    most of a period's source: generated into each loop, it made each build about 8 s)."""
+    plant = sim.plant
+    assert isinstance(plant, CasadiPlant)
+    return (plant.compiled_parts()[2],)
 
 
 def _finish(
@@ -255,7 +264,7 @@ def _finish(
         d[6],
         TASK_PARAMETERS.split(v.par)["payload"],
     )
-    x_next = plant.step_function(v.x, u)
+    x_next = plant.compiled_parts()[0](v.x, u)
     p_E, p_B, R_true, q = v.true
     rec = ca.vertcat(
         p_E,
@@ -349,13 +358,15 @@ class CompiledLoop:
         self.form = controller.compiled_form
         if self.form == "mpc-c":
             al = cast(GeneratedMpcController, controller).allocator
-            built = compile_functions("cam_mpc_c_loop", list(generated_mpc_functions(sim, al)))
+            fns = list(generated_mpc_functions(sim, al))
+            built = compile_functions("cam_mpc_c_loop", fns, needs=_plant_library(sim))
             self._meas = FastFunction(built["mpc_c_meas"])
             self._post = FastFunction(built["mpc_c_post"])
             return
         if self.form == "mpc":
             mpc = cast(MpcController, controller)
-            built = compile_functions("cam_mpc_loop", list(mpc_functions(sim, mpc)))
+            fns = list(mpc_functions(sim, mpc))
+            built = compile_functions("cam_mpc_loop", fns, needs=_plant_library(sim))
             self._pre, self._post = FastFunction(built["mpc_pre"]), FastFunction(built["mpc_post"])
             return
         if self.form != "law":
@@ -371,7 +382,9 @@ class CompiledLoop:
         )
         solver = loop_solver()
         link = [QP_LIBRARIES[solver]] if solver in QP_LIBRARIES else []
-        built = compile_functions(f"cam_{name}_loop", [period, many], link)
+        built = compile_functions(
+            f"cam_{name}_loop", [period, many], link, needs=_plant_library(sim)
+        )
         self._one = FastFunction(built[f"{name}_period"])
         self._many = FastFunction(built[f"{name}_chunk"])
 
