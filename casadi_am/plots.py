@@ -27,6 +27,23 @@ from .tracking.preset import PresetTrajectory
 AXES = ("x", "y", "z")
 
 
+def fixed_layout(
+    fig: Figure,
+    left: float,
+    right: float,
+    bottom: float,
+    top: float,
+    wspace: float = 0.2,
+    hspace: float = 0.2,
+) -> None:
+    """Margins (figure fractions) fixed for a run's figures, which every run draws: what
+    ``tight_layout`` computes for them, without its extra pass over the figure (half of the
+    time their four PNGs took, measured: 5.4-6.2 s against 2.8-3.3 s)."""
+    fig.subplots_adjust(
+        left=left, right=right, bottom=bottom, top=top, wspace=wspace, hspace=hspace
+    )
+
+
 def plot_workspace(arm: DeltaArm, box: Any = None, n: int = 21) -> Figure:
     """The Delta workspace (points of fk over the joint grid), with an optional inner box.
 
@@ -96,7 +113,7 @@ def plot_trajectory_3d(result: Any) -> Figure:
     ax.set_zlabel("height -z [m]")
     ax.legend(fontsize=8)
     ax.set_title(f"{result.method}: 3D path")
-    fig.tight_layout()
+    fixed_layout(fig, 0.03, 0.97, 0.05, 0.92)
     return fig
 
 
@@ -134,7 +151,7 @@ def plot_errors(result: Any) -> Figure:
     axes[0].set_ylabel("[m]")
     axes[0].legend(fontsize=8)
     fig.suptitle(f"{result.method}: tracking error", fontsize=10)
-    fig.tight_layout()
+    fixed_layout(fig, 0.06, 0.985, 0.10, 0.885, wspace=0.18, hspace=0.2)
     return fig
 
 
@@ -171,7 +188,7 @@ def plot_delta(result: Any) -> Figure:
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7, ncol=2)
     fig.suptitle(f"{result.method}: where Delta comes from", fontsize=10)
-    fig.tight_layout()
+    fixed_layout(fig, 0.05, 0.985, 0.165, 0.81, wspace=0.13)
     return fig
 
 
@@ -286,7 +303,7 @@ def plot_references(result: Any) -> Figure:
         ax.set_xlabel("t [s]")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, ncol=3)
-    fig.tight_layout()
+    fixed_layout(fig, 0.05, 0.985, 0.175, 0.89, wspace=0.11)
     return fig
 
 
