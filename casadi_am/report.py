@@ -63,9 +63,14 @@ def metrics_table(rows: list[dict[str, object]], title: str, deadline: bool = Fa
     keys = [
         ("mean_error_m", "mean error (m)"),
         ("convergence_time_s", "convergence time (s)"),
+        ("first_entry_s", "first entry (s)"),
         ("terminal_error_m", "terminal error (m)"),
         ("envelope_violation_steps", "envelope violations (steps)"),
         ("worst_envelope_ratio", "worst |e|/rho"),
+        ("peak_tilt_deg", "peak base tilt (deg)"),
+        ("peak_base_acceleration_m_s2", "peak base acceleration (m/s^2)"),
+        ("peak_effector_speed_m_s", "peak effector speed (m/s)"),
+        ("command_effort_m2_s", "command effort (m^2/s)"),
         ("max_delta_norm", "max ||Delta|| (m/s)"),
         ("mean_delta_tp", "mean ||Delta||, 0..t_p (m/s)"),
         ("fallbacks", "QP fallbacks"),
@@ -89,4 +94,14 @@ def _mean_delta(row: dict[str, object]) -> float | None:
     return float(sources["total"]["mean_m_s"])
 
 
-__all__ = ["metrics_table", "write_run"]
+EFFORT_ROWS = (
+    "first_entry_s",
+    "peak_tilt_deg",
+    "peak_base_acceleration_m_s2",
+    "peak_effector_speed_m_s",
+    "command_effort_m2_s",
+)
+"""The effort and safety figures :func:`metrics_table` shows (a compare row gives their
+medians)."""
+
+__all__ = ["EFFORT_ROWS", "metrics_table", "write_run"]

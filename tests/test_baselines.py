@@ -231,8 +231,9 @@ def test_parallel_runs_equal_serial_runs():
             assert a[key] == b[key]
 
 
-def test_compare_cli_writes_json_and_figures(tmp_path):
+def test_compare_cli_writes_json_and_figures(tmp_path, capsys):
     from casadi_am.cli import main
+    from casadi_am.studies.compare import EFFORT
 
     out = tmp_path / "cmp"
     js = tmp_path / "cmp.json"
@@ -260,6 +261,12 @@ def test_compare_cli_writes_json_and_figures(tmp_path):
         assert set(m["mean_error_m"]) == {"median", "std", "n"}
         assert m["convergence_time_s"]["n"] <= 2
         assert 0 <= m["runs_inside_envelope"] <= 2
+        assert all(m[k]["n"] == 2 for k in EFFORT if k.startswith("peak_"))  # effort, per run
+        assert 0.0 < m["peak_tilt_deg"]["median"] < 90.0
+    pre, clik = data["methods"]["preset"], data["methods"]["clik"]
+    assert pre["terminal_residual_m"]["n"] >= 1 and clik["terminal_residual_m"]["n"] == 0
+    table = capsys.readouterr().out
+    assert "peak base tilt (deg)" in table and "first entry (s)" in table
     assert (out / "compare_error.png").stat().st_size > 5000
     assert (out / "compare_statistics.png").stat().st_size > 5000
 

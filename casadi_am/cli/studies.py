@@ -11,14 +11,14 @@ from rich.table import Table
 from ..controllers.registry import available_methods
 from ..exceptions import ConfigurationError
 from ..io import write_json
-from ..report import metrics_table
+from ..report import EFFORT_ROWS, metrics_table
 from ..sim.disturbances import DISTURBANCES, disturbance
 from ..sim.scenario import BUILT_IN, load_scenario
 from ..studies import paper
 from ..studies.compare import compare, plot_comparison, plot_sweep, sweep_tp
 from ..studies.reproduce import reproduce
 from ..studies.robustness import limits_of_promise, robustness, write_results
-from ..studies.tuning import GRIDS, toml_tables, tune, tune_allocation
+from ..studies.tuning import GRIDS, RULES, TILT_LIMIT_DEG, toml_tables, tune, tune_allocation
 from .common import (
     allow_infeasible_option,
     command,
@@ -49,14 +49,16 @@ def run_tune(args: argparse.Namespace) -> int:
             )
         else:
             scenario = load_scenario(args.scenario)
-            result = tune(scenario, args.methods, args.seeds, execution_of(args), update)
+            result = tune(
+                scenario, args.methods, args.seeds, execution_of(args), update, rule=args.rule
+            )
     report_console(args).print(toml_tables(result), markup=False, highlight=False)
     if args.json:
         write_json(args.json, result)
     return 0
 
 
-@command("tune", "choose the baselines' gains by the tuning protocol (studies/tuning.py)", run_tune)
+@command("tune", "choose each method's knobs by the tuning protocol (studies/tuning.py)", run_tune)
 def _build_tune(p: argparse.ArgumentParser) -> None:
     switch(
         p,
@@ -69,7 +71,16 @@ def _build_tune(p: argparse.ArgumentParser) -> None:
         "--methods",
         nargs="+",
         default=list(GRIDS),
-        help="the baselines to tune (those with a tuning grid)",
+        choices=list(GRIDS),
+        help="the methods to tune (those with a tuning grid; the preset method's knob is t_p)",
+    )
+    p.add_argument(
+        "--rule",
+        choices=RULES,
+        default=RULES[0],
+        help=f"constrained: the lowest mean error with the peak tilt within "
+        f"{TILT_LIMIT_DEG:.0f} deg, the envelope kept and no re-exit from ||rho_inf||, in "
+        "every tuning seed; unconstrained: the lowest mean error (the old rule)",
     )
     p.add_argument(
         "--seeds",
@@ -111,6 +122,7 @@ def run_compare(args: argparse.Namespace) -> int:
                 "max_delta_norm": s["max_delta_norm"],
                 "worst_envelope_ratio": s["worst_envelope_ratio"],
                 "delta_sources": s["delta_sources"],
+                **{k: s[k]["median"] for k in EFFORT_ROWS},
             }
         )
     report_console(args).print(

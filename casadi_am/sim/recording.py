@@ -14,6 +14,7 @@ from ..controllers.base import ControlCommand, Measurement, Task
 from ..model.chain import AerialManipulator
 from ..timing import TIMING_SERIES
 from .delta import DELTA_SOURCES, DeltaInputs, decompose
+from .effort import EffortMetrics, TrueStates
 from .metrics import RunMetrics, compute_metrics
 from .plant_base import PlantOutputs
 from .plants import DEFAULT_PLANT
@@ -33,6 +34,8 @@ class SimulationResult:
     ``deadline_missed`` (n,).
     ``delta_summary``: per source over ``0..t_p``, RMS and peak of its norm and, for the
     preset method, the peak of its share of ``z`` (see :mod:`casadi_am.sim.delta`).
+    ``effort``: what the run cost the vehicle and the terminal error's split
+    (:mod:`casadi_am.sim.effort`), in the summary beside the metrics.
     """
 
     method: str
@@ -45,6 +48,7 @@ class SimulationResult:
     warnings: list[str] = field(default_factory=list)
     delta_summary: dict[str, Any] | None = None
     plant: str = DEFAULT_PLANT
+    effort: EffortMetrics | None = None
 
     @property
     def realtime_factor(self) -> float:
@@ -82,6 +86,7 @@ class SimulationResult:
             "plant": self.plant,
             "seed": self.seed,
             **self.metrics.as_dict(),
+            **(self.effort.as_dict() if self.effort is not None else {}),
             "sim_time_s": self.sim_time_s,
             "wall_time_s": self.wall_time_s,
             "realtime_factor": self.realtime_factor,
@@ -181,6 +186,11 @@ class Recorder:
         self.solve_time[k] = cmd.solve_time
         self.deadline_missed[k] = cmd.deadline_missed
         self.state(k + 1, after)
+
+    def true_states(self) -> TrueStates:
+        """The true base position, attitude and effector position at steps ``0..n``."""
+        p_B, R = self.truth["p_B"], self.truth_R
+        return TrueStates(p_B, R, p_B + np.einsum("kij,kj->ki", R, self.truth["r"]))
 
     def delta_sources(self, robot: AerialManipulator, dt: float) -> dict[str, np.ndarray] | None:
         """The decomposition of ``delta`` (``None`` when some step did not allocate)."""

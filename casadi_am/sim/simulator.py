@@ -28,6 +28,7 @@ from ..model.platform import PlatformParameters
 from ..tracking.gains import TrackingGains
 from .compiled_loop import CompiledLoop, supports_compiled_loop
 from .delta import summarize, z_shares
+from .effort import effort_metrics
 from .flight_controller import FlightControllerGains
 from .metrics import compute_metrics
 from .plant import ServoParameters
@@ -346,6 +347,19 @@ class Simulator:
             flags["clamped"],
             flags["resolved"],
         )
+        effort = None
+        if n >= 2:
+            effort = effort_metrics(
+                series["t"],
+                rec.true_states(),
+                series["e"],
+                series["alpha"],
+                series["pdot_Ed"],
+                series["p_B_d"],
+                series["delta"],
+                float(task.t_p),
+                metrics.first_entry_s,
+            )
         return SimulationResult(
             controller.name,
             seed,
@@ -357,6 +371,7 @@ class Simulator:
             warnings_seen,
             summary,
             self.plant.name,
+            effort,
         )
 
 

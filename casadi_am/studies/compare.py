@@ -17,11 +17,27 @@ from ..sim.scenario import Scenario
 from .parallel import Execution, RunSpec, execution, run_many, statistics
 
 METRICS = ("mean_error_m", "convergence_time_s", "terminal_error_m")
+EFFORT = (
+    "first_entry_s",
+    "peak_tilt_deg",
+    "peak_base_acceleration_m_s2",
+    "peak_effector_speed_m_s",
+    "peak_command_speed_m_s",
+    "peak_base_reference_speed_m_s",
+    "command_effort_m2_s",
+    "mean_delta_norm",
+    "terminal_alpha_tail_m",
+    "terminal_residual_m",
+    "post_tp_error_m",
+)
+"""The figures beside :data:`METRICS` in a group's statistics: the other convergence
+definition, effort and safety, and the terminal error's split (:mod:`casadi_am.sim.effort`)."""
 
 
 def summarise(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """Statistics of a group of runs (median, std, count per metric; envelope and QP facts)."""
     out: dict[str, Any] = {m: statistics([r[m] for r in runs]) for m in METRICS}
+    out.update({m: statistics([r.get(m) for r in runs]) for m in EFFORT})
     out["runs"] = len(runs)
     out["runs_inside_envelope"] = sum(r["envelope_violation_steps"] == 0 for r in runs)
     out["runs_converged"] = sum(r["convergence_time_s"] is not None for r in runs)

@@ -1,12 +1,25 @@
-"""The tuning protocol for the baselines (the paper gives no baseline gains).
+"""The tuning protocol: each method's own knobs chosen on a grid by one rule for all (the
+paper gives no baseline gains).
 
-Rule, applied to every method the same way: each method's free gains are chosen on a grid
-to minimise the median of its own mean tracking error (time average of ``||e||``) over a set
-of *tuning* seeds (1000, 1001, 1002 by default) that the evaluation seeds (0 to 20) never
-use, with the same limits, allocator weights and plant for all. Ties (within 1 %) go to the
-faster median convergence. The preset method has no free gains: ``Lambda`` and ``K`` are the
-paper's and ``c`` comes from Lemma 1. ``casadi-am tune`` runs the protocol and prints the
-``[methods.*]`` tables to record in the scenario files.
+Rules (``casadi-am tune --rule``), applied to every method the same way, on a set of
+*tuning* seeds (1000, 1001, 1002 by default) that the evaluation seeds (0 to 20) never use,
+with the same limits, allocator weights and plant for all:
+
+- ``constrained`` (the default): the lowest median mean tracking error (time average of
+  ``||e||``) among the grid points that, in *every* tuning seed, keep the base's peak tilt
+  within the flight controller's tilt limit (:data:`TILT_LIMIT_DEG`, the vehicle's), keep the
+  task's envelope at every step, and, once inside ``||rho_inf||``, stay there (the first
+  entry is the convergence: no overshoot back out). A point outside these is one the vehicle
+  or the task does not accept, however low its error.
+- ``unconstrained``: the lowest median mean error, nothing else looked at (the rule that chose
+  the baselines' gains before; kept for the record: its points sit next to instability and
+  fly past the tilt limit).
+
+Ties (within 1 %) go to the faster median convergence. The knobs (:data:`GRIDS`): CLIK's
+``K_p`` and ``K_d``, the MPC's ``q`` and ``N``, and the preset method's preset time ``t_p``
+(its aggressiveness knob; ``Lambda`` and ``K`` are the paper's and ``c`` comes from Lemma 1),
+reported both at the task's own ``t_p`` and tuned. ``casadi-am tune`` runs the protocol and
+prints the ``[methods.*]`` tables to record in the scenario files.
 
 The allocation's own parameters (the effector-centric update's tilt gain, tilt lead and base
 band, and the arm box's approach time) are shared by every method that ends in the
@@ -25,18 +38,31 @@ import itertools
 from collections.abc import Callable, Sequence
 from typing import Any
 
+import numpy as np
+
+from ..exceptions import ConfigurationError
+from ..model.platform import FLIGHT_CONTROLLER_TILT
 from ..sim.scenario import Scenario
 from .parallel import Execution, RunSpec, run_many, statistics
 
 TUNING_SEEDS = (1000, 1001, 1002)
 
 GRIDS: dict[str, dict[str, list[Any]]] = {
-    "clik": {"Kp": [0.5, 0.75, 1.0, 1.5, 2.0, 3.0]},
+    "clik": {"Kp": [0.5, 0.75, 1.0, 1.5, 2.0, 3.0], "Kd": [0.0, 0.1, 0.3]},
     "mpc": {"tracking_weight": [0.003, 0.01, 0.03, 0.1], "horizon": [5, 10, 20]},
+    "preset": {"t_p": [3.0, 4.0, 5.0, 6.0, 8.0, 10.0]},
 }
-"""The grids of free gains. CLIK: ``K_p`` [1/s]. MPC: the tracking weight ``q`` [1/s^2] (with
-the allocator's effort weights, N = 1 gives an effective gain ``q dt / (q dt^2 + w)``, so
-0.003 to 0.1 spans about 0.3 to 10 1/s) and the horizon ``N``."""
+"""The grids of each method's knobs. CLIK: ``K_p`` [1/s] and ``K_d`` [-]. MPC: the tracking
+weight ``q`` [1/s^2] (with the allocator's effort weights, N = 1 gives an effective gain
+``q dt / (q dt^2 + w)``, so 0.003 to 0.1 spans about 0.3 to 10 1/s) and the horizon ``N``.
+The preset method: ``t_p`` [s] (the task's own is added)."""
+
+RULES = ("constrained", "unconstrained")
+"""The tuning rules (module docstring); the first is the default."""
+
+TILT_LIMIT_DEG = float(np.degrees(FLIGHT_CONTROLLER_TILT))
+"""The flight controller's tilt limit [deg], the constrained rule's bound on a run's peak
+base tilt (``peak_tilt_deg``, :mod:`casadi_am.sim.effort`)."""
 
 
 ALLOCATION_GRID: dict[str, list[Any]] = {
@@ -98,35 +124,99 @@ def tune_allocation(
     }
 
 
+def grid_score(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """One grid point's figures over its tuning runs (their summaries): the medians of the
+    mean error, convergence time and first entry, the largest peak tilt, the runs inside the
+    envelope and the runs that stayed inside ``||rho_inf||`` once in, and whether the point
+    is ``admissible`` under the constrained rule (module docstring)."""
+    tilt = max(float(r["peak_tilt_deg"]) for r in runs)
+    inside = sum(r["envelope_violation_steps"] == 0 for r in runs)
+    settled = sum(
+        r["first_entry_s"] is not None and r["convergence_time_s"] == r["first_entry_s"]
+        for r in runs
+    )
+    return {
+        "mean_error_m": statistics([r["mean_error_m"] for r in runs])["median"],
+        "convergence_time_s": statistics([r["convergence_time_s"] for r in runs])["median"],
+        "first_entry_s": statistics([r["first_entry_s"] for r in runs])["median"],
+        "peak_tilt_deg": tilt,
+        "runs_inside_envelope": inside,
+        "runs_settled": settled,
+        "admissible": tilt <= TILT_LIMIT_DEG and inside == len(runs) and settled == len(runs),
+    }
+
+
+def choose(entries: Sequence[dict[str, Any]], rule: str) -> dict[str, Any] | None:
+    """The grid entry ``rule`` picks (module docstring), or ``None`` where the constrained
+    rule admits none."""
+    if rule not in RULES:
+        raise ConfigurationError(f"tuning rule {rule!r}: expected one of {', '.join(RULES)}")
+    pool = [e for e in entries if rule == "unconstrained" or e["admissible"]]
+    if not pool:
+        return None
+    best = min(e["mean_error_m"] for e in pool)
+    close = [e for e in pool if e["mean_error_m"] <= 1.01 * best]
+    return min(
+        close, key=lambda e: (e["convergence_time_s"] is None, e["convergence_time_s"] or 0.0)
+    )
+
+
+def _grid(scenario: Scenario, method: str, grids: dict[str, dict[str, list[Any]]]) -> list[Any]:
+    grid = dict(grids[method])
+    if method == "preset":  # the task's own preset time is always scored
+        grid["t_p"] = sorted({*grid["t_p"], float(scenario.t_p)})
+    return [dict(zip(grid, v, strict=True)) for v in itertools.product(*grid.values())]
+
+
+def _spec(scenario: Scenario, method: str, seed: int, opts: dict[str, Any]) -> RunSpec:
+    if method == "preset":
+        return RunSpec(scenario, method, seed, t_p=opts["t_p"])
+    return RunSpec(scenario, method, seed, options=opts)
+
+
 def tune(
     scenario: Scenario,
-    methods: Sequence[str] = ("clik", "mpc"),
+    methods: Sequence[str] = tuple(GRIDS),
     seeds: Sequence[int] = TUNING_SEEDS,
     jobs: Execution | int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    rule: str = RULES[0],
+    grids: dict[str, dict[str, list[Any]]] | None = None,
 ) -> dict[str, Any]:
-    """Run the protocol; returns per method the chosen options and the whole grid's scores."""
-    plan: list[tuple[str, dict[str, Any]]] = []
-    for method in methods:
-        grid = GRIDS[method]
-        for values in itertools.product(*grid.values()):
-            plan.append((method, dict(zip(grid.keys(), values, strict=True))))
-    specs = [RunSpec(scenario, m, s, options=opts) for m, opts in plan for s in seeds]
+    """Run the protocol under ``rule``; returns per method the whole grid's scores
+    (:func:`grid_score`) and the chosen options (``None`` where the constrained rule admits
+    no point), and for the preset method also its score at the task's own ``t_p``.
+
+    Raises:
+        ConfigurationError: an unknown rule, or a method without a grid.
+    """
+    grids = grids or GRIDS
+    choose([], rule)  # an unknown rule is refused before any run
+    unknown = [m for m in methods if m not in grids]
+    if unknown:
+        raise ConfigurationError(
+            f"no tuning grid for {', '.join(unknown)}; methods with one: {', '.join(grids)}"
+        )
+    plan = [(m, opts) for m in methods for opts in _grid(scenario, m, grids)]
+    specs = [_spec(scenario, m, s, opts) for m, opts in plan for s in seeds]
     results = run_many(specs, jobs, progress)
-    out: dict[str, Any] = {"scenario": scenario.name, "seeds": list(seeds), "methods": {}}
+    out: dict[str, Any] = {
+        "scenario": scenario.name,
+        "seeds": list(seeds),
+        "rule": rule,
+        "tilt_limit_deg": TILT_LIMIT_DEG,
+        "methods": {},
+    }
     for i, (method, opts) in enumerate(plan):
         runs = results[i * len(seeds) : (i + 1) * len(seeds)]
-        score = statistics([r["mean_error_m"] for r in runs])["median"]
-        conv = statistics([r["convergence_time_s"] for r in runs])["median"]
         entry = out["methods"].setdefault(method, {"grid": []})
-        entry["grid"].append({"options": opts, "mean_error_m": score, "convergence_time_s": conv})
-    for entry in out["methods"].values():
-        best = min(e["mean_error_m"] for e in entry["grid"])
-        close = [e for e in entry["grid"] if e["mean_error_m"] <= 1.01 * best]
-        chosen = min(
-            close, key=lambda e: (e["convergence_time_s"] is None, e["convergence_time_s"] or 0.0)
-        )
-        entry["chosen"] = chosen["options"]
+        entry["grid"].append({"options": opts, **grid_score(runs)})
+    for method, entry in out["methods"].items():
+        chosen = choose(entry["grid"], rule)
+        entry["chosen"] = None if chosen is None else chosen["options"]
+        if method == "preset":
+            given = [e for e in entry["grid"] if e["options"]["t_p"] == float(scenario.t_p)]
+            entry["given"] = given[0]
     return out
 
 
@@ -144,10 +234,20 @@ def toml_tables(result: dict[str, Any]) -> str:
     lines = [
         f"# chosen by `casadi-am tune --scenario {result['scenario']}` on seeds {result['seeds']}"
     ]
+    lines[0] += f", rule {result['rule']}"
     for method, entry in result["methods"].items():
-        lines.append(f"[methods.{method}]")
-        for key, val in entry["chosen"].items():
-            lines.append(f"{key} = {val!r}")
+        chosen = entry["chosen"]
+        if chosen is None:
+            lines.append(
+                f"# [methods.{method}]: no grid point keeps the base's tilt within "
+                f"{result['tilt_limit_deg']:.0f} deg, the envelope and a single entry into "
+                "||rho_inf|| in every tuning seed"
+            )
+        elif method == "preset":  # its knob is the task's preset time, in [envelope]
+            lines.append(f"# [envelope] t_p = {chosen['t_p']!r} (the task's own: see `given`)")
+        else:
+            lines.append(f"[methods.{method}]")
+            lines += [f"{key} = {val!r}" for key, val in chosen.items()]
     return "\n".join(lines) + "\n"
 
 
@@ -155,7 +255,11 @@ __all__ = [
     "ALLOCATION_GRID",
     "ALLOCATION_METHODS",
     "GRIDS",
+    "RULES",
+    "TILT_LIMIT_DEG",
     "TUNING_SEEDS",
+    "choose",
+    "grid_score",
     "toml_tables",
     "tune",
     "tune_allocation",

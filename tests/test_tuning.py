@@ -1,0 +1,75 @@
+"""The tuning protocol (casadi_am.studies.tuning): its two rules on scores of known runs, and
+one small grid run end to end."""
+
+from dataclasses import replace
+
+import pytest
+
+from casadi_am import ConfigurationError
+from casadi_am.studies.tuning import (
+    TILT_LIMIT_DEG,
+    choose,
+    grid_score,
+    toml_tables,
+    tune,
+)
+
+
+def _run(error, tilt=30.0, violations=0, first=2.0, converged=2.0):
+    return {
+        "mean_error_m": error,
+        "peak_tilt_deg": tilt,
+        "envelope_violation_steps": violations,
+        "first_entry_s": first,
+        "convergence_time_s": converged,
+    }
+
+
+def test_a_point_is_admissible_only_when_every_seed_keeps_every_constraint():
+    assert grid_score([_run(0.1), _run(0.1)])["admissible"]
+    assert grid_score([_run(0.1), _run(0.1, tilt=TILT_LIMIT_DEG)])["admissible"]  # at the limit
+    assert not grid_score([_run(0.1), _run(0.1, tilt=TILT_LIMIT_DEG + 0.1)])["admissible"]
+    assert not grid_score([_run(0.1), _run(0.1, violations=1)])["admissible"]
+    assert not grid_score([_run(0.1, first=1.5, converged=2.2)])["admissible"]  # re-exit
+    assert not grid_score([_run(0.1, first=None, converged=None)])["admissible"]
+    s = grid_score([_run(0.1, tilt=31.0), _run(0.3, tilt=36.0), _run(0.2)])
+    assert s["mean_error_m"] == 0.2 and s["peak_tilt_deg"] == 36.0  # median, worst
+
+
+def test_the_rules_choose_differently_and_say_when_nothing_qualifies():
+    fast = {"options": {"Kp": 3.0}, **grid_score([_run(0.08, tilt=38.5)])}
+    safe = {"options": {"Kp": 1.5}, **grid_score([_run(0.11)])}
+    slow = {"options": {"Kp": 0.5}, **grid_score([_run(0.20)])}
+    entries = [fast, safe, slow]
+    assert choose(entries, "unconstrained") is fast
+    assert choose(entries, "constrained") is safe
+    assert choose([fast], "constrained") is None
+    tie = {"options": {"Kp": 1.4}, **grid_score([_run(0.1105, first=1.0, converged=1.0)])}
+    assert choose([safe, tie], "constrained") is tie  # within 1 %: the faster convergence
+    with pytest.raises(ConfigurationError, match="'fastest': expected one of constrained"):
+        choose(entries, "fastest")
+
+
+def test_a_small_grid_end_to_end():
+    """CLIK at two gains and the preset method at one preset time besides the task's own, on
+    a short static-point, one tuning seed: the figures per point, the choice, the preset
+    method at its given ``t_p``, and the TOML lines."""
+    from casadi_am.sim import load_scenario
+
+    sc = replace(load_scenario("static-point"), duration=6.0)
+    grids = {"clik": {"Kp": [1.0, 3.0], "Kd": [0.0]}, "preset": {"t_p": [6.0]}}
+    result = tune(sc, ("clik", "preset"), seeds=(1000,), jobs=1, grids=grids)
+    assert result["rule"] == "constrained" and result["tilt_limit_deg"] == TILT_LIMIT_DEG
+    clik, preset = result["methods"]["clik"], result["methods"]["preset"]
+    assert [e["options"] for e in clik["grid"]] == [{"Kp": 1.0, "Kd": 0.0}, {"Kp": 3.0, "Kd": 0.0}]
+    assert [e["options"]["t_p"] for e in preset["grid"]] == [5.0, 6.0]  # the task's own added
+    assert preset["given"]["options"] == {"t_p": 5.0}
+    for e in clik["grid"] + preset["grid"]:
+        assert e["peak_tilt_deg"] > 0 and e["runs_inside_envelope"] in (0, 1)
+    chosen = choose(clik["grid"], "constrained")
+    assert clik["chosen"] == (None if chosen is None else chosen["options"])
+    text = toml_tables(result)
+    assert "rule constrained" in text.splitlines()[0]
+    assert ("[methods.clik]" in text) == (clik["chosen"] is not None)
+    with pytest.raises(ConfigurationError, match="no tuning grid for lqr"):
+        tune(sc, ("lqr",), grids=grids)
