@@ -12,14 +12,14 @@ from .._version import __version__
 from ..exceptions import CasadiAmError, ConfigurationError
 from ..interrupts import exit_code, signal_name, sigterm_raises
 from ..sim.plants import require_plant
-from . import bench, codegen, demo, envelope, simulate, soundness, studies  # noqa: F401
+from . import bench, codegen, demo, envelope, pareto, simulate, soundness, studies  # noqa: F401
 from .common import (
     COMMANDS,
     Handler,
     console,
 )
 
-GROUPS = ("envelope", "simulate", "studies", "soundness", "codegen", "demo", "bench")
+GROUPS = ("envelope", "simulate", "studies", "pareto", "soundness", "codegen", "demo", "bench")
 """The command modules in the order of ``--help`` (within one, the order they define)."""
 
 

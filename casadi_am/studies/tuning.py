@@ -174,6 +174,34 @@ def _spec(scenario: Scenario, method: str, seed: int, opts: dict[str, Any]) -> R
     return RunSpec(scenario, method, seed, options=opts)
 
 
+def grid_runs(
+    scenario: Scenario,
+    methods: Sequence[str],
+    seeds: Sequence[int],
+    jobs: Execution | int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    grids: dict[str, dict[str, list[Any]]] | None = None,
+) -> list[tuple[str, dict[str, Any], list[dict[str, Any]]]]:
+    """Every point of ``methods``' grids (:data:`GRIDS` by default) run on ``seeds``:
+    ``(method, options, the runs' summaries)`` per point, in grid order (what :func:`tune`
+    and :mod:`casadi_am.studies.pareto` share).
+
+    Raises:
+        ConfigurationError: a method without a grid.
+    """
+    grids = grids or GRIDS
+    unknown = [m for m in methods if m not in grids]
+    if unknown:
+        raise ConfigurationError(
+            f"no tuning grid for {', '.join(unknown)}; methods with one: {', '.join(grids)}"
+        )
+    plan = [(m, opts) for m in methods for opts in _grid(scenario, m, grids)]
+    specs = [_spec(scenario, m, s, opts) for m, opts in plan for s in seeds]
+    results = run_many(specs, jobs, progress)
+    n = len(seeds)
+    return [(m, opts, results[i * n : (i + 1) * n]) for i, (m, opts) in enumerate(plan)]
+
+
 def tune(
     scenario: Scenario,
     methods: Sequence[str] = tuple(GRIDS),
@@ -190,16 +218,8 @@ def tune(
     Raises:
         ConfigurationError: an unknown rule, or a method without a grid.
     """
-    grids = grids or GRIDS
     choose([], rule)  # an unknown rule is refused before any run
-    unknown = [m for m in methods if m not in grids]
-    if unknown:
-        raise ConfigurationError(
-            f"no tuning grid for {', '.join(unknown)}; methods with one: {', '.join(grids)}"
-        )
-    plan = [(m, opts) for m in methods for opts in _grid(scenario, m, grids)]
-    specs = [_spec(scenario, m, s, opts) for m, opts in plan for s in seeds]
-    results = run_many(specs, jobs, progress)
+    points = grid_runs(scenario, methods, seeds, jobs, progress, grids)
     out: dict[str, Any] = {
         "scenario": scenario.name,
         "seeds": list(seeds),
@@ -207,8 +227,7 @@ def tune(
         "tilt_limit_deg": TILT_LIMIT_DEG,
         "methods": {},
     }
-    for i, (method, opts) in enumerate(plan):
-        runs = results[i * len(seeds) : (i + 1) * len(seeds)]
+    for method, opts, runs in points:
         entry = out["methods"].setdefault(method, {"grid": []})
         entry["grid"].append({"options": opts, **grid_score(runs)})
     for method, entry in out["methods"].items():
@@ -259,6 +278,7 @@ __all__ = [
     "TILT_LIMIT_DEG",
     "TUNING_SEEDS",
     "choose",
+    "grid_runs",
     "grid_score",
     "toml_tables",
     "tune",
