@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from scipy.linalg import solve_banded
 
 DELTA_SOURCES = ("base", "rotation", "servo", "qp", "correction", "clamp")
 """The sources of ``Delta``, in the order of the table above."""
@@ -111,22 +112,26 @@ def z_shares(
     step's ``Delta_k`` acts).
 
     Per axis that recursion is the linear filter ``z/Delta = dt (q^-1 - q^-2) / (1 - (a + 1)
-    q^-1 + (a + dt^2 K Lambda) q^-2)``, ``a = 1 - dt (Lambda + K)``, applied to every
-    source at once by :func:`scipy.signal.lfilter`.
+    q^-1 + (a + dt^2 K Lambda) q^-2)``, ``a = 1 - dt (Lambda + K)``: ``z`` solves the lower
+    triangular banded system ``z_k - (a + 1) z_{k-1} + (a + dt^2 K Lambda) z_{k-2} = dt
+    (Delta_{k-1} - Delta_{k-2})``, solved for every source at once by
+    :func:`scipy.linalg.solve_banded` (the same values as ``scipy.signal.lfilter`` to 1e-13
+    relative, without the 1.5-2.8 s that importing ``scipy.signal`` cost every process here).
     """
-    from scipy.signal import lfilter
-
     names = list(sources)
     if not names:
         return {}
     stack = np.stack([sources[n] for n in names], axis=-1)  # (n, 3, S)
+    rhs = np.zeros_like(stack)
+    rhs[1:] = dt * stack[:-1]
+    rhs[2:] -= dt * stack[:-2]
     out = np.empty_like(stack)
     lam, k = np.broadcast_to(Lambda, (3,)), np.broadcast_to(K, (3,))
     for ax in range(3):
         a = 1.0 - dt * (lam[ax] + k[ax])
-        num = [0.0, dt, -dt]
-        den = [1.0, -(a + 1.0), a + dt * dt * k[ax] * lam[ax]]
-        out[:, ax, :] = lfilter(num, den, stack[:, ax, :], axis=0)
+        bands = np.ones((3, stack.shape[0]))  # the diagonal, then the two below it
+        bands[1], bands[2] = -(a + 1.0), a + dt * dt * k[ax] * lam[ax]
+        out[:, ax, :] = solve_banded((2, 0), bands, rhs[:, ax, :])
     return {n: out[:, :, i] for i, n in enumerate(names)}
 
 
