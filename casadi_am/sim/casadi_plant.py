@@ -63,7 +63,7 @@ class CasadiPlant(Plant):
         )
         self.outputs_function = plant_outputs_function(robot)
         step, outputs = self.step_function, self.outputs_function
-        self._library: Path | None = None
+        self._compiled: tuple[ca.Function, ca.Function, Path] | None = None
         if compiled:
             step, outputs, _ = self.compiled_parts()
         self._step = FastFunction(step)
@@ -75,12 +75,12 @@ class CasadiPlant(Plant):
         gcc) and their library: the compiled loops call these instead of generating the
         plant again into each loop's own library (most of its source), and link the
         library."""
-        fns = [self.step_function, self.outputs_function]
-        if self._library is None:
-            self._library = compile_library("cam_plant", fns)
-        lib = str(self._library)
-        step, outputs = (ca.external(fn.name(), lib) for fn in fns)
-        return step, outputs, self._library
+        if self._compiled is None:  # built and loaded once; a loop asks for them thrice
+            fns = [self.step_function, self.outputs_function]
+            lib = compile_library("cam_plant", fns)
+            step, outputs = (ca.external(fn.name(), str(lib)) for fn in fns)
+            self._compiled = (step, outputs, lib)
+        return self._compiled
 
     def initial_state(self, p_B: np.ndarray, theta: np.ndarray, payload: float = 0.0) -> np.ndarray:
         return hover_state(self.platform, p_B, theta, payload, self.gains)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
@@ -11,25 +12,14 @@ import numpy as np
 
 from ..controllers.registry import available_methods
 from ..io import save_figure
+from ..sim.effort import EffortMetrics
 from ..sim.plants import DEFAULT_PLANT, require_plant
 from ..sim.recording import SimulationResult
 from ..sim.scenario import Scenario
 from .parallel import Execution, RunSpec, execution, run_many, statistics
 
 METRICS = ("mean_error_m", "convergence_time_s", "terminal_error_m")
-EFFORT = (
-    "first_entry_s",
-    "peak_tilt_deg",
-    "peak_base_acceleration_m_s2",
-    "peak_effector_speed_m_s",
-    "peak_command_speed_m_s",
-    "peak_base_reference_speed_m_s",
-    "command_effort_m2_s",
-    "mean_delta_norm",
-    "terminal_alpha_tail_m",
-    "terminal_residual_m",
-    "post_tp_error_m",
-)
+EFFORT = ("first_entry_s", *(f.name for f in fields(EffortMetrics)))
 """The figures beside :data:`METRICS` in a group's statistics: the other convergence
 definition, effort and safety, and the terminal error's split (:mod:`casadi_am.sim.effort`)."""
 

@@ -146,11 +146,15 @@ def grid_score(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
+def _require_rule(rule: str) -> None:
+    if rule not in RULES:
+        raise ConfigurationError(f"tuning rule {rule!r}: expected one of {', '.join(RULES)}")
+
+
 def choose(entries: Sequence[dict[str, Any]], rule: str) -> dict[str, Any] | None:
     """The grid entry ``rule`` picks (module docstring), or ``None`` where the constrained
     rule admits none."""
-    if rule not in RULES:
-        raise ConfigurationError(f"tuning rule {rule!r}: expected one of {', '.join(RULES)}")
+    _require_rule(rule)
     pool = [e for e in entries if rule == "unconstrained" or e["admissible"]]
     if not pool:
         return None
@@ -218,7 +222,7 @@ def tune(
     Raises:
         ConfigurationError: an unknown rule, or a method without a grid.
     """
-    choose([], rule)  # an unknown rule is refused before any run
+    _require_rule(rule)  # before any run
     points = grid_runs(scenario, methods, seeds, jobs, progress, grids)
     out: dict[str, Any] = {
         "scenario": scenario.name,
