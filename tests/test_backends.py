@@ -424,7 +424,8 @@ def test_a_solver_that_would_hang_is_stopped_by_its_iteration_cap():
 
     sc = load_scenario("static-point")
     sim = Simulator(default_robot())
-    opts = {**sc.methods.get("mpc", {}), "backend": "highs"}
+    # The QP measured to hang is the 20-stage one (the horizon static-point shipped then).
+    opts = {**sc.methods.get("mpc", {}), "horizon": 20, "backend": "highs"}
     mpc = make_controller("mpc", ReferenceAllocator(sim.robot, sim.limits), sc.gains, opts)
     meas = sim.measure(0.0, sim.plant.outputs(sim.initial_state(sc.start)), np.zeros((7, 3)))
     mpc.reset(sc.task(), meas)

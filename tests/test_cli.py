@@ -241,6 +241,7 @@ def test_output_files_honour_the_umask(tmp_path):
         ["compare", "--runs", "0"],
         ["sweep-tp", "--runs", "-2"],
         ["reproduce", "--out", "x", "--peg-trials", "0"],
+        ["reproduce", "--out", "x", "--pareto-seeds", "-1"],
         ["bench-step", "--cases", "0"],
         ["bench-step", "--repeats", "0"],
         ["simulate", "--seed", "-1"],

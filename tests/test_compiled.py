@@ -34,7 +34,13 @@ def sims():
     [
         ("static-point", "preset", None),
         ("peg-in-hole", "preset", DISTURBED),
-        ("aerial-grasping", "clik", DISTURBED),
+        # CLIK's derivative term (aerial grasping ships Kd = 0.3) undisturbed, and CLIK under
+        # the disturbances on static point. Not aerial grasping disturbed: there its gains keep
+        # the arm at its box in 90 % of the periods, and the clamp's switching grows the two
+        # paths' 1e-12 round-off difference to 2e-8 m over 15 s (measured), which is the
+        # dynamics amplifying rounding, not a difference of the code paths.
+        ("aerial-grasping", "clik", None),
+        ("static-point", "clik", DISTURBED),
         ("static-point", "mpc", None),
         ("peg-in-hole", "mpc", DISTURBED),
     ],
@@ -194,15 +200,18 @@ def test_bench_sim_runs_the_generated_mpc_against_the_python_mpc(tmp_path):
     """``bench-sim --generated-mpc``: the MPC row's compiled path is the generated C step in
     the compiled loop, its Python path the Python MPC; the two error series agree to the
     solvers' tolerances (the C step at 1e-10, the Python MPC at 1e-6). (The static point with
-    a 6-stage horizon: its step builds in seconds, the scenario's 20 stages in a minute.)"""
+    a 6-stage horizon: its step builds in seconds, the scenario's stages take longer.)"""
+    import re
     from importlib import resources
 
     from casadi_am.bench.sim import bench_sim
 
     text = resources.files("casadi_am.scenarios").joinpath("static-point.toml").read_text()
-    assert "horizon = 20" in text
+    head, table = text.split("[methods.mpc]", 1)
+    table, n = re.subn(r"horizon = \d+", "horizon = 6", table, count=1)
+    assert n == 1
     short = tmp_path / "static-point-n6.toml"
-    short.write_text(text.replace("horizon = 20", "horizon = 6"))
+    short.write_text(head + "[methods.mpc]" + table)
     (row,) = bench_sim([str(short)], ["mpc"], repeats=1, generated_mpc="daqp")
     assert row["compiled_backend"] == "c-daqp" and row["method"] == "mpc"
     assert row["compiled_rtf"] > 0 and row["python_rtf"] > 0

@@ -12,10 +12,20 @@ from casadi_am import InfeasibleTaskError, design_from_metrics
 from casadi_am.allocation.limits import Limits, capacity
 from casadi_am.cli import main
 from casadi_am.cli.common import vehicle_verdict_of
+from casadi_am.exceptions import UnknownPlantError
 from casadi_am.sim import Simulator, load_scenario
+from casadi_am.sim.plants import plant_capacity
 from casadi_am.sim.runner import default_robot, run_scenario
 from casadi_am.sim.scenario import BUILT_IN
-from casadi_am.tracking.feasibility import SUGGESTION_FACTOR, Capacity, effector_lag
+from casadi_am.tracking.feasibility import (
+    STEADY_ERROR,
+    SUGGESTION_FACTOR,
+    TILT_COUPLING,
+    Capacity,
+    effector_lag,
+    tilt_coupling,
+)
+from casadi_am.tracking.gains import TrackingGains
 
 from .factories import move_task
 
@@ -62,6 +72,75 @@ def test_the_verdict_agrees_with_the_closed_loop(compiled_sim):
     assert t_p is not None and 5.0 < t_p < 10.0 and suggested == SUGGESTION_FACTOR * t_p
     assert move_task(2.5, suggested).feasibility().feasible
     assert worst(move_task(2.5, suggested)) < 1
+
+
+def test_a_diagonal_start_reserves_z_for_the_base_altitude_error():
+    """Only when x and y are driven at once past the base's per-axis acceleration, only on
+    z, and on the law's second lobe: zero before the start, largest ln(K^2/Lambda^2)/(K -
+    Lambda) later, TILT_COUPLING times the excess there."""
+    cap, gains = capacity(), TrackingGains()
+    t = np.arange(0.0, 20.0, 0.01)
+    a = np.zeros((t.size, 3))
+    a[:100, 0] = 6.0  # along x alone: no reserve
+    assert not tilt_coupling(t, a, cap, gains).any()
+    a[50:100, 1] = 5.0  # now both at once from t = 0.5 s, 5 m/s^2 on the smaller
+    out = tilt_coupling(t, a, cap, gains)
+    assert not out[:, :2].any() and not out[:50, 2].any()
+    excess = 5.0 - cap.base_acceleration[0]
+    assert out[:, 2].max() == pytest.approx(TILT_COUPLING * excess)
+    k, lam = 1.2, 0.2
+    peak = 0.5 + np.log(k**2 / lam**2) / (k - lam)
+    assert t[np.argmax(out[:, 2])] == pytest.approx(peak, abs=0.01)
+
+
+def test_a_tight_rho_inf_after_a_diagonal_start_is_refused_and_would_break(compiled_sim):
+    """Static point with rho_inf = 1 cm: the base sags in the diagonal start and the law's
+    integral returns it on z at about 3 s, when the envelope has closed (closed loop: 1.08
+    on z). Refused on z for that reason, with a suggested preset time; 1.5 cm is accepted
+    and holds."""
+    sc = load_scenario("static-point")
+    tight = replace(sc, rho_inf=np.full(3, 0.01))
+    verdict = tight.feasibility()
+    assert not verdict.feasible and verdict.axis == 2 and "diagonal start" in verdict.reason
+    assert verdict.min_feasible_t_p is not None and verdict.min_feasible_t_p > sc.t_p
+    for scenario, breaks in ((tight, True), (replace(sc, rho_inf=np.full(3, 0.015)), False)):
+        assert scenario.feasibility().feasible is not breaks
+        res = run_scenario(scenario, "preset", 0, simulator=compiled_sim, compiled=True)
+        assert (res.metrics.worst_envelope_ratio > 1) is breaks
+
+
+def test_the_verdict_is_for_the_plant_flown():
+    """MuJoCo's base sags about half as much in the diagonal start (measured): no reserve
+    there, so the 1 cm static point is accepted for it, and it holds on MuJoCo (0.75)."""
+    assert plant_capacity("mujoco").tilt_coupling == 0.0
+    assert plant_capacity().tilt_coupling == TILT_COUPLING > 0
+    tight = replace(load_scenario("static-point"), rho_inf=np.full(3, 0.01))
+    assert not tight.feasibility().feasible
+    assert tight.feasibility(plant="mujoco").feasible
+    res = run_scenario(tight, "preset", 0, plant="mujoco")
+    assert res.metrics.worst_envelope_ratio < 1
+    with pytest.raises(UnknownPlantError):
+        tight.feasibility(plant="gazebo")
+
+
+def test_rho_inf_below_the_steady_error_is_refused_saying_what_would_do():
+    sc = load_scenario("static-point")
+    verdict = replace(sc, rho_inf=np.array([0.02, 0.02, 0.5 * STEADY_ERROR[2]])).feasibility()
+    assert not verdict.feasible and verdict.axis == 2
+    assert "steady error" in verdict.reason and f"{1000 * STEADY_ERROR[2]:.2f} mm" in verdict.reason
+
+
+def test_a_tight_rho0_gets_the_smallest_wider_one_at_the_same_t_p():
+    """rho0 = |e0| + 0.1 m makes Lemma 1's c large and the start too hard for the base: the
+    designer names both ways out, a longer preset time and a wider rho0, and each works."""
+    sc = load_scenario("static-point")
+    tight = replace(sc, rho0=np.abs(sc.start - sc.target) + 0.1)
+    verdict = tight.feasibility()
+    assert not verdict.feasible and verdict.rho0_factor is not None
+    assert 1.0 < verdict.rho0_factor < 4.0 and "widen rho0" in verdict.advice
+    assert verdict.as_dict()["rho0_factor"] == verdict.rho0_factor
+    assert replace(tight, rho0=verdict.rho0_factor * tight.rho0).feasibility().feasible
+    assert not replace(tight, rho0=0.95 * verdict.rho0_factor * tight.rho0).feasibility().feasible
 
 
 def test_capacity_reads_the_limits_and_the_tilt():

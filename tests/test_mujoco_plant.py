@@ -167,7 +167,13 @@ def two_plant_report(tmp_path_factory):
     out = tmp_path_factory.mktemp("reproduce")
     # One preset time: the sweep is not what these tests look at.
     return out, reproduce(
-        out, runs=1, peg_trials=1, jobs=1, plants=("mujoco", "casadi"), sweep=(5.0,)
+        out,
+        runs=1,
+        peg_trials=1,
+        jobs=1,
+        plants=("mujoco", "casadi"),
+        sweep=(5.0,),
+        pareto_seeds=0,  # the Pareto study's own test is tests/test_pareto.py
     )
 
 

@@ -23,10 +23,16 @@ def test_a_small_sweep_writes_its_points_fronts_and_figure(tmp_path):
     from casadi_am.sim import load_scenario
 
     sc = replace(load_scenario("static-point"), duration=6.0)
-    grids = {"clik": {"Kp": [1.0, 2.0], "Kd": [0.0]}, "preset": {"t_p": [4.0]}}
+    grids = {
+        "clik": {"Kp": [1.0, 2.0], "Kd": [0.0]},
+        "preset": {"t_p": [4.0], "rho0_scale": [1.0, 1.5]},
+    }
     result = pareto(sc, ("clik", "preset"), seeds=(0,), jobs=1, grids=grids)
     methods = [p["method"] for p in result["points"]]
-    assert methods == ["clik", "clik", "preset", "preset"]  # the preset's own t_p added
+    assert methods == ["clik"] * 2 + ["preset"] * 4  # the preset's own t_p added
+    # A looser start (rho0 x 1.5) lowers Lemma 1's c: a slower schedule, a larger mean error
+    by = {(p["options"]["t_p"], p["options"]["rho0_scale"]): p for p in result["points"][2:]}
+    assert by[(5.0, 1.5)]["mean_error_m"] > by[(5.0, 1.0)]["mean_error_m"]
     for p in result["points"]:
         assert p["peak_tilt_deg"] > 0 and p["runs"] == 1
         assert p["kept_envelope"] == (p["runs_inside_envelope"] == 1)
@@ -35,7 +41,7 @@ def test_a_small_sweep_writes_its_points_fronts_and_figure(tmp_path):
     paths = write_results(result, tmp_path)
     assert [p.name for p in paths] == ["pareto.json", "pareto.csv", "pareto.png"]
     rows = (tmp_path / "pareto.csv").read_text().splitlines()
-    assert rows[0].startswith("method,options,mean_error_m") and len(rows) == 5
+    assert rows[0].startswith("method,options,mean_error_m") and len(rows) == 7
     assert "Kp=1.0 Kd=0.0" in rows[1]
 
 

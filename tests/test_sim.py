@@ -1,4 +1,5 @@
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -340,6 +341,37 @@ def test_method_tables_are_validated(tmp_path, table, match):
     with pytest.raises(ConfigurationError, match=match) as info:
         load_scenario(path)
     assert "m.toml" in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("table", "match"),
+    [
+        ('[tuning]\nrule = "fastest"', "rule = 'fastest'; expected one of constrained"),
+        ('[tuning]\nrule = "constrained"\n[tuning.constrained.clik]\nKp = 1.0', "unknown key"),
+        ("[tuning.unconstrained.clik]\nKpp = 2.0", r"\[tuning.unconstrained\] \[methods.clik\]"),
+        ("[tuning.lazy.clik]\nKp = 2.0", "unknown key 'lazy'; known keys: rule, t_p, constrained"),
+        ("[tuning]\nt_p = 4.0", "unknown key 't_p'"),  # whose t_p? no rule named
+        ('[tuning]\nrule = "constrained"\nt_p = -1', "t_p = -1: expected a preset time > 0"),
+    ],
+)
+def test_tuning_records_are_validated(tmp_path, table, match):
+    """``[tuning]`` names the rule of ``[methods.*]`` and records another rule's gains,
+    checked like ``[methods.*]``."""
+    path = _small_scenario(tmp_path / "t.toml", f"{table}\n")
+    with pytest.raises(ConfigurationError, match=match):
+        load_scenario(path)
+
+
+def test_each_rule_s_gains_are_read_back():
+    sc = load_scenario("static-point")
+    assert sc.tuning_rule == "constrained" and sc.methods_under("constrained") == sc.methods
+    free = sc.methods_under("unconstrained")
+    assert set(free) == {"clik", "mpc"} and free != sc.methods
+    assert sc.tuned_t_p == {"constrained": 4.0, "unconstrained": 3.0}
+    with pytest.raises(ConfigurationError, match="expected one of constrained, unconstrained"):
+        sc.methods_under("lazy")
+    with pytest.raises(ConfigurationError, match="no settings recorded for the unconstrained"):
+        replace(sc, tuned={}).methods_under("unconstrained")
 
 
 def test_the_gains_table_turns_the_anti_windup_off(tmp_path):

@@ -71,5 +71,12 @@ def test_a_small_grid_end_to_end():
     text = toml_tables(result)
     assert "rule constrained" in text.splitlines()[0]
     assert ("[methods.clik]" in text) == (clik["chosen"] is not None)
+    # Both rules' picks from the same runs; the other rule's recorded in [tuning]
+    assert set(clik["chosen_by"]) == {"constrained", "unconstrained"}
+    free = clik["chosen_by"]["unconstrained"]
+    assert free == choose(clik["grid"], "unconstrained")["options"]
+    assert "[tuning]\nrule = 'constrained'\nt_p = " in text and "[tuning.unconstrained]" in text
+    assert ("[tuning.unconstrained.clik]" in text) == (free is not None)
+    assert "[tuning.unconstrained.preset]" not in text  # its knob is the task's t_p
     with pytest.raises(ConfigurationError, match="no tuning grid for lqr"):
         tune(sc, ("lqr",), grids=grids)

@@ -149,20 +149,30 @@ def capacity(
     limits: Limits | None = None,
     platform: PlatformParameters | None = None,
     tilt: float = FLIGHT_CONTROLLER_TILT,
+    steady_error: Any = None,
+    tilt_coupling: float | None = None,
 ) -> Capacity:
     """What a vehicle with the allocation's ``limits``, the ``platform``'s gravity and the
     flight controller's ``tilt`` limit [rad] delivers at the effector
     (:class:`~casadi_am.tracking.feasibility.Capacity`): the base's speed and acceleration
     (horizontally within ``g tan(tilt)``) derated by ``BASE_MARGIN``, the arm's speed, and
-    half its box derated by ``ARM_MARGIN``."""
+    half its box derated by ``ARM_MARGIN``; with the closed loop's ``steady_error`` (3,) [m]
+    and ``tilt_coupling`` [s^2] measured on the plant flown (the default plant's by default;
+    :func:`casadi_am.sim.plants.plant_capacity` gives each plant's)."""
     limits = limits or Limits()
     g = (platform or PlatformParameters()).gravity
     tilt_acc = np.array([g * np.tan(tilt), g * np.tan(tilt), np.inf])
+    measured: dict[str, Any] = {}
+    if steady_error is not None:
+        measured["steady_error"] = np.asarray(steady_error, dtype=float).copy()
+    if tilt_coupling is not None:
+        measured["tilt_coupling"] = float(tilt_coupling)
     return Capacity(
         BASE_MARGIN * limits.base_velocity,
         BASE_MARGIN * np.minimum(limits.base_acceleration, tilt_acc),
         limits.arm_velocity.copy(),
         ARM_MARGIN * 0.5 * (limits.arm_upper - limits.arm_lower),
+        **measured,
     )
 
 

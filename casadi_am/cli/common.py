@@ -163,15 +163,20 @@ def allow_infeasible_option(parser: argparse.ArgumentParser) -> None:
 
 
 def vehicle_verdict_of(
-    scenario: Scenario, t_p: float | None, methods: Sequence[str], allow: bool
+    scenario: Scenario,
+    t_p: float | None,
+    methods: Sequence[str],
+    allow: bool,
+    plant: str = DEFAULT_PLANT,
 ) -> dict[str, object]:
-    """The designer's verdict on ``scenario`` at ``t_p`` (JSON-ready), checked before any run.
+    """The designer's verdict on ``scenario`` at ``t_p`` for the vehicle on ``plant``
+    (JSON-ready), checked before any run.
 
     Raises:
         InfeasibleTaskError: infeasible, the preset method among ``methods``, and not
             ``allow``: one line naming what breaks and the smallest feasible preset time.
     """
-    verdict = scenario.feasibility(t_p)
+    verdict = scenario.feasibility(t_p, plant=plant)
     if not verdict.feasible and "preset" in methods and not allow:
         use = "" if verdict.suggested_t_p is None else f": use --t-p {verdict.suggested_t_p:.2f}"
         raise InfeasibleTaskError(

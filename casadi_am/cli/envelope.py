@@ -4,15 +4,16 @@ from __future__ import annotations
 
 import argparse
 import warnings
+from typing import Any
 
 import numpy as np
 from rich.markup import escape
 from rich.table import Table
 
-from ..allocation.limits import capacity
 from ..exceptions import ConfigurationError, LemmaWarning
 from ..io import save_figure, write_json
 from ..plots import plot_envelope
+from ..sim.plants import plant_capacity
 from ..sim.scenario import load_scenario
 from ..tracking import Envelope, PresetTrajectory
 from ..tracking.design import task_trajectory, vehicle_verdict
@@ -20,6 +21,7 @@ from ..tracking.feasibility import Feasibility
 from .common import (
     command,
     console,
+    plant_option,
     report_console,
     vec3_option,
 )
@@ -32,7 +34,7 @@ def _trajectory(args: argparse.Namespace) -> tuple[PresetTrajectory, Feasibility
         sc = load_scenario(args.scenario)
         task = sc.task(t_p=args.t_p)
         traj, caught = task_trajectory(task.envelope(), sc.start - sc.target, sc.gains, task.c)
-        verdict = sc.feasibility(args.t_p)
+        verdict = sc.feasibility(args.t_p, plant=args.plant)
         t_p = task.t_p
     else:
         missing = [f for f in ("e0", "rho0", "rho_inf", "t_p") if getattr(args, f) is None]
@@ -43,9 +45,12 @@ def _trajectory(args: argparse.Namespace) -> tuple[PresetTrajectory, Feasibility
             )
         t_p = args.t_p
 
-        def build(tp: float) -> PresetTrajectory:
-            env = Envelope.design(args.rho0, args.rho_inf, tp, args.eps_ratio)
+        def build(tp: float, rho0: Any = args.rho0) -> PresetTrajectory:
+            env = Envelope.design(rho0, args.rho_inf, tp, args.eps_ratio)
             return PresetTrajectory(env, args.e0, args.edot0 or np.zeros(3), c=args.c)
+
+        def widen(factor: float) -> PresetTrajectory:
+            return build(t_p, factor * np.asarray(args.rho0, dtype=float))
 
         with warnings.catch_warnings(record=True) as seen:
             warnings.simplefilter("always", LemmaWarning)
@@ -53,7 +58,8 @@ def _trajectory(args: argparse.Namespace) -> tuple[PresetTrajectory, Feasibility
         caught = [w.message for w in seen if isinstance(w.message, LemmaWarning)]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", LemmaWarning)
-            verdict = vehicle_verdict(build, t_p, capacity())
+            capacity = plant_capacity(args.plant)
+            verdict = vehicle_verdict(build, t_p, capacity, widen=widen)
     for w in caught:
         console.print(f"[yellow]warning:[/] {w}")
     return traj, verdict, t_p
@@ -136,3 +142,4 @@ def _build_envelope(p: argparse.ArgumentParser) -> None:
     p.add_argument("--eps-ratio", type=float, default=0.1, help="eps_p / ||rho_inf||")
     p.add_argument("--json", help="write the result as JSON to PATH, or - for stdout")
     p.add_argument("--plot", help="write the figure to PATH (.png, .pdf, .svg)")
+    plant_option(p)

@@ -33,7 +33,9 @@ def run_simulate(args: argparse.Namespace) -> int:
     from rich.progress import Progress
 
     scenario = load_scenario(args.scenario)
-    verdict = vehicle_verdict_of(scenario, args.t_p, [args.method], args.allow_infeasible)
+    verdict = vehicle_verdict_of(
+        scenario, args.t_p, [args.method], args.allow_infeasible, args.plant
+    )
     duration = scenario.duration_for(args.t_p)
     with Progress(console=console, transient=True) as bar:
         task = bar.add_task(escape(f"{scenario.name} / {args.method}"), total=duration)

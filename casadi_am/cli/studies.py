@@ -33,6 +33,7 @@ from .common import (
     study_progress,
     switch,
     vehicle_verdict_of,
+    whole_number,
     write_folder,
     write_outputs,
 )
@@ -97,7 +98,7 @@ def run_compare(args: argparse.Namespace) -> int:
 
     scenario = load_scenario(args.scenario)
     methods = args.methods or available_methods()
-    verdict = vehicle_verdict_of(scenario, None, methods, args.allow_infeasible)
+    verdict = vehicle_verdict_of(scenario, None, methods, args.allow_infeasible, args.plant)
     bar, update = study_progress("compare")
     with bar:
         summary, first = compare(
@@ -214,7 +215,13 @@ def run_reproduce(args: argparse.Namespace) -> int:
 
     with bar:
         result = reproduce(
-            Path(args.out), args.runs, args.peg_trials, execution_of(args), progress, args.plant
+            Path(args.out),
+            args.runs,
+            args.peg_trials,
+            execution_of(args),
+            progress,
+            args.plant,
+            pareto_seeds=args.pareto_seeds,
         )
     out.print(f"wrote {Path(args.out) / 'report.md'} in {result['wall_time_s']:.0f} s")
     return 0
@@ -225,6 +232,12 @@ def _build_reproduce(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="folder for report.md, JSON and figures")
     p.add_argument("--runs", type=count_type, default=21, help="runs per method and per t_p")
     p.add_argument("--peg-trials", type=count_type, default=16, help="peg-in-hole trials")
+    p.add_argument(
+        "--pareto-seeds",
+        type=whole_number(0, "expected a count"),
+        default=3,
+        help="seeds per point of Example 1's Pareto study (casadi-am pareto); 0 leaves it out",
+    )
     execution_options(p)
     plant_option(p, many=True)
 

@@ -18,6 +18,8 @@ CONTROL_PERIOD = 0.01
 FLIGHT_CONTROLLER_TILT = float(np.deg2rad(35.0))
 """The flight controller's tilt limit [rad] (PX4's ``MPC_TILTMAX_AIR`` default, 35 deg): the
 horizontal acceleration it can command is at most ``g tan(tilt)``."""
+FLIGHT_CONTROLLER_TILT_DEG = float(np.rad2deg(FLIGHT_CONTROLLER_TILT))
+"""The same limit [deg], as the studies report tilts."""
 
 
 @dataclass(frozen=True)
@@ -65,4 +67,9 @@ class PlatformParameters:
         return np.diag(self.inertia_diag)
 
 
-__all__ = ["CONTROL_PERIOD", "FLIGHT_CONTROLLER_TILT", "PlatformParameters"]
+__all__ = [
+    "CONTROL_PERIOD",
+    "FLIGHT_CONTROLLER_TILT",
+    "FLIGHT_CONTROLLER_TILT_DEG",
+    "PlatformParameters",
+]

@@ -12,9 +12,11 @@ import importlib.util
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from ..allocation.limits import Limits, capacity
 from ..exceptions import ConfigurationError, PlantNotInstalledError, UnknownPlantError
 from ..model.chain import AerialManipulator
 from ..model.platform import PlatformParameters
+from ..tracking.feasibility import STEADY_ERROR, TILT_COUPLING, Capacity
 from .casadi_plant import CasadiPlant
 from .flight_controller import FlightControllerGains
 from .mujoco_plant import MujocoPlant
@@ -49,6 +51,10 @@ class PlantSpec:
         compiles: whether ``compiled=True`` applies (a plant whose physics is C already says
             why not in ``no_compile``).
         description: one sentence for reports (``reproduce``'s cross-plant section).
+        steady_error: (3,) [m] the closed loop's error holding a point on this plant, and
+        tilt_coupling: [s^2] its base's altitude error after a hard diagonal start, both
+            measured, what the designer's verdict keeps room for on this plant
+            (:class:`~casadi_am.tracking.feasibility.Capacity`; ``docs/feasibility.md``).
     """
 
     name: str
@@ -58,6 +64,8 @@ class PlantSpec:
     extra: str | None = None
     compiles: bool = True
     no_compile: str = ""
+    steady_error: tuple[float, ...] = tuple(float(v) for v in STEADY_ERROR)
+    tilt_coupling: float = TILT_COUPLING
 
 
 def _casadi(
@@ -112,10 +120,27 @@ register_plant(
         extra="mujoco",
         compiles=False,
         no_compile="MuJoCo's physics is compiled already",
+        # Measured as the CasADi plant's (docs/feasibility.md): holding a point, worst of 5
+        # seeds; the diagonal-start family keeps every accepted envelope with no reserve.
+        steady_error=(0.53e-3, 0.58e-3, 0.25e-3),
+        tilt_coupling=0.0,
     )
 )
 
 DEFAULT_PLANT = "casadi"
+
+
+def plant_capacity(plant: str = "casadi", limits: Limits | None = None) -> Capacity:
+    """What the vehicle with the allocation's ``limits`` delivers, with the closed-loop
+    errors measured on ``plant`` (:func:`~casadi_am.allocation.limits.capacity`).
+
+    Raises:
+        UnknownPlantError: ``plant`` is not registered.
+    """
+    if plant not in PLANTS:
+        raise UnknownPlantError(plant, list(PLANTS))
+    spec = PLANTS[plant]
+    return capacity(limits, steady_error=spec.steady_error, tilt_coupling=spec.tilt_coupling)
 
 
 def plant_installed(name: str) -> bool:
@@ -179,6 +204,7 @@ __all__ = [
     "PLANTS",
     "PlantSpec",
     "make_plant",
+    "plant_capacity",
     "plant_installed",
     "register_plant",
     "require_plant",

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from ..allocation.limits import Limits, capacity
+from ..allocation.limits import Limits
 from ..allocation.update import EffectorCentric
 from ..controllers.base import Task
 from ..controllers.registry import check_options
@@ -19,6 +19,7 @@ from ..tracking.design import task_trajectory, vehicle_verdict
 from ..tracking.envelope import EPS_RATIO
 from ..tracking.feasibility import Feasibility
 from ..tracking.gains import TrackingGains
+from .plants import DEFAULT_PLANT, plant_capacity
 
 
 def _built_in() -> tuple[str, ...]:
@@ -54,6 +55,13 @@ class Scenario:
         paper_c: the paper's ``c`` (may break Lemma 1), if it gives one.
         gains: the tracking gains.
         methods: per-method settings (``[methods.clik]``, ``[methods.mpc]``), as read.
+        tuning_rule: the tuning rule that chose ``methods`` (``[tuning] rule``, one of
+            :data:`TUNING_RULES`), if the file says.
+        tuned: per other tuning rule, the settings it chose (``[tuning.<rule>.<method>]``),
+            kept for the record (``reproduce`` reports both): :meth:`methods_under`.
+        tuned_t_p: per tuning rule, the preset method's preset time [s] it chose (``t_p``
+            in ``[tuning]`` for the file's rule, in ``[tuning.<rule>]`` for another); the
+            task keeps its own ``t_p``, the promise asked of it.
         rotation_compensation: the paper's rotation term in the allocation QP
             (``[allocation]``); off unless a file turns it on: the tilt's effect is
             compensated at position level by the effector-centric update instead.
@@ -77,11 +85,36 @@ class Scenario:
     paper_c: np.ndarray | None = None
     gains: TrackingGains = field(default_factory=TrackingGains)
     methods: dict[str, dict[str, Any]] = field(default_factory=dict)
+    tuning_rule: str | None = None
+    tuned: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)
+    tuned_t_p: dict[str, float] = field(default_factory=dict)
     example: int | None = None
     rotation_compensation: bool = False
     centric: EffectorCentric = field(default_factory=EffectorCentric)
     arm_approach_time: float | None = None
     source: str = ""
+
+    def methods_under(self, rule: str) -> dict[str, dict[str, Any]]:
+        """The per-method settings the tuning ``rule`` chose: ``methods`` for the file's own
+        rule, the ``[tuning.<rule>]`` record for another.
+
+        Raises:
+            ConfigurationError: a rule that is not one of :data:`TUNING_RULES`, or one the
+                file records nothing for.
+        """
+        if rule not in TUNING_RULES:
+            raise ConfigurationError(
+                f"tuning rule {rule!r}: expected one of {', '.join(TUNING_RULES)}"
+            )
+        if rule == self.tuning_rule:
+            return self.methods
+        if rule not in self.tuned:
+            raise ConfigurationError(
+                f"{self.source or self.name}: no settings recorded for the {rule} tuning rule "
+                f"(its [methods.*] are the {self.tuning_rule or 'unstated'} rule's; record "
+                f"another in [tuning.{rule}.<method>])"
+            )
+        return self.tuned[rule]
 
     def duration_for(self, t_p: float | None) -> float:
         """The run length [s] for preset time ``t_p`` (the scenario's own when ``None``):
@@ -123,15 +156,21 @@ class Scenario:
         )
 
     def feasibility(
-        self, t_p: float | None = None, limits: Limits | None = None, use_paper_c: bool = False
+        self,
+        t_p: float | None = None,
+        limits: Limits | None = None,
+        use_paper_c: bool = False,
+        plant: str = DEFAULT_PLANT,
     ) -> Feasibility:
         """Whether the vehicle (the allocation's ``limits``, the flight controller's tilt
-        limit) keeps this scenario's promise with the preset method's trajectory from the
-        start (:func:`~casadi_am.tracking.feasibility.check_feasibility`), with the smallest
-        feasible preset time.
+        limit, the closed-loop errors measured on ``plant``) keeps this scenario's promise
+        with the preset method's trajectory from the start
+        (:func:`~casadi_am.tracking.feasibility.check_feasibility`), with the smallest
+        feasible preset time and the smallest wider ``rho0``.
 
         Raises:
             EnvelopeError: an envelope that cannot contain the initial error.
+            UnknownPlantError: ``plant`` is not registered.
         """
         task = self.task(use_paper_c, t_p)
         e0 = self.start - self.target
@@ -140,7 +179,11 @@ class Scenario:
             env = replace(task, t_p=tp).envelope()
             return task_trajectory(env, e0, self.gains, task.c)[0]
 
-        return vehicle_verdict(build, task.t_p, capacity(limits))
+        def widen(factor: float) -> Any:
+            env = replace(task, rho0=factor * task.rho0).envelope()
+            return task_trajectory(env, e0, self.gains, task.c)[0]
+
+        return vehicle_verdict(build, task.t_p, plant_capacity(plant, limits), self.gains, widen)
 
 
 _SCHEMA: dict[str, set[str]] = {
@@ -155,6 +198,7 @@ _SCHEMA: dict[str, set[str]] = {
         "gains",
         "allocation",
         "methods",
+        "tuning",
     },
     "envelope": {"t_p", "rho0", "rho_inf", "eps_ratio", "paper_c", "paper_rho0"},
     "gains": {"Lambda", "K", "delta_E", "anti_windup"},
@@ -162,7 +206,10 @@ _SCHEMA: dict[str, set[str]] = {
 """The keys a scenario file may have, at the top level and in ``[envelope]`` and ``[gains]``
 (``[allocation]`` and ``[methods.*]`` are checked by their own readers)."""
 
-_TABLES = ("envelope", "gains", "allocation", "methods")
+_TABLES = ("envelope", "gains", "allocation", "methods", "tuning")
+
+TUNING_RULES = ("constrained", "unconstrained")
+"""The tuning rules (:mod:`casadi_am.studies.tuning`); the first is the default."""
 
 
 def _check_keys(data: dict[str, Any], source: str) -> None:
@@ -294,6 +341,46 @@ def _methods(table: Any, source: str) -> dict[str, dict[str, Any]]:
     return out
 
 
+_Tuning = tuple[str | None, dict[str, dict[str, dict[str, Any]]], dict[str, float]]
+
+
+def _tuned_t_p(table: dict[str, Any], rule: str, where: str) -> dict[str, float]:
+    """``t_p = S`` in a tuning table: the preset method's preset time ``rule`` chose."""
+    if "t_p" not in table:
+        return {}
+    value = table["t_p"]
+    if not _is_number(value) or not value > 0:
+        raise ConfigurationError(f"{where}: t_p = {value!r}: expected a preset time > 0 [s]")
+    return {rule: float(value)}
+
+
+def _tuning(table: Any, source: str) -> _Tuning:
+    """``[tuning]``: the rule that chose ``[methods.*]`` (and the preset method's ``t_p``
+    it chose, ``t_p``), and per other rule a record of the same (``[tuning.<rule>]``)."""
+    where = f"{source} [tuning]"
+    rule = table.get("rule")
+    if rule is not None and rule not in TUNING_RULES:
+        raise ConfigurationError(
+            f"{where}: rule = {rule!r}; expected one of {', '.join(TUNING_RULES)}"
+        )
+    records: dict[str, dict[str, dict[str, Any]]] = {}
+    t_p = _tuned_t_p(table, rule, where) if rule else {}
+    for key, value in table.items():
+        if key in ("rule", "t_p") and (key == "rule" or rule):
+            continue
+        if key not in TUNING_RULES or key == rule:
+            others = [r for r in TUNING_RULES if r != rule]
+            raise ConfigurationError(
+                f"{where}: unknown key {key!r}; known keys: rule, t_p, {', '.join(others)}"
+            )
+        inner = f"{source} [tuning.{key}]"
+        if not isinstance(value, dict):
+            raise ConfigurationError(f"{inner}: expected a table, got {value!r}")
+        t_p |= _tuned_t_p(value, key, inner)
+        records[key] = _methods({m: o for m, o in value.items() if m != "t_p"}, inner)
+    return rule, records, t_p
+
+
 def parse_scenario(data: dict[str, Any], source: str) -> Scenario:
     """A :class:`Scenario` from parsed TOML.
 
@@ -321,6 +408,7 @@ def parse_scenario(data: dict[str, Any], source: str) -> Scenario:
     except (ValueError, TypeError) as err:
         raise ConfigurationError(f"{where}: {err}") from err
     rotation, centric, approach = _allocation(data.get("allocation", {}), source)
+    rule, tuned, tuned_t_p = _tuning(data.get("tuning", {}), source)
     duration = _num(data, "duration", source)
     if duration <= 0:
         raise ConfigurationError(f"{source}: duration = {duration} s must be positive")
@@ -337,6 +425,9 @@ def parse_scenario(data: dict[str, Any], source: str) -> Scenario:
         paper_c=_vec(env, "paper_c", f"{source} [envelope]") if "paper_c" in env else None,
         gains=tracking_gains,
         methods=_methods(data.get("methods", {}), source),
+        tuning_rule=rule,
+        tuned=tuned,
+        tuned_t_p=tuned_t_p,
         example=_example(data, source),
         rotation_compensation=rotation,
         centric=centric,
@@ -374,4 +465,11 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     return parse_scenario(data, source)
 
 
-__all__ = ["BUILT_IN", "RUN_MARGIN", "Scenario", "load_scenario", "parse_scenario"]
+__all__ = [
+    "BUILT_IN",
+    "RUN_MARGIN",
+    "TUNING_RULES",
+    "Scenario",
+    "load_scenario",
+    "parse_scenario",
+]

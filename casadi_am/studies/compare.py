@@ -12,6 +12,7 @@ import numpy as np
 
 from ..controllers.registry import available_methods
 from ..io import save_figure
+from ..model.platform import FLIGHT_CONTROLLER_TILT_DEG
 from ..sim.effort import EffortMetrics
 from ..sim.plants import DEFAULT_PLANT, require_plant
 from ..sim.recording import SimulationResult
@@ -32,6 +33,9 @@ def summarise(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
     out["runs_inside_envelope"] = sum(r["envelope_violation_steps"] == 0 for r in runs)
     out["runs_converged"] = sum(r["convergence_time_s"] is not None for r in runs)
     out["worst_envelope_ratio"] = max(r["worst_envelope_ratio"] for r in runs)
+    tilts = [r["peak_tilt_deg"] for r in runs if r.get("peak_tilt_deg") is not None]
+    out["peak_tilt_max_deg"] = max(tilts) if tilts else None
+    out["runs_within_tilt_limit"] = sum(t <= FLIGHT_CONTROLLER_TILT_DEG for t in tilts)
     out["fallbacks"] = sum(r["fallbacks"] for r in runs)
     out["deadline_misses"] = sum(r["deadline_misses"] for r in runs)
     out["qp_solve_us_median"] = float(np.median([r["qp_solve_us_median"] for r in runs]))

@@ -1,7 +1,8 @@
 """``casadi-am pareto``: what each method's error costs the vehicle, over its own knob.
 
-Each method's knobs are swept over the tuning grids (:data:`~casadi_am.studies.tuning.GRIDS`:
-CLIK's ``K_p`` and ``K_d``, the MPC's ``q`` and ``N``, the preset method's ``t_p``), every
+Each method's knobs are swept over their grids (:data:`PARETO_GRIDS`: the tuning grids,
+CLIK's ``K_p`` and ``K_d`` and the MPC's ``q`` and ``N``, and for the preset method its
+``t_p`` and a factor on ``rho0``, whose Lemma 1 ``c`` sets how hard the start is), every
 point run on the same seeds; a point's figures are the medians over its seeds of the paper's
 metrics (:data:`METRICS`) and of the effort measures (:data:`EFFORT`). For a metric against an
 effort measure (both: lower is better) a method's **front** is its points that no other point
@@ -29,6 +30,13 @@ from ..sim.scenario import Scenario
 from .parallel import Execution, statistics
 from .tuning import GRIDS, TILT_LIMIT_DEG, grid_runs
 
+PARETO_GRIDS: dict[str, dict[str, list[Any]]] = {
+    **GRIDS,
+    "preset": {"t_p": GRIDS["preset"]["t_p"], "rho0_scale": [0.75, 1.0, 1.5]},
+}
+"""The tuning grids (:data:`~casadi_am.studies.tuning.GRIDS`), the preset method's with a
+second axis: ``rho0_scale`` [-], a factor on the task's ``rho0`` (a tighter start makes Lemma
+1's ``c`` larger, the start harder and the error smaller; a looser one the other way)."""
 METRICS = ("mean_error_m", "convergence_time_s", "terminal_error_m")
 """The figures on the fronts' ordinate."""
 EFFORT = ("peak_tilt_deg", "peak_base_acceleration_m_s2", "peak_effector_speed_m_s")
@@ -45,7 +53,7 @@ LABELS = {
 
 def pareto(
     scenario: Scenario,
-    methods: Sequence[str] = tuple(GRIDS),
+    methods: Sequence[str] = tuple(PARETO_GRIDS),
     seeds: Sequence[int] = (0, 1, 2),
     jobs: Execution | int | None = None,
     progress: Callable[[int, int], None] | None = None,
@@ -59,6 +67,7 @@ def pareto(
         ConfigurationError: a method without a grid.
     """
     points: list[dict[str, Any]] = []
+    grids = grids or PARETO_GRIDS
     for method, opts, runs in grid_runs(scenario, methods, seeds, jobs, progress, grids):
         row: dict[str, Any] = {"method": method, "options": opts}
         for key in (*METRICS, *EFFORT):
@@ -164,4 +173,4 @@ def _draw_method(
     ax.plot(xs, ys, color=color, lw=1.2, label=name)
 
 
-__all__ = ["EFFORT", "METRICS", "front", "pareto", "write_results"]
+__all__ = ["EFFORT", "METRICS", "PARETO_GRIDS", "front", "pareto", "write_results"]

@@ -1,14 +1,19 @@
 """``casadi-am reproduce``: the paper's Section V in this simulator, as a Markdown report.
 
-Example 1 with the three methods (21 runs each), the preset-time sweep (t_p = 5, 10, 15,
-20 s, 21 runs each), aerial grasping (21 runs) and peg-in-hole (16 trials), our numbers
-beside the paper's in the same metrics, with the figures.
+Example 1 with the three methods (21 runs each) under both tuning rules (the shipped gains,
+the constrained rule's, and the unconstrained rule's recorded in the scenario file), the
+preset method also at the preset time each rule chose for it, with effort columns and the
+paper's orderings tested; the Pareto study of Example 1 (each method over its own knobs);
+the preset-time sweep (t_p = 5, 10, 15, 20 s, 21 runs each), aerial grasping (21 runs) and
+peg-in-hole (16 trials): our numbers beside the paper's in the same metrics, with the
+figures.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -21,10 +26,13 @@ from ..plots import plot_delta, plot_errors
 from ..sim.delta import DELTA_SOURCES
 from ..sim.plants import DEFAULT_PLANT, PLANTS, require_plant
 from ..sim.recording import SimulationResult
-from ..sim.scenario import load_scenario
+from ..sim.scenario import Scenario, load_scenario
 from . import paper
 from .compare import compare, plot_comparison, plot_sweep, summarise, sweep_tp
+from .comparison_report import example_1_section, ordering, pareto_section
 from .parallel import Execution, RunSpec, run_many
+from .pareto import pareto
+from .pareto import write_results as write_pareto
 from .plants import arm_step
 
 SWEEP = (5.0, 10.0, 15.0, 20.0)
@@ -93,6 +101,7 @@ def reproduce(
     progress: Callable[[str, int, int], None] | None = None,
     plants: Sequence[str] = (DEFAULT_PLANT,),
     sweep: Sequence[float] = SWEEP,
+    pareto_seeds: int = 3,
 ) -> dict[str, Any]:
     """Run every study, write ``report.md``, ``reproduce.json`` and figures into ``out``.
 
@@ -106,18 +115,24 @@ def reproduce(
             report gains a cross-plant table.
         sweep: the preset times [s] of the preset-time sweep (:data:`SWEEP`: the paper's
             5 to 20 s; fewer for a quick look).
+        pareto_seeds: seeds per point of the Pareto study on Example 1
+            (:mod:`casadi_am.studies.pareto`, seeds ``0 .. pareto_seeds - 1``); 0 leaves it
+            out.
 
     Raises:
         UnknownPlantError, PlantNotInstalledError: a bad plant name, before any run.
-        ConfigurationError: no plant, or a sweep without a positive preset time.
+        ConfigurationError: no plant, a sweep without a positive preset time, or a negative
+            ``pareto_seeds``.
     """
     plants = [require_plant(p) for p in dict.fromkeys(plants)]
     if not plants:
         raise ConfigurationError("reproduce needs at least one plant")
     if not sweep or not all(t > 0 for t in sweep):
         raise ConfigurationError(f"sweep {list(sweep)}: expected one or more preset times > 0 s")
+    if pareto_seeds < 0:
+        raise ConfigurationError(f"--pareto-seeds {pareto_seeds}: expected 0 or more")
     with staged_folder(out) as stage:
-        return _reproduce(stage, runs, peg_trials, jobs, progress, plants, sweep)
+        return _reproduce(stage, runs, peg_trials, jobs, progress, plants, sweep, pareto_seeds)
 
 
 def _reproduce(
@@ -128,6 +143,7 @@ def _reproduce(
     progress: Callable[[str, int, int], None] | None,
     plants: Sequence[str],
     sweep_times: Sequence[float],
+    pareto_seeds: int,
 ) -> dict[str, Any]:
     """:func:`reproduce` into the staging folder ``out``."""
     t0 = time.perf_counter()
@@ -148,9 +164,28 @@ def _reproduce(
     figures.append(_run_figure(preset_runs["static-point"], out, "delta", "static-point"))
     for name in ("aerial-grasping", "peg-in-hole"):
         figures.append(_run_figure(preset_runs[name], out, "errors", name))
+    unconstrained, _ = compare(
+        replace(static, methods=static.methods_under("unconstrained")),
+        runs,
+        methods=[m for m in static.methods_under("unconstrained") if m != "preset"],
+        jobs=jobs,
+        progress=step(f"Example 1, unconstrained rule ({main})"),
+        plant=main,
+    )
+    tuned = _preset_tuned(static, runs, jobs, step, main)
+    front = None
+    if pareto_seeds:
+        front = pareto(
+            static, seeds=range(pareto_seeds), jobs=jobs, progress=step(f"Pareto ({main})")
+        )
+        write_pareto(front, out)
     result = {
         "plant": main,
+        "gains": {static.tuning_rule or "constrained": static.methods, **static.tuned},
         "example_1": first["example_1"],
+        "example_1_unconstrained": unconstrained,
+        "preset_tuned": tuned,
+        "pareto": front,
         "tp_sweep": sweep,
         "grasping": first["grasping"],
         "peg_in_hole": first["peg_in_hole"],
@@ -162,6 +197,27 @@ def _reproduce(
     write_text(out / "reproduce.json", to_json(result) + "\n")
     write_text(out / "report.md", render(result, [p.name for p in figures]))
     return result
+
+
+def _preset_tuned(
+    scenario: Scenario,
+    runs: int,
+    jobs: Execution | int | None,
+    step: Callable[[str], Callable[[int, int], None] | None],
+    plant: str,
+) -> dict[str, dict[str, Any]]:
+    """Per tuning rule that chose a preset time for ``scenario`` (``[tuning]``): the preset
+    method's runs at it (statistics) and the designer's verdict on it, for that plant."""
+    out = {}
+    for rule, t_p in scenario.tuned_t_p.items():
+        group = run_many(
+            [RunSpec(scenario, "preset", s, t_p=t_p, plant=plant) for s in range(runs)],
+            jobs,
+            step(f"Example 1, preset at t_p = {t_p:g} s ({plant})"),
+        )
+        verdict = scenario.feasibility(t_p, plant=plant).as_dict()
+        out[rule] = {"t_p": t_p, "summary": summarise(group), "verdict": verdict}
+    return out
 
 
 def _without_runs(r: dict[str, Any]) -> dict[str, Any]:
@@ -271,9 +327,11 @@ def render(r: dict[str, Any], figures: list[str]) -> str:
         "Both plants share the PX4-style flight controller, the motor and servo lag and the",
         "paper's sensor noise; neither is Gazebo. The numbers are ours, measured, beside the",
         "paper's in the same metrics. Baseline gains come from the tuning protocol",
-        "(`casadi_am/studies/tuning.py`), recorded in the scenario files.",
+        "(`casadi_am/studies/tuning.py`), recorded in the scenario files with the rule that",
+        "chose them.",
         "",
-        *_example_1(r),
+        *example_1_section(r),
+        *pareto_section(r),
         *_sweep(r),
         *_grasping_and_peg(r),
         *_delta_section(r),
@@ -283,47 +341,6 @@ def render(r: dict[str, Any], figures: list[str]) -> str:
         "",
     ]
     return "\n".join(lines)
-
-
-def _example_1(r: dict[str, Any]) -> list[str]:
-    """Example 1: each method beside the paper, and the orderings."""
-    e1 = r["example_1"]["methods"]
-    lines = [
-        f"## Example 1: static point ({r['example_1']['runs']} runs per method)",
-        "",
-        "| method | mean error [cm] (sd) | paper [cm] (sd) | convergence [s] | paper [s] |"
-        " runs inside envelope | runs converged |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for m, s in e1.items():
-        p = paper.STATIC_POINT[m]
-        lines.append(
-            f"| {m} | {_cm(s['mean_error_m']['median'])} ({_cm(s['mean_error_m']['std'])}) | "
-            f"{100 * p['mean_error_m']:.2f} ({100 * p['mean_error_sd_m']:.2f}) | "
-            f"{_s(s['convergence_time_s']['median'])} | {p['convergence_time_s']} | "
-            f"{s['runs_inside_envelope']}/{s['runs']} | {s['runs_converged']}/{s['runs']} |"
-        )
-    alpha = e1["preset"].get("preset_trajectory")
-    if alpha:
-        lines.append(
-            f"| (preset trajectory alpha itself) | {_cm(alpha['mean_error_m']['median'])} | - | "
-            f"{_s(alpha['convergence_time_s']['median'])} | - | - | - |"
-        )
-    order_ours = sorted(e1, key=lambda m: e1[m]["mean_error_m"]["median"] or 1e9)
-    order_conv = sorted(e1, key=lambda m: e1[m]["convergence_time_s"]["median"] or 1e9)
-    order_term = sorted(e1, key=lambda m: e1[m]["terminal_error_m"]["median"] or 1e9)
-    lines += [
-        "",
-        f"Ordering by mean error here: {' < '.join(order_ours)} (paper: preset < mpc < clik).",
-        f"Ordering by convergence time here: {' < '.join(order_conv)} (paper: preset < mpc <"
-        " clik).",
-        f"Ordering by terminal error here: {' < '.join(order_term)} (the paper reports it for"
-        " its own method only).",
-        "",
-        "![error over time](compare_error.png) ![statistics](compare_statistics.png)",
-        "",
-    ]
-    return lines
 
 
 def _sweep(r: dict[str, Any]) -> list[str]:
@@ -412,6 +429,42 @@ def _delta_section(r: dict[str, Any]) -> list[str]:
     ]
 
 
+def _orderings(r: dict[str, Any]) -> list[str]:
+    """The bullet on the paper's orderings, from the medians of Example 1's tables."""
+    e1 = r["example_1"]["methods"]
+    lines = [
+        "- Orderings depend on how each method is tuned (the tables above test them). With the",
+        "  shipped gains (the constrained rule) and the preset method at the task's `t_p`,",
+        f"  {ordering(e1, 'mean_error_m')} And {ordering(e1, 'convergence_time_s')}",
+    ]
+    tuned = r.get("preset_tuned", {}).get("constrained")
+    if tuned:
+        group = {**e1, "preset": tuned["summary"]}
+        says = "accepts" if tuned["verdict"]["feasible"] else "refuses"
+        s = tuned["summary"]
+        lines += [
+            f"  At the preset time the same rule chose for it, {tuned['t_p']:g} s,",
+            f"  {ordering(group, 'mean_error_m')} And {ordering(group, 'convergence_time_s')}",
+            f"  The designer {says} that preset time; it kept the envelope in",
+            f"  {s['runs_inside_envelope']} of {s['runs']} runs here.",
+        ]
+    free = r.get("example_1_unconstrained")
+    if free:
+        tilts = ", ".join(
+            f"{m} {s['peak_tilt_max_deg']:.1f} deg"
+            for m, s in free["methods"].items()
+            if s.get("peak_tilt_max_deg") is not None
+        )
+        lines += [
+            "  Tuned on the mean error alone (the unconstrained rule), the baselines reach",
+            "  lower errors by flying past the flight controller's 35 deg (largest peak tilt:",
+            f"  {tilts}). The preset method follows `alpha` to within millimetres, so its",
+            "  figures are those of the schedule its design fixes (`l_E` from `t_p`, `c` from",
+            "  Lemma 1).",
+        ]
+    return lines
+
+
 def _differences(r: dict[str, Any]) -> list[str]:
     """Where our numbers differ from the paper's, and the mechanisms."""
     delta_mean = r["example_1"]["methods"]["preset"]["delta_sources"]["total"]["mean_m_s"]
@@ -419,12 +472,7 @@ def _differences(r: dict[str, Any]) -> list[str]:
     return [
         "## Where we differ, and why",
         "",
-        "- Orderings: the preset method now follows its preset trajectory `alpha` to within",
-        "  millimetres, so its mean error and convergence time are those of `alpha` itself (the",
-        "  row in brackets above), which the design fixes: `l_E` from `t_p`, `rho_0` and",
-        "  `rho_inf`, and `c` from Lemma 1. The baselines have no such schedule; tuned on their",
-        "  own mean error, they converge faster in this plant, so the paper's orderings by",
-        "  mean error and convergence time do not carry over.",
+        *_orderings(r),
         "- Terminal error against `t_p`: the paper's metric averages `||e||` over the 5 s after",
         "  the first entry into `||rho_inf||`. With a larger `t_p`, `alpha` decays more slowly",
         "  through that window, and the error follows it, so the metric rises with `t_p` here",

@@ -88,12 +88,13 @@ def draw_tasks(n: int, seed: int = 0, template: Scenario | None = None) -> list[
     return tasks
 
 
-def _verdicts(tasks: list[Scenario]) -> list[dict[str, Any] | None]:
-    """The designer's verdict on each task (``None`` where no envelope can be designed)."""
+def _verdicts(tasks: list[Scenario], plant: str) -> list[dict[str, Any] | None]:
+    """The designer's verdict on each task for the vehicle on ``plant`` (``None`` where no
+    envelope can be designed)."""
     out: list[dict[str, Any] | None] = []
     for sc in tasks:
         try:
-            out.append(sc.feasibility().as_dict())
+            out.append(sc.feasibility(plant=plant).as_dict())
         except EnvelopeError:
             out.append(None)
     return out
@@ -114,7 +115,7 @@ def soundness(
     if seeds < 1:
         raise ConfigurationError(f"--seeds {seeds}: expected at least 1 seed")
     tasks = draw_tasks(n_tasks, seed)
-    verdicts = _verdicts(tasks)
+    verdicts = _verdicts(tasks, plant)
     runs: list[tuple[int, str, Scenario]] = []  # (task, "asked" | "suggested", scenario)
     for i, (sc, v) in enumerate(zip(tasks, verdicts, strict=True)):
         if v is None:

@@ -36,19 +36,18 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from typing import Any
 
-import numpy as np
-
 from ..exceptions import ConfigurationError
-from ..model.platform import FLIGHT_CONTROLLER_TILT
-from ..sim.scenario import Scenario
+from ..model.platform import FLIGHT_CONTROLLER_TILT_DEG
+from ..sim.scenario import TUNING_RULES, Scenario
 from .parallel import Execution, RunSpec, run_many, statistics
 
 TUNING_SEEDS = (1000, 1001, 1002)
 
 GRIDS: dict[str, dict[str, list[Any]]] = {
-    "clik": {"Kp": [0.5, 0.75, 1.0, 1.5, 2.0, 3.0], "Kd": [0.0, 0.1, 0.3]},
+    "clik": {"Kp": [0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0], "Kd": [0.0, 0.1, 0.3]},
     "mpc": {"tracking_weight": [0.003, 0.01, 0.03, 0.1], "horizon": [5, 10, 20]},
     "preset": {"t_p": [3.0, 4.0, 5.0, 6.0, 8.0, 10.0]},
 }
@@ -57,10 +56,10 @@ weight ``q`` [1/s^2] (with the allocator's effort weights, N = 1 gives an effect
 ``q dt / (q dt^2 + w)``, so 0.003 to 0.1 spans about 0.3 to 10 1/s) and the horizon ``N``.
 The preset method: ``t_p`` [s] (the task's own is added)."""
 
-RULES = ("constrained", "unconstrained")
+RULES = TUNING_RULES
 """The tuning rules (module docstring); the first is the default."""
 
-TILT_LIMIT_DEG = float(np.degrees(FLIGHT_CONTROLLER_TILT))
+TILT_LIMIT_DEG = FLIGHT_CONTROLLER_TILT_DEG
 """The flight controller's tilt limit [deg], the constrained rule's bound on a run's peak
 base tilt (``peak_tilt_deg``, :mod:`casadi_am.sim.effort`)."""
 
@@ -173,7 +172,11 @@ def _grid(scenario: Scenario, method: str, grids: dict[str, dict[str, list[Any]]
 
 
 def _spec(scenario: Scenario, method: str, seed: int, opts: dict[str, Any]) -> RunSpec:
+    """One run of a grid point: the preset method's knobs are the task's (``t_p``, and a
+    factor ``rho0_scale`` on ``rho0`` where the grid has one), the others' their options."""
     if method == "preset":
+        if "rho0_scale" in opts:
+            scenario = replace(scenario, rho0=float(opts["rho0_scale"]) * scenario.rho0)
         return RunSpec(scenario, method, seed, t_p=opts["t_p"])
     return RunSpec(scenario, method, seed, options=opts)
 
@@ -216,8 +219,9 @@ def tune(
     grids: dict[str, dict[str, list[Any]]] | None = None,
 ) -> dict[str, Any]:
     """Run the protocol under ``rule``; returns per method the whole grid's scores
-    (:func:`grid_score`) and the chosen options (``None`` where the constrained rule admits
-    no point), and for the preset method also its score at the task's own ``t_p``.
+    (:func:`grid_score`), the chosen options (``None`` where the constrained rule admits
+    no point), what every rule would choose from the same runs (``chosen_by``), and for the
+    preset method also its score at the task's own ``t_p``.
 
     Raises:
         ConfigurationError: an unknown rule, or a method without a grid.
@@ -235,8 +239,9 @@ def tune(
         entry = out["methods"].setdefault(method, {"grid": []})
         entry["grid"].append({"options": opts, **grid_score(runs)})
     for method, entry in out["methods"].items():
-        chosen = choose(entry["grid"], rule)
-        entry["chosen"] = None if chosen is None else chosen["options"]
+        picks = {r: choose(entry["grid"], r) for r in RULES}
+        entry["chosen_by"] = {r: None if e is None else e["options"] for r, e in picks.items()}
+        entry["chosen"] = entry["chosen_by"][rule]
         if method == "preset":
             given = [e for e in entry["grid"] if e["options"]["t_p"] == float(scenario.t_p)]
             entry["given"] = given[0]
@@ -266,11 +271,24 @@ def toml_tables(result: dict[str, Any]) -> str:
                 f"{result['tilt_limit_deg']:.0f} deg, the envelope and a single entry into "
                 "||rho_inf|| in every tuning seed"
             )
-        elif method == "preset":  # its knob is the task's preset time, in [envelope]
-            lines.append(f"# [envelope] t_p = {chosen['t_p']!r} (the task's own: see `given`)")
+        elif method == "preset":  # its knob is the task's preset time: recorded in [tuning]
+            lines.append(f"# preset method: t_p = {chosen['t_p']!r} (the task keeps its own)")
         else:
             lines.append(f"[methods.{method}]")
             lines += [f"{key} = {val!r}" for key, val in chosen.items()]
+    preset = result["methods"].get("preset", {}).get("chosen_by", {})
+    lines += ["", "[tuning]", f"rule = {result['rule']!r}"]
+    if preset.get(result["rule"]):
+        lines.append(f"t_p = {preset[result['rule']]['t_p']!r}")
+    for other in (r for r in RULES if r != result["rule"]):
+        lines.append(f"[tuning.{other}]")
+        if preset.get(other):
+            lines.append(f"t_p = {preset[other]['t_p']!r}")
+        for method, entry in result["methods"].items():
+            picked = entry.get("chosen_by", {}).get(other)
+            if method != "preset" and picked is not None:
+                lines.append(f"[tuning.{other}.{method}]")
+                lines += [f"{key} = {val!r}" for key, val in picked.items()]
     return "\n".join(lines) + "\n"
 
 

@@ -22,6 +22,7 @@ from .feasibility import (
     Feasibility,
     check_feasibility,
     min_feasible_t_p,
+    min_rho0_factor,
     smallest_preset_time,
 )
 from .gains import TrackingGains
@@ -123,31 +124,21 @@ def design_from_metrics(
     delta_z = gains.delta_z
     eps, theorem_holds, messages = _lemma_eps(delta_z, e0, rho0, rho_inf)
 
-    def build(tp: float) -> PresetTrajectory:
-        return _build(e0, edot0, rho0, rho_inf, tp, eps_ratio, eps)
+    def build(tp: float, widen: float = 1.0) -> PresetTrajectory:  # widen: a factor on rho0
+        wide = widen * rho0
+        lemma = eps if widen == 1.0 else _lemma_eps(delta_z, e0, wide, rho_inf)[0]
+        return _build(e0, edot0, wide, rho_inf, tp, eps_ratio, lemma)
 
     traj = build(t_p)
     cert = traj.certify()
     peak = _peak_speed(traj)
     speed_ok = v_max is None or peak <= v_max
-    min_t_p: float | None = None
-    if not speed_ok:
-        assert v_max is not None
-        limit = v_max
-        # Doubling up to 2^30 t_p, then bisection to 2^-50 (to double precision).
-        min_t_p = smallest_preset_time(
-            lambda tp: _peak_speed(build(tp)) <= limit, t_p, doublings=30, rel_tol=2.0**-50
-        )
-        messages.append(
-            f"t_p = {t_p:g} s is too short for v_max = {v_max:g} m/s: the preset trajectory "
-            f"needs {peak:.3g} m/s"
-            + (f"; the shortest admissible t_p is {min_t_p:.3g} s" if min_t_p else "")
-        )
+    min_t_p = None if speed_ok else _speed_limit_t_p(build, t_p, float(v_max or 0), peak, messages)
     if not cert.certified:
         raise EnvelopeError("c", traj.c, f"the designed trajectory failed certification ({cert})")
     feasibility = None
     if capacity is not None:
-        feasibility = vehicle_verdict(build, t_p, capacity)
+        feasibility = vehicle_verdict(build, t_p, capacity, gains, lambda f: build(t_p, f))
         messages.append(_verdict_message(feasibility))
     return DesignReport(
         traj.envelope,
@@ -163,6 +154,27 @@ def design_from_metrics(
     )
 
 
+def _speed_limit_t_p(
+    build: Callable[[float], PresetTrajectory],
+    t_p: float,
+    v_max: float,
+    peak: float,
+    messages: list[str],
+) -> float | None:
+    """The shortest preset time [s] whose trajectory stays within ``v_max`` [m/s] (doubling
+    up to 2^30 ``t_p``, then bisection to 2^-50, to double precision), with what was found
+    appended to ``messages``."""
+    shortest = smallest_preset_time(
+        lambda tp: _peak_speed(build(tp)) <= v_max, t_p, doublings=30, rel_tol=2.0**-50
+    )
+    messages.append(
+        f"t_p = {t_p:g} s is too short for v_max = {v_max:g} m/s: the preset trajectory "
+        f"needs {peak:.3g} m/s"
+        + (f"; the shortest admissible t_p is {shortest:.3g} s" if shortest else "")
+    )
+    return shortest
+
+
 def _verdict_message(verdict: Feasibility) -> str:
     if verdict.feasible:
         return "feasible for the vehicle"
@@ -170,14 +182,22 @@ def _verdict_message(verdict: Feasibility) -> str:
 
 
 def vehicle_verdict(
-    build: Callable[[float], PresetTrajectory], t_p: float, capacity: Capacity
+    build: Callable[[float], PresetTrajectory],
+    t_p: float,
+    capacity: Capacity,
+    gains: TrackingGains | None = None,
+    widen: Callable[[float], PresetTrajectory] | None = None,
 ) -> Feasibility:
-    """:func:`~casadi_am.tracking.feasibility.check_feasibility` of ``build(t_p)``, with the
-    smallest feasible preset time where it is infeasible."""
-    verdict = check_feasibility(build(t_p), capacity)
+    """:func:`~casadi_am.tracking.feasibility.check_feasibility` of ``build(t_p)`` under the
+    law of ``gains``, with the smallest feasible preset time where it is infeasible and,
+    given ``widen`` (the task at ``t_p`` with ``rho0`` times a factor), the smallest factor
+    on ``rho0`` that would make it feasible."""
+    verdict = check_feasibility(build(t_p), capacity, gains=gains)
     if verdict.feasible:
         return replace(verdict, min_feasible_t_p=t_p)
-    return replace(verdict, min_feasible_t_p=min_feasible_t_p(build, t_p, capacity))
+    shortest = min_feasible_t_p(build, t_p, capacity, gains=gains)
+    factor = None if widen is None else min_rho0_factor(widen, capacity, gains=gains)
+    return replace(verdict, min_feasible_t_p=shortest, rho0_factor=factor)
 
 
 def task_trajectory(

@@ -14,9 +14,16 @@ with a model of what the allocation can deliver (:class:`Capacity`):
 - the **arm** takes up the base's lag within its stroke (half its box, derated by
   :data:`ARM_MARGIN`: the effector-centric update also spends the arm on the base's tracking
   error and tilt) and its speed limit;
-- what neither takes up is the **effector's lag** behind ``alpha``. The promise holds where
-  ``|alpha(t)| + lag(t) + TRACKING_TIME |alpha_dot(t)| <= rho(t)`` on every axis at every
-  time.
+- what neither takes up is the **effector's lag** behind ``alpha``;
+- the closed loop also carries errors the per-axis model does not produce: its steady error
+  holding a point (:data:`STEADY_ERROR`, sensor noise through the loop) and, on z, the
+  base's **altitude error after a hard diagonal start** (:func:`tilt_coupling`): when the
+  trajectory asks both horizontal axes at once for more than the base's per-axis
+  acceleration, the base sags while it tilts and the law's integral returns the sag seconds
+  later, when the envelope has closed.
+
+The promise holds where ``|alpha(t)| + lag(t) + TRACKING_TIME |alpha_dot(t)| + STEADY_ERROR +
+coupling(t) <= rho(t)`` on every axis at every time.
 
 The verdict (:class:`Feasibility`) is feasible, or infeasible with the axis, the time, the
 demand against the capacity, the smallest feasible preset time (:func:`min_feasible_t_p`, the
@@ -28,11 +35,12 @@ closed loop.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..model.platform import CONTROL_PERIOD
+from .gains import TrackingGains
 from .preset import PresetTrajectory
 
 BASE_MARGIN = 0.85
@@ -56,6 +64,28 @@ closed loop, by 1.00-2.07, mostly on z from the base's altitude error under hard
 acceleration, which the per-axis model does not see). The smallest factor on a 0.1 grid that
 kept the envelope in every seed of every refused task of the calibration sets (generator seeds
 0 and 2, 100 tasks, 3 seeds each: 59 tasks); evaluated on other seeds (``docs/feasibility.md``)."""
+STEADY_ERROR = np.array([0.60e-3, 0.54e-3, 0.22e-3])
+"""(3,) [m] the closed loop's error holding a point, per axis, on the default plant (the
+preset method at its target with the default sensor noise, worst of 5 seeds; MuJoCo: 0.53,
+0.58, 0.25 mm, :attr:`~casadi_am.sim.plants.PlantSpec.steady_error`). An envelope's
+``rho_inf`` must at least hold it."""
+TILT_COUPLING = 0.005
+"""[s^2] the altitude error [m] (:func:`tilt_coupling`'s peak) per m/s^2 by which the
+trajectory's acceleration on both horizontal axes at once (``min(|alpha_ddot_x|,
+|alpha_ddot_y|)``) exceeds the base's per-axis acceleration (:attr:`Capacity.base_acceleration`).
+The allocation limits the base per axis, the arm takes up the rest and the flight
+controller's position loop then closes the base's lag with tilt: a diagonal start tilts
+the base further than one along an axis (static point, seed 0: 33 deg against 24 deg at the
+same acceleration norm), and the base sags while it tilts. Calibrated on a family of
+static-point moves (diagonal, 0.85-1.7 m, ``t_p`` 4-6 s, ``rho_inf`` 1-1.5 cm, 2 seeds,
+CasADi plant): the smallest value on a 0.001 grid with which no accepted task broke its
+envelope (without the term 14 of 60 accepted tasks did); evaluated on the soundness study's
+draws, which it never saw (``docs/feasibility.md``). That is the default plant's value; on
+MuJoCo, whose base sags about half as much in the same start (the arm's reaction comes from
+distributed link masses), the same rule gives 0 (:attr:`~casadi_am.sim.plants.PlantSpec`)."""
+RHO0_FACTOR_MAX = 4.0
+"""The largest factor on ``rho0`` :func:`min_rho0_factor` tries: past it the envelope's start
+says little about the task."""
 RECOVERY_TIME = 1.0
 """[s] over which the base aims to make up its lag behind ``alpha`` (the allocation's
 velocity tracking pulls it back at about this rate once the demand allows)."""
@@ -73,12 +103,18 @@ class Capacity:
             within the tilt limit).
         arm_speed: (3,) [m/s].
         arm_stroke: (3,) [m], half the arm box after :data:`ARM_MARGIN`.
+        steady_error: (3,) [m] the closed loop's error holding a point, measured on the
+            plant (:data:`STEADY_ERROR`: the default plant's).
+        tilt_coupling: [s^2] the altitude error per m/s^2 of diagonal start beyond the base's
+            per-axis acceleration, measured on the plant (:data:`TILT_COUPLING`).
     """
 
     base_speed: np.ndarray
     base_acceleration: np.ndarray
     arm_speed: np.ndarray
     arm_stroke: np.ndarray
+    steady_error: np.ndarray = field(default_factory=lambda: STEADY_ERROR.copy())
+    tilt_coupling: float = TILT_COUPLING
 
 
 @dataclass(frozen=True)
@@ -99,6 +135,10 @@ class Feasibility:
         min_feasible_t_p: the smallest preset time [s] the same task is feasible at, where
             computed (``None``: not asked, or none up to 64 times ``t_p``): the model's
             boundary; a feasible task's own ``t_p``.
+        rho0_factor: the smallest factor [-] on ``rho0`` that makes the task feasible at its
+            own ``t_p`` (a looser start lowers Lemma 1's ``c`` and with it the trajectory's
+            initial acceleration, ``|e0| l_E (c + l_E)``), to 1 %, where one up to
+            :data:`RHO0_FACTOR_MAX` does; ``None`` where none does or it was not asked.
     """
 
     feasible: bool
@@ -110,6 +150,7 @@ class Feasibility:
     time: float | None = None
     reason: str = ""
     min_feasible_t_p: float | None = None
+    rho0_factor: float | None = None
 
     @property
     def suggested_t_p(self) -> float | None:
@@ -125,11 +166,18 @@ class Feasibility:
         time, or that none up to 64 times this one is feasible."""
         shortest, suggested = self.min_feasible_t_p, self.suggested_t_p
         if shortest is None or suggested is None:
-            return "no preset time up to 64 times this one is feasible"
-        return (
-            f"suggested preset time {suggested:.2f} s (the smallest feasible preset time by "
-            f"the model is {shortest:.2f} s)"
-        )
+            advice = "no preset time up to 64 times this one is feasible"
+        else:
+            advice = (
+                f"suggested preset time {suggested:.2f} s (the smallest feasible preset time "
+                f"by the model is {shortest:.2f} s)"
+            )
+        if self.rho0_factor is not None and not self.feasible:
+            advice += (
+                f"; or keep t_p and widen rho0 more than {self.rho0_factor:.2f} times (the "
+                f"model's boundary, no margin)"
+            )
+        return advice
 
     def as_dict(self) -> dict[str, object]:
         """The verdict as JSON-ready values (arrays as lists, per axis x, y, z)."""
@@ -143,12 +191,15 @@ class Feasibility:
                 "base_acceleration_m_s2": self.capacity.base_acceleration.tolist(),
                 "arm_speed_m_s": self.capacity.arm_speed.tolist(),
                 "arm_stroke_m": self.capacity.arm_stroke.tolist(),
+                "steady_error_m": self.capacity.steady_error.tolist(),
+                "tilt_coupling_s2": self.capacity.tilt_coupling,
             },
             "axis": None if self.axis is None else "xyz"[self.axis],
             "time_s": self.time,
             "reason": self.reason,
             "min_feasible_t_p_s": self.min_feasible_t_p,
             "suggested_t_p_s": self.suggested_t_p,
+            "rho0_factor": self.rho0_factor,
         }
 
 
@@ -175,38 +226,118 @@ def effector_lag(
     return out
 
 
+def tilt_coupling(
+    t: np.ndarray, alpha_ddot: np.ndarray, capacity: Capacity, gains: TrackingGains
+) -> np.ndarray:
+    """(n, 3) the envelope [m] kept free on z for the base's altitude error after a hard
+    diagonal start (``capacity.tilt_coupling``, :data:`TILT_COUPLING`), at times ``t`` (n,)
+    [s], from ``alpha_ddot`` (n, 3) [m/s^2]; zero on x and y.
+
+    The size is ``tilt_coupling`` times the largest excess of ``min(|alpha_ddot_x|,
+    |alpha_ddot_y|)`` over the base's per-axis acceleration. Its course in time is the law's:
+    a sag of the base at ``t_s`` (the time of that largest excess) is a velocity error
+    ``Delta``, and the law's response to it, ``h(t) = (K e^{-K t} - Lambda e^{-Lambda t}) /
+    (K - Lambda)`` on z, first gives the sag back (rate ``K``) and then, once the integral has
+    collected it, overshoots the other way on the slow mode: the reserve follows that second
+    lobe, ``max(0, -h(t - t_s))``, scaled to its peak (at ``ln(K^2 / Lambda^2) / (K -
+    Lambda)``, 3.6 s at the paper's gains)."""
+    both = np.minimum(np.abs(alpha_ddot[:, 0]), np.abs(alpha_ddot[:, 1]))
+    excess = both - float(np.min(capacity.base_acceleration[:2]))
+    out = np.zeros_like(alpha_ddot)
+    k_s = int(np.argmax(excess))
+    if excess[k_s] <= 0.0:
+        return out
+    lobe = np.maximum(0.0, -_law_response(t - t[k_s], float(gains.K[2]), float(gains.Lambda[2])))
+    lobe[t < t[k_s]] = 0.0
+    out[:, 2] = capacity.tilt_coupling * excess[k_s] * lobe / lobe.max()
+    return out
+
+
+def _law_response(t: np.ndarray, k: float, lam: float) -> np.ndarray:
+    """The tracking law's ``z`` after a unit impulse of ``Delta`` at ``t = 0`` (``zdot =
+    -Lambda z - K sigma + Delta``), ``h(t)`` of :func:`tilt_coupling`, for ``t >= 0``."""
+    t = np.maximum(t, 0.0)
+    if abs(k - lam) < 1e-9 * max(k, lam):
+        return (1.0 - k * t) * np.exp(-k * t)
+    return (k * np.exp(-k * t) - lam * np.exp(-lam * t)) / (k - lam)
+
+
 def check_feasibility(
     trajectory: PresetTrajectory,
     capacity: Capacity,
     dt: float = CONTROL_PERIOD,
     horizon: float | None = None,
+    gains: TrackingGains | None = None,
 ) -> Feasibility:
-    """Whether the vehicle of ``capacity`` keeps ``trajectory``'s promise (module docstring),
-    sampled every ``dt`` [s] up to ``horizon`` (by default ten envelope time constants
-    ``1 / l_E``, past ``t_p``)."""
+    """Whether the vehicle of ``capacity`` keeps ``trajectory``'s promise (module docstring)
+    under the law of ``gains`` (the paper's by default), sampled every ``dt`` [s] up to
+    ``horizon`` (by default ten envelope time constants ``1 / l_E``, past ``t_p``)."""
     cap = capacity
     env = trajectory.envelope
     t_end = horizon if horizon is not None else 10.0 / env.decay
     t = np.arange(0.0, t_end + dt / 2, dt)
-    alpha, alpha_dot = trajectory.alpha(t), trajectory.alpha_dot(t)
+    alpha, alpha_dot, alpha_ddot = (
+        trajectory.alpha(t),
+        trajectory.alpha_dot(t),
+        trajectory.alpha_ddot(t),
+    )
     lag = effector_lag(alpha, alpha_dot, cap, dt)
-    slack = env.rho(t) - np.abs(alpha) - lag - TRACKING_TIME * np.abs(alpha_dot)
+    coupling = tilt_coupling(t, alpha_ddot, cap, gains or TrackingGains())
+    reserve = TRACKING_TIME * np.abs(alpha_dot) + cap.steady_error + coupling
+    slack = env.rho(t) - np.abs(alpha) - lag - reserve
     margin = slack.min(axis=0)
     peak_v = np.abs(alpha_dot).max(axis=0)
-    peak_a = np.abs(trajectory.alpha_ddot(t)).max(axis=0)
+    peak_a = np.abs(alpha_ddot).max(axis=0)
     if np.all(margin >= 0):
         return Feasibility(True, margin, peak_v, peak_a, cap)
     k_, axis_ = np.unravel_index(int(np.argmax((slack < 0).ravel())), slack.shape)
     k, axis = int(k_), int(axis_)
+    both = float(np.minimum(np.abs(alpha_ddot[:, 0]), np.abs(alpha_ddot[:, 1])).max())
+    trail = TRACKING_TIME * np.abs(alpha_dot[k])
+    reason = _reason(
+        axis, float(t[k]), env.rho_inf, lag[k], trail, coupling[k], both, peak_v, peak_a, cap
+    )
+    return Feasibility(False, margin, peak_v, peak_a, cap, axis, float(t[k]), reason)
+
+
+def _reason(
+    axis: int,
+    t: float,
+    rho_inf: np.ndarray,
+    lag: np.ndarray,
+    trail: np.ndarray,
+    coupling: np.ndarray,
+    both: float,
+    peak_v: np.ndarray,
+    peak_a: np.ndarray,
+    cap: Capacity,
+) -> str:
+    """What the vehicle cannot do, one clause, for an envelope first broken on ``axis`` at
+    ``t`` [s], with the model's ``lag``, ``trail`` (``TRACKING_TIME |alpha_dot|``) and
+    ``coupling`` (3,) [m] there."""
     name = "xyz"[axis]
-    reason = (
-        f"on {name} at t = {t[k]:.2f} s the effector falls {100 * lag[k, axis]:.1f} cm behind the "
-        f"preset trajectory, outside the envelope: the trajectory asks up to "
+    floor = cap.steady_error[axis]
+    if rho_inf[axis] < floor:
+        return (
+            f"rho_inf on {name} is {1000 * rho_inf[axis]:.2f} mm, below the closed loop's "
+            f"steady error holding a point ({1000 * floor:.2f} mm): rho_inf of at least "
+            f"{1000 * floor:.2f} mm would be accepted on {name}"
+        )
+    if coupling[axis] > lag[axis]:
+        return (
+            f"on z at t = {t:.2f} s the base's altitude error after the diagonal start "
+            f"({100 * coupling[axis]:.1f} cm: the trajectory asks up to {both:.1f} m/s^2 of x "
+            f"and y at once, the base {cap.base_acceleration[0]:.1f} m/s^2 per axis) leaves "
+            f"the effector outside the envelope"
+        )
+    return (
+        f"on {name} at t = {t:.2f} s the effector falls {100 * lag[axis]:.1f} cm behind the "
+        f"preset trajectory and trails it by {100 * trail[axis]:.1f} cm more at the speed "
+        f"asked, outside the envelope: the trajectory asks up to "
         f"{peak_v[axis]:.2f} m/s and {peak_a[axis]:.1f} m/s^2 on {name}, the base delivers "
         f"{cap.base_speed[axis]:.2f} m/s and {cap.base_acceleration[axis]:.1f} m/s^2 (with the "
         f"arm's {100 * cap.arm_stroke[axis]:.0f} cm of stroke)"
     )
-    return Feasibility(False, margin, peak_v, peak_a, cap, axis, float(t[k]), reason)
 
 
 def min_feasible_t_p(
@@ -214,15 +345,38 @@ def min_feasible_t_p(
     t_p: float,
     capacity: Capacity,
     dt: float = CONTROL_PERIOD,
+    gains: TrackingGains | None = None,
 ) -> float | None:
     """The smallest preset time [s] at which ``build(t_p)`` is feasible, to 1 % (doubling
     from ``t_p``, then bisection), or ``None`` when none up to 64 ``t_p`` is. ``t_p`` itself
     when it is feasible already."""
 
     def ok(tp: float) -> bool:
-        return check_feasibility(build(tp), capacity, dt).feasible
+        return check_feasibility(build(tp), capacity, dt, gains=gains).feasible
 
     return t_p if ok(t_p) else smallest_preset_time(ok, t_p, doublings=6, rel_tol=0.01)
+
+
+def min_rho0_factor(
+    widen: Callable[[float], PresetTrajectory],
+    capacity: Capacity,
+    dt: float = CONTROL_PERIOD,
+    gains: TrackingGains | None = None,
+) -> float | None:
+    """The smallest factor ``f`` in ``(1, RHO0_FACTOR_MAX]`` at which ``widen(f)`` (the task
+    with ``f rho0``, same ``t_p``) is feasible, to 1 % (bisection), or ``None`` when even
+    :data:`RHO0_FACTOR_MAX` is not."""
+
+    def ok(f: float) -> bool:
+        return check_feasibility(widen(f), capacity, dt, gains=gains).feasible
+
+    lo, hi = 1.0, RHO0_FACTOR_MAX
+    if not ok(hi):
+        return None
+    while hi - lo > 0.01 * hi:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if ok(mid) else (mid, hi)
+    return hi
 
 
 def smallest_preset_time(
@@ -252,11 +406,16 @@ __all__ = [
     "ARM_MARGIN",
     "BASE_MARGIN",
     "RECOVERY_TIME",
+    "RHO0_FACTOR_MAX",
+    "STEADY_ERROR",
+    "TILT_COUPLING",
     "TRACKING_TIME",
     "Capacity",
     "Feasibility",
     "check_feasibility",
     "effector_lag",
     "min_feasible_t_p",
+    "min_rho0_factor",
     "smallest_preset_time",
+    "tilt_coupling",
 ]
