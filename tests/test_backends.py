@@ -467,3 +467,17 @@ def test_casadi_plugin_solver_time_is_per_call(name):
     assert all(t is not None and 0 <= t < 0.01 for t in times)
     # Summed timings would grow with every call: the last would be the largest, ~30x the first.
     assert times[-1] < 5 * np.median(times) + 1e-5
+
+
+def test_proxqp_does_not_call_a_feasible_mpc_qp_infeasible():
+    """With its default infeasibility thresholds (1e-4) ProxQP declared 70 of the 480 MPC QPs
+    of bench-qp's set primal infeasible after one iteration, all of them feasible; at the
+    backend's (1e-12) every one of an evenly spaced sample solves, to the reference."""
+    from casadi_am.bench.problems import mpc_problems
+
+    ps = mpc_problems(sample=60)
+    backend = make_backend("proxqp", SolverSettings(1e-6))
+    statuses = [backend.solve(qp) for qp in ps.problems]
+    assert [s.status for s in statuses if not s.found] == []
+    for sol, ref in zip(statuses, ps.x_ref, strict=True):
+        np.testing.assert_allclose(sol.x, ref, atol=1e-4)

@@ -291,3 +291,22 @@ def test_a_sampled_set_solves_only_the_references_it_keeps(monkeypatch):
     np.testing.assert_array_equal(picked.x_ref, want.x_ref)
     assert len(solved) == 2
     assert sets._with_references("rows", qps, seq, None, None).x_ref.shape == (4, 5)
+
+
+def test_the_mpc_set_runs_every_experiment_with_one_mpc(monkeypatch):
+    """The scenarios ship different MPC horizons (each tuned for its task); the MPC set runs
+    all three with one setting, so that its QPs share one size (mixed sizes broke the set's
+    references and export)."""
+    from casadi_am.bench import problems as sets
+    from casadi_am.sim import Simulator, load_scenario
+
+    made = []
+    real = sets.make_controller
+    monkeypatch.setattr(
+        sets, "make_controller", lambda m, al, g, opts: made.append(opts) or real(m, al, g, opts)
+    )
+    monkeypatch.setattr(Simulator, "run", lambda *a, **k: None)
+    assert sets.mpc_problems().problems == []  # no run recorded anything: only the set-up
+    horizons = {load_scenario(n).methods["mpc"]["horizon"] for n in sets.BUILT_IN}
+    assert len(horizons) > 1  # the case this guards against
+    assert made == [sets.MPC_SET_OPTIONS] * 3

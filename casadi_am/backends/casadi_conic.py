@@ -162,4 +162,5 @@ CASADI_PLUGINS: dict[str, type[CasadiConicBackend]] = {
 """The plugins registered as ``casadi-<plugin>``. Left out: hpipm (CasADi 3.8's plugin crashes
 on a QP without constraint rows, which the allocation QP is) and proxqp (CasADi's interface
 does not expose ProxQP's duality-gap check, and without it the gap stays near 1e-5, above
-the 1e-6 every backend must reach; ``proxqp`` through qpsolvers is registered instead)."""
+the 1e-6 every backend must reach; ``proxqp``, through proxsuite's own dense ``QP``, is
+registered instead)."""

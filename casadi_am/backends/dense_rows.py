@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import QPProblem
+from .base import QPProblem, Solution
 
 
 @dataclass(frozen=True)
@@ -39,6 +39,24 @@ class DenseRows:
         y[self.equal] = y_eq
         y[~self.equal] = y_in
         return y
+
+    def solution(
+        self,
+        x: np.ndarray,
+        found: bool,
+        status: object,
+        iterations: int,
+        z_box: np.ndarray,
+        y_eq: np.ndarray,
+        y_in: np.ndarray,
+    ) -> Solution:
+        """A dense native solver's result as a :class:`Solution`: the bound multipliers
+        ``z_box`` and the rows' from the two groups (none for a problem without rows); no
+        solver time (these solvers time themselves only when asked to)."""
+        y = self.duals(np.asarray(y_eq), np.asarray(y_in)) if self.equal.size else None
+        return Solution(
+            np.array(x), bool(found), str(status), int(iterations), 0.0, None, np.array(z_box), y
+        )
 
 
 _NO_ROWS: dict[int, DenseRows] = {}

@@ -65,14 +65,7 @@ class PiqpBackend(Backend):
         status = self._solver.solve()
         res = self._solver.result
         found = status == piqp.PIQP_SOLVED
-        y = rows.duals(res.y, res.z_u - res.z_l) if problem.A is not None else None
-        return Solution(
-            np.array(res.x),
-            bool(found),
-            str(status),
-            int(res.info.iter),
-            0.0,
-            None,  # PIQP times itself only with compute_timings on (its run_time is 0 here)
-            np.array(res.z_bu - res.z_bl),
-            y,
+        # PIQP times itself only with compute_timings on (its run_time is 0 here).
+        return rows.solution(
+            res.x, found, status, res.info.iter, res.z_bu - res.z_bl, res.y, res.z_u - res.z_l
         )

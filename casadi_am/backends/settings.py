@@ -139,7 +139,7 @@ def _proxqp(s: SolverSettings) -> dict[str, Any]:
     tol = s.tolerance
     # Without the duality-gap check ProxQP stops with a gap near 1e-5 on these QPs.
     # ProxQP's max_iter caps its outer loop, each outer iteration running up to 1500
-    # inner ones (max_iter_in, which its qpsolvers interface does not take): at 10 000,
+    # inner ones (max_iter_in, left at its default): at 10 000,
     # proxsuite 0.8 ran 5.2 million iterations (61 s) on an infeasible random QP. 100
     # outer iterations solve as many of both problem sets (99.7 % allocation, 87.5 %
     # MPC at mid, measured with bench-qp at 10 000, 1 000 and 100).

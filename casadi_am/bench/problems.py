@@ -5,8 +5,9 @@ each method that uses the allocator (preset, CLIK), in order (a closed-loop sequ
 run, for warm-start measurements), plus stress problems: the benchmark cases of
 :mod:`casadi_am.bench.cases` (saturating commands, states near a limit while moving towards
 it, states outside the box) and near-singular weightings (``W`` a hundred times smaller).
-``mpc``: the MPC baseline's QPs from closed-loop runs of the three experiments (60
-variables, 114 rows at N = 10), subsampled to every ``stride``-th period.
+``mpc``: the MPC baseline's QPs from closed-loop runs of the three experiments, all with one
+setting (:data:`MPC_SET_OPTIONS`: N = 20, 120 variables, 234 rows), subsampled to every
+``stride``-th period.
 
 Both are regenerated from seeds (the simulator is deterministic); ``export`` writes them
 with a high-accuracy reference solution per problem (quadprog, an exact dual active-set
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -36,6 +38,12 @@ from ..model.chain import default_robot
 from ..sim.scenario import BUILT_IN, load_scenario
 from ..sim.simulator import Simulator
 from .cases import allocation_cases
+
+MPC_SET_OPTIONS: dict[str, Any] = {"tracking_weight": 0.03, "horizon": 20}
+"""The MPC settings of the ``mpc`` set's runs on every experiment: the 20-stage horizon, the
+largest the scenarios ship (peg-in-hole's; static point's is 10) and the one the backend
+tables of ``docs/backends.md`` were measured on, so that the set stays that set whatever
+gains a scenario is tuned to."""
 
 
 @dataclass
@@ -123,17 +131,20 @@ def _experiments(
     method: str,
     record: Callable[[int, Controller], None],
     progress: Callable[[str], None] | None,
+    options: dict[str, Any] | None = None,
 ) -> None:
     """Run ``method`` closed loop (seed 0) on each paper experiment in turn, calling
     ``record(index, controller)`` after every control period (through the simulator's
-    ``on_step`` hook: the controller's ``last_qp`` is the QP it just solved)."""
+    ``on_step`` hook: the controller's ``last_qp`` is the QP it just solved); with
+    ``options``, the method's settings on every experiment, else each scenario's own."""
 
     robot = default_robot()
     sim = Simulator(robot)
     for i, name in enumerate(BUILT_IN):
         sc = load_scenario(name)
         al = ReferenceAllocator(robot, backend="daqp", rotation_compensation=False)
-        ctrl = make_controller(method, al, sc.gains, sc.methods.get(method))
+        opts = options if options is not None else sc.methods.get(method)
+        ctrl = make_controller(method, al, sc.gains, opts)
         if progress:
             progress(f"recording {method} on {name}")
         sim.run(ctrl, sc.task(), sc.start, sc.duration, seed=0, on_step=_hook(record, i, ctrl))
@@ -196,8 +207,9 @@ def mpc_problems(
     progress: Callable[[str], None] | None = None,
     sample: int | None = None,
 ) -> ProblemSet:
-    """The MPC problem set: every ``stride``-th period of MPC runs on the experiments;
-    ``sample`` as in :func:`allocation_problems`."""
+    """The MPC problem set: every ``stride``-th period of MPC runs on the experiments, all
+    with :data:`MPC_SET_OPTIONS` (each scenario's own would mix horizons, and a set's QPs
+    share one size); ``sample`` as in :func:`allocation_problems`."""
     problems: list[QPProblem] = []
     seq: list[int] = []
     count = [0]
@@ -209,7 +221,7 @@ def mpc_problems(
             seq.append(i)
         count[0] += 1
 
-    _experiments("mpc", record, progress)
+    _experiments("mpc", record, progress, MPC_SET_OPTIONS)
     return _with_references("mpc", problems, seq, sample, progress)
 
 
@@ -260,6 +272,7 @@ def load(path: str) -> ProblemSet:
 
 
 __all__ = [
+    "MPC_SET_OPTIONS",
     "ProblemSet",
     "allocation_problems",
     "export",

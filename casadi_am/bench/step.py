@@ -50,7 +50,9 @@ SAME_OPTIONS: dict[str, dict[str, Any]] = {
 }
 """The options the qpsolvers rows pass for these solvers: the project's own mapping of its
 default tolerance (1e-10, absolute) and time limit, so that both rows ask the solver for the
-same thing and differ only in the call path (other solvers run at their defaults)."""
+same thing and differ only in the call path (other solvers run at their defaults). ProxQP's
+infeasibility thresholds are the one difference: qpsolvers cannot pass them, and the
+project's backend sets them (:mod:`casadi_am.backends.proxqp_backend`)."""
 
 
 def _set_state(al: ReferenceAllocator, case: AllocationCase) -> None:
