@@ -481,3 +481,12 @@ def test_proxqp_does_not_call_a_feasible_mpc_qp_infeasible():
     assert [s.status for s in statuses if not s.found] == []
     for sol, ref in zip(statuses, ps.x_ref, strict=True):
         np.testing.assert_allclose(sol.x, ref, atol=1e-4)
+
+
+def test_a_casadi_plugin_that_does_not_time_itself_reports_no_solver_time():
+    """CasADi's OSQP plugin leaves its t_wall_solver at 0.0 on every call: that is no time,
+    not a zero one (it was reported as 0.0 us); DAQP's plugin times itself."""
+    qp = allocation_problems(1)[0][1]
+    assert make_backend("casadi-osqp").solve(qp).solver_time is None
+    timed = make_backend("casadi-daqp").solve(qp)
+    assert timed.solver_time is not None and 0 < timed.solver_time <= timed.solve_time

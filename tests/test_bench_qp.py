@@ -85,8 +85,13 @@ def test_small_benchmark_writes_outputs(tmp_path):
         ):
             assert key in r
         assert 0.0 <= r["success_rate"] <= 1.0
-    assert result["backends"]["daqp"]["warm_start"] is not None
+    # DAQP drops a primal guess on a QP without rows: no warm/cold figure on this box-only
+    # set (it measured nothing); OSQP uses one; Clarabel declares none.
+    assert result["backends"]["daqp"]["warm_start"] is None
+    assert result["backends"]["osqp"]["warm_start"] is not None
     assert result["backends"]["clarabel"]["warm_start"] is None
+    rows = bench_qp(_rows_set(), ["daqp"], "mid")
+    assert rows["backends"]["daqp"]["warm_start"] is not None
     json.dumps(result)
     md = markdown(result)
     assert "| daqp |" in md and "shifted geomean" in md
@@ -221,6 +226,34 @@ def test_budget_stops_a_slow_backend_and_charges_the_rest():
     assert not full["budget_exceeded"] and full["completed"] == 20
 
 
+def test_the_budget_covers_the_warm_and_cold_passes(monkeypatch):
+    """The main pass fits the budget, the warm/cold passes after it would not: they count
+    too, and no half comparison is reported (a clock of our own, 1 ms a solve: no timing)."""
+    from types import SimpleNamespace
+
+    from casadi_am.bench import qp as bench
+
+    clock = [0.0]
+    monkeypatch.setattr(bench, "time", SimpleNamespace(perf_counter=lambda: clock[0]))
+    ps = _small_set(20)
+    refs = {id(p): r for p, r in zip(ps.problems, ps.x_ref, strict=True)}
+
+    class Ticking(Backend):
+        name = "ticking"
+        capabilities = Capabilities(warm_start=True)
+
+        def _solve(self, problem, x0, y0):
+            clock[0] += 1e-3
+            return Solution(refs[id(problem)], True, "found")
+
+    def make(_name, s):
+        return Ticking(s)
+
+    res = run_backend("ticking", ps, "mid", make=make, budget_s=0.03)  # main pass: 20 ms
+    assert not res["budget_exceeded"] and res["completed"] == 20 and res["warm_start"] is None
+    assert run_backend("ticking", ps, "mid", make=make, budget_s=0.1)["warm_start"]
+
+
 def test_backend_table_has_every_set_and_preset(tmp_path):
     from casadi_am.bench.qp import backend_table
     from casadi_am.cli import main
@@ -310,3 +343,10 @@ def test_the_mpc_set_runs_every_experiment_with_one_mpc(monkeypatch):
     horizons = {load_scenario(n).methods["mpc"]["horizon"] for n in sets.BUILT_IN}
     assert len(horizons) > 1  # the case this guards against
     assert made == [sets.MPC_SET_OPTIONS] * 3
+
+
+def test_a_rate_below_one_is_never_shown_as_100_percent():
+    from casadi_am.bench.qp import percent
+
+    assert percent(1.0) == "100.0 %" and percent(0.9999) == "99.9 %"
+    assert percent(0.9963) == "99.6 %" and percent(0.0) == "0.0 %"

@@ -37,12 +37,15 @@ class Capabilities:
         duals: it returns the multipliers ``z`` and ``y``.
         codegen: CasADi can generate C code for it.
         persistent: it is set up once and updated each call (no rebuild per solve).
+        warm_start_boxes: with ``warm_start``, whether it uses the guess on a QP without
+            rows, bounds only (DAQP drops it there, by choice: see its backend).
     """
 
     warm_start: bool = False
     duals: bool = False
     codegen: bool = False
     persistent: bool = False
+    warm_start_boxes: bool = True
 
 
 @dataclass

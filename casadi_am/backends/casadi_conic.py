@@ -86,7 +86,9 @@ class CasadiConicBackend(Backend):
         iters = stats.get("iter_count")
         total = _solver_time(stats)
         own = None
-        if total is not None:  # CasADi sums its timings over the Function's calls
+        # CasADi sums its timings over the Function's calls; a plugin that does not time
+        # itself reports 0 forever (OSQP's: t_wall_solver 0.0 on every call): no time then.
+        if total:
             own, self._t_solver = max(total - self._t_solver, 0.0), total
         return Solution(
             x=x,

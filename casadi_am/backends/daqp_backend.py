@@ -25,7 +25,7 @@ class DaqpBackend(Backend):
     """DAQP (``daqp``), warm started with the previous primal solution."""
 
     name = "daqp"
-    capabilities = Capabilities(warm_start=True, duals=True, codegen=True)
+    capabilities = Capabilities(warm_start=True, duals=True, codegen=True, warm_start_boxes=False)
     package = "daqp"
     extra = ""
 

@@ -1,11 +1,15 @@
-"""Optimality residuals of a QP solution, with qpbenchmark's definitions.
+"""Optimality residuals of a QP solution: qpbenchmark's primal and dual residuals, and a
+duality gap written on the two-sided rows themselves.
 
 For ``min 0.5 x'Hx + g'x  s.t.  lb <= x <= ub, l <= Ax <= u`` and multipliers ``z`` (bounds)
 and ``y`` (rows), with the sign convention of :mod:`casadi_am.backends.base`:
 
 - primal residual: the largest bound or row violation, ``max(0, lb - x, x - ub, ...)``;
 - dual residual: ``||H x + g + A'y + z||_inf``;
-- duality gap: ``|x'Hx + g'x + sum(ub z+ + lb z-) + sum(u y+ + l y-)|``.
+- duality gap: ``|x'Hx + g'x + sum(ub z+ + lb z-) + sum(u y+ + l y-)|``: one multiplier per
+  bound or row, its sign the side it holds. qpbenchmark splits a two-sided row into two
+  one-sided inequalities with a multiplier each, and its gap is the looser on such rows:
+  success rates here are not qpbenchmark's where a set has two-sided rows (the MPC's).
 
 A backend that gives no multipliers gets the least-squares estimate consistent with the
 active set, so its residuals are still comparable.

@@ -5,8 +5,9 @@ Per backend and tolerance preset (low 1e-3, mid 1e-6, high 1e-9, mapped onto eac
 options in :mod:`casadi_am.backends.settings`):
 
 - success rate, qpbenchmark's sense of success: the backend reports a solution *and* its
-  primal residual, dual residual and duality gap (:mod:`casadi_am.backends.kkt`,
-  qpbenchmark's definitions) are all within the preset's tolerance, within a generous time
+  primal residual, dual residual and duality gap (:mod:`casadi_am.backends.kkt`:
+  qpbenchmark's residuals, and a gap stricter than its on two-sided rows) are all within the
+  preset's tolerance, within a generous time
   limit (:data:`TIME_LIMIT_S`, qpbenchmark's 10 s). A backend that says "found" with a wrong
   answer counts as a failure. Every backend is bounded by its iteration cap
   (:mod:`casadi_am.backends.settings`), so that this rate is a function of the problems and
@@ -84,6 +85,15 @@ def shifted_geomean(values: np.ndarray, shift: float = SHIFT) -> float:
     return float(np.exp(np.mean(np.log(v + shift))) - shift)
 
 
+def percent(rate: float) -> str:
+    """A success rate in [0, 1] as ``"99.6 %"``: to 0.1 %, but never rounded up to 100 %
+    (one failure in 10 000 shows as 99.9 %, not as a clean sweep)."""
+    shown = round(100.0 * rate, 1)
+    if shown >= 100.0 and rate < 1.0:
+        shown = 99.9
+    return f"{shown:.1f} %"
+
+
 def run_backend(
     name: str,
     ps: ProblemSet,
@@ -136,15 +146,26 @@ def run_backend(
         "max_error": max(errors) if errors else None,
         "warm_start": None,
     }
-    if backend.capabilities.warm_start and not out["budget_exceeded"]:
-        out["warm_start"] = _warm_vs_cold(name, ps, tol, make)
+    caps = backend.capabilities
+    uses_guess = caps.warm_start and (caps.warm_start_boxes or any(qp.m for qp in ps.problems))
+    if uses_guess and not out["budget_exceeded"]:  # a guess it drops would measure nothing
+        left = None if budget_s is None else budget_s - spent
+        out["warm_start"] = _warm_vs_cold(name, ps, tol, make, left)
     return out
 
 
 def _warm_vs_cold(
-    name: str, ps: ProblemSet, tol: float, make: Callable[[str, SolverSettings], Backend]
-) -> dict[str, float]:
+    name: str,
+    ps: ProblemSet,
+    tol: float,
+    make: Callable[[str, SolverSettings], Backend],
+    budget_s: float | None = None,
+) -> dict[str, float] | None:
+    """Median solve time over the set's closed-loop sequences, cold and warm started; within
+    what is left of the backend's ``budget_s`` [s] (checked between solves, as the main
+    pass), ``None`` where that runs out (half a comparison measures nothing)."""
     times: dict[str, list[float]] = {"warm": [], "cold": []}
+    spent = 0.0
     for mode in ("cold", "warm"):
         backend = make(name, SolverSettings(tolerance=tol, deadline=TIME_LIMIT_S))
         prev_x = prev_z = None
@@ -162,9 +183,13 @@ def _warm_vs_cold(
                     y0 = np.concatenate([prev_z, np.zeros(qp.m)]) if qp.m else prev_z
             else:
                 x0, y0 = np.zeros(qp.n), np.zeros(qp.n + qp.m)
+            if budget_s is not None and spent > budget_s:
+                return None
             t0 = time.perf_counter()
             sol = backend.solve(qp, x0=x0, y0=y0)
-            times[mode].append((time.perf_counter() - t0) * 1e6)
+            took = time.perf_counter() - t0
+            spent += took
+            times[mode].append(took * 1e6)
             prev_x, prev_z = (sol.x, sol.z) if sol.found else (None, None)
     return {
         "warm_median_us": float(np.median(times["warm"])),
@@ -219,7 +244,7 @@ def backend_table(results: Sequence[dict[str, Any]]) -> str:
                 if r is None:
                     cells.append("-")
                     continue
-                cell = f"{100 * r['success_rate']:.1f} %"
+                cell = percent(r["success_rate"])
                 if r.get("budget_exceeded"):
                     cell += f" (budget: {r['completed']} of {by[(ps, p)]['count']})"
                 cells.append(cell)
@@ -261,8 +286,8 @@ def markdown(result: dict[str, Any]) -> str:
         err = "-" if r["max_error"] is None else f"{r['max_error']:.1e}"
         own = "-" if r["solver_median_us"] is None else f"{r['solver_median_us']:.1f}"
         lines.append(
-            f"| {name} | {100 * r['success_rate']:.1f} % | "
-            f"{100 * r['solved_in_period_rate']:.1f} % | {r['shifted_geomean_us']:.1f} | "
+            f"| {name} | {percent(r['success_rate'])} | "
+            f"{percent(r['solved_in_period_rate'])} | {r['shifted_geomean_us']:.1f} | "
             f"{r['median_us']:.1f} | {r['p99_us']:.1f} | {own} | {err} | {wc} |"
         )
     return "\n".join(lines) + "\n"
@@ -297,6 +322,7 @@ __all__ = [
     "backend_table",
     "bench_qp",
     "markdown",
+    "percent",
     "plot",
     "run_backend",
     "shifted_geomean",

@@ -12,7 +12,7 @@ from rich.table import Table
 from ..backends.registry import DEFAULT_BACKEND
 from ..backends.settings import PRESETS
 from ..bench import problems as problem_sets
-from ..bench.qp import backend_table, bench_qp, markdown, plot
+from ..bench.qp import backend_table, bench_qp, markdown, percent, plot
 from ..bench.qpbenchmark_set import export_test_set
 from ..bench.sim import bench_sim
 from ..bench.step import bench_step
@@ -315,13 +315,13 @@ def _print_bench_qp(args: argparse.Namespace, result: dict[str, Any]) -> None:
         table.add_column(col, justify="left" if col == "backend" else "right")
     for name, r in rows:
         ws = r["warm_start"]
-        success = f"{100 * r['success_rate']:.1f}%"
+        success = percent(r["success_rate"])
         if r["budget_exceeded"]:
             success += f" (budget: {r['completed']} run)"
         table.add_row(
             name,
             success,
-            f"{100 * r['solved_in_period_rate']:.1f}%",
+            percent(r["solved_in_period_rate"]),
             f"{r['shifted_geomean_us']:.1f}"
             if args.metric == "project"
             else f"{1e6 * r['qpbenchmark_geomean_s']:.1f}",
