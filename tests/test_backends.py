@@ -359,7 +359,6 @@ KNOWN_MISSES = {
     ("highs", "high"): "duality gap",
     ("casadi-highs", "mid"): "duality gap",
     ("casadi-highs", "high"): "duality gap",
-    ("c-daqp", "low"): "DAQP's primal tolerance is capped at 1e-6, the dual check is not",
 }
 
 
@@ -490,3 +489,43 @@ def test_a_casadi_plugin_that_does_not_time_itself_reports_no_solver_time():
     assert make_backend("casadi-osqp").solve(qp).solver_time is None
     timed = make_backend("casadi-daqp").solve(qp)
     assert timed.solver_time is not None and 0 < timed.solver_time <= timed.solve_time
+
+
+def test_generated_daqp_is_given_the_python_daqp_s_primal_tolerance():
+    """At the low preset (1e-3) the generated adapter passed DAQP its tolerance as it was, and
+    6 of 880 sampled allocation QPs of bench-qp's set came back outside their bounds by 1e-3
+    to 1.4e-2 (the acceptance rule let them through); five of them are kept here
+    (``tests/data/daqp_loose_tolerance.npz``, bench-qp's export format). Like ``daqp`` it now
+    gets at most 1e-6."""
+    from casadi_am.backends.base import primal_violation
+    from casadi_am.bench.problems import load
+
+    ps = load(str(Path(__file__).parent / "data" / "daqp_loose_tolerance.npz"))
+    backend = make_backend("c-daqp", SolverSettings(1e-3))
+    worst = max(primal_violation(qp, backend.solve(qp, check=False).x) for qp in ps.problems)
+    assert worst <= 1e-6
+
+
+def test_a_solution_outside_the_tolerance_asked_is_not_found():
+    """The acceptance rule is the tolerance asked (at least 1e-6), not a hundred times it:
+    at 1e-3 a point 3.4e-3 outside a bound (qrqp's "success" on allocation problem 4926) was
+    accepted; within 1e-3 it still is."""
+    from casadi_am.backends.base import Backend, Capabilities, Solution, acceptance_tolerance
+
+    assert acceptance_tolerance(1e-3) == 1e-3 and acceptance_tolerance(1e-10) == 1e-6
+
+    class Fixed(Backend):
+        name = "fixed"
+        capabilities = Capabilities()
+        outside = 0.0
+
+        def _solve(self, problem, x0, y0):
+            return Solution(problem.ub + self.outside, True, "found")
+
+    qp = QPProblem(np.eye(2), np.zeros(2), -np.ones(2), np.ones(2))
+    loose = Fixed(SolverSettings(1e-3))
+    loose.outside = 3.4e-3
+    sol = loose.solve(qp)
+    assert not sol.found and "infeasible point, violation 3.40e-03" in sol.status
+    loose.outside = 0.9e-3
+    assert loose.solve(qp).found

@@ -108,14 +108,22 @@ class Solution:
     deadline_missed: bool = False
 
 
-FEASIBILITY_FACTOR = 100.0
+FEASIBILITY_FACTOR = 1.0
+"""The acceptance rule's factor on the tolerance asked: 1, the tolerance itself. It was 100,
+and at the low preset (1e-3) that let qrqp's "success" at a point 3.4e-3 outside a bound,
+and generated-DAQP points up to 0.136 outside, be used."""
+ACCEPTANCE_FLOOR = 1e-6
+"""The acceptance rule's floor [same units as the QP data]: at the default tolerance (1e-10)
+a violation below 1e-6 is round-off no actuator resolves, and rejecting it would hand the
+period to the fallback for nothing."""
 
 
 def acceptance_tolerance(tolerance: float) -> float:
     """How far outside its bounds a solution may lie and still be accepted:
-    ``max(1e-6, FEASIBILITY_FACTOR * tolerance)``. The one rule for every backend and for the
-    generated C step (``CAM_SOLUTION_TOLERANCE``)."""
-    return max(1e-6, FEASIBILITY_FACTOR * tolerance)
+    ``max(ACCEPTANCE_FLOOR, FEASIBILITY_FACTOR * tolerance)``, the tolerance asked (at least
+    1e-6). The one rule for every backend and for the generated C step
+    (``CAM_SOLUTION_TOLERANCE``)."""
+    return max(ACCEPTANCE_FLOOR, FEASIBILITY_FACTOR * tolerance)
 
 
 @contextmanager
@@ -251,8 +259,8 @@ class Backend(ABC):
 
         Never raises for a solver failure: the returned :class:`Solution` says so in
         ``found`` and ``status``. Non-finite results, and results that violate a bound or a
-        row by more than ``FEASIBILITY_FACTOR * tolerance`` (or 1e-6, whichever is larger),
-        are reported as not found (:func:`acceptance_tolerance`), whatever the solver said:
+        row by more than the tolerance asked (or 1e-6, whichever is larger), are reported as
+        not found (:func:`acceptance_tolerance`), whatever the solver said:
         CasADi 3.8's qrqp, for one,
         can report convergence at an infeasible point. ``check=False`` leaves that check to
         the caller, who applies the same rule (:func:`reject_infeasible`): the allocator's
@@ -275,6 +283,7 @@ class Backend(ABC):
 
 
 __all__ = [
+    "ACCEPTANCE_FLOOR",
     "FEASIBILITY_FACTOR",
     "Backend",
     "Capabilities",

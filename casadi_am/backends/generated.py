@@ -32,7 +32,7 @@ from ..exceptions import BackendError, BackendNotInstalledError
 from ..fastfn import FastFunction
 from .base import Backend, Capabilities, QPProblem, Solution
 from .casadi_conic import conic_arguments
-from .settings import SolverSettings, solver_options
+from .settings import SolverSettings, daqp_primal_tolerance, solver_options
 
 QP_LIBRARIES: dict[str, str] = {"osqp": "libosqpstatic.a", "daqp": "libdaqpstat.a"}
 """The static libraries of CasADi's wheel that generated osqp and daqp code links."""
@@ -205,7 +205,10 @@ class GeneratedBackend(Backend):
             shapes = ((n, n), n, (n, max(m, 1)), m, m, n, n, n, n, m)
             self._buffers = [np.zeros(np.maximum(shape, 1)) for shape in shapes]
             self._pointers = [ctypes.c_void_p(b.ctypes.data) for b in self._buffers]
-            flag = self._lib.cam_qp_init(self._ws, n, m, self.settings.tolerance)
+            tol = self.settings.tolerance
+            if self.solver == "daqp":  # the Python and CasADi DAQP backends' rule
+                tol = daqp_primal_tolerance(tol)
+            flag = self._lib.cam_qp_init(self._ws, n, m, tol)
             if flag != 0:
                 self._ws = None
                 raise BackendError(f"{self.name}: solver set-up failed (code {flag})")

@@ -106,9 +106,22 @@ def _osqp(s: SolverSettings) -> dict[str, Any]:
     }
 
 
+DAQP_PRIMAL_TOL_MAX = 1e-6
+"""The loosest primal tolerance DAQP is given, whatever the preset: its ``primal_tol`` is how
+far outside a constraint it lets a solution lie, and an exact active-set solver gains nothing
+from a looser one (at 1e-3, 53 of 880 allocation solves of the generated adapter violated
+their bounds by 1.2e-3 to 0.136)."""
+
+
+def daqp_primal_tolerance(tolerance: float) -> float:
+    """DAQP's ``primal_tol`` for a requested ``tolerance``: at most :data:`DAQP_PRIMAL_TOL_MAX`;
+    the one rule of ``daqp``, ``casadi-daqp`` and ``c-daqp``."""
+    return min(tolerance, DAQP_PRIMAL_TOL_MAX)
+
+
 def _daqp(s: SolverSettings) -> dict[str, Any]:
-    tol = s.tolerance
-    return {**_time_limit(s), "primal_tol": min(tol, 1e-6), "iter_limit": s.max_iter}
+    tol = daqp_primal_tolerance(s.tolerance)
+    return {**_time_limit(s), "primal_tol": tol, "iter_limit": s.max_iter}
 
 
 def _clarabel(s: SolverSettings) -> dict[str, Any]:
@@ -212,10 +225,9 @@ def _casadi_osqp(s: SolverSettings) -> dict[str, Any]:
 
 
 def _casadi_daqp(s: SolverSettings) -> dict[str, Any]:
-    tol = s.tolerance
     return {
         **_CASADI_CONIC,
-        "daqp": {"primal_tol": min(tol, 1e-6), "iter_limit": s.max_iter},
+        "daqp": {"primal_tol": daqp_primal_tolerance(s.tolerance), "iter_limit": s.max_iter},
     }
 
 
@@ -281,4 +293,10 @@ def solver_options(solver: str, s: SolverSettings) -> dict[str, Any]:
     return options(s)
 
 
-__all__ = ["PRESETS", "SolverSettings", "solver_options"]
+__all__ = [
+    "DAQP_PRIMAL_TOL_MAX",
+    "PRESETS",
+    "SolverSettings",
+    "daqp_primal_tolerance",
+    "solver_options",
+]
