@@ -211,6 +211,34 @@ def test_mpc_respects_every_hard_limit_at_every_step():
     assert np.max(np.abs(al.s_d[3:] - 0.5 * (lim.arm_lower + lim.arm_upper))) <= 0.081
 
 
+def test_a_previous_command_outside_the_box_never_leaves_the_velocity_limit():
+    """With ``sdot_prev`` outside the velocity box by more than one period's acceleration,
+    the first move's acceleration window lies outside the velocity limit: its bounds used to
+    cross, and the step then commanded up to that window (1.3 times the limit here). The
+    velocity limit wins, as in the allocator: bounds that never cross, a command within it,
+    for either sign and for the QP and its fallback alike."""
+    from casadi_am.allocation.mpc_qp import mpc_qp_function
+
+    R, p_B, q, p_E = _state()
+    al = ReferenceAllocator(ROBOT, dt=0.01, rotation_compensation=False)
+    lim = al.limits
+    settings = MpcSettings(horizon=10, tracking_weight=0.3)
+    f = mpc_qp_function(al, settings)
+    for sign in (1.0, -1.0):
+        prev = sign * 1.3 * lim.v_max
+        mpc = MpcController(al, settings)
+        offset = sign * np.array([1.0, -0.5, 0.4])
+        meas = Measurement(0.0, p_E, p_B, R, np.zeros(3), q)
+        mpc.reset(Task(p_E + offset, 5.0, np.full(3, 4.0), np.full(3, 0.02)), meas)
+        out = f(R, -offset, al.s_d, prev)
+        lb, ub = np.array(out[2]).ravel()[:6], np.array(out[3]).ravel()[:6]
+        assert np.all(lb <= ub)
+        assert np.all(np.abs(lb) <= lim.v_max) and np.all(np.abs(ub) <= lim.v_max)
+        al.sdot_prev = prev.copy()
+        mpc.step(meas)
+        assert np.all(np.abs(al.sdot_prev) <= lim.v_max + 1e-9), al.sdot_prev
+
+
 def test_methods_by_name():
     assert available_methods() == ["preset", "clik", "mpc"]
     al = ReferenceAllocator(ROBOT)

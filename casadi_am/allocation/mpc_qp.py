@@ -285,8 +285,12 @@ def mpc_qp_function(
     s0, prev = ca.SX.sym("s0", 6), ca.SX.sym("prev", 6)
     v, a = ca.DM(lim.v_max), ca.DM(lim.a_max * dt)
     rate, s_min, s_max = ca.DM(position_rate(allocator)), ca.DM(lim.s_min), ca.DM(lim.s_max)
-    lb = ca.vertcat(ca.fmax(-v, prev - a), *([-v] * (N - 1)))
-    ub = ca.vertcat(ca.fmin(v, prev + a), *([v] * (N - 1)))
+    # The first move within one period's acceleration of the previous command, and always
+    # within the velocity limit: where the two do not meet (a previous command outside the
+    # box by more than a), the velocity limit wins, as in the allocator's box, and the move
+    # collapses onto the limit nearest to it (the bounds never cross).
+    lb = ca.vertcat(ca.fmin(ca.fmax(prev - a, -v), v), *([-v] * (N - 1)))
+    ub = ca.vertcat(ca.fmax(ca.fmin(prev + a, v), -v), *([v] * (N - 1)))
     # Braking, each stage's speed drops by a towards 0 and is held within v:
     # |vel_k| = max(0, min(|prev| - k a, v - (k - 1) a)), k = 1..N, in closed form.
     lo, hi, relaxed = [], [], ca.SX.zeros(6)
