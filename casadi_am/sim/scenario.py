@@ -102,10 +102,7 @@ class Scenario:
             ConfigurationError: a rule that is not one of :data:`TUNING_RULES`, or one the
                 file records nothing for.
         """
-        if rule not in TUNING_RULES:
-            raise ConfigurationError(
-                f"tuning rule {rule!r}: expected one of {', '.join(TUNING_RULES)}"
-            )
+        require_tuning_rule(rule)
         if rule == self.tuning_rule:
             return self.methods
         if rule not in self.tuned:
@@ -341,6 +338,12 @@ def _methods(table: Any, source: str) -> dict[str, dict[str, Any]]:
     return out
 
 
+def require_tuning_rule(rule: str) -> None:
+    """Raise :class:`ConfigurationError` naming :data:`TUNING_RULES` unless ``rule`` is one."""
+    if rule not in TUNING_RULES:
+        raise ConfigurationError(f"tuning rule {rule!r}: expected one of {', '.join(TUNING_RULES)}")
+
+
 _Tuning = tuple[str | None, dict[str, dict[str, dict[str, Any]]], dict[str, float]]
 
 
@@ -472,4 +475,5 @@ __all__ = [
     "Scenario",
     "load_scenario",
     "parse_scenario",
+    "require_tuning_rule",
 ]

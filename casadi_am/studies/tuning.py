@@ -41,7 +41,7 @@ from typing import Any
 
 from ..exceptions import ConfigurationError
 from ..model.platform import FLIGHT_CONTROLLER_TILT_DEG
-from ..sim.scenario import TUNING_RULES, Scenario
+from ..sim.scenario import TUNING_RULES, Scenario, require_tuning_rule
 from .parallel import Execution, RunSpec, run_many, statistics
 
 TUNING_SEEDS = (1000, 1001, 1002)
@@ -145,15 +145,10 @@ def grid_score(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
-def _require_rule(rule: str) -> None:
-    if rule not in RULES:
-        raise ConfigurationError(f"tuning rule {rule!r}: expected one of {', '.join(RULES)}")
-
-
 def choose(entries: Sequence[dict[str, Any]], rule: str) -> dict[str, Any] | None:
     """The grid entry ``rule`` picks (module docstring), or ``None`` where the constrained
     rule admits none."""
-    _require_rule(rule)
+    require_tuning_rule(rule)
     pool = [e for e in entries if rule == "unconstrained" or e["admissible"]]
     if not pool:
         return None
@@ -226,7 +221,7 @@ def tune(
     Raises:
         ConfigurationError: an unknown rule, or a method without a grid.
     """
-    _require_rule(rule)  # before any run
+    require_tuning_rule(rule)  # before any run
     points = grid_runs(scenario, methods, seeds, jobs, progress, grids)
     out: dict[str, Any] = {
         "scenario": scenario.name,
