@@ -464,8 +464,9 @@ def test_casadi_plugin_solver_time_is_per_call(name):
     _, qp = allocation_problems(1, seed=2)[0]
     times = [backend.solve(qp).solver_time for _ in range(30)]
     assert all(t is not None and 0 <= t < 0.01 for t in times)
-    # Summed timings would grow with every call: the last would be the largest, ~30x the first.
-    assert times[-1] < 5 * np.median(times) + 1e-5
+    # Summed timings would grow with every call: the last would be the sum of all before it
+    # (and more). One call's is far below half of 29 calls' whatever the machine's load.
+    assert times[-1] < 0.5 * sum(times[:-1])
 
 
 def test_proxqp_does_not_call_a_feasible_mpc_qp_infeasible():
@@ -529,3 +530,48 @@ def test_a_solution_outside_the_tolerance_asked_is_not_found():
     assert not sol.found and "infeasible point, violation 3.40e-03" in sol.status
     loose.outside = 0.9e-3
     assert loose.solve(qp).found
+
+
+def test_highs_optimal_with_wrong_multipliers_is_not_found():
+    """HiGHS reports "optimal" on MPC QPs of bench-qp's set at the low preset at feasible
+    points 0.13-0.16 from the optimum (``tests/data/highs_wrong_multipliers.npz``, three of
+    the 219): its multipliers sit on rows far from active. ``Backend.solve`` now checks the
+    multipliers of every backend that returns them (:func:`multiplier_violation`), so those
+    answers are not found; the point itself passes the primal check."""
+    from casadi_am.backends.base import acceptance_tolerance, multiplier_violation, primal_violation
+    from casadi_am.bench.problems import load
+
+    ps = load(str(Path(__file__).parent / "data" / "highs_wrong_multipliers.npz"))
+    backend = make_backend("highs", SolverSettings(1e-3))
+    for qp, ref in zip(ps.problems, ps.x_ref, strict=True):
+        claimed = backend.solve(qp, check=False)
+        assert claimed.found and np.max(np.abs(claimed.x - ref)) > 0.1  # the solver's claim
+        assert primal_violation(qp, claimed.x) <= acceptance_tolerance(1e-3)  # feasible
+        assert multiplier_violation(qp, claimed.x, claimed.z, claimed.y) > 1e-3
+        sol = backend.solve(qp)
+        assert not sol.found and "not optimal, multipliers off by" in sol.status
+        right = make_backend("daqp", SolverSettings(1e-3)).solve(qp)
+        assert right.found and multiplier_violation(qp, right.x, right.z, right.y) < 1e-9
+
+
+def test_multiplier_violation_measures_dual_residual_and_complementarity():
+    from casadi_am.backends.base import multiplier_violation
+
+    # min 0.5 |x|^2 - x_0 - 3 x_1 s.t. x <= 1: x = (1, 1), z = (0, 2) exactly.
+    qp = QPProblem(np.eye(2), np.array([-1.0, -3.0]), -np.full(2, np.inf), np.ones(2))
+    x = np.ones(2)
+    assert multiplier_violation(qp, x, np.array([0.0, 2.0]), None) == 0.0
+    # A multiplier on the absent lower bound (a wrong sign here) counts its slack as 1e20;
+    # one on an inactive side counts its slack; a wrong value breaks stationarity.
+    assert multiplier_violation(qp, x, np.array([0.0, -2.0]), None) > 1e16
+    half = QPProblem(qp.H, qp.g, -np.full(2, 3.0), qp.ub)
+    assert multiplier_violation(half, x, np.array([-1e-3, 2.0]), None) == pytest.approx(4e-3)
+    assert multiplier_violation(qp, x, np.array([0.0, 1.5]), None) == pytest.approx(0.5)
+    # An interior-point answer: x a hair inside its bound, z from stationarity: the
+    # complementarity 2 * 1e-9, the duality gap it leaves.
+    x_ip = np.full(2, 1.0 - 1e-9)
+    assert multiplier_violation(qp, x_ip, -(x_ip + qp.g), None) == pytest.approx(2e-9)
+    box = (-np.ones(2), np.ones(2))
+    rows = QPProblem(np.eye(2), np.zeros(2), *box, np.eye(2), *box)
+    assert np.isnan(multiplier_violation(rows, np.zeros(2), np.zeros(2), None))  # y missing
+    assert np.isnan(multiplier_violation(qp, x, np.array([np.nan, 2.0]), None))

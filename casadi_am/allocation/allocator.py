@@ -30,6 +30,7 @@ from ..backends.base import (
     Solution,
     acceptance_tolerance,
     reject_infeasible,
+    reject_wrong_multipliers,
 )
 from ..backends.casadi_conic import GENERATED_SOLVERS, CasadiConicBackend
 from ..backends.generated import QP_LIBRARIES
@@ -356,6 +357,8 @@ class ReferenceAllocator:
             self._finish.load(sol.x, qp.lb, qp.ub, qp.offset, s_d, p_B, R_B, omega)
             *outs, viol = self._finish.run()
             reject_infeasible(sol, float(viol[0]), self._accept)
+            if sol.found:
+                reject_wrong_multipliers(sol, qp, self._accept)
         self._remember(sol)
         if not sol.found:
             self._finish.load(fallback_command(qp), qp.lb, qp.ub, qp.offset, s_d, p_B, R_B, omega)

@@ -25,6 +25,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ..exceptions import BackendNotInstalledError
+from .multipliers import compiled_multiplier_check
 from .settings import SolverSettings, solver_options
 
 
@@ -189,13 +190,59 @@ def reject_infeasible(sol: Solution, violation: float, accept: float) -> None:
     """The acceptance rule: mark ``sol`` not found, saying why, where ``violation`` (NaN for
     a non-finite solution, :func:`primal_violation`) is above ``accept``
     (:func:`acceptance_tolerance`)."""
+    _reject(sol, violation, accept, "non-finite solution", "infeasible point, violation")
+
+
+def _reject(sol: Solution, violation: float, accept: float, nan: str, over: str) -> None:
+    """Mark ``sol`` not found where ``violation`` is NaN (status ``nan``) or above ``accept``
+    (status ``over`` and the value), the solver's own status kept in parentheses."""
     if not violation <= accept:
         sol.found = False
-        sol.status = (
-            f"non-finite solution ({sol.status})"
-            if math.isnan(violation)
-            else f"infeasible point, violation {violation:.2e} ({sol.status})"
-        )
+        why = nan if math.isnan(violation) else f"{over} {violation:.2e}"
+        sol.status = f"{why} ({sol.status})"
+
+
+def multiplier_violation(
+    problem: QPProblem, x: np.ndarray, z: np.ndarray, y: np.ndarray | None
+) -> float:
+    """How far the multipliers ``z`` (n,) and ``y`` (m,) are from certifying ``x`` optimal,
+    in the QP's units: the larger of the dual residual ``||H x + g + A'y + z||_inf`` and the
+    complementarity, the sum of each multiplier times the slack of the side its sign claims
+    (``z_i (ub_i - x_i)`` for ``z_i > 0``, ``-z_i (x_i - lb_i)`` for ``z_i < 0``, the same
+    for the rows; a multiplier on an absent bound counts as a slack of 1e20). 0 for an exact
+    KKT pair, about the tolerance for an interior-point solver's answer (its duality gap:
+    where the dual residual is small the complementarity is the gap of
+    :mod:`casadi_am.backends.kkt`); NaN where a multiplier is not finite, or ``y`` is
+    missing on a QP with rows.
+
+    A point can be feasible and still wrong: HiGHS 1.x has reported "optimal" at points
+    0.13-0.18 from the optimum, with multipliers of the wrong sign on the bounds or of the
+    right sign on rows far from active (89 of them, each product below 5e-5, their sum
+    1.1e-3): this is what tells such answers apart from a right one, for every backend that
+    returns multipliers. The sum, not the largest term, because the error is the sum.
+    Evaluated by one compiled CasADi Function per shape
+    (:func:`~casadi_am.backends.multipliers.compiled_multiplier_check`)."""
+    n, m = problem.n, problem.m
+    if m and y is None:
+        return float("nan")
+    empty = np.zeros(0)
+    rows = (problem.A, problem.l, problem.u, y) if m else (np.zeros((0, n)), empty, empty, empty)
+    A, lo, hi, y_rows = rows
+    fn = compiled_multiplier_check(n, m)
+    value, total = fn(problem.H, problem.g, A, lo, hi, problem.lb, problem.ub, x, z, y_rows)
+    worst = float(value[0]) + 0.0 * float(total[0])  # NaN where an entry is not finite
+    return worst if math.isfinite(worst) else float("nan")
+
+
+def reject_wrong_multipliers(sol: Solution, problem: QPProblem, accept: float) -> None:
+    """The acceptance rule's second half, for a solution that carries multipliers: mark
+    ``sol`` not found, saying why, where :func:`multiplier_violation` is above ``accept``
+    (:func:`acceptance_tolerance`). A solution without ``z`` is left as it is (the backend
+    gives none: its answer is checked on its primal point only)."""
+    if sol.z is None:
+        return
+    viol = multiplier_violation(problem, sol.x, sol.z, sol.y)
+    _reject(sol, viol, accept, "multipliers not finite", "not optimal, multipliers off by")
 
 
 class Backend(ABC):
@@ -261,9 +308,12 @@ class Backend(ABC):
         ``found`` and ``status``. Non-finite results, and results that violate a bound or a
         row by more than the tolerance asked (or 1e-6, whichever is larger), are reported as
         not found (:func:`acceptance_tolerance`), whatever the solver said:
-        CasADi 3.8's qrqp, for one,
-        can report convergence at an infeasible point. ``check=False`` leaves that check to
-        the caller, who applies the same rule (:func:`reject_infeasible`): the allocator's
+        CasADi 3.8's qrqp, for one, can report convergence at an infeasible point. Where the
+        backend returns multipliers they are checked too, against the same tolerance
+        (:func:`multiplier_violation`: the dual residual, and no multiplier on a side that is
+        not active): HiGHS has reported "optimal" at feasible points far from the optimum.
+        ``check=False`` leaves both checks to the caller, who applies the same rule
+        (:func:`reject_infeasible`, :func:`reject_wrong_multipliers`): the allocator's
         step computes the violation in its compiled update.
         """
         t0 = time.perf_counter()
@@ -276,6 +326,8 @@ class Backend(ABC):
         sol.deadline_missed = self.settings.missed(sol.solve_time)
         if check and sol.found:
             reject_infeasible(sol, primal_violation(problem, sol.x), self._accept)
+            if sol.found:
+                reject_wrong_multipliers(sol, problem, self._accept)
         return sol
 
     def reset(self) -> None:  # noqa: B027 - optional hook, nothing to forget by default
@@ -290,6 +342,8 @@ __all__ = [
     "QPProblem",
     "Solution",
     "acceptance_tolerance",
+    "multiplier_violation",
     "primal_violation",
     "reject_infeasible",
+    "reject_wrong_multipliers",
 ]
