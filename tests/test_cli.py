@@ -219,6 +219,23 @@ def test_benchmarks_run_on_a_core_install(monkeypatch):
     assert result["backends"]["osqp"]["max_error"] < 1e-6
 
 
+def test_bench_step_swaps_only_the_solve_call():
+    """The ``qpsolvers:<solver>`` row is the allocator's own step with ``solve_qp`` as its
+    backend (it used to add a clip, a Solution and three finiteness checks of its own, which
+    made the project's adapter look 1.85x faster instead of 1.5x): the same commands as the
+    project's row of that solver; and the first call of each case, reported beside the
+    minimum of the repeats, is never below it."""
+    from casadi_am.bench.step import _rows, bench_step
+
+    rows = _rows(["daqp"])
+    assert type(rows["qpsolvers:daqp"].backend).__name__ == "SolveQp"
+    result = bench_step(["daqp", "osqp"], n_cases=12, repeats=3)
+    for name in ("daqp", "qpsolvers:daqp", "osqp", "qpsolvers:osqp"):
+        r = result["backends"][name]
+        assert r["first_call_median_us"] >= r["median_us"] > 0
+        assert r["max_error"] < 1e-6 and r["fallbacks"] == 0
+
+
 def test_output_files_honour_the_umask(tmp_path):
     """Results are meant to be shared: a written file has 0666 less the umask, not mkstemp's
     private 0600."""

@@ -3,18 +3,22 @@ beside the same step with the solve done by qpsolvers' ``solve_qp``.
 
 Every backend runs the same cases in the same order, interleaved case by case so that
 machine noise falls on all of them alike; each case is timed ``repeats`` times and the
-minimum kept (the usual way to remove scheduling noise from microsecond timings). A step is
+minimum kept (the usual way to remove scheduling noise from microsecond timings). The
+minimum is a best case: the repeats solve the same QP again, warm started from its own
+answer and with the caches warm, where a control period solves each QP once. So the first
+call of each case (warm started from the previous case, as in a loop) is reported beside it
+(``first_call_median_us``). A step is
 :meth:`~casadi_am.allocation.ReferenceAllocator.step`: the QP data, the backend's solve with
 the acceptance check and fallback, and the reference update (the case's reference state is
 set before the clock starts). The ``compiled:<backend>`` rows are a compiled allocator with
 that ``casadi-<solver>`` backend, whose whole step is one compiled call (the solver
 included). The ``qpsolvers:<solver>``
-rows time the same build and update around ``qpsolvers.solve_qp(H, g, lb=lb, ub=ub,
-solver=<solver>, **options)`` instead of the backend (for DAQP, OSQP, Clarabel, ProxQP and
-PIQP the options the project's backend passes, :data:`SAME_OPTIONS`; the others at their
-defaults; ``H`` in CSC form for qpsolvers' sparse-only solvers; no acceptance check; the
-allocator's fallback where ``solve_qp`` returns nothing), on the same allocator state: the
-cost of the project's adapter is the difference. Reported: median and p99 over the cases
+rows run the same step with only the solve call swapped: the allocator's backend is
+:class:`SolveQp`, ``qpsolvers.solve_qp(H, g, lb=lb, ub=ub, solver=<solver>, **options)``
+(for DAQP, OSQP, Clarabel, ProxQP and PIQP the options the project's backend passes,
+:data:`SAME_OPTIONS`; the others at their defaults; ``H`` in CSC form for qpsolvers'
+sparse-only solvers), with the same acceptance check, fallback and update: the cost of the
+project's adapter against qpsolvers' call is the difference. Reported: median and p99 over the cases
 [us], and the largest distance of the command to a high-accuracy reference
 (:func:`~casadi_am.bench.problems.reference_backend`: quadprog, an exact dual active-set
 method, at tolerance 1e-12; DAQP when only the core is installed).
@@ -31,8 +35,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..allocation.allocator import ReferenceAllocator, compiled_solver
-from ..allocation.step import fallback_command
-from ..backends.base import QPProblem, Solution, c_stdout_silenced
+from ..backends.base import Backend, Capabilities, QPProblem, Solution, c_stdout_silenced
 from ..backends.registry import available_backends, make_backend
 from ..backends.settings import SolverSettings, solver_options
 from .cases import AllocationCase, allocation_cases
@@ -66,32 +69,41 @@ def _run_case(al: ReferenceAllocator, case: AllocationCase) -> tuple[np.ndarray,
     return st.sdot, st.fallback
 
 
-def _qpsolvers_case(
-    solver: str, al: ReferenceAllocator, case: AllocationCase, quiet: bool
-) -> tuple[np.ndarray, bool]:
-    """The step with ``qpsolvers.solve_qp``; ``quiet`` silences the C library's stdout, as
-    the project's backend of the same solver does (HiGHS prints whatever its options say)."""
-    import qpsolvers
+class SolveQp(Backend):
+    """``qpsolvers.solve_qp(H, g, lb=lb, ub=ub, solver=..., **options)`` as a backend, so
+    that a ``qpsolvers:<solver>`` row runs the allocator's own step (the same QP data, the
+    same acceptance check and fallback, the same update) with only the solve call swapped.
+    It returns no multipliers (``solve_qp`` gives none), so its answers are checked on the
+    primal point alone."""
 
-    qp = al.build_qp(case.R_B, case.omega, case.q, case.pdot_Ed)
-    H = qp.H
-    if solver not in qpsolvers.dense_solvers:  # as qpsolvers asks of its sparse-only solvers
-        H = sp.csc_matrix(H)
-    options = SAME_OPTIONS.get(solver, {})
-    if quiet:
-        with c_stdout_silenced():
-            x = qpsolvers.solve_qp(H, qp.g, lb=qp.lb, ub=qp.ub, solver=solver, **options)
-    else:
-        x = qpsolvers.solve_qp(H, qp.g, lb=qp.lb, ub=qp.ub, solver=solver, **options)
-    if x is None:  # not found: the allocator's fallback, so that the step still completes
-        x, fallback = fallback_command(qp), True
-    else:
-        fallback = False
-    assert qp.resolved is not None and qp.offset is not None
-    sdot = np.clip(x, qp.lb, qp.ub) + qp.offset
-    sol = Solution(x, not fallback, "qpsolvers")
-    al.apply(sdot, sol, fallback, qp.resolved, case.R_B, case.omega)
-    return sdot, fallback
+    name = "qpsolvers.solve_qp"
+    capabilities = Capabilities()
+    package = "qpsolvers"
+
+    def __init__(self, solver: str, quiet: bool) -> None:
+        super().__init__()
+        self.solver = solver
+        self.quiet = quiet
+        """Silence the C library's stdout, as the project's backend of the same solver does
+        (HiGHS prints whatever its options say)."""
+
+    def _solve(self, problem: QPProblem, x0: np.ndarray | None, y0: np.ndarray | None) -> Solution:
+        import qpsolvers
+
+        H: Any = problem.H
+        if self.solver not in qpsolvers.dense_solvers:  # as qpsolvers asks of sparse-only ones
+            H = sp.csc_matrix(H)
+        options = SAME_OPTIONS.get(self.solver, {})
+        args = (H, problem.g)
+        kwargs = {"lb": problem.lb, "ub": problem.ub, "solver": self.solver, **options}
+        if self.quiet:
+            with c_stdout_silenced():
+                x = qpsolvers.solve_qp(*args, **kwargs)
+        else:
+            x = qpsolvers.solve_qp(*args, **kwargs)
+        if x is None:
+            return Solution(np.full(problem.n, np.nan), False, "solve_qp returned None")
+        return Solution(np.asarray(x, dtype=float), True, "solve_qp")
 
 
 def daqp_call(problems: Sequence[QPProblem], repeats: int = 5) -> dict[str, dict[str, float]]:
@@ -143,7 +155,12 @@ def _rows(names: list[str]) -> dict[str, ReferenceAllocator]:
             allocators[f"{COMPILED_PREFIX}{b}"] = ReferenceAllocator(backend=b, compiled=True)
     for b in names:
         if b in qpsolvers.available_solvers:
-            allocators[f"{QPSOLVERS_PREFIX}{b}"] = ReferenceAllocator(backend="daqp")
+            # Silenced where the project's backend silences its library (OSQP), and for
+            # HiGHS, whose banner qpsolvers' call prints and the project's backend turns off
+            # by an option.
+            quiet = type(allocators[b].backend).silence_c_stdout or b == "highs"
+            row = ReferenceAllocator(backend=SolveQp(b, quiet))
+            allocators[f"{QPSOLVERS_PREFIX}{b}"] = row
     return allocators
 
 
@@ -170,16 +187,12 @@ def bench_step(
     """
     allocators = _rows(list(backends) if backends else available_backends())
     names = list(allocators)
-    # Silenced where the project's backend silences its library (OSQP), and for HiGHS, whose
-    # banner qpsolvers' call prints and the project's backend turns off by an option.
-    quiet = {
-        b: type(make_backend(b)).silence_c_stdout or b == "highs" for b in names if ":" not in b
-    }
     reference = reference_backend()
     ref_al = ReferenceAllocator(backend=reference, settings=SolverSettings(1e-12))
     arm = ref_al.robot.arm
     cases = allocation_cases(n_cases, ref_al.limits, arm.ik, seed=seed, dt=ref_al.dt)
     times: dict[str, list[float]] = {b: [] for b in names}
+    first: dict[str, list[float]] = {b: [] for b in names}
     errors: dict[str, float] = dict.fromkeys(names, 0.0)
     fallbacks: dict[str, int] = dict.fromkeys(names, 0)
     daqp_qps = []  # the QPs as the reference's step built them, for daqp_call
@@ -189,17 +202,14 @@ def bench_step(
         assert ref_al.last_qp is not None
         daqp_qps.append(ref_al.last_qp)
         for b, al in allocators.items():
-            best = np.inf
+            calls = []
             for _ in range(repeats):
                 _set_state(al, case)
                 t0 = time.perf_counter()
-                if b.startswith(QPSOLVERS_PREFIX):
-                    solver = b.removeprefix(QPSOLVERS_PREFIX)
-                    sdot, fb = _qpsolvers_case(solver, al, case, quiet.get(solver, False))
-                else:
-                    sdot, fb = _run_case(al, case)
-                best = min(best, time.perf_counter() - t0)
-            times[b].append(best)
+                sdot, fb = _run_case(al, case)
+                calls.append(time.perf_counter() - t0)
+            times[b].append(min(calls))
+            first[b].append(calls[0])
             errors[b] = max(errors[b], float(np.max(np.abs(sdot - ref))))
             fallbacks[b] += int(fb)
         if progress:
@@ -213,20 +223,23 @@ def bench_step(
         "daqp_call": daqp_call(daqp_qps, repeats) if "daqp" in names else {},
     }
     for b in names:
-        out["backends"][b] = _row_summary(times[b], errors[b], fallbacks[b])
+        out["backends"][b] = _row_summary(times[b], first[b], errors[b], fallbacks[b])
     return out
 
 
-def _row_summary(times: list[float], error: float, fallbacks: int) -> dict[str, Any]:
-    """A row's median and p99 time [us] (timings), largest error against the reference and
-    fallbacks."""
+def _row_summary(
+    times: list[float], first: list[float], error: float, fallbacks: int
+) -> dict[str, Any]:
+    """A row's median and p99 of the per-case minimum [us], median of the per-case first
+    call [us] (timings), largest error against the reference and fallbacks."""
     t_us = np.array(times) * 1e6
     return {
         "median_us": float(np.median(t_us)),
         "p99_us": float(np.percentile(t_us, 99)),
+        "first_call_median_us": float(np.median(first) * 1e6),
         "max_error": error,
         "fallbacks": fallbacks,
     }
 
 
-__all__ = ["COMPILED_PREFIX", "QPSOLVERS_PREFIX", "bench_step", "daqp_call"]
+__all__ = ["COMPILED_PREFIX", "QPSOLVERS_PREFIX", "SolveQp", "bench_step", "daqp_call"]

@@ -47,14 +47,19 @@ def run_bench_step(args: argparse.Namespace) -> int:
             progress=lambda done, total: bar.update(task, completed=done),
         )
     rows = sorted(result["backends"].items(), key=lambda kv: kv[1]["median_us"])
-    table = Table(title=f"allocation step (build + solve + apply), {args.cases} problems")
-    for col in ("backend", "median (us)", "p99 (us)", "max |x - ref|", "fallbacks"):
+    table = Table(
+        title=f"allocation step (build + solve + apply), {args.cases} problems: minimum of "
+        f"{args.repeats} calls (median, p99) and the first call (median)"
+    )
+    cols = ("backend", "median (us)", "p99 (us)", "first call (us)", "max |x - ref|", "fallbacks")
+    for col in cols:
         table.add_column(col, justify="left" if col == "backend" else "right")
     for name, r in rows:
         table.add_row(
             name,
             f"{r['median_us']:.1f}",
             f"{r['p99_us']:.1f}",
+            f"{r['first_call_median_us']:.1f}",
             f"{r['max_error']:.1e}",
             str(r["fallbacks"]),
         )
