@@ -4,7 +4,8 @@
  * of one call in microseconds, and the number of heap allocations made inside the loop
  * (counted through the linker's --wrap=malloc/calloc/realloc, which the Makefile adds). The
  * loop starts with iterations/10 untimed calls (at least 100) to warm caches and the clock;
- * their allocations are counted too.
+ * their allocations are counted too, but for the first call's (the OSQP adapter sets its
+ * solver up on the first step's data: see cam_qp_osqp.c).
  *
  * Workloads: with a file argument, the recorded inputs in it (raw doubles, CAM_N_IN_TOTAL
  * per period, as `casadi-am codegen --check` writes closed_loop_inputs.bin from runs of the
@@ -102,6 +103,8 @@ int main(int argc, char **argv) {
   for (k = -warmup; k < iters; ++k) {
     long j = k + warmup;
     double t0, t1;
+    /* Counted from the second step on: OSQP sets up on the first step's data. */
+    if (j == 1) allocs_before = n_alloc;
     if (recorded) {
       memcpy(in_buf, recorded + (j % n_recorded) * CAM_N_IN_TOTAL, sizeof(in_buf));
     } else {

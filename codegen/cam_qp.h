@@ -2,9 +2,11 @@
  *
  * Solves  min 0.5 x'Hx + g'x  s.t.  lb <= x <= ub,  lbA <= A x <= ubA  for dense column-major
  * H (n x n) and A (m x n), in double precision. The adapter keeps its solver set up between
- * calls: cam_qp_init() may allocate (once), cam_qp_solve() never does. DAQP is hot started
- * from the previous call's working set and OSQP from its primal and dual iterates; qrqp
- * starts cold (see cam_qp_qrqp.c). Each solver's struct cam_qp is declared in cam_qp_<solver>.h, so a
+ * calls: cam_qp_init() may allocate (once), cam_qp_solve() does not, OSQP excepted: it sets
+ * up, and allocates, on the first solve and on the solve after a failed one (see
+ * cam_qp_osqp.c). DAQP is hot started from the previous call's working set and OSQP from its
+ * primal and dual iterates; qrqp starts cold (see cam_qp_qrqp.c). Each solver's struct
+ * cam_qp is declared in cam_qp_<solver>.h, so a
  * caller can allocate it statically; several can coexist (no globals).
  *
  * Duals follow the convention of casadi-am's Python backends: H x + g + A'y + z = 0, with

@@ -63,7 +63,7 @@ int cam_qp_solve(cam_qp *qp, const double *H, const double *g, const double *A,
                  const double *lbA, const double *ubA, const double *lb, const double *ub,
                  double *x, double *z, double *y) {
   const int n = qp->n, m = qp->m, nc = n + m;
-  int i, j, *sense = qp->work.sense;
+  int i, j, attempt, hot = 0, *sense = qp->work.sense;
   if (!qp->ready) return CAM_QP_ERR_NOT_READY;
   if (!qp->least_distance) /* symmetric: either order */
     memcpy(qp->prob.H, H, (size_t)(n * n) * sizeof(double));
@@ -81,18 +81,27 @@ int cam_qp_solve(cam_qp *qp, const double *H, const double *g, const double *A,
       sense[i] = ACTIVE + IMMUTABLE;
     else
       sense[i] &= ~IMMUTABLE;
+    if (lo != hi && (sense[i] & ACTIVE)) hot = 1;
   }
   if (update_ldp((qp->least_distance ? 0 : UPDATE_Rinv) + UPDATE_M + UPDATE_v + UPDATE_d,
                  &qp->work) < 0) {
     for (i = 0; i < nc; ++i) sense[i] = 0;
     return 1;
   }
-  reset_daqp_workspace(&qp->work);
-  activate_constraints(&qp->work);
-  daqp_solve(&qp->result, &qp->work);
-  if (qp->result.exitflag != EXIT_OPTIMAL) {
-    for (i = 0; i < nc; ++i) sense[i] = 0; /* start the next solve cold */
-    return qp->result.exitflag == 0 ? 2 : qp->result.exitflag;
+  /* A hot start from a distant previous problem can make DAQP fail where a cold start
+     solves (measured on the check's flight inputs: 7 of 150 MPC QPs): a failed hot start is
+     retried once cold, so a solve costs at most twice the iteration limit. */
+  for (attempt = 0;; ++attempt) {
+    reset_daqp_workspace(&qp->work);
+    activate_constraints(&qp->work);
+    daqp_solve(&qp->result, &qp->work);
+    if (qp->result.exitflag == EXIT_OPTIMAL) break;
+    for (i = 0; i < nc; ++i) /* cold: only the equalities stay in the working set */
+      sense[i] = qp->prob.blower[i] == qp->prob.bupper[i] ? ACTIVE + IMMUTABLE : 0;
+    if (attempt == 1 || !hot) {
+      for (i = 0; i < nc; ++i) sense[i] = 0; /* start the next solve cold */
+      return qp->result.exitflag == 0 ? 2 : qp->result.exitflag;
+    }
   }
   memcpy(x, qp->result.x, (size_t)n * sizeof(double));
   if (z) memcpy(z, qp->result.lam, (size_t)n * sizeof(double));

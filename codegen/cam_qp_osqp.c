@@ -1,9 +1,13 @@
 /* OSQP adapter (hand-written); see cam_qp.h and cam_qp_osqp.h.
  *
- * The box is stacked on A as identity rows (OSQP has no separate bounds). osqp_setup() runs
- * once (it allocates); each solve updates the values with osqp_update_data_mat() and
- * osqp_update_data_vec() (same sparsity: a numeric refactorisation only) and calls
- * osqp_solve(), warm started from the previous iterates.
+ * The box is stacked on A as identity rows (OSQP has no separate bounds). cam_qp_init()
+ * allocates the dense CSC structure; the first cam_qp_solve() runs osqp_setup() on its data
+ * (OSQP computes its scaling from the data it is set up with: set up on placeholder data,
+ * the scaling was tuned to those), and each later solve updates the values with
+ * osqp_update_data_mat() and osqp_update_data_vec() (same sparsity: a numeric
+ * refactorisation only) and calls osqp_solve(), warm started from the previous iterates.
+ * After a failed solve the next one sets up again: the only solves that allocate are the
+ * first and those right after a failure.
  */
 #include "cam_qp_osqp.h"
 
@@ -19,7 +23,6 @@ size_t cam_qp_size(void) { return sizeof(cam_qp); }
 int cam_qp_init(cam_qp *qp, int n, int m, double tolerance) {
   const int rows = n + m, nnz_p = n * (n + 1) / 2, nnz_a = rows * n;
   int i, j, k;
-  OSQPInt flag;
   OSQPFloat *q, *l, *u;
   OSQPSettings settings;
   memset(qp, 0, sizeof(*qp));
@@ -77,11 +80,7 @@ int cam_qp_init(cam_qp *qp, int n, int m, double tolerance) {
   settings.eps_dual_inf = tolerance;
   settings.check_dualgap = 1;
   settings.max_iter = CAM_QP_MAX_ITER;
-  flag = osqp_setup(&qp->solver, &qp->P, q, &qp->A, l, u, rows, n, &settings);
-  if (flag != 0) {
-    cam_qp_free(qp);
-    return -(int)flag;
-  }
+  qp->settings = settings;
   return 0;
 }
 
@@ -92,7 +91,7 @@ int cam_qp_solve(cam_qp *qp, const double *H, const double *g, const double *A,
   int i, j, k;
   OSQPFloat *px = qp->values, *ax = px + nnz_p, *q = ax + rows * n, *l = q + n, *u = l + rows;
   OSQPFloat *sx, *sy;
-  if (!qp->solver) return CAM_QP_ERR_NOT_READY;
+  if (!qp->values) return CAM_QP_ERR_NOT_READY;
   for (j = 0, k = 0; j < n; ++j)
     for (i = 0; i <= j; ++i) px[k++] = H[j * n + i];
   for (j = 0, k = 0; j < n; ++j) {
@@ -108,10 +107,24 @@ int cam_qp_solve(cam_qp *qp, const double *H, const double *g, const double *A,
     l[n + i] = clip_inf(lbA[i]);
     u[n + i] = clip_inf(ubA[i]);
   }
-  if (osqp_update_data_mat(qp->solver, px, NULL, nnz_p, ax, NULL, rows * n) != 0) return 1;
-  if (osqp_update_data_vec(qp->solver, q, l, u) != 0) return 1;
+  if (!qp->solver) { /* the first solve: set up on these data (OSQP scales them here) */
+    if (osqp_setup(&qp->solver, &qp->P, q, &qp->A, l, u, rows, n, &qp->settings) != 0) {
+      qp->solver = NULL;
+      return 1;
+    }
+  } else {
+    if (osqp_update_data_mat(qp->solver, px, NULL, nnz_p, ax, NULL, rows * n) != 0) return 1;
+    if (osqp_update_data_vec(qp->solver, q, l, u) != 0) return 1;
+  }
   osqp_solve(qp->solver);
-  if (qp->solver->info->status_val != OSQP_SOLVED) return 2;
+  if (qp->solver->info->status_val != OSQP_SOLVED) {
+    /* A failed solve's state (its iterates, its rho) made the next QPs fail where a fresh
+       set-up solves them (13 of 40 at the tilt limit after a failed one, even cold and at
+       the default rho): the next solve sets up again, on its own data. */
+    osqp_cleanup(qp->solver);
+    qp->solver = NULL;
+    return 2;
+  }
   sx = qp->solver->solution->x;
   sy = qp->solver->solution->y;
   for (i = 0; i < n; ++i) x[i] = sx[i];

@@ -19,8 +19,19 @@ size_t cam_workspace_size(void) { return sizeof(cam_workspace); }
 #define CAM_UBA_D(ws) NULL
 #endif
 
-int cam_init(cam_workspace *ws) {
-  memset(ws, 0, sizeof(*ws));
+#define CAM_READY 0x43414d31UL /* "CAM1": the workspace holds a set-up solver */
+
+void cam_free(cam_workspace *ws) {
+  if (!ws) return;
+#ifdef CAM_FN_LDP
+  cam_qp_free(&ws->ldp);
+#endif
+  cam_qp_free(&ws->qp);
+  ws->ready = 0;
+}
+
+/* Everything cam_init sets up, on a zeroed workspace. */
+static int init_zeroed(cam_workspace *ws) {
 #if CAM_NA > 0
   { /* the constant row matrix, once */
     int i;
@@ -44,11 +55,18 @@ int cam_init(cam_workspace *ws) {
   return cam_qp_init(&ws->qp, CAM_NX, CAM_NA, CAM_QP_TOLERANCE);
 }
 
-void cam_free(cam_workspace *ws) {
-#ifdef CAM_FN_LDP
-  cam_qp_free(&ws->ldp);
-#endif
-  cam_qp_free(&ws->qp);
+int cam_init(cam_workspace *ws) {
+  int flag;
+  if (!ws) return CAM_ERR_ARGUMENT;
+  if (ws->ready == CAM_READY) cam_free(ws); /* initialised before: release that first */
+  memset(ws, 0, sizeof(*ws));
+  flag = init_zeroed(ws);
+  if (flag != 0) { /* what was set up before the failure, released */
+    cam_free(ws);
+    return flag;
+  }
+  ws->ready = CAM_READY;
+  return 0;
 }
 
 /* The answer is accepted when finite and inside [lb, ub] (and its rows inside [lbA, ubA])
@@ -165,6 +183,12 @@ int cam_step(cam_workspace *ws, const casadi_real *const *in, casadi_real *const
 #ifdef CAM_FN_LDP
   int ldp;
 #endif
+  if (!ws || !in || !out) return CAM_ERR_ARGUMENT;
+  if (ws->ready != CAM_READY) return CAM_ERR_NOT_READY;
+  for (i = 0; i < CAM_N_IN; ++i)
+    if (!in[i]) return CAM_ERR_ARGUMENT;
+  for (i = 0; i < CAM_N_OUT; ++i)
+    if (!out[i]) return CAM_ERR_ARGUMENT;
   for (i = 0; i < CAM_N_IN; ++i) ws->arg[i] = in[i];
   i = 0;
 #ifndef CAM_FN_HESSIAN

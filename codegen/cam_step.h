@@ -2,8 +2,13 @@
  *
  *   static cam_workspace ws;           // statically allocated: sizes are compile-time
  *   cam_init(&ws);                     // once: sets the QP solver up (osqp, daqp allocate here)
- *   status = cam_step(&ws, in, out);   // every period: never allocates
+ *   status = cam_step(&ws, in, out);   // every period: never allocates (osqp: but the first
+ *                                      // step, and the step after a failed solve)
  *   cam_free(&ws);
+ *
+ * The workspace starts zeroed (static, or memset), or as an earlier cam_init or cam_free
+ * left it: a second cam_init releases what the first one took, and a cam_init that fails
+ * part-way releases what it took before it returns its (negative) error.
  *
  * in[i] points to input i and out[i] to output i (dense, column-major, in the order and
  * sizes the generated README lists). The step is a function of its inputs: the states
@@ -12,9 +17,12 @@
  * iterates), which changes the answer by no more than the solver's tolerance.
  *
  * Returns the status (also written to the output "status"): 0 success; 1 a non-finite
- * input, the references are held; 2 the QP solution failed its check (solver failure, not
+ * input or an attitude R_B that is not a rotation (|R_B' R_B - I| > 1e-4 in an entry), the
+ * references are held; 2 the QP solution failed its check (solver failure, not
  * finite, or outside its bounds by more than CAM_SOLUTION_TOLERANCE), the documented
- * fallback clip(-H^-1 g, lb, ub) was used. Negative: an internal error (not expected).
+ * fallback clip(-H^-1 g, lb, ub) was used. Negative, an error: CAM_ERR_ARGUMENT (a NULL
+ * workspace, input or output pointer) and CAM_ERR_NOT_READY (no successful cam_init), found
+ * before the step runs, which then writes nothing; -1 an internal error (not expected).
  *
  * With CAM_PREFIX defined (cam_config.h), every name below is <prefix>_<name>.
  */
@@ -33,6 +41,13 @@
 #define cam_workspace_size CAM_CAT(CAM_PREFIX, workspace_size)
 #endif
 
+#define CAM_ERR_ARGUMENT (-110)  /* a NULL pointer where the step needs memory */
+#define CAM_ERR_NOT_READY (-111) /* cam_step before a successful cam_init */
+
+/* Counters count modulo 2^(bits of unsigned long): they wrap, defined, after 2^32 steps on a
+   32-bit part (50 days at 1 kHz); a signed counter's overflow would be undefined behaviour. */
+typedef unsigned long cam_counter;
+
 typedef struct {
   cam_qp qp; /* the solver and its warm start */
   casadi_real H[CAM_NX * CAM_NX], g[CAM_NX], lb[CAM_NX], ub[CAM_NX], bad, aux[CAM_N_AUX];
@@ -41,20 +56,21 @@ typedef struct {
 #if CAM_NA > 0 /* a QP with rows (the MPC): A constant, set by cam_init */
   casadi_real A[CAM_NA * CAM_NX], lbA[CAM_NA], ubA[CAM_NA], free[CAM_NX], free_ok;
   double A_d[CAM_NA * CAM_NX], lbA_d[CAM_NA], ubA_d[CAM_NA];
-  long free_steps; /* steps whose unconstrained minimiser was the solution (no solve) */
+  cam_counter free_steps; /* steps whose unconstrained minimiser was the solution (no solve) */
 #endif
 #ifdef CAM_FN_LDP /* the MPC's QP as a least-distance problem (cam_config.h) */
   cam_qp ldp;       /* DAQP on it: Hessian I, rows [A; I] P, x = P z */
   casadi_real Mt[CAM_NNZ_LDP], fz[CAM_NX], ldp_ok, z[CAM_NX]; /* Mt: its nonzeros */
   double fz_d[CAM_NX], lbL_d[CAM_NL], ubL_d[CAM_NL]; /* H = I is the solver's own */
   double zlb_d[CAM_NX], zub_d[CAM_NX], z_d[CAM_NX];
-  long ldp_steps; /* steps solved in the least-distance form */
+  cam_counter ldp_steps; /* steps solved in the least-distance form */
 #endif
   const casadi_real *arg[CAM_SZ_ARG];
   casadi_real *res[CAM_SZ_RES];
   casadi_int iw[CAM_SZ_IW + 1];
   casadi_real w[CAM_SZ_W + 1];
-  long steps, bad_inputs, fallbacks; /* counters since cam_init */
+  cam_counter steps, bad_inputs, fallbacks; /* counters since cam_init */
+  unsigned long ready; /* CAM_READY after a successful cam_init, 0 after cam_free */
 } cam_workspace;
 
 int cam_init(cam_workspace *ws);

@@ -129,6 +129,33 @@ def test_bad_input_gives_status_not_nan(qrqp_allocator):
     np.testing.assert_array_equal(out[1][gen.function.name_out().index("s_next")], s_in)
 
 
+def test_a_non_rotation_attitude_is_a_bad_input(qrqp_allocator):
+    """``R_B = 2 I`` (or any matrix further than 1e-4 from orthonormal) is refused with
+    status 1 and finite outputs: the step used to solve with it and return a command up to
+    0.1 m/s off."""
+    gen = qrqp_allocator
+    args = random_inputs(gen, 2, seed=4)
+    args[1][gen.function.name_in().index("R_B")] = 2.0 * np.eye(3)
+    out = run_compiled(gen, args)
+    status = gen.function.name_out().index("status")
+    assert out[0][status][0] == STATUS_OK and out[1][status][0] == STATUS_BAD_INPUT
+    assert all(np.all(np.isfinite(o)) for o in out[1])
+
+
+def test_the_calling_contract_is_kept(qrqp_allocator):
+    """``cam_contract.c`` under AddressSanitizer and UBSan: a step before ``init`` or with a
+    NULL workspace, input or output pointer is refused with its negative code (a NULL
+    output used to crash the step), ``init`` twice leaks nothing, ``free`` twice is
+    harmless."""
+    import subprocess
+
+    build(qrqp_allocator, ("sanitize",))
+    run = subprocess.run(
+        ["./cam_contract_asan"], cwd=qrqp_allocator.folder, capture_output=True, text=True
+    )
+    assert run.returncode == 0 and "contract kept" in run.stdout, run.stdout + run.stderr
+
+
 @pytest.mark.parametrize("solver", ["daqp", "osqp"])
 def test_allocator_other_solvers_match_the_model_without_allocating(tmp_path, solver):
     """DAQP: within 1e-9 of the model. OSQP (no polishing, which would allocate): within its
@@ -400,6 +427,11 @@ def test_step_runs_on_an_emulated_cortex_m7(tmp_path, target, use_float):
     assert report.passed, report
     assert report.static_data_bytes == 0
     assert 5_000 < report.code_bytes < 100_000 and 500 < report.workspace_bytes < 20_000
+    # The whole image brings libm and newlib's malloc, its RAM the workspace; the stack's
+    # mark and the worst step's instruction count are measured, not zero.
+    assert report.code_bytes < report.image_flash_bytes < report.code_bytes + 40_000
+    assert report.workspace_bytes <= report.image_ram_bytes
+    assert 100 < report.stack_bytes_max < 65_536 and report.step_instructions_max > 10_000
     assert "## Measured on a Cortex-M7" in (gen.folder / "README.md").read_text()
 
 
@@ -439,6 +471,44 @@ def test_mpc_step_matches_its_model(mpc_folder):
 
     worst, _, fallbacks = compare(mpc_folder, random_inputs(mpc_folder, 60, seed=8))
     assert worst <= check_tolerance(mpc_folder) and fallbacks == 0, (worst, fallbacks)
+
+
+def test_every_mpc_command_is_within_its_limit(mpc_folder):
+    """On the flight extremes (:func:`~casadi_am.codegen.inputs.flight_inputs`: tilt past
+    the flight controller's limit, near-singular attitudes, a previous command 1.3 times
+    outside its box, saturating and huge inputs) every command of the MPC step is within
+    the velocity limit whatever its status: with the previous command outside its box the
+    fallback used to command up to 4 times the limit."""
+    from casadi_am.codegen.inputs import LIMIT_TOLERANCE, flight_inputs, limit_violation
+
+    inputs = flight_inputs(mpc_folder, 60, seed=5)
+    assert limit_violation(mpc_folder, run_compiled(mpc_folder, inputs)) <= LIMIT_TOLERANCE
+
+
+def test_mpc_step_falls_back_only_where_the_model_does(mpc_folder):
+    """On random saturating inputs and the flight extremes, the C step reports its fallback
+    (status 2) only where the model does: DAQP hot started from a distant previous problem
+    used to fail where a cold start solves (7 of 150 flight inputs at N = 10), OSQP set up
+    on placeholder data kept their scaling (22 of 219 random inputs). One exception, OSQP on
+    the huge inputs (1e6 m/s commands): ADMM cannot reach 1e-10 absolute on data of that
+    size in double, and the model gets there only by polishing, which allocates in OSQP 1.x
+    (the step reports its fallback there, within the limits: the test above)."""
+    from casadi_am.codegen.inputs import FLIGHT_KINDS, flight_inputs
+    from casadi_am.fastfn import FastFunction
+
+    flight = flight_inputs(mpc_folder, 60, seed=6)
+    if mpc_folder.options.solver == "osqp":
+        flight = [x for i, x in enumerate(flight) if FLIGHT_KINDS[i % len(FLIGHT_KINDS)] != "huge"]
+    inputs = random_inputs(mpc_folder, 60, seed=6) + flight
+    model = FastFunction(mpc_folder.function)
+    status = mpc_folder.function.name_out().index("status")
+    only_c = [
+        i
+        for i, (args, out) in enumerate(zip(inputs, run_compiled(mpc_folder, inputs), strict=True))
+        if out[status][0] == STATUS_FALLBACK
+        and np.ravel(model(*args)[status])[0] != STATUS_FALLBACK
+    ]
+    assert not only_c, only_c
 
 
 def test_mpc_step_equals_the_python_mpc(mpc_folder):

@@ -74,6 +74,11 @@ def _codegen_checks(args: argparse.Namespace, gen: GeneratedCode) -> tuple[dict[
         for sc, v in report.max_abs_diff_closed_loop.items():
             table.add_row(f"max |C - model|{where}, closed loop {sc}", f"{v:.2e}")
         table.add_row(
+            f"max |C - model|{where} / input scale, {report.flight_inputs} flight extremes",
+            f"{report.max_abs_diff_flight:.2e}",
+        )
+        table.add_row("max |sdot| - v_max (m/s), any status", f"{report.limit_excess:.1e}")
+        table.add_row(
             "C step median / p99 (us), closed loop",
             f"{report.c_step_us_median:.2f} / {report.c_step_us_p99:.2f}",
         )
@@ -87,7 +92,7 @@ def _codegen_checks(args: argparse.Namespace, gen: GeneratedCode) -> tuple[dict[
         )
         table.add_row("heap allocations in the loop", str(report.mallocs_in_loop))
         table.add_row(
-            "C fallbacks: compared / bench closed loop / bench random",
+            "C fallbacks: compared / flight / bench closed loop / bench random",
             " / ".join(str(v) for v in report.fallbacks.values()),
         )
         table.add_row("ASan + UBSan / valgrind", f"{report.sanitizers} / {report.valgrind}")

@@ -1,6 +1,8 @@
 """Verifying a generated folder against its model (``casadi-am codegen --check``).
 
-:func:`check` compares the compiled step with the symbolic Function on random inputs and on
+:func:`check` compares the compiled step with the symbolic Function on random inputs, on
+the inputs of a flight's extremes (:mod:`casadi_am.codegen.inputs`: there every command
+must also be within its velocity limit, whatever the status) and on
 the allocator inputs recorded from a closed-loop run of each paper experiment, runs the C
 benchmark (median and p99 time, heap allocations inside the loop), the sanitizer build
 (AddressSanitizer and UndefinedBehaviorSanitizer) and valgrind's memcheck where installed,
@@ -18,20 +20,18 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
-from ..allocation.limits import Limits
 from ..exceptions import CodegenError
 from ..fastfn import FastFunction
 from ..io import atomic_write
-from ..model.chain import default_robot
 from ..native.build import build, run_tool
-from ..native.generate import CLOSED_LOOP_INPUTS, nominal_inputs, record_check
+from ..native.generate import CLOSED_LOOP_INPUTS, record_check
 from ..native.options import GeneratedCode
 from ..native.steps import STATUS_FALLBACK
 from ..native.targets import TARGETS
 from ..sim.scenario import BUILT_IN
 from .closed_loop import python_step_time, recorded_inputs
+from .inputs import LIMIT_TOLERANCE, flight_inputs, limit_violation, random_inputs
 
 
 def _write_inputs(path: Path, inputs: list[list[np.ndarray]]) -> None:
@@ -74,43 +74,6 @@ def run_compiled(
     return [[row[bounds[i] : bounds[i + 1]] for i in range(len(sizes))] for row in data]
 
 
-def random_inputs(gen: GeneratedCode, n: int, seed: int = 0) -> list[list[np.ndarray]]:
-    """``n`` random input sets: attitudes within 0.4 rad of level, joints anywhere in the arm
-    box, commands up to 3 m/s (saturating), states inside and just outside the limits."""
-
-    rng = np.random.default_rng(seed)
-    robot, limits = default_robot(), Limits()
-    names = gen.function.name_in()
-    base = nominal_inputs(gen.function, robot, limits)
-    sets = []
-    for _ in range(n):
-        vals = {nm: v.copy() for nm, v in zip(names, base, strict=True)}
-        vals["R_B"] = Rotation.from_rotvec(rng.uniform(-0.23, 0.23, 3)).as_matrix()
-        vals["omega"] = rng.normal(scale=0.3, size=3)
-        arm = rng.uniform(limits.arm_lower, limits.arm_upper)
-        vals["q"] = robot.arm.ik(arm)
-        s = np.concatenate([rng.uniform(-3, 3, 3) * [1, 1, 0] + [0, 0, -2.4], arm])
-        # The measured base near its reference, sometimes outside the anchoring band.
-        vals["p_B"] = s[:3] + rng.normal(scale=0.05, size=3)
-        if rng.uniform() < 0.2:
-            s[3 + int(rng.integers(3))] += 0.01  # outside the arm box: conflict resolution
-        vals["s"] = s
-        vals["sdot_prev"] = rng.uniform(-1, 1, 6) * 0.4
-        if "pdot_Ed" in vals:
-            vals["pdot_Ed"] = rng.normal(scale=1.0, size=3)
-        if "p_E" in vals:
-            vals["t"] = np.array([rng.uniform(0, 8)])
-            vals["p_E"] = rng.normal(scale=0.5, size=3) + np.array([0.0, 0.0, -2.0])
-            vals["p_O"] = rng.normal(scale=0.5, size=3) + np.array([0.0, 0.0, -2.0])
-            vals["z_int"] = rng.normal(scale=0.01, size=3)
-            vals["e0"] = rng.normal(scale=0.5, size=3)
-            vals["decay"] = np.array([rng.uniform(0.5, 2.0)])
-            vals["b"] = vals["decay"][0] * vals["e0"]
-            vals["c"] = rng.uniform(0.5, 3.0, 3)
-        sets.append([vals[nm] for nm in names])
-    return sets
-
-
 def compare(
     gen: GeneratedCode, inputs: list[list[np.ndarray]], runner: Runner = _host_check
 ) -> tuple[float, float, int]:
@@ -119,17 +82,34 @@ def compare(
     c_fallbacks)``, the largest absolute difference of all outputs over all inputs and over
     the inputs where the C step reported success, and the number where it used the
     fallback."""
+    return compare_outputs(gen, inputs, run_compiled(gen, inputs, runner))
+
+
+def compare_outputs(
+    gen: GeneratedCode,
+    inputs: list[list[np.ndarray]],
+    compiled: list[list[np.ndarray]],
+    scaled: bool = False,
+) -> tuple[float, float, int]:
+    """:func:`compare` on the outputs ``compiled`` the C step gave for ``inputs``.
+
+    With ``scaled``, each set's difference is divided by ``max(1, max |input|)``: the
+    rounding of a backward-stable solve grows with its data (a command of 1e6 m/s puts 1e6
+    into the QP's gradient, and two correct double solves then differ by about 1e-8 m/s),
+    so on huge inputs the difference is judged relative to their size."""
     model = FastFunction(gen.function)
     status = gen.function.name_out().index("status")
     worst = worst_solved = 0.0
     fallbacks = 0
-    for args, compiled in zip(inputs, run_compiled(gen, inputs, runner), strict=True):
+    for args, out in zip(inputs, compiled, strict=True):
         diff = max(
             float(np.max(np.abs(np.ravel(x, order="F") - y)))
-            for x, y in zip(model(*args), compiled, strict=True)
+            for x, y in zip(model(*args), out, strict=True)
         )
+        if scaled:
+            diff /= max(1.0, max(float(np.max(np.abs(a))) for a in args if np.size(a)))
         worst = max(worst, diff)
-        if compiled[status][0] == STATUS_FALLBACK:
+        if out[status][0] == STATUS_FALLBACK:
             fallbacks += 1
         else:
             worst_solved = max(worst_solved, diff)
@@ -154,6 +134,15 @@ class CheckReport:
     max_abs_diff: float
     random_inputs: int
     max_abs_diff_closed_loop: dict[str, float]
+    flight_inputs: int
+    """Input sets of :func:`~casadi_am.codegen.inputs.flight_inputs` compared."""
+    max_abs_diff_flight: float
+    """Largest difference to the model on them where the C step solved, relative to each
+    set's largest input where that exceeds 1 (:func:`compare_outputs` with ``scaled``)."""
+    limit_excess: float
+    """The largest ``|sdot| - v_max`` over every random and flight input [m/s], whatever
+    the status (:func:`~casadi_am.codegen.inputs.limit_violation`): at most
+    :data:`~casadi_am.codegen.inputs.LIMIT_TOLERANCE` to pass."""
     c_step_us_median: float
     c_step_us_p99: float
     c_step_us_median_random: float
@@ -162,9 +151,9 @@ class CheckReport:
     python_step_us_median: float
     python_step_us_median_random: float
     fallbacks: dict[str, int]
-    """C steps that used the fallback (status 2): ``compared``, among the compared inputs (in
-    double the model takes the same branch there, which the difference checks); ``bench_*``,
-    in the two benchmark workloads."""
+    """C steps that used the fallback (status 2): ``compared``, among the random and recorded
+    inputs (in double the model takes the same branch there, which the difference checks);
+    ``flight``, among the flight inputs; ``bench_*``, in the two benchmark workloads."""
     sanitizers: str
     valgrind: str
     tolerance: float
@@ -210,7 +199,8 @@ def _bench(
 
 
 def _memory_checks(gen: GeneratedCode, sanitizers: bool, valgrind: bool) -> tuple[str, str]:
-    """The sanitizer build (AddressSanitizer and UBSan) on both benchmark workloads, and
+    """The sanitizer build (AddressSanitizer and UBSan) on both benchmark workloads and on
+    the calling contract (``cam_contract.c``: NULL pointers, init twice, free twice), and
     valgrind's memcheck on the example and the recorded workload: ``(sanitizers, valgrind)``,
     each ``"clean"``, ``"skipped"`` or ``"not installed"`` (a finding raises
     :class:`~casadi_am.exceptions.CodegenError` from the run)."""
@@ -219,6 +209,7 @@ def _memory_checks(gen: GeneratedCode, sanitizers: bool, valgrind: bool) -> tupl
         build(gen, ("sanitize",))
         _bench(gen, "cam_bench_asan", 2000, recorded=True)
         _bench(gen, "cam_bench_asan", 2000, recorded=False)
+        run_tool(["./cam_contract_asan"], gen.folder, "the calling contract (cam_contract.c)")
         san = "clean"
     vg = "not installed"
     if valgrind and shutil.which("valgrind"):
@@ -254,27 +245,38 @@ def check(
 
     build(gen)
     inputs = random_inputs(gen, n_random)
+    flight = flight_inputs(gen, max(1, n_random // 2))
+    outs = {"random": run_compiled(gen, inputs), "flight": run_compiled(gen, flight)}
     recorded = {sc: recorded_inputs(gen, sc) for sc in (scenarios or BUILT_IN)}
-    results = {"random": compare(gen, inputs)} | {
-        sc: compare(gen, rec) for sc, rec in recorded.items()
-    }
+    results = {
+        "random": compare_outputs(gen, inputs, outs["random"]),
+        "flight": compare_outputs(gen, flight, outs["flight"], scaled=True),
+    } | {sc: compare(gen, rec) for sc, rec in recorded.items()}
     # In float, qrqp can fail on the rounded data where the double model does not; the step
     # then reports it (status 2) and the bound applies where it reports success.
     pick = 1 if gen.options.use_float else 0
     diff = results["random"][pick]
     closed = {sc: results[sc][pick] for sc in recorded}
+    excess = limit_violation(gen, outs["random"] + outs["flight"])
     every = [args for rec in recorded.values() for args in rec]
     _write_inputs(gen.folder / CLOSED_LOOP_INPUTS, every)
     loop = _bench(gen, "cam_bench", bench_iterations, recorded=True, repeats=BENCH_REPEATS)
     stress = _bench(gen, "cam_bench", bench_iterations, recorded=False, repeats=BENCH_REPEATS)
     san, vg = _memory_checks(gen, sanitizers, valgrind)
     tol = check_tolerance(gen)
-    worst = max([diff, *closed.values()])
+    # On the flight extremes the C step may fall back where the double model solves (OSQP
+    # at 1e-10 absolute on 1e6-sized data): compared where it solved, its fallbacks counted
+    # and every command, whatever the status, held to the limits.
+    flight_diff = results["flight"][1]
+    worst = max([diff, flight_diff, *closed.values()])
     mallocs = max(int(loop["mallocs_in_loop"]), int(stress["mallocs_in_loop"]))
     report = CheckReport(
         max_abs_diff=diff,
         random_inputs=n_random,
         max_abs_diff_closed_loop=closed,
+        flight_inputs=len(flight),
+        max_abs_diff_flight=flight_diff,
+        limit_excess=excess,
         c_step_us_median=float(loop["median_us"]),
         c_step_us_p99=float(loop["p99_us"]),
         c_step_us_median_random=float(stress["median_us"]),
@@ -283,14 +285,15 @@ def check(
         python_step_us_median=python_step_time(gen, every[:: max(1, len(every) // 600)]),
         python_step_us_median_random=python_step_time(gen, inputs[:300]),
         fallbacks={
-            "compared": sum(r[2] for r in results.values()),
+            "compared": sum(r[2] for k, r in results.items() if k != "flight"),
+            "flight": results["flight"][2],
             "bench_closed_loop": int(loop["status_counts"][2]),
             "bench_random": int(stress["status_counts"][2]),
         },
         sanitizers=san,
         valgrind=vg,
         tolerance=tol,
-        passed=worst <= tol and mallocs == 0,
+        passed=worst <= tol and mallocs == 0 and excess <= LIMIT_TOLERANCE,
         extras={
             "c_step_us_medians_closed_loop": loop["medians_us"],
             "c_step_us_medians_random": stress["medians_us"],
@@ -307,6 +310,7 @@ __all__ = [
     "check",
     "check_tolerance",
     "compare",
+    "compare_outputs",
     "max_difference",
     "python_step_time",
     "random_inputs",

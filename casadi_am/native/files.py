@@ -172,13 +172,12 @@ def _solver_sources(opts: CodegenOptions) -> list[str]:
 
 
 def solver_products(opts: CodegenOptions) -> list[str]:
-    """What the ``Makefile`` builds from :func:`_solver_sources`: host and MCU objects and
-    their archives."""
+    """What the ``Makefile`` builds from :func:`_solver_sources`: host, MCU and sanitizer
+    objects and their archives."""
     if opts.solver_source is None:
         return []
-    objects = [
-        f"{c.removesuffix('.c')}.{t}.o" for c in _solver_sources(opts) for t in ("host", "cm7")
-    ]
+    kinds = ("host", "cm7", "asan")
+    objects = [f"{c.removesuffix('.c')}.{t}.o" for c in _solver_sources(opts) for t in kinds]
     return [*objects, "libcam_qp.a", "libcam_qp_cm7.a"]
 
 
@@ -291,9 +290,12 @@ def readme(
         )
     alloc = {
         "qrqp": "Nothing is allocated, not even by `init`.",
-        "osqp": "`init` allocates OSQP's workspace once (`osqp_setup`); `step` does not "
-        "allocate: it runs ADMM without polishing (OSQP 1.x's polish allocates), so its answer "
-        "agrees with the polished model to `--check`'s bound for OSQP, 1e-6, not to rounding.",
+        "osqp": "`init` allocates the problem's structure; the first `step` sets OSQP up on "
+        "its data (`osqp_setup`: OSQP scales the problem by the data it is set up with) and "
+        "allocates its workspace then, and a step after a failed solve sets it up again (a "
+        "failed solve's state made the next ones fail); no other step allocates. It runs "
+        "ADMM without polishing (OSQP 1.x's polish allocates), so its answer agrees with the "
+        "polished model to `--check`'s bound for OSQP, 1e-6, not to rounding.",
         "daqp": "`init` allocates DAQP's workspace once (`setup_daqp`); `step` does not allocate.",
     }[opts.solver]
     n = opts.name

@@ -288,12 +288,15 @@ def build_products(opts: CodegenOptions) -> list[str]:
         "cam_bench",
         "cam_check",
         "cam_bench_asan",
+        "cam_contract_asan",
         CLOSED_LOOP_INPUTS,
         # The microcontroller build (codegen.mcu).
         "example_cm7.elf",
         "cam_check_cm7.elf",
+        "cam_image_cm7.elf",
         "cam_mcu_in.bin",
-        *(f"mcu_{src.removesuffix('.c')}.o" for src in sources(opts).split()),
+        *(f"{src.removesuffix('.c')}.mcu.o" for src in sources(opts).split()),
+        *(f"{src.removesuffix('.c')}.asan.o" for src in sources(opts).split()),
         *solver_products(opts),
     ]
 

@@ -30,6 +30,8 @@ HAND_WRITTEN = (
     "main.c",
     "cam_bench.c",
     "cam_check.c",
+    "cam_contract.c",
+    "cam_image.c",
     "FindCasadiQP.cmake",
     "cam_mcu_startup.c",
     "cam_mcu.ld",

@@ -5,8 +5,9 @@ can keep its workspace between calls (factorisation, working set, warm start) an
 generated code never allocates:
 
 - ``<name>_data`` (inputs) -> (``H`` 6x6, ``g``, ``lb``, ``ub``, ``bad``, ``aux``): the QP data
-  of this period, from the symbolic model; ``bad`` is 1 when an input is not finite (the
-  data is then that of a safe pose, so a solver never sees a non-finite number); ``aux``
+  of this period, from the symbolic model; ``bad`` is 1 when an input is not finite or the
+  attitude is not a rotation (:data:`ATTITUDE_TOLERANCE`; the data is then that of a safe
+  pose, so a solver never sees a non-finite number); ``aux``
   carries what the output piece needs besides the solution (the QP's ``offset``, and for the
   controller the law's ``pdot_Ed`` and next integral state);
 - ``<name>_fallback`` (``H``, ``g``, ``lb``, ``ub``) -> ``x``: the allocator's documented
@@ -183,6 +184,21 @@ def _any_nonfinite(*xs: Expr) -> Expr:
     return sum(ca.mmin(finite_expr(ca.vec(x))) for x in xs) < len(xs)
 
 
+ATTITUDE_TOLERANCE = 1e-4
+"""Largest ``|R_B' R_B - I|`` (any entry) of an attitude the generated steps take: a float32
+quaternion's matrix is orthonormal to about 1e-7, and a deviation of 1e-4 moves the command
+by about 1e-4 of its size, below what the servos resolve. Beyond it the measurement is not a
+rotation (``2 I`` was taken as an attitude and gave a command 0.1 m/s off): the step reports
+status 1, a bad input, and holds its references, as for a non-finite one."""
+
+
+def _bad_inputs(R_B: Expr, *xs: Expr) -> Expr:
+    """1 where an input is not finite or ``R_B`` is not a rotation (:data:`ATTITUDE_TOLERANCE`;
+    a non-finite ``R_B`` fails that comparison too)."""
+    orthonormal = ca.mmax(ca.fabs(ca.mtimes(R_B.T, R_B) - ca.DM.eye(3))) <= ATTITUDE_TOLERANCE
+    return ca.logic_or(_any_nonfinite(R_B, *xs), ca.logic_not(orthonormal))
+
+
 def _symbols(names: list[str]) -> list[ca.SX]:
     return [ca.SX.sym(n, *_SHAPES.get(n, (3, 1))) for n in names]
 
@@ -344,7 +360,7 @@ def allocator_step_function(
     )
     syms = _symbols(ALLOCATOR_INPUTS)
     R_B, omega, q, p_B, pdot_Ed, s, sdot_prev = syms
-    bad = _any_nonfinite(*syms)
+    bad = _bad_inputs(R_B, omega, q, p_B, pdot_Ed, s, sdot_prev)
     H, g, lb, ub, offset = design.qp_data(R_B, omega, q, pdot_Ed, s, sdot_prev, bad)
     extra = _output_symbols(NX)
     lb_, ub_, bad_, aux_, x_, fb_ = extra
@@ -391,7 +407,7 @@ def controller_step_function(
     R_B, omega, q, p_B, s, sdot_prev = (
         v[n] for n in ("R_B", "omega", "q", "p_B", "s", "sdot_prev")
     )
-    bad = ca.logic_or(bad_law, _any_nonfinite(R_B, omega, q, p_B, pdot_Ed, s, sdot_prev))
+    bad = ca.logic_or(bad_law, _bad_inputs(R_B, omega, q, p_B, pdot_Ed, s, sdot_prev))
     H, g, lb, ub, offset = design.qp_data(R_B, omega, q, pdot_Ed, s, sdot_prev, bad)
     z_hold = ca.if_else(_any_nonfinite(v["z_int"]), ca.DM.zeros(3), v["z_int"])
     aux = ca.vertcat(pdot_Ed, ca.if_else(bad_law, z_hold, z_next), offset)
@@ -434,7 +450,7 @@ def mpc_step_function(
     n = A.shape[1]
     syms = [ca.MX.sym(nm, *_SHAPES.get(nm, (3, 1))) for nm in MPC_INPUTS]
     v = dict(zip(MPC_INPUTS, syms, strict=True))
-    bad = _any_nonfinite(*syms)
+    bad = _bad_inputs(v["R_B"], *(x for nm, x in v.items() if nm != "R_B"))
     # Where an input is not finite, the data of a safe pose (hover, at the target, at home).
     R_c = ca.if_else(bad, ca.DM.eye(3), v["R_B"])
     e_c = ca.if_else(bad, ca.DM.zeros(3), v["p_E"] - v["p_O"])
@@ -494,6 +510,7 @@ def _renamed(fn: ca.Function, name: str) -> ca.Function:
 __all__ = [
     "ALLOCATOR_INPUTS",
     "ALLOCATOR_OUTPUTS",
+    "ATTITUDE_TOLERANCE",
     "CONTROLLER_INPUTS",
     "CONTROLLER_OUTPUTS",
     "MPC_INPUTS",
