@@ -44,7 +44,8 @@ class CasadiAmWarning(_Picklable, UserWarning):
 
 
 class UnreachableError(CasadiAmError, ValueError):
-    """A point lies outside the Delta arm's workspace (or outside the flight volume).
+    """A point lies outside the Delta arm's workspace (or, with ``volume``, outside the
+    volume the end-effector can reach in flight, which ``detail`` states).
 
     Attributes:
         point: (3,) the requested point [m].
@@ -52,10 +53,15 @@ class UnreachableError(CasadiAmError, ValueError):
             lateral position [m], or ``None`` when no depth is reachable there.
     """
 
-    def __init__(self, point: Any, nearest_depth: float | None, detail: str = "") -> None:
-        self._init_args = (point, nearest_depth, detail)
+    def __init__(
+        self, point: Any, nearest_depth: float | None, detail: str = "", volume: bool = False
+    ) -> None:
+        self._init_args = (point, nearest_depth, detail, volume)
         self.point = np.asarray(point, dtype=float).copy()
         self.nearest_depth = nearest_depth
+        if volume:  # outside the flight volume: ``detail`` says which and where it is
+            super().__init__(f"point {_fmt(self.point)} m is unreachable: {detail}")
+            return
         where = (
             f"the nearest reachable depth at this lateral position is z = {nearest_depth:.4f} m"
             if nearest_depth is not None
@@ -281,6 +287,16 @@ class CodegenError(CasadiAmError):
 
 class OutputNotEmptyError(CodegenError, FileExistsError):
     """The output folder already has files and ``force`` was not given."""
+
+
+ATTITUDE_TOLERANCE = 1e-4
+"""Largest ``|R_B' R_B - I|`` (any entry) of an attitude the controllers
+(``Measurement.validated``) and the generated steps take: a float32 quaternion's matrix is
+orthonormal to about 1e-7, and a deviation of 1e-4 moves the command by about 1e-4 of its
+size, below what the servos resolve. Beyond it the measurement is not a rotation (``2 I``
+was taken as an attitude and gave a command 0.1 m/s off): a controller raises
+:class:`MeasurementError`; the generated step reports status 1, a bad input, and holds its
+references, as for a non-finite one."""
 
 
 def check_rotation(name: str, value: Any, tol: float = 1e-6) -> np.ndarray:

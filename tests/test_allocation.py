@@ -348,3 +348,25 @@ def test_a_wrong_answer_reported_as_solved_takes_the_fallback(robot, bad_x, stat
     assert qp.offset is not None
     expected = np.clip(np.linalg.solve(qp.H, -qp.g), qp.lb, qp.ub) + qp.offset
     np.testing.assert_allclose(st.sdot, expected, atol=1e-12)
+
+
+def test_a_backend_that_raises_fails_the_period_not_the_loop():
+    """A backend whose solve raises (here a RuntimeError) used to end the run and the whole
+    study, with an error that named no period or backend: the period takes the documented
+    fallback, counted, and the solution's status says which backend, which period, what."""
+
+    class Raising(Backend):
+        name = "raising"
+        capabilities = Capabilities()
+
+        def _solve(self, problem, x0, y0):
+            raise RuntimeError("internal solver error")
+
+    al = ReferenceAllocator(backend=Raising())
+    arm = 0.5 * (al.limits.arm_lower + al.limits.arm_upper)
+    al.reset(np.array([0.0, 0.0, -2.4]), arm)
+    q = al.robot.arm.ik(arm)
+    al.step(np.eye(3), np.zeros(3), q, np.zeros(3))
+    st = al.step(np.eye(3), np.zeros(3), q, np.array([0.2, 0.0, 0.0]))
+    assert st.fallback and al.fallbacks == 2 and np.all(np.isfinite(st.sdot))
+    assert "'raising' raised RuntimeError in period 1: internal solver error" in st.solution.status

@@ -351,7 +351,7 @@ def test_user_text_with_brackets_is_shown_as_written(tmp_path, capsys):
     path = tmp_path / "b.toml"
     path.write_text(
         'name = "trial [v2]"\nstart = [0.0, 0.0, -2.1]\ntarget = [0.05, 0.0, -2.0]\n'
-        "duration = 4.0\n[envelope]\nt_p = 2.0\nrho0 = [0.2, 0.2, 0.3]\n"
+        "duration = 7.0\n[envelope]\nt_p = 2.0\nrho0 = [0.2, 0.2, 0.3]\n"
         "rho_inf = [0.02, 0.02, 0.02]\n"
     )
     assert main(["simulate", "--scenario", str(path)]) == 0
@@ -368,3 +368,32 @@ def test_codegen_target_cpu_refuses_a_linked_solver_before_writing(tmp_path, cap
     assert main(args) == 2
     assert "--solver qrqp, or --solver daqp --solver-source" in capsys.readouterr().err
     assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["simulate", "--json", "/proc/casadi-am.json"],
+        ["simulate", "--out", "/proc/casadi-am/run"],
+        ["compare", "--runs", "1", "--out", "/proc/casadi-am"],
+        ["envelope", "--plot", "/proc/envelope.png"],
+        ["simulate", "--t-p", "1e9"],
+    ],
+)
+def test_unusable_outputs_and_runs_are_one_line_before_any_work(argv, capsys):
+    """A place that cannot be written (``/proc``: no file can be made there) and a run of a
+    billion seconds: one line on stderr and exit 2, before anything runs (compare used to
+    simulate every run and then lose them all on the write; simulate --t-p 1e9 asked for
+    1.07 TiB)."""
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error:"), err
+    assert ("cannot write in /proc" in err[0]) != ("t_p = 1e+09" in err[0])
+
+
+def test_too_many_runs_are_refused_by_the_parser(capsys):
+    """``compare --runs 1000000000`` used to grow in memory without output."""
+    with pytest.raises(SystemExit) as info:
+        main(["compare", "--runs", "1000000000"])
+    assert info.value.code == 2
+    assert "at most 10000" in capsys.readouterr().err.strip().splitlines()[-1]

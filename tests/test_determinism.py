@@ -55,7 +55,8 @@ def test_a_runs_timeseries_is_byte_identical_twice_under_load(busy_cores, tmp_pa
     """``timeseries.csv`` holds the run's data only; its timings go to ``timings.csv``."""
     sc_file = tmp_path / "short.toml"
     text = files("casadi_am.scenarios").joinpath("static-point.toml").read_text()
-    sc_file.write_text(text.replace("duration = 15.0", "duration = 1.0"))  # the MPC's start
+    # The shortest run a file may ask for: t_p and the terminal window (10 s).
+    sc_file.write_text(text.replace("duration = 15.0", "duration = 10.0"))
     outs = []
     for i in range(2):
         out = tmp_path / f"run{i}"

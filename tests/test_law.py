@@ -203,3 +203,32 @@ def test_bad_anti_windup_inputs_are_typed_errors():
         PresetTrackingLaw(TrackingGains(), 0.01, np.array([1.0, -1.0, 1.0]))
     with pytest.raises(ConfigurationError, match="one or 3 positive numbers"):
         PresetTrackingLaw(TrackingGains(), 0.01, np.ones(4))
+
+
+def test_measurements_that_are_no_attitude_or_joint_angle_are_refused():
+    """``R_B = 2 I`` and joints at 3 rad were accepted by a controller's step; they are not
+    measurements of this vehicle: a MeasurementError saying what was expected."""
+    from casadi_am.controllers.base import Measurement
+
+    meas = Measurement(0.0, np.zeros(3), np.zeros(3), 2 * np.eye(3), np.zeros(3), np.zeros(3))
+    with pytest.raises(MeasurementError, match=r"R_B .*not a rotation matrix"):
+        meas.validated()
+    mirror = np.diag([1.0, 1.0, -1.0])  # orthonormal, but a reflection
+    with pytest.raises(MeasurementError, match=r"det R = -1"):
+        Measurement(0.0, np.zeros(3), np.zeros(3), mirror, np.zeros(3), np.zeros(3)).validated()
+    joints = Measurement(0.0, np.zeros(3), np.zeros(3), np.eye(3), np.zeros(3), np.full(3, 3.0))
+    with pytest.raises(MeasurementError, match=r"q .*outside the joints' range"):
+        joints.validated((-0.6, 1.5))
+    joints.validated()  # without a range, only finiteness and shape
+
+
+def test_gain_and_shape_errors_say_what_they_are():
+    """A negative gain is a configuration error (it was an EnvelopeError), and a 2-vector
+    ``e0`` is named with its value (it was "e0 = nan")."""
+    from casadi_am import ConfigurationError, EnvelopeError, TrackingGains, design_from_metrics
+
+    with pytest.raises(ConfigurationError, match=r"tracking gain K = .*positive") as info:
+        TrackingGains(K=-1)
+    assert not isinstance(info.value, EnvelopeError)
+    with pytest.raises(EnvelopeError, match=r"e0 = \[1\., 1\.\]: has shape \(2,\)"):
+        design_from_metrics(np.array([1.0, 1.0]), 0.02, 5.0)

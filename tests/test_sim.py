@@ -219,7 +219,7 @@ def test_user_scenario_file(tmp_path, sim):
     assert res.metrics.convergence_time_s <= sc.t_p
     assert res.metrics.final_error_m < 0.01
     bad = tmp_path / "bad.toml"
-    bad.write_text("start = [0, 0]\nduration = 5.0\n[envelope]\nt_p = 1\n")
+    bad.write_text("start = [0, 0]\nduration = 10.0\n[envelope]\nt_p = 1\n")
     with pytest.raises(ConfigurationError, match="start"):
         load_scenario(bad)
 
@@ -498,3 +498,82 @@ def test_z_shares_are_the_law_error_dynamics():
         for i in range(delta.shape[0]):
             np.testing.assert_allclose(got[name][i], z, atol=1e-12)
             z, w = z + dt * (-lam * z - k * (z + lam * w) + delta[i]), w + dt * z
+
+
+@pytest.mark.parametrize(
+    ("edit", "match"),
+    [
+        (("t_p = 5.0", "t_p = 0.0"), r"\[envelope\]: t_p = 0: the preset time"),
+        (("rho0 = [2.0, 2.0, 1.2]", "rho0 = [0.1, 2.0, 1.2]"), r"\[envelope\]: rho0 = .* exceed"),
+        (("rho_inf = [0.02, 0.02, 0.02]", "rho_inf = [0.0, 0.02, 0.02]"), r"\[envelope\]: rho_inf"),
+        (("duration = 15.0", "duration = 2.0"), r"duration = 2 s: expected at least t_p \+ 5 s"),
+    ],
+)
+def test_semantic_scenario_errors_name_the_file(tmp_path, edit, match, capsys):
+    """Errors that the file's values (not its syntax) cause are found when it is loaded and
+    name the file, as syntax errors do: a run shorter than t_p and its terminal window used
+    to be accepted (its convergence and terminal error shown as "-"), the envelope's errors
+    came at run time without the file's name. From the CLI: one line, exit 2."""
+    from importlib import resources
+
+    from casadi_am.cli import main
+
+    text = resources.files("casadi_am.scenarios").joinpath("static-point.toml").read_text()
+    assert edit[0] in text
+    path = tmp_path / "mine.toml"
+    path.write_text(text.replace(edit[0], edit[1]))
+    with pytest.raises(ConfigurationError, match=match) as info:
+        load_scenario(path)
+    assert str(path) in str(info.value)
+    assert main(["simulate", "--scenario", str(path), "--no-figures"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error:") and str(path) in err[0]
+
+
+def test_run_limits_are_refused_before_any_work(sim):
+    """A preset time whose run is longer than an hour (it asked for 1.07 TiB), and a latency
+    not shorter than the run, are refused with what would be accepted."""
+    sc = load_scenario("static-point")
+    with pytest.raises(ConfigurationError, match=r"expected t_p <= 3590 s"):
+        sc.task(t_p=1e9)
+    with pytest.raises(ConfigurationError, match="at most 3600 s"):
+        sim.prepare(sc.task(), sc.start, 4000.0, 0)
+    from dataclasses import replace
+
+    slow = sim.with_settings(replace(sim.settings, latency=2000))
+    with pytest.raises(ConfigurationError, match="latency = 2000 periods"):
+        slow.prepare(sc.task(), sc.start, sc.duration, 0)
+
+
+def test_run_scenario_takes_a_name_or_says_what_it_takes():
+    from casadi_am import run_scenario
+
+    with pytest.raises(ConfigurationError, match="expected a Scenario, a built-in name"):
+        run_scenario(42)  # type: ignore[arg-type]
+    with pytest.raises(ConfigurationError, match="neither a built-in name"):
+        run_scenario("no-such-scenario")
+
+
+def test_a_target_below_the_reachable_volume_says_so(sim):
+    """Straight below the start, under the ground: the error names the volume and its
+    lowest point, not "too far sideways"."""
+    from casadi_am.exceptions import UnreachableError
+
+    with pytest.raises(UnreachableError, match=r"lowest point") as info:
+        sim.check_reachable(np.array([0.0, 0.0, 5.0]), "target")
+    assert "sideways" not in str(info.value)
+
+
+def test_a_vehicle_that_falls_is_a_crashed_run(sim):
+    """An unmodelled 5 kg payload: the vehicle falls through the floor of its flight volume
+    (it used to be a "finite" run, 800 m below ground, with no flag); the run says crashed,
+    when, and the summary carries the flag."""
+    from dataclasses import replace
+
+    from casadi_am import run_scenario
+
+    heavy = sim.with_settings(replace(sim.settings, payload=5.0))
+    res = run_scenario("static-point", simulator=heavy)
+    assert res.crashed and res.summary()["crashed"] is True
+    assert any("left its flight volume" in w for w in res.warnings)
+    assert not run_scenario("static-point", simulator=sim).crashed

@@ -29,6 +29,7 @@ from ..backends.base import (
     QPProblem,
     Solution,
     acceptance_tolerance,
+    guarded_solve,
     reject_infeasible,
     reject_wrong_multipliers,
 )
@@ -312,6 +313,13 @@ class ReferenceAllocator:
         self.last_qp = AllocationQP(H, g, lb, ub, resolved=code.astype(int), offset=offset)
         return self.last_qp
 
+    @property
+    def joint_range(self) -> tuple[float, float]:
+        """The arm's joint range ``(q_min, q_max)`` [rad], the same for every joint: what a
+        controller holds its joint measurements to (``Measurement.validated``)."""
+        geometry = self.robot.arm.geometry
+        return (geometry.q_min, geometry.q_max)
+
     def solve(self, qp: AllocationQP) -> tuple[np.ndarray, Solution, bool]:
         """Solve ``qp`` with the backend, falling back as documented. Returns
         ``(sdot, solution, fallback)``: ``sdot`` is the solution clipped into ``[lb, ub]``
@@ -324,9 +332,12 @@ class ReferenceAllocator:
         return fallback_command(qp) + offset, sol, True
 
     def _backend_solve(self, qp: AllocationQP, check: bool = True) -> Solution:
-        """The backend's solve, warm started from the previous solution."""
+        """The backend's solve, warm started from the previous solution. A backend that
+        raises (a bug in a user's backend, a solver library's internal error) fails the
+        solve, not the loop: the period takes the documented fallback, and the solution's
+        status names the backend, the period and the error (the run counts the fallback)."""
         x0, y0 = self._warm if self._warm is not None else (None, None)
-        return self.backend.solve(qp, x0=x0, y0=y0, check=check)
+        return guarded_solve(self.backend, qp, self.steps, x0=x0, y0=y0, check=check)
 
     def _remember(self, sol: Solution) -> None:
         """The next warm start: ``sol`` where it was accepted, none after a failure."""

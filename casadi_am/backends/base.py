@@ -334,6 +334,18 @@ class Backend(ABC):
         """Forget any warm-start state (a new task)."""
 
 
+def guarded_solve(backend: Backend, problem: QPProblem, period: int, **kwargs: Any) -> Solution:
+    """``backend.solve(problem, **kwargs)`` for a control loop: a backend that raises (a bug
+    in a user's backend, a solver library's internal error) fails the solve, not the loop.
+    The caller takes its documented fallback; the solution's status names the backend, the
+    ``period`` and the error."""
+    try:
+        return backend.solve(problem, **kwargs)
+    except Exception as err:  # noqa: BLE001 - any error of the solve is a failed solve
+        status = f"backend {backend.name!r} raised {type(err).__name__} in period {period}: {err}"
+        return Solution(np.full(problem.n, np.nan), False, status)
+
+
 __all__ = [
     "ACCEPTANCE_FLOOR",
     "FEASIBILITY_FACTOR",
@@ -342,6 +354,7 @@ __all__ = [
     "QPProblem",
     "Solution",
     "acceptance_tolerance",
+    "guarded_solve",
     "multiplier_violation",
     "primal_violation",
     "reject_infeasible",

@@ -37,7 +37,7 @@ from .common import (
 def run_bench_step(args: argparse.Namespace) -> int:
     from rich.progress import Progress
 
-    with Progress(console=console, transient=True) as bar:
+    with Progress(console=console, transient=True, disable=not console.is_terminal) as bar:
         task = bar.add_task("allocation steps", total=args.cases)
         result = bench_step(
             args.backends,
@@ -262,7 +262,7 @@ def run_bench_qp(args: argparse.Namespace) -> int:
     if len(sets) > 1 and (args.export or args.export_qpbenchmark):
         raise ConfigurationError("--export and --export-qpbenchmark take one --problems set")
     results = []
-    with Progress(console=console, transient=True) as bar:
+    with Progress(console=console, transient=True, disable=not console.is_terminal) as bar:
         task = bar.add_task("problem set", total=None)
         step = lambda msg: bar.update(task, description=msg)  # noqa: E731
         for name in sets:

@@ -38,8 +38,11 @@ def command(
     return deco
 
 
-def whole_number(minimum: int, what: str) -> Callable[[str], int]:
-    """An argparse type: a whole number of at least ``minimum``."""
+def whole_number(
+    minimum: int, what: str, maximum: int | None = None, why: str = ""
+) -> Callable[[str], int]:
+    """An argparse type: a whole number of at least ``minimum`` (and at most ``maximum``,
+    for the reason ``why``)."""
 
     def parse(text: str) -> int:
         try:
@@ -48,6 +51,8 @@ def whole_number(minimum: int, what: str) -> Callable[[str], int]:
             raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
         if value < minimum:
             raise argparse.ArgumentTypeError(f"{value}: {what} of at least {minimum}")
+        if maximum is not None and value > maximum:
+            raise argparse.ArgumentTypeError(f"{value}: at most {maximum} ({why})")
         return value
 
     return parse
@@ -55,6 +60,14 @@ def whole_number(minimum: int, what: str) -> Callable[[str], int]:
 
 count_type = whole_number(1, "expected a whole number")
 """Something counted (runs, cases, processes): at least 1."""
+MAX_RUNS = 10_000
+"""The most runs a study takes per method (and per cell or preset time): a run costs 0.1 to
+1 s, so 10 000 are hours; the study plans every run before the first starts, and a billion
+would fill the memory before any output."""
+runs_type = whole_number(
+    1, "expected a whole number", MAX_RUNS, "a run costs 0.1-1 s: 10 000 are already hours"
+)
+"""A number of runs: 1 to :data:`MAX_RUNS`."""
 seed_type = whole_number(0, "a seed is a whole number")
 """A random seed: at least 0 (NumPy refuses negative seeds)."""
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -62,13 +63,42 @@ class _DefaultsFormatter(argparse.HelpFormatter):
 FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
 
 
+OUTPUT_FLAGS = ("out", "json", "plot", "export", "animate", "render")
+"""The options that name a path a command writes (``--out`` a folder, the others files)."""
+
+
+def require_writable(path: Path, flag: str, folder: bool) -> None:
+    """Check that ``path`` (a folder with ``folder``, else a file) can be written, by creating
+    and removing a temporary file in its nearest existing folder: nothing is left behind.
+
+    Raises:
+        ConfigurationError: the nearest existing ancestor is a file, or takes no new file
+            (a read-only file system, ``/proc``, no permission), naming it and the reason.
+    """
+    base = path if folder else path.parent
+    ancestor = base.absolute()
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise ConfigurationError(f"--{flag} {path}: {ancestor} is a file; expected a folder there")
+    try:
+        with tempfile.TemporaryFile(dir=ancestor):
+            pass
+    except OSError as err:
+        raise ConfigurationError(
+            f"--{flag} {path}: cannot write in {ancestor} ({err.strerror or err}); expected a "
+            "path in a folder this user can write"
+        ) from None
+
+
 def check_outputs(args: argparse.Namespace) -> None:
     """Check every output a command was asked to write *before* it does any work, so that a
     long job never fails at its end on a path it could not use.
 
     Raises:
         ConfigurationError: ``--out`` names an existing file; ``--json``, ``--plot`` or
-            ``--export`` names a folder; ``--plot`` has a format Matplotlib is not asked
+            ``--export`` names a folder; a path that cannot be written
+            (:func:`require_writable`); ``--plot`` has a format Matplotlib is not asked
             for here.
     """
     out = getattr(args, "out", None)
@@ -82,6 +112,10 @@ def check_outputs(args: argparse.Namespace) -> None:
         target = getattr(args, flag, None)
         if target and Path(target).suffix.lower() != ".gif":
             raise ConfigurationError(f"--{flag} {target}: the animation is written as .gif")
+    for flag in OUTPUT_FLAGS:
+        target = getattr(args, flag, None)
+        if isinstance(target, str | Path) and str(target) not in ("", "-"):
+            require_writable(Path(target), flag, folder=flag == "out")
     if getattr(args, "render", None):
         require_plant("mujoco")  # the renderer is MuJoCo's, whatever the plant
     plot = getattr(args, "plot", None)

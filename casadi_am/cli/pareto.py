@@ -10,10 +10,10 @@ from ..studies.pareto import pareto, write_results
 from ..studies.tuning import GRIDS
 from .common import (
     command,
-    count_type,
     execution_of,
     execution_options,
     report_console,
+    runs_type,
     study_progress,
     write_outputs,
 )
@@ -47,7 +47,7 @@ def _build_pareto(p: argparse.ArgumentParser) -> None:
         choices=list(GRIDS),
         help="the methods to sweep (over the tuning grids, casadi_am/studies/tuning.py)",
     )
-    p.add_argument("--seeds", type=count_type, default=3, help="seeds per point (0..N-1)")
+    p.add_argument("--seeds", type=runs_type, default=3, help="seeds per point (0..N-1)")
     execution_options(p)
     p.add_argument("--json", help="write every point and the fronts as JSON to PATH, or -")
     p.add_argument("--out", help="folder for pareto.json, .csv and .png")

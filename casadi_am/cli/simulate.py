@@ -37,7 +37,7 @@ def run_simulate(args: argparse.Namespace) -> int:
         scenario, args.t_p, [args.method], args.allow_infeasible, args.plant
     )
     duration = scenario.duration_for(args.t_p)
-    with Progress(console=console, transient=True) as bar:
+    with Progress(console=console, transient=True, disable=not console.is_terminal) as bar:
         task = bar.add_task(escape(f"{scenario.name} / {args.method}"), total=duration)
         result = run_scenario(
             scenario,

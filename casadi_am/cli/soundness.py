@@ -9,11 +9,11 @@ from rich.table import Table
 from ..studies.soundness import soundness, write_results
 from .common import (
     command,
-    count_type,
     execution_of,
     execution_options,
     plant_option,
     report_console,
+    runs_type,
     seed_type,
     study_progress,
     write_outputs,
@@ -51,8 +51,8 @@ def run_soundness(args: argparse.Namespace) -> int:
     run_soundness,
 )
 def _build_soundness(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--tasks", type=count_type, default=200, help="tasks drawn")
-    p.add_argument("--seeds", type=count_type, default=5, help="noise seeds per task")
+    p.add_argument("--tasks", type=runs_type, default=200, help="tasks drawn")
+    p.add_argument("--seeds", type=runs_type, default=5, help="noise seeds per task")
     p.add_argument("--seed", type=seed_type, default=0, help="seed of the task generator")
     plant_option(p)
     execution_options(p)

@@ -23,12 +23,12 @@ from .common import (
     allow_infeasible_option,
     command,
     console,
-    count_type,
     execution_of,
     execution_options,
     out,
     plant_option,
     report_console,
+    runs_type,
     seed_type,
     study_progress,
     switch,
@@ -144,7 +144,7 @@ def run_compare(args: argparse.Namespace) -> int:
 @command("compare", "the three methods on one scenario, many noisy runs in parallel", run_compare)
 def _build_compare(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", default="static-point", help="built-in name or TOML file")
-    p.add_argument("--runs", type=count_type, default=21, help="runs (seeds 0..N-1)")
+    p.add_argument("--runs", type=runs_type, default=21, help="runs (seeds 0..N-1)")
     p.add_argument(
         "--methods",
         nargs="+",
@@ -198,7 +198,7 @@ def _build_sweep_tp(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--t-p", nargs="+", type=float, default=[5.0, 10.0, 15.0, 20.0], help="preset times [s]"
     )
-    p.add_argument("--runs", type=count_type, default=21, help="runs (seeds 0..N-1)")
+    p.add_argument("--runs", type=runs_type, default=21, help="runs (seeds 0..N-1)")
     execution_options(p)
     plant_option(p)
     p.add_argument("--json", help="write the statistics as JSON to PATH, or -")
@@ -230,8 +230,8 @@ def run_reproduce(args: argparse.Namespace) -> int:
 @command("reproduce", "the paper's Section V as a Markdown report with figures", run_reproduce)
 def _build_reproduce(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="folder for report.md, JSON and figures")
-    p.add_argument("--runs", type=count_type, default=21, help="runs per method and per t_p")
-    p.add_argument("--peg-trials", type=count_type, default=16, help="peg-in-hole trials")
+    p.add_argument("--runs", type=runs_type, default=21, help="runs per method and per t_p")
+    p.add_argument("--peg-trials", type=runs_type, default=16, help="peg-in-hole trials")
     p.add_argument(
         "--pareto-seeds",
         type=whole_number(0, "expected a count"),
@@ -337,7 +337,7 @@ def _build_robustness(p: argparse.ArgumentParser) -> None:
         default=None,
         help=f"methods (default: every registered one, {', '.join(available_methods())})",
     )
-    p.add_argument("--runs", type=count_type, default=20, help="runs per cell and method")
+    p.add_argument("--runs", type=runs_type, default=20, help="runs per cell and method")
     plant_option(p)
     execution_options(p)
     p.add_argument("--json", help="write the grid as JSON to PATH, or -")

@@ -29,7 +29,7 @@ class AllocatedController(Controller):
         return self.allocator.dt
 
     def reset(self, task: Task, meas: Measurement) -> None:
-        meas = meas.validated()
+        meas = meas.validated(self.allocator.joint_range)
         self.task = task
         self.allocator.reset(meas.p_B, self.allocator.robot.arm.fk(meas.q))
         self._reset_law(task, meas)
@@ -72,7 +72,7 @@ class AllocatedController(Controller):
         return (self.name, self.law_fingerprint(), self.allocator.fingerprint())
 
     def step(self, meas: Measurement) -> ControlCommand:
-        meas = meas.validated()
+        meas = meas.validated(self.allocator.joint_range)
         pdot_Ed, extras = self._velocity(meas)
         prev = self.allocator.sdot_prev[:3].copy()
         st = self.allocator.step(meas.R_B, meas.omega, meas.q, pdot_Ed, meas.p_B)

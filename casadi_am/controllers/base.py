@@ -8,7 +8,13 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ..exceptions import ConfigurationError, NotResetError, check_finite
+from ..exceptions import (
+    ATTITUDE_TOLERANCE,
+    ConfigurationError,
+    MeasurementError,
+    NotResetError,
+    check_finite,
+)
 from ..tracking.envelope import EPS_RATIO, Envelope
 
 
@@ -32,20 +38,57 @@ class Measurement:
     omega: np.ndarray
     q: np.ndarray
 
-    def validated(self) -> Measurement:
-        """This measurement, checked finite and of the right shapes.
+    def validated(self, joint_range: tuple[float, float] | None = None) -> Measurement:
+        """This measurement, checked: finite and of the right shapes, ``R_B`` a rotation
+        (orthonormal within :data:`ATTITUDE_TOLERANCE` in every entry, determinant +1, as the
+        generated step checks it), and, with ``joint_range`` ``(q_min, q_max)`` [rad], the
+        joints within it but for :data:`JOINT_MARGIN`.
 
         Raises:
-            MeasurementError: naming the first bad field.
+            MeasurementError: naming the first bad field and what was expected.
         """
+        R_B = check_finite("R_B", self.R_B, (3, 3))
+        off = float(np.max(np.abs(R_B @ R_B.T - _EYE)))
+        if not off <= ATTITUDE_TOLERANCE or _det3(R_B) < 0:
+            raise MeasurementError(
+                "R_B",
+                R_B,
+                f"is not a rotation matrix: R R' - I is {off:.1e} in an entry (at most "
+                f"{ATTITUDE_TOLERANCE:g}), det R = {_det3(R_B):.3g} (expected 1)",
+            )
+        q = check_finite("q", self.q, (3,))
+        if joint_range is not None:
+            lo, hi = joint_range[0] - JOINT_MARGIN, joint_range[1] + JOINT_MARGIN
+            if not (np.all(q >= lo) and np.all(q <= hi)):
+                raise MeasurementError(
+                    "q",
+                    q,
+                    f"is outside the joints' range [{joint_range[0]:g}, {joint_range[1]:g}] "
+                    f"rad by more than {JOINT_MARGIN:g} rad: not an angle this arm reaches",
+                )
         return Measurement(
             float(check_finite("t", self.t, ())),
             check_finite("p_E", self.p_E, (3,)),
             check_finite("p_B", self.p_B, (3,)),
-            check_finite("R_B", self.R_B, (3, 3)),
+            R_B,
             check_finite("omega", self.omega, (3,)),
-            check_finite("q", self.q, (3,)),
+            q,
         )
+
+
+JOINT_MARGIN = 0.2
+"""How far [rad] a measured joint angle may lie outside the arm's joint range (encoder
+noise and a servo's overshoot are a few hundredths of a radian)."""
+_EYE = np.eye(3)
+
+
+def _det3(R: np.ndarray) -> float:
+    """The determinant of a 3x3 matrix, by its cofactors (cheaper than ``np.linalg.det``)."""
+    return float(
+        R[0, 0] * (R[1, 1] * R[2, 2] - R[1, 2] * R[2, 1])
+        - R[0, 1] * (R[1, 0] * R[2, 2] - R[1, 2] * R[2, 0])
+        + R[0, 2] * (R[1, 0] * R[2, 1] - R[1, 1] * R[2, 0])
+    )
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ import numpy as np
 from ..allocation.allocator import ReferenceAllocator
 from ..allocation.mpc_qp import MpcSettings, mpc_qp_function, mpc_rows
 from ..allocation.step import fallback_command
-from ..backends.base import Backend, QPProblem, Solution
+from ..backends.base import Backend, QPProblem, Solution, guarded_solve
 from ..backends.registry import make_backend
 from ..backends.settings import SolverSettings
 from ..fastfn import FastFunction
@@ -56,7 +56,7 @@ class MpcController(Controller):
         return (self.name, repr(self.settings), self.allocator.fingerprint())
 
     def reset(self, task: Task, meas: Measurement) -> None:
-        meas = meas.validated()
+        meas = meas.validated(self.allocator.joint_range)
         self.task = task
         self.allocator.reset(meas.p_B, self.allocator.robot.arm.fk(meas.q))
         self._X = None
@@ -88,7 +88,8 @@ class MpcController(Controller):
         x0 = None
         if self._X is not None:
             x0 = np.concatenate([self._X[6:], self._X[-6:]])
-        sol = self.backend.solve(qp, x0=x0)
+        # A backend that raises fails this solve (the fallback below), not the run.
+        sol = guarded_solve(self.backend, qp, self.allocator.steps, x0=x0)
         if sol.found:
             self._X = sol.x
             return np.clip(sol.x[:6], qp.lb[:6], qp.ub[:6]), sol, False
@@ -96,7 +97,7 @@ class MpcController(Controller):
         return fallback_command(qp)[:6], sol, True
 
     def step(self, meas: Measurement) -> ControlCommand:
-        meas = meas.validated()
+        meas = meas.validated(self.allocator.joint_range)
         qp, relaxed, free = self.build_qp(meas)
         sdot, sol, fallback = self.solve(qp, free)
         prev = self.allocator.sdot_prev[:3].copy()

@@ -98,12 +98,12 @@ class GeneratedMpcController(Controller):
         return (self.name, "c", repr(self.settings), self.allocator.fingerprint())
 
     def reset(self, task: Task, meas: Measurement) -> None:
-        meas = meas.validated()
+        meas = meas.validated(self.allocator.joint_range)
         self.task = task
         self.allocator.reset(meas.p_B, self.allocator.robot.arm.fk(meas.q))
 
     def step(self, meas: Measurement) -> ControlCommand:
-        meas = meas.validated()
+        meas = meas.validated(self.allocator.joint_range)
         task = self._require_task()
         al = self.allocator
         prev = al.sdot_prev.copy()

@@ -84,6 +84,7 @@ from ..allocation.update import EffectorCentric, reference_update_expr
 from ..allocation.weights import AllocationWeights
 from ..backends.base import acceptance_tolerance
 from ..backends.casadi_conic import GENERATED_SOLVERS, GENERATED_TOLERANCE, conic_solver
+from ..exceptions import ATTITUDE_TOLERANCE
 from ..model._trig import Expr
 from ..model.chain import AerialManipulator
 from ..tracking.gains import TrackingGains
@@ -182,14 +183,6 @@ class StepFunctions:
 
 def _any_nonfinite(*xs: Expr) -> Expr:
     return sum(ca.mmin(finite_expr(ca.vec(x))) for x in xs) < len(xs)
-
-
-ATTITUDE_TOLERANCE = 1e-4
-"""Largest ``|R_B' R_B - I|`` (any entry) of an attitude the generated steps take: a float32
-quaternion's matrix is orthonormal to about 1e-7, and a deviation of 1e-4 moves the command
-by about 1e-4 of its size, below what the servos resolve. Beyond it the measurement is not a
-rotation (``2 I`` was taken as an attitude and gave a command 0.1 m/s off): the step reports
-status 1, a bad input, and holds its references, as for a non-finite one."""
 
 
 def _bad_inputs(R_B: Expr, *xs: Expr) -> Expr:

@@ -49,6 +49,9 @@ class SimulationResult:
     delta_summary: dict[str, Any] | None = None
     plant: str = DEFAULT_PLANT
     effort: EffortMetrics | None = None
+    crashed: bool = False
+    """The base left its flight volume by more than
+    :data:`~casadi_am.sim.simulator.CRASH_MARGIN` (hit the ground, or flew away)."""
 
     @property
     def realtime_factor(self) -> float:
@@ -85,6 +88,7 @@ class SimulationResult:
             "method": self.method,
             "plant": self.plant,
             "seed": self.seed,
+            "crashed": self.crashed,
             **self.metrics.as_dict(),
             **(self.effort.as_dict() if self.effort is not None else {}),
             "sim_time_s": self.sim_time_s,

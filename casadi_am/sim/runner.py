@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import replace
+from pathlib import Path
 
 from ..allocation.allocator import ReferenceAllocator
 from ..backends.registry import DEFAULT_BACKEND, backend_class
@@ -13,7 +14,7 @@ from ..exceptions import ConfigurationError
 from ..model.chain import default_robot
 from .compiled_loop import supports_compiled_loop
 from .plants import DEFAULT_PLANT
-from .scenario import Scenario
+from .scenario import BUILT_IN, Scenario, load_scenario
 from .simulator import SimulationResult, SimulationSettings, Simulator
 
 
@@ -34,7 +35,7 @@ def deadline_settings(deadline: float | None, compiled: bool) -> SolverSettings:
 
 
 def run_scenario(
-    scenario: Scenario,
+    scenario: Scenario | str | Path,
     method: str = "preset",
     seed: int = 0,
     *,
@@ -52,7 +53,8 @@ def run_scenario(
     """Simulate ``method`` on ``scenario``.
 
     Args:
-        scenario: the experiment.
+        scenario: the experiment, or a built-in name or TOML file
+            (:func:`~casadi_am.sim.scenario.load_scenario`).
         method: ``preset`` (and the baselines, once registered).
         seed: seed of the noise.
         t_p: preset time [s], overriding the scenario's.
@@ -72,6 +74,13 @@ def run_scenario(
         UnknownBackendError, UnknownPlantError, ConfigurationError, UnreachableError: bad
             inputs, before the run.
     """
+    if isinstance(scenario, str | Path):
+        scenario = load_scenario(scenario)
+    elif not isinstance(scenario, Scenario):
+        raise ConfigurationError(
+            f"scenario = {scenario!r}: expected a Scenario, a built-in name "
+            f"({', '.join(BUILT_IN)}) or the path of a TOML file"
+        )
     backend_class(backend)  # fail on a bad name before building anything
     solver = deadline_settings(deadline, compiled)
     sim = simulator or Simulator(default_robot(), settings=settings, plant=plant, compiled=compiled)

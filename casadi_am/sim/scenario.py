@@ -14,12 +14,14 @@ from ..allocation.limits import Limits
 from ..allocation.update import EffectorCentric
 from ..controllers.base import Task
 from ..controllers.registry import check_options
-from ..exceptions import ConfigurationError
+from ..exceptions import CasadiAmError, ConfigurationError
 from ..tracking.design import task_trajectory, vehicle_verdict
 from ..tracking.envelope import EPS_RATIO
 from ..tracking.feasibility import Feasibility
 from ..tracking.gains import TrackingGains
+from .metrics import TERMINAL_WINDOW
 from .plants import DEFAULT_PLANT, plant_capacity
+from .settings import MAX_DURATION
 
 
 def _built_in() -> tuple[str, ...]:
@@ -143,6 +145,12 @@ class Scenario:
         """The task for the controllers; ``c`` from Lemma 1 unless ``use_paper_c``."""
         if use_paper_c and self.paper_c is None:
             raise ConfigurationError(f"scenario {self.name!r} gives no paper c")
+        if t_p is not None and not self.duration_for(t_p) <= MAX_DURATION:  # NaN too
+            raise ConfigurationError(
+                f"t_p = {t_p:g} s: a run lasts at least t_p + {RUN_MARGIN:g} s, and at most "
+                f"{MAX_DURATION:.0f} s (an hour: longer than a multirotor flies on one "
+                f"battery); expected t_p <= {MAX_DURATION - RUN_MARGIN:.0f} s"
+            )
         return Task(
             target=self.target,
             t_p=float(t_p if t_p is not None else self.t_p),
@@ -413,15 +421,20 @@ def parse_scenario(data: dict[str, Any], source: str) -> Scenario:
     rotation, centric, approach = _allocation(data.get("allocation", {}), source)
     rule, tuned, tuned_t_p = _tuning(data.get("tuning", {}), source)
     duration = _num(data, "duration", source)
-    if duration <= 0:
-        raise ConfigurationError(f"{source}: duration = {duration} s must be positive")
-    return Scenario(
+    t_p = _num(env, "t_p", f"{source} [envelope]")
+    if not TERMINAL_WINDOW < duration <= MAX_DURATION or duration < t_p + TERMINAL_WINDOW:
+        raise ConfigurationError(
+            f"{source}: duration = {duration:g} s: expected at least t_p + "
+            f"{TERMINAL_WINDOW:g} s = {t_p + TERMINAL_WINDOW:g} s (the preset time and the "
+            f"terminal-error window after it) and at most {MAX_DURATION:.0f} s"
+        )
+    scenario = Scenario(
         name=str(data.get("name", Path(source).stem)),
         description=str(data.get("description", "")),
         start=_vec(data, "start", source),
         target=_vec(data, "target", source),
         duration=duration,
-        t_p=_num(env, "t_p", f"{source} [envelope]"),
+        t_p=t_p,
         rho0=_vec(env, "rho0", f"{source} [envelope]"),
         rho_inf=_vec(env, "rho_inf", f"{source} [envelope]"),
         eps_ratio=_num(env, "eps_ratio", f"{source} [envelope]", 0.1),
@@ -437,6 +450,15 @@ def parse_scenario(data: dict[str, Any], source: str) -> Scenario:
         arm_approach_time=approach,
         source=source,
     )
+    # The envelope and the preset trajectory from the start, built now so that an error in
+    # them names the file (the run would raise the same later, without it).
+    try:
+        task_trajectory(
+            scenario.task().envelope(), scenario.start - scenario.target, tracking_gains
+        )
+    except CasadiAmError as err:
+        raise ConfigurationError(f"{source} [envelope]: {err}") from err
+    return scenario
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:

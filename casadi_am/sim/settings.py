@@ -10,6 +10,10 @@ from ..exceptions import ConfigurationError
 from ..model.platform import CONTROL_PERIOD
 from .sensors import SensorNoise, Wind
 
+MAX_DURATION = 3600.0
+"""The longest run [s]: an hour, longer than a multirotor flies on one battery (20-40 min);
+a run's record is preallocated, so a longer one would ask for memory it cannot use."""
+
 
 @dataclass(frozen=True)
 class SimulationSettings:
@@ -51,4 +55,4 @@ class SimulationSettings:
         return max(1, round(self.plant_rate * self.dt))
 
 
-__all__ = ["SimulationSettings"]
+__all__ = ["MAX_DURATION", "SimulationSettings"]

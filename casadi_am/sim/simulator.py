@@ -35,7 +35,12 @@ from .plant import ServoParameters
 from .plant_base import Plant, PlantInput, PlantOutputs
 from .plants import DEFAULT_PLANT, make_plant
 from .recording import Recorder, SimulationResult
-from .settings import SimulationSettings
+from .settings import MAX_DURATION, SimulationSettings
+
+CRASH_MARGIN = 0.3
+"""How far [m] the base may leave its flight volume (``Limits.base_lower``/``base_upper``)
+before the run counts as crashed: on z the volume's floor is 0.3 m above the ground, so past
+it the vehicle is on the ground; sideways and up, it has flown away."""
 
 
 class Simulator:
@@ -135,7 +140,9 @@ class Simulator:
                 None,
                 f"the {what} is outside the volume the end-effector can reach within the "
                 f"limits, [{np.array2string(lo, precision=3)}, "
-                f"{np.array2string(hi, precision=3)}] m",
+                f"{np.array2string(hi, precision=3)}] m (z down: z = {hi[2]:.3g} m is the "
+                "lowest point it reaches)",
+                volume=True,
             )
 
     def initial_state(self, start: np.ndarray) -> np.ndarray:
@@ -199,7 +206,22 @@ class Simulator:
 
         Raises:
             UnreachableError: the start or the target is outside the reachable volume.
+            ConfigurationError: a duration that is not positive, longer than
+                :data:`MAX_DURATION`, or not longer than the measurement latency.
         """
+        if not 0.0 < duration <= MAX_DURATION:  # also refuses NaN
+            raise ConfigurationError(
+                f"duration = {duration:g} s: expected more than 0 and at most "
+                f"{MAX_DURATION:.0f} s (an hour: longer than a multirotor flies on one "
+                "battery); a run lasts its scenario's duration, and at least t_p + 10 s"
+            )
+        latency = self.settings.latency
+        if latency * self.settings.dt >= duration:
+            raise ConfigurationError(
+                f"latency = {latency} periods ({latency * self.settings.dt:g} s) is not shorter "
+                f"than the run ({duration:g} s): the controller would act on the first "
+                "measurement throughout; expected a latency below the run's length"
+            )
         start = np.asarray(start, dtype=float)
         target = np.asarray(task.target, dtype=float)
         self.check_reachable(start, "start")
@@ -360,6 +382,13 @@ class Simulator:
                 float(task.t_p),
                 metrics.first_entry_s,
             )
+        crashed_at = self._crash_time(series)
+        if crashed_at is not None:
+            warnings_seen = [
+                *warnings_seen,
+                f"the vehicle left its flight volume by more than {CRASH_MARGIN:g} m at "
+                f"t = {crashed_at:.2f} s (on z: it hit the ground): a crashed run",
+            ]
         return SimulationResult(
             controller.name,
             seed,
@@ -372,7 +401,17 @@ class Simulator:
             summary,
             self.plant.name,
             effort,
+            crashed=crashed_at is not None,
         )
+
+    def _crash_time(self, series: dict[str, np.ndarray]) -> float | None:
+        """When the base first left its flight volume by more than :data:`CRASH_MARGIN`
+        [s], or ``None``."""
+        p_B = series["p_B"]
+        out = np.any(p_B < self.limits.base_lower - CRASH_MARGIN, axis=1) | np.any(
+            p_B > self.limits.base_upper + CRASH_MARGIN, axis=1
+        )
+        return float(series["t"][np.argmax(out)]) if out.any() else None
 
 
 __all__ = ["SimulationDivergedError", "SimulationResult", "SimulationSettings", "Simulator"]

@@ -31,7 +31,7 @@ def as_axes(name: str, value: Any) -> np.ndarray:
     if arr.ndim == 0:
         arr = np.full(3, float(arr))
     if arr.shape != (3,):
-        raise EnvelopeError(name, np.nan, f"has shape {arr.shape}; give a scalar or 3 values")
+        raise EnvelopeError(name, arr, f"has shape {arr.shape}; give a scalar or 3 values")
     if not np.all(np.isfinite(arr)):
         raise EnvelopeError(name, arr, "must be finite")
     return arr

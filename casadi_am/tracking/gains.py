@@ -31,14 +31,19 @@ class TrackingGains:
     anti_windup: bool = True
 
     def __post_init__(self) -> None:
-        lam = as_axes("Lambda", self.Lambda)
-        k = as_axes("K", self.K)
+        try:  # a gain is not an envelope: its errors are ConfigurationError
+            lam = as_axes("Lambda", self.Lambda)
+            k = as_axes("K", self.K)
+        except EnvelopeError as err:
+            raise ConfigurationError(f"tracking gain {err}") from None
         if np.any(lam <= 0):
-            raise EnvelopeError("Lambda", lam, "must be positive on every axis")
+            raise ConfigurationError(
+                f"tracking gain Lambda = {lam}: must be positive on every axis"
+            )
         if np.any(k <= 0):
-            raise EnvelopeError("K", k, "must be positive on every axis")
+            raise ConfigurationError(f"tracking gain K = {k}: must be positive on every axis")
         if not (np.isfinite(self.delta_E) and self.delta_E >= 0):
-            raise EnvelopeError("delta_E", self.delta_E, "must be non-negative [m/s]")
+            raise ConfigurationError(f"delta_E = {self.delta_E!r}: must be non-negative [m/s]")
         if not isinstance(self.anti_windup, bool):
             raise ConfigurationError(f"anti_windup = {self.anti_windup!r}: expected True or False")
         object.__setattr__(self, "Lambda", lam)
