@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import os
 import shutil
 import sys
 import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -83,6 +84,22 @@ def write_json(target: str | os.PathLike[str], data: Any) -> None:
         write_text(target, text)
 
 
+def write_csv(path: str | os.PathLike[str], rows: Sequence[dict[str, Any]]) -> Path:
+    """``rows`` as a CSV file with a header (the union of their keys, in first-seen order;
+    an absent or ``None`` value is an empty cell, which pandas reads as NaN), written whole
+    or not at all (:func:`atomic_write`)."""
+    columns = list(dict.fromkeys(k for row in rows for k in row))
+
+    def write(tmp: Path) -> None:
+        with tmp.open("w", newline="", encoding="utf-8") as f:
+            writer = csv.DictWriter(f, fieldnames=columns, restval="")
+            writer.writeheader()
+            for row in rows:
+                writer.writerow({k: "" if v is None else v for k, v in row.items()})
+
+    return atomic_write(path, write)
+
+
 def save_figure(fig: Any, path: str | os.PathLike[str], dpi: int = 120) -> Path:
     """Save a Matplotlib figure atomically (the format follows the suffix of ``path``)."""
     fmt = Path(path).suffix.lstrip(".") or "png"
@@ -136,6 +153,7 @@ __all__ = [
     "staged_folder",
     "to_json",
     "umask",
+    "write_csv",
     "write_json",
     "write_text",
 ]

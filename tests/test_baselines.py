@@ -297,6 +297,22 @@ def test_compare_cli_writes_json_and_figures(tmp_path, capsys):
     assert "peak base tilt (deg)" in table and "first entry (s)" in table
     assert (out / "compare_error.png").stat().st_size > 5000
     assert (out / "compare_statistics.png").stat().st_size > 5000
+    # Per-run rows: which seed of which method did what, in the JSON and in runs.csv.
+    rows = data["per_run"]
+    assert sorted((r["method"], r["seed"]) for r in rows) == sorted(
+        (m, s) for m in ("preset", "clik", "mpc") for s in (0, 1)
+    )
+    import csv
+
+    with (out / "runs.csv").open() as f:
+        table_rows = list(csv.DictReader(f))
+    assert len(table_rows) == 6
+    assert {"seed", "method", "mean_error_m", "terminal_error_axes_m_x", "crashed"} <= set(
+        table_rows[0]
+    )
+    by_run = {(r["method"], int(r["seed"])): r for r in table_rows}
+    for r in rows:
+        assert float(by_run[r["method"], r["seed"]]["mean_error_m"]) == r["mean_error_m"]
 
 
 def test_sweep_tp_cli(tmp_path, capsys):

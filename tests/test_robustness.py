@@ -109,10 +109,17 @@ def test_a_small_grid_finds_where_the_promise_breaks(tmp_path):
     assert {p.name for p in paths} == {
         "robustness.json",
         "robustness.csv",
+        "runs.csv",
         *(f"robustness_{m}.png" for m in METRICS),
     }
     rows = list(csv.DictReader((tmp_path / "robustness.csv").open()))
     assert len(rows) == 4 and float(rows[0]["inside_fraction"]) == 1.0
+    # A row per run, with its cell's disturbances: which seeds broke the envelope.
+    runs = list(csv.DictReader((tmp_path / "runs.csv").open()))
+    assert len(runs) == 8 == len(result["per_run"])
+    heavy = [r for r in runs if float(r["payload"]) == 0.3 and float(r["wind"]) == 0.0]
+    broke = sum(int(r["envelope_violation_steps"]) > 0 for r in heavy)
+    assert broke == round(2 * (1 - cells[(0.0, 0.3)]["inside_fraction"]))
     assert json.loads((tmp_path / "robustness.json").read_text())["runs_per_cell"] == 2
 
 

@@ -142,7 +142,7 @@ def test_delta_decomposition_is_exact(sim, method):
     has_shares = "z_peak_m" in summary["total"]
     assert has_shares == (method == "preset")
     names, _ = res.csv_columns()
-    assert "delta_base_x" in names and ("z_share_rotation_z" in names) == has_shares
+    assert "delta_base_x [m/s]" in names and ("z_share_rotation_z [m]" in names) == has_shares
 
 
 def test_envelope_holds_on_an_ideal_plant():
@@ -298,7 +298,8 @@ def test_simulate_cli_writes_outputs(tmp_path, capsys):
     for name in ("timeseries.csv", "trajectory.png", "errors.png", "references.png"):
         assert (out / name).stat().st_size > 1000
     header = (out / "timeseries.csv").read_text().splitlines()[0]
-    assert header.startswith("t,p_E_x")
+    assert header.startswith("t [s],p_E_x [m],")
+    assert "q_1 [rad]" in header and "roll [rad]" in header and "q_x" not in header
 
 
 def test_demo_writes_summary(tmp_path):

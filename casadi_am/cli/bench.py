@@ -314,7 +314,7 @@ def _print_bench_qp(args: argparse.Namespace, result: dict[str, Any]) -> None:
         "shgeom (us)" if args.metric == "project" else "qpbenchmark shgeom (us)",
         "median (us)",
         "p99 (us)",
-        "max error",
+        "max |x - x_ref|",
         "warm/cold (us)",
     ):
         table.add_column(col, justify="left" if col == "backend" else "right")
@@ -335,6 +335,11 @@ def _print_bench_qp(args: argparse.Namespace, result: dict[str, Any]) -> None:
             "-" if r["max_error"] is None else f"{r['max_error']:.1e}",
             "-" if ws is None else f"{ws['warm_median_us']:.0f}/{ws['cold_median_us']:.0f}",
         )
+    table.caption = (
+        "success: found and within the preset's tolerance by qpbenchmark's residuals; max "
+        "|x - x_ref|: over the solved problems, against the set's reference solutions "
+        "(quadprog at 1e-12, or DAQP)"
+    )
     report_console(args).print(table)
 
 

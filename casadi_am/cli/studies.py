@@ -10,7 +10,7 @@ from rich.table import Table
 
 from ..controllers.registry import available_methods
 from ..exceptions import ConfigurationError
-from ..io import write_json
+from ..io import write_csv, write_json
 from ..report import EFFORT_ROWS, metrics_table
 from ..sim.disturbances import DISTURBANCES, disturbance
 from ..sim.scenario import BUILT_IN, load_scenario
@@ -22,7 +22,6 @@ from ..studies.tuning import GRIDS, RULES, TILT_LIMIT_DEG, toml_tables, tune, tu
 from .common import (
     allow_infeasible_option,
     command,
-    console,
     execution_of,
     execution_options,
     out,
@@ -135,7 +134,13 @@ def run_compare(args: argparse.Namespace) -> int:
     )
     summary["vehicle_verdict"] = verdict
     if args.out:
-        write_folder(args.out, lambda stage: plot_comparison(summary, first, stage))
+        write_folder(
+            args.out,
+            lambda stage: [
+                *plot_comparison(summary, first, stage),
+                write_csv(stage / "runs.csv", summary["per_run"]),
+            ],
+        )
     if args.json:
         write_json(args.json, summary)
     return 0
@@ -156,7 +161,7 @@ def _build_compare(p: argparse.ArgumentParser) -> None:
     plant_option(p)
     allow_infeasible_option(p)
     p.add_argument("--json", help="write the statistics as JSON to PATH, or -")
-    p.add_argument("--out", help="folder for the figures")
+    p.add_argument("--out", help="folder for the figures and runs.csv (a row per run)")
 
 
 def run_sweep_tp(args: argparse.Namespace) -> int:
@@ -176,17 +181,23 @@ def run_sweep_tp(args: argparse.Namespace) -> int:
     for col in ("t_p (s)", "terminal error (m)", "sd (m)", "convergence (s)", "inside envelope"):
         table.add_column(col, justify="right")
     for t, s in result["t_p"].items():
-        te = s["terminal_error_m"]
+        te, conv = s["terminal_error_m"], s["convergence_time_s"]["median"]
         table.add_row(
             t,
             "-" if te["median"] is None else f"{te['median']:.4g}",
             "-" if te["std"] is None else f"{te['std']:.2g}",
-            str(s["convergence_time_s"]["median"]),
+            "-" if conv is None else f"{conv:.3g}",
             f"{s['runs_inside_envelope']}/{s['runs']}",
         )
     report_console(args).print(table)
     if args.out:
-        console.print(f"wrote {plot_sweep(result, Path(args.out), paper.TP_SWEEP)}")
+        write_folder(
+            args.out,
+            lambda stage: [
+                plot_sweep(result, stage, paper.TP_SWEEP),
+                write_csv(stage / "runs.csv", result["per_run"]),
+            ],
+        )
     if args.json:
         write_json(args.json, result)
     return 0
@@ -202,7 +213,7 @@ def _build_sweep_tp(p: argparse.ArgumentParser) -> None:
     execution_options(p)
     plant_option(p)
     p.add_argument("--json", help="write the statistics as JSON to PATH, or -")
-    p.add_argument("--out", help="folder for the figure")
+    p.add_argument("--out", help="folder for the figure and runs.csv (a row per run)")
 
 
 def run_reproduce(args: argparse.Namespace) -> int:
@@ -341,4 +352,6 @@ def _build_robustness(p: argparse.ArgumentParser) -> None:
     plant_option(p)
     execution_options(p)
     p.add_argument("--json", help="write the grid as JSON to PATH, or -")
-    p.add_argument("--out", help="folder for robustness.json, .csv and the heat maps")
+    p.add_argument(
+        "--out", help="folder for robustness.json, .csv, runs.csv (a row per run), the heat maps"
+    )

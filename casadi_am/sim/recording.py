@@ -19,6 +19,22 @@ from .metrics import RunMetrics, compute_metrics
 from .plant_base import PlantOutputs
 from .plants import DEFAULT_PLANT
 
+CSV_UNITS = {
+    "p_E": "m",
+    "p_B": "m",
+    "e": "m",
+    "rho": "m",
+    "alpha": "m",
+    "pdot_Ed": "m/s",
+    "p_B_d": "m",
+    "q": "rad",
+    "q_d": "rad",
+    "delta": "m/s",
+    "z_share": "m",
+}
+"""The unit of each series in ``timeseries.csv``'s header (``delta_<source>`` are m/s, the
+shares of ``z`` metres)."""
+
 
 @dataclass
 class SimulationResult:
@@ -103,8 +119,14 @@ class SimulationResult:
         }
 
     def csv_columns(self) -> tuple[list[str], np.ndarray]:
-        """Column names and the (n, k) table written by ``--out``."""
-        names, cols = ["t"], [self.series["t"][:, None]]
+        """Column names (each with its unit, ``p_E_x [m]``) and the (n, k) table written by
+        ``--out``: positions, errors and references per axis, the joints per joint
+        (``q_1 .. q_3``, as the figures name them), the true attitude as roll, pitch and yaw
+        (ZYX Euler angles, ``scipy.spatial.transform.Rotation``), the sources of ``Delta``
+        and their shares of ``z``, and the period's flags (0 or 1)."""
+        from scipy.spatial.transform import Rotation
+
+        names, cols = ["t [s]"], [self.series["t"][:, None]]
         keys = ["p_E", "p_B", "e", "rho", "alpha", "pdot_Ed", "p_B_d", "q", "q_d", "delta"]
         keys += [
             f"{kind}_{src}"
@@ -113,10 +135,17 @@ class SimulationResult:
             if f"{kind}_{src}" in self.series
         ]
         for key in keys:
-            names += [f"{key}_{ax}" for ax in ("x", "y", "z")]
+            kind = "z_share" if key.startswith("z_share") else key
+            unit = CSV_UNITS["delta" if kind.startswith("delta") else kind]
+            axes = ("1", "2", "3") if key in ("q", "q_d") else ("x", "y", "z")
+            names += [f"{key}_{ax} [{unit}]" for ax in axes]
             cols.append(self.series[key])
+        if "R_B" in self.series and len(self.series["R_B"]):
+            zyx = Rotation.from_matrix(self.series["R_B"]).as_euler("ZYX")
+            names += ["roll [rad]", "pitch [rad]", "yaw [rad]"]
+            cols.append(zyx[:, ::-1])
         for key in ("fallback", "clamped", "resolved"):
-            names.append(key)
+            names.append(f"{key} [0/1]")
             cols.append(self.series[key][:, None].astype(float))
         return names, np.hstack(cols)
 

@@ -48,6 +48,22 @@ def summarise(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
+AXES = ("x", "y", "z")
+
+
+def run_row(run: dict[str, Any]) -> dict[str, Any]:
+    """One run's summary as a flat row: its scalar entries (seed, method, plant, every
+    metric) as they are, a 3-vector as three columns ``<name>_x, _y, _z``; nested records
+    (``delta_sources``, ``preset_trajectory``, ``warnings``) and the run itself left out."""
+    row: dict[str, Any] = {}
+    for key, value in run.items():
+        if isinstance(value, bool | int | float | str) or value is None:
+            row[key] = value
+        elif isinstance(value, list | tuple) and len(value) == 3 and key != "warnings":
+            row.update({f"{key}_{ax}": v for ax, v in zip(AXES, value, strict=True)})
+    return row
+
+
 def _delta_medians(summaries: Sequence[dict[str, Any] | None]) -> dict[str, Any] | None:
     """Per source of ``Delta``, the median over runs of each figure of
     :func:`casadi_am.sim.delta.summarize` (``None`` when no run has a decomposition)."""
@@ -73,7 +89,8 @@ def compare(
     """Every method (the registered ones when ``None``) on ``scenario`` with seeds
     ``0 .. runs-1``, on ``plant``.
 
-    Returns ``(summary, first)``: the JSON-ready summary and, per method, the run of seed 0
+    Returns ``(summary, first)``: the JSON-ready summary (each method's statistics, and
+    ``per_run``: every run's row, :func:`run_row`) and, per method, the run of seed 0
     (:class:`~casadi_am.sim.recording.SimulationResult`), for figures.
     """
     methods = list(methods) if methods else available_methods()
@@ -91,6 +108,7 @@ def compare(
         "deadline_s": execution(jobs).deadline,
         "methods": {},
     }
+    summary["per_run"] = [run_row(r) for r in results]
     first: dict[str, SimulationResult] = {}
     for i, m in enumerate(methods):
         group = results[i * runs : (i + 1) * runs]
@@ -108,7 +126,8 @@ def sweep_tp(
     plant: str = DEFAULT_PLANT,
 ) -> dict[str, Any]:
     """The preset method on ``scenario`` for each preset time, seeds ``0 .. runs-1``, on
-    ``plant``."""
+    ``plant``: each preset time's statistics, and every run's row (``per_run``,
+    :func:`run_row`)."""
     require_plant(plant)
     specs = [
         RunSpec(scenario, "preset", s, t_p=float(t), plant=plant) for t in t_ps for s in range(runs)
@@ -117,6 +136,7 @@ def sweep_tp(
     out: dict[str, Any] = {"scenario": scenario.name, "plant": plant, "runs": runs, "t_p": {}}
     for i, t in enumerate(t_ps):
         out["t_p"][str(float(t))] = summarise(results[i * runs : (i + 1) * runs])
+    out["per_run"] = [run_row(r) for r in results]
     return out
 
 
@@ -195,4 +215,4 @@ def plot_sweep(result: dict[str, Any], out: Path, paper: dict[float, float]) -> 
     return path
 
 
-__all__ = ["compare", "plot_comparison", "plot_sweep", "summarise", "sweep_tp"]
+__all__ = ["compare", "plot_comparison", "plot_sweep", "run_row", "summarise", "sweep_tp"]

@@ -9,8 +9,6 @@ median and 95th percentile of the terminal error (over the runs that converged).
 
 from __future__ import annotations
 
-import csv
-import io
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -20,10 +18,11 @@ import numpy as np
 
 from ..controllers.registry import available_methods
 from ..exceptions import ConfigurationError
-from ..io import save_figure, to_json, write_text
+from ..io import save_figure, to_json, write_csv, write_text
 from ..sim.disturbances import DISTURBANCES, check_disturbance
 from ..sim.plants import DEFAULT_PLANT, require_plant
 from ..sim.scenario import Scenario
+from .compare import run_row
 from .parallel import Execution, RunSpec, execution, run_many
 
 METRICS = {
@@ -70,10 +69,11 @@ def robustness(
     t0 = time.perf_counter()
     results = run_many(specs, jobs, progress)
     wall = time.perf_counter() - t0
-    rows = []
+    rows, per_run = [], []
     for i, (m, a, b) in enumerate(cells):
         group = results[i * runs : (i + 1) * runs]
         rows.append({"method": m, xn: a, yn: b, "runs": runs, **cell_metrics(group, scenario.t_p)})
+        per_run += [{**run_row(r), xn: a, yn: b} for r in group]
     return {
         "scenario": scenario.name,
         "plant": plant,
@@ -83,6 +83,7 @@ def robustness(
         "runs_per_cell": runs,
         "deadline_s": execution(jobs).deadline,
         "cells": rows,
+        "per_run": per_run,
         "wall_time_s": wall,
         "runs_per_second": len(specs) / wall,
     }
@@ -121,16 +122,12 @@ def limits_of_promise(result: dict[str, Any], method: str = "preset") -> list[di
 
 
 def write_results(result: dict[str, Any], out: Path) -> list[Path]:
-    """``robustness.json``, ``robustness.csv`` and one heat map per metric in ``out``
-    (each written atomically)."""
+    """``robustness.json``, ``robustness.csv`` (a row per cell), ``runs.csv`` (a row per
+    run, with its cell's disturbances) and one heat map per metric in ``out`` (each written
+    atomically)."""
     paths = [write_text(out / "robustness.json", to_json(result) + "\n")]
-    buf = io.StringIO()
-    cols = list(result["cells"][0])
-    w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
-    w.writeheader()
-    for row in result["cells"]:
-        w.writerow({k: "" if v is None else v for k, v in row.items()})
-    paths.append(write_text(out / "robustness.csv", buf.getvalue()))
+    paths.append(write_csv(out / "robustness.csv", result["cells"]))
+    paths.append(write_csv(out / "runs.csv", result["per_run"]))
     for metric in METRICS:
         paths.append(plot_metric(result, metric, out / f"robustness_{metric}.png"))
     return paths
