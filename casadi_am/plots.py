@@ -146,11 +146,12 @@ def plot_errors(result: Any) -> Figure:
         ax.plot(t, s["e"][:, i], "C3", lw=1.2, label="error")
         if np.all(np.isfinite(s["alpha"][:, i])):
             ax.plot(t, s["alpha"][:, i], "k--", lw=0.9, label=r"preset $\alpha$")
+        ax.axvline(t_p, color="C2", ls=":", lw=1.0, label=r"$t_p$")
         ax.set_title(f"e_{AXES[i]}")
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("[m]")
     axes[0].legend(fontsize=8)
-    fig.suptitle(f"{result.method}: tracking error", fontsize=10)
+    fig.suptitle(f"{result.method}, seed {result.seed}: tracking error", fontsize=10)
     fixed_layout(fig, 0.06, 0.985, 0.10, 0.885, wspace=0.18, hspace=0.2)
     return fig
 

@@ -300,6 +300,7 @@ def test_simulate_cli_writes_outputs(tmp_path, capsys):
     header = (out / "timeseries.csv").read_text().splitlines()[0]
     assert header.startswith("t [s],p_E_x [m],")
     assert "q_1 [rad]" in header and "roll [rad]" in header and "q_x" not in header
+    assert "v_B_z [m/s]" in header and "sdot_arm_x [m/s]" in header
 
 
 def test_demo_writes_summary(tmp_path):

@@ -19,6 +19,7 @@ from .metrics import RunMetrics, compute_metrics
 from .plant_base import PlantOutputs
 from .plants import DEFAULT_PLANT
 
+AXES = ("x", "y", "z")
 CSV_UNITS = {
     "p_E": "m",
     "p_B": "m",
@@ -121,9 +122,11 @@ class SimulationResult:
     def csv_columns(self) -> tuple[list[str], np.ndarray]:
         """Column names (each with its unit, ``p_E_x [m]``) and the (n, k) table written by
         ``--out``: positions, errors and references per axis, the joints per joint
-        (``q_1 .. q_3``, as the figures name them), the true attitude as roll, pitch and yaw
-        (ZYX Euler angles, ``scipy.spatial.transform.Rotation``), the sources of ``Delta``
-        and their shares of ``z``, and the period's flags (0 or 1)."""
+        (``q_1 .. q_3``, as the figures name them), the true base's mean velocity over each
+        period (``v_B``), the commanded velocities (``sdot``: the base's, then the arm's in
+        the Delta frame; NaN for a method that commands none), the true attitude as roll,
+        pitch and yaw (ZYX Euler angles, ``scipy.spatial.transform.Rotation``), the sources
+        of ``Delta`` and their shares of ``z``, and the period's flags (0 or 1)."""
         from scipy.spatial.transform import Rotation
 
         names, cols = ["t [s]"], [self.series["t"][:, None]]
@@ -137,9 +140,15 @@ class SimulationResult:
         for key in keys:
             kind = "z_share" if key.startswith("z_share") else key
             unit = CSV_UNITS["delta" if kind.startswith("delta") else kind]
-            axes = ("1", "2", "3") if key in ("q", "q_d") else ("x", "y", "z")
+            axes = ("1", "2", "3") if key in ("q", "q_d") else AXES
             names += [f"{key}_{ax} [{unit}]" for ax in axes]
             cols.append(self.series[key])
+        if "v_B" in self.series:  # the true base's mean velocity over the period
+            names += [f"v_B_{ax} [m/s]" for ax in AXES]
+            cols.append(self.series["v_B"])
+        if "sdot" in self.series:  # the command: base velocity, then the arm's (Delta frame)
+            names += [f"sdot_{part}_{ax} [m/s]" for part in ("base", "arm") for ax in AXES]
+            cols.append(self.series["sdot"])
         if "R_B" in self.series and len(self.series["R_B"]):
             zyx = Rotation.from_matrix(self.series["R_B"]).as_euler("ZYX")
             names += ["roll [rad]", "pitch [rad]", "yaw [rad]"]
