@@ -56,3 +56,15 @@ def test_every_error_survives_pickling():
         back = pickle.loads(pickle.dumps(err))
         assert type(back) is cls and str(back) == str(err), cls
     assert pickle.loads(pickle.dumps(samples[ex.UnreachableError])).nearest_depth == 0.29
+
+
+def test_the_citation_names_this_version():
+    """CITATION.cff's version is the package's (one release, one citation)."""
+    import re
+    from pathlib import Path
+
+    from casadi_am import __version__
+
+    text = (Path(__file__).resolve().parents[1] / "CITATION.cff").read_text()
+    assert re.search(r'^version: "([^"]+)"$', text, re.MULTILINE).group(1) == __version__
+    assert "10.48550/arXiv.2509.10065" in text  # the paper it implements
