@@ -179,9 +179,13 @@ def plot_comparison(
         med = [summary["methods"][m][key]["median"] or np.nan for m in names]
         sd = [summary["methods"][m][key]["std"] or 0.0 for m in names]
         ax.bar(names, med, yerr=sd, color=["C0", "C1", "C2"][: len(names)], capsize=4)
-        ax.set_title(f"{label} (bars: median; error bars: standard deviation)", fontsize=8)
+        ax.set_title(label, fontsize=9)  # a short title: a long one ran past the figure
         ax.grid(alpha=0.3, axis="y")
-    fig.suptitle(f"{summary['scenario']}, {summary['runs']} runs per method", fontsize=10)
+    fig.suptitle(
+        f"{summary['scenario']} on {summary['plant']}, {summary['runs']} runs per method "
+        "(bars: median; error bars: standard deviation)",
+        fontsize=9,
+    )
     fig.tight_layout()
     paths.append(save_figure(fig, out / "compare_statistics.png"))
     plt.close(fig)
