@@ -188,7 +188,16 @@ def plot_delta(result: Any) -> Figure:
         ax.grid(alpha=0.3, which="both")
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7, ncol=2)
-    fig.suptitle(f"{result.method}: where Delta comes from", fontsize=10)
+    fig.suptitle(f"{result.method}, seed {result.seed}: where Delta comes from", fontsize=10)
+    fig.text(
+        0.5,
+        0.012,
+        "Each curve is the norm of one source's vector. The sources add as vectors and cancel "
+        "in part (the arm's correction opposes the base's error), so one of them can lie "
+        "above the total.",
+        ha="center",
+        fontsize=7,
+    )
     fixed_layout(fig, 0.05, 0.985, 0.165, 0.81, wspace=0.13)
     return fig
 
