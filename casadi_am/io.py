@@ -84,18 +84,26 @@ def write_json(target: str | os.PathLike[str], data: Any) -> None:
         write_text(target, text)
 
 
-def write_csv(path: str | os.PathLike[str], rows: Sequence[dict[str, Any]]) -> Path:
-    """``rows`` as a CSV file with a header (the union of their keys, in first-seen order;
-    an absent or ``None`` value is an empty cell, which pandas reads as NaN), written whole
-    or not at all (:func:`atomic_write`)."""
-    columns = list(dict.fromkeys(k for row in rows for k in row))
+def write_csv(
+    path: str | os.PathLike[str],
+    rows: Sequence[dict[str, Any]],
+    columns: Sequence[str] | None = None,
+) -> Path:
+    """``rows`` as a CSV file with a header, ``\n``-terminated, written whole or not at all
+    (:func:`atomic_write`). The columns are ``columns`` (a row's other keys left out), or the
+    union of the rows' keys in first-seen order; an absent or ``None`` value is an empty
+    cell, which pandas reads as NaN."""
+    names = (
+        list(columns) if columns is not None else list(dict.fromkeys(k for r in rows for k in r))
+    )
 
     def write(tmp: Path) -> None:
         with tmp.open("w", newline="", encoding="utf-8") as f:
-            writer = csv.DictWriter(f, fieldnames=columns, restval="")
+            writer = csv.DictWriter(
+                f, fieldnames=names, restval="", extrasaction="ignore", lineterminator="\n"
+            )
             writer.writeheader()
-            for row in rows:
-                writer.writerow({k: "" if v is None else v for k, v in row.items()})
+            writer.writerows(rows)  # csv writes None as an empty cell
 
     return atomic_write(path, write)
 

@@ -22,9 +22,8 @@ from .io import atomic_write
 from .model.chain import default_robot
 from .model.delta import ARM_ANGLES, DeltaArm
 from .sim.delta import DELTA_SOURCES
+from .sim.recording import AXES
 from .tracking.preset import PresetTrajectory
-
-AXES = ("x", "y", "z")
 
 
 def fixed_layout(

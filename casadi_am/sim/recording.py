@@ -20,6 +20,7 @@ from .plant_base import PlantOutputs
 from .plants import DEFAULT_PLANT
 
 AXES = ("x", "y", "z")
+"""The inertial axes' names, as columns and figure titles use them."""
 CSV_UNITS = {
     "p_E": "m",
     "p_B": "m",

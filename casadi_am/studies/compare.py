@@ -15,7 +15,7 @@ from ..io import save_figure
 from ..model.platform import FLIGHT_CONTROLLER_TILT_DEG
 from ..sim.effort import EffortMetrics
 from ..sim.plants import DEFAULT_PLANT, require_plant
-from ..sim.recording import SimulationResult
+from ..sim.recording import AXES, SimulationResult
 from ..sim.scenario import Scenario
 from .parallel import Execution, RunSpec, execution, run_many, statistics
 
@@ -46,9 +46,6 @@ def summarise(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
         {m: statistics([d[m] for d in designed]) for m in METRICS} if designed else None
     )
     return out
-
-
-AXES = ("x", "y", "z")
 
 
 def run_row(run: dict[str, Any]) -> dict[str, Any]:

@@ -16,8 +16,6 @@ draws those filled and the others hollow.
 
 from __future__ import annotations
 
-import csv
-import io
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -25,7 +23,7 @@ from typing import Any
 import matplotlib.pyplot as plt
 import numpy as np
 
-from ..io import save_figure, to_json, write_text
+from ..io import save_figure, to_json, write_csv, write_text
 from ..sim.scenario import Scenario
 from .parallel import Execution, statistics
 from .tuning import GRIDS, TILT_LIMIT_DEG, grid_runs
@@ -116,13 +114,9 @@ def write_results(result: dict[str, Any], out: Path) -> list[Path]:
     against each effort measure, a colour per method, its front drawn; filled points kept the
     envelope in every seed, hollow ones did not; the tilt limit marked) in ``out``."""
     paths = [write_text(out / "pareto.json", to_json(result) + "\n")]
-    buf = io.StringIO()
     cols = ["method", "options", *METRICS, *EFFORT, "runs", "runs_inside_envelope"]
-    w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n", extrasaction="ignore")
-    w.writeheader()
-    for p in result["points"]:
-        w.writerow({**p, "options": _options(p["options"])})
-    paths.append(write_text(out / "pareto.csv", buf.getvalue()))
+    rows = [{**p, "options": _options(p["options"])} for p in result["points"]]
+    paths.append(write_csv(out / "pareto.csv", rows, cols))
     fig, grid = plt.subplots(len(METRICS), len(EFFORT), figsize=(13, 10))
     methods = list(result["fronts"])
     for r, metric in enumerate(METRICS):

@@ -18,8 +18,6 @@ time the designer suggested (``SUGGESTION_FACTOR`` times the smallest feasible o
 
 from __future__ import annotations
 
-import csv
-import io
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
@@ -29,7 +27,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from ..exceptions import ConfigurationError, EnvelopeError
-from ..io import save_figure, to_json, write_text
+from ..io import save_figure, to_json, write_csv, write_text
 from ..sim.plants import DEFAULT_PLANT, require_plant
 from ..sim.scenario import Scenario, load_scenario
 from .parallel import Execution, RunSpec, run_many
@@ -182,12 +180,8 @@ def write_results(result: dict[str, Any], out: Path) -> list[Path]:
     ``soundness.png`` (the tasks in the plane of distance and preset time, by verdict and
     outcome) in ``out``."""
     paths = [write_text(out / "soundness.json", to_json(result) + "\n")]
-    buf = io.StringIO()
-    cols = list(result["rows"][0]) if result["rows"] else ["task"]
-    w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
-    w.writeheader()
-    w.writerows(result["rows"])
-    paths.append(write_text(out / "soundness.csv", buf.getvalue()))
+    rows = result["rows"]  # an empty study still writes its header
+    paths.append(write_csv(out / "soundness.csv", rows, None if rows else ["task"]))
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     styles = {
         (True, True): ("C2", "o", "accepted, kept"),
