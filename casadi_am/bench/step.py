@@ -35,7 +35,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..allocation.allocator import ReferenceAllocator, compiled_solver
-from ..backends.base import Backend, Capabilities, QPProblem, Solution, c_stdout_silenced
+from ..backends.base import Backend, Capabilities, QPProblem, Solution
 from ..backends.registry import available_backends, make_backend
 from ..backends.settings import SolverSettings, solver_options
 from .cases import AllocationCase, allocation_cases
@@ -80,12 +80,9 @@ class SolveQp(Backend):
     capabilities = Capabilities()
     package = "qpsolvers"
 
-    def __init__(self, solver: str, quiet: bool) -> None:
+    def __init__(self, solver: str) -> None:
         super().__init__()
         self.solver = solver
-        self.quiet = quiet
-        """Silence the C library's stdout, as the project's backend of the same solver does
-        (HiGHS prints whatever its options say)."""
 
     def _solve(self, problem: QPProblem, x0: np.ndarray | None, y0: np.ndarray | None) -> Solution:
         import qpsolvers
@@ -94,16 +91,19 @@ class SolveQp(Backend):
         if self.solver not in qpsolvers.dense_solvers:  # as qpsolvers asks of sparse-only ones
             H = sp.csc_matrix(H)
         options = SAME_OPTIONS.get(self.solver, {})
-        args = (H, problem.g)
-        kwargs = {"lb": problem.lb, "ub": problem.ub, "solver": self.solver, **options}
-        if self.quiet:
-            with c_stdout_silenced():
-                x = qpsolvers.solve_qp(*args, **kwargs)
-        else:
-            x = qpsolvers.solve_qp(*args, **kwargs)
+        x = qpsolvers.solve_qp(
+            H, problem.g, lb=problem.lb, ub=problem.ub, solver=self.solver, **options
+        )
         if x is None:
             return Solution(np.full(problem.n, np.nan), False, "solve_qp returned None")
         return Solution(np.asarray(x, dtype=float), True, "solve_qp")
+
+
+class QuietSolveQp(SolveQp):
+    """:class:`SolveQp` with the C library's stdout silenced by :meth:`Backend.solve`, as
+    the project's backend of the same solver has it (HiGHS prints whatever its options say)."""
+
+    silence_c_stdout = True
 
 
 def daqp_call(problems: Sequence[QPProblem], repeats: int = 5) -> dict[str, dict[str, float]]:
@@ -159,7 +159,7 @@ def _rows(names: list[str]) -> dict[str, ReferenceAllocator]:
             # HiGHS, whose banner qpsolvers' call prints and the project's backend turns off
             # by an option.
             quiet = type(allocators[b].backend).silence_c_stdout or b == "highs"
-            row = ReferenceAllocator(backend=SolveQp(b, quiet))
+            row = ReferenceAllocator(backend=(QuietSolveQp if quiet else SolveQp)(b))
             allocators[f"{QPSOLVERS_PREFIX}{b}"] = row
     return allocators
 
@@ -242,4 +242,11 @@ def _row_summary(
     }
 
 
-__all__ = ["COMPILED_PREFIX", "QPSOLVERS_PREFIX", "SolveQp", "bench_step", "daqp_call"]
+__all__ = [
+    "COMPILED_PREFIX",
+    "QPSOLVERS_PREFIX",
+    "QuietSolveQp",
+    "SolveQp",
+    "bench_step",
+    "daqp_call",
+]

@@ -27,6 +27,7 @@ from .common import (
     command,
     console,
     count_type,
+    progress_bar,
     report_console,
     seed_type,
     study_progress,
@@ -35,9 +36,7 @@ from .common import (
 
 # ------------------------------------------------------------------------------ bench-step
 def run_bench_step(args: argparse.Namespace) -> int:
-    from rich.progress import Progress
-
-    with Progress(console=console, transient=True, disable=not console.is_terminal) as bar:
+    with progress_bar() as bar:
         task = bar.add_task("allocation steps", total=args.cases)
         result = bench_step(
             args.backends,
@@ -252,8 +251,6 @@ def _build_bench_plant(p: argparse.ArgumentParser) -> None:
 
 # ------------------------------------------------------------------------------ bench-qp
 def run_bench_qp(args: argparse.Namespace) -> int:
-    from rich.progress import Progress
-
     sets, presets = list(dict.fromkeys(args.problems)), list(dict.fromkeys(args.preset))
     if args.sample is not None and args.sample < 1:  # before the sets are built
         raise ConfigurationError(f"--sample {args.sample}: expected at least 1 problem")
@@ -262,7 +259,7 @@ def run_bench_qp(args: argparse.Namespace) -> int:
     if len(sets) > 1 and (args.export or args.export_qpbenchmark):
         raise ConfigurationError("--export and --export-qpbenchmark take one --problems set")
     results = []
-    with Progress(console=console, transient=True, disable=not console.is_terminal) as bar:
+    with progress_bar() as bar:
         task = bar.add_task("problem set", total=None)
         step = lambda msg: bar.update(task, description=msg)  # noqa: E731
         for name in sets:

@@ -7,6 +7,7 @@ import argparse
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from rich.console import Console
@@ -16,6 +17,9 @@ from ..io import staged_folder, write_json
 from ..sim.plants import DEFAULT_PLANT, PLANTS, PlantSpec
 from ..sim.scenario import Scenario
 from ..studies.parallel import Execution
+
+if TYPE_CHECKING:  # imported when a bar is drawn, not when the CLI starts
+    from rich.progress import Progress
 
 # Off a terminal Rich would cut tables to 80 columns ("casadi-..."): give them room instead.
 WIDTH = None if sys.stdout.isatty() else 160
@@ -230,14 +234,21 @@ PROGRESS_EVERY = 10.0
 """[s] between the progress lines a long job writes to stderr when it is not a terminal."""
 
 
+def progress_bar() -> Progress:
+    """Rich's progress bar on stderr, drawn on a terminal only and cleared when done: off a
+    terminal (a log, CI, a captured stream) it would print nothing useful but an empty line
+    before an error."""
+    from rich.progress import Progress
+
+    return Progress(console=console, transient=True, disable=not console.is_terminal)
+
+
 def study_progress(label: str):  # type: ignore[no-untyped-def]
     """A progress bar on a terminal; elsewhere (a log, CI) a plain line on stderr every
     :data:`PROGRESS_EVERY` seconds and at the end, so a long job is never silent."""
     import time
 
-    from rich.progress import Progress
-
-    bar = Progress(console=console, transient=True, disable=not console.is_terminal)
+    bar = progress_bar()
     task = bar.add_task(label, total=None)
     last = [time.monotonic()]
 

@@ -22,6 +22,7 @@ from .common import (
     deadline_of,
     deadline_option,
     plant_option,
+    progress_bar,
     report_console,
     seed_type,
     vehicle_verdict_of,
@@ -30,14 +31,12 @@ from .common import (
 
 
 def run_simulate(args: argparse.Namespace) -> int:
-    from rich.progress import Progress
-
     scenario = load_scenario(args.scenario)
     verdict = vehicle_verdict_of(
         scenario, args.t_p, [args.method], args.allow_infeasible, args.plant
     )
     duration = scenario.duration_for(args.t_p)
-    with Progress(console=console, transient=True, disable=not console.is_terminal) as bar:
+    with progress_bar() as bar:
         task = bar.add_task(escape(f"{scenario.name} / {args.method}"), total=duration)
         result = run_scenario(
             scenario,
