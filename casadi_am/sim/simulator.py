@@ -385,7 +385,7 @@ class Simulator:
                 float(task.t_p),
                 metrics.first_entry_s,
             )
-        crashed_at = self._crash_time(series)
+        crashed_at = self._crash_time(t_grid, rec.truth["p_B"][:n])
         if crashed_at is not None:
             warnings_seen = [
                 *warnings_seen,
@@ -407,14 +407,14 @@ class Simulator:
             crashed=crashed_at is not None,
         )
 
-    def _crash_time(self, series: dict[str, np.ndarray]) -> float | None:
-        """When the base first left its flight volume by more than :data:`CRASH_MARGIN`
-        [s], or ``None``."""
-        p_B = series["p_B"]
+    def _crash_time(self, t: np.ndarray, p_B: np.ndarray) -> float | None:
+        """When the true base ``p_B`` (n, 3) [m], at the periods' times ``t`` (n,) [s], first
+        left its flight volume by more than :data:`CRASH_MARGIN` [s], or ``None``. The true
+        state, not the measured one: a crash is the vehicle's, not its sensor's."""
         out = np.any(p_B < self.limits.base_lower - CRASH_MARGIN, axis=1) | np.any(
             p_B > self.limits.base_upper + CRASH_MARGIN, axis=1
         )
-        return float(series["t"][np.argmax(out)]) if out.any() else None
+        return float(t[np.argmax(out)]) if out.any() else None
 
 
 __all__ = ["SimulationDivergedError", "SimulationResult", "SimulationSettings", "Simulator"]
