@@ -283,7 +283,8 @@ def test_compiled_whole_step_checks_its_inputs(robot):
         ([0.5, 1.0 + 1e-3], True),  # outside a bound
         ([0.5, np.nan], True),
         ([np.inf, 0.5], True),
-        ([0.5, 1.0 + 1e-8], False),  # within the acceptance tolerance
+        ([0.5, 1.0 + 1e-8], True),  # outside by more than the tolerance asked (1e-10)
+        ([0.5, 1.0 + 5e-11], False),  # within it
     ],
 )
 def test_checked_expr_is_the_backends_rule(x, failed):

@@ -16,6 +16,7 @@ from casadi_am import (
 from casadi_am.allocation import ReferenceAllocator
 from casadi_am.backends import (
     PRESETS,
+    Backend,
     QPProblem,
     SolverSettings,
     available_backends,
@@ -36,6 +37,13 @@ from .factories import allocation_problems
 DECLARED = known_backends()
 PROBLEMS = allocation_problems(48, seed=1)
 REFERENCE = [solve_qp(qp, "quadprog", settings=SolverSettings(1e-12)).x for _, qp in PROBLEMS]
+
+
+def _made(name: str) -> Backend:
+    """``name`` at the default tolerance (1e-10), HiGHS at the mid preset (1e-6): its QP
+    solver bounds no duality gap, and at 1e-10 its multipliers were off by up to 5e-7 on
+    bench-qp's sets, so the acceptance rule (the tolerance asked) rejects its answers there."""
+    return make_backend(name, SolverSettings(1e-6) if "highs" in name else None)
 
 
 def test_every_declared_backend_is_available():
@@ -65,7 +73,7 @@ def test_each_backend_names_the_extra_that_installs_it():
 
 @pytest.mark.parametrize("name", DECLARED)
 def test_kkt_and_agreement_on_allocation_qps(name):
-    backend = make_backend(name)
+    backend = _made(name)
     for (case, qp), ref in zip(PROBLEMS, REFERENCE, strict=True):
         sol = backend.solve(qp)
         assert sol.found, (name, case.kind, sol.status)
@@ -91,7 +99,7 @@ def test_general_qp_with_rows(name):
         np.array([0.5, 0.5, 0.2]),
     )
     ref = solve_qp(qp, "quadprog").x
-    sol = make_backend(name).solve(qp)
+    sol = _made(name).solve(qp)
     if name in ("casadi-qrqp", "c-qrqp"):
         # CasADi 3.8's qrqp stops at an infeasible point here while reporting success; the
         # backend layer must catch it and say so.
@@ -294,7 +302,7 @@ def test_declared_capabilities_are_true(name):
     from casadi_am.native.steps import SOLVERS
 
     caps = backend_class(name).capabilities
-    backend = make_backend(name)
+    backend = _made(name)
     for _, qp in allocation_problems(8, seed=3):
         sol = backend.solve(qp, x0=np.full(qp.n, 10.0) if caps.warm_start else None)
         assert sol.found, sol.status
@@ -483,6 +491,24 @@ def test_proxqp_does_not_call_a_feasible_mpc_qp_infeasible():
         np.testing.assert_allclose(sol.x, ref, atol=1e-4)
 
 
+def test_proxqp_checks_its_duality_gap_on_the_qp_given():
+    """With its preconditioner ProxQP measured its duality gap on the equilibrated problem and
+    called MPC QPs 151 and 368 of bench-qp's set solved at 1e-6 (``tests/data/
+    proxqp_scaled_gap.npz``) with the gap on the data 1.5e-6 and 1.1e-5, QP 151's point
+    2.4e-3 from the optimum; they were rejected by the multiplier check, not found. Without
+    the preconditioner both are found, at the reference."""
+    from casadi_am.backends.kkt import residuals
+    from casadi_am.bench.problems import load
+
+    ps = load(str(Path(__file__).parent / "data" / "proxqp_scaled_gap.npz"))
+    backend = make_backend("proxqp", SolverSettings(1e-6))
+    for qp, ref in zip(ps.problems, ps.x_ref, strict=True):
+        sol = backend.solve(qp)
+        assert sol.found, sol.status
+        assert residuals(qp, sol).within(1e-6)
+        np.testing.assert_allclose(sol.x, ref, atol=1e-4)
+
+
 def test_a_casadi_plugin_that_does_not_time_itself_reports_no_solver_time():
     """CasADi's OSQP plugin leaves its t_wall_solver at 0.0 on every call: that is no time,
     not a zero one (it was reported as 0.0 us); DAQP's plugin times itself."""
@@ -508,12 +534,10 @@ def test_generated_daqp_is_given_the_python_daqp_s_primal_tolerance():
 
 
 def test_a_solution_outside_the_tolerance_asked_is_not_found():
-    """The acceptance rule is the tolerance asked (at least 1e-6), not a hundred times it:
-    at 1e-3 a point 3.4e-3 outside a bound (qrqp's "success" on allocation problem 4926) was
-    accepted; within 1e-3 it still is."""
-    from casadi_am.backends.base import Backend, Capabilities, Solution, acceptance_tolerance
-
-    assert acceptance_tolerance(1e-3) == 1e-3 and acceptance_tolerance(1e-10) == 1e-6
+    """The acceptance rule is the tolerance asked, not a hundred times it (at 1e-3 a point
+    3.4e-3 outside a bound, qrqp's "success" on allocation problem 4926, was accepted) nor
+    at least 1e-6 (at the high preset, 1e-9, a point 1e-7 outside was accepted)."""
+    from casadi_am.backends.base import Backend, Capabilities, Solution
 
     class Fixed(Backend):
         name = "fixed"
@@ -530,6 +554,11 @@ def test_a_solution_outside_the_tolerance_asked_is_not_found():
     assert not sol.found and "infeasible point, violation 3.40e-03" in sol.status
     loose.outside = 0.9e-3
     assert loose.solve(qp).found
+    fine = Fixed(SolverSettings(1e-9))
+    fine.outside = 1e-7
+    assert not fine.solve(qp).found
+    fine.outside = 0.9e-9
+    assert fine.solve(qp).found
 
 
 def test_highs_optimal_with_wrong_multipliers_is_not_found():
@@ -538,7 +567,7 @@ def test_highs_optimal_with_wrong_multipliers_is_not_found():
     the 219): its multipliers sit on rows far from active. ``Backend.solve`` now checks the
     multipliers of every backend that returns them (:func:`multiplier_violation`), so those
     answers are not found; the point itself passes the primal check."""
-    from casadi_am.backends.base import acceptance_tolerance, multiplier_violation, primal_violation
+    from casadi_am.backends.base import multiplier_violation, primal_violation
     from casadi_am.bench.problems import load
 
     ps = load(str(Path(__file__).parent / "data" / "highs_wrong_multipliers.npz"))
@@ -546,7 +575,7 @@ def test_highs_optimal_with_wrong_multipliers_is_not_found():
     for qp, ref in zip(ps.problems, ps.x_ref, strict=True):
         claimed = backend.solve(qp, check=False)
         assert claimed.found and np.max(np.abs(claimed.x - ref)) > 0.1  # the solver's claim
-        assert primal_violation(qp, claimed.x) <= acceptance_tolerance(1e-3)  # feasible
+        assert primal_violation(qp, claimed.x) <= 1e-3  # feasible
         assert multiplier_violation(qp, claimed.x, claimed.z, claimed.y) > 1e-3
         sol = backend.solve(qp)
         assert not sol.found and "not optimal, multipliers off by" in sol.status
@@ -564,8 +593,10 @@ def test_multiplier_violation_measures_dual_residual_and_complementarity():
     # A multiplier on the absent lower bound (a wrong sign here) counts its slack as 1e20;
     # one on an inactive side counts its slack; a wrong value breaks stationarity.
     assert multiplier_violation(qp, x, np.array([0.0, -2.0]), None) > 1e16
+    # Here z_0 = -1e-3 on the lower bound, 4 away: complementarity 4e-3, dual residual 1e-3,
+    # of which ||x||_1 * 1e-3 = 2e-3 could be the residual's share of the gap: 2e-3 left.
     half = QPProblem(qp.H, qp.g, -np.full(2, 3.0), qp.ub)
-    assert multiplier_violation(half, x, np.array([-1e-3, 2.0]), None) == pytest.approx(4e-3)
+    assert multiplier_violation(half, x, np.array([-1e-3, 2.0]), None) == pytest.approx(2e-3)
     assert multiplier_violation(qp, x, np.array([0.0, 1.5]), None) == pytest.approx(0.5)
     # An interior-point answer: x a hair inside its bound, z from stationarity: the
     # complementarity 2 * 1e-9, the duality gap it leaves.

@@ -28,7 +28,6 @@ from ..backends.base import (
     Backend,
     QPProblem,
     Solution,
-    acceptance_tolerance,
     guarded_solve,
     reject_infeasible,
     reject_wrong_multipliers,
@@ -214,7 +213,7 @@ class ReferenceAllocator:
         self._qp = FastFunction(qp_fn)
         self._finish = FastFunction(finish_fn)
         self._unbounded = (np.full(6, -np.inf), np.full(6, np.inf), np.zeros(6))
-        self._accept = acceptance_tolerance(self.backend.settings.tolerance)
+        self._accept = self.backend.settings.tolerance  # the acceptance rule: as asked
         self._s_d: np.ndarray | None = None
         self.sdot_prev = np.zeros(6)
         self.last_qp: AllocationQP | None = None

@@ -16,7 +16,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..backends.base import QPProblem, acceptance_tolerance
+from ..backends.base import QPProblem
 from ..backends.casadi_conic import conic_solver
 from ..fastfn import FastFunction
 from ..model._trig import Expr
@@ -59,10 +59,10 @@ def checked_expr(
 ) -> tuple[Expr, Expr]:
     """The acceptance check of :meth:`Backend.solve <casadi_am.backends.Backend.solve>`,
     symbolic: ``(x_used, failed)``, ``failed`` where :func:`violation_expr` is above
-    :func:`~casadi_am.backends.acceptance_tolerance` of ``tolerance`` or NaN; ``x_used`` is
+    ``tolerance`` (the tolerance asked) or NaN; ``x_used`` is
     ``x``, or ``fallback`` where it failed. The one definition for the generated C steps,
     the compiled loop and the allocator's compiled step."""
-    ok = violation_expr(x, lb, ub, rows) <= acceptance_tolerance(tolerance)  # NaN: false
+    ok = violation_expr(x, lb, ub, rows) <= tolerance  # NaN: false
     failed = ca.logic_not(ok)
     return ca.if_else(failed, fallback, x), failed
 

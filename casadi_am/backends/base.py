@@ -109,24 +109,6 @@ class Solution:
     deadline_missed: bool = False
 
 
-FEASIBILITY_FACTOR = 1.0
-"""The acceptance rule's factor on the tolerance asked: 1, the tolerance itself. It was 100,
-and at the low preset (1e-3) that let qrqp's "success" at a point 3.4e-3 outside a bound,
-and generated-DAQP points up to 0.136 outside, be used."""
-ACCEPTANCE_FLOOR = 1e-6
-"""The acceptance rule's floor [same units as the QP data]: at the default tolerance (1e-10)
-a violation below 1e-6 is round-off no actuator resolves, and rejecting it would hand the
-period to the fallback for nothing."""
-
-
-def acceptance_tolerance(tolerance: float) -> float:
-    """How far outside its bounds a solution may lie and still be accepted:
-    ``max(ACCEPTANCE_FLOOR, FEASIBILITY_FACTOR * tolerance)``, the tolerance asked (at least
-    1e-6). The one rule for every backend and for the generated C step
-    (``CAM_SOLUTION_TOLERANCE``)."""
-    return max(ACCEPTANCE_FLOOR, FEASIBILITY_FACTOR * tolerance)
-
-
 @contextmanager
 def c_stdout_silenced() -> Iterator[None]:
     """Silence a solver's stdout for the duration of a solve, where no option of the solver
@@ -188,8 +170,8 @@ def primal_violation(problem: QPProblem, x: np.ndarray) -> float:
 
 def reject_infeasible(sol: Solution, violation: float, accept: float) -> None:
     """The acceptance rule: mark ``sol`` not found, saying why, where ``violation`` (NaN for
-    a non-finite solution, :func:`primal_violation`) is above ``accept``
-    (:func:`acceptance_tolerance`)."""
+    a non-finite solution, :func:`primal_violation`) is above ``accept`` (the tolerance
+    asked, :attr:`SolverSettings.tolerance`)."""
     _reject(sol, violation, accept, "non-finite solution", "infeasible point, violation")
 
 
@@ -206,13 +188,15 @@ def multiplier_violation(
     problem: QPProblem, x: np.ndarray, z: np.ndarray, y: np.ndarray | None
 ) -> float:
     """How far the multipliers ``z`` (n,) and ``y`` (m,) are from certifying ``x`` optimal,
-    in the QP's units: the larger of the dual residual ``||H x + g + A'y + z||_inf`` and the
-    complementarity, the sum of each multiplier times the slack of the side its sign claims
+    in the QP's units: the larger of the dual residual ``r = ||H x + g + A'y + z||_inf`` and
+    the complementarity, the sum of each multiplier times the slack of the side its sign claims
     (``z_i (ub_i - x_i)`` for ``z_i > 0``, ``-z_i (x_i - lb_i)`` for ``z_i < 0``, the same
-    for the rows; a multiplier on an absent bound counts as a slack of 1e20). 0 for an exact
-    KKT pair, about the tolerance for an interior-point solver's answer (its duality gap:
-    where the dual residual is small the complementarity is the gap of
-    :mod:`casadi_am.backends.kkt`); NaN where a multiplier is not finite, or ``y`` is
+    for the rows; a multiplier on an absent bound counts as a slack of 1e20), less
+    ``||x||_1 r``. The duality gap of :mod:`casadi_am.backends.kkt` is ``x'(stationarity) +
+    complementarity``, so that difference is the smallest gap the answer can have: a solver
+    that met a tolerance on its dual residual and its gap is within it (PIQP at 1e-10 left a
+    complementarity of 1.1e-10 with a gap of 4e-11 and a dual residual of 3e-11, a right
+    answer). 0 for an exact KKT pair; NaN where a multiplier is not finite, or ``y`` is
     missing on a QP with rows.
 
     A point can be feasible and still wrong: HiGHS 1.x has reported "optimal" at points
@@ -237,7 +221,7 @@ def multiplier_violation(
 def reject_wrong_multipliers(sol: Solution, problem: QPProblem, accept: float) -> None:
     """The acceptance rule's second half, for a solution that carries multipliers: mark
     ``sol`` not found, saying why, where :func:`multiplier_violation` is above ``accept``
-    (:func:`acceptance_tolerance`). A solution without ``z`` is left as it is (the backend
+    (the tolerance asked). A solution without ``z`` is left as it is (the backend
     gives none: its answer is checked on its primal point only)."""
     if sol.z is None:
         return
@@ -268,7 +252,7 @@ class Backend(ABC):
 
     def __init__(self, settings: SolverSettings | None = None) -> None:
         self.settings = settings or SolverSettings()
-        self._accept = acceptance_tolerance(self.settings.tolerance)
+        self._accept = self.settings.tolerance  # the acceptance rule's: the tolerance asked
         self.setups = 0
         """How many times a persistent backend set its solver up (once per problem layout,
         and again after :meth:`reset`); 0 for the others, which set up on every call."""
@@ -306,8 +290,8 @@ class Backend(ABC):
 
         Never raises for a solver failure: the returned :class:`Solution` says so in
         ``found`` and ``status``. Non-finite results, and results that violate a bound or a
-        row by more than the tolerance asked (or 1e-6, whichever is larger), are reported as
-        not found (:func:`acceptance_tolerance`), whatever the solver said:
+        row by more than the tolerance asked (:func:`primal_violation`), are reported as not
+        found, whatever the solver said:
         CasADi 3.8's qrqp, for one, can report convergence at an infeasible point. Where the
         backend returns multipliers they are checked too, against the same tolerance
         (:func:`multiplier_violation`: the dual residual, and no multiplier on a side that is
@@ -347,13 +331,10 @@ def guarded_solve(backend: Backend, problem: QPProblem, period: int, **kwargs: A
 
 
 __all__ = [
-    "ACCEPTANCE_FLOOR",
-    "FEASIBILITY_FACTOR",
     "Backend",
     "Capabilities",
     "QPProblem",
     "Solution",
-    "acceptance_tolerance",
     "guarded_solve",
     "multiplier_violation",
     "primal_violation",

@@ -35,17 +35,20 @@ def _complementarity(mult: ca.SX, lo: ca.SX, hi: ca.SX, v: ca.SX) -> ca.SX:
 
 def multiplier_function(n: int, m: int) -> ca.Function:
     """``multiplier_violation(H, g, A, l, u, lb, ub, x, z, y) -> (violation, total)``: the
-    larger of the dual residual ``||H x + g + A'y + z||_inf`` and the complementarity sums of
-    the box and the rows, for ``n`` variables and ``m`` rows; and the sum of every entry of
-    ``x``, ``z`` and ``y``, finite only where they all are (``fmax`` drops a NaN, so
-    ``violation`` alone cannot tell: the caller reads ``total``,
+    larger of the dual residual ``r = ||H x + g + A'y + z||_inf`` and the complementarity sums
+    of the box and the rows less ``||x||_1 r``, for ``n`` variables and ``m`` rows; and the sum
+    of every entry of ``x``, ``z`` and ``y``, finite only where they all are (``fmax`` drops
+    a NaN, so ``violation`` alone cannot tell: the caller reads ``total``,
     :func:`~casadi_am.backends.base.multiplier_violation`)."""
     H, A = ca.SX.sym("H", n, n), ca.SX.sym("A", m, n)
     g, lb, ub, x, z = (ca.SX.sym(name, n) for name in ("g", "lb", "ub", "x", "z"))
     lo, hi, y = (ca.SX.sym(name, m) for name in ("l", "u", "y"))
-    stationarity = H @ x + g + z + A.T @ y
-    gap = _complementarity(z, lb, ub, x) + _complementarity(y, lo, hi, A @ x)
-    violation = ca.fmax(ca.mmax(ca.fabs(stationarity)), gap)
+    dual = ca.mmax(ca.fabs(H @ x + g + z + A.T @ y))
+    complementarity = _complementarity(z, lb, ub, x) + _complementarity(y, lo, hi, A @ x)
+    # The duality gap is x'r + complementarity (r the stationarity residual): what a dual
+    # residual of ``dual`` can account for is at most ||x||_1 * dual, and the rest is a gap
+    # no solver that met the tolerance could leave.
+    violation = ca.fmax(dual, complementarity - ca.sum1(ca.fabs(x)) * dual)
     total = ca.sum1(x) + ca.sum1(z) + ca.sum1(y)  # not finite where any entry is not
     return ca.Function(
         "multiplier_violation",

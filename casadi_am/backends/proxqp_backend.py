@@ -15,6 +15,14 @@ allocation QP, about as long as a new one; warm started from its previous result
 So every call builds its ``QP`` and starts cold (no warm start is declared).
 Variables with ``lb == ub`` go in as bounds (as equality rows ProxQP was slower and less
 accurate: bench-step, 400 problems).
+
+No preconditioner (``compute_preconditioner=False``): ProxQP checks its duality gap on the
+equilibrated problem, where it came out 15-16 times smaller than on the QP given (MPC QP 151
+of the set: 9.4e-8 scaled, 1.5e-6 on the data, x 2.4e-3 from the optimum, and "solved" at
+1e-6). Without
+it ProxQP's gap is the one :func:`~casadi_am.backends.kkt.residuals` measures, and bench-qp's
+MPC set is solved 97.7 -> 99.0 % at low, 99.6 -> 100 % at mid, 99.8 -> 100 % at high, the
+allocation set as before (96.8, 99.6, 100 %), in about the same time.
 """
 
 from __future__ import annotations
@@ -49,7 +57,16 @@ class ProxqpBackend(Backend):
         qp.settings.eps_primal_inf = INFEASIBILITY_CERTIFICATE
         qp.settings.eps_dual_inf = INFEASIBILITY_CERTIFICATE
         qp.init(
-            problem.H, problem.g, rows.A, rows.b, rows.C, rows.l, rows.u, problem.lb, problem.ub
+            problem.H,
+            problem.g,
+            rows.A,
+            rows.b,
+            rows.C,
+            rows.l,
+            rows.u,
+            problem.lb,
+            problem.ub,
+            compute_preconditioner=False,  # its gap on the data, not on a scaled copy
         )
         qp.solve()
         res = qp.results

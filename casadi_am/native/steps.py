@@ -82,7 +82,6 @@ from ..allocation.step import (
 )
 from ..allocation.update import EffectorCentric, reference_update_expr
 from ..allocation.weights import AllocationWeights
-from ..backends.base import acceptance_tolerance
 from ..backends.casadi_conic import GENERATED_SOLVERS, GENERATED_TOLERANCE, conic_solver
 from ..exceptions import ATTITUDE_TOLERANCE
 from ..model._trig import Expr
@@ -93,8 +92,8 @@ from ..tracking.law import anti_windup_speed, preset_law_function
 SOLVERS = GENERATED_SOLVERS
 STATUS_OK, STATUS_BAD_INPUT, STATUS_FALLBACK = 0, 1, 2
 QP_TOLERANCE = GENERATED_TOLERANCE
-SOLUTION_TOLERANCE = acceptance_tolerance(QP_TOLERANCE)
-"""The C step's acceptance of a solution: the backends' own rule (1e-6 at 1e-10)."""
+SOLUTION_TOLERANCE = QP_TOLERANCE
+"""The C step's acceptance of a solution: the backends' own rule, the tolerance asked."""
 NX = 6
 
 ALLOCATOR_INPUTS = ["R_B", "omega", "q", "p_B", "pdot_Ed", "s", "sdot_prev"]

@@ -164,7 +164,8 @@ def servo_acceleration(
 def _point_inertia(robot: AerialManipulator) -> np.ndarray:
     """Inertia of a unit point mass at the arm's home pose, about the body origin [m^2]."""
     r0 = robot.R_D_B @ robot.arm.centre() + robot.p_C_B
-    return float(r0 @ r0) * np.eye(3) - np.outer(r0, r0)
+    inertia: np.ndarray = float(r0 @ r0) * np.eye(3) - np.outer(r0, r0)
+    return inertia
 
 
 def plant_outputs_function(robot: AerialManipulator) -> ca.Function:

@@ -258,8 +258,10 @@ def _law_response(t: np.ndarray, k: float, lam: float) -> np.ndarray:
     -Lambda z - K sigma + Delta``), ``h(t)`` of :func:`tilt_coupling`, for ``t >= 0``."""
     t = np.maximum(t, 0.0)
     if abs(k - lam) < 1e-9 * max(k, lam):
-        return (1.0 - k * t) * np.exp(-k * t)
-    return (k * np.exp(-k * t) - lam * np.exp(-lam * t)) / (k - lam)
+        h = (1.0 - k * t) * np.exp(-k * t)
+    else:
+        h = (k * np.exp(-k * t) - lam * np.exp(-lam * t)) / (k - lam)
+    return np.asarray(h, dtype=float)
 
 
 def check_feasibility(
