@@ -397,3 +397,29 @@ def test_too_many_runs_are_refused_by_the_parser(capsys):
         main(["compare", "--runs", "1000000000"])
     assert info.value.code == 2
     assert "at most 10000" in capsys.readouterr().err.strip().splitlines()[-1]
+
+
+@pytest.mark.parametrize("command", ["compare", "sweep-tp", "reproduce", "robustness", "tune"])
+def test_studies_take_the_compiled_path_by_default_where_gcc_is(command, monkeypatch, capsys):
+    """The studies run on the compiled path wherever gcc is found; ``--python`` (or a
+    deadline, which needs the Python loop's clock) chooses the Python path; without gcc they
+    say once, on stderr, that they run the slower Python path; the two flags exclude each
+    other."""
+    from casadi_am.cli import build_parser, common
+
+    extra = {"robustness": ["--x", "wind", "1"], "reproduce": ["--out", "r"]}.get(command, [])
+
+    def path(*flags: str) -> bool:
+        return common.compiled_path(build_parser().parse_args([command, *extra, *flags]))
+
+    assert common.compiler_available()  # the test environment has gcc (the suite needs it)
+    assert path() is True and path("--compiled") is True
+    assert path("--python") is False and path("--deadline-ms", "5") is False
+    assert capsys.readouterr().err == ""
+    monkeypatch.setattr(common, "compiler_available", lambda: False)
+    assert path() is False
+    assert "no C compiler (gcc) found: running the Python path" in capsys.readouterr().err
+    assert path("--python") is False and capsys.readouterr().err == ""
+    with pytest.raises(SystemExit) as exit_:
+        build_parser().parse_args([command, *extra, "--compiled", "--python"])
+    assert exit_.value.code == 2

@@ -143,7 +143,8 @@ def solve_box_qp(
     Args:
         H: (n, n) positive definite Hessian.
         g: (n,) linear term.
-        lb, ub: (n,) bounds (``+-inf`` allowed).
+        lb: (n,) lower bounds (``-inf`` allowed).
+        ub: (n,) upper bounds (``+inf`` allowed).
         backend: a name from :func:`available_backends`.
         x0: (n,) warm start, used by backends that can.
         settings: solver settings; :class:`SolverSettings` defaults when ``None``.

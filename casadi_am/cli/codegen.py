@@ -16,6 +16,7 @@ from ..native.generate import remove_previous_generation, require_writable
 from ..native.options import GeneratedCode
 from ..native.steps import SOLVERS
 from ..native.targets import TARGETS
+from ..sim.scenario import load_scenario
 from .common import (
     command,
     console,
@@ -36,15 +37,21 @@ def run_codegen(args: argparse.Namespace) -> int:
     )
     if args.target_cpu:  # before anything is written
         require_mcu_target(args.target_cpu, opts)
+    # The vehicle (robot, limits) and the tracking gains of --scenario, or the default robot's.
+    sc = load_scenario(args.scenario) if args.scenario else None
+    model: dict[str, Any] = {}
+    if sc is not None:
+        model = {"robot": sc.vehicle.robot, "limits": sc.vehicle.limits, "gains": sc.gains}
     folder = Path(args.out)
     require_writable(folder, args.force)
     # Generated, built and checked in a staging folder, moved into --out when complete: an
     # interrupted or failed run leaves --out as it was (the previous generation, or nothing).
     clear = remove_previous_generation if args.force else None
     with staged_folder(folder, clear=clear) as stage:
-        gen = generate(stage, opts)
+        gen = generate(stage, opts, **model)
         result, passed = _codegen_checks(args, gen)
     result["folder"] = str(folder)
+    result["scenario"] = args.scenario  # whose vehicle and gains (None: the default robot's)
     console.print(f"wrote {folder} ({opts.name}_casadi.c/.h, step, adapter, build files)")
     if args.json:
         write_json(args.json, result)
@@ -60,8 +67,8 @@ def _codegen_checks(args: argparse.Namespace, gen: GeneratedCode) -> tuple[dict[
     if args.compile or args.check:
         build(gen)
         console.print(f"compiled {gen.library.name}, example, cam_bench, cam_check")
-    if args.check:
-        report = check(gen)
+    if args.check:  # closed loop: the built-in experiments, or --scenario's on its vehicle
+        report = check(gen, scenarios=(args.scenario,) if args.scenario else None)
         result.update(report.as_dict())
         table = Table(title=f"{opts.name} ({opts.solver}) against the model")
         table.add_column("check")
@@ -127,6 +134,12 @@ def _codegen_checks(args: argparse.Namespace, gen: GeneratedCode) -> tuple[dict[
 @command("codegen", "generate C for a step: the allocator, the controller, the MPC", run_codegen)
 def _build_codegen(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="output folder (must be empty unless --force)")
+    p.add_argument(
+        "--scenario",
+        help="built-in name or TOML file: generate for its vehicle ([robot], [limits]) and "
+        "tracking gains, and fly it in --check's closed loop (default: the default robot, "
+        "the built-in experiments)",
+    )
     p.add_argument(
         "--target",
         choices=list(TARGETS),

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from rich.console import Console
 
+from ..compiled import compiler_available
 from ..exceptions import InfeasibleTaskError
 from ..io import staged_folder, write_json
 from ..sim.plants import DEFAULT_PLANT, PLANTS, PlantSpec
@@ -110,8 +111,40 @@ def execution_options(parser: argparse.ArgumentParser) -> None:
         help="run on a Dask cluster: its scheduler's address (tcp://host:8786), or 'local' to "
         "start a LocalCluster of --jobs workers here (the cluster extra)",
     )
-    compiled_option(parser)
+    path = parser.add_mutually_exclusive_group()
+    path.add_argument(
+        "--compiled",
+        action="store_true",
+        help="the generated-C path (the default where a C compiler, gcc, is found): the whole "
+        "control period in C for the preset method and CLIK, around the QP solve for the MPC; "
+        "the same numbers to rounding",
+    )
+    path.add_argument(
+        "--python",
+        action="store_true",
+        help="the reference Python path (slower; the one a --deadline-ms runs on)",
+    )
     deadline_option(parser)
+
+
+NO_COMPILER_NOTE = (
+    "note: no C compiler (gcc) found: running the Python path, 2-4 times slower than the "
+    "compiled one (install gcc, or pass --python to choose it and silence this note)"
+)
+
+
+def compiled_path(args: argparse.Namespace) -> bool:
+    """Whether a study runs on the compiled path: ``--compiled``; not with ``--python`` or a
+    deadline (the Python loop times each solve); otherwise wherever a C compiler is found,
+    saying once on stderr that it runs slower where none is."""
+    if args.compiled:
+        return True
+    if args.python or deadline_of(args) is not None:
+        return False
+    if compiler_available():
+        return True
+    console.print(NO_COMPILER_NOTE)
+    return False
 
 
 def milliseconds(text: str) -> float:
@@ -156,8 +189,9 @@ def compiled_option(parser: argparse.ArgumentParser) -> None:
 
 
 def execution_of(args: argparse.Namespace) -> Execution:
+    """A study's :class:`Execution` from its options (the path by :func:`compiled_path`)."""
     return Execution(
-        jobs=args.jobs, dask=args.dask, compiled=args.compiled, deadline=deadline_of(args)
+        jobs=args.jobs, dask=args.dask, compiled=compiled_path(args), deadline=deadline_of(args)
     )
 
 

@@ -19,7 +19,6 @@ from ..controllers.base import Controller, Measurement, Task
 from ..controllers.mpc import MpcController
 from ..controllers.preset import PresetController
 from ..fastfn import FastFunction
-from ..model.chain import default_robot
 from ..native.options import GeneratedCode
 from ..native.steps import QP_TOLERANCE
 from ..sim.scenario import load_scenario
@@ -53,7 +52,8 @@ def _allocator(
     solver."""
     o = gen.options
     return cls(
-        default_robot(),
+        gen.robot,
+        gen.limits,
         dt=o.dt,
         backend=f"casadi-{o.solver}",
         rotation_compensation=o.rotation_compensation,
@@ -144,7 +144,7 @@ def _recording_mpc(gen: GeneratedCode, gains: TrackingGains, records: Inputs) ->
             )
             return super().step(meas)
 
-    al = ReferenceAllocator(default_robot(), dt=gen.options.dt, centric=gen.options.centric)
+    al = ReferenceAllocator(gen.robot, gen.limits, dt=gen.options.dt, centric=gen.options.centric)
     return RecordingMpc(al, mpc_settings(gen))
 
 
@@ -178,9 +178,9 @@ def _mpc_time(gen: GeneratedCode, inputs: Inputs) -> float:
     """The MPC's step through the Python library (:meth:`MpcController.step`: its QP data, the
     unconstrained check, the solve with CasADi's plugin for the same solver, the reference
     update), median [us]."""
-    robot = default_robot()
+    robot = gen.robot
     mpc = MpcController(
-        ReferenceAllocator(robot, dt=gen.options.dt, centric=gen.options.centric),
+        ReferenceAllocator(robot, gen.limits, dt=gen.options.dt, centric=gen.options.centric),
         mpc_settings(gen),
     )
     al = mpc.allocator
@@ -218,7 +218,9 @@ def recorded_inputs(gen: GeneratedCode, scenario: str, seed: int = 0) -> Inputs:
     sc = load_scenario(scenario)
     records: Inputs = []
     ctrl = entry.controller(gen, sc.gains, records)
-    Simulator(default_robot()).run(ctrl, sc.task(), sc.start, sc.duration, seed=seed)
+    v = sc.vehicle  # the scenario's platform, servos and flight controller; the step's robot
+    sim = Simulator(gen.robot, v.platform, gen.limits, v.servo, v.flight_controller)
+    sim.run(ctrl, sc.task(), sc.start, sc.duration, seed=seed)
     return records
 
 

@@ -16,8 +16,6 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..allocation.limits import Limits
-from ..model.chain import default_robot
 from ..model.platform import FLIGHT_CONTROLLER_TILT
 from ..native.generate import nominal_inputs
 from ..native.options import GeneratedCode
@@ -36,7 +34,7 @@ LIMIT_TOLERANCE = 1e-9
 def random_inputs(gen: GeneratedCode, n: int, seed: int = 0) -> list[list[np.ndarray]]:
     """``n`` random input sets (see the module docstring)."""
     rng = np.random.default_rng(seed)
-    robot, limits = default_robot(), Limits()
+    robot, limits = gen.robot, gen.limits
     names = gen.function.name_in()
     base = nominal_inputs(gen.function, robot, limits)
     sets = []
@@ -68,9 +66,11 @@ def random_inputs(gen: GeneratedCode, n: int, seed: int = 0) -> list[list[np.nda
     return sets
 
 
-def _push(vals: dict[str, np.ndarray], kind: str, rng: np.random.Generator) -> None:
-    """Make one input set ``vals`` of :func:`random_inputs` one of :data:`FLIGHT_KINDS`."""
-    v_max = Limits().v_max
+def _push(
+    vals: dict[str, np.ndarray], kind: str, rng: np.random.Generator, v_max: np.ndarray
+) -> None:
+    """Make one input set ``vals`` of :func:`random_inputs` one of :data:`FLIGHT_KINDS`
+    (``v_max`` (6,) the step's velocity limits [m/s])."""
     axis = rng.normal(size=3)
     axis /= np.linalg.norm(axis)
     if kind == "tilt":  # 0.8 to 1.3 times the flight controller's limit
@@ -105,9 +105,9 @@ def flight_inputs(gen: GeneratedCode, n: int, seed: int = 0) -> list[list[np.nda
     for k, args in enumerate(random_inputs(gen, n, seed)):
         vals = dict(zip(names, args, strict=True))
         kind = FLIGHT_KINDS[k % len(FLIGHT_KINDS)]
-        _push(vals, kind, rng)
+        _push(vals, kind, rng, gen.limits.v_max)
         if kind != "saturating" and rng.uniform() < 0.5:
-            _push(vals, "previous outside its box", rng)
+            _push(vals, "previous outside its box", rng, gen.limits.v_max)
         sets.append([vals[nm] for nm in names])
     return sets
 
@@ -117,7 +117,7 @@ def limit_violation(gen: GeneratedCode, outputs: list[list[np.ndarray]]) -> floa
     over every output set ``outputs`` (of :func:`~casadi_am.codegen.check.run_compiled`)
     [m/s]; NaN where a command is not finite."""
     i = gen.function.name_out().index("sdot")
-    v_max = Limits().v_max
+    v_max = gen.limits.v_max
     worst = 0.0
     for out in outputs:
         sdot = np.asarray(out[i], dtype=float)

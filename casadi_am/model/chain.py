@@ -17,6 +17,7 @@ import numpy as np
 
 from ..exceptions import GeometryError, check_finite, check_rotation
 from ..fastfn import FastFunction
+from ._cache import ParametersPickle
 from ._trig import Expr
 from .delta import DeltaArm
 from .fourbar import FourBar
@@ -28,7 +29,7 @@ def _default_mount() -> np.ndarray:
 
 
 @dataclass
-class AerialManipulator:
+class AerialManipulator(ParametersPickle):
     """A quadcopter base carrying a Delta arm.
 
     Args:

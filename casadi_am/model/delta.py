@@ -39,6 +39,7 @@ import numpy as np
 
 from ..exceptions import AssemblyError, GeometryError, UnreachableError, check_finite
 from ..fastfn import FastFunction
+from ._cache import ParametersPickle
 from ._trig import Expr, solve_cos_sin
 from .fourbar import FourBar
 
@@ -87,7 +88,7 @@ class DeltaGeometry:
 
 
 @dataclass
-class DeltaArm:
+class DeltaArm(ParametersPickle):
     """A Delta arm: symbolic kinematics as named CasADi Functions, with numeric wrappers.
 
     Args:

@@ -33,13 +33,14 @@ import casadi as ca
 import numpy as np
 
 from ..exceptions import AssemblyError, GeometryError
+from ._cache import ParametersPickle
 from ._trig import solve_cos_sin
 
 _BRANCH_SIGN = {"open": 1, "crossed": -1}
 
 
 @dataclass(frozen=True)
-class FourBar:
+class FourBar(ParametersPickle):
     """A planar four-bar linkage.
 
     Attributes:

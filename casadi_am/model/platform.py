@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..exceptions import ConfigurationError
+
 CONTROL_PERIOD = 0.01
 """The kinematic controller's period [s]: 100 Hz, as in the paper's experiments."""
 FLIGHT_CONTROLLER_TILT = float(np.deg2rad(35.0))
@@ -20,6 +22,18 @@ FLIGHT_CONTROLLER_TILT = float(np.deg2rad(35.0))
 horizontal acceleration it can command is at most ``g tan(tilt)``."""
 FLIGHT_CONTROLLER_TILT_DEG = float(np.rad2deg(FLIGHT_CONTROLLER_TILT))
 """The same limit [deg], as the studies report tilts."""
+
+
+def _require(name: str, value: float, positive: bool) -> None:
+    """``value`` finite and positive (or, with ``positive`` false, not negative).
+
+    Raises:
+        ConfigurationError: it is not, naming it.
+    """
+    ok = np.isfinite(value) and (value > 0 if positive else value >= 0)
+    if not ok:
+        what = "positive" if positive else "zero or more"
+        raise ConfigurationError(f"{name} = {value!r}: expected a finite number, {what}")
 
 
 @dataclass(frozen=True)
@@ -50,6 +64,31 @@ class PlatformParameters:
     motor_time_constant: float = 0.03
     drag_coefficient: float = 0.3
     gravity: float = 9.81
+
+    def __post_init__(self) -> None:
+        for name in (
+            "motor_to_motor",
+            "quad_mass",
+            "arm_moving_mass",
+            "max_thrust_per_motor",
+            "motor_time_constant",
+            "gravity",
+        ):
+            _require(name, getattr(self, name), positive=True)
+        _require("arm_base_mass", self.arm_base_mass, positive=False)
+        _require("drag_coefficient", self.drag_coefficient, positive=False)
+        inertia = np.asarray(self.inertia_diag, dtype=float)
+        if inertia.shape != (3,) or not np.all(np.isfinite(inertia) & (inertia > 0)):
+            raise ConfigurationError(
+                f"inertia_diag = {self.inertia_diag!r}: expected 3 positive moments [kg m^2]"
+            )
+        weight = self.total_mass * self.gravity
+        if 4 * self.max_thrust_per_motor <= weight:
+            raise ConfigurationError(
+                f"max_thrust_per_motor = {self.max_thrust_per_motor:g} N: four rotors give "
+                f"{4 * self.max_thrust_per_motor:g} N, not more than the vehicle's weight "
+                f"{weight:.1f} N ({self.total_mass:g} kg); it cannot hover"
+            )
 
     @property
     def total_mass(self) -> float:

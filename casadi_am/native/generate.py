@@ -260,7 +260,7 @@ def _write(
     for name in (*HAND_WRITTEN, *adapter):
         with resources.as_file(src.joinpath(name)) as path:
             shutil.copyfile(path, folder / name)
-    return GeneratedCode(folder, opts, steps, stamp)
+    return GeneratedCode(folder, opts, steps, stamp, robot, limits)
 
 
 CLOSED_LOOP_INPUTS = "closed_loop_inputs.bin"

@@ -9,9 +9,11 @@ from typing import Any
 
 import casadi as ca
 
+from ..allocation.limits import Limits
 from ..allocation.mpc_qp import MpcSettings
 from ..allocation.update import EffectorCentric
 from ..exceptions import ConfigurationError
+from ..model.chain import AerialManipulator, default_robot
 from ..model.platform import CONTROL_PERIOD
 from .solver_source import (
     DAQP_VERSION,
@@ -149,6 +151,10 @@ class GeneratedCode:
     options: CodegenOptions
     steps: StepFunctions
     stamp: dict[str, Any] = field(default_factory=dict)
+    robot: AerialManipulator = field(default_factory=default_robot)
+    """The robot the step was generated for (its checks draw inputs and fly it)."""
+    limits: Limits = field(default_factory=Limits)
+    """The limits it was generated with (its commands are held to them)."""
 
     @property
     def function(self) -> ca.Function:

@@ -1,4 +1,5 @@
-"""The plant / simulation stage: flight controller, dynamics, sensors, scenarios, metrics."""
+"""The plant / simulation stage: flight controller, dynamics, sensors, scenarios and their
+vehicles, metrics."""
 
 from .flight_controller import FlightControllerGains
 from .metrics import RunMetrics, compute_metrics
@@ -9,6 +10,7 @@ from .plants import DEFAULT_PLANT, PLANTS
 from .scenario import BUILT_IN, Scenario, load_scenario
 from .sensors import SensorNoise, Wind
 from .simulator import SimulationDivergedError, SimulationResult, SimulationSettings, Simulator
+from .vehicle import Vehicle, parse_vehicle
 
 __all__ = [
     "BUILT_IN",
@@ -26,7 +28,9 @@ __all__ = [
     "SimulationResult",
     "SimulationSettings",
     "Simulator",
+    "Vehicle",
     "Wind",
     "compute_metrics",
     "load_scenario",
+    "parse_vehicle",
 ]

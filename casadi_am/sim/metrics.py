@@ -65,7 +65,9 @@ def compute_metrics(
         rho: (n, 3) envelope half-width [m].
         rho_inf: (3,) steady-state half-width [m].
         delta: (n, 3) ``pdot_E - pdot_E,d`` [m/s].
-        fallbacks, clamps, resolutions: (n,) flags per step.
+        fallbacks: (n,) per step, whether the QP's fallback was used.
+        clamps: (n,) per step, whether the command was clamped.
+        resolutions: (n,) per step, whether a bound conflict was resolved.
     """
     norm = np.linalg.norm(e, axis=1)
     tol = float(np.linalg.norm(rho_inf))

@@ -151,7 +151,10 @@ class MujocoPlant(Plant):
     integrators and the servos' crank angles and speeds.
 
     Args:
-        robot, platform, servo, gains: the model (the same objects as the CasADi plant's).
+        robot: the kinematic model (the same objects as the CasADi plant's, as the next three).
+        platform: mass properties and rotors.
+        servo: the arm's servos.
+        gains: the flight controller's.
         dt: control period [s]; a whole number of MuJoCo steps.
         settings: MuJoCo's step, the servo stiffness and the arm's mass split.
 

@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from ..exceptions import ConfigurationError
 from ..model._trig import Expr
 from ..model.chain import AerialManipulator
 from ..model.platform import PlatformParameters
@@ -73,6 +74,12 @@ class ServoParameters:
     time_constant: float = 0.05
     rate_limit: float = 5.2
     speed_lag: float = 0.01
+
+    def __post_init__(self) -> None:
+        for name in ("time_constant", "rate_limit", "speed_lag"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ConfigurationError(f"servo {name} = {value!r}: expected a positive number")
 
 
 def arm_offset_expr(robot: AerialManipulator, theta: Expr) -> Expr:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from ..allocation.limits import Limits, capacity
 from ..exceptions import ConfigurationError, PlantNotInstalledError, UnknownPlantError
 from ..model.chain import AerialManipulator
-from ..model.platform import PlatformParameters
+from ..model.platform import FLIGHT_CONTROLLER_TILT, PlatformParameters
 from ..tracking.feasibility import STEADY_ERROR, TILT_COUPLING, Capacity
 from .casadi_plant import CasadiPlant
 from .flight_controller import FlightControllerGains
@@ -130,9 +130,15 @@ register_plant(
 DEFAULT_PLANT = "casadi"
 
 
-def plant_capacity(plant: str = "casadi", limits: Limits | None = None) -> Capacity:
-    """What the vehicle with the allocation's ``limits`` delivers, with the closed-loop
-    errors measured on ``plant`` (:func:`~casadi_am.allocation.limits.capacity`).
+def plant_capacity(
+    plant: str = "casadi",
+    limits: Limits | None = None,
+    platform: PlatformParameters | None = None,
+    tilt: float = FLIGHT_CONTROLLER_TILT,
+) -> Capacity:
+    """What the vehicle with the allocation's ``limits``, the ``platform``'s gravity and the
+    flight controller's ``tilt`` limit [rad] delivers, with the closed-loop errors measured
+    on ``plant`` with the default vehicle (:func:`~casadi_am.allocation.limits.capacity`).
 
     Raises:
         UnknownPlantError: ``plant`` is not registered.
@@ -140,7 +146,9 @@ def plant_capacity(plant: str = "casadi", limits: Limits | None = None) -> Capac
     if plant not in PLANTS:
         raise UnknownPlantError(plant, list(PLANTS))
     spec = PLANTS[plant]
-    return capacity(limits, steady_error=spec.steady_error, tilt_coupling=spec.tilt_coupling)
+    return capacity(
+        limits, platform, tilt, steady_error=spec.steady_error, tilt_coupling=spec.tilt_coupling
+    )
 
 
 def plant_installed(name: str) -> bool:

@@ -61,7 +61,8 @@ def run_scenario(
         backend: QP backend of the allocator.
         use_paper_c: use the paper's ``c`` instead of Lemma 1's (warns when it breaks it).
         rotation_compensation: the allocation's rotation term; the scenario's by default.
-        simulator: a simulator to reuse (building one costs about 0.1 s).
+        simulator: a simulator to reuse (building one costs about 0.1 s); its vehicle is
+            flown. Without one, the scenario's vehicle (:attr:`Scenario.vehicle`).
         settings: simulation settings when no simulator is given.
         plant: the plant to build when no simulator is given (:data:`~casadi_am.sim.plants.PLANTS`).
         compiled: the generated-C path (:meth:`Simulator.run_compiled`): the preset
@@ -83,7 +84,9 @@ def run_scenario(
         )
     backend_class(backend)  # fail on a bad name before building anything
     solver = deadline_settings(deadline, compiled)
-    sim = simulator or Simulator(default_robot(), settings=settings, plant=plant, compiled=compiled)
+    sim = simulator or Simulator(
+        **scenario.vehicle.simulator_parts(), settings=settings, plant=plant, compiled=compiled
+    )
     comp = (
         scenario.rotation_compensation if rotation_compensation is None else rotation_compensation
     )

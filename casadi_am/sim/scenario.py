@@ -22,6 +22,8 @@ from ..tracking.gains import TrackingGains
 from .metrics import TERMINAL_WINDOW
 from .plants import DEFAULT_PLANT, plant_capacity
 from .settings import MAX_DURATION
+from .vehicle import TABLES as VEHICLE_TABLES
+from .vehicle import Vehicle, parse_vehicle
 
 
 def _built_in() -> tuple[str, ...]:
@@ -72,6 +74,9 @@ class Scenario:
         arm_approach_time: the arm box's approach time [s] (``[allocation]``), or ``None``
             for the :class:`~casadi_am.allocation.Limits` default.
         example: the paper's example number, if the scenario is one of them.
+        vehicle: what it flies (``[robot]``, ``[platform]``, ``[limits]``, ``[servo]``,
+            ``[flight_controller]``; :mod:`casadi_am.sim.vehicle`), the default robot's
+            where the file has none of them.
         source: the file it came from.
     """
 
@@ -94,6 +99,7 @@ class Scenario:
     rotation_compensation: bool = False
     centric: EffectorCentric = field(default_factory=EffectorCentric)
     arm_approach_time: float | None = None
+    vehicle: Vehicle = field(default_factory=Vehicle)
     source: str = ""
 
     def methods_under(self, rule: str) -> dict[str, dict[str, Any]]:
@@ -167,8 +173,9 @@ class Scenario:
         use_paper_c: bool = False,
         plant: str = DEFAULT_PLANT,
     ) -> Feasibility:
-        """Whether the vehicle (the allocation's ``limits``, the flight controller's tilt
-        limit, the closed-loop errors measured on ``plant``) keeps this scenario's promise
+        """Whether the vehicle (the allocation's ``limits``, the scenario's vehicle's by
+        default, its flight controller's tilt limit, the closed-loop errors measured on
+        ``plant``) keeps this scenario's promise
         with the preset method's trajectory from the start
         (:func:`~casadi_am.tracking.feasibility.check_feasibility`), with the smallest
         feasible preset time and the smallest wider ``rho0``.
@@ -188,7 +195,9 @@ class Scenario:
             env = replace(task, rho0=factor * task.rho0).envelope()
             return task_trajectory(env, e0, self.gains, task.c)[0]
 
-        return vehicle_verdict(build, task.t_p, plant_capacity(plant, limits), self.gains, widen)
+        v = self.vehicle
+        cap = plant_capacity(plant, limits or v.limits, v.platform, v.flight_controller.tilt_max)
+        return vehicle_verdict(build, task.t_p, cap, self.gains, widen)
 
 
 _SCHEMA: dict[str, set[str]] = {
@@ -204,12 +213,14 @@ _SCHEMA: dict[str, set[str]] = {
         "allocation",
         "methods",
         "tuning",
+        *VEHICLE_TABLES,
     },
     "envelope": {"t_p", "rho0", "rho_inf", "eps_ratio", "paper_c", "paper_rho0"},
     "gains": {"Lambda", "K", "delta_E", "anti_windup"},
 }
 """The keys a scenario file may have, at the top level and in ``[envelope]`` and ``[gains]``
-(``[allocation]`` and ``[methods.*]`` are checked by their own readers)."""
+(``[allocation]``, ``[methods.*]`` and the vehicle's tables are checked by their own
+readers)."""
 
 _TABLES = ("envelope", "gains", "allocation", "methods", "tuning")
 
@@ -448,6 +459,7 @@ def parse_scenario(data: dict[str, Any], source: str) -> Scenario:
         rotation_compensation=rotation,
         centric=centric,
         arm_approach_time=approach,
+        vehicle=parse_vehicle(data, source),
         source=source,
     )
     # The envelope and the preset trajectory from the start, built now so that an error in

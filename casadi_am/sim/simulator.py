@@ -23,7 +23,7 @@ import numpy as np
 from ..allocation.limits import Limits
 from ..controllers.base import ControlCommand, Controller, Measurement, Task
 from ..exceptions import ConfigurationError, SimulationDivergedError, UnreachableError
-from ..model.chain import AerialManipulator
+from ..model.chain import AerialManipulator, default_robot
 from ..model.platform import PlatformParameters
 from ..tracking.gains import TrackingGains
 from .compiled_loop import CompiledLoop, supports_compiled_loop
@@ -47,7 +47,8 @@ class Simulator:
     """Builds the plant once and runs controllers on it.
 
     Args:
-        robot: the aerial manipulator (its arm's linkage, if any, is simulated).
+        robot: the aerial manipulator (its arm's linkage, if any, is simulated);
+            :func:`~casadi_am.model.chain.default_robot` when ``None``.
         platform: mass properties and actuator limits.
         limits: the physical limits, used to check that a task is reachable.
         servo: servo dynamics.
@@ -77,7 +78,7 @@ class Simulator:
         plant: Plant | str | None = None,
         compiled: bool = False,
     ) -> None:
-        self.robot = robot or AerialManipulator()
+        self.robot = robot or default_robot()
         self.platform = platform or PlatformParameters()
         self.limits = limits or Limits()
         self.servo = servo or ServoParameters()

@@ -30,7 +30,6 @@ import numpy as np
 from .._version import __version__
 from ..exceptions import ClusterError, ConfigurationError, install_hint
 from ..interrupts import ignore_interrupts
-from ..model.chain import default_robot
 from ..sim.disturbances import disturbed_settings
 from ..sim.plants import DEFAULT_PLANT
 from ..sim.runner import deadline_settings, run_scenario
@@ -116,11 +115,13 @@ class RunSpec:
 def run_one(spec: RunSpec) -> dict[str, Any]:
     """Run ``spec`` in this process (its plant's simulator is built on first use)."""
 
-    sims: dict[tuple[str, bool], Simulator] = _LOCAL.__dict__.setdefault("simulators", {})
-    key = (spec.plant, spec.compiled)
+    sims: dict[tuple[str, bool, str], Simulator] = _LOCAL.__dict__.setdefault("simulators", {})
+    vehicle = spec.scenario.vehicle
+    key = (spec.plant, spec.compiled, vehicle.key)
     sim = sims.get(key)
     if sim is None:
-        sim = sims[key] = Simulator(default_robot(), plant=spec.plant, compiled=spec.compiled)
+        parts = vehicle.simulator_parts()
+        sim = sims[key] = Simulator(**parts, plant=spec.plant, compiled=spec.compiled)
     if spec.disturbances:
         sim = sim.with_settings(disturbed_settings(sim.settings, spec.disturbances))
     scenario = spec.scenario
@@ -326,7 +327,7 @@ def _check_workers(client: Any, ex: Execution) -> None:
             if not isinstance(got, str):
                 raise ClusterError(
                     f"Dask worker {worker} has no C compiler (gcc), which --compiled needs: "
-                    "install gcc there, or run without --compiled"
+                    "install gcc there, or pass --python (the Python path)"
                 )
 
 

@@ -40,7 +40,9 @@ def alpha_terms(
 
     Args:
         t: time [s] (scalar or broadcastable array; a CasADi symbol with ``m=casadi``).
-        e0, b, c: per-axis initial error [m], ``b`` [m/s], ``c`` [1/s].
+        e0: per-axis initial error [m].
+        b: per-axis ``b`` [m/s].
+        c: per-axis ``c`` [1/s].
         decay: ``l_E`` [1/s].
         m: the math namespace providing ``exp`` (:mod:`numpy` or :mod:`casadi`).
     """
