@@ -10,6 +10,7 @@ nav:
   - Home: index.md
   - User guide:
       - Architecture: architecture.md
+      - Scenarios, moving objects, own controllers: scenarios.md
       - Your own robot: vehicles.md
       - The simulator: simulator.md
       - Running studies: running.md

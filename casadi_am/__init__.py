@@ -31,7 +31,15 @@ from .backends import (
     solve_box_qp,
     solve_qp,
 )
-from .controllers import ControlCommand, Controller, Measurement, PresetController, Task
+from .controllers import (
+    AllocatedController,
+    ControlCommand,
+    Controller,
+    Measurement,
+    PresetController,
+    Task,
+    register_controller,
+)
 from .exceptions import (
     AssemblyError,
     BackendError,
@@ -84,6 +92,7 @@ __all__ = [
     "ARM_ANGLES",
     "DEFAULT_BACKEND",
     "AerialManipulator",
+    "AllocatedController",
     "AllocationQP",
     "AllocationStep",
     "AllocationWeights",
@@ -140,6 +149,7 @@ __all__ = [
     "load_scenario",
     "make_backend",
     "preset_law_function",
+    "register_controller",
     "run_scenario",
     "solve_box_qp",
     "solve_qp",

@@ -149,3 +149,19 @@ def test_a_codegen_target_is_one_spec_and_one_line(tmp_path, monkeypatch, capsys
     assert np.max(np.abs(ours - theirs)) > 1e-3  # the other gains reached the C step
     with pytest.raises(ConfigurationError, match="C identifier"):
         CodegenTarget("eager-controller", "", _eager_controller)
+
+
+def test_the_documented_own_controller_runs_as_written(monkeypatch, capsys):
+    """docs/scenarios.md's example, executed verbatim: a controller of one's own, registered
+    in one call, flown by run_scenario."""
+    import re
+    from pathlib import Path
+
+    page = (Path(__file__).parents[1] / "docs" / "scenarios.md").read_text()
+    code = re.search(r"```python\n(.*?)```", page, re.S).group(1)
+    monkeypatch.setattr(controllers, "_FACTORIES", dict(controllers._FACTORIES))
+    exec(compile(code, "docs/scenarios.md", "exec"), {})
+    printed = capsys.readouterr().out
+    error = float(printed.split()[0])
+    assert 0.01 < error < 0.5 and "crashed: False" in printed
+    assert "proportional" in controllers._FACTORIES

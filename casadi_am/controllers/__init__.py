@@ -3,6 +3,7 @@
 from .allocated import AllocatedController
 from .base import ControlCommand, Controller, Measurement, Task
 from .preset import PresetController
+from .registry import available_methods, register_controller
 
 __all__ = [
     "AllocatedController",
@@ -11,4 +12,6 @@ __all__ = [
     "Measurement",
     "PresetController",
     "Task",
+    "available_methods",
+    "register_controller",
 ]

@@ -96,13 +96,15 @@ class Task:
     """A point-to-point task for the end-effector.
 
     Attributes:
-        target: (3,) target position ``p_O`` [m], inertial frame.
+        target: (3,) target position ``p_O`` [m], inertial frame, at ``t = 0`` (the object
+            moves at ``target_velocity``: :meth:`target_at`).
         t_p: preset time [s].
         rho0: (3,) initial envelope half-width [m].
         rho_inf: (3,) steady-state half-width [m].
         c: (3,) preset-trajectory parameter, or ``None`` for Lemma 1's value.
         eps_ratio: ``eps_p / ||rho_inf||``.
-        target_velocity: (3,) ``pdot_O`` [m/s].
+        target_velocity: (3,) ``pdot_O`` [m/s], constant: a moving object (a vehicle
+            to meet, a conveyor); zero for a static target.
     """
 
     target: np.ndarray
@@ -112,6 +114,16 @@ class Task:
     c: np.ndarray | None = None
     eps_ratio: float = EPS_RATIO
     target_velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def target_at(self, t: float) -> np.ndarray:
+        """(3,) the target's position ``p_O(t) = target + target_velocity t`` [m] at ``t`` [s]
+        since the task started."""
+        return np.asarray(self.target + t * np.asarray(self.target_velocity), dtype=float)
+
+    @property
+    def moving(self) -> bool:
+        """Whether the target moves (a ``target_velocity`` that is not zero)."""
+        return bool(np.any(np.asarray(self.target_velocity) != 0))
 
     def envelope(self) -> Envelope:
         """The task's performance envelope (paper Section III-A), designed by the tracking

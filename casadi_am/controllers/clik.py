@@ -102,12 +102,12 @@ class ClikController(AllocatedController):
         return self.dt / (self.rate_filter + self.dt)
 
     def _reset_law(self, task: Task, meas: Measurement) -> None:
-        self._e_prev = meas.p_E - task.target
+        self._e_prev = meas.p_E - task.target_at(meas.t)
         self._edot = np.zeros(3)
 
     def _velocity(self, meas: Measurement) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         task = self._require_task()
-        e = meas.p_E - task.target
+        e = meas.p_E - task.target_at(meas.t)
         pdot_Ed, self._edot = self._law(
             e, self._e_prev, self._edot, task.target_velocity, self.Kp, self.Kd, self._a, self.dt
         )

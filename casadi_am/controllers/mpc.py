@@ -69,7 +69,7 @@ class MpcController(Controller):
         task = self._require_task()
         al = self.allocator
         H, g, lb, ub, l_rows, u_rows, relaxed, free, free_ok = self._qp(
-            meas.R_B, meas.p_E - task.target, al.s_d, al.sdot_prev
+            meas.R_B, meas.p_E - task.target_at(meas.t), al.s_d, al.sdot_prev
         )
         self.last_qp = QPProblem(H, g, lb, ub, self.A, l_rows, u_rows)
         return self.last_qp, relaxed > 0.5, free if free_ok > 0.5 else None

@@ -111,7 +111,13 @@ class GeneratedMpcController(Controller):
             zip(
                 self._out,
                 self._step(
-                    meas.R_B, meas.omega, meas.p_B, meas.p_E, task.target, al.s_d, al.sdot_prev
+                    meas.R_B,
+                    meas.omega,
+                    meas.p_B,
+                    meas.p_E,
+                    task.target_at(meas.t),
+                    al.s_d,
+                    al.sdot_prev,
                 ),
                 strict=True,
             )

@@ -53,7 +53,7 @@ class PresetController(AllocatedController):
 
     def _velocity(self, meas: Measurement) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         task = self._require_task()
-        st = self.law.step(meas.t, meas.p_E, task.target, task.target_velocity)
+        st = self.law.step(meas.t, meas.p_E, task.target_at(meas.t), task.target_velocity)
         return st.pdot_Ed, {"alpha": st.alpha, "sigma": st.sigma}
 
     def compiled_law(self) -> CompiledLaw:

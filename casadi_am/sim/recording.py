@@ -208,7 +208,7 @@ class Recorder:
         sr = self.series
         sr["p_E"][k] = before.p_E
         sr["p_B"][k] = meas.p_B
-        sr["e"][k] = before.p_E - target
+        sr["e"][k] = before.p_E - target  # the target where it is at step k
         sr["alpha"][k] = cmd.extras.get("alpha", np.full(3, np.nan))
         sr["pdot_Ed"][k] = cmd.pdot_Ed
         sr["p_B_d"][k] = cmd.p_B_d

@@ -53,7 +53,10 @@ class Scenario:
         name: short name.
         description: one line.
         start: (3,) end-effector start [m], inertial frame (z down).
-        target: (3,) target ``p_O`` [m].
+        target: (3,) target ``p_O`` [m] (at ``t = 0`` where it moves).
+        target_velocity: (3,) the target's constant velocity ``pdot_O`` [m/s]: zero (the
+            default) for a static target, else a moving object (``target_velocity`` in the
+            file).
         duration: simulated time [s].
         t_p, rho0, rho_inf, eps_ratio: envelope parameters (paper Section III-A).
         paper_c: the paper's ``c`` (may break Lemma 1), if it gives one.
@@ -99,6 +102,7 @@ class Scenario:
     rotation_compensation: bool = False
     centric: EffectorCentric = field(default_factory=EffectorCentric)
     arm_approach_time: float | None = None
+    target_velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
     vehicle: Vehicle = field(default_factory=Vehicle)
     source: str = ""
 
@@ -164,6 +168,7 @@ class Scenario:
             rho_inf=self.rho_inf,
             c=self.paper_c if use_paper_c else None,
             eps_ratio=self.eps_ratio,
+            target_velocity=self.target_velocity,
         )
 
     def feasibility(
@@ -207,6 +212,7 @@ _SCHEMA: dict[str, set[str]] = {
         "description",
         "start",
         "target",
+        "target_velocity",
         "duration",
         "envelope",
         "gains",
@@ -459,6 +465,9 @@ def parse_scenario(data: dict[str, Any], source: str) -> Scenario:
         rotation_compensation=rotation,
         centric=centric,
         arm_approach_time=approach,
+        target_velocity=_vec(data, "target_velocity", source)
+        if "target_velocity" in data
+        else np.zeros(3),
         vehicle=parse_vehicle(data, source),
         source=source,
     )

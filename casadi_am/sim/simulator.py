@@ -227,6 +227,8 @@ class Simulator:
         target = np.asarray(task.target, dtype=float)
         self.check_reachable(start, "start")
         self.check_reachable(target, "target")
+        if task.moving:  # a straight path: inside the (convex) volume where both ends are
+            self.check_reachable(task.target_at(duration), "target at the end of the run")
         rng = np.random.default_rng(seed)
         n = round(duration / self.settings.dt)
         x0 = self.initial_state(start)
@@ -264,6 +266,7 @@ class Simulator:
         """
         s = self.settings
         target, rng, n, x, draws = self.prepare(task, start, duration, seed)
+        moving = task.moving
         rec = Recorder(n)
         gust = np.zeros(3)
         warnings_seen: list[str] = []
@@ -290,7 +293,7 @@ class Simulator:
             if not np.all(np.isfinite(x)):
                 raise SimulationDivergedError(f"the plant state became non-finite at t = {t:.3f} s")
             before, out = out, self.plant.outputs(x)
-            rec.step(k, s.dt, meas, before, out, cmd, target)
+            rec.step(k, s.dt, meas, before, out, cmd, task.target_at(t) if moving else target)
             if progress is not None and k % 50 == 0:
                 progress(t)
         wall = time.perf_counter() - t_wall
@@ -310,7 +313,8 @@ class Simulator:
         chunk of periods) is one call, about 17 times faster; for the MPC the period is
         compiled around its QP solve, which stays in Python. The same seed gives the same run
         to rounding (the tests bound the difference). The compiled loop of a controller
-        configuration is built once per simulator.
+        configuration is built once per simulator. A moving target (``task.moving``) runs
+        on :meth:`run` (the compiled forms take the target as a constant).
 
         Raises:
             ConfigurationError: another method, not the CasADi plant, or no compiler.
@@ -323,6 +327,8 @@ class Simulator:
                 f"{controller.name!r} with this backend (which runs in Python, on the "
                 "compiled plant)"
             )
+        if task.moving:
+            return self.run(controller, task, start, duration, seed, progress)
         # What the compiled period depends on: the controller's configuration (its own
         # fingerprint, the allocator's included) and the simulator's.
         key = (controller.fingerprint(), self.settings.latency, self.settings.yaw)

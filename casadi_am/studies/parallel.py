@@ -208,6 +208,13 @@ def _stop_pool(pool: ProcessPoolExecutor) -> None:
         if p.is_alive():
             p.kill()
             p.join(timeout=1.0)
+    # The pool's manager thread closes its wake-up pipe as it ends; if it is still ending
+    # when the interpreter exits, concurrent.futures' exit hook can write to the pipe as it
+    # closes ("Exception ignored ... Bad file descriptor" after the one-line stop, seen
+    # once in a test run of a SIGTERM): let it end first.
+    manager = getattr(pool, "_executor_manager_thread", None)
+    if manager is not None:
+        manager.join(timeout=1.0)
 
 
 CONNECT_TIMEOUT_S = 10.0
