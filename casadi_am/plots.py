@@ -6,6 +6,7 @@ Every function returns a Matplotlib figure and does not show or save it; use
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import matplotlib
@@ -21,6 +22,7 @@ from matplotlib.patches import Rectangle
 from .io import atomic_write
 from .model.chain import default_robot
 from .model.delta import ARM_ANGLES, DeltaArm
+from .model.platform import PlatformParameters
 from .sim.delta import DELTA_SOURCES
 from .sim.recording import AXES
 from .tracking.preset import PresetTrajectory
@@ -221,16 +223,26 @@ def _leg_points(robot: Any, p_B: np.ndarray, R_B: np.ndarray, q: np.ndarray) -> 
 
 
 def animate_run(
-    result: Any, path: Any, robot: Any | None = None, fps: int = 20, stride: int = 5
+    result: Any,
+    path: Any,
+    robot: Any | None = None,
+    fps: int = 20,
+    stride: int = 5,
+    arm_length: float = PlatformParameters().arm_length,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Any:
-    """Write a GIF of a run (Matplotlib's animation with Pillow): the base, the Delta arm's
-    legs, the end-effector and its path, the target, and the envelope ``rho(t)`` as a box
-    around the target; height up. Every ``stride``-th control step is a frame.
+    """Write a GIF of a run (Matplotlib's animation with Pillow): the base as its rotor
+    cross, the Delta arm's legs, the end-effector and its path, the target (where it is, for
+    a moving one), and the envelope ``rho(t)`` as a box around it, drawn to scale (a few
+    centimetres once converged: the title gives ``|e|`` and ``rho``); height up. Every
+    ``stride``-th control step is a frame.
 
     Args:
         result: a :class:`~casadi_am.sim.SimulationResult`.
         path: the ``.gif`` to write (atomically).
         robot: the simulated robot (:func:`casadi_am.default_robot` when ``None``).
+        arm_length: the base's centre-to-rotor distance [m] (the platform's).
+        progress: called as ``progress(frame, frames)`` while the frames are drawn.
     """
     from matplotlib.animation import FuncAnimation, PillowWriter
 
@@ -239,9 +251,10 @@ def animate_run(
     frames = range(0, len(s["t"]), stride)
     flip = np.array([1.0, 1.0, -1.0])  # height up on the plot
     target = np.asarray(result.task.target) * flip
+    path_O = np.array([result.task.target_at(t) for t in s["t"]]) * flip
     fig = plt.figure(figsize=(6, 5))
     ax = fig.add_subplot(projection="3d")
-    every = np.vstack([s["p_E"] * flip, s["p_B"] * flip, target[None, :]])
+    every = np.vstack([s["p_E"] * flip, s["p_B"] * flip, path_O])
     lo, hi = every.min(axis=0) - 0.3, every.max(axis=0) + 0.3
     span = float(np.max(hi - lo)) / 2
     mid = (lo + hi) / 2
@@ -250,9 +263,10 @@ def animate_run(
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("height -z [m]")
-    ax.scatter(*target, c="k", marker="*", s=80, label="target")
+    (star,) = ax.plot(*([v] for v in target), "k*", ms=9, label="target")
     (path_line,) = ax.plot([], [], [], "C3", lw=1.0, label="end-effector")
-    (base_dot,) = ax.plot([], [], [], "C0o", ms=6, label="base")
+    (base_dot,) = ax.plot([], [], [], "C0-o", lw=2.0, ms=3, label="base (rotors)")
+    rotors = arm_length * np.array([[1, 1, 0], [-1, -1, 0], [1, -1, 0], [-1, 1, 0]]) / np.sqrt(2)
     legs = [ax.plot([], [], [], "C7-", lw=1.5)[0] for _ in range(3)]
     (box,) = ax.plot([], [], [], "C2-", lw=0.8, label=r"envelope $\rho(t)$")
     title = ax.set_title("")
@@ -276,19 +290,30 @@ def animate_run(
     def draw(k: int) -> list[Any]:
         p_E = s["p_E"][: k + 1] * flip
         path_line.set_data_3d(p_E[:, 0], p_E[:, 1], p_E[:, 2])
-        b = s["p_B"][k] * flip
-        base_dot.set_data_3d([b[0]], [b[1]], [b[2]])
+        # The two rotor diagonals through the base, in the body's attitude.
+        cross = (s["p_B"][k] + rotors @ s["R_B"][k].T) * flip
+        cross = np.vstack([cross[:2], [np.nan] * 3, cross[2:]])
+        base_dot.set_data_3d(cross[:, 0], cross[:, 1], cross[:, 2])
+        o = path_O[k]
+        star.set_data_3d([o[0]], [o[1]], [o[2]])
         pts = _leg_points(robot, s["p_B"][k], s["R_B"][k], s["q"][k]) * flip
         for line, leg in zip(legs, pts, strict=True):
             line.set_data_3d(leg[:, 0], leg[:, 1], leg[:, 2])
-        c = target + corners * s["rho"][k]
+        c = o + corners * s["rho"][k]
         seg = np.vstack([np.vstack([c[a], c[b], [np.nan] * 3]) for a, b in edges])
         box.set_data_3d(seg[:, 0], seg[:, 1], seg[:, 2])
-        title.set_text(f"{result.method}, t = {s['t'][k]:.2f} s")
-        return [path_line, base_dot, *legs, box, title]
+        e, rho = 100 * np.linalg.norm(s["e"][k]), 100 * float(np.max(s["rho"][k]))
+        title.set_text(
+            f"{result.method}, seed {result.seed}, t = {s['t'][k]:.2f} s\n"
+            f"|e| = {e:.1f} cm, largest rho = {rho:.1f} cm"
+        )
+        return [path_line, base_dot, star, *legs, box, title]
 
     anim = FuncAnimation(fig, draw, frames=frames, blit=False)
-    out = atomic_write(path, lambda tmp: anim.save(str(tmp), writer=PillowWriter(fps=fps)))
+    writer = PillowWriter(fps=fps)
+    out = atomic_write(
+        path, lambda tmp: anim.save(str(tmp), writer=writer, progress_callback=progress)
+    )
     plt.close(fig)
     return out
 

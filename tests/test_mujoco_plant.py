@@ -228,7 +228,11 @@ def test_offscreen_render_of_a_run(tmp_path):
 
     res = run_scenario(load_scenario("peg-in-hole"), "preset", 0)
     short = replace(res, series={k: v[:200] for k, v in res.series.items()})
-    path = render_run(short, tmp_path / "run.gif", fps=10, size=(120, 160))
+    calls = []
+    path = render_run(
+        short, tmp_path / "run.gif", fps=10, size=(120, 160), progress=lambda i, n: calls.append(i)
+    )
+    assert calls == list(range(1, 21))
     with Image.open(path) as im:
         assert im.n_frames == 20
         frames = []
@@ -238,6 +242,9 @@ def test_offscreen_render_of_a_run(tmp_path):
     assert frames[0].shape == (120, 160, 3)
     assert frames[0].mean() > 5.0  # something was drawn
     assert np.abs(frames[0] - frames[1]).mean() > 0.5  # and it moved
+    # The ground fills the lower half of the view (the camera looks down onto it).
+    lower = frames[0][80:]
+    assert lower.std(axis=(0, 1)).max() < 40 and 100 < lower.mean() < 200
 
 
 def test_render_needs_a_gif(tmp_path, capsys):

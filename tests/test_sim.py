@@ -482,9 +482,13 @@ def test_animation_of_a_run(tmp_path, sim):
     )
     legs = _leg_points(ROBOT, res.series["p_B"][50], res.series["R_B"][50], res.series["q"][50])
     np.testing.assert_allclose(legs[:, 3], np.tile(res.series["p_E"][50], (3, 1)), atol=2e-4)
-    path = animate_run(res, tmp_path / "run.gif", robot=ROBOT, stride=20)
+    calls = []
+    path = animate_run(
+        res, tmp_path / "run.gif", robot=ROBOT, stride=20, progress=lambda i, n: calls.append(n)
+    )
     with Image.open(path) as im:
         assert im.format == "GIF" and im.n_frames == 5
+    assert calls and set(calls) == {5}  # a progress line for --animate
 
 
 def test_z_shares_are_the_law_error_dynamics():

@@ -277,9 +277,10 @@ def progress_bar() -> Progress:
     return Progress(console=console, transient=True, disable=not console.is_terminal)
 
 
-def study_progress(label: str):  # type: ignore[no-untyped-def]
+def study_progress(label: str, unit: str = "runs"):  # type: ignore[no-untyped-def]
     """A progress bar on a terminal; elsewhere (a log, CI) a plain line on stderr every
-    :data:`PROGRESS_EVERY` seconds and at the end, so a long job is never silent."""
+    :data:`PROGRESS_EVERY` seconds and at the end (``label: done/total unit``), so a long
+    job is never silent."""
     import time
 
     bar = progress_bar()
@@ -292,6 +293,6 @@ def study_progress(label: str):  # type: ignore[no-untyped-def]
         if not console.is_terminal and (now - last[0] >= PROGRESS_EVERY or done == total):
             last[0] = now
             where = f"{label}, {part}" if part else label
-            print(f"{where}: {done}/{total} runs", file=sys.stderr, flush=True)
+            print(f"{where}: {done}/{total} {unit}", file=sys.stderr, flush=True)
 
     return bar, update

@@ -25,6 +25,7 @@ from .common import (
     progress_bar,
     report_console,
     seed_type,
+    study_progress,
     vehicle_verdict_of,
     write_folder,
 )
@@ -63,10 +64,29 @@ def run_simulate(args: argparse.Namespace) -> int:
     )
     if args.out:
         write_folder(args.out, lambda stage: write_run(result, stage, figures=args.figures))
+    vehicle = scenario.vehicle
     if args.animate:
-        console.print(f"wrote {animate_run(result, args.animate)}")
+        bar, update = study_progress(f"animation {args.animate}", "frames")
+        with bar:
+            gif = animate_run(
+                result,
+                args.animate,
+                vehicle.robot,
+                arm_length=vehicle.platform.arm_length,
+                progress=lambda i, n: update(i + 1, n),
+            )
+        console.print(f"wrote {gif}")
     if args.render:
-        console.print(f"wrote {render_run(result, args.render)}")
+        bar, update = study_progress(f"render {args.render}", "frames")
+        with bar:
+            gif = render_run(
+                result,
+                args.render,
+                robot=vehicle.robot,
+                platform=vehicle.platform,
+                progress=update,
+            )
+        console.print(f"wrote {gif}")
     if args.json:
         write_json(args.json, summary)
     return 0

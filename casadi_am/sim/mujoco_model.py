@@ -178,7 +178,7 @@ def build_mjcf(
         "camera",
         name="chase",
         mode="trackcom",
-        pos="0.4 1.6 -0.5",
+        pos="0 1.6 -0.5",  # on the line of sight through the vehicle: centred
         xyaxes="1 0 0 0 -0.3 -1",
     )
     _sub(world, "light", name="sun", mode="trackcom", pos="0 0 -3", dir="0 0 1", directional="true")

@@ -10,6 +10,7 @@ chose another back end before MuJoCo was first imported.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +18,7 @@ import numpy as np
 
 from ..exceptions import ConfigurationError
 from ..io import atomic_write
-from ..model.chain import default_robot
+from ..model.chain import AerialManipulator, default_robot
 from ..model.platform import PlatformParameters
 from .flight_controller import FlightControllerGains
 from .mujoco_plant import MujocoPlant, import_mujoco
@@ -29,18 +30,32 @@ def render_run(
     path: str | os.PathLike[str],
     fps: int = 20,
     size: tuple[int, int] = (360, 480),
+    robot: AerialManipulator | None = None,
+    platform: PlatformParameters | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Path:
     """Write ``result`` (a :class:`~casadi_am.sim.SimulationResult`) as a GIF, ``fps`` frames
-    per simulated second, each ``size`` = (height, width) pixels; atomically.
+    per simulated second, each ``size`` = (height, width) pixels, with the ground (``z = 0``),
+    the target where it is, the envelope box and the time stamped on each frame; atomically.
+
+    Args:
+        robot: the vehicle's robot (:func:`~casadi_am.model.chain.default_robot` when
+            ``None``).
+        platform: its platform (the default's when ``None``).
+        progress: called as ``progress(frame, frames)`` as the frames are rendered.
 
     Raises:
         ConfigurationError: MuJoCo cannot open an offscreen OpenGL context here (the
             message says what to install).
     """
-    from PIL import Image
+    from PIL import Image, ImageDraw
 
     plant = MujocoPlant(
-        default_robot(), PlatformParameters(), ServoParameters(), FlightControllerGains(), 0.01
+        robot or default_robot(),
+        platform or PlatformParameters(),
+        ServoParameters(),
+        FlightControllerGains(),
+        0.01,
     )
     mujoco = import_mujoco()
     m, d = plant.model, plant.data
@@ -54,18 +69,24 @@ def render_run(
     s = result.series
     dt = float(s["t"][1] - s["t"][0]) if len(s["t"]) > 1 else 0.01
     stride = max(1, round(1.0 / (fps * dt)))
-    target = np.asarray(result.task.target, dtype=float)
+    steps = range(0, len(s["t"]), stride)
     frames = []
     try:
-        for k in range(0, len(s["t"]), stride):
+        for n, k in enumerate(steps):
+            target = result.task.target_at(float(s["t"][k]))
             d.qpos[:] = plant.qpos_at(s["p_B"][k], s["R_B"][k], s["q"][k])
             mujoco.mj_kinematics(m, d)
             mujoco.mj_comPos(m, d)
             mujoco.mj_camlight(m, d)
             renderer.update_scene(d, camera="chase")
+            _add_ground(renderer.scene, mujoco)
             _add_marker(renderer.scene, mujoco, target, np.zeros(3), (0.9, 0.1, 0.1, 1.0))
             _add_marker(renderer.scene, mujoco, target, s["rho"][k], (0.1, 0.8, 0.2, 0.12))
-            frames.append(Image.fromarray(renderer.render()))
+            image = Image.fromarray(renderer.render())
+            ImageDraw.Draw(image).text((8, 6), f"t = {s['t'][k]:.2f} s", fill=(255, 255, 255))
+            frames.append(image)
+            if progress is not None:
+                progress(n + 1, len(steps))
     finally:
         renderer.close()
 
@@ -80,6 +101,27 @@ def render_run(
         )
 
     return atomic_write(path, write)
+
+
+GROUND_HALF = 20.0
+"""Half the side of the ground drawn under the vehicle [m]."""
+
+
+def _add_ground(scene: Any, mujoco: Any) -> None:
+    """The ground, ``z = 0`` (z points down: the plane faces up, toward ``-z``), a grey grid
+    drawn for orientation only (no geometry of the model)."""
+    if scene.ngeom >= scene.maxgeom:
+        return
+    facing_up = np.diag([1.0, -1.0, -1.0])  # the plane's normal turned from +z to -z
+    mujoco.mjv_initGeom(
+        scene.geoms[scene.ngeom],
+        mujoco.mjtGeom.mjGEOM_PLANE,
+        np.array([GROUND_HALF, GROUND_HALF, 1.0]),
+        np.zeros(3),
+        facing_up.ravel(),
+        np.array([0.55, 0.58, 0.55, 1.0], dtype=np.float32),
+    )
+    scene.ngeom += 1
 
 
 def _add_marker(
