@@ -222,6 +222,26 @@ def _leg_points(robot: Any, p_B: np.ndarray, R_B: np.ndarray, q: np.ndarray) -> 
     return inertial
 
 
+_BOX_CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
+"""The envelope box's corners per unit half-width."""
+_BOX_EDGES = (
+    (0, 1), (0, 2), (0, 4), (1, 3), (1, 5), (2, 3), (2, 6), (3, 7), (4, 5), (4, 6), (5, 7), (6, 7)
+)  # fmt: skip
+"""The box's twelve edges, as pairs of :data:`_BOX_CORNERS`."""
+
+
+def _cube_axes(ax: Any, points: np.ndarray) -> None:
+    """Equal-scaled 3-D axes around ``points`` (k, 3) [m, height up] with 0.3 m of margin."""
+    lo, hi = points.min(axis=0) - 0.3, points.max(axis=0) + 0.3
+    span = float(np.max(hi - lo)) / 2
+    mid = (lo + hi) / 2
+    for setter, m in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), mid, strict=True):
+        setter(m - span, m + span)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("height -z [m]")
+
+
 def animate_run(
     result: Any,
     path: Any,
@@ -254,15 +274,7 @@ def animate_run(
     path_O = np.array([result.task.target_at(t) for t in s["t"]]) * flip
     fig = plt.figure(figsize=(6, 5))
     ax = fig.add_subplot(projection="3d")
-    every = np.vstack([s["p_E"] * flip, s["p_B"] * flip, path_O])
-    lo, hi = every.min(axis=0) - 0.3, every.max(axis=0) + 0.3
-    span = float(np.max(hi - lo)) / 2
-    mid = (lo + hi) / 2
-    for setter, m in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), mid, strict=True):
-        setter(m - span, m + span)
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_zlabel("height -z [m]")
+    _cube_axes(ax, np.vstack([s["p_E"] * flip, s["p_B"] * flip, path_O]))
     (star,) = ax.plot(*([v] for v in target), "k*", ms=9, label="target")
     (path_line,) = ax.plot([], [], [], "C3", lw=1.0, label="end-effector")
     (base_dot,) = ax.plot([], [], [], "C0-o", lw=2.0, ms=3, label="base (rotors)")
@@ -271,21 +283,6 @@ def animate_run(
     (box,) = ax.plot([], [], [], "C2-", lw=0.8, label=r"envelope $\rho(t)$")
     title = ax.set_title("")
     ax.legend(fontsize=7, loc="upper left")
-    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
-    edges = [
-        (0, 1),
-        (0, 2),
-        (0, 4),
-        (1, 3),
-        (1, 5),
-        (2, 3),
-        (2, 6),
-        (3, 7),
-        (4, 5),
-        (4, 6),
-        (5, 7),
-        (6, 7),
-    ]
 
     def draw(k: int) -> list[Any]:
         p_E = s["p_E"][: k + 1] * flip
@@ -299,8 +296,8 @@ def animate_run(
         pts = _leg_points(robot, s["p_B"][k], s["R_B"][k], s["q"][k]) * flip
         for line, leg in zip(legs, pts, strict=True):
             line.set_data_3d(leg[:, 0], leg[:, 1], leg[:, 2])
-        c = o + corners * s["rho"][k]
-        seg = np.vstack([np.vstack([c[a], c[b], [np.nan] * 3]) for a, b in edges])
+        c = o + _BOX_CORNERS * s["rho"][k]
+        seg = np.vstack([np.vstack([c[a], c[b], [np.nan] * 3]) for a, b in _BOX_EDGES])
         box.set_data_3d(seg[:, 0], seg[:, 1], seg[:, 2])
         e, rho = 100 * np.linalg.norm(s["e"][k]), 100 * float(np.max(s["rho"][k]))
         title.set_text(

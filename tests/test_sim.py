@@ -301,6 +301,22 @@ def test_simulate_cli_writes_outputs(tmp_path, capsys):
     assert header.startswith("t [s],p_E_x [m],")
     assert "q_1 [rad]" in header and "roll [rad]" in header and "q_x" not in header
     assert "v_B_z [m/s]" in header and "sdot_arm_x [m/s]" in header
+    assert "thrust_1 [N]" in header and "thrust_4 [N]" in header
+
+
+@pytest.mark.parametrize("plant", ["casadi", "mujoco"])
+def test_the_rotors_thrusts_are_recorded_on_every_path(plant):
+    """``thrust`` (n, 4) [N]: the hover thrust at the start, within the motors' range
+    throughout, and the compiled loop's the Python path's to rounding."""
+    p = PlatformParameters()
+    res = run_scenario("static-point", "preset", 0, plant=plant)
+    th = res.series["thrust"]
+    assert th.shape == (len(res.series["t"]), 4)
+    np.testing.assert_allclose(th[0], p.total_mass * p.gravity / 4, rtol=1e-12)
+    assert np.all((th >= 0) & (th <= p.max_thrust_per_motor)) and np.ptp(th[:200]) > 0.5
+    if plant == "casadi":
+        compiled = run_scenario("static-point", "preset", 0, compiled=True)
+        np.testing.assert_allclose(compiled.series["thrust"], th, atol=1e-9)
 
 
 def test_demo_writes_summary(tmp_path):

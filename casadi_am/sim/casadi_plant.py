@@ -21,6 +21,7 @@ from .flight_controller import FlightControllerGains
 from .plant import (
     NU,
     X_P,
+    X_T,
     ServoParameters,
     fill_input,
     hover_state,
@@ -90,7 +91,7 @@ class CasadiPlant(Plant):
 
     def outputs(self, x: np.ndarray) -> PlantOutputs:
         p_E, _, R_B, q, omega = self._outputs(x)
-        return PlantOutputs(p_E, x[X_P].copy(), R_B, q, omega)
+        return PlantOutputs(p_E, x[X_P].copy(), R_B, q, omega, x[X_T].copy())
 
 
 def _shared(fn: ca.Function) -> ca.Function:

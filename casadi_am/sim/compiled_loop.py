@@ -59,7 +59,7 @@ from ..fastfn import FastFunction
 from ..native.steps import QP_TOLERANCE
 from .casadi_plant import CasadiPlant
 from .loop_host import LoopHost
-from .plant import NX, X_P
+from .plant import NX, X_P, X_T
 from .recording import Recorder, SimulationResult
 
 NM = 21
@@ -84,6 +84,7 @@ RECORD = (
     ("reference", 3),
     ("resolved", 1),
     ("fallback", 1),
+    ("thrust", 4),
 )
 _SLICES = {}
 _i = 0
@@ -282,6 +283,7 @@ def _finish(
         arm_ref,
         resolved_any,
         failed,
+        v.x[X_T],
     )
     return ca.vertcat(x_next, law_next, s_next, sdot, v.buffer), rec
 
@@ -540,6 +542,7 @@ def _fill(rec, data: np.ndarray, out_end, target: np.ndarray, dt: float):  # typ
     p_B_true = col["p_B"]
     rec.truth["p_B"][:n], rec.truth_R[:n] = p_B_true, R
     rec.truth["r"][:n] = np.einsum("kji,kj->ki", R, col["p_E"] - p_B_true)
+    rec.thrust[:n] = col["thrust"]
     rec.state(n, out_end)
     return rec
 

@@ -311,6 +311,7 @@ class MujocoPlant(Plant):
             R_B,
             x[self.layout.q_adr].copy(),
             R_B @ qvel[3:6],
+            self.layout.split(x)[2].copy(),  # the motors' filtered thrusts (their act)
         )
 
     def closure_error(self, x: np.ndarray) -> float:

@@ -9,7 +9,7 @@ flight controller inside); another plant (MuJoCo, say) implements the same three
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -53,6 +53,8 @@ class PlantOutputs:
         R_B: (3, 3) attitude, body to inertial.
         q: (3,) Delta joint angles [rad].
         omega: (3,) base angular velocity [rad/s], inertial frame.
+        thrust: (4,) the rotors' thrusts [N] (behind the flight controller's motor commands
+            by the motors' lag); NaN for a plant that does not model them.
     """
 
     p_E: np.ndarray
@@ -60,6 +62,7 @@ class PlantOutputs:
     R_B: np.ndarray
     q: np.ndarray
     omega: np.ndarray
+    thrust: np.ndarray = field(default_factory=lambda: np.full(4, np.nan))
 
 
 class Plant(ABC):

@@ -125,7 +125,9 @@ class SimulationResult:
         ``--out``: positions, errors and references per axis, the joints per joint
         (``q_1 .. q_3``, as the figures name them), the true base's mean velocity over each
         period (``v_B``), the commanded velocities (``sdot``: the base's, then the arm's in
-        the Delta frame; NaN for a method that commands none), the true attitude as roll,
+        the Delta frame; NaN for a method that commands none), the four rotors' thrusts
+        (``thrust_1 .. thrust_4``, the motors' output behind the flight controller's
+        commands), the true attitude as roll,
         pitch and yaw (ZYX Euler angles, ``scipy.spatial.transform.Rotation``), the sources
         of ``Delta`` and their shares of ``z``, and the period's flags (0 or 1)."""
         from scipy.spatial.transform import Rotation
@@ -150,6 +152,9 @@ class SimulationResult:
         if "sdot" in self.series:  # the command: base velocity, then the arm's (Delta frame)
             names += [f"sdot_{part}_{ax} [m/s]" for part in ("base", "arm") for ax in AXES]
             cols.append(self.series["sdot"])
+        if "thrust" in self.series:  # the rotors' true thrusts at the start of the period
+            names += [f"thrust_{i} [N]" for i in range(1, 5)]
+            cols.append(self.series["thrust"])
         if "R_B" in self.series and len(self.series["R_B"]):
             zyx = Rotation.from_matrix(self.series["R_B"]).as_euler("ZYX")
             names += ["roll [rad]", "pitch [rad]", "yaw [rad]"]
@@ -183,6 +188,7 @@ class Recorder:
         self.deadline_missed = np.zeros(n, dtype=bool)
         # True states at steps 0..n and the allocation's plan, for the Delta decomposition.
         self.truth = {k: np.zeros((n + 1, 3)) for k in ("p_B", "r")}
+        self.thrust = np.full((n + 1, 4), np.nan)
         self.truth_R = np.zeros((n + 1, 3, 3))
         self.alloc = {
             k: np.full((n, d), np.nan)
@@ -193,6 +199,7 @@ class Recorder:
         """The true state at step ``k`` (0..n)."""
         self.truth["p_B"][k], self.truth_R[k] = out.p_B, out.R_B
         self.truth["r"][k] = out.R_B.T @ (out.p_E - out.p_B)
+        self.thrust[k] = out.thrust
 
     def step(
         self,

@@ -355,6 +355,7 @@ class Simulator:
         series["R_B"] = rec.truth_R[:-1].copy()  # true attitude, (n, 3, 3), for animations
         # The true base's mean velocity over each period, and the commanded velocities.
         series["v_B"] = np.diff(rec.truth["p_B"], axis=0) / s.dt
+        series["thrust"] = rec.thrust[:-1].copy()
         series["sdot"] = rec.alloc["sdot"].copy()
         summary = None
         sources = rec.delta_sources(self.robot, s.dt)
