@@ -69,14 +69,26 @@ int cam_init(cam_workspace *ws) {
   return 0;
 }
 
-/* The answer is accepted when finite and inside [lb, ub] (and its rows inside [lbA, ubA])
-   up to CAM_SOLUTION_TOLERANCE. */
-static int solution_ok(cam_workspace *ws, const double *x) {
+/* max(1, |v|_inf) of the n entries of v. */
+static double size_of(const casadi_real *v, int n) {
+  double m = 1.0;
   int i;
+  for (i = 0; i < n; ++i)
+    if (fabs((double)v[i]) > m) m = fabs((double)v[i]);
+  return m;
+}
+
+/* The answer is accepted when finite and inside [lb, ub] (and its rows inside [lbA, ubA])
+   up to CAM_SOLUTION_TOLERANCE plus CAM_ROUNDOFF times `size`, the largest gradient entry
+   of the problem the solver was handed (at least 1): the round-off of a solve on data that
+   size (the backends' rule). */
+static int solution_ok(cam_workspace *ws, const double *x, double size) {
+  int i;
+  double accept = CAM_SOLUTION_TOLERANCE + CAM_ROUNDOFF * size;
   for (i = 0; i < CAM_NX; ++i) {
     if (!isfinite(x[i])) return 0;
-    if (x[i] < (double)ws->lb[i] - CAM_SOLUTION_TOLERANCE) return 0;
-    if (x[i] > (double)ws->ub[i] + CAM_SOLUTION_TOLERANCE) return 0;
+    if (x[i] < (double)ws->lb[i] - accept) return 0;
+    if (x[i] > (double)ws->ub[i] + accept) return 0;
   }
 #if CAM_NA > 0
   {
@@ -84,8 +96,8 @@ static int solution_ok(cam_workspace *ws, const double *x) {
     for (i = 0; i < CAM_NA; ++i) {
       double r = 0;
       for (j = 0; j < CAM_NX; ++j) r += ws->A_d[i + j * CAM_NA] * x[j];
-      if (r < ws->lbA_d[i] - CAM_SOLUTION_TOLERANCE) return 0;
-      if (r > ws->ubA_d[i] + CAM_SOLUTION_TOLERANCE) return 0;
+      if (r < ws->lbA_d[i] - accept) return 0;
+      if (r > ws->ubA_d[i] + accept) return 0;
     }
   }
 #endif
@@ -172,7 +184,9 @@ static int ldp_solve(cam_workspace *ws, const casadi_real *const *in) {
     ws->res[0] = ws->x;
     if (CAM_FN_LDP_X(ws->arg, ws->res, ws->iw, ws->w, 0)) return -1;
     for (i = 0; i < CAM_NX; ++i) ws->x_d[i] = (double)ws->x[i];
-    if (solution_ok(ws, ws->x_d)) return 1;
+    /* the least-distance problem's gradient is fz: its round-off, or g's, whichever larger */
+    if (solution_ok(ws, ws->x_d, fmax(size_of(ws->g, CAM_NX), size_of(ws->fz, CAM_NX))))
+      return 1;
   }
   return take_fallback(ws, in) < 0 ? -1 : 1;
 }
@@ -227,7 +241,7 @@ int cam_step(cam_workspace *ws, const casadi_real *const *in, casadi_real *const
     bounds_to_double(ws);
     if (cam_qp_solve(&ws->qp, ws->H_d, ws->g_d, CAM_A_D(ws), CAM_LBA_D(ws), CAM_UBA_D(ws),
                      ws->lb_d, ws->ub_d, ws->x_d, NULL, NULL) == 0 &&
-        solution_ok(ws, ws->x_d)) {
+        solution_ok(ws, ws->x_d, size_of(ws->g, CAM_NX))) {
       for (i = 0; i < CAM_NX; ++i) ws->x[i] = (casadi_real)ws->x_d[i];
     } else if (take_fallback(ws, in) < 0) {
       return -1;

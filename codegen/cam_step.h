@@ -19,7 +19,8 @@
  * Returns the status (also written to the output "status"): 0 success; 1 a non-finite
  * input or an attitude R_B that is not a rotation (|R_B' R_B - I| > 1e-4 in an entry), the
  * references are held; 2 the QP solution failed its check (solver failure, not
- * finite, or outside its bounds by more than CAM_SOLUTION_TOLERANCE), the documented
+ * finite, or outside its bounds by more than CAM_SOLUTION_TOLERANCE + CAM_ROUNDOFF
+ * max(1, |g|_inf)), the documented
  * fallback clip(-H^-1 g, lb, ub) was used. Negative, an error: CAM_ERR_ARGUMENT (a NULL
  * workspace, input or output pointer) and CAM_ERR_NOT_READY (no successful cam_init), found
  * before the step runs, which then writes nothing; -1 an internal error (not expected).

@@ -50,13 +50,11 @@ def test_allocator_from_source_matches_the_model_without_allocating(tmp_path):
     assert report.max_abs_diff_closed_loop["static-point"] <= 1e-9
     assert report.mallocs_in_loop == 0 and report.sanitizers == "clean" and report.passed
     # DAQP 0.5.1 (the source release) rebuilds x from its least-distance solution, so an
-    # active bound is met to round-off of the gradient: about 1e-10 where a corrupted input
-    # puts 1e6 into it (the "huge" fifth of the flight inputs), beyond the tolerance asked
-    # (1e-10). The step falls back there, its command within the limits; DAQP 0.11 (linked)
-    # meets the bounds exactly. Everywhere else, no fallback.
-    flight = report.fallbacks.pop("flight")
-    assert flight <= report.flight_inputs // 5 and report.limit_excess <= 1e-9
-    assert sum(report.fallbacks.values()) == 0
+    # active bound is met to the gradient's round-off: about 1e-10 where a corrupted input
+    # puts 1e6 into it (the "huge" fifth of the flight inputs). With the acceptance at the
+    # tolerance asked alone, all 30 fell back; the rule's round-off term (ROUNDOFF
+    # max(1, |g|)) accepts them, and nothing else.
+    assert sum(report.fallbacks.values()) == 0 and report.limit_excess <= 1e-9
 
 
 def test_cmake_builds_the_solver_from_its_sources(tmp_path):

@@ -28,6 +28,7 @@ from ..backends.base import (
     Backend,
     QPProblem,
     Solution,
+    acceptance,
     guarded_solve,
     reject_infeasible,
     reject_wrong_multipliers,
@@ -213,7 +214,6 @@ class ReferenceAllocator:
         self._qp = FastFunction(qp_fn)
         self._finish = FastFunction(finish_fn)
         self._unbounded = (np.full(6, -np.inf), np.full(6, np.inf), np.zeros(6))
-        self._accept = self.backend.settings.tolerance  # the acceptance rule: as asked
         self._s_d: np.ndarray | None = None
         self.sdot_prev = np.zeros(6)
         self.last_qp: AllocationQP | None = None
@@ -366,9 +366,10 @@ class ReferenceAllocator:
         if sol.found:
             self._finish.load(sol.x, qp.lb, qp.ub, qp.offset, s_d, p_B, R_B, omega)
             *outs, viol = self._finish.run()
-            reject_infeasible(sol, float(viol[0]), self._accept)
+            accept = acceptance(self.backend.settings.tolerance, qp.g)
+            reject_infeasible(sol, float(viol[0]), accept)
             if sol.found:
-                reject_wrong_multipliers(sol, qp, self._accept)
+                reject_wrong_multipliers(sol, qp, accept)
         self._remember(sol)
         if not sol.found:
             self._finish.load(fallback_command(qp), qp.lb, qp.ub, qp.offset, s_d, p_B, R_B, omega)

@@ -16,7 +16,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..backends.base import QPProblem
+from ..backends.base import ROUNDOFF, QPProblem
 from ..backends.casadi_conic import conic_solver
 from ..fastfn import FastFunction
 from ..model._trig import Expr
@@ -56,13 +56,18 @@ def checked_expr(
     ub: Expr,
     tolerance: float,
     rows: tuple[Expr, Expr, Expr] | None = None,
+    g: Expr | None = None,
 ) -> tuple[Expr, Expr]:
     """The acceptance check of :meth:`Backend.solve <casadi_am.backends.Backend.solve>`,
     symbolic: ``(x_used, failed)``, ``failed`` where :func:`violation_expr` is above
-    ``tolerance`` (the tolerance asked) or NaN; ``x_used`` is
+    :func:`~casadi_am.backends.base.acceptance` (``tolerance`` and the round-off of the
+    gradient ``g``, when given) or NaN; ``x_used`` is
     ``x``, or ``fallback`` where it failed. The one definition for the generated C steps,
     the compiled loop and the allocator's compiled step."""
-    ok = violation_expr(x, lb, ub, rows) <= tolerance  # NaN: false
+    accept: Expr | float = tolerance
+    if g is not None:
+        accept = tolerance + ROUNDOFF * ca.fmax(1.0, ca.mmax(ca.fabs(g)))
+    ok = violation_expr(x, lb, ub, rows) <= accept  # NaN: false
     failed = ca.logic_not(ok)
     return ca.if_else(failed, fallback, x), failed
 
@@ -91,7 +96,7 @@ def checked_solve_expr(
         m = int(A.size1())
     x = conic_solver(solver, n, m, tolerance=tolerance)(**problem)["x"]
     fb = (fallback or fallback_function(n))(H, g, lb, ub)
-    x_used, failed = checked_expr(x, fb, lb, ub, tolerance, rows)
+    x_used, failed = checked_expr(x, fb, lb, ub, tolerance, rows, g)
     return x, x_used, failed
 
 

@@ -109,6 +109,22 @@ class Solution:
     deadline_missed: bool = False
 
 
+ROUNDOFF = 1e-12
+"""The acceptance rule's allowance for round-off, per unit of the QP's gradient
+``max(1, ||g||_inf)``: a double solve that rebuilds ``x`` from ``g`` (DAQP's least-distance
+form, CasADi's bundled DAQP) meets an active bound to about ``4e-14 ||g||``, 5e-8 where a
+corrupted input puts 1.4e6 into ``g`` (the generated steps' "huge" flight inputs). On data
+of size 1 it adds 1e-12 to the tolerance asked."""
+
+
+def acceptance(tolerance: float, g: np.ndarray) -> float:
+    """How far outside its bounds (and off its multipliers' certificate) an answer to a QP of
+    gradient ``g`` may be and still be accepted: the ``tolerance`` asked, plus
+    :data:`ROUNDOFF` ``max(1, ||g||_inf)``. The one rule of every backend, the allocator's
+    step and the generated C steps."""
+    return tolerance + ROUNDOFF * max(1.0, float(np.max(np.abs(g), initial=0.0)))
+
+
 @contextmanager
 def c_stdout_silenced() -> Iterator[None]:
     """Silence a solver's stdout for the duration of a solve, where no option of the solver
@@ -170,8 +186,8 @@ def primal_violation(problem: QPProblem, x: np.ndarray) -> float:
 
 def reject_infeasible(sol: Solution, violation: float, accept: float) -> None:
     """The acceptance rule: mark ``sol`` not found, saying why, where ``violation`` (NaN for
-    a non-finite solution, :func:`primal_violation`) is above ``accept`` (the tolerance
-    asked, :attr:`SolverSettings.tolerance`)."""
+    a non-finite solution, :func:`primal_violation`) is above ``accept``
+    (:func:`acceptance`)."""
     _reject(sol, violation, accept, "non-finite solution", "infeasible point, violation")
 
 
@@ -221,7 +237,7 @@ def multiplier_violation(
 def reject_wrong_multipliers(sol: Solution, problem: QPProblem, accept: float) -> None:
     """The acceptance rule's second half, for a solution that carries multipliers: mark
     ``sol`` not found, saying why, where :func:`multiplier_violation` is above ``accept``
-    (the tolerance asked). A solution without ``z`` is left as it is (the backend
+    (:func:`acceptance`). A solution without ``z`` is left as it is (the backend
     gives none: its answer is checked on its primal point only)."""
     if sol.z is None:
         return
@@ -252,7 +268,6 @@ class Backend(ABC):
 
     def __init__(self, settings: SolverSettings | None = None) -> None:
         self.settings = settings or SolverSettings()
-        self._accept = self.settings.tolerance  # the acceptance rule's: the tolerance asked
         self.setups = 0
         """How many times a persistent backend set its solver up (once per problem layout,
         and again after :meth:`reset`); 0 for the others, which set up on every call."""
@@ -290,8 +305,8 @@ class Backend(ABC):
 
         Never raises for a solver failure: the returned :class:`Solution` says so in
         ``found`` and ``status``. Non-finite results, and results that violate a bound or a
-        row by more than the tolerance asked (:func:`primal_violation`), are reported as not
-        found, whatever the solver said:
+        row by more than the tolerance asked (:func:`primal_violation`, :func:`acceptance`),
+        are reported as not found, whatever the solver said:
         CasADi 3.8's qrqp, for one, can report convergence at an infeasible point. Where the
         backend returns multipliers they are checked too, against the same tolerance
         (:func:`multiplier_violation`: the dual residual, and no multiplier on a side that is
@@ -309,9 +324,10 @@ class Backend(ABC):
         sol.solve_time = time.perf_counter() - t0
         sol.deadline_missed = self.settings.missed(sol.solve_time)
         if check and sol.found:
-            reject_infeasible(sol, primal_violation(problem, sol.x), self._accept)
+            accept = acceptance(self.settings.tolerance, problem.g)
+            reject_infeasible(sol, primal_violation(problem, sol.x), accept)
             if sol.found:
-                reject_wrong_multipliers(sol, problem, self._accept)
+                reject_wrong_multipliers(sol, problem, accept)
         return sol
 
     def reset(self) -> None:  # noqa: B027 - optional hook, nothing to forget by default
@@ -331,10 +347,12 @@ def guarded_solve(backend: Backend, problem: QPProblem, period: int, **kwargs: A
 
 
 __all__ = [
+    "ROUNDOFF",
     "Backend",
     "Capabilities",
     "QPProblem",
     "Solution",
+    "acceptance",
     "guarded_solve",
     "multiplier_violation",
     "primal_violation",

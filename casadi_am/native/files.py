@@ -13,6 +13,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from ..backends.base import ROUNDOFF
 from ..backends.generated import QP_LIBRARIES, STRICT_FLAGS
 from ..backends.settings import SolverSettings
 from .options import (
@@ -86,6 +87,7 @@ def config_header(
 #define CAM_QP_HEADER "cam_qp_{opts.solver}.h"
 #define CAM_QP_TOLERANCE {QP_TOLERANCE!r}
 #define CAM_SOLUTION_TOLERANCE {SOLUTION_TOLERANCE!r}
+#define CAM_ROUNDOFF {ROUNDOFF!r} /* per unit of max(1, |g|_inf): the backends' rule */
 #define CAM_QP_MAX_ITER {SolverSettings().max_iter} /* the library's SolverSettings.max_iter */
 
 #define CAM_NX {steps.n} /* variables of the QP */
