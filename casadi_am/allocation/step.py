@@ -56,17 +56,17 @@ def checked_expr(
     ub: Expr,
     tolerance: float,
     rows: tuple[Expr, Expr, Expr] | None = None,
-    g: Expr | None = None,
+    size: Expr | None = None,
 ) -> tuple[Expr, Expr]:
     """The acceptance check of :meth:`Backend.solve <casadi_am.backends.Backend.solve>`,
     symbolic: ``(x_used, failed)``, ``failed`` where :func:`violation_expr` is above
-    :func:`~casadi_am.backends.base.acceptance` (``tolerance`` and the round-off of the
-    gradient ``g``, when given) or NaN; ``x_used`` is
+    :func:`~casadi_am.backends.base.acceptance` (``tolerance`` and the round-off on data of
+    ``size``, the gradient's largest entry, when given) or NaN; ``x_used`` is
     ``x``, or ``fallback`` where it failed. The one definition for the generated C steps,
     the compiled loop and the allocator's compiled step."""
     accept: Expr | float = tolerance
-    if g is not None:
-        accept = tolerance + ROUNDOFF * ca.fmax(1.0, ca.mmax(ca.fabs(g)))
+    if size is not None:
+        accept = tolerance + ROUNDOFF * ca.fmax(1.0, size)
     ok = violation_expr(x, lb, ub, rows) <= accept  # NaN: false
     failed = ca.logic_not(ok)
     return ca.if_else(failed, fallback, x), failed
@@ -81,12 +81,15 @@ def checked_solve_expr(
     tolerance: float,
     rows: tuple[Expr, Expr, Expr] | None = None,
     fallback: ca.Function | None = None,
+    size: Expr | None = None,
 ) -> tuple[Expr, Expr, Expr]:
     """Solve, check, fall back, symbolically: ``(x, x_used, failed)``, ``x`` CasADi's
     ``conic`` for ``solver`` at ``tolerance`` on the QP (``rows``: ``(A, l, u)``), ``x_used``
     and ``failed`` its :func:`checked_expr` against ``fallback`` (by default
-    :func:`fallback_function`). The one composition of the allocator's compiled step, the
-    compiled loop (through it) and the generated C steps' models."""
+    :func:`fallback_function`), with the round-off on data of ``size`` (``max |g|`` by
+    default; the generated MPC step's least-distance form passes its own). The one
+    composition of the allocator's compiled step, the compiled loop (through it) and the
+    generated C steps' models."""
     n = int(H.size1())
     problem: dict[str, Any] = {"h": H, "g": g, "lbx": lb, "ubx": ub}
     m = 0
@@ -96,7 +99,8 @@ def checked_solve_expr(
         m = int(A.size1())
     x = conic_solver(solver, n, m, tolerance=tolerance)(**problem)["x"]
     fb = (fallback or fallback_function(n))(H, g, lb, ub)
-    x_used, failed = checked_expr(x, fb, lb, ub, tolerance, rows, g)
+    size = ca.mmax(ca.fabs(g)) if size is None else size
+    x_used, failed = checked_expr(x, fb, lb, ub, tolerance, rows, size)
     return x, x_used, failed
 
 

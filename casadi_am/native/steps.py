@@ -315,6 +315,7 @@ def _model(
     out: ca.Function,
     out_names: list[str],
     A: np.ndarray | None = None,
+    ldp: ca.Function | None = None,
 ) -> ca.Function:
     """The model of a step: ``out(inputs, ..., x)`` with ``x`` from CasADi's ``conic`` on
     ``qp``'s data and the C step's logic around it: a non-finite input skips the solve, the
@@ -326,7 +327,11 @@ def _model(
     d = dict(zip(qp.name_out(), qp(*args), strict=True))
     H, g, lb, ub, bad = d["H"], d["g"], d["lb"], d["ub"], d["bad"]
     rows = None if A is None else (ca.DM(A), d["l"], d["u"])
-    _, solved, bad_x = checked_solve_expr(H, g, lb, ub, solver, QP_TOLERANCE, rows, fallback)
+    size = ca.mmax(ca.fabs(g))
+    if ldp is not None:  # the C step's round-off allowance: its least-distance data's size
+        _, fz, ldp_ok = ldp(args[in_names.index("R_B")], g)
+        size = ca.if_else(ldp_ok, ca.fmax(size, ca.mmax(ca.fabs(fz))), size)
+    _, solved, bad_x = checked_solve_expr(H, g, lb, ub, solver, QP_TOLERANCE, rows, fallback, size)
     failed = ca.logic_and(ca.logic_not(bad), bad_x)
     if "free_ok" in d:
         failed = ca.logic_and(failed, ca.logic_not(d["free_ok"]))
@@ -478,8 +483,8 @@ def mpc_step_function(
         [*MPC_INPUTS, *_OUTPUT_EXTRA],
         MPC_OUTPUTS,
     )
-    model = _model(name, solver, qp, fallback, out, MPC_OUTPUTS, A)
     forms = mpc_ldp_functions(allocator, settings) if solver == "daqp" else None
+    model = _model(name, solver, qp, fallback, out, MPC_OUTPUTS, A, forms and forms[0])
     if forms is None:
         return StepFunctions(qp, fallback, out, model, rows)
     ldp, ldp_x = (_renamed(f, f"{name}{f.name().removeprefix('mpc')}") for f in forms)
