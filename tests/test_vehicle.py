@@ -53,6 +53,14 @@ def test_the_second_robot_is_read_and_flown():
     assert np.max(np.abs(default.series["p_B"] - res.series["p_B"])) > 1e-2
 
 
+def test_a_limit_is_one_number_for_every_axis_or_three():
+    v = _with(limits={"arm_velocity": [0.3, 0.3, 0.2], "base_velocity": 1.2}).vehicle
+    np.testing.assert_array_equal(v.limits.arm_velocity, [0.3, 0.3, 0.2])
+    np.testing.assert_array_equal(v.limits.base_velocity, [1.2, 1.2, 1.2])
+    with pytest.raises(ConfigurationError, match=r"expected a finite number \(every axis\)"):
+        _with(limits={"arm_velocity": [0.3, 0.3]})
+
+
 def test_studies_fly_each_scenario_s_own_vehicle_in_one_process():
     """run_one keeps a simulator per vehicle: two specs in one process, two vehicles."""
     mine, shipped = load_scenario(EXAMPLE), load_scenario("static-point")

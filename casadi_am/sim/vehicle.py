@@ -107,6 +107,20 @@ def _value(default: Any, value: Any, where: str, key: str) -> Any:
     )
 
 
+def _per_axis(value: Any, where: str, key: str, default: Any) -> Any:
+    """A limit: one number for every axis, or a list of three (``Limits`` broadcasts)."""
+    items = value if isinstance(value, list) else [value]
+    numbers = all(
+        isinstance(v, int | float) and not isinstance(v, bool) and np.isfinite(v) for v in items
+    )
+    if numbers and len(items) in (1, 3):
+        return float(value) if not isinstance(value, list) else np.array(value, dtype=float)
+    raise ConfigurationError(
+        f"{where}: {key} = {value!r}: expected a finite number (every axis) or a list of 3 "
+        f"(x, y, z) (default {_shown(default)})"
+    )
+
+
 def _kind(default: Any) -> str:
     if isinstance(default, bool):
         return "true or false"
@@ -128,9 +142,10 @@ def _default(f: dataclasses.Field[Any]) -> Any:
     return f.default
 
 
-def _build(cls: type, table: Any, where: str) -> Any:
+def _build(cls: type, table: Any, where: str, per_axis: bool = False) -> Any:
     """``cls`` from ``table``: each key a field (every other field its default), checked by
-    type here and by ``cls`` itself."""
+    type here (``per_axis``: every field one number or three, as ``Limits`` takes them) and
+    by ``cls`` itself."""
     if not isinstance(table, dict):
         raise ConfigurationError(f"{where}: expected a table, got {table!r}")
     defaults = {f.name: _default(f) for f in dataclasses.fields(cls)}
@@ -140,7 +155,10 @@ def _build(cls: type, table: Any, where: str) -> Any:
             raise ConfigurationError(
                 f"{where}: unknown key {key!r}; known keys: {', '.join(sorted(defaults))}"
             )
-        kwargs[key] = _value(defaults[key], value, where, key)
+        if per_axis:
+            kwargs[key] = _per_axis(value, where, key, defaults[key])
+        else:
+            kwargs[key] = _value(defaults[key], value, where, key)
     try:
         return cls(**kwargs)
     except (CasadiAmError, ValueError, TypeError) as err:
@@ -191,7 +209,7 @@ def parse_vehicle(data: dict[str, Any], source: str) -> Vehicle:
     if not tables:
         return Vehicle()
     robot = _robot(tables.get("robot", {}), source)
-    limits = _build(Limits, tables.get("limits", {}), f"{source} [limits]")
+    limits = _build(Limits, tables.get("limits", {}), f"{source} [limits]", per_axis=True)
     try:
         limits.check_arm_box(robot.arm)
     except CasadiAmError as err:
