@@ -299,15 +299,33 @@ was taken as an attitude and gave a command 0.1 m/s off): a controller raises
 references, as for a non-finite one."""
 
 
-def check_rotation(name: str, value: Any, tol: float = 1e-6) -> np.ndarray:
+def check_rotation(name: str, value: Any, tol: float = ATTITUDE_TOLERANCE) -> np.ndarray:
     """Return ``value`` as a (3, 3) rotation matrix, or raise :class:`MeasurementError`: not
-    finite, not 3x3, not orthonormal within ``tol``, or a reflection."""
+    finite, not 3x3, ``R R' - I`` above ``tol`` in an entry (:data:`ATTITUDE_TOLERANCE` by
+    default, as the controllers and the generated steps check an attitude), or a reflection
+    (``det R < 0``)."""
     R = check_finite(name, value, (3, 3))
-    if not np.allclose(R @ R.T, np.eye(3), atol=tol) or np.linalg.det(R) < 0:
+    off = float(np.max(np.abs(R @ R.T - _EYE)))
+    if not off <= tol or _det3(R) < 0:
         raise MeasurementError(
-            name, R, f"is not a rotation matrix (R R' = I and det R = 1 within {tol})"
+            name,
+            R,
+            f"is not a rotation matrix: R R' - I is {off:.1e} in an entry (at most "
+            f"{tol:g}), det R = {_det3(R):.3g} (expected 1)",
         )
     return R
+
+
+_EYE = np.eye(3)
+
+
+def _det3(R: np.ndarray) -> float:
+    """The determinant of a 3x3 matrix, by its cofactors (cheaper than ``np.linalg.det``)."""
+    return float(
+        R[0, 0] * (R[1, 1] * R[2, 2] - R[1, 2] * R[2, 1])
+        - R[0, 1] * (R[1, 0] * R[2, 2] - R[1, 2] * R[2, 0])
+        + R[0, 2] * (R[1, 0] * R[2, 1] - R[1, 1] * R[2, 0])
+    )
 
 
 def check_finite(name: str, value: Any, shape: tuple[int, ...] | None = None) -> np.ndarray:

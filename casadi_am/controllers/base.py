@@ -9,11 +9,11 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ..exceptions import (
-    ATTITUDE_TOLERANCE,
     ConfigurationError,
     MeasurementError,
     NotResetError,
     check_finite,
+    check_rotation,
 )
 from ..tracking.envelope import EPS_RATIO, Envelope
 
@@ -47,15 +47,7 @@ class Measurement:
         Raises:
             MeasurementError: naming the first bad field and what was expected.
         """
-        R_B = check_finite("R_B", self.R_B, (3, 3))
-        off = float(np.max(np.abs(R_B @ R_B.T - _EYE)))
-        if not off <= ATTITUDE_TOLERANCE or _det3(R_B) < 0:
-            raise MeasurementError(
-                "R_B",
-                R_B,
-                f"is not a rotation matrix: R R' - I is {off:.1e} in an entry (at most "
-                f"{ATTITUDE_TOLERANCE:g}), det R = {_det3(R_B):.3g} (expected 1)",
-            )
+        R_B = check_rotation("R_B", self.R_B)
         q = check_finite("q", self.q, (3,))
         if joint_range is not None:
             lo, hi = joint_range[0] - JOINT_MARGIN, joint_range[1] + JOINT_MARGIN
@@ -79,16 +71,6 @@ class Measurement:
 JOINT_MARGIN = 0.2
 """How far [rad] a measured joint angle may lie outside the arm's joint range (encoder
 noise and a servo's overshoot are a few hundredths of a radian)."""
-_EYE = np.eye(3)
-
-
-def _det3(R: np.ndarray) -> float:
-    """The determinant of a 3x3 matrix, by its cofactors (cheaper than ``np.linalg.det``)."""
-    return float(
-        R[0, 0] * (R[1, 1] * R[2, 2] - R[1, 2] * R[2, 1])
-        - R[0, 1] * (R[1, 0] * R[2, 2] - R[1, 2] * R[2, 0])
-        + R[0, 2] * (R[1, 0] * R[2, 1] - R[1, 1] * R[2, 0])
-    )
 
 
 @dataclass(frozen=True)
