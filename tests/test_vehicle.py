@@ -123,3 +123,19 @@ def test_codegen_generates_and_checks_the_second_robot(tmp_path):
     assert mine["passed"] and mine["scenario"] == str(EXAMPLE)
     assert list(mine["max_abs_diff_closed_loop"]) == [str(EXAMPLE)]
     assert mine["model_hash"] != default["model_hash"] and default["scenario"] is None
+
+
+def test_two_vehicles_compiled_in_one_process_keep_their_own_plants():
+    """Every compiled plant's library was ``libcam_plant.so`` with a ``plant_step``: after a
+    compiled study of the second robot, a compiled loop of the default robot in the same
+    process linked the second robot's plant (its errors 0.12 m from the Python path's). Each
+    plant's library and symbols now carry a hash of its model."""
+    from casadi_am.studies.parallel import Execution, run_many
+
+    run_many([RunSpec(load_scenario(EXAMPLE), "preset", 0)], Execution(jobs=1, compiled=True))
+    shipped = load_scenario("static-point")
+    a = run_scenario(shipped, "preset", 7, simulator=Simulator(default_robot()))
+    b = run_scenario(
+        shipped, "preset", 7, simulator=Simulator(default_robot(), compiled=True), compiled=True
+    )
+    np.testing.assert_allclose(b.series["e"], a.series["e"], atol=1e-9, rtol=0)

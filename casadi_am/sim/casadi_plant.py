@@ -8,6 +8,7 @@ shares.
 
 from __future__ import annotations
 
+import hashlib
 from pathlib import Path
 
 import casadi as ca
@@ -77,8 +78,16 @@ class CasadiPlant(Plant):
         plant again into each loop's own library (most of its source), and link the
         library."""
         if self._compiled is None:  # built and loaded once; a loop asks for them thrice
-            fns = [self.step_function, self.outputs_function]
-            lib = compile_library("cam_plant", fns)
+            # Named after the model (robot, platform, servos, gains): a loop's library links
+            # the plant's by name, and two plants of one process (two vehicles) must not
+            # resolve to each other's ``plant_step``.
+            tag = hashlib.sha256(
+                "".join(f.serialize() for f in (self.step_function, self.outputs_function)).encode()
+            ).hexdigest()[:12]
+            fns = [
+                _named(f, f"{f.name()}_{tag}") for f in (self.step_function, self.outputs_function)
+            ]
+            lib = compile_library(f"cam_plant_{tag}", fns)
             step, outputs = (ca.external(fn.name(), str(lib)) for fn in fns)
             self._compiled = (step, outputs, lib)
         return self._compiled
@@ -92,6 +101,13 @@ class CasadiPlant(Plant):
     def outputs(self, x: np.ndarray) -> PlantOutputs:
         p_E, _, R_B, q, omega = self._outputs(x)
         return PlantOutputs(p_E, x[X_P].copy(), R_B, q, omega, x[X_T].copy())
+
+
+def _named(fn: ca.Function, name: str) -> ca.Function:
+    """The SX Function ``fn`` under ``name``: the same expressions (called on symbols of its
+    own, SX inlines them), the same numbers."""
+    args = [ca.SX.sym(n, fn.sparsity_in(i)) for i, n in enumerate(fn.name_in())]
+    return ca.Function(name, args, fn.call(args), fn.name_in(), fn.name_out())
 
 
 def _shared(fn: ca.Function) -> ca.Function:
