@@ -24,6 +24,7 @@ from .model.chain import default_robot
 from .model.delta import ARM_ANGLES, DeltaArm
 from .model.platform import PlatformParameters
 from .sim.delta import DELTA_SOURCES
+from .sim.flight_controller import rotor_positions
 from .sim.recording import AXES
 from .tracking.preset import PresetTrajectory
 
@@ -248,7 +249,7 @@ def animate_run(
     robot: Any | None = None,
     fps: int = 20,
     stride: int = 5,
-    arm_length: float = PlatformParameters().arm_length,
+    platform: PlatformParameters | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> Any:
     """Write a GIF of a run (Matplotlib's animation with Pillow): the base as its rotor
@@ -261,7 +262,7 @@ def animate_run(
         result: a :class:`~casadi_am.sim.SimulationResult`.
         path: the ``.gif`` to write (atomically).
         robot: the simulated robot (:func:`casadi_am.default_robot` when ``None``).
-        arm_length: the base's centre-to-rotor distance [m] (the platform's).
+        platform: the vehicle's platform, for its rotors' layout (the default when ``None``).
         progress: called as ``progress(frame, frames)`` while the frames are drawn.
     """
     from matplotlib.animation import FuncAnimation, PillowWriter
@@ -278,7 +279,7 @@ def animate_run(
     (star,) = ax.plot(*([v] for v in target), "k*", ms=9, label="target")
     (path_line,) = ax.plot([], [], [], "C3", lw=1.0, label="end-effector")
     (base_dot,) = ax.plot([], [], [], "C0-o", lw=2.0, ms=3, label="base (rotors)")
-    rotors = arm_length * np.array([[1, 1, 0], [-1, -1, 0], [1, -1, 0], [-1, 1, 0]]) / np.sqrt(2)
+    rotors = rotor_positions(platform or PlatformParameters())
     legs = [ax.plot([], [], [], "C7-", lw=1.5)[0] for _ in range(3)]
     (box,) = ax.plot([], [], [], "C2-", lw=0.8, label=r"envelope $\rho(t)$")
     title = ax.set_title("")

@@ -295,7 +295,7 @@ def test_checked_expr_is_the_backends_rule(x, failed):
     from casadi_am.allocation.step import checked_expr
 
     xs, fb = ca.SX.sym("x", 2), ca.SX.sym("fb", 2)
-    used, bad = checked_expr(xs, fb, ca.DM([0, 0]), ca.DM([1, 1]), 1e-10)
+    used, bad = checked_expr(xs, fb, ca.DM([0, 0]), ca.DM([1, 1]), 1e-10, None, ca.DM(0.0))
     f = ca.Function("f", [xs, fb], [used, bad])
     u, b = f(x, [0.25, 0.75])
     assert bool(b) is failed

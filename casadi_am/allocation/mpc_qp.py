@@ -315,7 +315,12 @@ def mpc_qp_function(
     R_B, e0 = ca.MX.sym("R_B", 3, 3), ca.MX.sym("e0", 3)
     s0_m, prev_m = ca.MX.sym("s0", 6), ca.MX.sym("prev", 6)
     cost = mpc_cost_function(allocator, settings, hessian)(R_B, e0, s0_m)
-    head, (g, free) = (list(cost[:1]), cost[1:]) if hessian else ([], cost)  # [H] or none
+    if hessian:
+        H, g, free = cost
+        head, names = [H], ["H"]
+    else:
+        g, free = cost
+        head, names = [], []
     lb_m, ub_m, l_m, u_m, relaxed_m = bounds(s0_m, prev_m)
     rows = ca.mtimes(ca.sparsify(ca.DM(mpc_rows(allocator, settings))), free)
     # NaN (unequal weights, a non-orthonormal attitude) fails every comparison.
@@ -324,7 +329,7 @@ def mpc_qp_function(
         ca.logic_and(ca.mmin(rows - l_m) >= 0, ca.mmin(u_m - rows) >= 0),
     )
     outs = [*head, g, lb_m, ub_m, l_m, u_m, relaxed_m, free, free_ok]
-    names = ["H", "g", "lb", "ub", "l", "u", "relaxed", "free", "free_ok"][1 - len(head) :]
+    names += ["g", "lb", "ub", "l", "u", "relaxed", "free", "free_ok"]
     return ca.Function("mpc_qp", [R_B, e0, s0_m, prev_m], outs, ["R_B", "e0", "s0", "prev"], names)
 
 

@@ -55,18 +55,16 @@ def checked_expr(
     lb: Expr,
     ub: Expr,
     tolerance: float,
-    rows: tuple[Expr, Expr, Expr] | None = None,
-    size: Expr | None = None,
+    rows: tuple[Expr, Expr, Expr] | None,
+    size: Expr,
 ) -> tuple[Expr, Expr]:
     """The acceptance check of :meth:`Backend.solve <casadi_am.backends.Backend.solve>`,
     symbolic: ``(x_used, failed)``, ``failed`` where :func:`violation_expr` is above
     :func:`~casadi_am.backends.base.acceptance` (``tolerance`` and the round-off on data of
-    ``size``, the gradient's largest entry, when given) or NaN; ``x_used`` is
+    ``size``, the gradient's largest entry) or NaN; ``x_used`` is
     ``x``, or ``fallback`` where it failed. The one definition for the generated C steps,
     the compiled loop and the allocator's compiled step."""
-    accept: Expr | float = tolerance
-    if size is not None:
-        accept = tolerance + ROUNDOFF * ca.fmax(1.0, size)
+    accept = tolerance + ROUNDOFF * ca.fmax(1.0, size)
     ok = violation_expr(x, lb, ub, rows) <= accept  # NaN: false
     failed = ca.logic_not(ok)
     return ca.if_else(failed, fallback, x), failed

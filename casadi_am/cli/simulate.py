@@ -72,7 +72,7 @@ def run_simulate(args: argparse.Namespace) -> int:
                 result,
                 args.animate,
                 vehicle.robot,
-                arm_length=vehicle.platform.arm_length,
+                platform=vehicle.platform,
                 progress=lambda i, n: update(i + 1, n),
             )
         console.print(f"wrote {gif}")

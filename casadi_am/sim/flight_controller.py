@@ -55,15 +55,21 @@ class FlightControllerGains:
     rate_max: tuple[float, float] = (np.deg2rad(220.0), np.deg2rad(200.0))
 
 
+def rotor_positions(platform: PlatformParameters) -> np.ndarray:
+    """(4, 3) the rotors' positions in the FRD body frame [m], a quad X in PX4's order:
+    motor 1 front-right, 2 rear-left, 3 front-left, 4 rear-right, in the centre's plane."""
+    a = platform.arm_length / np.sqrt(2.0)
+    return np.array([[a, a, 0.0], [-a, -a, 0.0], [a, -a, 0.0], [-a, a, 0.0]])
+
+
 def motor_geometry(platform: PlatformParameters) -> np.ndarray:
     """(4, 4) map from motor thrusts [N] to ``[total thrust N; roll, pitch, yaw torque N m]``.
 
-    Quad X in the FRD body frame (PX4's order): motor 1 front-right, 2 rear-left,
-    3 front-left, 4 rear-right; 1 and 2 spin one way, 3 and 4 the other. A thrust ``T`` at
-    ``(x, y)`` acts along ``-z``, so it gives roll torque ``-y T`` and pitch torque ``x T``.
+    The rotors at :func:`rotor_positions`; 1 and 2 spin one way, 3 and 4 the other. A thrust
+    ``T`` at ``(x, y)`` acts along ``-z``, so it gives roll torque ``-y T`` and pitch torque
+    ``x T``.
     """
-    a = platform.arm_length / np.sqrt(2.0)
-    xy = np.array([[a, a], [-a, -a], [a, -a], [-a, a]])
+    xy = rotor_positions(platform)[:, :2]
     spin = np.array([1.0, 1.0, -1.0, -1.0])
     k_yaw = 0.016  # rotor torque-to-thrust ratio [m], typical of 15-inch propellers
     return np.vstack([np.ones(4), -xy[:, 1], xy[:, 0], k_yaw * spin])
@@ -155,4 +161,10 @@ def _anti_windup(state: Expr, error: Expr, bound: float) -> Expr:
     return ca.if_else(at_bound * (ca.sign(error) == ca.sign(state)), 0.0, error)
 
 
-__all__ = ["FlightControllerGains", "flight_controller_expr", "motor_geometry", "vee"]
+__all__ = [
+    "FlightControllerGains",
+    "flight_controller_expr",
+    "motor_geometry",
+    "rotor_positions",
+    "vee",
+]

@@ -38,7 +38,7 @@ from ..exceptions import ConfigurationError
 from ..model.chain import AerialManipulator
 from ..model.delta import ARM_ANGLES
 from ..model.platform import PlatformParameters
-from .flight_controller import motor_geometry
+from .flight_controller import motor_geometry, rotor_positions
 
 
 @dataclass(frozen=True)
@@ -207,10 +207,7 @@ def _base(world: ET.Element, platform: PlatformParameters) -> ET.Element:
         mass=f"{platform.quad_mass + platform.arm_base_mass:.12g}",
         diaginertia=_vec(np.asarray(platform.inertia_diag)),
     )
-    geom = motor_geometry(platform)
-    for i in range(4):
-        # Rows of motor_geometry: thrust, roll (-y T), pitch (x T), yaw (k T).
-        pos = np.array([geom[2, i], -geom[1, i], 0.0])
+    for i, pos in enumerate(rotor_positions(platform)):
         _sub(base, "site", name=f"rotor{i + 1}", pos=_vec(pos), size="0.02")
         # The frame's arm and rotor disc, massless (the inertial above holds the mass).
         _sub(

@@ -105,41 +105,50 @@ def render_run(
 
 GROUND_HALF = 20.0
 """Half the side of the ground drawn under the vehicle [m]."""
+GROUND_RGBA = (0.55, 0.58, 0.55, 1.0)
+"""The ground's colour."""
+
+
+def _add_geom(
+    scene: Any,
+    mujoco: Any,
+    kind: Any,
+    size: np.ndarray,
+    pos: np.ndarray,
+    mat: np.ndarray,
+    rgba: tuple[float, ...],
+) -> None:
+    """A decorative geom of MuJoCo type ``kind`` added to ``scene`` (none once it is full)."""
+    if scene.ngeom >= scene.maxgeom:
+        return
+    mujoco.mjv_initGeom(
+        scene.geoms[scene.ngeom],
+        kind,
+        np.asarray(size, dtype=float),
+        np.asarray(pos, dtype=float),
+        np.asarray(mat, dtype=float).ravel(),
+        np.asarray(rgba, dtype=np.float32),
+    )
+    scene.ngeom += 1
 
 
 def _add_ground(scene: Any, mujoco: Any) -> None:
     """The ground, ``z = 0`` (z points down: the plane faces up, toward ``-z``), a grey grid
     drawn for orientation only (no geometry of the model)."""
-    if scene.ngeom >= scene.maxgeom:
-        return
     facing_up = np.diag([1.0, -1.0, -1.0])  # the plane's normal turned from +z to -z
-    mujoco.mjv_initGeom(
-        scene.geoms[scene.ngeom],
-        mujoco.mjtGeom.mjGEOM_PLANE,
-        np.array([GROUND_HALF, GROUND_HALF, 1.0]),
-        np.zeros(3),
-        facing_up.ravel(),
-        np.array([0.55, 0.58, 0.55, 1.0], dtype=np.float32),
-    )
-    scene.ngeom += 1
+    size = np.array([GROUND_HALF, GROUND_HALF, 1.0])
+    plane = mujoco.mjtGeom.mjGEOM_PLANE
+    _add_geom(scene, mujoco, plane, size, np.zeros(3), facing_up, GROUND_RGBA)
 
 
 def _add_marker(
     scene: Any, mujoco: Any, centre: np.ndarray, half: np.ndarray, rgba: tuple[float, ...]
 ) -> None:
     """A sphere at ``centre`` (``half`` all zero) or a box of half-widths ``half`` [m]."""
-    if scene.ngeom >= scene.maxgeom:
-        return
     box = bool(np.any(half > 0))
-    mujoco.mjv_initGeom(
-        scene.geoms[scene.ngeom],
-        mujoco.mjtGeom.mjGEOM_BOX if box else mujoco.mjtGeom.mjGEOM_SPHERE,
-        np.asarray(half if box else [0.025, 0.0, 0.0], dtype=float),
-        np.asarray(centre, dtype=float),
-        np.eye(3).ravel(),
-        np.asarray(rgba, dtype=np.float32),
-    )
-    scene.ngeom += 1
+    kind = mujoco.mjtGeom.mjGEOM_BOX if box else mujoco.mjtGeom.mjGEOM_SPHERE
+    size = half if box else np.array([0.025, 0.0, 0.0])
+    _add_geom(scene, mujoco, kind, size, centre, np.eye(3), rgba)
 
 
 __all__ = ["render_run"]

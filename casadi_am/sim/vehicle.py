@@ -80,6 +80,11 @@ class Vehicle:
         }
 
 
+def _finite_number(v: Any) -> bool:
+    """A TOML number (not a flag) that is finite."""
+    return isinstance(v, int | float) and not isinstance(v, bool) and bool(np.isfinite(v))
+
+
 def _value(default: Any, value: Any, where: str, key: str) -> Any:
     """``value`` in the type of the field's ``default``: a number, a string, a flag, or a list
     of numbers as long as the default's (a tuple or an array)."""
@@ -90,18 +95,15 @@ def _value(default: Any, value: Any, where: str, key: str) -> Any:
         if isinstance(value, str):
             return value
     elif isinstance(default, int | float):
-        if isinstance(value, int | float) and np.isfinite(value):
+        if _finite_number(value):
             return float(value)
-    elif isinstance(value, list):
-        size = np.size(default)
-        if len(value) == size and all(
-            isinstance(v, int | float) and not isinstance(v, bool) and np.isfinite(v) for v in value
-        ):
-            return (
-                tuple(float(v) for v in value)
-                if isinstance(default, tuple)
-                else np.array(value, dtype=float)
-            )
+    elif (
+        isinstance(value, list)
+        and len(value) == np.size(default)
+        and all(_finite_number(v) for v in value)
+    ):
+        floats = [float(v) for v in value]
+        return tuple(floats) if isinstance(default, tuple) else np.array(floats)
     raise ConfigurationError(
         f"{where}: {key} = {value!r}: expected {_kind(default)} (default {_shown(default)})"
     )
@@ -110,10 +112,7 @@ def _value(default: Any, value: Any, where: str, key: str) -> Any:
 def _per_axis(value: Any, where: str, key: str, default: Any) -> Any:
     """A limit: one number for every axis, or a list of three (``Limits`` broadcasts)."""
     items = value if isinstance(value, list) else [value]
-    numbers = all(
-        isinstance(v, int | float) and not isinstance(v, bool) and np.isfinite(v) for v in items
-    )
-    if numbers and len(items) in (1, 3):
+    if len(items) in (1, 3) and all(_finite_number(v) for v in items):
         return float(value) if not isinstance(value, list) else np.array(value, dtype=float)
     raise ConfigurationError(
         f"{where}: {key} = {value!r}: expected a finite number (every axis) or a list of 3 "
