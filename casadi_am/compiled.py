@@ -276,9 +276,11 @@ def compile_library(
     link: Sequence[str] = (),
     opt: str = "-O1",
     needs: Sequence[Path] = (),
+    extra_source: str = "",
 ) -> Path:
     """The path of the cached library of ``functions`` (see :func:`compile_functions`),
-    built where it is missing."""
+    built where it is missing. ``extra_source``: C appended to the generated file (part of
+    the cache key), which can call the functions by name."""
     if not compiler_available():
         raise ConfigurationError(
             "the compiled path needs gcc on the PATH (Debian: apt-get install gcc); run "
@@ -289,7 +291,7 @@ def compile_library(
         for fn in functions:
             cg.add(fn)
         cg.generate(tmp + os.sep)
-        source = Path(tmp, f"{name}.c").read_text(encoding="utf-8")
+        source = Path(tmp, f"{name}.c").read_text(encoding="utf-8") + extra_source
     needed = [str(Path(p).resolve()) for p in needs]
     key = hashlib.sha256(
         "\0".join((ca.CasadiMeta.version(), opt, " ".join(FLAGS), *link, *needed, source)).encode()

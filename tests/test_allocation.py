@@ -371,3 +371,36 @@ def test_a_backend_that_raises_fails_the_period_not_the_loop():
     st = al.step(np.eye(3), np.zeros(3), q, np.array([0.2, 0.0, 0.0]))
     assert st.fallback and al.fallbacks == 2 and np.all(np.isfinite(st.sdot))
     assert "'raising' raised RuntimeError in period 1: internal solver error" in st.solution.status
+
+
+def test_allocators_of_one_configuration_share_their_symbolic_pieces_exactly():
+    """A study builds an allocator per run: its Functions are built once per robot and
+    configuration (the model's memo), keyed by the exact values (limits differing in the
+    twelfth digit get their own), and the memo does not travel with a pickled model."""
+    import pickle
+    from dataclasses import replace
+
+    from casadi_am.model.chain import default_robot
+
+    robot = default_robot()
+    a, b = ReferenceAllocator(robot), ReferenceAllocator(robot)
+    assert a.qp_function is b.qp_function and a.update_function is b.update_function
+    assert a._qp is not b._qp  # each its own buffers
+    limits = replace(Limits(), base_velocity=Limits().base_velocity + 1e-12)
+    c = ReferenceAllocator(robot, limits)
+    assert c.qp_function is not a.qp_function and c.fingerprint() != a.fingerprint()
+    assert ReferenceAllocator(default_robot()).qp_function is not a.qp_function
+    assert "_memo" in robot.__dict__ and "_memo" not in pickle.loads(pickle.dumps(robot)).__dict__
+
+
+def test_a_bad_arm_box_is_refused_every_time():
+    """The arm-box check is remembered only where it passed."""
+    from dataclasses import replace
+
+    from casadi_am.model.chain import default_robot
+
+    robot = default_robot()
+    bad = replace(Limits(), arm_upper=np.array([0.08, 0.08, 0.9]))
+    for _ in range(2):
+        with pytest.raises(UnreachableError):
+            ReferenceAllocator(robot, bad)

@@ -371,3 +371,29 @@ def test_mpc_through_its_generated_step_runs_the_python_mpcs_loop(backend):
     assert isinstance(chosen, GeneratedMpcController)
     with pytest.raises(ConfigurationError, match="takes c-daqp or c-osqp"):
         GeneratedMpcController(al, MpcSettings(backend="c-qrqp"))
+
+
+def test_generated_mpc_runs_start_cold_whatever_ran_before():
+    """A study builds one controller per run and looks its step up once per process; each
+    controller has its own workspace, and reset starts the solver's warm start afresh: the
+    second run of a reused controller, and a run after another configuration's, are the
+    first run's numbers."""
+    from casadi_am.controllers.mpc_generated import GeneratedMpcController
+
+    sc = load_scenario("static-point")
+    sim = Simulator(ROBOT)
+    task, start = sc.task(), sc.start
+
+    def controller(horizon: int = 6) -> GeneratedMpcController:
+        al = ReferenceAllocator(ROBOT, sim.limits, dt=sim.settings.dt, centric=sc.centric)
+        return GeneratedMpcController(al, MpcSettings(horizon=horizon, backend="c-daqp"))
+
+    first = controller()
+    a = sim.run(first, task, start, 2.0, seed=3)
+    sim.run(controller(8), task, start, 2.0, seed=4)
+    b = sim.run(first, task, start, 2.0, seed=3)  # reused: its reset starts cold
+    other = controller()
+    c = sim.run(other, task, start, 2.0, seed=3)  # another instance of the same step
+    assert first._step is not other._step
+    for run in (b, c):
+        np.testing.assert_array_equal(run.series["e"], a.series["e"])

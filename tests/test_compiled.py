@@ -56,17 +56,70 @@ def test_compiled_path_gives_the_python_numbers(sims, scenario, method, settings
         # well as the whole hold would.
         sc = replace(sc, duration=sc.task().t_p + 2.0)
     a = run_scenario(sc, method, 7, simulator=py)
-    b = run_scenario(sc, method, 7, simulator=cc, compiled=True)
-    for key in ("e", "p_B_d", "q_d", "delta", "pdot_Ed"):
-        np.testing.assert_allclose(b.series[key], a.series[key], atol=TOLERANCE, rtol=0)
+    if method == "mpc":  # the compiled loop around the Python MPC's own QP solve
+        b = cc.run_compiled(_python_qp_mpc(cc, sc), sc.task(), sc.start, sc.duration, seed=7)
+    else:
+        b = run_scenario(sc, method, 7, simulator=cc, compiled=True)
+    _assert_same_run(a, b, dict.fromkeys(SERIES, TOLERANCE))
+
+
+def _python_qp_mpc(sim, sc):
+    """The MPC on the Python DAQP backend, for ``sim`` (as run_scenario builds it, which on
+    the compiled path takes the generated step instead)."""
+    from casadi_am.allocation import ReferenceAllocator
+    from casadi_am.allocation.mpc_qp import MpcSettings
+    from casadi_am.controllers.mpc import MpcController
+
+    al = ReferenceAllocator(sim.robot, sim.limits, dt=sim.settings.dt, centric=sc.centric)
+    return MpcController(al, MpcSettings(**sc.methods["mpc"]))
+
+
+SERIES = ("e", "p_B_d", "q_d", "delta", "pdot_Ed")
+"""The series two runs are compared on (positions [m], joint angles [rad], velocities
+[m/s])."""
+
+
+def _assert_same_run(a, b, tolerances, clamps=True):
+    """Runs ``a`` and ``b`` agree in each series of :data:`SERIES` to its tolerance, in their
+    metrics to the error's, and in their counts exactly (the clamps' too with ``clamps``)."""
+    for key in SERIES:
+        np.testing.assert_allclose(b.series[key], a.series[key], atol=tolerances[key], rtol=0)
+    tolerance, rate_tolerance = tolerances["e"], tolerances["delta"]
     ma, mb = a.metrics, b.metrics
     assert mb.envelope_violation_steps == ma.envelope_violation_steps
     assert mb.convergence_time_s == ma.convergence_time_s
-    assert mb.fallbacks == ma.fallbacks and mb.clamps == ma.clamps
-    assert mb.terminal_error_m == pytest.approx(ma.terminal_error_m, abs=TOLERANCE)
-    if a.delta_summary is not None:
+    assert mb.fallbacks == ma.fallbacks and (mb.clamps == ma.clamps or not clamps)
+    assert mb.terminal_error_m == pytest.approx(ma.terminal_error_m, abs=tolerance)
+    if a.delta_summary is not None and b.delta_summary is not None:
         got = b.delta_summary["total"]["mean_m_s"]
-        assert got == pytest.approx(a.delta_summary["total"]["mean_m_s"], abs=TOLERANCE)
+        assert got == pytest.approx(a.delta_summary["total"]["mean_m_s"], abs=rate_tolerance)
+
+
+def test_compiled_path_runs_the_mpc_as_its_generated_step(sims, monkeypatch):
+    """On the compiled path run_scenario takes the MPC's generated C step (``c-daqp``: no
+    Python QP solve), which solves its least-distance form where the Python MPC solves the
+    dense QP: the same MPC to the solver's tolerance (1e-6). Where the active set changes the
+    two solvers' answers differ by more than the tolerance in velocity (both within it of
+    feasibility): measured on static point, 3.5e-7 m in the error and 2.1e-7 m in the base
+    reference, 3.4e-6 rad in the joints, 4.5e-5 m/s in the commanded velocity; the bounds
+    are those rounded up to a power of ten, with the counts (fallbacks, violations) equal."""
+    from casadi_am.allocation.mpc_qp import MpcSettings
+    from casadi_am.controllers.mpc import MpcController
+
+    py, cc = sims
+    sc = load_scenario("static-point")
+    sc = replace(sc, duration=sc.task().t_p + 2.0)
+    a = run_scenario(sc, "mpc", 7, simulator=py)
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the compiled path solved the MPC's QP in Python")
+
+    monkeypatch.setattr(MpcController, "solve", refuse)
+    b = run_scenario(sc, "mpc", 7, simulator=cc, compiled=True)
+    tol = MpcSettings().tolerance
+    _assert_same_run(
+        a, b, {"e": tol, "p_B_d": tol, "q_d": 10 * tol, "delta": 100 * tol, "pdot_Ed": 100 * tol}
+    )
 
 
 def test_compiled_path_runs_no_python_control_step(sims, monkeypatch):
@@ -342,3 +395,35 @@ def test_an_entry_builds_whatever_its_private_folders_random_name(tmp_path, monk
         cg.generate(str(folder) + os.sep)
 
     assert (cache_entry(name, build, (f"{name}.c",)) / f"{name}.c").is_file()
+
+
+@pytest.mark.parametrize(
+    ("scenario", "settings"), [("static-point", None), ("peg-in-hole", DISTURBED)]
+)
+def test_generated_mpc_periods_in_c_give_the_python_loops_numbers(sims, scenario, settings):
+    """The generated MPC's periods run in C (measurement, C step, plant:
+    :mod:`casadi_am.sim.mpc_periods`) give the Python loop's run of the same controller to
+    rounding, with disturbances and latency too. Not the clamp count and the Delta
+    decomposition: the compiled loop's reference update reports the arm box's plan and clamps,
+    the Python loop's generated controller cannot (its step outputs no unclipped reference;
+    the module documents it), so only the compiled run has a decomposition."""
+    from casadi_am.allocation import ReferenceAllocator
+    from casadi_am.allocation.mpc_qp import MpcSettings
+    from casadi_am.controllers.mpc_generated import GeneratedMpcController
+
+    py, cc = sims
+    if settings is not None:
+        py, cc = py.with_settings(settings), cc.with_settings(settings)
+    sc = load_scenario(scenario)
+    sc = replace(sc, duration=sc.task().t_p + 2.0)
+
+    def controller(sim):
+        al = ReferenceAllocator(sim.robot, sim.limits, dt=sim.settings.dt, centric=sc.centric)
+        options = {**sc.methods["mpc"], "backend": "c-daqp"}
+        return GeneratedMpcController(al, MpcSettings(**options))
+
+    a = py.run(controller(py), sc.task(), sc.start, sc.duration, seed=5)
+    b = cc.run_compiled(controller(cc), sc.task(), sc.start, sc.duration, seed=5)
+    _assert_same_run(a, b, dict.fromkeys(SERIES, TOLERANCE), clamps=False)
+    assert b.metrics.clamps > 0 or scenario != "static-point"  # 49 on static point
+    assert a.delta_summary is None and b.delta_summary is not None

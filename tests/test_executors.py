@@ -10,7 +10,7 @@ from dataclasses import replace
 
 import pytest
 
-from casadi_am import ConfigurationError
+from casadi_am import ConfigurationError, EnvelopeError
 from casadi_am.cli import main
 from casadi_am.sim import load_scenario
 from casadi_am.studies.parallel import Execution, RunSpec, run_many
@@ -186,3 +186,65 @@ def test_a_lost_scheduler_ends_the_study_with_one_error():
         for p in (sched, worker):
             p.kill()
             p.wait()
+
+
+def _pid(_: object = None) -> int:
+    return os.getpid()
+
+
+def _fail() -> None:
+    raise ConfigurationError("drawn badly")
+
+
+def test_kept_workers_serve_every_study_stage_with_the_numbers_of_fresh_pools():
+    """Within kept_workers two run_many calls share one pool (the same worker processes),
+    give the numbers of fresh pools, and the pool ends on leaving."""
+    from casadi_am.studies import parallel
+
+    specs = _specs(duration=1.0)
+    fresh = run_many(specs, 2)
+    with parallel.kept_workers():
+        first = run_many(specs, 2)
+        (pool,) = parallel._KEPT.values()
+        pids = set(pool._processes)
+        second = run_many(specs[::-1], 2)
+        assert set(pool._processes) == pids  # the same workers, kept
+        assert parallel.in_background(2, _pid)() in pids
+    assert parallel._KEPT is None and pool._shutdown_thread
+    assert _numbers(first) == _numbers(fresh) == _numbers(second[::-1])
+
+
+def test_in_background_runs_here_outside_kept_workers_and_raises_what_it_raised():
+    from casadi_am.studies import parallel
+
+    assert parallel.in_background(2, _pid)() == os.getpid()
+    with parallel.kept_workers():
+        wait = parallel.in_background(2, _fail)
+        with pytest.raises(ConfigurationError, match="drawn badly"):
+            wait()
+        assert parallel.in_background(1, _pid)() == os.getpid()  # one job: here
+
+
+def test_a_failed_stage_ends_the_kept_pool_and_the_next_starts_afresh():
+    from casadi_am.studies import parallel
+
+    bad = [replace(_specs()[0], t_p=-1.0)]
+    with parallel.kept_workers():
+        run_many(_specs(duration=0.5)[:2], 2)
+        (pool,) = parallel._KEPT.values()
+        with pytest.raises(EnvelopeError, match="t_p = -1"):
+            run_many(bad, 2)
+        assert parallel._KEPT == {}
+        run_many(_specs(duration=0.5)[:2], 2)
+        assert list(parallel._KEPT.values()) != [pool]
+
+
+def test_long_runs_are_submitted_first_and_results_keep_their_order():
+    from casadi_am.studies.parallel import _expected_cost
+
+    sc = load_scenario("static-point")
+    mpc20 = RunSpec(sc, "mpc", 0, options={"horizon": 20})
+    mpc5 = RunSpec(sc, "mpc", 0, options={"horizon": 5})
+    long_preset = RunSpec(sc, "preset", 0, t_p=20.0)
+    assert _expected_cost(mpc20) > _expected_cost(mpc5) > _expected_cost(RunSpec(sc, "preset", 0))
+    assert _expected_cost(long_preset) > _expected_cost(RunSpec(sc, "preset", 0))

@@ -63,7 +63,9 @@ def _interrupt(argv: list[str], sig: int, tmp_path: Path, workers: int) -> tuple
 
 @pytest.mark.parametrize(("sig", "code"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_a_signal_stops_a_study_on_the_pool_at_once(tmp_path, sig, code):
-    argv = ["compare", "--runs", "6", "--jobs", "2", "--out", "figures"]
+    # Enough runs to outlast the wait for busy workers and 3 s more (the compiled path does
+    # 6 seeds of the three methods in about 2 s).
+    argv = ["compare", "--runs", "100", "--jobs", "2", "--out", "figures"]
     got, took, err = _interrupt(argv, sig, tmp_path, workers=2)
     assert got == code, err
     assert took < 2.0, f"{took:.1f} s to stop"

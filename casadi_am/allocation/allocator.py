@@ -41,6 +41,7 @@ from ..backends.settings import SolverSettings
 from ..compiled import compile_functions
 from ..exceptions import ConfigurationError, LimitsError, NotResetError, check_finite
 from ..fastfn import FastFunction
+from ..model._cache import value_key
 from ..model.chain import AerialManipulator
 from ..model.platform import CONTROL_PERIOD
 from .limits import Limits
@@ -188,31 +189,38 @@ class ReferenceAllocator:
         self.limits.check_arm_box(self.robot.arm)
         self.backend = make_backend(backend, settings) if isinstance(backend, str) else backend
         self.rotation_compensation = rotation_compensation
-        self.qp_function = allocation_qp_function(
-            self.robot, self.limits, self.weights, self.dt, rotation_compensation
-        )
         self.centric = centric or EffectorCentric()
-        self.update_function = reference_update_function(
-            self.robot, self.limits, self.centric, self.dt
-        )
         self.compiled = compiled
-        qp_fn, finish_fn = self.qp_function, finish_function(self.update_function)
-        self._whole: FastFunction | None = None
+        # The symbolic (and compiled) pieces, built once per robot and configuration in this
+        # process (ParametersPickle.memo): a study builds an allocator per run.
+        key = self.fingerprint()[1:]
+        self.qp_function = self.robot.memo(
+            ("allocation_qp", *key),
+            lambda: allocation_qp_function(
+                self.robot, self.limits, self.weights, self.dt, rotation_compensation
+            ),
+        )
+        self.update_function = self.robot.memo(
+            ("reference_update", *key),
+            lambda: reference_update_function(self.robot, self.limits, self.centric, self.dt),
+        )
+        fns = {
+            "qp": self.qp_function,
+            "finish": self.robot.memo(
+                ("allocation_finish", *key), lambda: finish_function(self.update_function)
+            ),
+        }
+        solver = compiled_solver(self.backend) if compiled else None
+        if compiled:
+            tol = self.backend.settings.tolerance
+            fns = self.robot.memo(
+                ("allocation_compiled", solver, tol, *key), lambda: self._compiled(fns, solver)
+            )
+        self._whole: FastFunction | None = FastFunction(fns["whole"]) if "whole" in fns else None
         """The compiled whole step (``allocation_step``), with a ``casadi-<solver>``
         backend of a generated solver and ``compiled``."""
-        if compiled:
-            solver = compiled_solver(self.backend)
-            fns = [qp_fn, finish_fn]
-            if solver is not None:
-                tol = self.backend.settings.tolerance
-                fns.append(self.step_function(solver, tol))
-            link = [QP_LIBRARIES[solver]] if solver in QP_LIBRARIES else []
-            built = compile_functions("cam_allocation", fns, link)
-            qp_fn, finish_fn = built[qp_fn.name()], built[finish_fn.name()]
-            if solver is not None:
-                self._whole = FastFunction(built["allocation_step"])
-        self._qp = FastFunction(qp_fn)
-        self._finish = FastFunction(finish_fn)
+        self._qp = FastFunction(fns["qp"])
+        self._finish = FastFunction(fns["finish"])
         self._unbounded = (np.full(6, -np.inf), np.full(6, np.inf), np.zeros(6))
         self._s_d: np.ndarray | None = None
         self.sdot_prev = np.zeros(6)
@@ -242,6 +250,19 @@ class ReferenceAllocator:
     def s_d(self, value: np.ndarray) -> None:
         self._s_d = check_finite("s_d", value, (6,)).copy()
 
+    def _compiled(self, fns: dict[str, ca.Function], solver: str | None) -> dict[str, ca.Function]:
+        """``fns`` (``qp``, ``finish``) as generated C, with the whole step (``whole``)
+        where ``solver`` is a generated solver's."""
+        todo = list(fns.values())
+        if solver is not None:
+            todo.append(self.step_function(solver, self.backend.settings.tolerance))
+        link = [QP_LIBRARIES[solver]] if solver in QP_LIBRARIES else []
+        built = compile_functions("cam_allocation", todo, link)
+        out = {k: built[f.name()] for k, f in fns.items()}
+        if solver is not None:
+            out["whole"] = built["allocation_step"]
+        return out
+
     def step_function(self, solver: str, tolerance: float) -> ca.Function:
         """This allocator's whole period as one symbolic Function, ``allocation_step``
         (:func:`allocation_step_function`: the QP data, CasADi's ``conic`` for ``solver``,
@@ -253,13 +274,14 @@ class ReferenceAllocator:
 
     def fingerprint(self) -> tuple[object, ...]:
         """What a compiled form of this allocator depends on (hashable): the model (by
-        identity), the limits, weights and effector-centric update (by value), the rotation
-        term and the period; the backend is not in it (the compiled loop solves with its own)."""
+        identity), the limits, weights and effector-centric update (by value, exactly: to
+        the bit, not as printed), the rotation term and the period; the
+        backend is not in it (the compiled loop solves with its own)."""
         return (
             id(self.robot),
-            repr(self.limits),
-            repr(self.weights),
-            repr(self.centric),
+            value_key(self.limits),
+            value_key(self.weights),
+            value_key(self.centric),
             self.rotation_compensation,
             self.dt,
         )

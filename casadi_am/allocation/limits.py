@@ -126,6 +126,11 @@ class Limits:
         Raises:
             UnreachableError: a grid point of the box is outside the workspace.
         """
+        box = ("arm_box", n, self.arm_lower.tobytes(), self.arm_upper.tobytes())
+        arm.memo(box, lambda: self._check_arm_box(arm, n))  # once per arm and box
+
+    def _check_arm_box(self, arm: DeltaArm, n: int) -> bool:
+        """:meth:`check_arm_box`'s check (``True`` where it passes)."""
         axes = [
             np.linspace(lo, hi, n) for lo, hi in zip(self.arm_lower, self.arm_upper, strict=True)
         ]
@@ -139,6 +144,7 @@ class Limits:
                             arm.nearest_depth(p[:2], z),
                             "the allocator's arm box must lie inside the Delta workspace",
                         )
+        return True
 
     def contains(self, s: np.ndarray, tol: float = 1e-9) -> bool:
         """Whether the allocation state ``s`` (6,) is within the position limits."""

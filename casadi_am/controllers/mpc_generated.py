@@ -12,10 +12,12 @@ keyed by the generated sources' model hash).
 It gives the Python MPC's commands to the solver's tolerance, tested along a closed loop
 against the Python MPC on the same solver: to 1e-8 with DAQP, to 1e-6 with OSQP (the C step
 runs ADMM without polishing: OSQP 1.x's polish allocates). What the C step does not output
-is not reported: the allocation's plan and its effector-centric correction (``arm_plan`` and
-``arm_unclipped`` are the reference sent, so the ``Delta`` decomposition has no correction
-or clamp share), the clamp and box-resolution flags (``False``), and the per-period solve
-time (NaN).
+is not reported on the Python loop: the allocation's plan and its effector-centric correction
+(``arm_plan`` and ``arm_unclipped`` are NaN, so the run has no ``Delta`` decomposition: with
+the reference in their place its sources would not add up to ``Delta``), the clamp and
+box-resolution flags (``False``), and the per-period solve time (NaN). On the compiled loop
+(:mod:`casadi_am.sim.mpc_periods`) the reference update after the step is the loop's own,
+so those runs have the plan, the clamps and the decomposition.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ from ..allocation.mpc_qp import MpcSettings
 from ..backends.base import Solution
 from ..compiled import cache_entry
 from ..exceptions import ConfigurationError
-from ..native.build import build, load
+from ..native.build import CompiledStep, build, load
 from ..native.generate import generate, generator_hash, model_hash, step_function
 from ..native.options import MPC_SOLVERS, CodegenOptions, GeneratedCode
 from ..tracking.gains import TrackingGains
@@ -45,6 +47,14 @@ GENERATED_PREFIX = "c-"
 def generated_solver(backend: str) -> str | None:
     """The solver of a ``c-<solver>`` backend name, else ``None``."""
     return backend[len(GENERATED_PREFIX) :] if backend.startswith(GENERATED_PREFIX) else None
+
+
+def compiled_backend(backend: str) -> str:
+    """The MPC backend the compiled path runs for ``backend``: the generated step where its
+    answers are the Python MPC's to the solver's tolerance (``daqp`` -> ``c-daqp``, 5 to 6
+    times faster in the compiled loop); any other backend as it is (``c-osqp`` runs ADMM
+    without polishing, so it is not the same MPC to 1e-8)."""
+    return GENERATED_PREFIX + backend if backend == "daqp" else backend
 
 
 class GeneratedMpcController(Controller):
@@ -74,25 +84,15 @@ class GeneratedMpcController(Controller):
             )
         self.allocator = allocator
         self.settings = settings
-        self._step = _load_step(allocator, settings, solver)
+        self._step = _step_of(allocator, settings, solver)
         self._out = self._step.output_names
-        self._i_sdot, self._i_status = self._out.index("sdot"), self._out.index("status")
         self.task: Task | None = None
 
-    def c_step(
-        self,
-        R_B: np.ndarray,
-        omega: np.ndarray,
-        p_B: np.ndarray,
-        p_E: np.ndarray,
-        p_O: np.ndarray,
-        s: np.ndarray,
-        sdot_prev: np.ndarray,
-    ) -> tuple[np.ndarray, int]:
-        """The generated step on raw inputs (the compiled loop's call): ``(sdot, status)``.
-        The allocator's state is not touched (the caller carries ``s`` and ``sdot_prev``)."""
-        out = self._step(R_B, omega, p_B, p_E, p_O, s, sdot_prev)
-        return out[self._i_sdot], int(out[self._i_status][0])
+    @property
+    def compiled_step(self) -> CompiledStep:
+        """The loaded step (its own workspace and warm start), for the compiled loop, which
+        calls it from C with the allocator's state carried by the loop."""
+        return self._step
 
     def fingerprint(self) -> tuple[object, ...]:
         return (self.name, "c", repr(self.settings), self.allocator.fingerprint())
@@ -101,6 +101,7 @@ class GeneratedMpcController(Controller):
         meas = meas.validated(self.allocator.joint_range)
         self.task = task
         self.allocator.reset(meas.p_B, self.allocator.robot.arm.fk(meas.q))
+        self._step.reset()  # the solver's warm start too: a run starts as the first did
 
     def step(self, meas: Measurement) -> ControlCommand:
         meas = meas.validated(self.allocator.joint_range)
@@ -129,17 +130,38 @@ class GeneratedMpcController(Controller):
         al.s_d, al.sdot_prev = out["s_next"], sdot
         al.steps += 1
         al.fallbacks += int(status == 2)
-        arm = out["p_E_D_d"]
-        # What the C step does not output: no solve time, no plan or clamp (module docstring).
+        # What the C step does not output: no solve time, no plan, correction or clamp
+        # (module docstring): NaN, so that no Delta decomposition is made from guesses.
         sol = Solution(sdot, status != 2, f"generated step, status {status}", solve_time=np.nan)
+        unknown = np.full(3, np.nan)
         st = AllocationStep(
-            out["p_B_d"], arm, out["q_d"], sdot, sol, status == 2, False, np.zeros(6), arm, arm
+            out["p_B_d"],
+            out["p_E_D_d"],
+            out["q_d"],
+            sdot,
+            sol,
+            status == 2,
+            False,
+            np.zeros(6),
+            unknown,
+            unknown,
         )
         J = al.robot.jacobian(meas.R_B)
         return command_from_step(st, prev[:3], al.dt, J @ sdot, {})
 
 
-def _load_step(allocator: ReferenceAllocator, settings: MpcSettings, solver: str):  # type: ignore[no-untyped-def]
+def _step_of(allocator: ReferenceAllocator, settings: MpcSettings, solver: str) -> CompiledStep:
+    """A fresh instance of the step (its own workspace and warm start) of :func:`_built_step`,
+    looked up once per robot and configuration in this process (building the symbolic step
+    to find its cache entry is a third of an N = 10 run)."""
+    key = ("mpc_step", solver, settings.horizon, settings.tracking_weight)
+    gen = allocator.robot.memo(
+        (*key, *allocator.fingerprint()[1:]), lambda: _built_step(allocator, settings, solver)
+    )
+    return load(gen)
+
+
+def _built_step(allocator: ReferenceAllocator, settings: MpcSettings, solver: str) -> GeneratedCode:
     """The compiled MPC step for this model, from the compile cache, generated and built
     there the first time (:func:`~casadi_am.compiled.cache_entry`: in a private folder
     renamed into place, checked before use)."""
@@ -168,7 +190,12 @@ def _load_step(allocator: ReferenceAllocator, settings: MpcSettings, solver: str
 
     folder = cache_entry(f"mpc_{solver}_{digest[:16]}", make, (library, "stamp.json"))
     stamp = json.loads((folder / "stamp.json").read_text(encoding="utf-8"))
-    return load(GeneratedCode(folder, options, steps, stamp))
+    return GeneratedCode(folder, options, steps, stamp)
 
 
-__all__ = ["GENERATED_PREFIX", "GeneratedMpcController", "generated_solver"]
+__all__ = [
+    "GENERATED_PREFIX",
+    "GeneratedMpcController",
+    "compiled_backend",
+    "generated_solver",
+]

@@ -73,8 +73,9 @@ class CompiledStep:
         self._ws: ctypes.Array[ctypes.c_char] | None = ctypes.create_string_buffer(size)
         self._step = self._lib[f"{name}_step"]
         self._free = self._lib[f"{name}_free"]
-        if self._lib[f"{name}_init"](self._ws) != 0:
-            raise CodegenError(f"{name}_init failed (the QP solver's set-up)")
+        self._init = self._lib[f"{name}_init"]
+        self._name = name
+        self.reset()
         fn = self._fn
         # One block per side, an input's or output's view into it (see casadi_am.fastfn):
         # a call is a copy per input, the C step, and one copy of the outputs.
@@ -88,6 +89,26 @@ class CompiledStep:
         self._out_ptr = (ptr * fn.n_out())(*(a.ctypes.data_as(ptr) for a in out_parts))
         bounds = np.cumsum([0] + [a.size for a in out_parts])
         self._slices = [slice(a, b) for a, b in itertools.pairwise(bounds)]
+
+    def reset(self) -> None:
+        """Set the workspace up afresh (``<name>_init``): the next call starts cold, as the
+        first did.
+
+        Raises:
+            CodegenError: the solver's set-up failed.
+        """
+        assert self._ws is not None
+        if self._init(self._ws) != 0:  # init releases what an earlier init set up
+            raise CodegenError(f"{self._name}_init failed (the QP solver's set-up)")
+
+    def c_handles(self) -> tuple[int, int, Any]:
+        """For a C caller in this process (the compiled loop's MPC periods,
+        :mod:`casadi_am.sim.mpc_periods`): the addresses of the step function and of this
+        instance's workspace, and its array of output pointers (this instance's own output
+        buffers). Valid while the instance lives."""
+        assert self._ws is not None
+        step = ctypes.cast(self._step, ctypes.c_void_p).value
+        return int(step or 0), ctypes.addressof(self._ws), self._out_ptr
 
     @property
     def output_names(self) -> list[str]:

@@ -1,5 +1,6 @@
 r"""The closed loop as generated C: for the preset method and CLIK a whole control period in
-one Function; for the MPC the period around its QP solve (:func:`mpc_functions`).
+one Function; for the MPC the period around its QP solve (:func:`mpc_functions`), or around
+its generated C step (:func:`generated_mpc_functions`, what the studies' compiled path runs).
 
 ``<method>_period`` composes, symbolically, exactly the Functions the Python path evaluates
 one by one: ``plant_outputs`` (the true state), the measurement noise, the method's law
@@ -48,7 +49,7 @@ from ..allocation.allocator import ReferenceAllocator
 from ..allocation.update import UPDATE_OUTPUTS
 from ..backends.base import QPProblem
 from ..backends.generated import QP_LIBRARIES, compiler_available
-from ..compiled import compile_functions
+from ..compiled import compile_functions, compile_library
 from ..controllers.allocated import AllocatedController
 from ..controllers.base import Controller, Task
 from ..controllers.compiled_form import TASK_PARAMETERS
@@ -59,6 +60,7 @@ from ..fastfn import FastFunction
 from ..native.steps import QP_TOLERANCE
 from .casadi_plant import CasadiPlant
 from .loop_host import LoopHost
+from .mpc_periods import DRIVER, MpcPeriods
 from .plant import NX, X_P, X_T
 from .recording import Recorder, SimulationResult
 
@@ -153,7 +155,9 @@ def supports_compiled_loop(controller: Controller) -> bool:
     unconstrained minimiser is feasible, which an update does not. With the ``c-daqp``
     backend the MPC is its generated C step
     (:class:`~casadi_am.controllers.mpc_generated.GeneratedMpcController`), called between
-    two compiled pieces (:func:`generated_mpc_functions`).
+    two compiled pieces (:func:`generated_mpc_functions`): 5 to 6 times the Python MPC's
+    speed, and what :func:`~casadi_am.sim.runner.run_scenario` (so every study) takes on the
+    compiled path for the MPC on DAQP.
     """
     form = controller.compiled_form
     if form == "law":
@@ -361,9 +365,10 @@ class CompiledLoop:
         if self.form == "mpc-c":
             al = cast(GeneratedMpcController, controller).allocator
             fns = list(generated_mpc_functions(sim, al))
-            built = compile_functions("cam_mpc_c_loop", fns, needs=_plant_library(sim))
-            self._meas = FastFunction(built["mpc_c_meas"])
-            self._post = FastFunction(built["mpc_c_post"])
+            lib = compile_library(
+                "cam_mpc_c_loop", fns, needs=_plant_library(sim), extra_source=DRIVER
+            )
+            self._periods = MpcPeriods(lib, NX, NREC)
             return
         if self.form == "mpc":
             mpc = cast(MpcController, controller)
@@ -433,7 +438,12 @@ class CompiledLoop:
         noise = draws.reshape(n, 21).T
         times = np.arange(n) * s.dt
         k = 0
-        if self.form in ("mpc", "mpc-c"):  # period by period
+        if self.form == "mpc-c":  # the periods in C, around the MPC's generated step
+            step = cast(GeneratedMpcController, controller).compiled_step
+            p_O = TASK_PARAMETERS.split(par)["p_O"]
+            xa = self._periods.run(step, xa, times, noise, winds, par, p_O, rec_all, progress)
+            k = n
+        if self.form == "mpc":  # period by period
             command = self._mpc_command(controller, par)
             xa = self._run_periods(command, xa, times, noise, winds, par, rec_all, progress)
             k = n
@@ -463,21 +473,8 @@ class CompiledLoop:
     def _mpc_command(
         self, controller: Controller, par: np.ndarray
     ) -> Callable[[np.ndarray, float, np.ndarray], tuple[np.ndarray, float, np.ndarray]]:
-        """``command(xa, t, noise) -> (sdot, fallback, relaxed)`` of one MPC period: for the
-        Python MPC the compiled QP data and its Python solve, for the generated MPC the
-        compiled measurement and the C step (through ``ctypes``)."""
-        if self.form == "mpc-c":
-            generated_mpc = cast(GeneratedMpcController, controller)
-            target, zeros = TASK_PARAMETERS.split(par)["p_O"], np.zeros(6)
-
-            def generated(xa: np.ndarray, t: float, noise: np.ndarray) -> Any:
-                R, omega, p_B, p_E = self._meas(xa, t, noise)
-                s_d, prev = xa[NX : NX + 6], xa[NX + 6 : NX + 12]
-                sdot, status = generated_mpc.c_step(R, omega, p_B, p_E, target, s_d, prev)
-                return sdot, float(status == 2), zeros
-
-            return generated
-
+        """``command(xa, t, noise) -> (sdot, fallback, relaxed)`` of one period of the Python
+        MPC: the compiled QP data and its Python solve."""
         mpc = cast(MpcController, controller)
 
         def python(xa: np.ndarray, t: float, noise: np.ndarray) -> Any:

@@ -243,8 +243,10 @@ class Recorder:
         return TrueStates(p_B, R, p_B + np.einsum("kij,kj->ki", R, self.truth["r"]))
 
     def delta_sources(self, robot: AerialManipulator, dt: float) -> dict[str, np.ndarray] | None:
-        """The decomposition of ``delta`` (``None`` when some step did not allocate)."""
-        if not self.n or not np.all(np.isfinite(self.alloc["sdot"])):
+        """The decomposition of ``delta`` (``None`` when some step did not allocate, or did
+        not report its plan)."""
+        needed = ("sdot", "plan", "unclipped")
+        if not self.n or not all(np.all(np.isfinite(self.alloc[k])) for k in needed):
             return None
         alloc = self.alloc
         return decompose(

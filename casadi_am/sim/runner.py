@@ -9,6 +9,7 @@ from pathlib import Path
 from ..allocation.allocator import ReferenceAllocator
 from ..backends.registry import DEFAULT_BACKEND, backend_class
 from ..backends.settings import SolverSettings
+from ..controllers.mpc_generated import compiled_backend
 from ..controllers.registry import make_controller
 from ..exceptions import ConfigurationError
 from ..model.chain import default_robot
@@ -66,8 +67,10 @@ def run_scenario(
         settings: simulation settings when no simulator is given.
         plant: the plant to build when no simulator is given (:data:`~casadi_am.sim.plants.PLANTS`).
         compiled: the generated-C path (:meth:`Simulator.run_compiled`): the preset
-            method's and CLIK's whole period in C, the MPC's around its Python QP solve;
-            other methods in Python on the compiled plant. A simulator built here is built
+            method's and CLIK's whole period in C; the MPC on DAQP as its generated C step
+            (:func:`~casadi_am.controllers.mpc_generated.compiled_backend`: ``c-daqp``), on
+            another backend compiled around its Python QP solve; other methods in Python on
+            the compiled plant. A simulator built here is built
             compiled.
         progress: called with the simulated time as the run goes.
 
@@ -103,7 +106,11 @@ def run_scenario(
         compiled=compiled,
         settings=solver,
     )
-    controller = make_controller(method, allocator, scenario.gains, scenario.methods.get(method))
+    options = scenario.methods.get(method)
+    if compiled and method == "mpc":  # its generated step, where it has one (daqp)
+        options = {**(options or {})}
+        options["backend"] = compiled_backend(options.get("backend", backend))
+    controller = make_controller(method, allocator, scenario.gains, options)
     task = scenario.task(use_paper_c=use_paper_c, t_p=t_p)
     duration = scenario.duration_for(t_p)
     run = sim.run_compiled if compiled and supports_compiled_loop(controller) else sim.run

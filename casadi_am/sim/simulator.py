@@ -310,9 +310,13 @@ class Simulator:
     ) -> SimulationResult:
         """As :meth:`run`, with the control periods in generated C
         (:mod:`casadi_am.sim.compiled_loop`): for the preset method and CLIK each period (or
-        chunk of periods) is one call, about 17 times faster; for the MPC the period is
-        compiled around its QP solve, which stays in Python. The same seed gives the same run
-        to rounding (the tests bound the difference). The compiled loop of a controller
+        chunk of periods) is one call, about 17 times faster; for an
+        :class:`~casadi_am.controllers.mpc.MpcController` the period is compiled around its
+        QP solve, which stays in Python, and for a
+        :class:`~casadi_am.controllers.mpc_generated.GeneratedMpcController` (what
+        :func:`~casadi_am.sim.runner.run_scenario` builds on this path for the MPC on DAQP)
+        it is its generated C step between two compiled pieces. The same seed gives the same
+        run to rounding (the tests bound the difference). The compiled loop of a controller
         configuration is built once per simulator. A moving target (``task.moving``) runs
         on :meth:`run` (the compiled forms take the target as a constant).
 

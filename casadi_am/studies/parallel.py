@@ -11,6 +11,9 @@ Each worker (process, or thread of an in-process cluster) builds its own
 and are not shared between threads) and returns plain data: the run's summary and a thin
 time series (time and error) for figures. A run depends only on its :class:`RunSpec`, so the
 numbers do not depend on the executor, the number of workers or the order of completion.
+Within :func:`kept_workers` a local pool serves every ``run_many`` of its size, so a study of
+several stages (``reproduce``'s nine) starts its workers, and builds their simulators and
+compiled loops, once.
 """
 
 from __future__ import annotations
@@ -20,10 +23,10 @@ import os
 import signal
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import CancelledError, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -39,8 +42,13 @@ from ..sim.simulator import Simulator
 _LOCAL = threading.local()
 """Each thread's simulators, by (plant, compiled)."""
 
+T = TypeVar("T")
+
 RETRIES = 3
 """Times a run is resubmitted on a Dask cluster when its worker dies."""
+
+_KEPT: dict[int, ProcessPoolExecutor] | None = None
+"""The local pools kept by :func:`kept_workers`, by size (``None``: outside it)."""
 
 
 @dataclass(frozen=True)
@@ -182,18 +190,81 @@ def run_many(
             if progress:
                 progress(i + 1, len(specs))
     else:
-        pool = ProcessPoolExecutor(max_workers=n, initializer=ignore_interrupts)
+        pool = _local_pool(n)
         try:
-            futures = {pool.submit(run_one, spec): i for i, spec in enumerate(specs)}
+            order = sorted(range(len(specs)), key=lambda i: -_expected_cost(specs[i]))
+            futures = {pool.submit(run_one, specs[i]): i for i in order}
             for done, fut in enumerate(as_completed(futures), start=1):
                 results[futures[fut]] = fut.result()
                 if progress:
                     progress(done, len(specs))
         except BaseException:  # an error, Ctrl-C or SIGTERM: stop now, not after the queue
+            if _KEPT is not None:
+                _KEPT.pop(n, None)
             _stop_pool(pool)
             raise
-        pool.shutdown()
+        if _KEPT is None:
+            pool.shutdown()
     return [r for r in results if r is not None]
+
+
+def _expected_cost(spec: RunSpec) -> float:
+    """A run's expected cost, to submit the longest first (so that no worker is left with
+    one long run after the others finished): its simulated time, times the MPC's horizon
+    over 5 (its QP grows with it). It orders submissions only: every result keeps its
+    spec's place."""
+    duration = spec.scenario.duration_for(spec.t_p)
+    if spec.method != "mpc":
+        return duration
+    horizon = {**spec.scenario.methods.get("mpc", {}), **spec.options}.get("horizon", 10)
+    return duration * (1.0 + float(horizon) / 5.0)
+
+
+def _local_pool(n: int) -> ProcessPoolExecutor:
+    """A pool of ``n`` worker processes: the kept one within :func:`kept_workers`."""
+    if _KEPT is not None and n in _KEPT:
+        return _KEPT[n]
+    pool = ProcessPoolExecutor(max_workers=n, initializer=ignore_interrupts)
+    if _KEPT is not None:
+        _KEPT[n] = pool
+    return pool
+
+
+def in_background(
+    jobs: Execution | int | None, fn: Callable[..., T], *args: Any
+) -> Callable[[], T]:
+    """Start ``fn(*args)`` on a worker of the kept local pool of ``jobs``' size (within
+    :func:`kept_workers`, queued with the runs: a study's figures drawn while its next runs
+    go on) and return the function that waits for its result. Elsewhere (outside
+    :func:`kept_workers`, one job, or a Dask cluster) ``fn`` runs here, now. ``fn`` and
+    ``args`` must pickle; an error ``fn`` raises is raised by the returned function."""
+    ex = execution(jobs)
+    n = ex.jobs or default_jobs()
+    if _KEPT is None or n == 1 or ex.dask is not None:
+        value = fn(*args)
+        return lambda: value
+    future = _local_pool(n).submit(fn, *args)
+    return future.result
+
+
+@contextlib.contextmanager
+def kept_workers() -> Iterator[None]:
+    """Within it, the local pool :func:`run_many` starts is kept for the next call of the
+    same size, with its workers' simulators, compiled loops and loaded steps (``reproduce``:
+    the pools of its nine stages cost 2 s each to start, measured); ended on leaving. Nested
+    uses share the outer one's pools. The numbers are those of fresh pools (a run depends
+    on its spec alone)."""
+    global _KEPT
+    if _KEPT is not None:
+        yield
+        return
+    _KEPT = {}
+    try:
+        yield
+    finally:
+        pools, _KEPT = list(_KEPT.values()), None
+        for pool in pools:
+            pool.shutdown()
 
 
 def _stop_pool(pool: ProcessPoolExecutor) -> None:
@@ -394,6 +465,8 @@ __all__ = [
     "RunSpec",
     "default_jobs",
     "execution",
+    "in_background",
+    "kept_workers",
     "run_many",
     "run_one",
     "statistics",

@@ -157,11 +157,17 @@ def _draw_method(
 ) -> None:
     """One method's points (filled where the envelope was kept) and its front on ``ax``."""
     color = f"C{k}"
-    for p in pts:
-        if p[metric] is None or p[effort] is None:
-            continue
-        face = color if p["kept_envelope"] else "none"
-        ax.scatter(p[effort], p[metric], s=28, facecolors=face, edgecolors=color)
+    drawn = [p for p in pts if p[metric] is not None and p[effort] is not None]
+    for kept in (True, False):  # one collection each (a scatter call per point took 1 s)
+        group = [p for p in drawn if bool(p["kept_envelope"]) == kept]
+        if group:
+            ax.scatter(
+                [p[effort] for p in group],
+                [p[metric] for p in group],
+                s=28,
+                facecolors=color if kept else "none",
+                edgecolors=color,
+            )
     xs = [pts[i][effort] for i in on_front]
     ys = [pts[i][metric] for i in on_front]
     ax.plot(xs, ys, color=color, lw=1.2, label=name)

@@ -30,12 +30,19 @@ from ..sim.scenario import Scenario, load_scenario
 from . import paper
 from .compare import compare, plot_comparison, plot_sweep, summarise, sweep_tp
 from .comparison_report import example_1_section, ordering, pareto_section
-from .parallel import Execution, RunSpec, run_many
+from .parallel import Execution, RunSpec, in_background, kept_workers, run_many
 from .pareto import pareto
 from .pareto import write_results as write_pareto
 from .plants import arm_step
 
 SWEEP = (5.0, 10.0, 15.0, 20.0)
+
+RUN_FIGURES = (
+    ("delta", "static-point"),
+    ("errors", "aerial-grasping"),
+    ("errors", "peg-in-hole"),
+)
+"""The figures of one preset run in the report: ``(kind, scenario)`` (:func:`_run_figure`)."""
 
 
 def _cm(v: float | None) -> str:
@@ -131,7 +138,7 @@ def reproduce(
         raise ConfigurationError(f"sweep {list(sweep)}: expected one or more preset times > 0 s")
     if pareto_seeds < 0:
         raise ConfigurationError(f"--pareto-seeds {pareto_seeds}: expected 0 or more")
-    with staged_folder(out) as stage:
+    with staged_folder(out) as stage, kept_workers():
         return _reproduce(stage, runs, peg_trials, jobs, progress, plants, sweep, pareto_seeds)
 
 
@@ -155,15 +162,23 @@ def _reproduce(
     static = load_scenario("static-point")
     per_plant = {p: _experiments(p, runs, peg_trials, jobs, step) for p in plants}
     first = per_plant[main]
-    figures = plot_comparison(first["example_1"], first["first"], out)
+    preset_runs = first["preset_runs"]
+    # Figures are drawn on the study's workers while its next runs go on (in_background).
+    comparison = in_background(jobs, plot_comparison, first["example_1"], first["first"], out)
+    run_figures = [
+        in_background(jobs, _run_figure, preset_runs[name], out, kind, name)
+        for kind, name in RUN_FIGURES
+    ]
+    front, pareto_files = None, None
+    if pareto_seeds:
+        front = pareto(
+            static, seeds=range(pareto_seeds), jobs=jobs, progress=step(f"Pareto ({main})")
+        )
+        pareto_files = in_background(jobs, write_pareto, front, out)
     sweep = sweep_tp(
         static, sweep_times, runs, jobs=jobs, progress=step(f"t_p sweep ({main})"), plant=main
     )
-    figures.append(plot_sweep(sweep, out, paper.TP_SWEEP))
-    preset_runs = first["preset_runs"]
-    figures.append(_run_figure(preset_runs["static-point"], out, "delta", "static-point"))
-    for name in ("aerial-grasping", "peg-in-hole"):
-        figures.append(_run_figure(preset_runs[name], out, "errors", name))
+    sweep_figure = in_background(jobs, plot_sweep, sweep, out, paper.TP_SWEEP)
     unconstrained, _ = compare(
         replace(static, methods=static.methods_under("unconstrained")),
         runs,
@@ -173,12 +188,9 @@ def _reproduce(
         plant=main,
     )
     tuned = _preset_tuned(static, runs, jobs, step, main)
-    front = None
-    if pareto_seeds:
-        front = pareto(
-            static, seeds=range(pareto_seeds), jobs=jobs, progress=step(f"Pareto ({main})")
-        )
-        write_pareto(front, out)
+    figures = [*comparison(), sweep_figure(), *(f() for f in run_figures)]
+    if pareto_files is not None:
+        pareto_files()
     result = {
         "plant": main,
         "gains": {static.tuning_rule or "constrained": static.methods, **static.tuned},
