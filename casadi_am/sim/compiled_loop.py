@@ -408,11 +408,7 @@ class CompiledLoop:
         """As :meth:`Simulator.run` (same seed, same draws), in chunks of compiled periods."""
         s = sim.settings
         target, rng, n, x0, draws = sim.prepare(task, start, duration, seed)
-        gust = np.zeros(3)
-        winds = np.empty((n, 3))
-        for k in range(n):  # the Python path draws the gusts in this order, one per period
-            gust = s.wind.step(gust, s.dt, rng)
-            winds[k] = np.asarray(s.wind.mean) + gust
+        winds = s.wind.series(n, s.dt, rng)  # the Python path's draws, in its order
         t_wall = time.perf_counter()
         m0 = sim.measure(0.0, sim.plant.outputs(x0), draws[0])
         warnings_seen = sim.reset(controller, task, m0)

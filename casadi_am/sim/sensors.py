@@ -67,6 +67,19 @@ class Wind:
     gust_std: float = 0.0
     gust_time: float = 2.0
 
+    def series(self, n: int, dt: float, rng: np.random.Generator) -> np.ndarray:
+        """(n, 3) the wind over ``n`` periods of ``dt`` [s], from a zero gust: the mean plus
+        the gust after each :meth:`step`, drawn from ``rng`` in the Python loop's order
+        (without gusts no draw: the mean repeated)."""
+        mean = np.asarray(self.mean, dtype=float)
+        if self.gust_std == 0.0:
+            return np.tile(mean, (n, 1))
+        out, gust = np.empty((n, 3)), np.zeros(3)
+        for k in range(n):
+            gust = self.step(gust, dt, rng)
+            out[k] = mean + gust
+        return out
+
     def step(self, gust: np.ndarray, dt: float, rng: np.random.Generator) -> np.ndarray:
         """Advance the gust state by ``dt`` [s] (exact discretisation of the OU process)."""
         if self.gust_std == 0.0:
