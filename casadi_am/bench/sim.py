@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from ..backends.registry import DEFAULT_BACKEND
-from ..controllers.mpc_generated import GENERATED_PREFIX
+from ..controllers.mpc_generated import GENERATED_PREFIX, compiled_backend
 from ..model.chain import default_robot
 from ..sim.runner import run_scenario
 from ..sim.scenario import load_scenario
@@ -33,10 +33,10 @@ def bench_sim(
     """Rows per scenario and method: ``python_rtf``, ``compiled_rtf`` (medians), their
     ``speedup``, the median wall times [s], and ``max_error_difference_m``.
 
-    With ``generated_mpc`` (a solver of
-    :data:`~casadi_am.controllers.mpc_generated.MPC_SOLVERS`) the MPC's compiled path runs its
-    generated C step with that solver (backend ``c-<solver>``,
-    :class:`~casadi_am.controllers.mpc_generated.GeneratedMpcController`) in
+    The MPC's compiled path runs its generated C step (as every study's does:
+    :func:`~casadi_am.controllers.mpc_generated.compiled_backend`, ``c-daqp``), with the
+    solver ``generated_mpc`` where given (a solver of
+    :data:`~casadi_am.controllers.mpc_generated.MPC_SOLVERS`: backend ``c-<solver>``) in
     the compiled loop; its Python path stays the Python MPC (``daqp``), so the row's
     speed-up is the generated MPC's against the Python MPC's. The two solve the same QPs
     to their tolerances (the C step at 1e-10, the Python MPC at ``MpcSettings.tolerance``),
@@ -48,8 +48,12 @@ def bench_sim(
         sc = load_scenario(name)
         for method in methods:
             backend = {True: DEFAULT_BACKEND, False: DEFAULT_BACKEND}
-            if generated_mpc and method == "mpc":
-                backend[True] = GENERATED_PREFIX + generated_mpc
+            if method == "mpc":  # what the compiled path runs: the generated step
+                backend[True] = (
+                    compiled_backend(DEFAULT_BACKEND)
+                    if generated_mpc is None
+                    else GENERATED_PREFIX + generated_mpc
+                )
             run = {
                 c: functools.partial(
                     run_scenario, sc, method, simulator=sims[c], compiled=c, backend=backend[c]

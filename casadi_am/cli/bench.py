@@ -148,8 +148,9 @@ def _build_bench_sim(p: argparse.ArgumentParser) -> None:
         const=MPC_SOLVERS[0],
         choices=list(MPC_SOLVERS),
         metavar="SOLVER",
-        help="the MPC's compiled path runs its generated C step with SOLVER (default "
-        f"{MPC_SOLVERS[0]}; one of {', '.join(MPC_SOLVERS)}) against the Python MPC (needs gcc)",
+        help="the solver of the MPC's generated C step on the compiled path (it runs the "
+        f"generated step in any case, with {MPC_SOLVERS[0]} by default; one of "
+        f"{', '.join(MPC_SOLVERS)}), against the Python MPC",
     )
     p.add_argument("--json", help="write the rows as JSON to PATH, or -")
 
