@@ -248,3 +248,34 @@ def test_long_runs_are_submitted_first_and_results_keep_their_order():
     long_preset = RunSpec(sc, "preset", 0, t_p=20.0)
     assert _expected_cost(mpc20) > _expected_cost(mpc5) > _expected_cost(RunSpec(sc, "preset", 0))
     assert _expected_cost(long_preset) > _expected_cost(RunSpec(sc, "preset", 0))
+
+
+def _sleep(seconds: float) -> float:
+    import time
+
+    time.sleep(seconds)
+    return seconds
+
+
+def test_an_error_inside_kept_workers_ends_the_workers_without_their_queue():
+    """An exception raised in the study (not in run_many) stops the kept pool at once: the
+    queued work is dropped, not waited for."""
+    import time
+
+    from casadi_am.studies import parallel
+
+    pools = []
+
+    def study() -> None:
+        with parallel.kept_workers():
+            for _ in range(6):
+                parallel.in_background(2, _sleep, 2.0)
+            pools.extend(parallel._KEPT.values())
+            raise KeyboardInterrupt
+
+    t0 = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        study()
+    assert time.monotonic() - t0 < 4.0  # not the 6 s the queue holds
+    (pool,) = pools
+    assert parallel._KEPT is None and not pool._processes

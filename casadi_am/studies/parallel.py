@@ -253,7 +253,8 @@ def kept_workers() -> Iterator[None]:
     same size, with its workers' simulators, compiled loops and loaded steps (``reproduce``:
     the pools of its nine stages cost 2 s each to start, measured); ended on leaving. Nested
     uses share the outer one's pools. The numbers are those of fresh pools (a run depends
-    on its spec alone)."""
+    on its spec alone). An exception leaving it (an interrupt while a figure is awaited, say)
+    ends the workers at once, without the queued work."""
     global _KEPT
     if _KEPT is not None:
         yield
@@ -261,10 +262,14 @@ def kept_workers() -> Iterator[None]:
     _KEPT = {}
     try:
         yield
-    finally:
+    except BaseException:  # an error, Ctrl-C or SIGTERM outside a run_many: stop at once
         pools, _KEPT = list(_KEPT.values()), None
         for pool in pools:
-            pool.shutdown()
+            _stop_pool(pool)
+        raise
+    pools, _KEPT = list(_KEPT.values()), None
+    for pool in pools:
+        pool.shutdown()
 
 
 def _stop_pool(pool: ProcessPoolExecutor) -> None:
