@@ -17,8 +17,9 @@ def test_static_point_run(benchmark, plant):
     assert res.metrics.convergence_time_s is not None
 
 
-@pytest.mark.parametrize("method", ["preset", "clik"])
+@pytest.mark.parametrize("method", ["preset", "clik", "mpc"])
 def test_static_point_run_compiled(benchmark, method):
+    """The compiled path's run (the MPC's: its generated step, its periods in C)."""
     sim = Simulator(default_robot(), compiled=True)
     sc = load_scenario("static-point")
     run_scenario(sc, method, simulator=sim, compiled=True)  # build (and compile) once
