@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import LimitsError, UnreachableError
+from ..model._cache import value_key
 from ..model.delta import DeltaArm
 from ..model.platform import FLIGHT_CONTROLLER_TILT, PlatformParameters
 from ..tracking.feasibility import ARM_MARGIN, BASE_MARGIN, Capacity
@@ -126,7 +127,7 @@ class Limits:
         Raises:
             UnreachableError: a grid point of the box is outside the workspace.
         """
-        box = ("arm_box", n, self.arm_lower.tobytes(), self.arm_upper.tobytes())
+        box = ("arm_box", n, value_key(self.arm_lower), value_key(self.arm_upper))
         arm.memo(box, lambda: self._check_arm_box(arm, n))  # once per arm and box
 
     def _check_arm_box(self, arm: DeltaArm, n: int) -> bool:
