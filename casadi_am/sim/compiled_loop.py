@@ -407,8 +407,7 @@ class CompiledLoop:
     ) -> SimulationResult:
         """As :meth:`Simulator.run` (same seed, same draws), in chunks of compiled periods."""
         s = sim.settings
-        target, rng, n, x0, draws = sim.prepare(task, start, duration, seed)
-        winds = s.wind.series(n, s.dt, rng)  # the Python path's draws, in its order
+        target, n, x0, draws, winds = sim.prepare(task, start, duration, seed)
         t_wall = time.perf_counter()
         m0 = sim.measure(0.0, sim.plant.outputs(x0), draws[0])
         warnings_seen = sim.reset(controller, task, m0)

@@ -200,10 +200,11 @@ class Simulator:
     # ------------------------------------------------------------------ run
     def prepare(
         self, task: Task, start: np.ndarray, duration: float, seed: int
-    ) -> tuple[np.ndarray, np.random.Generator, int, np.ndarray, np.ndarray]:
-        """What a run starts from, checked: ``(target, rng, n, x0, noise)``, the noise of all
-        ``n`` periods drawn first from the seeded ``rng`` (the gusts come after, one per
-        period), so that every loop over the same seed sees the same draws.
+    ) -> tuple[np.ndarray, int, np.ndarray, np.ndarray, np.ndarray]:
+        """What a run starts from, checked: ``(target, n, x0, noise, winds)``: from the
+        seeded generator the noise of all ``n`` periods first, then the wind of each period
+        (:meth:`~casadi_am.sim.sensors.Wind.series`), so that every loop over the same seed
+        sees the same draws.
 
         Raises:
             UnreachableError: the start or the target is outside the reachable volume.
@@ -232,7 +233,8 @@ class Simulator:
         rng = np.random.default_rng(seed)
         n = round(duration / self.settings.dt)
         x0 = self.initial_state(start)
-        return target, rng, n, x0, self.draw_noise(rng, n)
+        noise = self.draw_noise(rng, n)
+        return target, n, x0, noise, self.settings.wind.series(n, self.settings.dt, rng)
 
     @staticmethod
     def reset(controller: Controller, task: Task, meas: Measurement) -> list[str]:
@@ -265,10 +267,9 @@ class Simulator:
             SimulationDivergedError: the plant state became non-finite.
         """
         s = self.settings
-        target, rng, n, x, draws = self.prepare(task, start, duration, seed)
+        target, n, x, draws, winds = self.prepare(task, start, duration, seed)
         moving = task.moving
         rec = Recorder(n)
-        gust = np.zeros(3)
         warnings_seen: list[str] = []
         t_wall = time.perf_counter()
         out = self.plant.outputs(x)
@@ -288,8 +289,7 @@ class Simulator:
             cmd = controller.step(meas)
             if on_step is not None:
                 on_step(meas, cmd)
-            gust = s.wind.step(gust, s.dt, rng)
-            x = self.plant.step(x, self.plant_input(cmd, np.asarray(s.wind.mean) + gust, d))
+            x = self.plant.step(x, self.plant_input(cmd, winds[k], d))
             if not np.all(np.isfinite(x)):
                 raise SimulationDivergedError(f"the plant state became non-finite at t = {t:.3f} s")
             before, out = out, self.plant.outputs(x)
