@@ -100,6 +100,14 @@ def plant_option(parser: argparse.ArgumentParser, many: bool = False) -> None:
     )
 
 
+COMPILED_HELP = (
+    "the generated-C path: the whole control period in C for the preset method and CLIK, "
+    "and for the MPC on DAQP its generated C step (the Python MPC to DAQP's tolerance, 1e-6); "
+    "otherwise the same numbers to rounding"
+)
+"""What ``--compiled`` does, for every command that takes it."""
+
+
 def execution_options(parser: argparse.ArgumentParser) -> None:
     """``--jobs``, ``--dask`` and ``--compiled`` of the studies (see ``Execution``)."""
     parser.add_argument(
@@ -115,9 +123,7 @@ def execution_options(parser: argparse.ArgumentParser) -> None:
     path.add_argument(
         "--compiled",
         action="store_true",
-        help="the generated-C path (the default where a C compiler, gcc, is found): the whole "
-        "control period in C for the preset method and CLIK, around the QP solve for the MPC; "
-        "the same numbers to rounding",
+        help=f"{COMPILED_HELP} (the default where gcc is found)",
     )
     path.add_argument(
         "--python",
@@ -180,12 +186,7 @@ def switch(parser: argparse.ArgumentParser, flag: str, help_: str) -> None:
 
 
 def compiled_option(parser: argparse.ArgumentParser) -> None:
-    switch(
-        parser,
-        "--compiled",
-        "the generated-C path: the whole control period in C for the preset method and "
-        "CLIK, around the QP solve for the MPC (needs gcc; the same numbers to rounding)",
-    )
+    switch(parser, "--compiled", f"{COMPILED_HELP} (needs gcc)")
 
 
 def execution_of(args: argparse.Namespace) -> Execution:
