@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -141,19 +142,29 @@ def _default(f: dataclasses.Field[Any]) -> Any:
     return f.default
 
 
+def _check_keys(table: Any, known: Sequence[str], where: str) -> None:
+    """``table`` a table of ``known`` keys only.
+
+    Raises:
+        ConfigurationError: not a table, or a key it does not know (listing the known ones).
+    """
+    if not isinstance(table, dict):
+        raise ConfigurationError(f"{where}: expected a table, got {table!r}")
+    for key in table:
+        if key not in known:
+            raise ConfigurationError(
+                f"{where}: unknown key {key!r}; known keys: {', '.join(known)}"
+            )
+
+
 def _build(cls: type, table: Any, where: str, per_axis: bool = False) -> Any:
     """``cls`` from ``table``: each key a field (every other field its default), checked by
     type here (``per_axis``: every field one number or three, as ``Limits`` takes them) and
     by ``cls`` itself."""
-    if not isinstance(table, dict):
-        raise ConfigurationError(f"{where}: expected a table, got {table!r}")
     defaults = {f.name: _default(f) for f in dataclasses.fields(cls)}
+    _check_keys(table, sorted(defaults), where)
     kwargs = {}
     for key, value in table.items():
-        if key not in defaults:
-            raise ConfigurationError(
-                f"{where}: unknown key {key!r}; known keys: {', '.join(sorted(defaults))}"
-            )
         if per_axis:
             kwargs[key] = _per_axis(value, where, key, defaults[key])
         else:
@@ -167,14 +178,7 @@ def _build(cls: type, table: Any, where: str, per_axis: bool = False) -> Any:
 def _robot(table: Any, source: str) -> AerialManipulator:
     """``[robot]``, with ``[robot.delta]`` and ``[robot.four_bar]`` (or ``four_bar = false``)."""
     where = f"{source} [robot]"
-    if not isinstance(table, dict):
-        raise ConfigurationError(f"{where}: expected a table, got {table!r}")
-    known = ("delta", "four_bar", "p_C_B")
-    for key in table:
-        if key not in known:
-            raise ConfigurationError(
-                f"{where}: unknown key {key!r}; known keys: {', '.join(known)}"
-            )
+    _check_keys(table, ("delta", "four_bar", "p_C_B"), where)
     geometry = _build(DeltaGeometry, table.get("delta", {}), f"{source} [robot.delta]")
     four_bar = table.get("four_bar", {})
     if four_bar is False:
