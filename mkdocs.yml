@@ -18,6 +18,7 @@ nav:
       - Generated C: codegen.md
       - On a vehicle: integration.md
       - Plants: plants.md
+      - Grasp and carry: carry.md
       - Robustness: robustness.md
       - Feasibility: feasibility.md
       - Results: results.md

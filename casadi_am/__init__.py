@@ -75,7 +75,7 @@ from .model import (
     default_robot,
 )
 from .sim import Simulator, load_scenario
-from .sim.runner import run_scenario
+from .sim.runner import run_grasp_and_carry, run_scenario
 from .tracking import (
     Certificate,
     DesignReport,
@@ -150,6 +150,7 @@ __all__ = [
     "make_backend",
     "preset_law_function",
     "register_controller",
+    "run_grasp_and_carry",
     "run_scenario",
     "solve_box_qp",
     "solve_qp",

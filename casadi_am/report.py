@@ -45,6 +45,16 @@ def write_run(
     return paths
 
 
+def cm(v: float | None) -> str:
+    """A length [m] as centimetres to two decimals, for reports; ``-`` for ``None``."""
+    return "-" if v is None else f"{100 * v:.2f}"
+
+
+def seconds(v: float | None) -> str:
+    """A time [s] to two decimals, for reports; ``-`` for ``None``."""
+    return "-" if v is None else f"{v:.2f}"
+
+
 def _csv(names: list[str], table: np.ndarray) -> str:
     """``table`` as CSV text under the header ``names``."""
     buf = io.StringIO()
@@ -104,4 +114,4 @@ EFFORT_ROWS = (
 """The effort and safety figures :func:`metrics_table` shows (a compare row gives their
 medians)."""
 
-__all__ = ["EFFORT_ROWS", "metrics_table", "write_run"]
+__all__ = ["EFFORT_ROWS", "cm", "metrics_table", "seconds", "write_run"]

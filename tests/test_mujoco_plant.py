@@ -17,7 +17,7 @@ from casadi_am.sim.mujoco_plant import MujocoPlant
 from casadi_am.sim.plant import ServoParameters
 from casadi_am.sim.plant_base import PlantInput
 from casadi_am.sim.plants import PLANTS, make_plant, require_plant
-from casadi_am.sim.runner import default_robot, run_scenario
+from casadi_am.sim.runner import default_robot, run_grasp_and_carry, run_scenario
 from casadi_am.studies.plants import arm_step
 
 ROBOT = default_robot()
@@ -159,6 +159,17 @@ def test_unknown_plant_on_the_cli_lists_the_plants(capsys):
     assert "casadi" in capsys.readouterr().err
 
 
+def test_the_grasp_and_carry_mission_keeps_its_promise_on_mujoco():
+    """The preset method's mission on MuJoCo: the carry flies on from the grasp's final
+    MuJoCo state (positions, velocities, motors, the flight controller's integrators), with
+    the 0.3 kg object on the effector body, and both legs stay inside their envelopes."""
+    sim = Simulator(plant="mujoco")
+    mission = run_grasp_and_carry("aerial-grasping", "preset", 0, simulator=sim)
+    end = sim.plant.outputs(mission.grasp.final_state)
+    np.testing.assert_array_equal(mission.carry.series["p_E"][0], end.p_E)
+    assert mission.inside and mission.carry.metrics.convergence_time_s is not None
+
+
 @pytest.fixture(scope="module")
 def two_plant_report(tmp_path_factory):
     """``reproduce`` on both plants, MuJoCo first, once for the tests below (a minute)."""
@@ -193,6 +204,11 @@ def test_reproduce_on_two_plants_reports_them_side_by_side(two_plant_report):
     assert "peak base deviation" in section
     saved = json.loads((out / "reproduce.json").read_text())
     assert set(saved["arm_step"]) == {"mujoco", "casadi"}
+    carry = report.split("## Beyond the paper: grasp and carry")[1].split("\n## ")[0]
+    for p in ("casadi", "mujoco"):
+        assert all(f"| {p} | {m} |" in carry for m in ("preset", "clik", "mpc"))
+        assert f"carry_{p}.png" in carry and (out / f"carry_{p}.png").is_file()
+        assert set(saved["plants"][p]["carry"]["methods"]) == {"preset", "clik", "mpc"}
 
 
 @pytest.mark.xdist_group("reproduce")

@@ -4,7 +4,9 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 from pathlib import Path
+from typing import Any, cast
 
 from rich.table import Table
 
@@ -12,9 +14,11 @@ from ..controllers.registry import available_methods
 from ..exceptions import ConfigurationError
 from ..io import write_csv, write_json
 from ..report import EFFORT_ROWS, metrics_table
+from ..sim.carry import Carry
 from ..sim.disturbances import DISTURBANCES, disturbance
 from ..sim.scenario import BUILT_IN, load_scenario
 from ..studies import paper
+from ..studies.carry import LEGS, grasp_and_carry, plot_carry
 from ..studies.compare import compare, plot_comparison, plot_sweep, sweep_tp
 from ..studies.reproduce import reproduce
 from ..studies.robustness import limits_of_promise, robustness, write_results
@@ -108,23 +112,7 @@ def run_compare(args: argparse.Namespace) -> int:
             update,
             args.plant,
         )
-    rows = []
-    for m, s in summary["methods"].items():
-        rows.append(
-            {
-                "method": m,
-                "mean_error_m": s["mean_error_m"]["median"],
-                "convergence_time_s": s["convergence_time_s"]["median"],
-                "terminal_error_m": s["terminal_error_m"]["median"],
-                "envelope_violation_steps": f"{s['runs_inside_envelope']}/{s['runs']} inside",
-                "fallbacks": s["fallbacks"],
-                "deadline_misses": s["deadline_misses"],
-                "max_delta_norm": s["max_delta_norm"],
-                "worst_envelope_ratio": s["worst_envelope_ratio"],
-                "delta_sources": s["delta_sources"],
-                **{k: s[k]["median"] for k in EFFORT_ROWS},
-            }
-        )
+    rows = [_median_row(m, s) for m, s in summary["methods"].items()]
     report_console(args).print(
         metrics_table(
             rows,
@@ -146,6 +134,24 @@ def run_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _median_row(method: str, s: dict[str, Any]) -> dict[str, Any]:
+    """One column of :func:`~casadi_am.report.metrics_table`: a group's medians
+    (:func:`~casadi_am.studies.compare.summarise`) and its envelope and QP counts."""
+    return {
+        "method": method,
+        "mean_error_m": s["mean_error_m"]["median"],
+        "convergence_time_s": s["convergence_time_s"]["median"],
+        "terminal_error_m": s["terminal_error_m"]["median"],
+        "envelope_violation_steps": f"{s['runs_inside_envelope']}/{s['runs']} inside",
+        "fallbacks": s["fallbacks"],
+        "deadline_misses": s["deadline_misses"],
+        "max_delta_norm": s["max_delta_norm"],
+        "worst_envelope_ratio": s["worst_envelope_ratio"],
+        "delta_sources": s["delta_sources"],
+        **{k: s[k]["median"] for k in EFFORT_ROWS},
+    }
+
+
 @command("compare", "the three methods on one scenario, many noisy runs in parallel", run_compare)
 def _build_compare(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", default="static-point", help="built-in name or TOML file")
@@ -162,6 +168,85 @@ def _build_compare(p: argparse.ArgumentParser) -> None:
     allow_infeasible_option(p)
     p.add_argument("--json", help="write the statistics as JSON to PATH, or -")
     p.add_argument("--out", help="folder for the figures and runs.csv (a row per run)")
+
+
+def run_carry(args: argparse.Namespace) -> int:
+
+    scenario = load_scenario(args.scenario)
+    leg = scenario.carry_leg()  # a scenario without [carry] fails here, naming its file
+    if args.payload is not None:
+        try:
+            carry = replace(cast(Carry, scenario.carry), payload=args.payload)
+        except ConfigurationError as exc:
+            raise ConfigurationError(f"--payload {args.payload:g}: {exc}") from None
+        scenario = replace(scenario, carry=carry)
+    methods = args.methods or available_methods()
+    verdicts = {
+        name: vehicle_verdict_of(sc, None, methods, args.allow_infeasible, args.plant)
+        for name, sc in (("grasp", scenario), ("carry", leg))
+    }
+    bar, update = study_progress("grasp and carry")
+    with bar:
+        summary, first = grasp_and_carry(
+            scenario, args.runs, args.methods, execution_of(args), update, args.plant
+        )
+    shown = report_console(args)
+    rows = [
+        _median_row(f"{m} ({leg_name})", s[leg_name])
+        for m, s in summary["methods"].items()
+        for leg_name in LEGS
+    ]
+    shown.print(
+        metrics_table(
+            rows,
+            f"{summary['scenario']}, grasp then carry {summary['payload_kg']:g} kg on "
+            f"{args.plant}: medians of {args.runs} runs",
+        )
+    )
+    for m, s in summary["methods"].items():
+        shown.print(f"{m}: both legs inside their envelopes in {s['runs_inside_both']}/{args.runs}")
+    summary["vehicle_verdict"] = verdicts
+    write_outputs(
+        args,
+        summary,
+        lambda stage: [
+            plot_carry(summary, first, stage),
+            write_csv(stage / "runs.csv", summary["per_run"]),
+        ],
+    )
+    return 0
+
+
+@command(
+    "carry",
+    "grasp, then carry the object (its mass unknown to the controllers) to a second target: "
+    "every method, many runs, each leg's envelope",
+    run_carry,
+)
+def _build_carry(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--scenario",
+        default="aerial-grasping",
+        help="built-in name or TOML file with a [carry] table",
+    )
+    p.add_argument("--runs", type=runs_type, default=21, help="runs (seeds 0..N-1)")
+    p.add_argument(
+        "--payload",
+        type=float,
+        default=None,
+        help="the carried mass [kg] (default: the scenario's [carry] payload, 0.3 kg shipped)",
+    )
+    p.add_argument(
+        "--methods",
+        nargs="+",
+        default=None,
+        help=f"methods (default: every registered one, {', '.join(available_methods())})",
+    )
+    execution_options(p)
+    plant_option(p)
+    allow_infeasible_option(p)
+    p.add_argument("--json", help="write the statistics as JSON to PATH, or -")
+    p.add_argument("--out", help="folder for the figure and runs.csv (a row per leg of each run)")
 
 
 def run_sweep_tp(args: argparse.Namespace) -> int:

@@ -1,6 +1,7 @@
 """The plant / simulation stage: flight controller, dynamics, sensors, scenarios and their
-vehicles, metrics."""
+vehicles, the grasp-and-carry mission, metrics."""
 
+from .carry import Carry, CarryResult
 from .flight_controller import FlightControllerGains
 from .metrics import RunMetrics, compute_metrics
 from .mujoco_model import ArmMassSplit, MujocoSettings
@@ -17,6 +18,8 @@ __all__ = [
     "DEFAULT_PLANT",
     "PLANTS",
     "ArmMassSplit",
+    "Carry",
+    "CarryResult",
     "FlightControllerGains",
     "MujocoPlant",
     "MujocoSettings",

@@ -463,7 +463,7 @@ class CompiledLoop:
         if lawful is not None:
             lawful.set_law_state(xa[NX : NX + n_law])
         al.s_d, al.sdot_prev = xa[NX + n_law : na - 6], xa[na - 6 : na]
-        return sim._result(controller, task, rec_obj, seed, wall, warnings_seen)
+        return sim._result(controller, task, rec_obj, seed, wall, warnings_seen, xa[:NX])
 
     def _mpc_command(
         self, controller: Controller, par: np.ndarray

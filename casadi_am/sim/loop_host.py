@@ -41,6 +41,7 @@ class LoopHost(Protocol):
         seed: int,
         wall: float,
         warnings_seen: list[str],
+        final_state: np.ndarray,
     ) -> SimulationResult: ...
 
 

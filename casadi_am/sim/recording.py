@@ -70,6 +70,10 @@ class SimulationResult:
     crashed: bool = False
     """The base left its flight volume by more than
     :data:`~casadi_am.sim.simulator.CRASH_MARGIN` (hit the ground, or flew away)."""
+    final_state: np.ndarray | None = None
+    """The plant's state at the end of the run (its own layout), to go on from: a run
+    started from it (``start`` of :meth:`~casadi_am.sim.simulator.Simulator.run`) continues
+    this flight."""
 
     @property
     def realtime_factor(self) -> float:

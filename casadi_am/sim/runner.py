@@ -5,6 +5,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
+from typing import Any, cast
+
+import numpy as np
 
 from ..allocation.allocator import ReferenceAllocator
 from ..backends.registry import DEFAULT_BACKEND, backend_class
@@ -13,6 +16,7 @@ from ..controllers.mpc_generated import compiled_backend
 from ..controllers.registry import make_controller
 from ..exceptions import ConfigurationError
 from ..model.chain import default_robot
+from .carry import Carry, CarryResult, carry_seed
 from .compiled_loop import supports_compiled_loop
 from .plants import DEFAULT_PLANT
 from .scenario import BUILT_IN, Scenario, load_scenario
@@ -50,8 +54,10 @@ def run_scenario(
     compiled: bool = False,
     deadline: float | None = None,
     progress: Callable[[float], None] | None = None,
+    start: np.ndarray | None = None,
 ) -> SimulationResult:
-    """Simulate ``method`` on ``scenario``.
+    """Simulate ``method`` on ``scenario`` (its task alone: a ``[carry]`` after it is
+    :func:`run_grasp_and_carry`'s).
 
     Args:
         scenario: the experiment, or a built-in name or TOML file
@@ -73,18 +79,15 @@ def run_scenario(
             the compiled plant. A simulator built here is built
             compiled.
         progress: called with the simulated time as the run goes.
+        start: where the run starts: a hover at the scenario's ``start`` (``None``), or a
+            plant state to go on from (a previous run's
+            :attr:`~casadi_am.sim.recording.SimulationResult.final_state`).
 
     Raises:
         UnknownBackendError, UnknownPlantError, ConfigurationError, UnreachableError: bad
             inputs, before the run.
     """
-    if isinstance(scenario, str | Path):
-        scenario = load_scenario(scenario)
-    elif not isinstance(scenario, Scenario):
-        raise ConfigurationError(
-            f"scenario = {scenario!r}: expected a Scenario, a built-in name "
-            f"({', '.join(BUILT_IN)}) or the path of a TOML file"
-        )
+    scenario = _scenario(scenario)
     backend_class(backend)  # fail on a bad name before building anything
     solver = deadline_settings(deadline, compiled)
     sim = simulator or Simulator(
@@ -106,15 +109,98 @@ def run_scenario(
         compiled=compiled,
         settings=solver,
     )
-    options = scenario.methods.get(method)
-    if compiled and method == "mpc":  # its generated step, where it has one (daqp)
-        options = {**(options or {})}
-        options["backend"] = compiled_backend(options.get("backend", backend))
-    controller = make_controller(method, allocator, scenario.gains, options)
+    controller = make_controller(
+        method, allocator, scenario.gains, _options(scenario, method, backend, compiled)
+    )
     task = scenario.task(use_paper_c=use_paper_c, t_p=t_p)
     duration = scenario.duration_for(t_p)
     run = sim.run_compiled if compiled and supports_compiled_loop(controller) else sim.run
-    return run(controller, task, scenario.start, duration, seed=seed, progress=progress)
+    where = scenario.start if start is None else start
+    return run(controller, task, where, duration, seed=seed, progress=progress)
+
+
+def _scenario(scenario: Scenario | str | Path) -> Scenario:
+    """``scenario``, loaded where it is a built-in name or a file.
+
+    Raises:
+        ConfigurationError: neither a Scenario, a built-in name nor a readable file.
+    """
+    if isinstance(scenario, str | Path):
+        return load_scenario(scenario)
+    if not isinstance(scenario, Scenario):
+        raise ConfigurationError(
+            f"scenario = {scenario!r}: expected a Scenario, a built-in name "
+            f"({', '.join(BUILT_IN)}) or the path of a TOML file"
+        )
+    return scenario
+
+
+def _options(
+    scenario: Scenario, method: str, backend: str, compiled: bool
+) -> dict[str, Any] | None:
+    """The scenario's options for ``method``; on the compiled path the MPC's backend is its
+    generated step's, where it has one (:func:`compiled_backend`: daqp)."""
+    options = scenario.methods.get(method)
+    if compiled and method == "mpc":
+        options = {**(options or {})}
+        options["backend"] = compiled_backend(options.get("backend", backend))
+    return options
+
+
+def run_grasp_and_carry(
+    scenario: Scenario | str | Path,
+    method: str = "preset",
+    seed: int = 0,
+    *,
+    backend: str = DEFAULT_BACKEND,
+    simulator: Simulator | None = None,
+    settings: SimulationSettings | None = None,
+    plant: str = DEFAULT_PLANT,
+    compiled: bool = False,
+) -> CarryResult:
+    """Simulate ``method`` on a grasp-and-carry mission (:mod:`casadi_am.sim.carry`): the
+    scenario's task, then its ``[carry]`` flown on from the grasp's final state with the
+    object's mass on the effector, the controller reset with the carry's task at the switch.
+
+    Args:
+        scenario: a scenario with a ``[carry]`` table (the shipped ``aerial-grasping``), or
+            its name or file; another payload, say, is
+            ``replace(scenario, carry=replace(scenario.carry, payload=0.5))``.
+        seed: the mission's seed: the grasp leg's draws are the scenario's run of ``seed``,
+            the carry's its own stream (:func:`~casadi_am.sim.carry.carry_seed`).
+        backend, simulator, settings, plant, compiled: as :func:`run_scenario`; an
+            unmodelled payload in the settings stays on through both legs, the object adds
+            to it.
+
+    Raises:
+        ConfigurationError: a scenario without ``[carry]``; and what :func:`run_scenario`
+            raises.
+    """
+    scenario = _scenario(scenario)
+    leg = scenario.carry_leg()  # raises without [carry]
+    mass = cast(Carry, scenario.carry).payload
+    sim = simulator or Simulator(
+        **scenario.vehicle.simulator_parts(), settings=settings, plant=plant, compiled=compiled
+    )
+    grasp = run_scenario(
+        replace(scenario, carry=None),
+        method,
+        seed,
+        backend=backend,
+        simulator=sim,
+        compiled=compiled,
+    )
+    carrying = sim.with_settings(replace(sim.settings, payload=sim.settings.payload + mass))
+    carried = run_scenario(
+        leg,
+        method,
+        carry_seed(seed),
+        backend=backend,
+        simulator=carrying,
+        compiled=compiled,
+        start=grasp.final_state,
+    )
+    return CarryResult(grasp, carried, mass)
 
 
 def with_t_p(scenario: Scenario, t_p: float) -> Scenario:
@@ -122,4 +208,10 @@ def with_t_p(scenario: Scenario, t_p: float) -> Scenario:
     return replace(scenario, t_p=t_p, duration=scenario.duration_for(t_p))
 
 
-__all__ = ["deadline_settings", "default_robot", "run_scenario", "with_t_p"]
+__all__ = [
+    "deadline_settings",
+    "default_robot",
+    "run_grasp_and_carry",
+    "run_scenario",
+    "with_t_p",
+]

@@ -19,6 +19,7 @@ from ..tracking.design import task_trajectory, vehicle_verdict
 from ..tracking.envelope import EPS_RATIO
 from ..tracking.feasibility import Feasibility
 from ..tracking.gains import TrackingGains
+from .carry import Carry, parse_carry
 from .metrics import TERMINAL_WINDOW
 from .plants import DEFAULT_PLANT, plant_capacity
 from .settings import MAX_DURATION
@@ -80,6 +81,9 @@ class Scenario:
         vehicle: what it flies (``[robot]``, ``[platform]``, ``[limits]``, ``[servo]``,
             ``[flight_controller]``; :mod:`casadi_am.sim.vehicle`), the default robot's
             where the file has none of them.
+        carry: what is carried after the task, if the file says (``[carry]``,
+            :mod:`casadi_am.sim.carry`): the task is then a grasp, and
+            :meth:`carry_leg` the task after it.
         source: the file it came from.
     """
 
@@ -104,7 +108,41 @@ class Scenario:
     arm_approach_time: float | None = None
     target_velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
     vehicle: Vehicle = field(default_factory=Vehicle)
+    carry: Carry | None = None
     source: str = ""
+
+    def carry_leg(self) -> Scenario:
+        """The carry after this scenario's grasp (its ``[carry]``) as a scenario of its own:
+        from the grasp's target to the carry's, with the carry's envelope and duration and
+        this scenario's gains, methods, allocation and vehicle. Run on from the grasp's
+        final state (:func:`~casadi_am.sim.runner.run_grasp_and_carry`), not from a hover.
+
+        Raises:
+            ConfigurationError: the scenario has no ``[carry]``.
+        """
+        c = self.carry
+        if c is None:
+            raise ConfigurationError(
+                f"{self.source or self.name}: no [carry] table: it is not a grasp-and-carry "
+                "mission (the shipped one: aerial-grasping)"
+            )
+        return replace(
+            self,
+            name=f"{self.name} (carry)",
+            description=f"Carry {c.payload:g} kg to {np.array2string(c.target, precision=2)} m.",
+            start=self.target.copy(),
+            target=c.target,
+            duration=c.duration,
+            t_p=c.t_p,
+            rho0=c.rho0,
+            rho_inf=c.rho_inf,
+            eps_ratio=c.eps_ratio,
+            paper_c=None,
+            target_velocity=np.zeros(3),
+            tuned_t_p={},
+            example=None,
+            carry=None,
+        )
 
     def methods_under(self, rule: str) -> dict[str, dict[str, Any]]:
         """The per-method settings the tuning ``rule`` chose: ``methods`` for the file's own
@@ -219,6 +257,7 @@ _SCHEMA: dict[str, set[str]] = {
         "allocation",
         "methods",
         "tuning",
+        "carry",
         *VEHICLE_TABLES,
     },
     "envelope": {"t_p", "rho0", "rho_inf", "eps_ratio", "paper_c", "paper_rho0"},
@@ -228,7 +267,7 @@ _SCHEMA: dict[str, set[str]] = {
 (``[allocation]``, ``[methods.*]`` and the vehicle's tables are checked by their own
 readers)."""
 
-_TABLES = ("envelope", "gains", "allocation", "methods", "tuning")
+_TABLES = ("envelope", "gains", "allocation", "methods", "tuning", "carry")
 
 TUNING_RULES = ("constrained", "unconstrained")
 """The tuning rules (:mod:`casadi_am.studies.tuning`); the first is the default."""
@@ -439,12 +478,6 @@ def parse_scenario(data: dict[str, Any], source: str) -> Scenario:
     rule, tuned, tuned_t_p = _tuning(data.get("tuning", {}), source)
     duration = _num(data, "duration", source)
     t_p = _num(env, "t_p", f"{source} [envelope]")
-    if not TERMINAL_WINDOW < duration <= MAX_DURATION or duration < t_p + TERMINAL_WINDOW:
-        raise ConfigurationError(
-            f"{source}: duration = {duration:g} s: expected at least t_p + "
-            f"{TERMINAL_WINDOW:g} s = {t_p + TERMINAL_WINDOW:g} s (the preset time and the "
-            f"terminal-error window after it) and at most {MAX_DURATION:.0f} s"
-        )
     scenario = Scenario(
         name=str(data.get("name", Path(source).stem)),
         description=str(data.get("description", "")),
@@ -469,16 +502,28 @@ def parse_scenario(data: dict[str, Any], source: str) -> Scenario:
         if "target_velocity" in data
         else np.zeros(3),
         vehicle=parse_vehicle(data, source),
+        carry=parse_carry(data["carry"], f"{source} [carry]") if "carry" in data else None,
         source=source,
     )
-    # The envelope and the preset trajectory from the start, built now so that an error in
-    # them names the file (the run would raise the same later, without it).
-    try:
-        task_trajectory(
-            scenario.task().envelope(), scenario.start - scenario.target, tracking_gains
-        )
-    except CasadiAmError as err:
-        raise ConfigurationError(f"{source} [envelope]: {err}") from err
+    # The envelopes and the preset trajectories from the start (and, for a carry, from the
+    # grasp's target), built now so that an error in them names the file (the run would
+    # raise the same later, without it).
+    legs = [(scenario, "envelope")]
+    if scenario.carry is not None:
+        legs.append((scenario.carry_leg(), "carry"))
+    for leg, table in legs:
+        d, tp = leg.duration, leg.t_p
+        if not TERMINAL_WINDOW < d <= MAX_DURATION or d < tp + TERMINAL_WINDOW:
+            raise ConfigurationError(
+                f"{source}{'' if leg is scenario else ' [carry]'}: duration = {d:g} s: "
+                f"expected at least t_p + {TERMINAL_WINDOW:g} s = {tp + TERMINAL_WINDOW:g} s "
+                f"(the preset time and the terminal-error window after it) and at most "
+                f"{MAX_DURATION:.0f} s"
+            )
+        try:
+            task_trajectory(leg.task().envelope(), leg.start - leg.target, tracking_gains)
+        except CasadiAmError as err:
+            raise ConfigurationError(f"{source} [{table}]: {err}") from err
     return scenario
 
 

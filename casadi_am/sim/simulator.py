@@ -147,11 +147,37 @@ class Simulator:
             )
 
     def initial_state(self, start: np.ndarray) -> np.ndarray:
-        """Hover with the arm at the centre of its box and the end-effector at ``start``."""
+        """Hover with the arm at the centre of its box and the end-effector at ``start``
+        (3,) [m]; or, where ``start`` is a plant state (a previous run's
+        :attr:`~casadi_am.sim.recording.SimulationResult.final_state`: a flying start, as
+        when a mission goes on to its next task), that state, checked.
+
+        Raises:
+            ConfigurationError: a plant state that is not finite or not the plant's.
+        """
+        start = np.asarray(start, dtype=float)
+        if start.shape != (3,):
+            return self._flying_state(start)
         arm = 0.5 * (self.limits.arm_lower + self.limits.arm_upper)
         p_B = start - (self.robot.R_D_B @ arm + self.robot.p_C_B)
         theta = self.robot.arm.servos_from_joints(self.robot.arm.ik(arm))
         return self.plant.initial_state(p_B, theta, self.settings.payload)
+
+    def _flying_state(self, x: np.ndarray) -> np.ndarray:
+        """The plant state ``x`` to start a run from, checked (see :meth:`initial_state`)."""
+        if x.ndim != 1 or not np.all(np.isfinite(x)):
+            raise ConfigurationError(
+                f"start of shape {x.shape}: expected the effector's start (3,) [m], or a "
+                "finite plant state (a previous run's final_state) to go on from"
+            )
+        try:
+            self.plant.outputs(x)
+        except Exception as exc:  # CasADi's and MuJoCo's own errors name no run
+            raise ConfigurationError(
+                f"start: a state of {x.size} values is not a state of the {self.plant.name} "
+                f"plant ({exc}); expected a final_state of a run on this plant"
+            ) from exc
+        return x.copy()
 
     # ------------------------------------------------------------------ the stages of a step
     def draw_noise(self, rng: np.random.Generator, n: int) -> np.ndarray:
@@ -201,7 +227,9 @@ class Simulator:
     def prepare(
         self, task: Task, start: np.ndarray, duration: float, seed: int
     ) -> tuple[np.ndarray, int, np.ndarray, np.ndarray, np.ndarray]:
-        """What a run starts from, checked: ``(target, n, x0, noise, winds)``: from the
+        """What a run starts from, checked: ``(target, n, x0, noise, winds)``, ``start`` as
+        :meth:`initial_state` takes it (a hover at the effector's position, or a plant
+        state to go on from); from the
         seeded generator the noise of all ``n`` periods first, then the wind of each period
         (:meth:`~casadi_am.sim.sensors.Wind.series`), so that every loop over the same seed
         sees the same draws.
@@ -224,15 +252,14 @@ class Simulator:
                 f"than the run ({duration:g} s): the controller would act on the first "
                 "measurement throughout; expected a latency below the run's length"
             )
-        start = np.asarray(start, dtype=float)
+        x0 = self.initial_state(start)
         target = np.asarray(task.target, dtype=float)
-        self.check_reachable(start, "start")
+        self.check_reachable(self.plant.outputs(x0).p_E, "start")
         self.check_reachable(target, "target")
         if task.moving:  # a straight path: inside the (convex) volume where both ends are
             self.check_reachable(task.target_at(duration), "target at the end of the run")
         rng = np.random.default_rng(seed)
         n = round(duration / self.settings.dt)
-        x0 = self.initial_state(start)
         noise = self.draw_noise(rng, n)
         return target, n, x0, noise, self.settings.wind.series(n, self.settings.dt, rng)
 
@@ -255,9 +282,12 @@ class Simulator:
         progress: Callable[[float], None] | None = None,
         on_step: Callable[[Measurement, ControlCommand], None] | None = None,
     ) -> SimulationResult:
-        """Simulate ``controller`` on ``task`` from the end-effector position ``start``.
+        """Simulate ``controller`` on ``task`` from ``start``.
 
         Args:
+            start: the end-effector's start (3,) [m], hovering there with the arm at the
+                centre of its box; or a plant state (a previous run's
+                :attr:`~casadi_am.sim.recording.SimulationResult.final_state`) to go on from.
             on_step: called after the controller at every control period with the
                 measurement it saw and the command it gave (to record or inspect a run).
 
@@ -297,7 +327,7 @@ class Simulator:
             if progress is not None and k % 50 == 0:
                 progress(t)
         wall = time.perf_counter() - t_wall
-        return self._result(controller, task, rec, seed, wall, warnings_seen)
+        return self._result(controller, task, rec, seed, wall, warnings_seen, x)
 
     def run_compiled(
         self,
@@ -349,8 +379,10 @@ class Simulator:
         seed: int,
         wall: float,
         warnings_seen: list[str],
+        final_state: np.ndarray,
     ) -> SimulationResult:
-        """The series, the envelope, the metrics and the Delta decomposition of a run."""
+        """The series, the envelope, the metrics and the Delta decomposition of a run that
+        ended in the plant state ``final_state``."""
         s, n = self.settings, rec.n
         envelope = task.envelope()
         t_grid = np.arange(n) * s.dt
@@ -417,6 +449,7 @@ class Simulator:
             self.plant.name,
             effort,
             crashed=crashed_at is not None,
+            final_state=np.array(final_state, dtype=float),
         )
 
     def _crash_time(self, t: np.ndarray, p_B: np.ndarray) -> float | None:

@@ -157,7 +157,7 @@ def _check_keys(table: Any, known: Sequence[str], where: str) -> None:
             )
 
 
-def _build(cls: type, table: Any, where: str, per_axis: bool = False) -> Any:
+def build_table(cls: type, table: Any, where: str, per_axis: bool = False) -> Any:
     """``cls`` from ``table``: each key a field (every other field its default), checked by
     type here (``per_axis``: every field one number or three, as ``Limits`` takes them) and
     by ``cls`` itself."""
@@ -179,12 +179,12 @@ def _robot(table: Any, source: str) -> AerialManipulator:
     """``[robot]``, with ``[robot.delta]`` and ``[robot.four_bar]`` (or ``four_bar = false``)."""
     where = f"{source} [robot]"
     _check_keys(table, ("delta", "four_bar", "p_C_B"), where)
-    geometry = _build(DeltaGeometry, table.get("delta", {}), f"{source} [robot.delta]")
+    geometry = build_table(DeltaGeometry, table.get("delta", {}), f"{source} [robot.delta]")
     four_bar = table.get("four_bar", {})
     if four_bar is False:
         linkage = None
     elif isinstance(four_bar, dict):
-        linkage = _build(FourBar, four_bar, f"{source} [robot.four_bar]")
+        linkage = build_table(FourBar, four_bar, f"{source} [robot.four_bar]")
     else:
         raise ConfigurationError(
             f"{where}: four_bar = {four_bar!r}: expected a table ([robot.four_bar]) or false "
@@ -212,17 +212,19 @@ def parse_vehicle(data: dict[str, Any], source: str) -> Vehicle:
     if not tables:
         return Vehicle()
     robot = _robot(tables.get("robot", {}), source)
-    limits = _build(Limits, tables.get("limits", {}), f"{source} [limits]", per_axis=True)
+    limits = build_table(Limits, tables.get("limits", {}), f"{source} [limits]", per_axis=True)
     try:
         limits.check_arm_box(robot.arm)
     except CasadiAmError as err:
         raise ConfigurationError(f"{source} [limits]: {err}") from err
     return Vehicle(
         robot=robot,
-        platform=_build(PlatformParameters, tables.get("platform", {}), f"{source} [platform]"),
+        platform=build_table(
+            PlatformParameters, tables.get("platform", {}), f"{source} [platform]"
+        ),
         limits=limits,
-        servo=_build(ServoParameters, tables.get("servo", {}), f"{source} [servo]"),
-        flight_controller=_build(
+        servo=build_table(ServoParameters, tables.get("servo", {}), f"{source} [servo]"),
+        flight_controller=build_table(
             FlightControllerGains,
             tables.get("flight_controller", {}),
             f"{source} [flight_controller]",

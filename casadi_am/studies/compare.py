@@ -90,14 +90,8 @@ def compare(
     ``per_run``: every run's row, :func:`run_row`) and, per method, the run of seed 0
     (:class:`~casadi_am.sim.recording.SimulationResult`), for figures.
     """
-    methods = list(methods) if methods else available_methods()
-    require_plant(plant)
-    specs = [
-        RunSpec(scenario, m, s, keep_result=(s == 0), plant=plant)
-        for m in methods
-        for s in range(runs)
-    ]
-    results = run_many(specs, jobs, progress)
+    groups = method_runs(scenario, runs, methods, jobs, progress, plant)
+    results = [r for group in groups.values() for r in group]
     summary: dict[str, Any] = {
         "scenario": scenario.name,
         "plant": plant,
@@ -107,11 +101,37 @@ def compare(
     }
     summary["per_run"] = [run_row(r) for r in results]
     first: dict[str, SimulationResult] = {}
-    for i, m in enumerate(methods):
-        group = results[i * runs : (i + 1) * runs]
+    for m, group in groups.items():
         summary["methods"][m] = summarise(group)
         first[m] = group[0]["result"]
     return summary, first
+
+
+def method_runs(
+    scenario: Scenario,
+    runs: int,
+    methods: Sequence[str] | None,
+    jobs: Execution | int | None,
+    progress: Callable[[int, int], None] | None,
+    plant: str,
+    carry: bool = False,
+) -> dict[str, list[dict[str, Any]]]:
+    """Every method's runs (the registered methods when ``None``) on ``scenario``, seeds
+    ``0 .. runs-1``, on ``plant``, in one batch (``carry``: its grasp-and-carry missions):
+    per method, the run summaries in seed order, seed 0's with its ``"result"``.
+
+    Raises:
+        UnknownPlantError: ``plant`` is not registered.
+    """
+    names = list(methods) if methods else available_methods()
+    require_plant(plant)
+    specs = [
+        RunSpec(scenario, m, s, keep_result=(s == 0), plant=plant, carry=carry)
+        for m in names
+        for s in range(runs)
+    ]
+    results = run_many(specs, jobs, progress)
+    return {m: results[i * runs : (i + 1) * runs] for i, m in enumerate(names)}
 
 
 def sweep_tp(
@@ -216,4 +236,12 @@ def plot_sweep(result: dict[str, Any], out: Path, paper: dict[float, float]) -> 
     return path
 
 
-__all__ = ["compare", "plot_comparison", "plot_sweep", "run_row", "summarise", "sweep_tp"]
+__all__ = [
+    "compare",
+    "method_runs",
+    "plot_comparison",
+    "plot_sweep",
+    "run_row",
+    "summarise",
+    "sweep_tp",
+]

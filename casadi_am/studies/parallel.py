@@ -33,9 +33,11 @@ import numpy as np
 from .._version import __version__
 from ..exceptions import ClusterError, ConfigurationError, install_hint
 from ..interrupts import ignore_interrupts
+from ..sim.carry import CarryResult
 from ..sim.disturbances import disturbed_settings
 from ..sim.plants import DEFAULT_PLANT
-from ..sim.runner import deadline_settings, run_scenario
+from ..sim.recording import SimulationResult
+from ..sim.runner import deadline_settings, run_grasp_and_carry, run_scenario
 from ..sim.scenario import Scenario
 from ..sim.simulator import Simulator
 
@@ -105,6 +107,10 @@ class RunSpec:
             gust, payload, latency, noise) applied to the simulation settings.
         deadline: the QP deadline [s] (:func:`~casadi_am.sim.runner.run_scenario`); ``None``:
             none, and the run's numbers are a function of this spec alone.
+        carry: fly the scenario's ``[carry]`` after its task
+            (:func:`~casadi_am.sim.runner.run_grasp_and_carry`): the summary is the
+            mission's (each leg's under ``grasp`` and ``carry``), the result a
+            :class:`~casadi_am.sim.carry.CarryResult`.
     """
 
     scenario: Scenario
@@ -118,6 +124,7 @@ class RunSpec:
     compiled: bool = False
     disturbances: dict[str, float] = field(default_factory=dict)
     deadline: float | None = None
+    carry: bool = False
 
 
 def run_one(spec: RunSpec) -> dict[str, Any]:
@@ -139,16 +146,28 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
         scenario = replace(scenario, methods=methods)
     if spec.allocation:
         scenario = scenario.with_allocation(spec.allocation)
-    res = run_scenario(
-        scenario,
-        spec.method,
-        spec.seed,
-        t_p=spec.t_p,
-        simulator=sim,
-        compiled=spec.compiled,
-        deadline=spec.deadline,
-    )
-    out: dict[str, Any] = {"scenario": scenario.name, "t_p": res.task.t_p, **res.summary()}
+    res: SimulationResult | CarryResult
+    if spec.carry:
+        if spec.t_p is not None or spec.deadline is not None:
+            raise ConfigurationError(
+                "a grasp-and-carry run takes its preset times from the scenario and runs "
+                "without a QP deadline; expected neither t_p nor deadline in its spec"
+            )
+        res = run_grasp_and_carry(
+            scenario, spec.method, spec.seed, simulator=sim, compiled=spec.compiled
+        )
+        out: dict[str, Any] = {"scenario": scenario.name, **res.summary()}
+    else:
+        res = run_scenario(
+            scenario,
+            spec.method,
+            spec.seed,
+            t_p=spec.t_p,
+            simulator=sim,
+            compiled=spec.compiled,
+            deadline=spec.deadline,
+        )
+        out = {"scenario": scenario.name, "t_p": res.task.t_p, **res.summary()}
     if spec.keep_result:
         out["result"] = res
     return out
@@ -214,6 +233,8 @@ def _expected_cost(spec: RunSpec) -> float:
     over 5 (its QP grows with it). It orders submissions only: every result keeps its
     spec's place."""
     duration = spec.scenario.duration_for(spec.t_p)
+    if spec.carry and spec.scenario.carry is not None:
+        duration += spec.scenario.carry.duration
     if spec.method != "mpc":
         return duration
     horizon = {**spec.scenario.methods.get("mpc", {}), **spec.options}.get("horizon", 10)

@@ -6,7 +6,8 @@ preset method also at the preset time each rule chose for it, with effort column
 paper's orderings tested; the Pareto study of Example 1 (each method over its own knobs);
 the preset-time sweep (t_p = 5, 10, 15, 20 s, 21 runs each), aerial grasping (21 runs) and
 peg-in-hole (16 trials): our numbers beside the paper's in the same metrics, with the
-figures.
+figures; and, beyond the paper, the grasp-and-carry mission (every method, 21 runs, on each
+plant: :mod:`casadi_am.studies.carry`).
 """
 
 from __future__ import annotations
@@ -23,11 +24,13 @@ import numpy as np
 from ..exceptions import ConfigurationError
 from ..io import save_figure, staged_folder, to_json, write_text
 from ..plots import plot_delta, plot_errors
+from ..report import cm, seconds
 from ..sim.delta import DELTA_SOURCES
 from ..sim.plants import DEFAULT_PLANT, PLANTS, require_plant
 from ..sim.recording import SimulationResult
 from ..sim.scenario import Scenario, load_scenario
 from . import paper
+from .carry import carry_section, grasp_and_carry, plot_carry
 from .compare import compare, plot_comparison, plot_sweep, summarise, sweep_tp
 from .comparison_report import example_1_section, ordering, pareto_section
 from .parallel import Execution, RunSpec, in_background, kept_workers, run_many
@@ -45,14 +48,6 @@ RUN_FIGURES = (
 """The figures of one preset run in the report: ``(kind, scenario)`` (:func:`_run_figure`)."""
 
 
-def _cm(v: float | None) -> str:
-    return "-" if v is None else f"{100 * v:.2f}"
-
-
-def _s(v: float | None) -> str:
-    return "-" if v is None else f"{v:.2f}"
-
-
 def _experiments(
     plant: str,
     runs: int,
@@ -60,7 +55,8 @@ def _experiments(
     jobs: Execution | int | None,
     step: Callable[[str], Callable[[int, int], None] | None],
 ) -> dict[str, Any]:
-    """Example 1 (every method), aerial grasping and peg-in-hole (preset) on ``plant``:
+    """Example 1 (every method), aerial grasping (the preset method's grasp legs of the
+    grasp-and-carry mission, which runs every method) and peg-in-hole (preset) on ``plant``:
     summaries, the runs of seed 0 (``"first"``: Example 1's per method; ``"preset_runs"``:
     the preset method's per scenario, for its figures) and peg-in-hole's mean terminal error
     per axis."""
@@ -68,35 +64,39 @@ def _experiments(
     cmp_summary, cmp_first = compare(
         static, runs, jobs=jobs, progress=step(f"Example 1 ({plant})"), plant=plant
     )
-    groups = {}
-    for key, name, n in (
-        ("grasping", "aerial-grasping", runs),
-        ("peg_in_hole", "peg-in-hole", peg_trials),
-    ):
-        groups[key] = run_many(
-            [
-                RunSpec(load_scenario(name), "preset", s, plant=plant, keep_result=(s == 0))
-                for s in range(n)
-            ],
-            jobs,
-            step(f"{name} ({plant})"),
-        )
-    peg_axes = [
-        r["terminal_error_axes_m"] for r in groups["peg_in_hole"] if r["terminal_error_axes_m"]
-    ]
+    # Example 2 is the grasp leg of the grasp-and-carry mission (the same runs, seed by
+    # seed): its preset legs are the experiment's runs.
+    carry, carry_first = grasp_and_carry(
+        load_scenario("aerial-grasping"),
+        runs,
+        jobs=jobs,
+        progress=step(f"aerial grasping, then carry ({plant})"),
+        plant=plant,
+    )
+    peg = run_many(
+        [
+            RunSpec(load_scenario("peg-in-hole"), "preset", s, plant=plant, keep_result=(s == 0))
+            for s in range(peg_trials)
+        ],
+        jobs,
+        step(f"peg-in-hole ({plant})"),
+    )
+    peg_axes = [r["terminal_error_axes_m"] for r in peg if r["terminal_error_axes_m"]]
     return {
         "example_1": cmp_summary,
         "first": cmp_first,
         "preset_runs": {
             "static-point": cmp_first["preset"],
-            "aerial-grasping": groups["grasping"][0]["result"],
-            "peg-in-hole": groups["peg_in_hole"][0]["result"],
+            "aerial-grasping": carry_first["preset"].grasp,
+            "peg-in-hole": peg[0]["result"],
         },
-        "grasping": summarise(groups["grasping"]),
-        "peg_in_hole": summarise(groups["peg_in_hole"]),
+        "grasping": carry["methods"]["preset"]["grasp"],
+        "peg_in_hole": summarise(peg),
         "peg_in_hole_terminal_axes_m": [
             float(np.mean([a[i] for a in peg_axes])) if peg_axes else None for i in range(3)
         ],
+        "carry": {k: v for k, v in carry.items() if k != "per_run"},
+        "carry_first": carry_first,
     }
 
 
@@ -168,6 +168,9 @@ def _reproduce(
     run_figures = [
         in_background(jobs, _run_figure, preset_runs[name], out, kind, name)
         for kind, name in RUN_FIGURES
+    ] + [
+        in_background(jobs, plot_carry, res["carry"], res["carry_first"], out)
+        for res in per_plant.values()
     ]
     front, pareto_files = None, None
     if pareto_seeds:
@@ -234,7 +237,7 @@ def _preset_tuned(
 
 def _without_runs(r: dict[str, Any]) -> dict[str, Any]:
     """:func:`_experiments`'s result without its runs (the JSON-ready part)."""
-    return {k: v for k, v in r.items() if k not in ("first", "preset_runs")}
+    return {k: v for k, v in r.items() if k not in ("first", "preset_runs", "carry_first")}
 
 
 def _run_figure(run: SimulationResult, out: Path, kind: str, scenario: str) -> Path:
@@ -299,8 +302,9 @@ def _cross_plant(r: dict[str, Any]) -> list[str]:
         total = d.get("total", {}).get("mean_m_s")
         base = d.get("base", {}).get("mean_m_s")
         lines.append(
-            f"| {exp} | {m} | {p} | {_cm(s['mean_error_m']['median'])} | "
-            f"{_s(s['convergence_time_s']['median'])} | {_cm(s['terminal_error_m']['median'])} |"
+            f"| {exp} | {m} | {p} | {cm(s['mean_error_m']['median'])} | "
+            f"{seconds(s['convergence_time_s']['median'])} | "
+            f"{cm(s['terminal_error_m']['median'])} |"
             f" {s['runs_inside_envelope']}/{s['runs']} | {s['worst_envelope_ratio']:.2f} | "
             f"{'-' if total is None else f'{total:.3f}'} | "
             f"{'-' if base is None else f'{base:.3f}'} |"
@@ -346,6 +350,7 @@ def render(r: dict[str, Any], figures: list[str]) -> str:
         *pareto_section(r),
         *_sweep(r),
         *_grasping_and_peg(r),
+        *carry_section({p: res["carry"] for p, res in r["plants"].items()}),
         *_delta_section(r),
         *_differences(r),
         *_cross_plant(r),
@@ -369,9 +374,9 @@ def _sweep(r: dict[str, Any]) -> list[str]:
         designed = s.get("preset_trajectory") or {}
         own = designed.get("terminal_error_m", {}).get("median")
         lines.append(
-            f"| {float(t):g} | {_cm(s['terminal_error_m']['median'])} "
-            f"({_cm(s['terminal_error_m']['std'])}) | {'-' if pv is None else f'{100 * pv:.2f}'} "
-            f"| {_cm(own)} | {_s(s['convergence_time_s']['median'])} | "
+            f"| {float(t):g} | {cm(s['terminal_error_m']['median'])} "
+            f"({cm(s['terminal_error_m']['std'])}) | {'-' if pv is None else f'{100 * pv:.2f}'} "
+            f"| {cm(own)} | {seconds(s['convergence_time_s']['median'])} | "
             f"{s['runs_inside_envelope']}/{s['runs']} |"
         )
     return lines
@@ -389,9 +394,9 @@ def _grasping_and_peg(r: dict[str, Any]) -> list[str]:
         "",
         "| metric | ours | paper |",
         "|---|---|---|",
-        f"| terminal error [cm] (sd) | {_cm(g['terminal_error_m']['median'])} "
-        f"({_cm(g['terminal_error_m']['std'])}) | 1.26 (0.81) |",
-        f"| convergence / task time [s] | {_s(g['convergence_time_s']['median'])} | 11.8 |",
+        f"| terminal error [cm] (sd) | {cm(g['terminal_error_m']['median'])} "
+        f"({cm(g['terminal_error_m']['std'])}) | 1.26 (0.81) |",
+        f"| convergence / task time [s] | {seconds(g['convergence_time_s']['median'])} | 11.8 |",
         f"| runs inside the envelope | {g['runs_inside_envelope']}/{g['runs']} | all axes inside |",
         "",
         "![aerial grasping, preset, seed 0: error in its envelope](errors_aerial-grasping.png)",
@@ -400,12 +405,12 @@ def _grasping_and_peg(r: dict[str, Any]) -> list[str]:
         "",
         "| metric | ours | paper |",
         "|---|---|---|",
-        f"| convergence time [s] | {_s(p['convergence_time_s']['median'])} | 6.2-6.8 (mean 6.5),"
-        " task duration |",
-        f"| terminal error per axis [cm] | {_cm(ax[0])}, {_cm(ax[1])}, {_cm(ax[2])} |"
+        f"| convergence time [s] | {seconds(p['convergence_time_s']['median'])} |"
+        " 6.2-6.8 (mean 6.5), task duration |",
+        f"| terminal error per axis [cm] | {cm(ax[0])}, {cm(ax[1])}, {cm(ax[2])} |"
         " 0.28, 0.46, 0.54 |",
-        f"| terminal error [cm] (sd) | {_cm(p['terminal_error_m']['median'])} "
-        f"({_cm(p['terminal_error_m']['std'])}) | 0.89 (0.64) |",
+        f"| terminal error [cm] (sd) | {cm(p['terminal_error_m']['median'])} "
+        f"({cm(p['terminal_error_m']['std'])}) | 0.89 (0.64) |",
         f"| runs inside the envelope | {p['runs_inside_envelope']}/{p['runs']} | - |",
         "",
         "![peg-in-hole, preset, seed 0: error in its envelope](errors_peg-in-hole.png)",
