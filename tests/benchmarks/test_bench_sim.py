@@ -6,7 +6,7 @@ import pytest
 
 from casadi_am.sim import Simulator, load_scenario
 from casadi_am.sim.plants import PLANTS
-from casadi_am.sim.runner import default_robot, run_scenario
+from casadi_am.sim.runner import default_robot, run_grasp_and_carry, run_scenario
 
 
 @pytest.mark.parametrize("plant", PLANTS)
@@ -30,3 +30,17 @@ def test_static_point_run_compiled(benchmark, method):
         rounds=3,
     )
     assert res.metrics.envelope_violation_steps == 0
+
+
+@pytest.mark.parametrize("method", ["preset", "clik", "mpc"])
+def test_grasp_and_carry_mission_compiled(benchmark, method):
+    """A grasp-and-carry mission (two 20 s legs) on the compiled path."""
+    sim = Simulator(default_robot(), compiled=True)
+    run_grasp_and_carry("aerial-grasping", method, simulator=sim, compiled=True)  # build once
+    mission = benchmark.pedantic(
+        run_grasp_and_carry,
+        args=("aerial-grasping", method),
+        kwargs={"simulator": sim, "compiled": True},
+        rounds=3,
+    )
+    assert mission.grasp.metrics.envelope_violation_steps == 0
