@@ -131,6 +131,21 @@ def execution_options(parser: argparse.ArgumentParser) -> None:
         help="the reference Python path (slower; the one a --deadline-ms runs on)",
     )
     deadline_option(parser)
+    dispersion_option(parser)
+
+
+def dispersion_option(parser: argparse.ArgumentParser) -> None:
+    """``--dispersion SCALE``: how much flights differ (a multiplier of the default spreads)."""
+    parser.add_argument(
+        "--dispersion",
+        type=float,
+        default=0.0,
+        metavar="SCALE",
+        help="draw per seed how flights differ (the initial hover, the true vehicle's mass, "
+        "inertia, motor and servo constants, the sensors' biases; docs/simulator.md), "
+        "SCALE times the default spreads; 0: every run from the same hover on the nominal "
+        "vehicle",
+    )
 
 
 NO_COMPILER_NOTE = (
@@ -192,7 +207,11 @@ def compiled_option(parser: argparse.ArgumentParser) -> None:
 def execution_of(args: argparse.Namespace) -> Execution:
     """A study's :class:`Execution` from its options (the path by :func:`compiled_path`)."""
     return Execution(
-        jobs=args.jobs, dask=args.dask, compiled=compiled_path(args), deadline=deadline_of(args)
+        jobs=args.jobs,
+        dask=args.dask,
+        compiled=compiled_path(args),
+        deadline=deadline_of(args),
+        dispersion=args.dispersion,
     )
 
 

@@ -11,9 +11,11 @@ from ..controllers.registry import available_methods
 from ..io import write_json
 from ..plots import animate_run
 from ..report import metrics_table, write_run
+from ..sim.dispersion import Dispersion
 from ..sim.mujoco_render import render_run
 from ..sim.runner import run_scenario
 from ..sim.scenario import load_scenario
+from ..sim.settings import SimulationSettings
 from .common import (
     allow_infeasible_option,
     command,
@@ -21,6 +23,7 @@ from .common import (
     console,
     deadline_of,
     deadline_option,
+    dispersion_option,
     plant_option,
     progress_bar,
     report_console,
@@ -51,6 +54,7 @@ def run_simulate(args: argparse.Namespace) -> int:
             plant=args.plant,
             compiled=args.compiled,
             deadline=deadline_of(args),
+            settings=SimulationSettings(dispersion=Dispersion().scaled(args.dispersion)),
         )
     for w in result.warnings:
         console.print(f"[yellow]warning:[/] {w}")
@@ -112,6 +116,7 @@ def _build_simulate(p: argparse.ArgumentParser) -> None:
     plant_option(p)
     compiled_option(p)
     deadline_option(p)
+    dispersion_option(p)
     allow_infeasible_option(p)
     p.add_argument("--paper-c", action="store_true", help="use the paper's c (breaks Lemma 1)")
     p.add_argument(

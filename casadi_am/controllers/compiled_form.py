@@ -71,6 +71,7 @@ TASK_PARAMETERS = ParameterLayout(
         ("c", 3),  # its c [1/s]
         ("decay", 1),  # the envelope's l_E [1/s]
         ("payload", 1),  # the plant's unmodelled payload [kg] (the simulator's, not the law's)
+        ("plant", 8),  # the true vehicle's parameters (sim.plant.PLANT_PARAMETERS; ditto)
     )
 )
 """The constant task input of a compiled period."""

@@ -92,8 +92,16 @@ class CasadiPlant(Plant):
             self._compiled = (step, outputs, lib)
         return self._compiled
 
-    def initial_state(self, p_B: np.ndarray, theta: np.ndarray, payload: float = 0.0) -> np.ndarray:
-        return hover_state(self.platform, p_B, theta, payload, self.gains)
+    def initial_state(
+        self,
+        p_B: np.ndarray,
+        theta: np.ndarray,
+        payload: float = 0.0,
+        params: np.ndarray | None = None,
+        v_B: np.ndarray | None = None,
+        R_B: np.ndarray | None = None,
+    ) -> np.ndarray:
+        return hover_state(self.platform, p_B, theta, payload, self.gains, params, v_B, R_B)
 
     def step(self, x: np.ndarray, u: PlantInput) -> np.ndarray:
         return self._step(x, fill_input(self._u, u))[0]

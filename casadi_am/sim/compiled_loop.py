@@ -27,7 +27,8 @@ measurement latency of ``L`` periods the last ``L`` measurements (21 each: ``p_E
 ``R_B``, ``omega``, ``q``). Per-period inputs: ``t`` [s], the noise row (7 x 3, the order of
 :meth:`Simulator.draw_noise`), the wind (3) [m/s]. Constant: the task's parameters by name
 (:data:`~casadi_am.controllers.compiled_form.TASK_PARAMETERS`: ``p_O``, ``pdot_O``, for the
-preset method ``e0``, ``b``, ``c``, ``decay``, and the unmodelled payload [kg]).
+preset method ``e0``, ``b``, ``c``, ``decay``, the unmodelled payload [kg] and the true
+vehicle's parameters).
 
 The loop asks the controller only what :mod:`casadi_am.controllers.compiled_form` names: how
 it compiles (``compiled_form``), its law (``compiled_law``), the state that law carries, its
@@ -268,6 +269,7 @@ def _finish(
         d[5],
         d[6],
         TASK_PARAMETERS.split(v.par)["payload"],
+        TASK_PARAMETERS.split(v.par)["plant"],
     )
     x_next = plant.compiled_parts()[0](v.x, u)
     p_E, p_B, R_true, q = v.true
@@ -407,7 +409,7 @@ class CompiledLoop:
     ) -> SimulationResult:
         """As :meth:`Simulator.run` (same seed, same draws), in chunks of compiled periods."""
         s = sim.settings
-        target, n, x0, draws, winds = sim.prepare(task, start, duration, seed)
+        target, n, x0, draws, winds, plant_params = sim.prepare(task, start, duration, seed)
         t_wall = time.perf_counter()
         m0 = sim.measure(0.0, sim.plant.outputs(x0), draws[0])
         warnings_seen = sim.reset(controller, task, m0)
@@ -423,7 +425,7 @@ class CompiledLoop:
             if lawful is not None
             else {"p_O": task.target, "pdot_O": task.target_velocity}
         )
-        par = TASK_PARAMETERS.pack({**params, "payload": [s.payload]})
+        par = TASK_PARAMETERS.pack({**params, "payload": [s.payload], "plant": plant_params})
         law_state = lawful.law_state() if lawful is not None else np.zeros(0)
         first = np.concatenate([m0.p_E, m0.p_B, m0.R_B.ravel(order="F"), m0.omega, m0.q])
         xa = np.concatenate([x0, law_state, al.s_d, al.sdot_prev, np.tile(first, self.latency)])

@@ -15,6 +15,9 @@ payload     mass at the effector that neither the flight controller nor the     
 latency     control periods between a measurement and the controller's use of it  periods
 noise       multiplier of every sensor noise of the paper (GPS, gyroscope,        -
             accelerometer)
+dispersion  multiplier of the spreads of how flights differ (initial hover, the  -
+            true vehicle's parameters, sensor biases:
+            :class:`~casadi_am.sim.dispersion.Dispersion`); 0: none
 ==========  ===================================================================  ==========
 
 Adding one is one entry of :data:`DISTURBANCES`: its meaning, unit, default grid and how it
@@ -30,6 +33,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..exceptions import ConfigurationError
+from .dispersion import Dispersion
 from .sensors import Wind
 from .settings import SimulationSettings
 
@@ -85,6 +89,12 @@ DISTURBANCES: dict[str, Disturbance] = {
         "x",
         (1.0, 5.0, 10.0, 20.0, 50.0),
         lambda s, v: replace(s, noise=s.noise.scaled(v)),
+    ),
+    "dispersion": Disturbance(
+        "dispersion multiplier",
+        "x",
+        (0.0, 0.5, 1.0, 1.5, 2.0),
+        lambda s, v: replace(s, dispersion=Dispersion().scaled(v)),
     ),
 }
 """The disturbances by name; adding one is one entry here."""

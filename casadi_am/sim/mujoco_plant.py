@@ -33,10 +33,12 @@ from .flight_controller import FlightControllerGains, flight_controller_expr
 from .mujoco_model import MujocoSettings, build_mjcf, delta_pose
 from .plant import (
     NU,
+    PLANT_PARAMETERS,
     U_AFF,
     U_NP,
     U_NV,
     U_NW,
+    U_PAR,
     U_PD,
     U_TH,
     U_VFF,
@@ -46,6 +48,7 @@ from .plant import (
     fill_input,
     hover_integrator,
     servo_acceleration,
+    true_mass,
 )
 from .plant_base import Plant, PlantInput, PlantOutputs
 
@@ -72,7 +75,7 @@ def actuation_function(
     gains: FlightControllerGains,
     settings: MujocoSettings,
 ) -> ca.Function:
-    """``mujoco_actuation(sensors[13], c[12], u[25]) -> (ctrl[7], c_next[12], force[3])``:
+    """``mujoco_actuation(sensors[13], c[12], u[NU]) -> (ctrl[7], c_next[12], force[3])``:
     one MuJoCo step of the flight controller and the servos.
 
     ``sensors`` = base position [m], velocity [m/s] (inertial), quaternion ``[w, x, y, z]``,
@@ -103,7 +106,10 @@ def actuation_function(
     )
     motors = ca.fmin(ca.fmax(motors, 0.0), platform.max_thrust_per_motor)
     theta, theta_dot = c[_C_TH], c[_C_THD]
-    theta_dot_next = theta_dot + h * servo_acceleration(servo, theta, theta_dot, u[U_TH])
+    servo_factor = 1.0 + u[U_PAR.start + PLANT_PARAMETERS.index("servo_time_constant")]
+    theta_dot_next = theta_dot + h * servo_acceleration(
+        servo, theta, theta_dot, u[U_TH], servo_factor
+    )
     theta_next = theta + h * theta_dot_next
     th = ca.SX.sym("theta", 3)
     q_th = robot.arm.servo_functions[0](th)[0]
@@ -218,6 +224,19 @@ class MujocoPlant(Plant):
         )
         self._home_pose = delta_pose(robot, self.home)
         self._effector_mass = float(m.body_mass[self._effector])
+        body = mujoco.mjtObj.mjOBJ_BODY
+        self._arm = [
+            mujoco.mj_name2id(m, body, f"{part}{i + 1}")
+            for part in ("upper_arm", "forearm")
+            for i in range(3)
+        ]
+        self._nominal = (
+            m.body_mass.copy(),
+            m.body_inertia.copy(),
+            m.actuator_gainprm[:4, 0].copy(),
+            m.actuator_dynprm[:4, 0].copy(),
+        )
+        self._applied: tuple[float, ...] = (0.0, *np.zeros(len(PLANT_PARAMETERS)))
         self._actuation = FastFunction(
             actuation_function(robot, platform, servo, gains, self.settings)
         )
@@ -234,16 +253,32 @@ class MujocoPlant(Plant):
         d = self.data
         return np.concatenate([d.qpos, d.qvel, d.act, d.qacc_warmstart, c])
 
-    def initial_state(self, p_B: np.ndarray, theta: np.ndarray, payload: float = 0.0) -> np.ndarray:
-        """Hovering at ``p_B``, level, servos at ``theta``, the arm's loops closed exactly,
-        ``payload`` [kg] on the effector."""
+    def initial_state(
+        self,
+        p_B: np.ndarray,
+        theta: np.ndarray,
+        payload: float = 0.0,
+        params: np.ndarray | None = None,
+        v_B: np.ndarray | None = None,
+        R_B: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Hovering at ``p_B``, level (or at ``R_B``), servos at ``theta``, the arm's loops
+        closed exactly, ``payload`` [kg] on the effector, on the true vehicle of ``params``
+        (nominal when ``None``): the motors' filters at the command that holds its weight;
+        the base moving at ``v_B`` [m/s] where given."""
         q = self.robot.arm.joints_from_servos(np.asarray(theta, dtype=float))
         x = np.zeros(self.layout.size)
-        qpos, _, act, _, c = self.layout.split(x)
+        qpos, qvel, act, _, c = self.layout.split(x)
         qpos[0:3], qpos[3:7] = p_B, [1.0, 0.0, 0.0, 0.0]
+        if R_B is not None:
+            self._mj.mju_mat2Quat(qpos[3:7], np.ascontiguousarray(R_B, dtype=float).ravel())
+        if v_B is not None:
+            qvel[0:3] = v_B  # the free joint's linear velocity, world frame
         self._assemble(qpos, q)
-        act[:] = (self.platform.total_mass + payload) * self.platform.gravity / 4.0
-        c[_C_IV] = hover_integrator(self.platform, self.gains, payload)
+        k = np.zeros(len(PLANT_PARAMETERS)) if params is None else np.asarray(params)
+        weight = true_mass(self.platform, payload, k) * self.platform.gravity
+        act[:] = weight / (4.0 * (1.0 + k[4]))
+        c[_C_IV] = hover_integrator(self.platform, self.gains, payload, params)
         c[_C_TH] = theta
         return x
 
@@ -288,7 +323,7 @@ class MujocoPlant(Plant):
         self._load(x)
         c = x[-_NC:].copy()
         v = fill_input(self._u, u)
-        m.body_mass[self._effector] = self._effector_mass + u.payload
+        self._apply(u.payload, u.params)
         sens, xfrc = self._sens, d.xfrc_applied[self._base]
         for _ in range(self.substeps):
             sens[0:3], sens[3:6] = d.qpos[0:3], d.qvel[0:3]
@@ -298,6 +333,24 @@ class MujocoPlant(Plant):
             xfrc[0:3] = force
             mj.mj_step(m, d)
         return self._store(c)
+
+    def _apply(self, payload: float, params: np.ndarray) -> None:
+        """The true vehicle in MuJoCo's model: the body's mass and inertia, the arm's links,
+        the effector with ``payload`` [kg], the motors' gain and time constant, scaled by
+        ``params`` (:data:`PLANT_PARAMETERS`); only when they change."""
+        key = (float(payload), *(float(p) for p in params))
+        if key == self._applied:
+            return
+        self._applied = key
+        m, k = self.model, 1.0 + np.asarray(params, dtype=float)
+        mass, inertia, gain, tau = self._nominal
+        m.body_mass[self._base] = mass[self._base] * k[0]
+        m.body_inertia[self._base] = inertia[self._base] * k[1:4]
+        for b in self._arm:
+            m.body_mass[b], m.body_inertia[b] = mass[b] * k[7], inertia[b] * k[7]
+        m.body_mass[self._effector] = self._effector_mass * k[7] + payload
+        m.actuator_gainprm[:4, 0] = gain * k[4]
+        m.actuator_dynprm[:4, 0] = tau * k[5]
 
     def outputs(self, x: np.ndarray) -> PlantOutputs:
         self._load(x)
@@ -311,7 +364,8 @@ class MujocoPlant(Plant):
             R_B,
             x[self.layout.q_adr].copy(),
             R_B @ qvel[3:6],
-            self.layout.split(x)[2].copy(),  # the motors' filtered thrusts (their act)
+            # The rotors' thrusts: the motors' filtered commands (their act) times the gain.
+            self.layout.split(x)[2] * self.model.actuator_gainprm[:4, 0],
         )
 
     def closure_error(self, x: np.ndarray) -> float:

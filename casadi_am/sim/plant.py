@@ -17,9 +17,12 @@ i_w       3     the flight controller's body-rate integrator
 Input ``u`` (26): ``p_B,d`` (3), velocity feed-forward (3), acceleration feed-forward (3)
 [m/s^2], yaw set-point (1), servo crank
 commands (3), wind velocity (3) [m/s], the flight controller's sensor noise held over
-the period: position (3) [m], velocity (3) [m/s], gyroscope (3) [rad/s], and an unmodelled
+the period: position (3) [m], velocity (3) [m/s], gyroscope (3) [rad/s], an unmodelled
 payload at the effector (1) [kg]: mass the plant carries and the flight controller does not
-know about (it adds to the lumped moving mass; the controllers keep the nominal model).
+know about (it adds to the lumped moving mass; the controllers keep the nominal model), and
+the true vehicle's parameters (8) as relative deviations from the nominal ones that the
+flight controller and the kinematic controllers use (0: nominal; :data:`PLANT_PARAMETERS`,
+drawn per flight by :mod:`casadi_am.sim.dispersion`).
 
 Effects that make the base lag its reference (the paper's ``Delta``): the cascade itself,
 first-order motor lag with saturation, translational drag against the wind, servo lag and
@@ -48,13 +51,29 @@ from .flight_controller import FlightControllerGains, flight_controller_expr, mo
 from .plant_base import PlantInput
 
 NX = 29
-NU = 26
+NU = 34
 X_P, X_V, X_Q, X_W = slice(0, 3), slice(3, 6), slice(6, 10), slice(10, 13)
 X_T, X_TH, X_THD = slice(13, 17), slice(17, 20), slice(20, 23)
 X_IV, X_IW = slice(23, 26), slice(26, 29)
 U_PD, U_VFF, U_AFF, U_YAW = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 10)
 U_TH, U_WIND, U_NP, U_NV, U_NW = (slice(i, i + 3) for i in (10, 13, 16, 19, 22))
 U_MP = slice(25, 26)
+U_PAR = slice(26, 34)
+
+PLANT_PARAMETERS = (
+    "mass",
+    "inertia_x",
+    "inertia_y",
+    "inertia_z",
+    "motor_constant",
+    "motor_time_constant",
+    "servo_time_constant",
+    "arm_mass",
+)
+"""The true vehicle's parameters in the input ``u[U_PAR]``, each a relative deviation from the
+nominal value (``true = nominal (1 + d)``): the body's mass (quadcopter and arm base), its
+three principal moments of inertia, the motors' thrust per command (the motor constant),
+their time constant, the servos' position-loop time constant, and the arm's moving mass."""
 
 
 @dataclass(frozen=True)
@@ -102,8 +121,10 @@ def plant_ode(
     i_v, i_w = x[X_IV], x[X_IW]
     R = quat_to_rotation(quat)
     payload = u[U_MP.start]
-    m = platform.total_mass + payload
-    m_a = platform.arm_moving_mass + payload
+    k = 1.0 + u[U_PAR]  # the true parameters over the nominal ones
+    m_arm = platform.arm_moving_mass * k[7]
+    m = (platform.quad_mass + platform.arm_base_mass) * k[0] + m_arm + payload
+    m_a = m_arm + payload
     g_vec = ca.DM([0.0, 0.0, platform.gravity])
 
     # Flight controller on noisy measurements.
@@ -122,9 +143,9 @@ def plant_ode(
         u[U_YAW],
     )
     motors_cmd = ca.fmin(ca.fmax(motors_cmd, 0.0), platform.max_thrust_per_motor)
-    thrust_dot = (motors_cmd - thrust) / platform.motor_time_constant
+    thrust_dot = (k[4] * motors_cmd - thrust) / (platform.motor_time_constant * k[5])
 
-    theta_ddot = servo_acceleration(servo, theta, theta_dot, u[U_TH])
+    theta_ddot = servo_acceleration(servo, theta, theta_dot, u[U_TH], k[6])
 
     # Arm offset and its derivatives through the four-bar and the Delta kinematics, by
     # directional derivatives (much cheaper than full second-order Jacobians).
@@ -140,10 +161,10 @@ def plant_ode(
     a_B = (f_thrust + m * g_vec + f_drag - m_a * ca.mtimes(R, rel_acc)) / m
     a_E = a_B + ca.mtimes(R, rel_acc)
     f_arm_body = ca.mtimes(R.T, m_a * (g_vec - a_E))
-    J0 = platform.inertia + platform.arm_moving_mass * _point_inertia(robot)
     tau = wrench[1:] + ca.cross(r, f_arm_body)
-    # The payload adds its point inertia at the home pose, so J is an expression of it.
-    J = ca.DM(J0) + payload * ca.DM(_point_inertia(robot))
+    # The arm's moving mass and the payload add their point inertia at the home pose.
+    point = ca.DM(_point_inertia(robot))
+    J = ca.diag(ca.DM(platform.inertia_diag) * k[1:4]) + m_arm * point + payload * point
     rhs = tau - ca.cross(w, ca.mtimes(J, w))
     w_dot = ca.solve(J, rhs)
     omega_quat = ca.vertcat(
@@ -159,12 +180,16 @@ def plant_ode(
 
 
 def servo_acceleration(
-    servo: ServoParameters, theta: Expr, theta_dot: Expr, theta_cmd: Expr
+    servo: ServoParameters,
+    theta: Expr,
+    theta_dot: Expr,
+    theta_cmd: Expr,
+    time_constant_factor: Expr | float = 1.0,
 ) -> Expr:
-    """``theta_ddot`` of the servo (see :class:`ServoParameters`)."""
-    rate_des = ca.fmin(
-        ca.fmax((theta_cmd - theta) / servo.time_constant, -servo.rate_limit), servo.rate_limit
-    )
+    """``theta_ddot`` of the servo (see :class:`ServoParameters`), its position loop's time
+    constant ``time_constant_factor`` times the nominal one."""
+    tau = servo.time_constant * time_constant_factor
+    rate_des = ca.fmin(ca.fmax((theta_cmd - theta) / tau, -servo.rate_limit), servo.rate_limit)
     return (rate_des - theta_dot) / servo.speed_lag
 
 
@@ -225,7 +250,16 @@ def fill_input(v: np.ndarray, u: PlantInput) -> np.ndarray:
     v[U_TH], v[U_WIND] = u.theta_cmd, u.wind
     v[U_NP], v[U_NV], v[U_NW] = u.noise_position, u.noise_velocity, u.noise_gyro
     v[U_MP] = u.payload
+    v[U_PAR] = u.params
     return v
+
+
+def true_mass(platform: PlatformParameters, payload: float, params: np.ndarray) -> float:
+    """The true vehicle's mass [kg] with ``payload`` [kg] and the parameter deviations
+    ``params`` (:data:`PLANT_PARAMETERS`)."""
+    k = 1.0 + np.asarray(params, dtype=float)
+    body = (platform.quad_mass + platform.arm_base_mass) * k[0]
+    return float(body + platform.arm_moving_mass * k[7] + payload)
 
 
 def hover_state(
@@ -234,38 +268,65 @@ def hover_state(
     theta: np.ndarray,
     payload: float = 0.0,
     gains: FlightControllerGains | None = None,
+    params: np.ndarray | None = None,
+    v_B: np.ndarray | None = None,
+    R_B: np.ndarray | None = None,
 ) -> np.ndarray:
     """(29,) state hovering at ``p_B`` [m], level, servos at ``theta`` [rad], at rest, with
-    ``payload`` [kg] at the effector (see :func:`hover_integrator`)."""
+    ``payload`` [kg] at the effector, on the true vehicle of ``params`` (nominal by default;
+    see :func:`hover_integrator`); moving at ``v_B`` [m/s] and tilted to ``R_B`` where given."""
+    k = np.zeros(len(PLANT_PARAMETERS)) if params is None else np.asarray(params)
     x = np.zeros(NX)
     x[X_P] = p_B
-    x[X_Q] = [1.0, 0.0, 0.0, 0.0]
-    x[X_T] = (platform.total_mass + payload) * platform.gravity / 4.0
+    x[X_Q] = [1.0, 0.0, 0.0, 0.0] if R_B is None else np.roll(_quat_xyzw(R_B), 1)
+    if v_B is not None:
+        x[X_V] = v_B
+    x[X_T] = true_mass(platform, payload, k) * platform.gravity / 4.0
     x[X_TH] = theta
-    x[X_IV] = hover_integrator(platform, gains or FlightControllerGains(), payload)
+    x[X_IV] = hover_integrator(platform, gains or FlightControllerGains(), payload, params)
     return x
 
 
+def _quat_xyzw(R: np.ndarray) -> np.ndarray:
+    """The unit quaternion ``[x, y, z, w]`` of the rotation matrix ``R`` (SciPy's order)."""
+    from scipy.spatial.transform import Rotation
+
+    quat: np.ndarray = Rotation.from_matrix(R).as_quat()
+    return quat
+
+
 def hover_integrator(
-    platform: PlatformParameters, gains: FlightControllerGains, payload: float
+    platform: PlatformParameters,
+    gains: FlightControllerGains,
+    payload: float,
+    params: np.ndarray | None = None,
 ) -> np.ndarray:
     """(3,) the flight controller's velocity integrator after hovering long with an unmodelled
-    ``payload`` [kg]: it holds the extra weight, ``m a_z = -payload g`` (the vehicle took the
-    payload on before the task starts; the integrator is within its bound for payloads up to
+    ``payload`` [kg] on the true vehicle of ``params`` (:data:`PLANT_PARAMETERS`; nominal by
+    default): it holds what the nominal thrust does not, ``m a_z = -(m_true / k_T - m) g``
+    with the true mass ``m_true`` and motor constant ``k_T`` (the vehicle hovered before the
+    task starts; the integrator is within its bound for an excess up to
     ``vel_i_max vel_i_z m / g``, 4.6 kg with the defaults)."""
+    m = platform.total_mass
+    if params is None:  # nominal: the payload alone (the same arithmetic as always)
+        excess = payload
+    else:
+        excess = true_mass(platform, payload, params) / (1.0 + float(params[4])) - m
     i_v = np.zeros(3)
-    i_v[2] = -payload * platform.gravity / (platform.total_mass * gains.vel_i[1])
+    i_v[2] = -excess * platform.gravity / (m * gains.vel_i[1])
     return np.clip(i_v, -gains.vel_i_max, gains.vel_i_max)
 
 
 __all__ = [
     "NU",
     "NX",
+    "PLANT_PARAMETERS",
     "U_AFF",
     "U_MP",
     "U_NP",
     "U_NV",
     "U_NW",
+    "U_PAR",
     "U_PD",
     "U_TH",
     "U_VFF",
@@ -289,4 +350,5 @@ __all__ = [
     "plant_outputs_function",
     "plant_step_function",
     "servo_acceleration",
+    "true_mass",
 ]

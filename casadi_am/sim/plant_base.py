@@ -29,6 +29,8 @@ class PlantInput:
         noise_velocity: (3,) its velocity-estimate noise [m/s].
         noise_gyro: (3,) its gyroscope noise [rad/s].
         payload: unmodelled mass at the effector [kg] (the controllers do not know it).
+        params: (8,) the true vehicle's parameters, relative deviations from the nominal
+            ones (:data:`~casadi_am.sim.plant.PLANT_PARAMETERS`; zeros: nominal).
     """
 
     p_B_d: np.ndarray
@@ -41,6 +43,7 @@ class PlantInput:
     noise_velocity: np.ndarray
     noise_gyro: np.ndarray
     payload: float = 0.0
+    params: np.ndarray = field(default_factory=lambda: np.zeros(8))
 
 
 @dataclass(frozen=True)
@@ -75,10 +78,23 @@ class Plant(ABC):
     """Its name in results and reports (``casadi``, ``mujoco``, ...)."""
 
     @abstractmethod
-    def initial_state(self, p_B: np.ndarray, theta: np.ndarray, payload: float = 0.0) -> np.ndarray:
+    def initial_state(
+        self,
+        p_B: np.ndarray,
+        theta: np.ndarray,
+        payload: float = 0.0,
+        params: np.ndarray | None = None,
+        v_B: np.ndarray | None = None,
+        R_B: np.ndarray | None = None,
+    ) -> np.ndarray:
         """The state hovering at ``p_B`` (3,) [m], level, servos at ``theta`` (3,) [rad],
-        carrying ``payload`` [kg] at the effector (the flight controller's integrator already
-        holding its weight, :func:`~casadi_am.sim.plant.hover_integrator`)."""
+        carrying ``payload`` [kg] at the effector, on the true vehicle of ``params``
+        (:data:`~casadi_am.sim.plant.PLANT_PARAMETERS`; nominal when ``None``), the flight
+        controller's integrator already holding what its nominal thrust does not
+        (:func:`~casadi_am.sim.plant.hover_integrator`); moving at ``v_B`` (3,) [m/s] and
+        tilted to ``R_B`` (3, 3) where given (a hover's residual motion: the simulator asks
+        for them, and for ``params``, only with a dispersion, so a plant of the three first
+        arguments still runs every nominal study)."""
 
     @abstractmethod
     def step(self, x: np.ndarray, u: PlantInput) -> np.ndarray:

@@ -168,9 +168,13 @@ def run_grasp_and_carry(
             ``replace(scenario, carry=replace(scenario.carry, payload=0.5))``.
         seed: the mission's seed: the grasp leg's draws are the scenario's run of ``seed``,
             the carry's its own stream (:func:`~casadi_am.sim.carry.carry_seed`).
-        backend, simulator, settings, plant, compiled: as :func:`run_scenario`; an
-            unmodelled payload in the settings stays on through both legs, the object adds
-            to it.
+        backend: as :func:`run_scenario`.
+        simulator: as :func:`run_scenario`; an unmodelled payload in its settings stays on
+            through both legs (the object adds to it), a dispersion draws one vehicle for
+            both.
+        settings: as :func:`run_scenario`.
+        plant: as :func:`run_scenario`.
+        compiled: as :func:`run_scenario`.
 
     Raises:
         ConfigurationError: a scenario without ``[carry]``; and what :func:`run_scenario`
@@ -190,7 +194,14 @@ def run_grasp_and_carry(
         simulator=sim,
         compiled=compiled,
     )
-    carrying = sim.with_settings(replace(sim.settings, payload=sim.settings.payload + mass))
+    # The carry flies the grasp's vehicle: a dispersion draws its flight with the mission's
+    # seed on both legs (the carry's own seed gives its noise).
+    disp = sim.settings.dispersion
+    if disp is not None and disp.seed is None:
+        disp = replace(disp, seed=seed)
+    carrying = sim.with_settings(
+        replace(sim.settings, payload=sim.settings.payload + mass, dispersion=disp)
+    )
     carried = run_scenario(
         leg,
         method,

@@ -1,4 +1,4 @@
-"""How the plant is simulated: rates, noise, wind, payload and latency."""
+"""How the plant is simulated: rates, noise, wind, payload, latency and dispersion."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ import numpy as np
 
 from ..exceptions import ConfigurationError
 from ..model.platform import CONTROL_PERIOD
+from .dispersion import Dispersion
 from .sensors import SensorNoise, Wind
 
 MAX_DURATION = 3600.0
@@ -31,6 +32,9 @@ class SimulationSettings:
         latency: control periods between a measurement and the controller's use of it
             (the controller knows the current time; the data is ``latency`` periods old;
             0: none).
+        dispersion: how flights differ (:class:`~casadi_am.sim.dispersion.Dispersion`: the
+            initial hover, the true vehicle's parameters, the sensors' biases, drawn per
+            seed); ``None``: every run starts from the same hover on the nominal vehicle.
     """
 
     dt: float = CONTROL_PERIOD
@@ -40,6 +44,7 @@ class SimulationSettings:
     yaw: float = 0.0
     payload: float = 0.0
     latency: int = 0
+    dispersion: Dispersion | None = None
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.payload) and self.payload >= 0.0):

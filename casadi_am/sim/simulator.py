@@ -28,10 +28,11 @@ from ..model.platform import PlatformParameters
 from ..tracking.gains import TrackingGains
 from .compiled_loop import CompiledLoop, supports_compiled_loop
 from .delta import summarize, z_shares
+from .dispersion import FlightDraw
 from .effort import effort_metrics
 from .flight_controller import FlightControllerGains
 from .metrics import compute_metrics
-from .plant import ServoParameters
+from .plant import PLANT_PARAMETERS, ServoParameters
 from .plant_base import Plant, PlantInput, PlantOutputs
 from .plants import DEFAULT_PLANT, make_plant
 from .recording import Recorder, SimulationResult
@@ -146,9 +147,11 @@ class Simulator:
                 volume=True,
             )
 
-    def initial_state(self, start: np.ndarray) -> np.ndarray:
+    def initial_state(self, start: np.ndarray, flight: FlightDraw | None = None) -> np.ndarray:
         """Hover with the arm at the centre of its box and the end-effector at ``start``
-        (3,) [m]; or, where ``start`` is a plant state (a previous run's
+        (3,) [m] (with ``flight``, a drawn flight of the settings' dispersion: offset,
+        tilted and drifting as it drew, on its true vehicle); or, where ``start`` is a plant
+        state (a previous run's
         :attr:`~casadi_am.sim.recording.SimulationResult.final_state`: a flying start, as
         when a mission goes on to its next task), that state, checked.
 
@@ -161,7 +164,16 @@ class Simulator:
         arm = 0.5 * (self.limits.arm_lower + self.limits.arm_upper)
         p_B = start - (self.robot.R_D_B @ arm + self.robot.p_C_B)
         theta = self.robot.arm.servos_from_joints(self.robot.arm.ik(arm))
-        return self.plant.initial_state(p_B, theta, self.settings.payload)
+        if flight is None:
+            return self.plant.initial_state(p_B, theta, self.settings.payload)
+        return self.plant.initial_state(
+            p_B + flight.position,
+            theta,
+            self.settings.payload,
+            flight.params,
+            flight.velocity,
+            flight.attitude,
+        )
 
     def _flying_state(self, x: np.ndarray) -> np.ndarray:
         """The plant state ``x`` to start a run from, checked (see :meth:`initial_state`)."""
@@ -207,9 +219,12 @@ class Simulator:
             t, out.p_E + d[0], out.p_B + d[1], out.R_B, out.omega + out.R_B @ d[2], out.q + d[3]
         )
 
-    def plant_input(self, cmd: ControlCommand, wind: np.ndarray, d: np.ndarray) -> PlantInput:
+    def plant_input(
+        self, cmd: ControlCommand, wind: np.ndarray, d: np.ndarray, params: np.ndarray
+    ) -> PlantInput:
         """The plant's input for one period: the command, servo cranks from the joint
-        reference through the linkage, the wind, and the flight controller's noise."""
+        reference through the linkage, the wind, the flight controller's noise, the payload
+        and the true vehicle's parameters ``params``."""
         return PlantInput(
             cmd.p_B_d,
             cmd.v_B_ff,
@@ -221,18 +236,22 @@ class Simulator:
             d[5],
             d[6],
             self.settings.payload,
+            params,
         )
 
     # ------------------------------------------------------------------ run
     def prepare(
         self, task: Task, start: np.ndarray, duration: float, seed: int
-    ) -> tuple[np.ndarray, int, np.ndarray, np.ndarray, np.ndarray]:
-        """What a run starts from, checked: ``(target, n, x0, noise, winds)``, ``start`` as
-        :meth:`initial_state` takes it (a hover at the effector's position, or a plant
-        state to go on from); from the
-        seeded generator the noise of all ``n`` periods first, then the wind of each period
+    ) -> tuple[np.ndarray, int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """What a run starts from, checked: ``(target, n, x0, noise, winds, params)``,
+        ``start`` as :meth:`initial_state` takes it (a hover at the effector's position, or
+        a plant state to go on from). From the seeded generator the noise of all ``n``
+        periods first, then the wind of each period
         (:meth:`~casadi_am.sim.sensors.Wind.series`), so that every loop over the same seed
-        sees the same draws.
+        sees the same draws; with a dispersion in the settings, the flight it draws from its
+        own stream of the seed (:meth:`~casadi_am.sim.dispersion.Dispersion.draw`): the
+        hover's offset, tilt and drift (not for a flying start), the sensors' biases, added
+        to every period's noise, and the true vehicle's ``params`` (8,) (zeros: nominal).
 
         Raises:
             UnreachableError: the start or the target is outside the reachable volume.
@@ -252,7 +271,9 @@ class Simulator:
                 f"than the run ({duration:g} s): the controller would act on the first "
                 "measurement throughout; expected a latency below the run's length"
             )
-        x0 = self.initial_state(start)
+        dispersion = self.settings.dispersion
+        flight = None if dispersion is None else dispersion.draw(seed)
+        x0 = self.initial_state(start, flight)
         target = np.asarray(task.target, dtype=float)
         self.check_reachable(self.plant.outputs(x0).p_E, "start")
         self.check_reachable(target, "target")
@@ -261,7 +282,10 @@ class Simulator:
         rng = np.random.default_rng(seed)
         n = round(duration / self.settings.dt)
         noise = self.draw_noise(rng, n)
-        return target, n, x0, noise, self.settings.wind.series(n, self.settings.dt, rng)
+        winds = self.settings.wind.series(n, self.settings.dt, rng)
+        if flight is None:
+            return target, n, x0, noise, winds, np.zeros(len(PLANT_PARAMETERS))
+        return target, n, x0, noise + flight.bias[None], winds, flight.params
 
     @staticmethod
     def reset(controller: Controller, task: Task, meas: Measurement) -> list[str]:
@@ -297,7 +321,7 @@ class Simulator:
             SimulationDivergedError: the plant state became non-finite.
         """
         s = self.settings
-        target, n, x, draws, winds = self.prepare(task, start, duration, seed)
+        target, n, x, draws, winds, params = self.prepare(task, start, duration, seed)
         moving = task.moving
         rec = Recorder(n)
         warnings_seen: list[str] = []
@@ -319,7 +343,7 @@ class Simulator:
             cmd = controller.step(meas)
             if on_step is not None:
                 on_step(meas, cmd)
-            x = self.plant.step(x, self.plant_input(cmd, winds[k], d))
+            x = self.plant.step(x, self.plant_input(cmd, winds[k], d, params))
             if not np.all(np.isfinite(x)):
                 raise SimulationDivergedError(f"the plant state became non-finite at t = {t:.3f} s")
             before, out = out, self.plant.outputs(x)

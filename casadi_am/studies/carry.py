@@ -18,7 +18,7 @@ from ..sim.plants import DEFAULT_PLANT
 from ..sim.recording import AXES
 from ..sim.scenario import Scenario
 from .compare import method_runs, run_row, summarise
-from .parallel import Execution
+from .parallel import Execution, execution
 
 LEGS = ("grasp", "carry")
 """The mission's legs, in the order they are flown."""
@@ -55,6 +55,7 @@ def grasp_and_carry(
         "payload_kg": c.payload,
         "carry_target": c.target.tolist(),
         "carry_t_p": c.t_p,
+        "dispersion": execution(jobs).dispersion,
         "methods": {},
         "per_run": [
             {**run_row(r[leg]), "seed": r["seed"], "leg": leg, "leg_seed": r[leg]["seed"]}

@@ -97,6 +97,7 @@ def compare(
         "plant": plant,
         "runs": runs,
         "deadline_s": execution(jobs).deadline,
+        "dispersion": execution(jobs).dispersion,
         "methods": {},
     }
     summary["per_run"] = [run_row(r) for r in results]

@@ -34,6 +34,7 @@ from .._version import __version__
 from ..exceptions import ClusterError, ConfigurationError, install_hint
 from ..interrupts import ignore_interrupts
 from ..sim.carry import CarryResult
+from ..sim.dispersion import Dispersion
 from ..sim.disturbances import disturbed_settings
 from ..sim.plants import DEFAULT_PLANT
 from ..sim.recording import SimulationResult
@@ -55,7 +56,9 @@ _KEPT: dict[int, ProcessPoolExecutor] | None = None
 
 @dataclass(frozen=True)
 class Execution:
-    """Where and how a study's runs are executed (never what they compute).
+    """Where and how a study's runs are executed, and the conditions every one of them
+    shares: the QP deadline and the dispersion (what a run computes is otherwise its spec's
+    alone).
 
     Attributes:
         jobs: processes of the local pool (1: in this process), or workers of a local Dask
@@ -65,15 +68,21 @@ class Execution:
         compiled: the generated-C path (:func:`~casadi_am.sim.runner.run_scenario`): same
             numbers to rounding, faster.
         deadline: a QP deadline [s] for every run (``--deadline-ms``), to emulate a real-time
-            budget: the one field that can change the numbers, since a solve stopped by the
-            clock depends on the machine's load; every miss is counted. ``None`` (the
-            default): the runs are functions of their specs alone.
+            budget: the one field whose numbers depend on the machine's load, since a solve
+            stopped by the clock does; every miss is counted. ``None`` (the default): the
+            runs are functions of their specs alone.
+        dispersion: how much flights differ, a multiplier of
+            :class:`~casadi_am.sim.dispersion.Dispersion`'s spreads given to every run (the
+            ``dispersion`` disturbance; a spec that sets its own keeps it): 0 (the default)
+            starts every run from the same hover on the nominal vehicle, 1 draws the default
+            model per seed (a function of the seed, like the noise).
     """
 
     jobs: int | None = None
     dask: str | None = None
     compiled: bool = False
     deadline: float | None = None
+    dispersion: float = 0.0
 
     def __post_init__(self) -> None:
         if self.jobs is not None and self.jobs < 1:
@@ -81,6 +90,7 @@ class Execution:
         deadline_settings(self.deadline, self.compiled)  # checks the deadline
         if self.dask is not None and not self.dask.strip():
             raise ConfigurationError("dask: expected a scheduler address or 'local'")
+        Dispersion().scaled(self.dispersion)  # checks the multiplier
 
 
 def execution(value: Execution | int | None) -> Execution:
@@ -199,6 +209,9 @@ def run_many(
         specs = [replace(s, compiled=s.plant == DEFAULT_PLANT) for s in specs]
     if ex.deadline is not None:
         specs = [replace(s, deadline=ex.deadline) for s in specs]
+    if ex.dispersion:
+        shared = {"dispersion": ex.dispersion}
+        specs = [replace(s, disturbances={**shared, **s.disturbances}) for s in specs]
     if ex.dask is not None:
         return _run_dask(specs, ex, progress)
     n = ex.jobs or default_jobs()

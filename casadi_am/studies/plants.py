@@ -139,8 +139,16 @@ class _TimedPlant(Plant):
         self.inner, self.dt, self.name = inner, inner.dt, inner.name
         self.times: list[float] = []
 
-    def initial_state(self, p_B: np.ndarray, theta: np.ndarray, payload: float = 0.0) -> np.ndarray:
-        return self.inner.initial_state(p_B, theta, payload)
+    def initial_state(
+        self,
+        p_B: np.ndarray,
+        theta: np.ndarray,
+        payload: float = 0.0,
+        params: np.ndarray | None = None,
+        v_B: np.ndarray | None = None,
+        R_B: np.ndarray | None = None,
+    ) -> np.ndarray:
+        return self.inner.initial_state(p_B, theta, payload, params, v_B, R_B)
 
     def step(self, x: np.ndarray, u: PlantInput) -> np.ndarray:
         t0 = time.perf_counter()
