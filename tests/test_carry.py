@@ -16,6 +16,7 @@ from casadi_am.sim.scenario import parse_scenario
 from casadi_am.studies.carry import carry_section, grasp_and_carry
 
 GRASP = load_scenario("aerial-grasping")
+FILES = ("timeseries.csv", "timings.csv", "summary.json")
 
 
 @pytest.fixture(scope="module")
@@ -143,7 +144,10 @@ def test_the_carry_command_writes_its_figure_table_and_json(tmp_path, capsys):
     data = json.loads(capsys.readouterr().out)
     assert data["payload_kg"] == 0.2 and data["methods"]["preset"]["runs_inside_both"] == 1
     assert set(data["vehicle_verdict"]) == {"grasp", "carry"}
-    assert {p.name for p in out.iterdir()} == {"carry_casadi.png", "runs.csv"}
+    legs = {f"preset_{leg}_{f}" for leg in ("grasp", "carry") for f in FILES}
+    assert {p.name for p in out.iterdir()} == {"carry_casadi.png", "runs.csv", *legs}
+    carry = (out / "preset_carry_timeseries.csv").read_text().splitlines()
+    assert carry[0].startswith("t [s],p_E_x [m]") and len(carry) == 1 + 2000
 
 
 def test_the_carry_command_refuses_a_negative_payload(capsys):

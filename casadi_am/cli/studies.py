@@ -13,7 +13,7 @@ from rich.table import Table
 from ..controllers.registry import available_methods
 from ..exceptions import ConfigurationError
 from ..io import write_csv, write_json
-from ..report import EFFORT_ROWS, metrics_table
+from ..report import EFFORT_ROWS, metrics_table, write_run
 from ..sim.carry import Carry
 from ..sim.disturbances import DISTURBANCES, disturbance
 from ..sim.scenario import BUILT_IN, load_scenario
@@ -212,6 +212,14 @@ def run_carry(args: argparse.Namespace) -> int:
         lambda stage: [
             plot_carry(summary, first, stage),
             write_csv(stage / "runs.csv", summary["per_run"]),
+            *(
+                path
+                for m, mission in first.items()
+                for leg_name in LEGS
+                for path in write_run(
+                    getattr(mission, leg_name), stage, f"{m}_{leg_name}_", figures=False
+                )
+            ),
         ],
     )
     return 0
@@ -246,7 +254,12 @@ def _build_carry(p: argparse.ArgumentParser) -> None:
     plant_option(p)
     allow_infeasible_option(p)
     p.add_argument("--json", help="write the statistics as JSON to PATH, or -")
-    p.add_argument("--out", help="folder for the figure and runs.csv (a row per leg of each run)")
+    p.add_argument(
+        "--out",
+        help="folder for the figure, runs.csv (a row per leg of each run) and each method's "
+        "mission of seed 0 leg by leg (<method>_<leg>_timeseries.csv, _timings.csv, "
+        "_summary.json)",
+    )
 
 
 def run_sweep_tp(args: argparse.Namespace) -> int:
