@@ -32,6 +32,12 @@ from ..model.rotations import quat_to_rotation
 from .flight_controller import FlightControllerGains, flight_controller_expr
 from .mujoco_model import MujocoSettings, build_mjcf, delta_pose
 from .plant import (
+    K_ARM,
+    K_INERTIA,
+    K_MASS,
+    K_MOTOR,
+    K_MOTOR_TAU,
+    K_SERVO_TAU,
     NU,
     PLANT_PARAMETERS,
     U_AFF,
@@ -106,7 +112,7 @@ def actuation_function(
     )
     motors = ca.fmin(ca.fmax(motors, 0.0), platform.max_thrust_per_motor)
     theta, theta_dot = c[_C_TH], c[_C_THD]
-    servo_factor = 1.0 + u[U_PAR.start + PLANT_PARAMETERS.index("servo_time_constant")]
+    servo_factor = 1.0 + u[U_PAR.start + K_SERVO_TAU]
     theta_dot_next = theta_dot + h * servo_acceleration(
         servo, theta, theta_dot, u[U_TH], servo_factor
     )
@@ -277,7 +283,7 @@ class MujocoPlant(Plant):
         self._assemble(qpos, q)
         k = np.zeros(len(PLANT_PARAMETERS)) if params is None else np.asarray(params)
         weight = true_mass(self.platform, payload, k) * self.platform.gravity
-        act[:] = weight / (4.0 * (1.0 + k[4]))
+        act[:] = weight / (4.0 * (1.0 + k[K_MOTOR]))
         c[_C_IV] = hover_integrator(self.platform, self.gains, payload, params)
         c[_C_TH] = theta
         return x
@@ -344,13 +350,13 @@ class MujocoPlant(Plant):
         self._applied = key
         m, k = self.model, 1.0 + np.asarray(params, dtype=float)
         mass, inertia, gain, tau = self._nominal
-        m.body_mass[self._base] = mass[self._base] * k[0]
-        m.body_inertia[self._base] = inertia[self._base] * k[1:4]
+        m.body_mass[self._base] = mass[self._base] * k[K_MASS]
+        m.body_inertia[self._base] = inertia[self._base] * k[K_INERTIA]
         for b in self._arm:
-            m.body_mass[b], m.body_inertia[b] = mass[b] * k[7], inertia[b] * k[7]
-        m.body_mass[self._effector] = self._effector_mass * k[7] + payload
-        m.actuator_gainprm[:4, 0] = gain * k[4]
-        m.actuator_dynprm[:4, 0] = tau * k[5]
+            m.body_mass[b], m.body_inertia[b] = mass[b] * k[K_ARM], inertia[b] * k[K_ARM]
+        m.body_mass[self._effector] = self._effector_mass * k[K_ARM] + payload
+        m.actuator_gainprm[:4, 0] = gain * k[K_MOTOR]
+        m.actuator_dynprm[:4, 0] = tau * k[K_MOTOR_TAU]
 
     def outputs(self, x: np.ndarray) -> PlantOutputs:
         self._load(x)

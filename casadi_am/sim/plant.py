@@ -14,7 +14,7 @@ i_v       3     the flight controller's velocity integrator
 i_w       3     the flight controller's body-rate integrator
 ========  ====  =====================================================================
 
-Input ``u`` (26): ``p_B,d`` (3), velocity feed-forward (3), acceleration feed-forward (3)
+Input ``u`` (34): ``p_B,d`` (3), velocity feed-forward (3), acceleration feed-forward (3)
 [m/s^2], yaw set-point (1), servo crank
 commands (3), wind velocity (3) [m/s], the flight controller's sensor noise held over
 the period: position (3) [m], velocity (3) [m/s], gyroscope (3) [rad/s], an unmodelled
@@ -74,6 +74,8 @@ PLANT_PARAMETERS = (
 nominal value (``true = nominal (1 + d)``): the body's mass (quadcopter and arm base), its
 three principal moments of inertia, the motors' thrust per command (the motor constant),
 their time constant, the servos' position-loop time constant, and the arm's moving mass."""
+K_MASS, K_INERTIA, K_MOTOR, K_MOTOR_TAU, K_SERVO_TAU, K_ARM = 0, slice(1, 4), 4, 5, 6, 7
+"""Where each of :data:`PLANT_PARAMETERS` sits in the parameter vector."""
 
 
 @dataclass(frozen=True)
@@ -122,8 +124,8 @@ def plant_ode(
     R = quat_to_rotation(quat)
     payload = u[U_MP.start]
     k = 1.0 + u[U_PAR]  # the true parameters over the nominal ones
-    m_arm = platform.arm_moving_mass * k[7]
-    m = (platform.quad_mass + platform.arm_base_mass) * k[0] + m_arm + payload
+    m_arm = platform.arm_moving_mass * k[K_ARM]
+    m = (platform.quad_mass + platform.arm_base_mass) * k[K_MASS] + m_arm + payload
     m_a = m_arm + payload
     g_vec = ca.DM([0.0, 0.0, platform.gravity])
 
@@ -143,9 +145,10 @@ def plant_ode(
         u[U_YAW],
     )
     motors_cmd = ca.fmin(ca.fmax(motors_cmd, 0.0), platform.max_thrust_per_motor)
-    thrust_dot = (k[4] * motors_cmd - thrust) / (platform.motor_time_constant * k[5])
+    motor_tau = platform.motor_time_constant * k[K_MOTOR_TAU]
+    thrust_dot = (k[K_MOTOR] * motors_cmd - thrust) / motor_tau
 
-    theta_ddot = servo_acceleration(servo, theta, theta_dot, u[U_TH], k[6])
+    theta_ddot = servo_acceleration(servo, theta, theta_dot, u[U_TH], k[K_SERVO_TAU])
 
     # Arm offset and its derivatives through the four-bar and the Delta kinematics, by
     # directional derivatives (much cheaper than full second-order Jacobians).
@@ -164,7 +167,7 @@ def plant_ode(
     tau = wrench[1:] + ca.cross(r, f_arm_body)
     # The arm's moving mass and the payload add their point inertia at the home pose.
     point = ca.DM(_point_inertia(robot))
-    J = ca.diag(ca.DM(platform.inertia_diag) * k[1:4]) + m_arm * point + payload * point
+    J = ca.diag(ca.DM(platform.inertia_diag) * k[K_INERTIA]) + m_arm * point + payload * point
     rhs = tau - ca.cross(w, ca.mtimes(J, w))
     w_dot = ca.solve(J, rhs)
     omega_quat = ca.vertcat(
@@ -258,8 +261,8 @@ def true_mass(platform: PlatformParameters, payload: float, params: np.ndarray) 
     """The true vehicle's mass [kg] with ``payload`` [kg] and the parameter deviations
     ``params`` (:data:`PLANT_PARAMETERS`)."""
     k = 1.0 + np.asarray(params, dtype=float)
-    body = (platform.quad_mass + platform.arm_base_mass) * k[0]
-    return float(body + platform.arm_moving_mass * k[7] + payload)
+    body = (platform.quad_mass + platform.arm_base_mass) * k[K_MASS]
+    return float(body + platform.arm_moving_mass * k[K_ARM] + payload)
 
 
 def hover_state(
@@ -311,13 +314,19 @@ def hover_integrator(
     if params is None:  # nominal: the payload alone (the same arithmetic as always)
         excess = payload
     else:
-        excess = true_mass(platform, payload, params) / (1.0 + float(params[4])) - m
+        excess = true_mass(platform, payload, params) / (1.0 + float(params[K_MOTOR])) - m
     i_v = np.zeros(3)
     i_v[2] = -excess * platform.gravity / (m * gains.vel_i[1])
     return np.clip(i_v, -gains.vel_i_max, gains.vel_i_max)
 
 
 __all__ = [
+    "K_ARM",
+    "K_INERTIA",
+    "K_MASS",
+    "K_MOTOR",
+    "K_MOTOR_TAU",
+    "K_SERVO_TAU",
     "NU",
     "NX",
     "PLANT_PARAMETERS",
