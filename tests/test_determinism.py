@@ -88,3 +88,14 @@ def test_a_deadline_with_the_compiled_path_is_refused():
 
     with pytest.raises(ConfigurationError, match="deadline"):
         Execution(compiled=True, deadline=0.01)
+
+
+def test_a_dispersed_study_under_load_gives_the_same_json_serially_and_on_the_pool(busy_cores):
+    """With the dispersion each seed draws its flight (hover, vehicle, biases): still a
+    function of the seed, whatever the executor and the load."""
+    sc = _scenario()
+    serial, _ = compare(sc, runs=2, methods=["preset"], jobs=Execution(jobs=1, dispersion=1.0))
+    pool, _ = compare(sc, runs=2, methods=["preset"], jobs=Execution(jobs=2, dispersion=1.0))
+    nominal, _ = compare(sc, runs=2, methods=["preset"], jobs=Execution(jobs=1))
+    assert _numbers(serial) == _numbers(pool) != _numbers(nominal)
+    assert serial["dispersion"] == 1.0 and nominal["dispersion"] == 0.0

@@ -69,8 +69,27 @@ def test_the_dispersion_leaves_the_seed_noise_and_adds_the_flight(sim):
     )
     flight = Dispersion().draw(7)
     np.testing.assert_array_equal(drawn[3], plain[3] + flight.bias[None])  # noise + biases
-    np.testing.assert_array_equal(drawn[5], flight.params)
+    np.testing.assert_array_equal(drawn[5].params, flight.params)
+    assert plain[5] is None  # the nominal vehicle
     assert not np.array_equal(drawn[2], plain[2])  # another hover
+
+
+def test_a_run_records_its_flight_and_a_mission_flies_one_vehicle(sim):
+    """The summary names what was drawn (the rows of runs.csv as ``flight_<name>``); the
+    carry after a grasp flies the grasp's vehicle, from its state, with no hover drawn."""
+    from casadi_am.sim.runner import run_grasp_and_carry
+    from casadi_am.studies.compare import run_row
+
+    drawn = sim.with_settings(SimulationSettings(dispersion=Dispersion()))
+    run = run_scenario(SC, "preset", 5, simulator=drawn, compiled=True)
+    record = run.summary()["flight"]
+    assert record["mass"] == Dispersion().draw(5).params[0]
+    assert run_row(run.summary())["flight_motor_time_constant"] == record["motor_time_constant"]
+    assert run_scenario(SC, "preset", 5, simulator=sim, compiled=True).summary()["flight"] is None
+    mission = run_grasp_and_carry("aerial-grasping", "preset", 5, simulator=drawn, compiled=True)
+    np.testing.assert_array_equal(mission.grasp.flight.params, mission.carry.flight.params)
+    np.testing.assert_array_equal(mission.grasp.flight.bias, mission.carry.flight.bias)
+    assert not np.any(mission.carry.flight.position) and np.any(mission.grasp.flight.position)
 
 
 @pytest.mark.parametrize("plant", ["casadi", "mujoco"])

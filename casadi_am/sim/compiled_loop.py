@@ -60,6 +60,7 @@ from ..exceptions import ConfigurationError, SimulationDivergedError
 from ..fastfn import FastFunction
 from ..native.steps import QP_TOLERANCE
 from .casadi_plant import CasadiPlant
+from .dispersion import vehicle_parameters
 from .loop_host import LoopHost
 from .mpc_periods import DRIVER, MpcPeriods
 from .plant import NX, X_P, X_T
@@ -409,7 +410,7 @@ class CompiledLoop:
     ) -> SimulationResult:
         """As :meth:`Simulator.run` (same seed, same draws), in chunks of compiled periods."""
         s = sim.settings
-        target, n, x0, draws, winds, plant_params = sim.prepare(task, start, duration, seed)
+        target, n, x0, draws, winds, flight = sim.prepare(task, start, duration, seed)
         t_wall = time.perf_counter()
         m0 = sim.measure(0.0, sim.plant.outputs(x0), draws[0])
         warnings_seen = sim.reset(controller, task, m0)
@@ -425,7 +426,8 @@ class CompiledLoop:
             if lawful is not None
             else {"p_O": task.target, "pdot_O": task.target_velocity}
         )
-        par = TASK_PARAMETERS.pack({**params, "payload": [s.payload], "plant": plant_params})
+        vehicle = vehicle_parameters(flight)
+        par = TASK_PARAMETERS.pack({**params, "payload": [s.payload], "plant": vehicle})
         law_state = lawful.law_state() if lawful is not None else np.zeros(0)
         first = np.concatenate([m0.p_E, m0.p_B, m0.R_B.ravel(order="F"), m0.omega, m0.q])
         xa = np.concatenate([x0, law_state, al.s_d, al.sdot_prev, np.tile(first, self.latency)])
@@ -465,7 +467,7 @@ class CompiledLoop:
         if lawful is not None:
             lawful.set_law_state(xa[NX : NX + n_law])
         al.s_d, al.sdot_prev = xa[NX + n_law : na - 6], xa[na - 6 : na]
-        return sim._result(controller, task, rec_obj, seed, wall, warnings_seen, xa[:NX])
+        return sim._result(controller, task, rec_obj, seed, wall, warnings_seen, xa[:NX], flight)
 
     def _mpc_command(
         self, controller: Controller, par: np.ndarray

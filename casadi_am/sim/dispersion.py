@@ -37,7 +37,7 @@ of it, as they do not know a payload.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -73,6 +73,28 @@ class FlightDraw:
     velocity: np.ndarray
     params: np.ndarray
     bias: np.ndarray
+
+    def flying(self) -> FlightDraw:
+        """This flight without its hover (a run that goes on from a flying state: the
+        vehicle and its sensors are the same, the start is the previous run's)."""
+        return replace(self, position=np.zeros(3), attitude=np.eye(3), velocity=np.zeros(3))
+
+    def record(self) -> dict[str, float]:
+        """The draw as flat JSON-ready numbers: each parameter's deviation
+        (``mass``, ``inertia_x``, ...), the hover's offset, roll and pitch [deg] and velocity,
+        and the biases (position [m], gyroscope [rad/s], joints [rad]) per axis."""
+        out = {name: float(v) for name, v in zip(PLANT_PARAMETERS, self.params, strict=True)}
+        roll, pitch = _roll_pitch_of(self.attitude)
+        out.update(hover_roll_deg=roll, hover_pitch_deg=pitch)
+        for key, vec in (
+            ("hover_position", self.position),
+            ("hover_velocity", self.velocity),
+            ("position_bias", self.bias[0]),
+            ("gyro_bias", self.bias[2]),
+        ):
+            out.update({f"{key}_{a}": float(v) for a, v in zip("xyz", vec, strict=True)})
+        out.update({f"joint_bias_{i + 1}": float(v) for i, v in enumerate(self.bias[3])})
+        return out
 
 
 @dataclass(frozen=True)
@@ -171,6 +193,20 @@ class Dispersion:
         return FlightDraw(position, _roll_pitch(roll, pitch), velocity, params, bias)
 
 
+def vehicle_parameters(flight: FlightDraw | None) -> np.ndarray:
+    """The true vehicle's parameters (8,) of ``flight`` (zeros, the nominal vehicle, for
+    ``None``)."""
+    return np.zeros(len(PLANT_PARAMETERS)) if flight is None else flight.params
+
+
+def _roll_pitch_of(R: np.ndarray) -> tuple[float, float]:
+    """Roll and pitch [deg] of the attitude ``R`` (ZYX Euler angles)."""
+    from scipy.spatial.transform import Rotation
+
+    _, pitch, roll = Rotation.from_matrix(R).as_euler("ZYX", degrees=True)
+    return float(roll), float(pitch)
+
+
 def _roll_pitch(roll: float, pitch: float) -> np.ndarray:
     """(3, 3) the attitude of ``roll`` and ``pitch`` [rad] at zero yaw (ZYX Euler angles)."""
     from scipy.spatial.transform import Rotation
@@ -179,4 +215,4 @@ def _roll_pitch(roll: float, pitch: float) -> np.ndarray:
     return matrix
 
 
-__all__ = ["STREAM", "TRUNCATION", "Dispersion", "FlightDraw"]
+__all__ = ["STREAM", "TRUNCATION", "Dispersion", "FlightDraw", "vehicle_parameters"]

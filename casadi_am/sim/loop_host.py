@@ -8,6 +8,7 @@ import numpy as np
 
 from ..controllers.base import Controller, Measurement, Task
 from ..model.chain import AerialManipulator
+from .dispersion import FlightDraw
 from .plant_base import Plant, PlantOutputs
 from .recording import Recorder, SimulationResult
 from .settings import SimulationSettings
@@ -25,7 +26,7 @@ class LoopHost(Protocol):
 
     def prepare(
         self, task: Task, start: np.ndarray, duration: float, seed: int
-    ) -> tuple[np.ndarray, int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]: ...
+    ) -> tuple[np.ndarray, int, np.ndarray, np.ndarray, np.ndarray, FlightDraw | None]: ...
 
     @staticmethod
     def measure(t: float, out: PlantOutputs, d: np.ndarray) -> Measurement: ...
@@ -42,6 +43,7 @@ class LoopHost(Protocol):
         wall: float,
         warnings_seen: list[str],
         final_state: np.ndarray,
+        flight: FlightDraw | None = None,
     ) -> SimulationResult: ...
 
 

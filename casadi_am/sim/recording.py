@@ -14,6 +14,7 @@ from ..controllers.base import ControlCommand, Measurement, Task
 from ..model.chain import AerialManipulator
 from ..timing import TIMING_SERIES
 from .delta import DELTA_SOURCES, DeltaInputs, decompose
+from .dispersion import FlightDraw
 from .effort import EffortMetrics, TrueStates
 from .metrics import RunMetrics, compute_metrics
 from .plant_base import PlantOutputs
@@ -74,6 +75,9 @@ class SimulationResult:
     """The plant's state at the end of the run (its own layout), to go on from: a run
     started from it (``start`` of :meth:`~casadi_am.sim.simulator.Simulator.run`) continues
     this flight."""
+    flight: FlightDraw | None = None
+    """What the settings' dispersion drew for this run (the true vehicle, the hover, the
+    biases; :class:`~casadi_am.sim.dispersion.FlightDraw`); ``None``: the nominal vehicle."""
 
     @property
     def realtime_factor(self) -> float:
@@ -122,6 +126,7 @@ class SimulationResult:
             "warnings": self.warnings,
             "delta_sources": self.delta_summary,
             "preset_trajectory": self.preset_trajectory_metrics(),
+            "flight": None if self.flight is None else self.flight.record(),
         }
 
     def csv_columns(self) -> tuple[list[str], np.ndarray]:

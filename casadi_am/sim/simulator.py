@@ -28,11 +28,11 @@ from ..model.platform import PlatformParameters
 from ..tracking.gains import TrackingGains
 from .compiled_loop import CompiledLoop, supports_compiled_loop
 from .delta import summarize, z_shares
-from .dispersion import FlightDraw
+from .dispersion import FlightDraw, vehicle_parameters
 from .effort import effort_metrics
 from .flight_controller import FlightControllerGains
 from .metrics import compute_metrics
-from .plant import PLANT_PARAMETERS, ServoParameters
+from .plant import ServoParameters
 from .plant_base import Plant, PlantInput, PlantOutputs
 from .plants import DEFAULT_PLANT, make_plant
 from .recording import Recorder, SimulationResult
@@ -242,8 +242,8 @@ class Simulator:
     # ------------------------------------------------------------------ run
     def prepare(
         self, task: Task, start: np.ndarray, duration: float, seed: int
-    ) -> tuple[np.ndarray, int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """What a run starts from, checked: ``(target, n, x0, noise, winds, params)``,
+    ) -> tuple[np.ndarray, int, np.ndarray, np.ndarray, np.ndarray, FlightDraw | None]:
+        """What a run starts from, checked: ``(target, n, x0, noise, winds, flight)``,
         ``start`` as :meth:`initial_state` takes it (a hover at the effector's position, or
         a plant state to go on from). From the seeded generator the noise of all ``n``
         periods first, then the wind of each period
@@ -251,7 +251,8 @@ class Simulator:
         sees the same draws; with a dispersion in the settings, the flight it draws from its
         own stream of the seed (:meth:`~casadi_am.sim.dispersion.Dispersion.draw`): the
         hover's offset, tilt and drift (not for a flying start), the sensors' biases, added
-        to every period's noise, and the true vehicle's ``params`` (8,) (zeros: nominal).
+        to every period's noise, and the true vehicle (``flight``, what was drawn and
+        applied; ``None`` without a dispersion: the nominal vehicle).
 
         Raises:
             UnreachableError: the start or the target is outside the reachable volume.
@@ -273,6 +274,8 @@ class Simulator:
             )
         dispersion = self.settings.dispersion
         flight = None if dispersion is None else dispersion.draw(seed)
+        if flight is not None and np.shape(start) != (3,):
+            flight = flight.flying()  # going on from a flying state: no hover drawn
         x0 = self.initial_state(start, flight)
         target = np.asarray(task.target, dtype=float)
         self.check_reachable(self.plant.outputs(x0).p_E, "start")
@@ -284,8 +287,8 @@ class Simulator:
         noise = self.draw_noise(rng, n)
         winds = self.settings.wind.series(n, self.settings.dt, rng)
         if flight is None:
-            return target, n, x0, noise, winds, np.zeros(len(PLANT_PARAMETERS))
-        return target, n, x0, noise + flight.bias[None], winds, flight.params
+            return target, n, x0, noise, winds, None
+        return target, n, x0, noise + flight.bias[None], winds, flight
 
     @staticmethod
     def reset(controller: Controller, task: Task, meas: Measurement) -> list[str]:
@@ -321,7 +324,8 @@ class Simulator:
             SimulationDivergedError: the plant state became non-finite.
         """
         s = self.settings
-        target, n, x, draws, winds, params = self.prepare(task, start, duration, seed)
+        target, n, x, draws, winds, flight = self.prepare(task, start, duration, seed)
+        params = vehicle_parameters(flight)
         moving = task.moving
         rec = Recorder(n)
         warnings_seen: list[str] = []
@@ -351,7 +355,7 @@ class Simulator:
             if progress is not None and k % 50 == 0:
                 progress(t)
         wall = time.perf_counter() - t_wall
-        return self._result(controller, task, rec, seed, wall, warnings_seen, x)
+        return self._result(controller, task, rec, seed, wall, warnings_seen, x, flight)
 
     def run_compiled(
         self,
@@ -404,9 +408,11 @@ class Simulator:
         wall: float,
         warnings_seen: list[str],
         final_state: np.ndarray,
+        flight: FlightDraw | None = None,
     ) -> SimulationResult:
         """The series, the envelope, the metrics and the Delta decomposition of a run that
-        ended in the plant state ``final_state``."""
+        ended in the plant state ``final_state``, on the drawn ``flight`` (``None``: the
+        nominal vehicle)."""
         s, n = self.settings, rec.n
         envelope = task.envelope()
         t_grid = np.arange(n) * s.dt
@@ -474,6 +480,7 @@ class Simulator:
             effort,
             crashed=crashed_at is not None,
             final_state=np.array(final_state, dtype=float),
+            flight=flight,
         )
 
     def _crash_time(self, t: np.ndarray, p_B: np.ndarray) -> float | None:

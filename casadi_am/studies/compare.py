@@ -50,10 +50,13 @@ def summarise(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
 
 def run_row(run: dict[str, Any]) -> dict[str, Any]:
     """One run's summary as a flat row: its scalar entries (seed, method, plant, every
-    metric) as they are, a 3-vector as three columns ``<name>_x, _y, _z``; nested records
+    metric) as they are, a 3-vector as three columns ``<name>_x, _y, _z``, the drawn flight
+    (``flight``, with a dispersion) as ``flight_<name>`` columns; other nested records
     (``delta_sources``, ``preset_trajectory``, ``warnings``) and the run itself left out."""
     row: dict[str, Any] = {}
     for key, value in run.items():
+        if key == "flight" and isinstance(value, dict):
+            row.update({f"flight_{name}": v for name, v in value.items()})
         if isinstance(value, bool | int | float | str) or value is None:
             row[key] = value
         elif isinstance(value, list | tuple) and len(value) == 3 and key != "warnings":
