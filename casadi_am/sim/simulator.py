@@ -423,16 +423,7 @@ class Simulator:
         series["v_B"] = np.diff(rec.truth["p_B"], axis=0) / s.dt
         series["thrust"] = rec.thrust[:-1].copy()
         series["sdot"] = rec.alloc["sdot"].copy()
-        summary = None
-        sources = rec.delta_sources(self.robot, s.dt)
-        if sources is not None:
-            gains = getattr(controller, "gains", None)
-            shares = None
-            if isinstance(gains, TrackingGains):
-                shares = z_shares(sources, gains.Lambda, gains.K, s.dt)
-            summary = summarize(t_grid, sources, shares, task.t_p)
-            series.update({f"delta_{name}": v for name, v in sources.items()})
-            series.update({f"z_share_{name}": v for name, v in (shares or {}).items()})
+        summary = self._delta(controller, task, rec, t_grid, series)
         flags = rec.flags
         series = {"t": t_grid, **series, **flags}
         series.update(solve_time=rec.solve_time, deadline_missed=rec.deadline_missed)
@@ -482,6 +473,29 @@ class Simulator:
             final_state=np.array(final_state, dtype=float),
             flight=flight,
         )
+
+    def _delta(
+        self,
+        controller: Controller,
+        task: Task,
+        rec: Recorder,
+        t_grid: np.ndarray,
+        series: dict[str, np.ndarray],
+    ) -> dict[str, Any] | None:
+        """The Delta decomposition of a run (its sources, and for a tracking law their shares
+        of ``z``) written into ``series``, and its summary over ``0..t_p``; ``None`` for a
+        run that does not report its allocation."""
+        dt = self.settings.dt
+        sources = rec.delta_sources(self.robot, dt)
+        if sources is None:
+            return None
+        gains = getattr(controller, "gains", None)
+        shares = None
+        if isinstance(gains, TrackingGains):
+            shares = z_shares(sources, gains.Lambda, gains.K, dt)
+        series.update({f"delta_{name}": v for name, v in sources.items()})
+        series.update({f"z_share_{name}": v for name, v in (shares or {}).items()})
+        return summarize(t_grid, sources, shares, task.t_p)
 
     def _crash_time(self, t: np.ndarray, p_B: np.ndarray) -> float | None:
         """When the true base ``p_B`` (n, 3) [m], at the periods' times ``t`` (n,) [s], first
