@@ -158,3 +158,10 @@ def test_the_carry_command_refuses_a_negative_payload(capsys):
 def test_carry_defaults_are_those_documented():
     c = Carry(target=np.array([1.0, 0.0, -1.6]))
     assert (c.payload, c.t_p, c.duration, c.eps_ratio) == (0.3, 10.0, 20.0, 0.1)
+
+
+def test_a_mission_spec_takes_its_preset_times_from_its_scenario():
+    from casadi_am.studies.parallel import RunSpec, run_one
+
+    with pytest.raises(ConfigurationError, match="no t_p"):
+        run_one(RunSpec(GRASP, "preset", 0, t_p=5.0, carry=True))

@@ -157,6 +157,7 @@ def run_grasp_and_carry(
     settings: SimulationSettings | None = None,
     plant: str = DEFAULT_PLANT,
     compiled: bool = False,
+    deadline: float | None = None,
 ) -> CarryResult:
     """Simulate ``method`` on a grasp-and-carry mission (:mod:`casadi_am.sim.carry`): the
     scenario's task, then its ``[carry]`` flown on from the grasp's final state with the
@@ -175,6 +176,7 @@ def run_grasp_and_carry(
         settings: as :func:`run_scenario`.
         plant: as :func:`run_scenario`.
         compiled: as :func:`run_scenario`.
+        deadline: as :func:`run_scenario`, for both legs.
 
     Raises:
         ConfigurationError: a scenario without ``[carry]``; and what :func:`run_scenario`
@@ -193,6 +195,7 @@ def run_grasp_and_carry(
         backend=backend,
         simulator=sim,
         compiled=compiled,
+        deadline=deadline,
     )
     # The carry flies the grasp's vehicle: a dispersion draws its flight with the mission's
     # seed on both legs (the carry's own seed gives its noise).
@@ -209,6 +212,7 @@ def run_grasp_and_carry(
         backend=backend,
         simulator=carrying,
         compiled=compiled,
+        deadline=deadline,
         start=grasp.final_state,
     )
     return CarryResult(grasp, carried, mass)

@@ -158,13 +158,18 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
         scenario = scenario.with_allocation(spec.allocation)
     res: SimulationResult | CarryResult
     if spec.carry:
-        if spec.t_p is not None or spec.deadline is not None:
+        if spec.t_p is not None:
             raise ConfigurationError(
-                "a grasp-and-carry run takes its preset times from the scenario and runs "
-                "without a QP deadline; expected neither t_p nor deadline in its spec"
+                "a grasp-and-carry run takes both legs' preset times from its scenario "
+                "([envelope] and [carry]); expected no t_p in its spec"
             )
         res = run_grasp_and_carry(
-            scenario, spec.method, spec.seed, simulator=sim, compiled=spec.compiled
+            scenario,
+            spec.method,
+            spec.seed,
+            simulator=sim,
+            compiled=spec.compiled,
+            deadline=spec.deadline,
         )
         out: dict[str, Any] = {"scenario": scenario.name, **res.summary()}
     else:
