@@ -55,7 +55,7 @@ def ordering(methods: dict[str, dict[str, Any]], metric: str) -> str:
 
 def _header() -> list[str]:
     return [
-        "| method | gains | mean error [cm] (sd) | paper [cm] | convergence [s] (first entry) "
+        "| method | gains | mean error [cm] (sd) | paper [cm] (sd) | convergence [s] (first entry) "
         "| paper [s] | terminal error [cm] | peak tilt [deg] median (max) "
         "| peak base acceleration [m/s^2] | runs inside envelope | runs within the tilt limit |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
@@ -64,10 +64,11 @@ def _header() -> list[str]:
 
 def _row(method: str, s: dict[str, Any], options: dict[str, Any] | None) -> str:
     p = paper.STATIC_POINT.get(method, {})
-    paper_mean = p.get("mean_error_m")
+    paper_mean, paper_sd = p.get("mean_error_m"), p.get("mean_error_sd_m")
     return (
         f"| {method} | {_gains(options)} | {_fmt(_median(s, 'mean_error_m'), 100)} "
-        f"({_fmt((s['mean_error_m'] or {}).get('std'), 100)}) | {_fmt(paper_mean, 100)} | "
+        f"({_fmt((s['mean_error_m'] or {}).get('std'), 100)}) | {_fmt(paper_mean, 100)} "
+        f"({_fmt(paper_sd, 100)}) | "
         f"{_fmt(_median(s, 'convergence_time_s'))} ({_fmt(_median(s, 'first_entry_s'))}) | "
         f"{p.get('convergence_time_s', '-')} | {_fmt(_median(s, 'terminal_error_m'), 100)} | "
         f"{_fmt(_median(s, 'peak_tilt_deg'), digits=1)} "
