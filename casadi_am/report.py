@@ -45,14 +45,10 @@ def write_run(
     return paths
 
 
-def cm(v: float | None) -> str:
-    """A length [m] as centimetres to two decimals, for reports; ``-`` for ``None``."""
-    return "-" if v is None else f"{100 * v:.2f}"
-
-
-def seconds(v: float | None) -> str:
-    """A time [s] to two decimals, for reports; ``-`` for ``None``."""
-    return "-" if v is None else f"{v:.2f}"
+def fmt(v: float | None, scale: float = 1.0, digits: int = 2) -> str:
+    """A number for a report's table: ``v`` times ``scale`` (100: metres as centimetres) to
+    ``digits`` decimals; ``-`` for ``None`` (a metric a run does not define)."""
+    return "-" if v is None else f"{scale * v:.{digits}f}"
 
 
 def _csv(names: list[str], table: np.ndarray) -> str:
@@ -114,4 +110,4 @@ EFFORT_ROWS = (
 """The effort and safety figures :func:`metrics_table` shows (a compare row gives their
 medians)."""
 
-__all__ = ["EFFORT_ROWS", "cm", "metrics_table", "seconds", "write_run"]
+__all__ = ["EFFORT_ROWS", "fmt", "metrics_table", "write_run"]

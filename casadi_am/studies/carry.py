@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt
 
 from ..exceptions import ConfigurationError
 from ..io import save_figure
-from ..report import cm, seconds
+from ..report import fmt
 from ..sim.carry import Carry, CarryResult
 from ..sim.plants import DEFAULT_PLANT
 from ..sim.recording import AXES
@@ -138,9 +138,10 @@ def carry_section(per_plant: dict[str, dict[str, Any]]) -> list[str]:
             lines.append(
                 f"| {plant} | {m} | {s['runs_inside_both']}/{s['runs']} | "
                 f"{g['runs_inside_envelope']}/{g['runs']} | "
-                f"{c['runs_inside_envelope']}/{c['runs']} | {cm(c['mean_error_m']['median'])} |"
-                f" {seconds(c['convergence_time_s']['median'])} | "
-                f"{cm(c['terminal_error_m']['median'])} | {c['worst_envelope_ratio']:.2f} | "
+                f"{c['runs_inside_envelope']}/{c['runs']} | "
+                f"{fmt(c['mean_error_m']['median'], 100)} |"
+                f" {fmt(c['convergence_time_s']['median'])} | "
+                f"{fmt(c['terminal_error_m']['median'], 100)} | {c['worst_envelope_ratio']:.2f} | "
                 f"{'-' if tilt is None else f'{tilt:.1f}'} |"
             )
     lines += ["", *(f"![grasp and carry on {p}](carry_{p}.png)" for p in per_plant), ""]

@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+from ..report import fmt
 from . import paper
 from .tuning import TILT_LIMIT_DEG
 
@@ -23,10 +24,6 @@ ORDERED = {
 def _median(s: dict[str, Any], key: str) -> float | None:
     value = s.get(key) or {}
     return value.get("median") if isinstance(value, dict) else None
-
-
-def _fmt(v: float | None, scale: float = 1.0, digits: int = 2) -> str:
-    return "-" if v is None else f"{scale * v:.{digits}f}"
 
 
 def _gains(options: dict[str, Any] | None) -> str:
@@ -47,7 +44,7 @@ def ordering(methods: dict[str, dict[str, Any]], metric: str) -> str:
     name, unit, scale = ORDERED[metric]
     defined = {m: _median(s, metric) for m, s in methods.items()}
     order = sorted(defined, key=lambda m: (defined[m] is None, defined[m] or 0.0))
-    ours = " < ".join(f"{m} {_fmt(defined[m], scale)}" for m in order)
+    ours = " < ".join(f"{m} {fmt(defined[m], scale)}" for m in order)
     theirs = paper_order(metric)
     verdict = "holds" if order == theirs else "does not hold"
     return f"by {name} [{unit}]: {ours}; the paper's order ({' < '.join(theirs)}) {verdict}."
@@ -66,14 +63,14 @@ def _row(method: str, s: dict[str, Any], options: dict[str, Any] | None) -> str:
     p = paper.STATIC_POINT.get(method, {})
     paper_mean, paper_sd = p.get("mean_error_m"), p.get("mean_error_sd_m")
     return (
-        f"| {method} | {_gains(options)} | {_fmt(_median(s, 'mean_error_m'), 100)} "
-        f"({_fmt((s['mean_error_m'] or {}).get('std'), 100)}) | {_fmt(paper_mean, 100)} "
-        f"({_fmt(paper_sd, 100)}) | "
-        f"{_fmt(_median(s, 'convergence_time_s'))} ({_fmt(_median(s, 'first_entry_s'))}) | "
-        f"{p.get('convergence_time_s', '-')} | {_fmt(_median(s, 'terminal_error_m'), 100)} | "
-        f"{_fmt(_median(s, 'peak_tilt_deg'), digits=1)} "
-        f"({_fmt(s.get('peak_tilt_max_deg'), digits=1)}) | "
-        f"{_fmt(_median(s, 'peak_base_acceleration_m_s2'))} | "
+        f"| {method} | {_gains(options)} | {fmt(_median(s, 'mean_error_m'), 100)} "
+        f"({fmt((s['mean_error_m'] or {}).get('std'), 100)}) | {fmt(paper_mean, 100)} "
+        f"({fmt(paper_sd, 100)}) | "
+        f"{fmt(_median(s, 'convergence_time_s'))} ({fmt(_median(s, 'first_entry_s'))}) | "
+        f"{p.get('convergence_time_s', '-')} | {fmt(_median(s, 'terminal_error_m'), 100)} | "
+        f"{fmt(_median(s, 'peak_tilt_deg'), digits=1)} "
+        f"({fmt(s.get('peak_tilt_max_deg'), digits=1)}) | "
+        f"{fmt(_median(s, 'peak_base_acceleration_m_s2'))} | "
         f"{s['runs_inside_envelope']}/{s['runs']} | {s.get('runs_within_tilt_limit', '-')}/"
         f"{s['runs']} |"
     )
@@ -156,8 +153,8 @@ def example_1_section(r: dict[str, Any]) -> list[str]:
     if alpha:
         lines += [
             "The preset trajectory `alpha` itself (task's `t_p`) has a mean error of "
-            f"{_fmt(_median(alpha, 'mean_error_m'), 100)} cm and converges at "
-            f"{_fmt(_median(alpha, 'convergence_time_s'))} s: the preset method's figures are "
+            f"{fmt(_median(alpha, 'mean_error_m'), 100)} cm and converges at "
+            f"{fmt(_median(alpha, 'convergence_time_s'))} s: the preset method's figures are "
             "those of the schedule its design fixes.",
             "",
         ]
@@ -204,8 +201,8 @@ def pareto_section(r: dict[str, Any]) -> list[str]:
             lines.append(f"| {method} | none | - | - | - |")
             continue
         lines.append(
-            f"| {method} | {_fmt(best['mean_error_m'], 100)} | {_gains(best['options'])} | "
-            f"{_fmt(best['convergence_time_s'])} | {_fmt(best['peak_tilt_deg'], digits=1)} |"
+            f"| {method} | {fmt(best['mean_error_m'], 100)} | {_gains(best['options'])} | "
+            f"{fmt(best['convergence_time_s'])} | {fmt(best['peak_tilt_deg'], digits=1)} |"
         )
     return [*lines, "", "![Pareto fronts, static point](pareto.png)", ""]
 

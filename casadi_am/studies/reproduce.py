@@ -24,7 +24,7 @@ import numpy as np
 from ..exceptions import ConfigurationError
 from ..io import save_figure, staged_folder, to_json, write_text
 from ..plots import plot_delta, plot_errors
-from ..report import cm, seconds
+from ..report import fmt
 from ..sim.delta import DELTA_SOURCES
 from ..sim.plants import DEFAULT_PLANT, PLANTS, require_plant
 from ..sim.recording import SimulationResult
@@ -303,9 +303,9 @@ def _cross_plant(r: dict[str, Any]) -> list[str]:
         total = d.get("total", {}).get("mean_m_s")
         base = d.get("base", {}).get("mean_m_s")
         lines.append(
-            f"| {exp} | {m} | {p} | {cm(s['mean_error_m']['median'])} | "
-            f"{seconds(s['convergence_time_s']['median'])} | "
-            f"{cm(s['terminal_error_m']['median'])} |"
+            f"| {exp} | {m} | {p} | {fmt(s['mean_error_m']['median'], 100)} | "
+            f"{fmt(s['convergence_time_s']['median'])} | "
+            f"{fmt(s['terminal_error_m']['median'], 100)} |"
             f" {s['runs_inside_envelope']}/{s['runs']} | {s['worst_envelope_ratio']:.2f} | "
             f"{'-' if total is None else f'{total:.3f}'} | "
             f"{'-' if base is None else f'{base:.3f}'} |"
@@ -390,9 +390,9 @@ def _sweep(r: dict[str, Any]) -> list[str]:
         designed = s.get("preset_trajectory") or {}
         own = designed.get("terminal_error_m", {}).get("median")
         lines.append(
-            f"| {float(t):g} | {cm(s['terminal_error_m']['median'])} "
-            f"({cm(s['terminal_error_m']['std'])}) | {'-' if pv is None else f'{100 * pv:.2f}'} "
-            f"| {cm(own)} | {seconds(s['convergence_time_s']['median'])} | "
+            f"| {float(t):g} | {fmt(s['terminal_error_m']['median'], 100)} "
+            f"({fmt(s['terminal_error_m']['std'], 100)}) | {fmt(pv, 100)} "
+            f"| {fmt(own, 100)} | {fmt(s['convergence_time_s']['median'])} | "
             f"{s['runs_inside_envelope']}/{s['runs']} |"
         )
     return lines
@@ -410,9 +410,9 @@ def _grasping_and_peg(r: dict[str, Any]) -> list[str]:
         "",
         "| metric | ours | paper |",
         "|---|---|---|",
-        f"| terminal error [cm] (sd) | {cm(g['terminal_error_m']['median'])} "
-        f"({cm(g['terminal_error_m']['std'])}) | 1.26 (0.81) |",
-        f"| convergence / task time [s] | {seconds(g['convergence_time_s']['median'])} | 11.8 |",
+        f"| terminal error [cm] (sd) | {fmt(g['terminal_error_m']['median'], 100)} "
+        f"({fmt(g['terminal_error_m']['std'], 100)}) | 1.26 (0.81) |",
+        f"| convergence / task time [s] | {fmt(g['convergence_time_s']['median'])} | 11.8 |",
         f"| runs inside the envelope | {g['runs_inside_envelope']}/{g['runs']} | all axes inside |",
         "",
         "![aerial grasping, preset, seed 0: error in its envelope](errors_aerial-grasping.png)",
@@ -421,12 +421,12 @@ def _grasping_and_peg(r: dict[str, Any]) -> list[str]:
         "",
         "| metric | ours | paper |",
         "|---|---|---|",
-        f"| convergence time [s] | {seconds(p['convergence_time_s']['median'])} |"
+        f"| convergence time [s] | {fmt(p['convergence_time_s']['median'])} |"
         " 6.2-6.8 (mean 6.5), task duration |",
-        f"| terminal error per axis [cm] | {cm(ax[0])}, {cm(ax[1])}, {cm(ax[2])} |"
+        f"| terminal error per axis [cm] | {', '.join(fmt(a, 100) for a in ax)} |"
         " 0.28, 0.46, 0.54 |",
-        f"| terminal error [cm] (sd) | {cm(p['terminal_error_m']['median'])} "
-        f"({cm(p['terminal_error_m']['std'])}) | 0.89 (0.64) |",
+        f"| terminal error [cm] (sd) | {fmt(p['terminal_error_m']['median'], 100)} "
+        f"({fmt(p['terminal_error_m']['std'], 100)}) | 0.89 (0.64) |",
         f"| runs inside the envelope | {p['runs_inside_envelope']}/{p['runs']} | - |",
         "",
         "![peg-in-hole, preset, seed 0: error in its envelope](errors_peg-in-hole.png)",
