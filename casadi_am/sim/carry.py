@@ -24,6 +24,7 @@ import numpy as np
 
 from ..exceptions import ConfigurationError
 from .recording import SimulationResult
+from .settings import check_payload
 from .vehicle import build_table
 
 
@@ -61,8 +62,7 @@ class Carry:
                 f"target = {self.target!r}: expected 3 finite numbers [m] (where the object "
                 "is carried to)"
             )
-        if not (np.isfinite(self.payload) and self.payload >= 0.0):
-            raise ConfigurationError(f"payload = {self.payload!r} kg: expected a mass >= 0")
+        check_payload(self.payload)
         for name in ("t_p", "duration", "eps_ratio"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0.0):

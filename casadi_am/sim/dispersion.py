@@ -42,7 +42,7 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 
 from ..exceptions import ConfigurationError
-from .plant import PLANT_PARAMETERS
+from .plant import PLANT_PARAMETERS, true_parameters
 
 TRUNCATION = 3.0
 """Each draw is clipped at this many standard deviations (no 5-sigma vehicle in 21 runs)."""
@@ -196,7 +196,7 @@ class Dispersion:
 def vehicle_parameters(flight: FlightDraw | None) -> np.ndarray:
     """The true vehicle's parameters (8,) of ``flight`` (zeros, the nominal vehicle, for
     ``None``)."""
-    return np.zeros(len(PLANT_PARAMETERS)) if flight is None else flight.params
+    return true_parameters(None if flight is None else flight.params)
 
 
 def _roll_pitch_of(R: np.ndarray) -> tuple[float, float]:

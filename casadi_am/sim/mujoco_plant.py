@@ -39,7 +39,6 @@ from .plant import (
     K_MOTOR_TAU,
     K_SERVO_TAU,
     NU,
-    PLANT_PARAMETERS,
     U_AFF,
     U_NP,
     U_NV,
@@ -55,6 +54,7 @@ from .plant import (
     hover_integrator,
     servo_acceleration,
     true_mass,
+    true_parameters,
 )
 from .plant_base import Plant, PlantInput, PlantOutputs
 
@@ -242,7 +242,7 @@ class MujocoPlant(Plant):
             m.actuator_gainprm[:4, 0].copy(),
             m.actuator_dynprm[:4, 0].copy(),
         )
-        self._applied: tuple[float, ...] = (0.0, *np.zeros(len(PLANT_PARAMETERS)))
+        self._applied: tuple[float, ...] = (0.0, *true_parameters(None))
         self._actuation = FastFunction(
             actuation_function(robot, platform, servo, gains, self.settings)
         )
@@ -281,7 +281,7 @@ class MujocoPlant(Plant):
         if v_B is not None:
             qvel[0:3] = v_B  # the free joint's linear velocity, world frame
         self._assemble(qpos, q)
-        k = np.zeros(len(PLANT_PARAMETERS)) if params is None else np.asarray(params)
+        k = true_parameters(params)
         weight = true_mass(self.platform, payload, k) * self.platform.gravity
         act[:] = weight / (4.0 * (1.0 + k[K_MOTOR]))
         c[_C_IV] = hover_integrator(self.platform, self.gains, payload, params)
@@ -343,7 +343,7 @@ class MujocoPlant(Plant):
     def _apply(self, payload: float, params: np.ndarray) -> None:
         """The true vehicle in MuJoCo's model: the body's mass and inertia, the arm's links,
         the effector with ``payload`` [kg], the motors' gain and time constant, scaled by
-        ``params`` (:data:`PLANT_PARAMETERS`); only when they change."""
+        ``params`` (:data:`~casadi_am.sim.plant.PLANT_PARAMETERS`); only when they change."""
         key = (float(payload), *(float(p) for p in params))
         if key == self._applied:
             return

@@ -257,6 +257,12 @@ def fill_input(v: np.ndarray, u: PlantInput) -> np.ndarray:
     return v
 
 
+def true_parameters(params: np.ndarray | None) -> np.ndarray:
+    """The true vehicle's parameter deviations (8,) (:data:`PLANT_PARAMETERS`): ``params``,
+    or zeros, the nominal vehicle, for ``None``."""
+    return np.zeros(len(PLANT_PARAMETERS)) if params is None else np.asarray(params, dtype=float)
+
+
 def true_mass(platform: PlatformParameters, payload: float, params: np.ndarray) -> float:
     """The true vehicle's mass [kg] with ``payload`` [kg] and the parameter deviations
     ``params`` (:data:`PLANT_PARAMETERS`)."""
@@ -278,7 +284,7 @@ def hover_state(
     """(29,) state hovering at ``p_B`` [m], level, servos at ``theta`` [rad], at rest, with
     ``payload`` [kg] at the effector, on the true vehicle of ``params`` (nominal by default;
     see :func:`hover_integrator`); moving at ``v_B`` [m/s] and tilted to ``R_B`` where given."""
-    k = np.zeros(len(PLANT_PARAMETERS)) if params is None else np.asarray(params)
+    k = true_parameters(params)
     x = np.zeros(NX)
     x[X_P] = p_B
     x[X_Q] = [1.0, 0.0, 0.0, 0.0] if R_B is None else np.roll(_quat_xyzw(R_B), 1)
@@ -360,4 +366,5 @@ __all__ = [
     "plant_step_function",
     "servo_acceleration",
     "true_mass",
+    "true_parameters",
 ]

@@ -16,6 +16,16 @@ MAX_DURATION = 3600.0
 a run's record is preallocated, so a longer one would ask for memory it cannot use."""
 
 
+def check_payload(payload: float) -> None:
+    """A payload [kg] is a finite mass >= 0.
+
+    Raises:
+        ConfigurationError: it is not, naming the value.
+    """
+    if not (np.isfinite(payload) and payload >= 0.0):
+        raise ConfigurationError(f"payload = {payload!r} kg: expected a mass >= 0")
+
+
 @dataclass(frozen=True)
 class SimulationSettings:
     """How the plant is simulated.
@@ -47,8 +57,7 @@ class SimulationSettings:
     dispersion: Dispersion | None = None
 
     def __post_init__(self) -> None:
-        if not (np.isfinite(self.payload) and self.payload >= 0.0):
-            raise ConfigurationError(f"payload = {self.payload!r} kg: expected a mass >= 0")
+        check_payload(self.payload)
         if int(self.latency) != self.latency or self.latency < 0:
             raise ConfigurationError(
                 f"latency = {self.latency!r}: expected a whole number of control periods >= 0"
@@ -60,4 +69,4 @@ class SimulationSettings:
         return max(1, round(self.plant_rate * self.dt))
 
 
-__all__ = ["MAX_DURATION", "SimulationSettings"]
+__all__ = ["MAX_DURATION", "SimulationSettings", "check_payload"]
