@@ -1,7 +1,7 @@
 """How flights differ: the draws, their way into both plants and both loops, and the
 nominal runs left as they were."""
 
-from dataclasses import fields, replace
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -20,7 +20,7 @@ from casadi_am.sim.settings import SimulationSettings
 from casadi_am.studies.parallel import Execution
 
 SC = load_scenario("static-point")
-ZERO = Dispersion(**{f.name: 0.0 for f in fields(Dispersion) if f.name != "seed"})
+ZERO = Dispersion(**dict.fromkeys(Dispersion().spreads(), 0.0))
 
 
 @pytest.fixture(scope="module")

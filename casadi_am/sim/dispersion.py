@@ -131,13 +131,10 @@ class Dispersion:
     seed: int | None = None
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            if f.name == "seed":
-                continue
-            value = getattr(self, f.name)
+        for name, value in self.spreads().items():
             if not (np.isfinite(value) and value >= 0.0):
                 raise ConfigurationError(
-                    f"dispersion {f.name} = {value!r}: expected a spread >= 0 (one standard "
+                    f"dispersion {name} = {value!r}: expected a spread >= 0 (one standard "
                     "deviation; 0 draws nothing)"
                 )
         relative = (self.mass, self.inertia, self.motor_constant, self.motor_time_constant)
@@ -160,8 +157,12 @@ class Dispersion:
             raise ConfigurationError(f"dispersion factor {factor!r}: expected a number >= 0")
         if factor == 0.0:
             return None
-        spreads = {f.name: getattr(self, f.name) * factor for f in fields(self) if f.name != "seed"}
+        spreads = {name: value * factor for name, value in self.spreads().items()}
         return Dispersion(**spreads, seed=self.seed)
+
+    def spreads(self) -> dict[str, float]:
+        """Every spread by field name (the fields but :attr:`seed`)."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "seed"}
 
     def draw(self, seed: int) -> FlightDraw:
         """The flight of run ``seed`` (or of :attr:`seed`), from its own stream
@@ -175,15 +176,8 @@ class Dispersion:
         position = normal(self.position, 3)
         roll, pitch = normal(np.deg2rad(self.attitude), 2)
         velocity = normal(self.velocity, 3)
-        spreads = dict.fromkeys(PLANT_PARAMETERS, 0.0)
-        spreads.update(
-            mass=self.mass,
-            motor_constant=self.motor_constant,
-            motor_time_constant=self.motor_time_constant,
-            servo_time_constant=self.servo_time_constant,
-            arm_mass=self.arm_mass,
-        )
-        spreads.update({f"inertia_{a}": self.inertia for a in "xyz"})
+        # A parameter's spread is the field of its name; each moment of inertia the one.
+        spreads = self.spreads() | {f"inertia_{a}": self.inertia for a in "xyz"}
         params = np.array([normal(spreads[name], 1)[0] for name in PLANT_PARAMETERS])
         p_bias, w_bias = normal(self.position_bias, 3), normal(self.gyro_bias, 3)
         bias = np.zeros((7, 3))
