@@ -90,9 +90,7 @@ def run_scenario(
     scenario = _scenario(scenario)
     backend_class(backend)  # fail on a bad name before building anything
     solver = deadline_settings(deadline, compiled)
-    sim = simulator or Simulator(
-        **scenario.vehicle.simulator_parts(), settings=settings, plant=plant, compiled=compiled
-    )
+    sim = simulator or _simulator(scenario, settings, plant, compiled)
     comp = (
         scenario.rotation_compensation if rotation_compensation is None else rotation_compensation
     )
@@ -133,6 +131,15 @@ def _scenario(scenario: Scenario | str | Path) -> Scenario:
             f"({', '.join(BUILT_IN)}) or the path of a TOML file"
         )
     return scenario
+
+
+def _simulator(
+    scenario: Scenario, settings: SimulationSettings | None, plant: str, compiled: bool
+) -> Simulator:
+    """A simulator of the scenario's vehicle on ``plant`` (built compiled with ``compiled``)."""
+    return Simulator(
+        **scenario.vehicle.simulator_parts(), settings=settings, plant=plant, compiled=compiled
+    )
 
 
 def _options(
@@ -185,9 +192,7 @@ def run_grasp_and_carry(
     scenario = _scenario(scenario)
     leg = scenario.carry_leg()  # raises without [carry]
     mass = cast(Carry, scenario.carry).payload
-    sim = simulator or Simulator(
-        **scenario.vehicle.simulator_parts(), settings=settings, plant=plant, compiled=compiled
-    )
+    sim = simulator or _simulator(scenario, settings, plant, compiled)
     grasp = run_scenario(
         replace(scenario, carry=None),
         method,
