@@ -13,7 +13,7 @@ from rich.table import Table
 from ..controllers.registry import available_methods
 from ..exceptions import ConfigurationError
 from ..io import write_csv, write_json
-from ..report import EFFORT_ROWS, metrics_table, write_run
+from ..report import EFFORT_ROWS, fmt, metrics_table, write_run
 from ..sim.carry import Carry
 from ..sim.disturbances import DISTURBANCES, disturbance
 from ..sim.scenario import BUILT_IN, load_scenario
@@ -391,8 +391,8 @@ def run_robustness(args: argparse.Namespace) -> int:
             f"{c[y[0]]:g}",
             f"{c['inside_fraction']:.2f}",
             f"{c['converged_fraction']:.2f}",
-            "-" if tm is None else f"{100 * tm:.2f}",
-            "-" if tp is None else f"{100 * tp:.2f}",
+            fmt(tm, 100),
+            fmt(tp, 100),
             *([str(c["deadline_misses"])] if timed else []),
         )
     shown = report_console(args)
