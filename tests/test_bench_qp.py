@@ -327,12 +327,21 @@ def test_a_sampled_set_solves_only_the_references_it_keeps(monkeypatch):
 
 
 def test_the_mpc_set_runs_every_experiment_with_one_mpc(monkeypatch):
-    """The scenarios ship different MPC horizons (each tuned for its task); the MPC set runs
+    """Scenarios may ship different MPC horizons (each tuned for its task); the MPC set runs
     all three with one setting, so that its QPs share one size (mixed sizes broke the set's
-    references and export)."""
+    references and export). The shipped ones happen to agree now, so one is given another."""
+    from dataclasses import replace
+
     from casadi_am.bench import problems as sets
     from casadi_am.sim import Simulator, load_scenario
 
+    def mixed(name):
+        sc = load_scenario(name)
+        if name != sets.BUILT_IN[0]:
+            return sc
+        return replace(sc, methods={**sc.methods, "mpc": {**sc.methods["mpc"], "horizon": 5}})
+
+    monkeypatch.setattr(sets, "load_scenario", mixed)
     made = []
     real = sets.make_controller
     monkeypatch.setattr(
@@ -340,7 +349,7 @@ def test_the_mpc_set_runs_every_experiment_with_one_mpc(monkeypatch):
     )
     monkeypatch.setattr(Simulator, "run", lambda *a, **k: None)
     assert sets.mpc_problems().problems == []  # no run recorded anything: only the set-up
-    horizons = {load_scenario(n).methods["mpc"]["horizon"] for n in sets.BUILT_IN}
+    horizons = {mixed(n).methods["mpc"]["horizon"] for n in sets.BUILT_IN}
     assert len(horizons) > 1  # the case this guards against
     assert made == [sets.MPC_SET_OPTIONS] * 3
 

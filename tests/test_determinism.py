@@ -96,6 +96,6 @@ def test_a_dispersed_study_under_load_gives_the_same_json_serially_and_on_the_po
     sc = _scenario()
     serial, _ = compare(sc, runs=2, methods=["preset"], jobs=Execution(jobs=1, dispersion=1.0))
     pool, _ = compare(sc, runs=2, methods=["preset"], jobs=Execution(jobs=2, dispersion=1.0))
-    nominal, _ = compare(sc, runs=2, methods=["preset"], jobs=Execution(jobs=1))
+    nominal, _ = compare(sc, runs=2, methods=["preset"], jobs=Execution(jobs=1, dispersion=0))
     assert _numbers(serial) == _numbers(pool) != _numbers(nominal)
     assert serial["dispersion"] == 1.0 and nominal["dispersion"] == 0.0

@@ -147,6 +147,21 @@ def test_a_bad_dispersion_says_what_it_takes(make, match):
         make()
 
 
+def test_the_studies_draw_the_flights_by_default_and_nominal_says_not():
+    from casadi_am.cli.main import build_parser
+    from casadi_am.sim.dispersion import STUDY_SCALE
+
+    assert STUDY_SCALE == 1.0 and Execution().dispersion == STUDY_SCALE
+    parser = build_parser()
+    studies = [[c] for c in ("compare", "sweep-tp", "tune", "carry", "soundness", "pareto")]
+    for argv in [*studies, ["reproduce", "--out", "o"], ["robustness", "--x", "wind"]]:
+        assert parser.parse_args(argv).dispersion == STUDY_SCALE, argv
+        assert parser.parse_args([*argv, "--nominal"]).dispersion == 0.0, argv
+    assert parser.parse_args(["simulate"]).dispersion == 0.0  # one run: nominal unless asked
+    with pytest.raises(SystemExit):  # one or the other
+        parser.parse_args(["compare", "--nominal", "--dispersion", "1"])
+
+
 def test_the_cli_refuses_a_negative_dispersion_before_any_run(capsys):
     assert main(["compare", "--runs", "1", "--dispersion", "-1"]) == 2
     assert "dispersion" in capsys.readouterr().err

@@ -106,7 +106,10 @@ def test_experiments_converge_by_the_preset_time(sim, name):
     assert m.convergence_time_s <= sc.t_p + 0.5
     assert m.final_error_m < np.linalg.norm(sc.rho_inf)
     assert m.fallbacks == 0
-    assert m.max_delta_norm > 10 * sc.gains.delta_E  # Theorem 1's assumption, measured
+    # Theorem 1's assumption (||Delta|| <= delta_E), measured not to hold: the peak is about
+    # ten times delta_E (peg-in-hole 9.9 since its rho0_y is 0.15 m), so five times is the
+    # bound that says "far above" for all three.
+    assert m.max_delta_norm > 5 * sc.gains.delta_E
 
 
 @pytest.mark.parametrize("name", ["static-point", "aerial-grasping"])
@@ -201,7 +204,7 @@ def test_scenario_files():
         assert sc.duration > sc.t_p + 5.0
         assert sc.paper_c is not None
     peg = load_scenario("peg-in-hole")
-    assert peg.rho0[1] == pytest.approx(0.12)  # widened, see the file
+    assert peg.rho0[1] == pytest.approx(0.15)  # widened, see the file
     with pytest.raises(ConfigurationError, match="built-in"):
         load_scenario("no-such-scenario")
 
@@ -385,7 +388,7 @@ def test_each_rule_s_gains_are_read_back():
     assert sc.tuning_rule == "constrained" and sc.methods_under("constrained") == sc.methods
     free = sc.methods_under("unconstrained")
     assert set(free) == {"clik", "mpc"} and free != sc.methods
-    assert sc.tuned_t_p == {"constrained": 4.0, "unconstrained": 3.0}
+    assert sc.tuned_t_p == {"constrained": 5.0, "unconstrained": 3.0}
     with pytest.raises(ConfigurationError, match="expected one of constrained, unconstrained"):
         sc.methods_under("lazy")
     with pytest.raises(ConfigurationError, match="no settings recorded for the unconstrained"):
@@ -525,7 +528,10 @@ def test_z_shares_are_the_law_error_dynamics():
 @pytest.mark.parametrize(
     ("edit", "match"),
     [
-        (("t_p = 5.0", "t_p = 0.0"), r"\[envelope\]: t_p = 0: the preset time"),
+        (
+            ("[envelope]\nt_p = 5.0", "[envelope]\nt_p = 0.0"),
+            r"\[envelope\]: t_p = 0: the preset time",
+        ),
         (("rho0 = [2.0, 2.0, 1.2]", "rho0 = [0.1, 2.0, 1.2]"), r"\[envelope\]: rho0 = .* exceed"),
         (("rho_inf = [0.02, 0.02, 0.02]", "rho_inf = [0.0, 0.02, 0.02]"), r"\[envelope\]: rho_inf"),
         (("duration = 15.0", "duration = 2.0"), r"duration = 2 s: expected at least t_p \+ 5 s"),

@@ -44,6 +44,12 @@ def test_the_rules_choose_differently_and_say_when_nothing_qualifies():
     assert choose(entries, "unconstrained") is fast
     assert choose(entries, "constrained") is safe
     assert choose([fast], "constrained") is None
+    # nothing admissible: the envelope gives way (the most seeds inside), the tilt limit not
+    half = {"options": {"Kp": 1.0}, **grid_score([_run(0.12), _run(0.12, violations=3)])}
+    none = {"options": {"Kp": 0.8}, **grid_score([_run(0.10, violations=2)] * 2)}
+    tilted = {"options": {"Kp": 2.0}, **grid_score([_run(0.09, tilt=36.0)] * 2)}
+    assert choose([none, half, tilted], "constrained") is half
+    assert choose([none, tilted], "constrained") is none
     tie = {"options": {"Kp": 1.4}, **grid_score([_run(0.1105, first=1.0, converged=1.0)])}
     assert choose([safe, tie], "constrained") is tie  # within 1 %: the faster convergence
     with pytest.raises(ConfigurationError, match="'fastest': expected one of constrained"):
@@ -71,6 +77,9 @@ def test_a_small_grid_end_to_end():
     text = toml_tables(result)
     assert "rule constrained" in text.splitlines()[0]
     assert ("[methods.clik]" in text) == (clik["chosen"] is not None)
+    picked = [e for e in clik["grid"] if e["options"] == clik["chosen"]]
+    assert clik["relaxed"] == bool(picked and not picked[0]["admissible"])
+    assert ("relaxed: within the tilt limit" in text) == clik["relaxed"]
     # Both rules' picks from the same runs; the other rule's recorded in [tuning]
     assert set(clik["chosen_by"]) == {"constrained", "unconstrained"}
     free = clik["chosen_by"]["unconstrained"]

@@ -15,6 +15,7 @@ from rich.console import Console
 from ..compiled import compiler_available
 from ..exceptions import InfeasibleTaskError
 from ..io import staged_folder, write_json
+from ..sim.dispersion import STUDY_SCALE
 from ..sim.plants import DEFAULT_PLANT, PLANTS, PlantSpec
 from ..sim.scenario import Scenario
 from ..studies.parallel import Execution
@@ -134,18 +135,27 @@ def execution_options(parser: argparse.ArgumentParser) -> None:
     dispersion_option(parser)
 
 
-def dispersion_option(parser: argparse.ArgumentParser) -> None:
-    """``--dispersion SCALE``: how much flights differ (a multiplier of the default spreads)."""
-    parser.add_argument(
-        "--dispersion",
-        type=float,
-        default=0.0,
-        metavar="SCALE",
-        help="draw per seed how flights differ (the initial hover, the true vehicle's mass, "
+def dispersion_option(parser: argparse.ArgumentParser, study: bool = True) -> None:
+    """``--dispersion SCALE``: how much flights differ (a multiplier of the default spreads);
+    a study draws the default model unless ``--nominal``, a single run (``study=False``) is
+    nominal unless asked."""
+    default = STUDY_SCALE if study else 0.0
+    what = (
+        "draw per seed how flights differ (the initial hover, the true vehicle's mass, "
         "inertia, motor and servo constants, the sensors' biases; docs/simulator.md), "
         "SCALE times the default spreads; 0: every run from the same hover on the nominal "
-        "vehicle",
+        "vehicle"
     )
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--dispersion", type=float, default=default, metavar="SCALE", help=what)
+    if study:
+        group.add_argument(
+            "--nominal",
+            action="store_const",
+            const=0.0,
+            dest="dispersion",
+            help="every run from the same hover on the nominal vehicle (--dispersion 0)",
+        )
 
 
 NO_COMPILER_NOTE = (

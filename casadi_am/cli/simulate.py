@@ -116,7 +116,7 @@ def _build_simulate(p: argparse.ArgumentParser) -> None:
     plant_option(p)
     compiled_option(p)
     deadline_option(p)
-    dispersion_option(p)
+    dispersion_option(p, study=False)
     allow_infeasible_option(p)
     p.add_argument("--paper-c", action="store_true", help="use the paper's c (breaks Lemma 1)")
     p.add_argument(

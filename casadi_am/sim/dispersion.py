@@ -47,6 +47,13 @@ from .plant import PLANT_PARAMETERS, true_parameters
 TRUNCATION = 3.0
 """Each draw is clipped at this many standard deviations (no 5-sigma vehicle in 21 runs)."""
 
+STUDY_SCALE = 1.0
+"""The dispersion every study flies by default (``Execution.dispersion``, ``--dispersion``):
+the default model of this module; ``--nominal`` (0) for runs from one hover on the nominal
+vehicle. A single run (``run_scenario``, ``casadi-am simulate``, the demo) is nominal unless
+asked.
+"""
+
 STREAM = 2
 """The dispersion's stream of a run's seed: ``default_rng([seed, STREAM])`` (the noise and
 the gusts draw from ``default_rng(seed)``, so they are the same with and without it)."""

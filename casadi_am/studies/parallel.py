@@ -34,7 +34,7 @@ from .._version import __version__
 from ..exceptions import ClusterError, ConfigurationError, install_hint
 from ..interrupts import ignore_interrupts
 from ..sim.carry import CarryResult
-from ..sim.dispersion import Dispersion
+from ..sim.dispersion import STUDY_SCALE, Dispersion
 from ..sim.disturbances import disturbed_settings
 from ..sim.plants import DEFAULT_PLANT
 from ..sim.recording import SimulationResult
@@ -73,16 +73,17 @@ class Execution:
             runs are functions of their specs alone.
         dispersion: how much flights differ, a multiplier of
             :class:`~casadi_am.sim.dispersion.Dispersion`'s spreads given to every run (the
-            ``dispersion`` disturbance; a spec that sets its own keeps it): 0 (the default)
-            starts every run from the same hover on the nominal vehicle, 1 draws the default
-            model per seed (a function of the seed, like the noise).
+            ``dispersion`` disturbance; a spec that sets its own keeps it): 1 (the default,
+            :data:`~casadi_am.sim.dispersion.STUDY_SCALE`) draws the default model per seed
+            (a function of the seed, like the noise), 0 starts every run from the same hover
+            on the nominal vehicle.
     """
 
     jobs: int | None = None
     dask: str | None = None
     compiled: bool = False
     deadline: float | None = None
-    dispersion: float = 0.0
+    dispersion: float = STUDY_SCALE
 
     def __post_init__(self) -> None:
         if self.jobs is not None and self.jobs < 1:

@@ -402,6 +402,7 @@ def _grasping_and_peg(r: dict[str, Any]) -> list[str]:
     """Examples 2 and 3: aerial grasping and peg-in-hole beside the paper."""
     g, p = r["grasping"], r["peg_in_hole"]
     ax = r["peg_in_hole_terminal_axes_m"]
+    rho0_y = load_scenario("peg-in-hole").rho0[1]
     return [
         "",
         "![terminal error against t_p](sweep_tp.png)",
@@ -417,7 +418,8 @@ def _grasping_and_peg(r: dict[str, Any]) -> list[str]:
         "",
         "![aerial grasping, preset, seed 0: error in its envelope](errors_aerial-grasping.png)",
         "",
-        f"## Example 3: peg-in-hole ({p['runs']} trials; rho0_y widened to 0.12 m, see the file)",
+        f"## Example 3: peg-in-hole ({p['runs']} trials; rho0_y widened to {rho0_y:g} m, see "
+        "the file)",
         "",
         "| metric | ours | paper |",
         "|---|---|---|",

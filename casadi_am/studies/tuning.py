@@ -10,7 +10,11 @@ with the same limits, allocator weights and plant for all:
   within the flight controller's tilt limit (:data:`TILT_LIMIT_DEG`, the vehicle's), keep the
   task's envelope at every step, and, once inside ``||rho_inf||``, stay there (the first
   entry is the convergence: no overshoot back out). A point outside these is one the vehicle
-  or the task does not accept, however low its error.
+  or the task does not accept, however low its error. Where no point keeps all of them in
+  every seed, the vehicle's limit and the single entry stay and only the envelope gives way:
+  among the points within the tilt limit and settled in every seed, those inside the
+  envelope in the most seeds, then the lowest error (the choice is marked ``relaxed``, with
+  its count of seeds inside); no point within the tilt limit: none is chosen.
 - ``unconstrained``: the lowest median mean error, nothing else looked at (the rule that chose
   the baselines' gains before; kept for the record: its points sit next to instability and
   fly past the tilt limit).
@@ -126,8 +130,8 @@ def tune_allocation(
 def grid_score(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """One grid point's figures over its tuning runs (their summaries): the medians of the
     mean error, convergence time and first entry, the largest peak tilt, the runs inside the
-    envelope and the runs that stayed inside ``||rho_inf||`` once in, and whether the point
-    is ``admissible`` under the constrained rule (module docstring)."""
+    envelope and the runs that stayed inside ``||rho_inf||`` once in (of ``runs``), and
+    whether the point is ``admissible`` under the constrained rule (module docstring)."""
     tilt = max(float(r["peak_tilt_deg"]) for r in runs)
     inside = sum(r["envelope_violation_steps"] == 0 for r in runs)
     settled = sum(
@@ -139,6 +143,7 @@ def grid_score(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "convergence_time_s": statistics([r["convergence_time_s"] for r in runs])["median"],
         "first_entry_s": statistics([r["first_entry_s"] for r in runs])["median"],
         "peak_tilt_deg": tilt,
+        "runs": len(runs),
         "runs_inside_envelope": inside,
         "runs_settled": settled,
         "admissible": tilt <= TILT_LIMIT_DEG and inside == len(runs) and settled == len(runs),
@@ -147,9 +152,10 @@ def grid_score(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
 
 def choose(entries: Sequence[dict[str, Any]], rule: str) -> dict[str, Any] | None:
     """The grid entry ``rule`` picks (module docstring), or ``None`` where the constrained
-    rule admits none."""
+    rule admits none, even relaxed (:func:`relaxed_pool`)."""
     require_tuning_rule(rule)
     pool = [e for e in entries if rule == "unconstrained" or e["admissible"]]
+    pool = pool or relaxed_pool(entries)
     if not pool:
         return None
     best = min(e["mean_error_m"] for e in pool)
@@ -157,6 +163,19 @@ def choose(entries: Sequence[dict[str, Any]], rule: str) -> dict[str, Any] | Non
     return min(
         close, key=lambda e: (e["convergence_time_s"] is None, e["convergence_time_s"] or 0.0)
     )
+
+
+def relaxed_pool(entries: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The constrained rule's pool where no entry is admissible: the entries within the tilt
+    limit and settled in every seed (``runs_settled == runs``) that are inside the envelope
+    in the most seeds; empty if none keeps the tilt limit and settles."""
+    kept = [
+        e
+        for e in entries
+        if e["peak_tilt_deg"] <= TILT_LIMIT_DEG and e["runs_settled"] == e["runs"]
+    ]
+    most = max((e["runs_inside_envelope"] for e in kept), default=0)
+    return [e for e in kept if e["runs_inside_envelope"] == most]
 
 
 def _grid(scenario: Scenario, method: str, grids: dict[str, dict[str, list[Any]]]) -> list[Any]:
@@ -237,6 +256,11 @@ def tune(
         picks = {r: choose(entry["grid"], r) for r in RULES}
         entry["chosen_by"] = {r: None if e is None else e["options"] for r, e in picks.items()}
         entry["chosen"] = entry["chosen_by"][rule]
+        pick = picks[rule]
+        entry["relaxed"] = False
+        if pick is not None and rule == "constrained" and not pick["admissible"]:
+            entry["relaxed"] = True
+            entry["relaxed_inside"] = f"{pick['runs_inside_envelope']}/{pick['runs']}"
         if method == "preset":
             given = [e for e in entry["grid"] if e["options"]["t_p"] == float(scenario.t_p)]
             entry["given"] = given[0]
@@ -260,12 +284,17 @@ def toml_tables(result: dict[str, Any]) -> str:
     lines[0] += f", rule {result['rule']}"
     for method, entry in result["methods"].items():
         chosen = entry["chosen"]
-        if chosen is None:
+        none_keeps = (
+            f"no grid point keeps the base's tilt within {result['tilt_limit_deg']:.0f} deg, "
+            "the envelope and a single entry into ||rho_inf|| in every tuning seed"
+        )
+        if entry.get("relaxed"):
             lines.append(
-                f"# [methods.{method}]: no grid point keeps the base's tilt within "
-                f"{result['tilt_limit_deg']:.0f} deg, the envelope and a single entry into "
-                "||rho_inf|| in every tuning seed"
+                f"# [methods.{method}]: {none_keeps}; relaxed: within the tilt limit, settled, "
+                f"inside the envelope in {entry['relaxed_inside']} seeds"
             )
+        if chosen is None:
+            lines.append(f"# [methods.{method}]: {none_keeps}")
         elif method == "preset":  # its knob is the task's preset time: recorded in [tuning]
             lines.append(f"# preset method: t_p = {chosen['t_p']!r} (the task keeps its own)")
         else:
