@@ -359,3 +359,4 @@ def test_a_rate_below_one_is_never_shown_as_100_percent():
 
     assert percent(1.0) == "100.0 %" and percent(0.9999) == "99.9 %"
     assert percent(0.9963) == "99.6 %" and percent(0.0) == "0.0 %"
+    assert percent(None) == "-"  # nothing to count (soundness with no refused task)

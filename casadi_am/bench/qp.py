@@ -85,9 +85,12 @@ def shifted_geomean(values: np.ndarray, shift: float = SHIFT) -> float:
     return float(np.exp(np.mean(np.log(v + shift))) - shift)
 
 
-def percent(rate: float) -> str:
+def percent(rate: float | None) -> str:
     """A success rate in [0, 1] as ``"99.6 %"``: to 0.1 %, but never rounded up to 100 %
-    (one failure in 10 000 shows as 99.9 %, not as a clean sweep)."""
+    (one failure in 10 000 shows as 99.9 %, not as a clean sweep); ``None`` (no case to
+    count) as ``"-"``."""
+    if rate is None:
+        return "-"
     shown = round(100.0 * rate, 1)
     if shown >= 100.0 and rate < 1.0:
         shown = 99.9

@@ -6,6 +6,7 @@ import argparse
 
 from rich.table import Table
 
+from ..bench.qp import percent
 from ..studies.soundness import soundness, write_results
 from .common import (
     command,
@@ -20,10 +21,6 @@ from .common import (
 )
 
 
-def _percent(v: float | None) -> str:
-    return "-" if v is None else f"{100 * v:.1f} %"
-
-
 def run_soundness(args: argparse.Namespace) -> int:
     bar, update = study_progress("soundness")
     with bar:
@@ -34,11 +31,11 @@ def run_soundness(args: argparse.Namespace) -> int:
     table.add_column("measure")
     table.add_column("value", justify="right")
     table.add_row("accepted by the designer", f"{result['accepted']} of {args.tasks}")
-    table.add_row("soundness (accepted that kept the envelope)", _percent(result["soundness"]))
+    table.add_row("soundness (accepted that kept the envelope)", percent(result["soundness"]))
     table.add_row(
-        "precision of refusal (refused that broke it)", _percent(result["precision_of_refusal"])
+        "precision of refusal (refused that broke it)", percent(result["precision_of_refusal"])
     )
-    table.add_row("soundness at the suggested t_p", _percent(result["soundness_at_suggested_t_p"]))
+    table.add_row("soundness at the suggested t_p", percent(result["soundness_at_suggested_t_p"]))
     table.add_row("tasks without a design", str(result["no_design"]))
     report_console(args).print(table)
     write_outputs(args, result, lambda stage: write_results(result, stage))
