@@ -72,6 +72,9 @@ def test_example_1_shows_both_rules_and_who_flew_past_the_tilt_limit():
         "preset 8.90 < mpc 10.00 < clik 11.00; the paper's order (preset < mpc < clik) holds"
         in tuned
     )
+    assert "relaxation" not in text  # nothing recorded as relaxed
+    relaxed = "\n".join(example_1_section({**r, "tuning_relaxed": ["clik", "mpc"]}))
+    assert "No grid point of clik, mpc kept the tilt limit" in relaxed
 
 
 def test_the_pareto_section_names_each_method_s_best_point_within_the_limit():

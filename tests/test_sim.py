@@ -370,7 +370,8 @@ def test_method_tables_are_validated(tmp_path, table, match):
         ('[tuning]\nrule = "fastest"', "rule = 'fastest'; expected one of constrained"),
         ('[tuning]\nrule = "constrained"\n[tuning.constrained.clik]\nKp = 1.0', "unknown key"),
         ("[tuning.unconstrained.clik]\nKpp = 2.0", r"\[tuning.unconstrained\] \[methods.clik\]"),
-        ("[tuning.lazy.clik]\nKp = 2.0", "unknown key 'lazy'; known keys: rule, t_p, constrained"),
+        ("[tuning.lazy.clik]\nKp = 2.0", "unknown key 'lazy'; known keys: rule, t_p, relaxed"),
+        ('[tuning]\nrule = "constrained"\nrelaxed = "clik"', "relaxed = 'clik': expected a list"),
         ("[tuning]\nt_p = 4.0", "unknown key 't_p'"),  # whose t_p? no rule named
         ('[tuning]\nrule = "constrained"\nt_p = -1', "t_p = -1: expected a preset time > 0"),
     ],
@@ -389,6 +390,8 @@ def test_each_rule_s_gains_are_read_back():
     free = sc.methods_under("unconstrained")
     assert set(free) == {"clik", "mpc"} and free != sc.methods
     assert sc.tuned_t_p == {"constrained": 5.0, "unconstrained": 3.0}
+    assert sc.tuning_relaxed == ("clik", "mpc")  # no grid point kept every constraint
+    assert load_scenario("peg-in-hole").tuning_relaxed == ()
     with pytest.raises(ConfigurationError, match="expected one of constrained, unconstrained"):
         sc.methods_under("lazy")
     with pytest.raises(ConfigurationError, match="no settings recorded for the unconstrained"):

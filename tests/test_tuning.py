@@ -80,6 +80,7 @@ def test_a_small_grid_end_to_end():
     picked = [e for e in clik["grid"] if e["options"] == clik["chosen"]]
     assert clik["relaxed"] == bool(picked and not picked[0]["admissible"])
     assert ("relaxed: within the tilt limit" in text) == clik["relaxed"]
+    assert ("relaxed = ['clik']" in text) == clik["relaxed"]  # recorded in [tuning]
     # Both rules' picks from the same runs; the other rule's recorded in [tuning]
     assert set(clik["chosen_by"]) == {"constrained", "unconstrained"}
     free = clik["chosen_by"]["unconstrained"]

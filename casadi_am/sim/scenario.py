@@ -70,6 +70,9 @@ class Scenario:
         tuned_t_p: per tuning rule, the preset method's preset time [s] it chose (``t_p``
             in ``[tuning]`` for the file's rule, in ``[tuning.<rule>]`` for another); the
             task keeps its own ``t_p``, the promise asked of it.
+        tuning_relaxed: the methods whose ``methods`` entry is the constrained rule's
+            relaxation (``[tuning] relaxed``): no grid point kept every constraint in every
+            tuning seed (:mod:`casadi_am.studies.tuning`).
         rotation_compensation: the paper's rotation term in the allocation QP
             (``[allocation]``); off unless a file turns it on: the tilt's effect is
             compensated at position level by the effector-centric update instead.
@@ -102,6 +105,7 @@ class Scenario:
     tuning_rule: str | None = None
     tuned: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)
     tuned_t_p: dict[str, float] = field(default_factory=dict)
+    tuning_relaxed: tuple[str, ...] = ()
     example: int | None = None
     rotation_compensation: bool = False
     centric: EffectorCentric = field(default_factory=EffectorCentric)
@@ -408,7 +412,7 @@ def require_tuning_rule(rule: str) -> None:
         raise ConfigurationError(f"tuning rule {rule!r}: expected one of {', '.join(TUNING_RULES)}")
 
 
-_Tuning = tuple[str | None, dict[str, dict[str, dict[str, Any]]], dict[str, float]]
+_Tuning = tuple[str | None, dict[str, dict[str, dict[str, Any]]], dict[str, float], tuple[str, ...]]
 
 
 def _tuned_t_p(table: dict[str, Any], rule: str, where: str) -> dict[str, float]:
@@ -423,7 +427,8 @@ def _tuned_t_p(table: dict[str, Any], rule: str, where: str) -> dict[str, float]
 
 def _tuning(table: Any, source: str) -> _Tuning:
     """``[tuning]``: the rule that chose ``[methods.*]`` (and the preset method's ``t_p``
-    it chose, ``t_p``), and per other rule a record of the same (``[tuning.<rule>]``)."""
+    it chose, ``t_p``; the methods it chose by its relaxation, ``relaxed``), and per other
+    rule a record of the same (``[tuning.<rule>]``)."""
     where = f"{source} [tuning]"
     rule = table.get("rule")
     if rule is not None and rule not in TUNING_RULES:
@@ -432,20 +437,23 @@ def _tuning(table: Any, source: str) -> _Tuning:
         )
     records: dict[str, dict[str, dict[str, Any]]] = {}
     t_p = _tuned_t_p(table, rule, where) if rule else {}
+    relaxed = table.get("relaxed", [])
+    if not (isinstance(relaxed, list) and all(isinstance(m, str) for m in relaxed)):
+        raise ConfigurationError(f"{where}: relaxed = {relaxed!r}: expected a list of methods")
     for key, value in table.items():
-        if key in ("rule", "t_p") and (key == "rule" or rule):
+        if key in ("rule", "t_p", "relaxed") and (key == "rule" or rule):
             continue
         if key not in TUNING_RULES or key == rule:
             others = [r for r in TUNING_RULES if r != rule]
             raise ConfigurationError(
-                f"{where}: unknown key {key!r}; known keys: rule, t_p, {', '.join(others)}"
+                f"{where}: unknown key {key!r}; known keys: rule, t_p, relaxed, {', '.join(others)}"
             )
         inner = f"{source} [tuning.{key}]"
         if not isinstance(value, dict):
             raise ConfigurationError(f"{inner}: expected a table, got {value!r}")
         t_p |= _tuned_t_p(value, key, inner)
         records[key] = _methods({m: o for m, o in value.items() if m != "t_p"}, inner)
-    return rule, records, t_p
+    return rule, records, t_p, tuple(relaxed)
 
 
 def parse_scenario(data: dict[str, Any], source: str) -> Scenario:
@@ -475,7 +483,7 @@ def parse_scenario(data: dict[str, Any], source: str) -> Scenario:
     except (ValueError, TypeError) as err:
         raise ConfigurationError(f"{where}: {err}") from err
     rotation, centric, approach = _allocation(data.get("allocation", {}), source)
-    rule, tuned, tuned_t_p = _tuning(data.get("tuning", {}), source)
+    rule, tuned, tuned_t_p, relaxed = _tuning(data.get("tuning", {}), source)
     duration = _num(data, "duration", source)
     t_p = _num(env, "t_p", f"{source} [envelope]")
     scenario = Scenario(
@@ -494,6 +502,7 @@ def parse_scenario(data: dict[str, Any], source: str) -> Scenario:
         tuning_rule=rule,
         tuned=tuned,
         tuned_t_p=tuned_t_p,
+        tuning_relaxed=relaxed,
         example=_example(data, source),
         rotation_compensation=rotation,
         centric=centric,

@@ -141,6 +141,16 @@ def example_1_section(r: dict[str, Any]) -> list[str]:
             tuned.get("constrained"),
         ),
     ]
+    relaxed = r.get("tuning_relaxed") or []
+    if relaxed:
+        lines += [
+            f"No grid point of {', '.join(relaxed)} kept the tilt limit, the envelope and a",
+            "single entry into `||rho_inf||` in every tuning seed: the shipped points are the",
+            "constrained rule's relaxation (the tilt limit and the single entry kept, the most",
+            "tuning seeds inside the envelope, then the lowest error), recorded as `relaxed` in",
+            "the scenario file.",
+            "",
+        ]
     free = r.get("example_1_unconstrained")
     if free:
         lines += _rule_table(

@@ -198,6 +198,7 @@ def _reproduce(
         "plant": main,
         "dispersion": execution(jobs).dispersion,
         "gains": {static.tuning_rule or "constrained": static.methods, **static.tuned},
+        "tuning_relaxed": list(static.tuning_relaxed),
         "example_1": first["example_1"],
         "example_1_unconstrained": unconstrained,
         "preset_tuned": tuned,

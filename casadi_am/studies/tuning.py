@@ -304,6 +304,9 @@ def toml_tables(result: dict[str, Any]) -> str:
     lines += ["", "[tuning]", f"rule = {result['rule']!r}"]
     if preset.get(result["rule"]):
         lines.append(f"t_p = {preset[result['rule']]['t_p']!r}")
+    relaxed = [m for m, e in result["methods"].items() if e.get("relaxed")]
+    if relaxed:
+        lines.append(f"relaxed = {relaxed!r}")
     for other in (r for r in RULES if r != result["rule"]):
         lines.append(f"[tuning.{other}]")
         if preset.get(other):
