@@ -73,9 +73,10 @@ def _experiments(
         progress=step(f"aerial grasping, then carry ({plant})"),
         plant=plant,
     )
+    peg_scenario = load_scenario("peg-in-hole")
     peg = run_many(
         [
-            RunSpec(load_scenario("peg-in-hole"), "preset", s, plant=plant, keep_result=(s == 0))
+            RunSpec(peg_scenario, "preset", s, plant=plant, keep_result=(s == 0))
             for s in range(peg_trials)
         ],
         jobs,
@@ -92,6 +93,7 @@ def _experiments(
         },
         "grasping": carry["methods"]["preset"]["grasp"],
         "peg_in_hole": summarise(peg),
+        "peg_in_hole_rho0_y": float(peg_scenario.rho0[1]),
         "peg_in_hole_terminal_axes_m": [
             float(np.mean([a[i] for a in peg_axes])) if peg_axes else None for i in range(3)
         ],
@@ -206,6 +208,7 @@ def _reproduce(
         "tp_sweep": sweep,
         "grasping": first["grasping"],
         "peg_in_hole": first["peg_in_hole"],
+        "peg_in_hole_rho0_y": first["peg_in_hole_rho0_y"],
         "peg_in_hole_terminal_axes_m": first["peg_in_hole_terminal_axes_m"],
         "plants": {p: _without_runs(r) for p, r in per_plant.items()},
         "arm_step": {p: arm_step(p) for p in plants} if len(plants) > 1 else {},
@@ -403,7 +406,7 @@ def _grasping_and_peg(r: dict[str, Any]) -> list[str]:
     """Examples 2 and 3: aerial grasping and peg-in-hole beside the paper."""
     g, p = r["grasping"], r["peg_in_hole"]
     ax = r["peg_in_hole_terminal_axes_m"]
-    rho0_y = load_scenario("peg-in-hole").rho0[1]
+    rho0_y = r["peg_in_hole_rho0_y"]
     return [
         "",
         "![terminal error against t_p](sweep_tp.png)",
