@@ -20,6 +20,7 @@ nav:
       - Plants: plants.md
       - Grasp and carry: carry.md
       - Robustness: robustness.md
+      - Estimation: estimation.md
       - Feasibility: feasibility.md
       - Results: results.md
       - Anti-windup: anti-windup.md

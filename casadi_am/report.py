@@ -78,6 +78,8 @@ def metrics_table(rows: list[dict[str, object]], title: str, deadline: bool = Fa
         ("peak_effector_speed_m_s", "peak effector speed (m/s)"),
         ("command_effort_m2_s", "command effort (m^2/s)"),
         ("max_delta_norm", "max ||Delta|| (m/s)"),
+        ("max_delta_error_norm", "max ||Delta - Delta_hat|| (m/s)"),
+        ("z_envelope_share", "max |z|/rho (z = e - alpha)"),
         ("mean_delta_tp", "mean ||Delta||, 0..t_p (m/s)"),
         ("fallbacks", "QP fallbacks"),
         *([("deadline_misses", "QP deadline misses")] if deadline else []),

@@ -290,6 +290,36 @@ def test_controller_check_qrqp(tmp_path):
     assert report.c_step_us_median > 0 and report.python_step_us_median > 0  # timings, measured
 
 
+def test_controller_with_the_observer_equals_its_model_and_the_python_law(tmp_path):
+    """The law's observer of ``Delta`` is part of the generated step's state (``eso`` in,
+    ``eso_next`` out): the C step equals its model on random inputs and in the closed loop,
+    and the model's command and next observer state are the Python law's."""
+    from casadi_am import Envelope, PresetTrackingLaw, PresetTrajectory, TrackingGains
+
+    gains = TrackingGains(observer_bandwidth=1.5)
+    gen = generate(tmp_path, CodegenOptions("controller", "qrqp"), gains=gains)
+    report = check(gen, n_random=300, scenarios=("peg-in-hole",), bench_iterations=300,
+                   valgrind=False)  # fmt: skip
+    assert report.max_abs_diff <= 1e-9 and report.passed
+    assert report.max_abs_diff_closed_loop["peg-in-hole"] <= 1e-9
+    p_O = np.array([1.0, -1.0, -1.5])
+    tr = PresetTrajectory(Envelope.design([2, 2, 1.2], 0.02, 5.0), np.array([-1.0, 1.0, -0.6]))
+    law = PresetTrackingLaw(gains, 0.01, gen.limits.base_velocity)
+    law.reset(tr)
+    law.eso = np.array([-0.99, 1.0, -0.6, 0.02, -0.01, 0.03])  # an estimate at work
+    args = dict(zip(gen.function.name_in(), random_inputs(gen, 1)[0], strict=True))
+    args.update(t=np.array([0.7]), p_O=p_O, pdot_O=np.zeros(3), z_int=law.z_int.copy(),
+                eso=law.eso.copy(), e0=tr.e0, b=tr.b, c=np.asarray(tr.c, dtype=float),
+                decay=np.array([tr.envelope.decay]))  # fmt: skip
+    args["p_E"] = p_O + tr.alpha(0.7) + 0.01
+    out = gen.steps.model(*(ca.DM(args[n]) for n in gen.function.name_in()))
+    got = dict(zip(gen.steps.model.name_out(), (np.array(v).ravel() for v in out), strict=True))
+    st = law.step(0.7, args["p_E"], p_O)
+    np.testing.assert_allclose(got["pdot_Ed"], st.pdot_Ed, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(got["eso_next"], law.eso, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(got["z_int_next"], law.z_int, rtol=0, atol=1e-13)
+
+
 def test_float_within_stated_bound(tmp_path):
     """Single precision: within 1e-3 of the double model wherever the C step reports success;
     where qrqp fails on the float-rounded data, the step says so (status 2, the fallback)."""

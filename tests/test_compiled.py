@@ -63,6 +63,20 @@ def test_compiled_path_gives_the_python_numbers(sims, scenario, method, settings
     _assert_same_run(a, b, dict.fromkeys(SERIES, TOLERANCE))
 
 
+def test_compiled_path_gives_the_python_numbers_with_the_observer(sims):
+    """The law's observer of ``Delta`` is part of the compiled loop's law state: the same
+    estimate, the same compensated command, the same run (disturbed, peg-in-hole)."""
+    py, cc = (s.with_settings(DISTURBED) for s in sims)
+    sc = load_scenario("peg-in-hole")
+    sc = replace(sc, gains=replace(sc.gains, observer_bandwidth=1.0))
+    a = run_scenario(sc, "preset", 7, simulator=py)
+    b = run_scenario(sc, "preset", 7, simulator=cc, compiled=True)
+    assert np.max(np.abs(a.series["delta_hat"])) > 1e-3  # the observer at work
+    _assert_same_run(a, b, dict.fromkeys(SERIES, TOLERANCE))
+    got, want = b.metrics.max_delta_error_norm, a.metrics.max_delta_error_norm
+    assert got == pytest.approx(want, abs=TOLERANCE)
+
+
 def _python_qp_mpc(sim, sc):
     """The MPC on the Python DAQP backend, for ``sim`` (as run_scenario builds it, which on
     the compiled path takes the generated step instead)."""
@@ -74,7 +88,7 @@ def _python_qp_mpc(sim, sc):
     return MpcController(al, MpcSettings(**sc.methods["mpc"]))
 
 
-SERIES = ("e", "p_B_d", "q_d", "delta", "pdot_Ed")
+SERIES = ("e", "p_B_d", "q_d", "delta", "pdot_Ed", "delta_hat")
 """The series two runs are compared on (positions [m], joint angles [rad], velocities
 [m/s])."""
 
@@ -118,7 +132,10 @@ def test_compiled_path_runs_the_mpc_as_its_generated_step(sims, monkeypatch):
     b = run_scenario(sc, "mpc", 7, simulator=cc, compiled=True)
     tol = MpcSettings().tolerance
     _assert_same_run(
-        a, b, {"e": tol, "p_B_d": tol, "q_d": 10 * tol, "delta": 100 * tol, "pdot_Ed": 100 * tol}
+        a,
+        b,
+        {"e": tol, "p_B_d": tol, "q_d": 10 * tol, "delta": 100 * tol, "pdot_Ed": 100 * tol}
+        | {"delta_hat": 0.0},
     )
 
 

@@ -15,8 +15,10 @@ from casadi_am import (
 def test_function_is_named():
     fn = preset_law_function()
     assert fn.name() == "preset_law"
-    assert fn.name_out() == ["pdot_Ed", "z_int_next", "z", "sigma", "alpha"]
-    assert "Lambda" in fn.name_in() and fn.name_in()[-1] == "v_sat"
+    assert fn.name_out() == [
+        "pdot_Ed", "z_int_next", "z", "sigma", "alpha", "eso_next", "delta_hat"
+    ]  # fmt: skip
+    assert "Lambda" in fn.name_in() and fn.name_in()[-3:] == ["v_sat", "eso", "l"]
 
 
 def test_law_formula_and_zero_start():
@@ -155,6 +157,7 @@ def test_generated_controller_step_unwinds_as_the_python_law():
         "q": q,
         "p_B": np.array([0.0, 0.0, -1.8]),
         "z_int": np.array([0.1, 0.0, 0.0]),
+        "eso": np.concatenate([tr.e0, np.zeros(3)]),  # the law's observer before its step
         "s": np.concatenate([[0.0, 0.0, -1.8], robot.arm.centre()]),
         "sdot_prev": np.zeros(6),
         "e0": tr.e0,

@@ -61,6 +61,8 @@ def test_cell_metrics():
             "worst_envelope_ratio": 0.8,
             "fallbacks": 0,
             "deadline_misses": 0,
+            "max_delta_error_norm": 0.5,
+            "z_envelope_share": 0.4,
         },
         {
             "envelope_violation_steps": 4,
@@ -69,6 +71,8 @@ def test_cell_metrics():
             "worst_envelope_ratio": 1.2,
             "fallbacks": 2,
             "deadline_misses": 0,
+            "max_delta_error_norm": 0.7,
+            "z_envelope_share": None,
         },
         {
             "envelope_violation_steps": 0,
@@ -77,6 +81,8 @@ def test_cell_metrics():
             "worst_envelope_ratio": 0.9,
             "fallbacks": 1,
             "deadline_misses": 3,
+            "max_delta_error_norm": 0.6,
+            "z_envelope_share": 0.8,
         },
     ]
     m = cell_metrics(runs, t_p=5.0)
@@ -86,6 +92,8 @@ def test_cell_metrics():
     assert m["terminal_p95_m"] == pytest.approx(np.percentile([0.01, 0.03], 95))
     assert m["fallbacks"] == 3 and m["deadline_misses"] == 3
     assert m["terminal_defined"] == 2 and m["worst_envelope_ratio"] == 1.2
+    assert m["max_delta_error_norm"] == pytest.approx(0.6)
+    assert m["z_envelope_share"] == pytest.approx(0.6)  # of the runs that define it
 
 
 def test_a_small_grid_finds_where_the_promise_breaks(tmp_path):

@@ -13,7 +13,7 @@ import numpy as np
 from rich.console import Console
 
 from ..compiled import compiler_available
-from ..exceptions import InfeasibleTaskError
+from ..exceptions import ConfigurationError, InfeasibleTaskError
 from ..io import staged_folder, write_json
 from ..sim.dispersion import STUDY_SCALE
 from ..sim.plants import DEFAULT_PLANT, PLANTS, PlantSpec
@@ -156,6 +156,40 @@ def dispersion_option(parser: argparse.ArgumentParser, study: bool = True) -> No
             dest="dispersion",
             help="every run from the same hover on the nominal vehicle (--dispersion 0)",
         )
+
+
+def estimation_options(parser: argparse.ArgumentParser) -> None:
+    """``--hover-thrust-gain K`` and ``--observer-bandwidth W``: the estimators of what the
+    model does not know (docs/estimation.md), over what the scenario file says."""
+    group = parser.add_argument_group("estimation (docs/estimation.md)")
+    group.add_argument(
+        "--hover-thrust-gain",
+        type=float,
+        default=None,
+        metavar="K",
+        help="the flight controller's hover-thrust (mass) estimator at rate K [1/s], as "
+        "PX4 runs one; 0: off (the default, unless the scenario's [flight_controller] says)",
+    )
+    group.add_argument(
+        "--observer-bandwidth",
+        type=float,
+        default=None,
+        metavar="W",
+        help="the preset law's observer of Delta, compensated in its command, at bandwidth "
+        "W [rad/s]; 0: off (the default, unless the scenario's [gains] says)",
+    )
+
+
+def estimated(args: argparse.Namespace, scenario: Scenario) -> Scenario:
+    """``scenario`` with the estimators :func:`estimation_options` asked for.
+
+    Raises:
+        ConfigurationError: a gain or bandwidth the estimators refuse, naming the option.
+    """
+    try:
+        return scenario.with_estimation(args.hover_thrust_gain, args.observer_bandwidth)
+    except ConfigurationError as exc:
+        raise ConfigurationError(f"--hover-thrust-gain / --observer-bandwidth: {exc}") from None
 
 
 NO_COMPILER_NOTE = (

@@ -24,6 +24,8 @@ from .common import (
     deadline_of,
     deadline_option,
     dispersion_option,
+    estimated,
+    estimation_options,
     plant_option,
     progress_bar,
     report_console,
@@ -35,7 +37,7 @@ from .common import (
 
 
 def run_simulate(args: argparse.Namespace) -> int:
-    scenario = load_scenario(args.scenario)
+    scenario = estimated(args, load_scenario(args.scenario))
     verdict = vehicle_verdict_of(
         scenario, args.t_p, [args.method], args.allow_infeasible, args.plant
     )
@@ -117,6 +119,7 @@ def _build_simulate(p: argparse.ArgumentParser) -> None:
     compiled_option(p)
     deadline_option(p)
     dispersion_option(p, study=False)
+    estimation_options(p)
     allow_infeasible_option(p)
     p.add_argument("--paper-c", action="store_true", help="use the paper's c (breaks Lemma 1)")
     p.add_argument(

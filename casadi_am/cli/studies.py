@@ -26,6 +26,8 @@ from ..studies.tuning import GRIDS, RULES, TILT_LIMIT_DEG, toml_tables, tune, tu
 from .common import (
     allow_infeasible_option,
     command,
+    estimated,
+    estimation_options,
     execution_of,
     execution_options,
     out,
@@ -99,7 +101,7 @@ def _build_tune(p: argparse.ArgumentParser) -> None:
 
 def run_compare(args: argparse.Namespace) -> int:
 
-    scenario = load_scenario(args.scenario)
+    scenario = estimated(args, load_scenario(args.scenario))
     methods = args.methods or available_methods()
     verdict = vehicle_verdict_of(scenario, None, methods, args.allow_infeasible, args.plant)
     bar, update = study_progress("compare")
@@ -146,6 +148,8 @@ def _median_row(method: str, s: dict[str, Any]) -> dict[str, Any]:
         "fallbacks": s["fallbacks"],
         "deadline_misses": s["deadline_misses"],
         "max_delta_norm": s["max_delta_norm"],
+        "max_delta_error_norm": s["max_delta_error_norm"],
+        "z_envelope_share": s["z_envelope_share"],
         "worst_envelope_ratio": s["worst_envelope_ratio"],
         "delta_sources": s["delta_sources"],
         **{k: s[k]["median"] for k in EFFORT_ROWS},
@@ -165,6 +169,7 @@ def _build_compare(p: argparse.ArgumentParser) -> None:
     )
     execution_options(p)
     plant_option(p)
+    estimation_options(p)
     allow_infeasible_option(p)
     p.add_argument("--json", help="write the statistics as JSON to PATH, or -")
     p.add_argument("--out", help="folder for the figures and runs.csv (a row per run)")
@@ -172,7 +177,7 @@ def _build_compare(p: argparse.ArgumentParser) -> None:
 
 def run_carry(args: argparse.Namespace) -> int:
 
-    scenario = load_scenario(args.scenario)
+    scenario = estimated(args, load_scenario(args.scenario))
     leg = scenario.carry_leg()  # a scenario without [carry] fails here, naming its file
     if args.payload is not None:
         try:
@@ -252,6 +257,7 @@ def _build_carry(p: argparse.ArgumentParser) -> None:
     )
     execution_options(p)
     plant_option(p)
+    estimation_options(p)
     allow_infeasible_option(p)
     p.add_argument("--json", help="write the statistics as JSON to PATH, or -")
     p.add_argument(
@@ -369,7 +375,7 @@ def run_robustness(args: argparse.Namespace) -> int:
     bar, update = study_progress("robustness")
     with bar:
         result = robustness(
-            load_scenario(args.scenario),
+            estimated(args, load_scenario(args.scenario)),
             x,
             y,
             args.methods,
@@ -377,6 +383,7 @@ def run_robustness(args: argparse.Namespace) -> int:
             execution_of(args),
             update,
             args.plant,
+            args.first_seed,
         )
     table = Table(title=f"{result['scenario']}: {args.runs} runs per cell")
     columns = ["method", x[0], y[0], "inside", "converged", "terminal median (cm)", "p95 (cm)"]
@@ -447,8 +454,15 @@ def _build_robustness(p: argparse.ArgumentParser) -> None:
         help=f"methods (default: every registered one, {', '.join(available_methods())})",
     )
     p.add_argument("--runs", type=runs_type, default=20, help="runs per cell and method")
+    p.add_argument(
+        "--first-seed",
+        type=seed_type,
+        default=0,
+        help="the cells' seeds are FIRST .. FIRST + runs - 1 (a tuning protocol's: 1000)",
+    )
     plant_option(p)
     execution_options(p)
+    estimation_options(p)
     p.add_argument("--json", help="write the grid as JSON to PATH, or -")
     p.add_argument(
         "--out", help="folder for robustness.json, .csv, runs.csv (a row per run), the heat maps"

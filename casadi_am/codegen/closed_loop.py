@@ -25,6 +25,7 @@ from ..sim.scenario import load_scenario
 from ..sim.simulator import Simulator
 from ..tracking.gains import TrackingGains
 from ..tracking.law import anti_windup_speed, preset_law_function
+from ..tracking.observer import observer_gains
 
 Inputs = list[list[np.ndarray]]
 """Input sets of a step, each in the order of the step's inputs."""
@@ -112,6 +113,7 @@ def _recording_controller(gen: GeneratedCode, gains: TrackingGains, records: Inp
                         meas.q,
                         meas.p_B,
                         self.law.z_int.copy(),
+                        self.law.eso.copy(),
                         al.s_d.copy(),
                         al.sdot_prev.copy(),
                         tr.e0,
@@ -153,8 +155,9 @@ def _allocation_time(gen: GeneratedCode, inputs: Inputs, with_law: bool) -> floa
     with the tracking law before it where ``with_law`` (the controller target)."""
     al = _allocator(gen)
     law = FastFunction(preset_law_function())
-    gains = TrackingGains()  # the gains the generated controller is built with by default
+    gains = generated_gains(gen)
     v_sat = anti_windup_speed(gains, al.limits.base_velocity)
+    l_o = observer_gains(gains.observer_bandwidth, gen.options.dt)
     names = gen.function.name_in()
     times = []
     for args in inputs:
@@ -162,7 +165,9 @@ def _allocation_time(gen: GeneratedCode, inputs: Inputs, with_law: bool) -> floa
         t0 = time.perf_counter()
         if with_law:
             law_in = [v[n] for n in ("t", "p_E", "p_O", "pdot_O", "z_int", "e0", "b", "c")]
-            pdot = law(*law_in, v["decay"], gains.Lambda, gains.K, gen.options.dt, v_sat)[0]
+            pdot = law(
+                *law_in, v["decay"], gains.Lambda, gains.K, gen.options.dt, v_sat, v["eso"], l_o
+            )[0]
         else:
             pdot = v["pdot_Ed"]
         al.s_d, al.sdot_prev = v["s"], v["sdot_prev"]
@@ -217,11 +222,17 @@ def recorded_inputs(gen: GeneratedCode, scenario: str, seed: int = 0) -> Inputs:
         return []
     sc = load_scenario(scenario)
     records: Inputs = []
-    ctrl = entry.controller(gen, sc.gains, records)
+    ctrl = entry.controller(gen, generated_gains(gen), records)
     v = sc.vehicle  # the scenario's platform, servos and flight controller; the step's robot
     sim = Simulator(gen.robot, v.platform, gen.limits, v.servo, v.flight_controller)
     sim.run(ctrl, sc.task(), sc.start, sc.duration, seed=seed)
     return records
+
+
+def generated_gains(gen: GeneratedCode) -> TrackingGains:
+    """The tracking gains the step was generated with (its ``stamp.json``): the closed loop
+    that records its inputs runs the law the step carries."""
+    return TrackingGains(**gen.stamp.get("gains", {}))
 
 
 def python_step_time(gen: GeneratedCode, inputs: Inputs) -> float:
@@ -231,4 +242,11 @@ def python_step_time(gen: GeneratedCode, inputs: Inputs) -> float:
     return float("nan") if entry is None else entry.python_step_time(gen, inputs)
 
 
-__all__ = ["CLOSED_LOOP", "TargetCheck", "mpc_settings", "python_step_time", "recorded_inputs"]
+__all__ = [
+    "CLOSED_LOOP",
+    "TargetCheck",
+    "generated_gains",
+    "mpc_settings",
+    "python_step_time",
+    "recorded_inputs",
+]

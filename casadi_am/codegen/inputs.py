@@ -62,6 +62,9 @@ def random_inputs(gen: GeneratedCode, n: int, seed: int = 0) -> list[list[np.nda
             vals["decay"] = np.array([rng.uniform(0.5, 2.0)])
             vals["b"] = vals["decay"][0] * vals["e0"]
             vals["c"] = rng.uniform(0.5, 3.0, 3)
+        if "eso" in vals:  # the controller's observer: near the error, a small estimate
+            e = vals["p_E"] - vals["p_O"]
+            vals["eso"] = np.concatenate([e + rng.normal(0, 0.01, 3), rng.normal(0, 0.05, 3)])
         sets.append([vals[nm] for nm in names])
     return sets
 

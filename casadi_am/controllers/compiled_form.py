@@ -83,15 +83,16 @@ class CompiledLaw:
 
     Attributes:
         n_state: size of the state the law carries between periods.
-        expr: ``(t, p_E, task, state) -> (pdot_Ed, state_next, alpha)``: time [s], the measured
-            effector position (3,) [m], the task's parameters by name
+        expr: ``(t, p_E, task, state) -> (pdot_Ed, state_next, alpha, delta_hat)``: time [s],
+            the measured effector position (3,) [m], the task's parameters by name
             (:data:`TASK_PARAMETERS`), the law's state; the desired effector velocity (3,)
-            [m/s], the next state and the preset trajectory (3,) [m] (NaN for a law without
-            one). Symbolic in, symbolic out.
+            [m/s], the next state, the preset trajectory (3,) [m] (NaN for a law without
+            one) and the law's estimate of ``Delta`` (3,) [m/s] (zeros for a law without an
+            observer). Symbolic in, symbolic out.
     """
 
     n_state: int
-    expr: Callable[[Any, Any, dict[str, Any], Any], tuple[Any, Any, Any]]
+    expr: Callable[[Any, Any, dict[str, Any], Any], tuple[Any, ...]]
 
 
 COMPILED_FORMS = ("law", "mpc", "mpc-c")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import warnings
 from typing import Any
 
+import casadi as ca
 import numpy as np
 
 from ..allocation.allocator import ReferenceAllocator
@@ -12,6 +13,7 @@ from ..exceptions import LemmaWarning, NotResetError
 from ..tracking.design import task_trajectory
 from ..tracking.gains import TrackingGains
 from ..tracking.law import PresetTrackingLaw, preset_law_function
+from ..tracking.observer import N_OBSERVER
 from ..tracking.preset import PresetTrajectory
 from .allocated import AllocatedController
 from .base import Measurement, Task
@@ -54,27 +56,28 @@ class PresetController(AllocatedController):
     def _velocity(self, meas: Measurement) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         task = self._require_task()
         st = self.law.step(meas.t, meas.p_E, task.target_at(meas.t), task.target_velocity)
-        return st.pdot_Ed, {"alpha": st.alpha, "sigma": st.sigma}
+        return st.pdot_Ed, {"alpha": st.alpha, "sigma": st.sigma, "delta_hat": st.delta_hat}
 
     def compiled_law(self) -> CompiledLaw:
         """``preset_law`` (the Function :class:`PresetTrackingLaw` evaluates), state
-        ``z_int`` (3,)."""
-        gains, dt, v_sat = self.gains, self.dt, self.law.v_sat
+        ``[z_int (3); the observer's (6)]``."""
+        gains, dt, v_sat, l_o = self.gains, self.dt, self.law.v_sat, self.law.observer
 
-        def expr(t: Any, p_E: Any, par: dict[str, Any], z: Any) -> tuple[Any, Any, Any]:
-            pdot_Ed, z_next, _, _, alpha = preset_law_function()(
-                t, p_E, par["p_O"], par["pdot_O"], z, par["e0"], par["b"], par["c"],
-                par["decay"], gains.Lambda, gains.K, dt, v_sat,
+        def expr(t: Any, p_E: Any, par: dict[str, Any], state: Any) -> tuple[Any, ...]:
+            pdot_Ed, z_next, _, _, alpha, eso_next, delta_hat = preset_law_function()(
+                t, p_E, par["p_O"], par["pdot_O"], state[:3], par["e0"], par["b"], par["c"],
+                par["decay"], gains.Lambda, gains.K, dt, v_sat, state[3:], l_o,
             )  # fmt: skip
-            return pdot_Ed, z_next, alpha
+            return pdot_Ed, ca.vertcat(z_next, eso_next), alpha, delta_hat
 
-        return CompiledLaw(3, expr)
+        return CompiledLaw(3 + N_OBSERVER, expr)
 
     def law_state(self) -> np.ndarray:
-        return self.law.z_int.copy()
+        return np.concatenate([self.law.z_int, self.law.eso])
 
     def set_law_state(self, state: np.ndarray) -> None:
-        self.law.z_int = np.asarray(state, dtype=float).copy()
+        state = np.asarray(state, dtype=float)
+        self.law.z_int, self.law.eso = state[:3].copy(), state[3:].copy()
 
     def task_parameters(self, task: Task) -> dict[str, np.ndarray]:
         """The target and the preset trajectory designed at :meth:`reset`.

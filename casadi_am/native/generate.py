@@ -87,6 +87,7 @@ def nominal_inputs(fn: ca.Function, robot: AerialManipulator, limits: Limits) ->
         "p_B": np.array([0.0, 0.0, -2.4]),
         "pdot_Ed": np.array([0.2, -0.1, 0.05]),
         "z_int": np.zeros(3),
+        "eso": np.array([-0.3, 0.2, -0.1, 0.0, 0.0, 0.0]),
         "s": np.concatenate([[0.0, 0.0, -2.4], centre]),
         "sdot_prev": np.zeros(6),
         "e0": np.array([-0.3, 0.2, -0.1]),

@@ -51,6 +51,7 @@ UNITS = {
     "p_B": ("m", "measured base position, inertial frame"),
     "pdot_Ed": ("m/s", "desired end-effector velocity"),
     "z_int": ("m s", "integral of z (state of the tracking law)"),
+    "eso": ("m, m/s", "observer of Delta [e_hat; Delta_hat] (state; start at [e0; 0])"),
     "s": ("m", "reference state [p_B,d; p_E,d^D] (state of the allocator)"),
     "sdot_prev": ("m/s", "previous command (state of the allocator)"),
     "e0": ("m", "initial error of the task (parameter)"),
@@ -63,6 +64,7 @@ UNITS = {
     "sdot": ("m/s", "applied command [pdot_B; pdot_E^D]"),
     "s_next": ("m", "next reference state (feed back as s)"),
     "z_int_next": ("m s", "next integral state (feed back as z_int)"),
+    "eso_next": ("m, m/s", "next observer state (feed back as eso)"),
     "v_B_ff": ("m/s", "base velocity feed-forward"),
     "status": ("-", "0 ok, 1 non-finite input (references held), 2 QP fallback used"),
 }

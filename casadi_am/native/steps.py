@@ -40,11 +40,14 @@ Outputs: ``p_B_d`` (3) [m], ``p_E_D_d`` (3) [m], ``q_d`` (3) [rad], ``sdot`` (6)
 ``<prefix>_controller``: the whole control step: the preset-performance law with its integral
 state, the allocation, integration and Delta inverse kinematics. Inputs: ``t`` [s], ``p_E``,
 ``p_O``, ``pdot_O`` (3 each) [m, m/s], ``R_B`` (3x3), ``omega``, ``q``, ``p_B`` (3), the states
-``z_int`` (3), ``s`` (6), ``sdot_prev`` (6), and the task parameters ``e0``, ``b``, ``c`` (3
-each) and ``decay`` (1) (as ``casadi-am envelope --json`` prints them). Outputs: ``pdot_Ed``
-(3), ``p_B_d`` (3), ``v_B_ff`` (3), ``q_d`` (3), ``z_int_next`` (3), ``s_next`` (6),
-``sdot`` (6), ``status`` (1). Gains, limits, weights and ``dt`` are constants (the law's
-anti-windup takes the base's speed limit, as the Python controller's does).
+``z_int`` (3), ``eso`` (6: the observer of ``Delta``, ``[hat e; hat Delta]``,
+:mod:`casadi_am.tracking.observer`; start it at ``[e0; 0]``), ``s`` (6), ``sdot_prev`` (6), and
+the task parameters ``e0``, ``b``, ``c`` (3 each) and ``decay`` (1) (as ``casadi-am envelope
+--json`` prints them). Outputs: ``pdot_Ed`` (3), ``p_B_d`` (3), ``v_B_ff`` (3), ``q_d`` (3),
+``z_int_next`` (3), ``eso_next`` (6), ``s_next`` (6), ``sdot`` (6), ``status`` (1). Gains
+(the observer's bandwidth among them; 0: no observer, the paper's law), limits, weights and
+``dt`` are constants (the law's anti-windup takes the base's speed limit, as the Python
+controller's does).
 
 ``<prefix>_mpc``: one period of the error-based MPC baseline
 (:mod:`casadi_am.controllers.mpc`): its condensed QP over ``6N`` variables with the
@@ -88,6 +91,7 @@ from ..model._trig import Expr
 from ..model.chain import AerialManipulator
 from ..tracking.gains import TrackingGains
 from ..tracking.law import anti_windup_speed, preset_law_function
+from ..tracking.observer import observer_gains
 
 SOLVERS = GENERATED_SOLVERS
 STATUS_OK, STATUS_BAD_INPUT, STATUS_FALLBACK = 0, 1, 2
@@ -108,6 +112,7 @@ CONTROLLER_INPUTS = [
     "q",
     "p_B",
     "z_int",
+    "eso",
     "s",
     "sdot_prev",
     "e0",
@@ -121,13 +126,21 @@ CONTROLLER_OUTPUTS = [
     "v_B_ff",
     "q_d",
     "z_int_next",
+    "eso_next",
     "s_next",
     "sdot",
     "status",
 ]
 MPC_INPUTS = ["R_B", "omega", "p_B", "p_E", "p_O", "s", "sdot_prev"]
 MPC_OUTPUTS = ALLOCATOR_OUTPUTS
-_SHAPES = {"R_B": (3, 3), "s": (6, 1), "sdot_prev": (6, 1), "t": (1, 1), "decay": (1, 1)}
+_SHAPES = {
+    "R_B": (3, 3),
+    "s": (6, 1),
+    "sdot_prev": (6, 1),
+    "t": (1, 1),
+    "decay": (1, 1),
+    "eso": (6, 1),
+}
 
 
 @dataclass(frozen=True)
@@ -391,15 +404,19 @@ def controller_step_function(
     )
     syms = _symbols(CONTROLLER_INPUTS)
     v = dict(zip(CONTROLLER_INPUTS, syms, strict=True))
-    law_names = ["t", "p_E", "p_O", "pdot_O", "z_int", "e0", "b", "c", "decay"]
+    law_names = ["t", "p_E", "p_O", "pdot_O", "z_int", "e0", "b", "c", "decay", "eso"]
     bad_law = _any_nonfinite(*(v[n] for n in law_names))
-    safe = [
-        ca.if_else(bad_law, 1.0 if n == "decay" else ca.DM.zeros(v[n].shape), v[n])
+    safe = {
+        n: ca.if_else(bad_law, 1.0 if n == "decay" else ca.DM.zeros(v[n].shape), v[n])
         for n in law_names
-    ]
+    }
     law = preset_law_function()
     v_sat = ca.DM(anti_windup_speed(gains, limits.base_velocity))
-    pdot_Ed, z_next, _, _, _ = law(*safe, ca.DM(gains.Lambda), ca.DM(gains.K), dt, v_sat)
+    l_o = ca.DM(observer_gains(gains.observer_bandwidth, dt))
+    pdot_Ed, z_next, _, _, _, eso_next, _ = law(
+        *(safe[n] for n in law_names[:-1]), ca.DM(gains.Lambda), ca.DM(gains.K), dt, v_sat,
+        safe["eso"], l_o,
+    )  # fmt: skip
     pdot_Ed = ca.if_else(bad_law, ca.DM.zeros(3), pdot_Ed)
     R_B, omega, q, p_B, s, sdot_prev = (
         v[n] for n in ("R_B", "omega", "q", "p_B", "s", "sdot_prev")
@@ -407,11 +424,17 @@ def controller_step_function(
     bad = ca.logic_or(bad_law, _bad_inputs(R_B, omega, q, p_B, pdot_Ed, s, sdot_prev))
     H, g, lb, ub, offset = design.qp_data(R_B, omega, q, pdot_Ed, s, sdot_prev, bad)
     z_hold = ca.if_else(_any_nonfinite(v["z_int"]), ca.DM.zeros(3), v["z_int"])
-    aux = ca.vertcat(pdot_Ed, ca.if_else(bad_law, z_hold, z_next), offset)
-    extra = _output_symbols(6 + NX)
+    eso_hold = ca.if_else(_any_nonfinite(v["eso"]), ca.DM.zeros(6), v["eso"])
+    aux = ca.vertcat(
+        pdot_Ed,
+        ca.if_else(bad_law, z_hold, z_next),
+        ca.if_else(bad_law, eso_hold, eso_next),
+        offset,
+    )
+    extra = _output_symbols(12 + NX)
     lb_, ub_, bad_, aux_, x_, fb_ = extra
     p_B_d, _, q_d, sdot, s_next, status = design.finish(
-        s, lb_, ub_, bad_, x_, fb_, aux_[6:], p_B, R_B, omega
+        s, lb_, ub_, bad_, x_, fb_, aux_[12:], p_B, R_B, omega
     )
     return _assemble(
         name,
@@ -419,7 +442,7 @@ def controller_step_function(
         syms,
         [H, g, lb, ub, bad, aux],
         extra,
-        [aux_[:3], p_B_d, sdot[:3], q_d, aux_[3:6], s_next, sdot, status],
+        [aux_[:3], p_B_d, sdot[:3], q_d, aux_[3:6], aux_[6:12], s_next, sdot, status],
         CONTROLLER_INPUTS,
         CONTROLLER_OUTPUTS,
     )

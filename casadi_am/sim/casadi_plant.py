@@ -21,6 +21,7 @@ from ..model.platform import PlatformParameters
 from .flight_controller import FlightControllerGains
 from .plant import (
     NU,
+    X_MH,
     X_P,
     X_T,
     ServoParameters,
@@ -108,7 +109,7 @@ class CasadiPlant(Plant):
 
     def outputs(self, x: np.ndarray) -> PlantOutputs:
         p_E, _, R_B, q, omega = self._outputs(x)
-        return PlantOutputs(p_E, x[X_P].copy(), R_B, q, omega, x[X_T].copy())
+        return PlantOutputs(p_E, x[X_P].copy(), R_B, q, omega, x[X_T].copy(), float(x[X_MH][0]))
 
 
 def _named(fn: ca.Function, name: str) -> ca.Function:

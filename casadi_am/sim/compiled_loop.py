@@ -21,7 +21,8 @@ raises :class:`~casadi_am.exceptions.SimulationDivergedError`, checked after eac
 time the QP per period (``solve_time`` is NaN). Everything the Python path records, the
 ``Delta`` decomposition included, is recorded.
 
-Accumulated state ``xa`` = plant state (29), the law's state (preset: ``z_int``, 3; CLIK:
+Accumulated state ``xa`` = plant state (29), the law's state (preset: ``z_int`` and the
+observer of ``Delta``, 9; CLIK:
 the previous error and the filtered error rate, 6), ``s`` (6), ``sdot_prev`` (6), and with a
 measurement latency of ``L`` periods the last ``L`` measurements (21 each: ``p_E``, ``p_B``,
 ``R_B``, ``omega``, ``q``). Per-period inputs: ``t`` [s], the noise row (7 x 3, the order of
@@ -89,6 +90,7 @@ RECORD = (
     ("resolved", 1),
     ("fallback", 1),
     ("thrust", 4),
+    ("delta_hat", 3),
 )
 _SLICES = {}
 _i = 0
@@ -133,8 +135,9 @@ def _post_function(sim: LoopHost, al: ReferenceAllocator, v: _Symbols, name: str
     pdot_Ed = ca.mtimes(sim.robot.jacobian_function(R), sdot)
     update = tuple(al.update_function(v.s, sdot, p_B_m, R, omega_m))
     xa_next, rec = _finish(
-        sim, al, v, sdot, update, fallback, ca.mmax(relaxed) > 0, pdot_Ed, ca.DM.nan(3), ca.MX(0, 1)
-    )
+        sim, al, v, sdot, update, fallback, ca.mmax(relaxed) > 0, pdot_Ed, ca.DM.nan(3),
+        ca.MX(0, 1), ca.DM.zeros(3),
+    )  # fmt: skip
     return ca.Function(
         name,
         [v.xa, v.t, v.noise, v.wind, v.par, sdot, fallback, relaxed],
@@ -249,10 +252,11 @@ def _finish(
     pdot_Ed: ca.MX,
     alpha: Any,
     law_next: ca.MX,
+    delta_hat: Any,
 ) -> tuple[ca.MX, ca.MX]:
     """``(xa_next, rec)`` from the period's command ``sdot`` and its reference update
     (``update``: ``reference_update``'s outputs): the servo map and the plant step (the tail
-    every method shares)."""
+    every method shares); ``delta_hat`` the law's estimate of ``Delta`` (zeros without one)."""
     plant = sim.plant
     assert isinstance(plant, CasadiPlant)
     s_next, p_B_d, plan, unclipped, arm_ref, q_d = update
@@ -291,6 +295,7 @@ def _finish(
         resolved_any,
         failed,
         v.x[X_T],
+        delta_hat,
     )
     return ca.vertcat(x_next, law_next, s_next, sdot, v.buffer), rec
 
@@ -308,7 +313,9 @@ def period_function(sim: LoopHost, controller: AllocatedController) -> ca.Functi
     v = _symbols(sim, law.n_state)
     al = controller.allocator
     p_E_m, p_B_m, R, omega_m, q_m = v.used
-    pdot_Ed, law_next, alpha = law.expr(v.t, p_E_m, TASK_PARAMETERS.split(v.par), v.law_state)
+    pdot_Ed, law_next, alpha, delta_hat = law.expr(
+        v.t, p_E_m, TASK_PARAMETERS.split(v.par), v.law_state
+    )
     step = al.step_function(loop_solver(), QP_TOLERANCE)
     out = dict(
         zip(
@@ -320,8 +327,9 @@ def period_function(sim: LoopHost, controller: AllocatedController) -> ca.Functi
     update = tuple(out[n] for n in UPDATE_OUTPUTS)
     resolved_any = ca.mmax(ca.fabs(out["resolved"])) > 0
     xa_next, rec = _finish(
-        sim, al, v, out["sdot"], update, out["failed"], resolved_any, pdot_Ed, alpha, law_next
-    )
+        sim, al, v, out["sdot"], update, out["failed"], resolved_any, pdot_Ed, alpha, law_next,
+        delta_hat,
+    )  # fmt: skip
     return ca.Function(
         f"{controller.name}_period",
         [v.xa, v.t, v.noise, v.wind, v.par],
@@ -521,6 +529,7 @@ def _fill(rec, data: np.ndarray, out_end, target: np.ndarray, dt: float):  # typ
     sr["p_B"][:] = col["p_B_meas"]
     sr["e"][:] = col["p_E"] - target
     sr["alpha"][:] = col["alpha"]
+    sr["delta_hat"][:] = col["delta_hat"]
     sr["pdot_Ed"][:] = col["pdot_Ed"]
     sr["p_B_d"][:] = col["p_B_d"]
     sr["q"][:] = col["q"]

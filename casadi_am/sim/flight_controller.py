@@ -11,6 +11,25 @@ damping ratio of 0.7 with the 30 ms motor time constant), as one tunes a 650-cla
 with PX4's ratio of integral to proportional rate gain (``MC_ROLLRATE_I / MC_ROLLRATE_P``
 = 0.2 / 0.15), which removes the standing tilt a shifted centre of mass would leave.
 None of them is tuned to a result of this project.
+
+**Hover-thrust estimator** (``hover_thrust_gain``, off by default), as PX4's multicopter
+position control runs one (``mc_hover_thrust_estimator``): the flight controller maps the
+commanded acceleration to thrust with an estimated mass ``m_hat`` instead of the nominal one.
+From the measured vertical acceleration ``a_z`` (z down) and the commanded collective thrust
+``T``, the innovation ``nu = a_z - (g - T R_33 / m_hat)`` is what the mass estimate does not
+explain, and ``m_hat`` follows it, ``m_hat_dot = k m_hat nu / g``: near hover a first-order
+convergence at rate ``k`` [1/s] (``d nu / d m_hat = -g / m_hat``). PX4 runs a one-state Kalman
+filter on the hover thrust; this is its deterministic gradient form, one gain instead of two
+noise densities. As PX4 does when its estimate changes, the vertical velocity integrator
+hands over what the estimate takes up, ``i_v,z_dot -= m_hat_dot (a_sp,z - g) / (m_hat
+k_i,z)``, so that the thrust is continuous and the integrator is left for the transients
+(``hover_thrust_handover``, on by default). Measured on the CasADi plant hovering when 0.3 kg
+is attached (``k`` = 1 / s): with the hand-over the base sags as far as without an estimator
+(9.2 against 9.3 cm, back within 1.5 mm after 10.8 s in both: the thrust then rises at the
+integrator's rate, the estimate only taking over its content); without it the estimate acts
+as a second integrator on the acceleration (5.2 cm, 1.7 cm of overshoot; 2.8 cm at ``k`` =
+3 / s). Off (``k = 0``),
+``m_hat`` is unused and the thrust scaling is the nominal mass's.
 """
 
 from __future__ import annotations
@@ -20,6 +39,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from ..exceptions import ConfigurationError
 from ..model._trig import Expr
 from ..model.platform import FLIGHT_CONTROLLER_TILT, PlatformParameters
 
@@ -40,6 +60,10 @@ class FlightControllerGains:
         rate_i: (roll, pitch, yaw) rate integral gain [1/s^2].
         rate_i_max: bound on the rate integrator [rad].
         rate_max: (roll/pitch, yaw) body-rate set-point limit [rad/s].
+        hover_thrust_gain: rate ``k`` [1/s] of the hover-thrust (mass) estimator (module
+            docstring); 0, the default: no estimator, the nominal mass.
+        hover_thrust_handover: the velocity integrator hands over what the estimate takes
+            up (PX4's; module docstring); false: the estimate adds to it.
     """
 
     pos_p: tuple[float, float] = (0.95, 1.0)
@@ -53,6 +77,19 @@ class FlightControllerGains:
     rate_i: tuple[float, float, float] = (22.7, 22.7, 10.7)
     rate_i_max: float = 0.3
     rate_max: tuple[float, float] = (np.deg2rad(220.0), np.deg2rad(200.0))
+    hover_thrust_gain: float = 0.0
+    hover_thrust_handover: bool = True
+
+    def __post_init__(self) -> None:
+        k = self.hover_thrust_gain
+        if isinstance(k, bool) or not (isinstance(k, int | float) and np.isfinite(k) and k >= 0):
+            raise ConfigurationError(
+                f"hover_thrust_gain = {k!r}: expected a non-negative number [1/s] (0: off)"
+            )
+        if not isinstance(self.hover_thrust_handover, bool):
+            raise ConfigurationError(
+                f"hover_thrust_handover = {self.hover_thrust_handover!r}: expected true or false"
+            )
 
 
 def rotor_positions(platform: PlatformParameters) -> np.ndarray:
@@ -98,9 +135,11 @@ def flight_controller_expr(
     v_ff: Expr,
     a_ff: Expr,
     yaw_d: Expr,
-) -> tuple[Expr, Expr, Expr]:
-    """Motor thrust commands (4) [N] and the rates of the velocity and body-rate
-    integrators (3 each).
+    m_hat: Expr,
+    a_z: Expr,
+) -> tuple[Expr, Expr, Expr, Expr]:
+    """Motor thrust commands (4) [N], the rates of the velocity and body-rate integrators
+    (3 each) and of the hover-thrust estimator's mass (1) [kg/s] (zero when it is off).
 
     Args:
         p, v: measured position [m] and velocity [m/s], inertial frame (z down).
@@ -111,8 +150,11 @@ def flight_controller_expr(
         p_d, v_ff, a_ff: position set-point [m], velocity [m/s] and acceleration
             [m/s^2] feed-forward.
         yaw_d: yaw set-point [rad].
+        m_hat: the hover-thrust estimator's mass [kg] (used only when it is on).
+        a_z: measured vertical acceleration [m/s^2], inertial frame (z down).
     """
-    m = platform.total_mass
+    estimating = gains.hover_thrust_gain > 0
+    m = m_hat if estimating else platform.total_mass
     g = platform.gravity
     kp = ca.DM([gains.pos_p[0], gains.pos_p[0], gains.pos_p[1]])
     kv = ca.DM([gains.vel_p[0], gains.vel_p[0], gains.vel_p[1]])
@@ -152,7 +194,14 @@ def flight_controller_expr(
     )
     mix = ca.DM(np.linalg.inv(motor_geometry(platform)))
     motors = ca.mtimes(mix, ca.vertcat(thrust, tau))
-    return motors, di_v, di_w
+    dm_hat: Expr = ca.DM.zeros(1)
+    if estimating:
+        nu = a_z - (g - thrust * R[2, 2] / m_hat)
+        dm_hat = gains.hover_thrust_gain * m_hat * nu / g
+        if gains.hover_thrust_handover:  # what the estimate takes up (PX4's bumpless update)
+            handover = -dm_hat * (a_sp[2] - g) / (m_hat * gains.vel_i[1])
+            di_v = ca.vertcat(di_v[:2], di_v[2] + handover)
+    return motors, di_v, di_w, dm_hat
 
 
 def _anti_windup(state: Expr, error: Expr, bound: float) -> Expr:

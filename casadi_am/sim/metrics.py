@@ -10,7 +10,11 @@
 - envelope violations: control steps with ``|e_nu| > rho_nu(t)`` on some axis, and the worst
   ``max_nu |e_nu| / rho_nu``;
 - allocator fallbacks, clamps and box resolutions; the largest ``||Delta||`` with
-  ``Delta = pdot_E - pdot_E,d`` (Theorem 1's assumption, measured over each period) [m/s].
+  ``Delta = pdot_E - pdot_E,d`` (Theorem 1's assumption, measured over each period) [m/s],
+  and the largest ``||Delta - hat Delta||``, what Theorem 1 assumes of a law that compensates
+  an estimate ``hat Delta`` (:mod:`casadi_am.tracking.observer`; ``||Delta||`` without one);
+- for a law with a preset trajectory, the share of the envelope that ``z = e - alpha``, the
+  law's response to ``Delta - hat Delta``, takes: ``max_t max_nu |z_nu| / rho_nu``.
 """
 
 from __future__ import annotations
@@ -41,6 +45,8 @@ class RunMetrics:
     resolutions: int
     max_delta_norm: float
     final_error_m: float
+    max_delta_error_norm: float
+    z_envelope_share: float | None
 
     def as_dict(self) -> dict[str, Any]:
         """The metrics as a JSON-ready dict."""
@@ -56,6 +62,8 @@ def compute_metrics(
     fallbacks: np.ndarray,
     clamps: np.ndarray,
     resolutions: np.ndarray,
+    delta_hat: np.ndarray | None = None,
+    alpha: np.ndarray | None = None,
 ) -> RunMetrics:
     """Metrics from the time series.
 
@@ -68,6 +76,8 @@ def compute_metrics(
         fallbacks: (n,) per step, whether the QP's fallback was used.
         clamps: (n,) per step, whether the command was clamped.
         resolutions: (n,) per step, whether a bound conflict was resolved.
+        delta_hat: (n, 3) the law's estimate of ``delta`` [m/s]; ``None``: no estimate.
+        alpha: (n, 3) the preset trajectory [m]; ``None`` or NaN: a law without one.
     """
     norm = np.linalg.norm(e, axis=1)
     tol = float(np.linalg.norm(rho_inf))
@@ -86,6 +96,10 @@ def compute_metrics(
         terminal = float(np.mean(norm[window]))
         terminal_axes = [float(v) for v in np.mean(np.abs(e[window]), axis=0)]
     ratio = np.max(np.abs(e) / rho, axis=1)
+    error = delta if delta_hat is None else delta - delta_hat
+    share = None
+    if alpha is not None and np.all(np.isfinite(alpha)):
+        share = float(np.max(np.abs(e - alpha) / rho))
     return RunMetrics(
         mean_error_m=float(np.mean(norm)),
         convergence_time_s=None if converged is None else float(t[converged]),
@@ -100,6 +114,8 @@ def compute_metrics(
         resolutions=int(np.sum(resolutions)),
         max_delta_norm=float(np.max(np.linalg.norm(delta, axis=1))),
         final_error_m=float(norm[-1]),
+        max_delta_error_norm=float(np.max(np.linalg.norm(error, axis=1))),
+        z_envelope_share=share,
     )
 
 

@@ -51,6 +51,7 @@ from .plant import (
     U_YAW,
     ServoParameters,
     fill_input,
+    hover_estimate,
     hover_integrator,
     servo_acceleration,
     true_mass,
@@ -59,9 +60,11 @@ from .plant import (
 from .plant_base import Plant, PlantInput, PlantOutputs
 
 # The controllers' state carried beside MuJoCo's: velocity and rate integrators, servo
-# crank angles and speeds.
+# crank angles and speeds, the hover-thrust estimate of the mass [kg] and the accelerometer's
+# last vertical reading [m/s^2] (the base's acceleration of the last MuJoCo step).
 _C_IV, _C_IW, _C_TH, _C_THD = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12)
-_NC = 12
+_C_MH, _C_AZ = 12, 13
+_NC = 14
 
 
 def import_mujoco() -> Any:
@@ -81,12 +84,14 @@ def actuation_function(
     gains: FlightControllerGains,
     settings: MujocoSettings,
 ) -> ca.Function:
-    """``mujoco_actuation(sensors[13], c[12], u[NU]) -> (ctrl[7], c_next[12], force[3])``:
+    """``mujoco_actuation(sensors[13], c[14], u[NU]) -> (ctrl[7], c_next[14], force[3])``:
     one MuJoCo step of the flight controller and the servos.
 
     ``sensors`` = base position [m], velocity [m/s] (inertial), quaternion ``[w, x, y, z]``,
     body rates [rad/s]; ``c`` = velocity integrator, rate integrator, crank angles [rad],
-    crank speeds [rad/s]; ``u`` the CasADi plant's input layout. ``ctrl`` = the four motor
+    crank speeds [rad/s], the hover-thrust estimate [kg], the last vertical acceleration
+    [m/s^2] (passed through: the step writes MuJoCo's after it); ``u`` the CasADi plant's
+    input layout. ``ctrl`` = the four motor
     thrust commands [N] (clipped to the motors' range) and the three shoulder servo inputs
     ``k_p q_ref + k_d qdot_ref`` [N m]; ``force`` the drag on the base [N], inertial frame.
     """
@@ -96,7 +101,7 @@ def actuation_function(
     u = ca.SX.sym("u", NU)
     p, v, quat, w = sens[0:3], sens[3:6], sens[6:10], sens[10:13]
     R = quat_to_rotation(quat / ca.norm_2(quat))
-    motors, di_v, di_w = flight_controller_expr(
+    motors, di_v, di_w, dm_hat = flight_controller_expr(
         gains,
         platform,
         p + u[U_NP],
@@ -109,6 +114,8 @@ def actuation_function(
         u[U_VFF],
         u[U_AFF],
         u[U_YAW],
+        c[_C_MH],
+        c[_C_AZ],
     )
     motors = ca.fmin(ca.fmax(motors, 0.0), platform.max_thrust_per_motor)
     theta, theta_dot = c[_C_TH], c[_C_THD]
@@ -123,7 +130,14 @@ def actuation_function(
     q_ref, dq_dth = linkage(theta_next)
     qdot_ref = ca.mtimes(dq_dth, theta_dot_next)
     servo_in = settings.servo_stiffness * q_ref + settings.servo_damping * qdot_ref
-    c_next = ca.vertcat(c[_C_IV] + h * di_v, c[_C_IW] + h * di_w, theta_next, theta_dot_next)
+    c_next = ca.vertcat(
+        c[_C_IV] + h * di_v,
+        c[_C_IW] + h * di_w,
+        theta_next,
+        theta_dot_next,
+        c[_C_MH] + h * dm_hat,
+        c[_C_AZ],
+    )
     force = -platform.drag_coefficient * (v - u[U_WIND])
     return ca.Function(
         "mujoco_actuation",
@@ -285,6 +299,7 @@ class MujocoPlant(Plant):
         weight = true_mass(self.platform, payload, k) * self.platform.gravity
         act[:] = weight / (4.0 * (1.0 + k[K_MOTOR]))
         c[_C_IV] = hover_integrator(self.platform, self.gains, payload, params)
+        c[_C_MH] = hover_estimate(self.platform, self.gains, payload, params)
         c[_C_TH] = theta
         return x
 
@@ -338,6 +353,7 @@ class MujocoPlant(Plant):
             d.ctrl[:] = ctrl
             xfrc[0:3] = force
             mj.mj_step(m, d)
+            c[_C_AZ] = d.qacc[2]  # the free joint's: the base's vertical acceleration
         return self._store(c)
 
     def _apply(self, payload: float, params: np.ndarray) -> None:
@@ -372,6 +388,7 @@ class MujocoPlant(Plant):
             R_B @ qvel[3:6],
             # The rotors' thrusts: the motors' filtered commands (their act) times the gain.
             self.layout.split(x)[2] * self.model.actuator_gainprm[:4, 0],
+            float(x[self.layout.size - _NC + _C_MH]),
         )
 
     def closure_error(self, x: np.ndarray) -> float:

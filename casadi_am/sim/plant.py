@@ -1,6 +1,6 @@
 r"""The simulated aerial manipulator: rigid body, motors, flight controller, servos, arm.
 
-State ``x`` (29), in this order (constants ``X_*`` give the slices):
+State ``x`` (30), in this order (constants ``X_*`` give the slices):
 
 ========  ====  =====================================================================
 p         3     base position [m], inertial frame (z down)
@@ -12,6 +12,8 @@ theta     3     servo crank angles [rad]
 theta_dot 3     servo crank rates [rad/s]
 i_v       3     the flight controller's velocity integrator
 i_w       3     the flight controller's body-rate integrator
+m_hat     1     the flight controller's hover-thrust estimate of the mass [kg] (constant
+                when the estimator is off, ``FlightControllerGains.hover_thrust_gain`` 0)
 ========  ====  =====================================================================
 
 Input ``u`` (34): ``p_B,d`` (3), velocity feed-forward (3), acceleration feed-forward (3)
@@ -50,11 +52,11 @@ from ..model.rotations import quat_to_rotation
 from .flight_controller import FlightControllerGains, flight_controller_expr, motor_geometry
 from .plant_base import PlantInput
 
-NX = 29
+NX = 30
 NU = 34
 X_P, X_V, X_Q, X_W = slice(0, 3), slice(3, 6), slice(6, 10), slice(10, 13)
 X_T, X_TH, X_THD = slice(13, 17), slice(17, 20), slice(20, 23)
-X_IV, X_IW = slice(23, 26), slice(26, 29)
+X_IV, X_IW, X_MH = slice(23, 26), slice(26, 29), slice(29, 30)
 U_PD, U_VFF, U_AFF, U_YAW = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 10)
 U_TH, U_WIND, U_NP, U_NV, U_NW = (slice(i, i + 3) for i in (10, 13, 16, 19, 22))
 U_MP = slice(25, 26)
@@ -129,25 +131,6 @@ def plant_ode(
     m_a = m_arm + payload
     g_vec = ca.DM([0.0, 0.0, platform.gravity])
 
-    # Flight controller on noisy measurements.
-    motors_cmd, di_v, di_w = flight_controller_expr(
-        gains,
-        platform,
-        p + u[U_NP],
-        v + u[U_NV],
-        R,
-        w + u[U_NW],
-        i_v,
-        i_w,
-        u[U_PD],
-        u[U_VFF],
-        u[U_AFF],
-        u[U_YAW],
-    )
-    motors_cmd = ca.fmin(ca.fmax(motors_cmd, 0.0), platform.max_thrust_per_motor)
-    motor_tau = platform.motor_time_constant * k[K_MOTOR_TAU]
-    thrust_dot = (k[K_MOTOR] * motors_cmd - thrust) / motor_tau
-
     theta_ddot = servo_acceleration(servo, theta, theta_dot, u[U_TH], k[K_SERVO_TAU])
 
     # Arm offset and its derivatives through the four-bar and the Delta kinematics, by
@@ -162,6 +145,28 @@ def plant_ode(
     f_thrust = -wrench[0] * R[:, 2]
     f_drag = -platform.drag_coefficient * (v - u[U_WIND])
     a_B = (f_thrust + m * g_vec + f_drag - m_a * ca.mtimes(R, rel_acc)) / m
+
+    # Flight controller on noisy measurements (its accelerometer: the base's true a_z).
+    motors_cmd, di_v, di_w, dm_hat = flight_controller_expr(
+        gains,
+        platform,
+        p + u[U_NP],
+        v + u[U_NV],
+        R,
+        w + u[U_NW],
+        i_v,
+        i_w,
+        u[U_PD],
+        u[U_VFF],
+        u[U_AFF],
+        u[U_YAW],
+        x[X_MH.start],
+        a_B[2],
+    )
+    motors_cmd = ca.fmin(ca.fmax(motors_cmd, 0.0), platform.max_thrust_per_motor)
+    motor_tau = platform.motor_time_constant * k[K_MOTOR_TAU]
+    thrust_dot = (k[K_MOTOR] * motors_cmd - thrust) / motor_tau
+
     a_E = a_B + ca.mtimes(R, rel_acc)
     f_arm_body = ca.mtimes(R.T, m_a * (g_vec - a_E))
     tau = wrench[1:] + ca.cross(r, f_arm_body)
@@ -178,7 +183,9 @@ def plant_ode(
     )
     # The last term holds |quat| at 1 against integration drift.
     quat_dot = 0.5 * ca.mtimes(omega_quat, quat) + 2.0 * (1.0 - ca.sumsqr(quat)) * quat
-    xdot = ca.vertcat(v, a_B, quat_dot, w_dot, thrust_dot, theta_dot, theta_ddot, di_v, di_w)
+    xdot = ca.vertcat(
+        v, a_B, quat_dot, w_dot, thrust_dot, theta_dot, theta_ddot, di_v, di_w, dm_hat
+    )
     return x, u, xdot
 
 
@@ -281,9 +288,10 @@ def hover_state(
     v_B: np.ndarray | None = None,
     R_B: np.ndarray | None = None,
 ) -> np.ndarray:
-    """(29,) state hovering at ``p_B`` [m], level, servos at ``theta`` [rad], at rest, with
+    """(30,) state hovering at ``p_B`` [m], level, servos at ``theta`` [rad], at rest, with
     ``payload`` [kg] at the effector, on the true vehicle of ``params`` (nominal by default;
-    see :func:`hover_integrator`); moving at ``v_B`` [m/s] and tilted to ``R_B`` where given."""
+    see :func:`hover_integrator`, and :func:`hover_estimate` for the flight controller's
+    mass); moving at ``v_B`` [m/s] and tilted to ``R_B`` where given."""
     k = true_parameters(params)
     x = np.zeros(NX)
     x[X_P] = p_B
@@ -292,7 +300,9 @@ def hover_state(
         x[X_V] = v_B
     x[X_T] = true_mass(platform, payload, k) * platform.gravity / 4.0
     x[X_TH] = theta
-    x[X_IV] = hover_integrator(platform, gains or FlightControllerGains(), payload, params)
+    gains = gains or FlightControllerGains()
+    x[X_IV] = hover_integrator(platform, gains, payload, params)
+    x[X_MH] = hover_estimate(platform, gains, payload, params)
     return x
 
 
@@ -315,15 +325,33 @@ def hover_integrator(
     default): it holds what the nominal thrust does not, ``m a_z = -(m_true / k_T - m) g``
     with the true mass ``m_true`` and motor constant ``k_T`` (the vehicle hovered before the
     task starts; the integrator is within its bound for an excess up to
-    ``vel_i_max vel_i_z m / g``, 4.6 kg with the defaults)."""
+    ``vel_i_max vel_i_z m / g``, 4.6 kg with the defaults). With the hover-thrust estimator
+    on, the estimate holds it (:func:`hover_estimate`) and the integrator is zero."""
     m = platform.total_mass
+    i_v = np.zeros(3)
+    if gains.hover_thrust_gain > 0:  # the estimator holds it (hover_estimate)
+        return i_v
     if params is None:  # nominal: the payload alone (the same arithmetic as always)
         excess = payload
     else:
         excess = true_mass(platform, payload, params) / (1.0 + float(params[K_MOTOR])) - m
-    i_v = np.zeros(3)
     i_v[2] = -excess * platform.gravity / (m * gains.vel_i[1])
     return np.clip(i_v, -gains.vel_i_max, gains.vel_i_max)
+
+
+def hover_estimate(
+    platform: PlatformParameters,
+    gains: FlightControllerGains,
+    payload: float,
+    params: np.ndarray | None = None,
+) -> float:
+    """The flight controller's mass [kg] after hovering long: with the hover-thrust estimator
+    on, what the thrust per command needs, ``m_true / k_T`` (its steady state, the innovation
+    zero at hover); off, the nominal mass (the state is then unused)."""
+    if gains.hover_thrust_gain <= 0:
+        return platform.total_mass
+    k = true_parameters(params)
+    return true_mass(platform, payload, k) / (1.0 + float(k[K_MOTOR]))
 
 
 __all__ = [
@@ -349,6 +377,7 @@ __all__ = [
     "U_YAW",
     "X_IV",
     "X_IW",
+    "X_MH",
     "X_P",
     "X_Q",
     "X_T",
@@ -359,6 +388,7 @@ __all__ = [
     "ServoParameters",
     "arm_offset_expr",
     "fill_input",
+    "hover_estimate",
     "hover_integrator",
     "hover_state",
     "plant_ode",

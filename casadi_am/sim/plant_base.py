@@ -58,6 +58,8 @@ class PlantOutputs:
         omega: (3,) base angular velocity [rad/s], inertial frame.
         thrust: (4,) the rotors' thrusts [N] (behind the flight controller's motor commands
             by the motors' lag); NaN for a plant that does not model them.
+        mass_estimate: the flight controller's hover-thrust estimate of the mass [kg] (the
+            nominal mass when its estimator is off); NaN for a plant without one.
     """
 
     p_E: np.ndarray
@@ -66,6 +68,7 @@ class PlantOutputs:
     q: np.ndarray
     omega: np.ndarray
     thrust: np.ndarray = field(default_factory=lambda: np.full(4, np.nan))
+    mass_estimate: float = float("nan")
 
 
 class Plant(ABC):

@@ -33,6 +33,7 @@ CSV_UNITS = {
     "q": "rad",
     "q_d": "rad",
     "delta": "m/s",
+    "delta_hat": "m/s",
     "z_share": "m",
 }
 """The unit of each series in ``timeseries.csv``'s header (``delta_<source>`` are m/s, the
@@ -44,7 +45,9 @@ class SimulationResult:
     """Time series of one run (one row per control step) and its metrics.
 
     Arrays: ``t`` (n,), ``p_E``, ``p_B``, ``e``, ``rho``, ``alpha`` (NaN for methods without
-    one), ``pdot_Ed``, ``p_B_d``, ``q``, ``q_d``, ``delta`` (n, 3) [SI]; the sources of
+    one), ``pdot_Ed``, ``p_B_d``, ``q``, ``q_d``, ``delta`` (n, 3) [SI], ``delta_hat`` (n, 3)
+    [m/s] (the law's estimate of ``delta``, :mod:`casadi_am.tracking.observer`; zero without
+    one); the sources of
     ``delta``, ``delta_<source>`` (n, 3) [m/s] for each of
     :data:`~casadi_am.sim.delta.DELTA_SOURCES` (for methods that allocate) and, for the
     preset method, each source's share of ``z``, ``z_share_<source>`` (n, 3) [m]; flags
@@ -143,6 +146,7 @@ class SimulationResult:
 
         names, cols = ["t [s]"], [self.series["t"][:, None]]
         keys = ["p_E", "p_B", "e", "rho", "alpha", "pdot_Ed", "p_B_d", "q", "q_d", "delta"]
+        keys += ["delta_hat"]
         keys += [
             f"{kind}_{src}"
             for kind in ("delta", "z_share")
@@ -151,7 +155,7 @@ class SimulationResult:
         ]
         for key in keys:
             kind = "z_share" if key.startswith("z_share") else key
-            unit = CSV_UNITS["delta" if kind.startswith("delta") else kind]
+            unit = CSV_UNITS["delta" if kind.startswith("delta_") else kind]
             axes = ("1", "2", "3") if key in ("q", "q_d") else AXES
             names += [f"{key}_{ax} [{unit}]" for ax in axes]
             cols.append(self.series[key])
@@ -192,6 +196,7 @@ class Recorder:
             k: np.full((n, 3), np.nan)
             for k in ("p_E", "p_B", "e", "alpha", "pdot_Ed", "p_B_d", "q", "q_d", "delta")
         }
+        self.series["delta_hat"] = np.zeros((n, 3))
         self.flags = {k: np.zeros(n, dtype=bool) for k in ("fallback", "clamped", "resolved")}
         self.solve_time = np.zeros(n)
         self.deadline_missed = np.zeros(n, dtype=bool)
@@ -226,6 +231,7 @@ class Recorder:
         sr["p_B"][k] = meas.p_B
         sr["e"][k] = before.p_E - target  # the target where it is at step k
         sr["alpha"][k] = cmd.extras.get("alpha", np.full(3, np.nan))
+        sr["delta_hat"][k] = cmd.extras.get("delta_hat", np.zeros(3))
         sr["pdot_Ed"][k] = cmd.pdot_Ed
         sr["p_B_d"][k] = cmd.p_B_d
         sr["q"][k] = before.q

@@ -193,6 +193,24 @@ class Scenario:
         )
         return replace(self, rotation_compensation=rot, centric=centric, arm_approach_time=approach)
 
+    def with_estimation(
+        self, hover_thrust_gain: float | None = None, observer_bandwidth: float | None = None
+    ) -> Scenario:
+        """A copy with the flight controller's hover-thrust estimator at ``hover_thrust_gain``
+        [1/s] and the law's observer of ``Delta`` at ``observer_bandwidth`` [rad/s]
+        (``docs/estimation.md``; 0: off; ``None``: as the file has it).
+
+        Raises:
+            ConfigurationError: a negative or non-finite gain or bandwidth.
+        """
+        out = self
+        if hover_thrust_gain is not None:
+            fc = self.vehicle.with_flight_controller(hover_thrust_gain=hover_thrust_gain)
+            out = replace(out, vehicle=fc)
+        if observer_bandwidth is not None:
+            out = replace(out, gains=replace(out.gains, observer_bandwidth=observer_bandwidth))
+        return out
+
     def task(self, use_paper_c: bool = False, t_p: float | None = None) -> Task:
         """The task for the controllers; ``c`` from Lemma 1 unless ``use_paper_c``."""
         if use_paper_c and self.paper_c is None:
@@ -265,7 +283,7 @@ _SCHEMA: dict[str, set[str]] = {
         *VEHICLE_TABLES,
     },
     "envelope": {"t_p", "rho0", "rho_inf", "eps_ratio", "paper_c", "paper_rho0"},
-    "gains": {"Lambda", "K", "delta_E", "anti_windup"},
+    "gains": {"Lambda", "K", "delta_E", "anti_windup", "observer_bandwidth"},
 }
 """The keys a scenario file may have, at the top level and in ``[envelope]`` and ``[gains]``
 (``[allocation]``, ``[methods.*]`` and the vehicle's tables are checked by their own
@@ -456,6 +474,25 @@ def _tuning(table: Any, source: str) -> _Tuning:
     return rule, records, t_p, tuple(relaxed)
 
 
+def _gains(gains: dict[str, Any], where: str) -> TrackingGains:
+    """``[gains]`` (``Lambda`` and ``K`` one number or one per axis; defaults the class's)."""
+    defaults = TrackingGains()
+    try:
+        return TrackingGains(
+            Lambda=_vec(gains, "Lambda", where)
+            if isinstance(gains.get("Lambda"), list)
+            else _num(gains, "Lambda", where, float(defaults.Lambda[0])),
+            K=_vec(gains, "K", where)
+            if isinstance(gains.get("K"), list)
+            else _num(gains, "K", where, float(defaults.K[0])),
+            delta_E=_num(gains, "delta_E", where, defaults.delta_E),
+            anti_windup=_flag(gains, "anti_windup", where, defaults.anti_windup),
+            observer_bandwidth=_num(gains, "observer_bandwidth", where, 0.0),
+        )
+    except (ValueError, TypeError) as err:
+        raise ConfigurationError(f"{where}: {err}") from err
+
+
 def parse_scenario(data: dict[str, Any], source: str) -> Scenario:
     """A :class:`Scenario` from parsed TOML.
 
@@ -466,22 +503,7 @@ def parse_scenario(data: dict[str, Any], source: str) -> Scenario:
     env = data.get("envelope")
     if not isinstance(env, dict):
         raise ConfigurationError(f"{source}: missing table [envelope]")
-    gains = data.get("gains", {})
-    defaults = TrackingGains()
-    where = f"{source} [gains]"
-    try:
-        tracking_gains = TrackingGains(
-            Lambda=_vec(gains, "Lambda", where)
-            if isinstance(gains.get("Lambda"), list)
-            else _num(gains, "Lambda", where, float(defaults.Lambda[0])),
-            K=_vec(gains, "K", where)
-            if isinstance(gains.get("K"), list)
-            else _num(gains, "K", where, float(defaults.K[0])),
-            delta_E=_num(gains, "delta_E", where, defaults.delta_E),
-            anti_windup=_flag(gains, "anti_windup", where, defaults.anti_windup),
-        )
-    except (ValueError, TypeError) as err:
-        raise ConfigurationError(f"{where}: {err}") from err
+    tracking_gains = _gains(data.get("gains", {}), f"{source} [gains]")
     rotation, centric, approach = _allocation(data.get("allocation", {}), source)
     rule, tuned, tuned_t_p, relaxed = _tuning(data.get("tuning", {}), source)
     duration = _num(data, "duration", source)

@@ -436,6 +436,8 @@ class Simulator:
             flags["fallback"],
             flags["clamped"],
             flags["resolved"],
+            series["delta_hat"],
+            series["alpha"],
         )
         effort = None
         if n >= 2:

@@ -70,6 +70,28 @@ class Vehicle:
         """A key naming this vehicle (its tables, canonically): ``""`` for the default."""
         return json.dumps(self.tables, sort_keys=True) if self.tables else ""
 
+    def with_flight_controller(self, **overrides: Any) -> Vehicle:
+        """A copy whose flight controller has ``overrides`` (fields of
+        :class:`~casadi_am.sim.flight_controller.FlightControllerGains`), recorded in its
+        ``[flight_controller]`` table so that its :attr:`key` tells the two apart.
+
+        Raises:
+            ConfigurationError: an unknown field or a value the gains refuse.
+        """
+        known = {f.name for f in dataclasses.fields(FlightControllerGains)}
+        unknown = sorted(set(overrides) - known)
+        if unknown:
+            raise ConfigurationError(
+                f"flight controller: unknown key(s) {', '.join(unknown)}; known keys: "
+                f"{', '.join(sorted(known))}"
+            )
+        table = {**self.tables.get("flight_controller", {}), **overrides}
+        return dataclasses.replace(
+            self,
+            flight_controller=dataclasses.replace(self.flight_controller, **overrides),
+            tables={**self.tables, "flight_controller": table},
+        )
+
     def simulator_parts(self) -> dict[str, Any]:
         """The keyword arguments of :class:`~casadi_am.sim.simulator.Simulator` for it."""
         return {

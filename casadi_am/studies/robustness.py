@@ -42,9 +42,11 @@ def robustness(
     jobs: Execution | int | None = None,
     progress: Callable[[int, int], None] | None = None,
     plant: str = DEFAULT_PLANT,
+    first_seed: int = 0,
 ) -> dict[str, Any]:
     """The grid ``x`` by ``y`` (each ``(name, values)``) for every method, ``runs`` seeds per
-    cell (0 .. runs-1).
+    cell (``first_seed .. first_seed + runs - 1``; a tuning protocol takes its own seeds,
+    1000 and up, apart from the evaluation's).
 
     Raises:
         ConfigurationError: a bad disturbance, the same one on both axes, an unknown method.
@@ -64,7 +66,7 @@ def robustness(
     specs = [
         RunSpec(scenario, m, seed, plant=plant, disturbances={xn: a, yn: b})
         for m, a, b in cells
-        for seed in range(runs)
+        for seed in range(first_seed, first_seed + runs)
     ]
     t0 = time.perf_counter()
     results = run_many(specs, jobs, progress)
@@ -81,6 +83,7 @@ def robustness(
         "x": {"name": xn, "values": list(xv), "unit": DISTURBANCES[xn].unit},
         "y": {"name": yn, "values": list(yv), "unit": DISTURBANCES[yn].unit},
         "runs_per_cell": runs,
+        "first_seed": first_seed,
         "deadline_s": execution(jobs).deadline,
         "cells": rows,
         "per_run": per_run,
@@ -101,9 +104,19 @@ def cell_metrics(group: Sequence[dict[str, Any]], t_p: float) -> dict[str, Any]:
         "terminal_p95_m": float(np.percentile(terminal, 95)) if terminal.size else None,
         "terminal_defined": int(terminal.size),
         "worst_envelope_ratio": float(max(r["worst_envelope_ratio"] for r in group)),
+        # Theorem 1's quantity (||Delta - hat Delta||, ||Delta|| without an estimate) and the
+        # share of the envelope its response z takes, medians over the cell's runs.
+        "max_delta_error_norm": float(np.median([r["max_delta_error_norm"] for r in group])),
+        "z_envelope_share": _median_or_none([r.get("z_envelope_share") for r in group]),
         "fallbacks": int(sum(r["fallbacks"] for r in group)),
         "deadline_misses": int(sum(r["deadline_misses"] for r in group)),
     }
+
+
+def _median_or_none(values: Sequence[float | None]) -> float | None:
+    """The median of the values that are defined (``None`` when none is)."""
+    defined = [v for v in values if v is not None]
+    return float(np.median(defined)) if defined else None
 
 
 def limits_of_promise(result: dict[str, Any], method: str = "preset") -> list[dict[str, Any]]:

@@ -1,9 +1,11 @@
-"""The tracking-law stage: envelope, preset trajectory, design, sliding-mode law."""
+"""The tracking-law stage: envelope, preset trajectory, design, sliding-mode law (and the
+optional observer of ``Delta`` it may compensate)."""
 
 from .design import DesignReport, design_from_metrics
 from .envelope import Envelope
 from .gains import TrackingGains
 from .law import PresetTrackingLaw, TrackingStep, preset_law_function
+from .observer import observer_gains, observer_update_expr
 from .preset import Certificate, PresetTrajectory, alpha_terms
 
 __all__ = [
@@ -16,5 +18,7 @@ __all__ = [
     "TrackingStep",
     "alpha_terms",
     "design_from_metrics",
+    "observer_gains",
+    "observer_update_expr",
     "preset_law_function",
 ]

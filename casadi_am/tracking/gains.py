@@ -23,12 +23,16 @@ class TrackingGains:
         anti_windup: take what the allocation did not deliver back out of the integral
             state (back-calculation with gain ``1/K``, :mod:`casadi_am.tracking.law`); off is
             the paper's law.
+        observer_bandwidth: bandwidth ``omega_o`` [rad/s] of the extended-state observer of
+            ``Delta`` whose estimate the law compensates (:mod:`casadi_am.tracking.observer`);
+            0, the default, is no observer: the paper's law.
     """
 
     Lambda: Any = 0.2
     K: Any = 1.2
     delta_E: float = 0.01
     anti_windup: bool = True
+    observer_bandwidth: float = 0.0
 
     def __post_init__(self) -> None:
         try:  # a gain is not an envelope: its errors are ConfigurationError
@@ -46,6 +50,14 @@ class TrackingGains:
             raise ConfigurationError(f"delta_E = {self.delta_E!r}: must be non-negative [m/s]")
         if not isinstance(self.anti_windup, bool):
             raise ConfigurationError(f"anti_windup = {self.anti_windup!r}: expected True or False")
+        bw = self.observer_bandwidth
+        if isinstance(bw, bool) or not (
+            isinstance(bw, int | float) and np.isfinite(bw) and bw >= 0
+        ):
+            raise ConfigurationError(
+                f"observer_bandwidth = {bw!r}: expected a non-negative number [rad/s] (0: off)"
+            )
+        object.__setattr__(self, "observer_bandwidth", float(bw))
         object.__setattr__(self, "Lambda", lam)
         object.__setattr__(self, "K", k)
 

@@ -20,6 +20,12 @@ the QP did not deliver on x, the base made up 18 cm afterwards), and unwinding i
 loop slower. Where the request is within the speed limit, ``d = 0`` and the law is the
 paper's to the last bit; ``v_sat = inf`` turns it off. ``docs/anti-windup.md`` gives the
 argument, Theorem 1 for the modified law and the measurements.
+
+**Observer of ``Delta``** (not in the paper; ``TrackingGains.observer_bandwidth``, off by
+default). An extended-state observer (:mod:`casadi_am.tracking.observer`) estimates ``Delta``
+from the measured error and the command, and the law commands ``pdot_E,d - hat Delta``; its
+state is part of the law's, advanced in the same period. Off, ``hat Delta = 0`` and the
+command is the paper's to the last bit.
 """
 
 from __future__ import annotations
@@ -34,6 +40,7 @@ from ..exceptions import ConfigurationError, MeasurementError, NotResetError, ch
 from ..fastfn import FastFunction
 from ..model.platform import CONTROL_PERIOD
 from .gains import TrackingGains
+from .observer import N_OBSERVER, observer_gains, observer_initial, observer_update_expr
 from .preset import PresetTrajectory, alpha_terms
 
 
@@ -44,9 +51,12 @@ def preset_law_function() -> ca.Function:
     Inputs: ``t`` [s] (time since the task started), ``p_E`` (3) [m], ``p_O`` (3) [m],
     ``pdot_O`` (3) [m/s], ``z_int`` (3) [m s], and the parameters ``e0`` (3) [m], ``b`` (3)
     [m/s], ``c`` (3) [1/s], ``decay`` [1/s], ``Lambda`` (3) [1/s], ``K`` (3) [1/s], ``dt`` [s],
-    ``v_sat`` (3) [m/s] (the anti-windup's speed limit, module docstring; ``inf``: off).
-    Outputs: ``pdot_Ed`` (3) [m/s], ``z_int_next`` (3), ``z`` (3) [m], ``sigma`` (3) [m],
-    ``alpha`` (3) [m].
+    ``v_sat`` (3) [m/s] (the anti-windup's speed limit, module docstring; ``inf``: off), then
+    the observer's state ``eso`` (6) and gains ``l`` (2) (:mod:`casadi_am.tracking.observer`;
+    ``l = 0``: no observer).
+    Outputs: ``pdot_Ed`` (3) [m/s] (the command, ``hat Delta`` compensated), ``z_int_next``
+    (3), ``z`` (3) [m], ``sigma`` (3) [m], ``alpha`` (3) [m], ``eso_next`` (6), ``delta_hat``
+    (3) [m/s].
     """
     t = ca.SX.sym("t")
     p_E, p_O, pdot_O, z_int = (ca.SX.sym(n, 3) for n in ("p_E", "p_O", "pdot_O", "z_int"))
@@ -54,19 +64,23 @@ def preset_law_function() -> ca.Function:
     decay = ca.SX.sym("decay")
     lam, k = ca.SX.sym("Lambda", 3), ca.SX.sym("K", 3)
     dt, v_sat = ca.SX.sym("dt"), ca.SX.sym("v_sat", 3)
+    eso, gains = ca.SX.sym("eso", N_OBSERVER), ca.SX.sym("l", 2)
     alpha, alpha_dot, _ = alpha_terms(t, e0, b, c, decay, m=ca)
-    z = (p_E - p_O) - alpha
+    e = p_E - p_O
+    z = e - alpha
     sigma = z + lam * z_int
-    pdot_Ed = pdot_O + alpha_dot - lam * z - k * sigma
+    pdot_Ed = pdot_O + alpha_dot - lam * z - k * sigma - eso[3:6]  # hat Delta compensated
+    eso_next, delta_hat = observer_update_expr(eso, gains, e, pdot_Ed, pdot_O, dt)
     undelivered = ca.fmin(ca.fmax(pdot_Ed, -v_sat), v_sat) - pdot_Ed  # 0 within the limit
-    inputs = [t, p_E, p_O, pdot_O, z_int, e0, b, c, decay, lam, k, dt, v_sat]
+    inputs = [t, p_E, p_O, pdot_O, z_int, e0, b, c, decay, lam, k, dt, v_sat, eso, gains]
     names = ["t", "p_E", "p_O", "pdot_O", "z_int", "e0", "b", "c", "decay", "Lambda", "K", "dt"]
     return ca.Function(
         "preset_law",
         inputs,
-        [pdot_Ed, z_int + dt * (z - undelivered / k), z, sigma, alpha],
-        [*names, "v_sat"],  # the anti-windup's input last: the paper's inputs keep their places
-        ["pdot_Ed", "z_int_next", "z", "sigma", "alpha"],
+        [pdot_Ed, z_int + dt * (z - undelivered / k), z, sigma, alpha, eso_next, delta_hat],
+        # the anti-windup's and the observer's inputs last: the paper's keep their places
+        [*names, "v_sat", "eso", "l"],
+        ["pdot_Ed", "z_int_next", "z", "sigma", "alpha", "eso_next", "delta_hat"],
     )
 
 
@@ -99,27 +113,32 @@ class TrackingStep:
         z: (3,) deviation from the preset trajectory ``e - alpha`` [m].
         sigma: (3,) sliding vector [m].
         alpha: (3,) preset error ``alpha(t)`` [m].
+        delta_hat: (3,) the observer's ``hat Delta`` the command compensated [m/s] (zero
+            without an observer).
     """
 
     pdot_Ed: np.ndarray
     z: np.ndarray
     sigma: np.ndarray
     alpha: np.ndarray
+    delta_hat: np.ndarray
 
 
 class PresetTrackingLaw:
-    """The tracking law with its integrator state.
+    """The tracking law with its integrator state and, with
+    ``gains.observer_bandwidth``, its observer of ``Delta`` (:mod:`casadi_am.tracking.observer`).
 
     Args:
-        gains: ``Lambda``, ``K``, ``anti_windup`` (and ``delta_E``, used only by the
-            designer).
+        gains: ``Lambda``, ``K``, ``anti_windup``, ``observer_bandwidth`` (and ``delta_E``,
+            used only by the designer).
         dt: control period [s].
         speed_limit: (3,) the base's speed limit [m/s] (the allocation's
             ``Limits.base_velocity``), the anti-windup's ``v_sat`` (module docstring);
             ``None``, or ``gains.anti_windup`` off: the paper's law.
 
     Raises:
-        ConfigurationError: a period or speed limit that is not positive.
+        ConfigurationError: a period or speed limit that is not positive, an observer
+            bandwidth at or beyond ``1 / dt``.
     """
 
     def __init__(
@@ -133,17 +152,22 @@ class PresetTrackingLaw:
         self.gains = gains or TrackingGains()
         self.dt = float(dt)
         self.v_sat = anti_windup_speed(self.gains, speed_limit)
+        self.observer = observer_gains(self.gains.observer_bandwidth, self.dt)
         self._fn = FastFunction(preset_law_function())
         self.trajectory: PresetTrajectory | None = None
         self.z_int = np.zeros(3)
+        self.eso = np.zeros(N_OBSERVER)
 
     def reset(self, trajectory: PresetTrajectory) -> None:
-        """Start a task: take its preset trajectory and zero the integral of ``z``."""
+        """Start a task: take its preset trajectory, zero the integral of ``z`` and start the
+        observer at the task's initial error."""
         self.trajectory = trajectory
         self.z_int = np.zeros(3)
+        self.eso = observer_initial(trajectory.e0)
 
     def parameters(self) -> tuple[np.ndarray, ...]:
-        """The Function's parameter inputs for the current task (e0, b, c, decay, ...)."""
+        """The Function's parameter inputs for the current task (e0, b, c, decay, ...,
+        ``v_sat``; the observer's state and gains follow them)."""
         tr = self._require()
         return (
             tr.e0,
@@ -183,11 +207,11 @@ class PresetTrackingLaw:
             raise MeasurementError(
                 "t", t, "is before the task started: t is the time since reset, t >= 0 [s]"
             )
-        pdot_Ed, z_next, z, sigma, alpha = self._fn(
-            t, p_E, p_O, pdot_O, self.z_int, *self.parameters()
+        pdot_Ed, z_next, z, sigma, alpha, eso_next, delta_hat = self._fn(
+            t, p_E, p_O, pdot_O, self.z_int, *self.parameters(), self.eso, self.observer
         )
-        self.z_int = z_next
-        return TrackingStep(pdot_Ed, z, sigma, alpha)
+        self.z_int, self.eso = z_next, eso_next
+        return TrackingStep(pdot_Ed, z, sigma, alpha, delta_hat)
 
 
 __all__ = ["PresetTrackingLaw", "TrackingStep", "anti_windup_speed", "preset_law_function"]
