@@ -59,30 +59,11 @@ int cam_qp_init(cam_qp *qp, int n, int m, double tolerance) {
   return 0;
 }
 
-int cam_qp_solve(cam_qp *qp, const double *H, const double *g, const double *A,
-                 const double *lbA, const double *ubA, const double *lb, const double *ub,
-                 double *x, double *z, double *y) {
-  const int n = qp->n, m = qp->m, nc = n + m;
-  int i, j, attempt, hot = 0, *sense = qp->work.sense;
-  if (!qp->ready) return CAM_QP_ERR_NOT_READY;
-  if (!qp->least_distance) /* symmetric: either order */
-    memcpy(qp->prob.H, H, (size_t)(n * n) * sizeof(double));
-  memcpy(qp->prob.f, g, (size_t)n * sizeof(double));
-  if (!qp->least_distance) /* else the caller wrote them into cam_qp_rows() */
-    for (i = 0; i < m; ++i)
-      for (j = 0; j < n; ++j) qp->prob.A[i * n + j] = A[j * m + i]; /* DAQP: row-major */
-  for (i = 0; i < nc; ++i) {
-    double lo = i < n ? lb[i] : lbA[i - n], hi = i < n ? ub[i] : ubA[i - n];
-    qp->prob.blower[i] = clip_inf(lo);
-    qp->prob.bupper[i] = clip_inf(hi);
-    /* Equal bounds are an equality (active, immutable); otherwise keep the previous
-       working-set flags, which are the hot start. */
-    if (lo == hi)
-      sense[i] = ACTIVE + IMMUTABLE;
-    else
-      sense[i] &= ~IMMUTABLE;
-    if (lo != hi && (sense[i] & ACTIVE)) hot = 1;
-  }
+/* DAQP on the data already in qp->prob (nc constraints, hot marking `hot`): the LDP form
+   refreshed, the previous working set re-activated, a failed hot start retried cold. */
+static int run(cam_qp *qp, int nc, int hot, double *x, double *z, double *y) {
+  const int n = qp->n, m = qp->m;
+  int i, attempt, *sense = qp->work.sense;
   if (update_ldp((qp->least_distance ? 0 : UPDATE_Rinv) + UPDATE_M + UPDATE_v + UPDATE_d,
                  &qp->work) < 0) {
     for (i = 0; i < nc; ++i) sense[i] = 0;
@@ -104,9 +85,108 @@ int cam_qp_solve(cam_qp *qp, const double *H, const double *g, const double *A,
     }
   }
   memcpy(x, qp->result.x, (size_t)n * sizeof(double));
-  if (z) memcpy(z, qp->result.lam, (size_t)n * sizeof(double));
-  if (y && m > 0) memcpy(y, qp->result.lam + n, (size_t)m * sizeof(double));
+  if (z && qp->result.lam) memcpy(z, qp->result.lam, (size_t)n * sizeof(double));
+  if (y && m > 0 && qp->result.lam) memcpy(y, qp->result.lam + n, (size_t)m * sizeof(double));
   return 0;
+}
+
+/* Constraint i's bounds into the problem, its working-set flag kept (the hot start) unless
+   the bounds are equal (an equality: active, immutable); whether it was active. */
+static int set_bounds(cam_qp *qp, int i, double lo, double hi) {
+  int *sense = qp->work.sense;
+  qp->prob.blower[i] = clip_inf(lo);
+  qp->prob.bupper[i] = clip_inf(hi);
+  if (lo == hi)
+    sense[i] = ACTIVE + IMMUTABLE;
+  else
+    sense[i] &= ~IMMUTABLE;
+  return lo != hi && (sense[i] & ACTIVE);
+}
+
+int cam_qp_solve(cam_qp *qp, const double *H, const double *g, const double *A,
+                 const double *lbA, const double *ubA, const double *lb, const double *ub,
+                 double *x, double *z, double *y) {
+  const int n = qp->n, m = qp->m, nc = n + m;
+  int i, j, hot = 0;
+  if (!qp->ready) return CAM_QP_ERR_NOT_READY;
+  if (!qp->least_distance) /* symmetric: either order */
+    memcpy(qp->prob.H, H, (size_t)(n * n) * sizeof(double));
+  memcpy(qp->prob.f, g, (size_t)n * sizeof(double));
+  if (!qp->least_distance) /* else the caller wrote them into cam_qp_rows() */
+    for (i = 0; i < m; ++i)
+      for (j = 0; j < n; ++j) qp->prob.A[i * n + j] = A[j * m + i]; /* DAQP: row-major */
+  for (i = 0; i < nc; ++i)
+    hot |= set_bounds(qp, i, i < n ? lb[i] : lbA[i - n], i < n ? ub[i] : ubA[i - n]);
+  return run(qp, nc, hot, x, z, y);
+}
+
+int cam_qp_init_rows(cam_qp *qp, int n, int m, double tolerance) {
+  int i;
+  DAQPWorkspace *w = &qp->work;
+  memset(qp, 0, sizeof(*qp));
+  qp->n = n;
+  qp->m = m;
+  qp->least_distance = 1;
+  qp->rows_only = 1;
+  qp->buffer = (double *)calloc((size_t)(2 * n + 2 * m), sizeof(double));
+  qp->sense = (int *)calloc((size_t)m, sizeof(int));
+  if (!qp->buffer || !qp->sense) {
+    cam_qp_free(qp);
+    return CAM_QP_ERR_NOMEM;
+  }
+  qp->prob.n = n;
+  qp->prob.m = m;
+  qp->prob.ms = 0; /* no simple bounds: the variables are free, every constraint a row */
+  qp->prob.H = NULL; /* the identity */
+  qp->prob.f = qp->buffer;
+  qp->prob.blower = qp->prob.f + n;
+  qp->prob.bupper = qp->prob.blower + m;
+  qp->prob.sense = qp->sense;
+  qp->result.x = qp->prob.bupper + m;
+  qp->result.lam = NULL; /* the multipliers are not asked for */
+  for (i = 0; i < m; ++i) {
+    qp->prob.blower[i] = -DAQP_INF;
+    qp->prob.bupper[i] = DAQP_INF;
+  }
+  /* setup_daqp's allocations, but for the rows: DAQP's own M is the caller's rows (written
+     at cam_qp_rows(), normalised by DAQP in place), where setup_daqp would copy A into an M
+     of its own and hold the rows twice. DAQP frees them with its workspace. */
+  allocate_daqp_settings(w);
+  allocate_daqp_workspace(w, n, 0);
+  w->m = m;
+  w->ms = 0;
+  w->qp = &qp->prob;
+  w->Rinv = NULL;
+  w->RinvD = NULL;
+  w->M = (double *)calloc((size_t)(m * n), sizeof(double));
+  w->scaling = (double *)malloc((size_t)m * sizeof(double));
+  w->dupper = (double *)malloc((size_t)m * sizeof(double));
+  w->dlower = (double *)malloc((size_t)m * sizeof(double));
+  w->sense = (int *)calloc((size_t)m, sizeof(int));
+  w->v = (double *)calloc((size_t)n, sizeof(double));
+  qp->ready = 1; /* from here cam_qp_free releases what was taken */
+  if (!w->M || !w->scaling || !w->dupper || !w->dlower || !w->sense || !w->v || !w->lam) {
+    cam_qp_free(qp);
+    return CAM_QP_ERR_NOMEM;
+  }
+  for (i = 0; i < m; ++i) w->scaling[i] = 1;
+  qp->prob.A = w->M; /* DAQP's refresh copies A into M: the same memory, a no-op */
+  w->settings->primal_tol = tolerance;
+  w->settings->iter_limit = CAM_QP_MAX_ITER;
+  return 0;
+}
+
+double *cam_qp_lower(cam_qp *qp) { return qp->prob.blower; }
+
+double *cam_qp_upper(cam_qp *qp) { return qp->prob.bupper; }
+
+int cam_qp_solve_rows(cam_qp *qp, const double *g, const double *lo, const double *hi,
+                      double *x) {
+  int i, hot = 0;
+  if (!qp->ready || !qp->rows_only) return CAM_QP_ERR_NOT_READY;
+  memcpy(qp->prob.f, g, (size_t)qp->n * sizeof(double));
+  for (i = 0; i < qp->m; ++i) hot |= set_bounds(qp, i, lo[i], hi[i]);
+  return run(qp, qp->m, hot, x, NULL, NULL);
 }
 
 int cam_qp_iterations(const cam_qp *qp) { return qp->result.iter; }
@@ -118,7 +198,7 @@ double *cam_qp_rows(cam_qp *qp) { return qp->prob.A; }
 void cam_qp_free(cam_qp *qp) {
   if (qp->ready) {
     free_daqp_workspace(&qp->work);
-    free_daqp_ldp(&qp->work);
+    free_daqp_ldp(&qp->work); /* with cam_qp_init_rows, the rows too */
   }
   free(qp->buffer);
   free(qp->sense);

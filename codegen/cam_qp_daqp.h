@@ -17,11 +17,16 @@ struct cam_qp {
   int *sense;
   int ready;
   int least_distance; /* cam_qp_least_distance(): H = I for good, rows written in place */
+  int rows_only;      /* cam_qp_init_rows(): no simple bounds, the rows DAQP's own M */
 };
 
 #ifdef CAM_PREFIX
 #define cam_qp_least_distance CAM_CAT(CAM_PREFIX, qp_least_distance)
 #define cam_qp_rows CAM_CAT(CAM_PREFIX, qp_rows)
+#define cam_qp_init_rows CAM_CAT(CAM_PREFIX, qp_init_rows)
+#define cam_qp_solve_rows CAM_CAT(CAM_PREFIX, qp_solve_rows)
+#define cam_qp_lower CAM_CAT(CAM_PREFIX, qp_lower)
+#define cam_qp_upper CAM_CAT(CAM_PREFIX, qp_upper)
 #endif
 
 /* From now on the problems are least-distance ones: H is the identity cam_qp_init set up
@@ -31,5 +36,22 @@ void cam_qp_least_distance(cam_qp *qp);
 
 /* The solver's own row-major (m x n) copy of A, zero after cam_qp_init. */
 double *cam_qp_rows(cam_qp *qp);
+
+/* A least-distance problem with m rows and no bounds on its n variables, min |x|^2 / 2 +
+   g'x s.t. lo <= A x <= hi, its rows held once: in DAQP's own M, which the caller writes
+   (row-major, at cam_qp_rows(): every nonzero before each solve, as DAQP normalises the rows
+   in place; the zeros stay). Allocates (once) the rows and DAQP's workspace: m n + (n + 1)
+   (n + 2) / 2 + about 9 n + 6 m doubles. */
+int cam_qp_init_rows(cam_qp *qp, int n, int m, double tolerance);
+
+/* The solver's own arrays of the rows' lower and upper bounds (m each): a caller may fill
+   them and pass them to cam_qp_solve_rows, which then reads them in place. */
+double *cam_qp_lower(cam_qp *qp);
+double *cam_qp_upper(cam_qp *qp);
+
+/* Solve the problem of cam_qp_init_rows, hot started from the previous working set; 0 on
+   success (x written), as cam_qp_solve otherwise. */
+int cam_qp_solve_rows(cam_qp *qp, const double *g, const double *lo, const double *hi,
+                      double *x);
 
 #endif

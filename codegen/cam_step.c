@@ -4,8 +4,11 @@
  */
 #include "cam_step.h"
 
+#ifndef CAM_MPC_LDP /* else the step is cam_mpc.c's */
 #include <math.h>
 #include <string.h>
+
+#include "cam_step_common.h"
 
 size_t cam_workspace_size(void) { return sizeof(cam_workspace); }
 
@@ -23,9 +26,6 @@ size_t cam_workspace_size(void) { return sizeof(cam_workspace); }
 
 void cam_free(cam_workspace *ws) {
   if (!ws) return;
-#ifdef CAM_FN_LDP
-  cam_qp_free(&ws->ldp);
-#endif
   cam_qp_free(&ws->qp);
   ws->ready = 0;
 }
@@ -38,18 +38,6 @@ static int init_zeroed(cam_workspace *ws) {
     ws->res[0] = ws->A;
     if (CAM_FN_ROWS(ws->arg, ws->res, ws->iw, ws->w, 0)) return -1;
     for (i = 0; i < CAM_NA * CAM_NX; ++i) ws->A_d[i] = (double)ws->A[i];
-  }
-#endif
-#ifdef CAM_FN_LDP
-  {
-    int i, flag;
-    for (i = 0; i < CAM_NX; ++i) {
-      ws->zlb_d[i] = -HUGE_VAL; /* z itself is free: its bounds are rows of [A; I] P */
-      ws->zub_d[i] = HUGE_VAL;
-    }
-    flag = cam_qp_init(&ws->ldp, CAM_NX, CAM_NL, CAM_QP_TOLERANCE);
-    if (flag != 0) return flag;
-    cam_qp_least_distance(&ws->ldp); /* H = I; the rows written in place (ldp_solve) */
   }
 #endif
   return cam_qp_init(&ws->qp, CAM_NX, CAM_NA, CAM_QP_TOLERANCE);
@@ -119,23 +107,8 @@ static void bounds_to_double(cam_workspace *ws) {
 #endif
 }
 
-/* H, where the data leave it out (CAM_FN_HESSIAN: computed only when a step needs it). */
-static int hessian(cam_workspace *ws, const casadi_real *const *in) {
-#ifdef CAM_FN_HESSIAN
-  int i;
-  for (i = 0; i < CAM_N_IN; ++i) ws->arg[i] = in[i];
-  ws->res[0] = ws->H;
-  return CAM_FN_HESSIAN(ws->arg, ws->res, ws->iw, ws->w, 0);
-#else
-  (void)ws;
-  (void)in;
-  return 0;
-#endif
-}
-
 /* The documented fallback, as the Python allocator's: x = clip(-H^-1 g, lb, ub). */
-static int take_fallback(cam_workspace *ws, const casadi_real *const *in) {
-  if (hessian(ws, in)) return -1;
+static int take_fallback(cam_workspace *ws) {
   ws->arg[0] = ws->H;
   ws->arg[1] = ws->g;
   ws->arg[2] = ws->lb;
@@ -147,67 +120,12 @@ static int take_fallback(cam_workspace *ws, const casadi_real *const *in) {
   return 0;
 }
 
-#ifdef CAM_FN_LDP
-/* The QP in its least-distance form: min |z|^2 / 2 + fz'z s.t. [lbA; lb] <= Mt' z <= [ubA;
-   ub], x = P z, where the attitude is orthonormal (ldp_ok). Returns 1 when it handled the
-   step (x solved and checked, or the fallback taken), 0 when the dense QP must be solved,
-   -1 on an internal error. */
-static int ldp_solve(cam_workspace *ws, const casadi_real *const *in) {
-  int i;
-  ws->arg[0] = in[CAM_IN_R_B];
-  ws->arg[1] = ws->g;
-  ws->res[0] = ws->Mt;
-  ws->res[1] = ws->fz;
-  ws->res[2] = &ws->ldp_ok;
-  if (CAM_FN_LDP(ws->arg, ws->res, ws->iw, ws->w, 0)) return -1;
-  if (ws->ldp_ok == 0) return 0;
-  { /* the nonzeros into the solver's row-major rows (its zeros were written by cam_init) */
-    const casadi_int *sp = CAM_FN_LDP_SPARSITY_OUT(0), *colind = sp + 2, *row = sp + 3 + CAM_NL;
-    double *A = cam_qp_rows(&ws->ldp);
-    int j, k;
-    for (j = 0; j < CAM_NL; ++j) /* column j of Mt is row j of the rows */
-      for (k = (int)colind[j]; k < (int)colind[j + 1]; ++k)
-        A[j * CAM_NX + row[k]] = (double)ws->Mt[k];
-  }
-  for (i = 0; i < CAM_NX; ++i) ws->fz_d[i] = (double)ws->fz[i];
-  bounds_to_double(ws); /* the rows' bounds [lbA; lb], [ubA; ub] */
-  memcpy(ws->lbL_d, ws->lbA_d, sizeof ws->lbA_d);
-  memcpy(ws->lbL_d + CAM_NA, ws->lb_d, sizeof ws->lb_d);
-  memcpy(ws->ubL_d, ws->ubA_d, sizeof ws->ubA_d);
-  memcpy(ws->ubL_d + CAM_NA, ws->ub_d, sizeof ws->ub_d);
-  ws->ldp_steps++;
-  if (cam_qp_solve(&ws->ldp, NULL, ws->fz_d, NULL, ws->lbL_d, ws->ubL_d, ws->zlb_d,
-                   ws->zub_d, ws->z_d, NULL, NULL) == 0) {
-    for (i = 0; i < CAM_NX; ++i) ws->z[i] = (casadi_real)ws->z_d[i];
-    ws->arg[0] = in[CAM_IN_R_B];
-    ws->arg[1] = ws->z;
-    ws->res[0] = ws->x;
-    if (CAM_FN_LDP_X(ws->arg, ws->res, ws->iw, ws->w, 0)) return -1;
-    for (i = 0; i < CAM_NX; ++i) ws->x_d[i] = (double)ws->x[i];
-    /* the least-distance problem's gradient is fz: its round-off, or g's, whichever larger */
-    if (solution_ok(ws, ws->x_d, fmax(size_of(ws->g, CAM_NX), size_of(ws->fz, CAM_NX))))
-      return 1;
-  }
-  return take_fallback(ws, in) < 0 ? -1 : 1;
-}
-#endif
 
 int cam_step(cam_workspace *ws, const casadi_real *const *in, casadi_real *const *out) {
   int i;
-#ifdef CAM_FN_LDP
-  int ldp;
-#endif
-  if (!ws || !in || !out) return CAM_ERR_ARGUMENT;
-  if (ws->ready != CAM_READY) return CAM_ERR_NOT_READY;
-  for (i = 0; i < CAM_N_IN; ++i)
-    if (!in[i]) return CAM_ERR_ARGUMENT;
-  for (i = 0; i < CAM_N_OUT; ++i)
-    if (!out[i]) return CAM_ERR_ARGUMENT;
-  for (i = 0; i < CAM_N_IN; ++i) ws->arg[i] = in[i];
+  if ((i = cam_begin(ws, in, out, CAM_READY)) != 0) return i;
   i = 0;
-#ifndef CAM_FN_HESSIAN
   ws->res[i++] = ws->H;
-#endif
   ws->res[i++] = ws->g;
   ws->res[i++] = ws->lb;
   ws->res[i++] = ws->ub;
@@ -230,12 +148,7 @@ int cam_step(cam_workspace *ws, const casadi_real *const *in, casadi_real *const
     for (i = 0; i < CAM_NX; ++i) ws->x[i] = ws->free[i];
     ws->free_steps++;
 #endif
-#ifdef CAM_FN_LDP
-  } else if ((ldp = ldp_solve(ws, in)) != 0) { /* solved, or the fallback, as an LDP */
-    if (ldp < 0) return -1;
-#endif
   } else {
-    if (hessian(ws, in)) return -1;
     for (i = 0; i < CAM_NX * CAM_NX; ++i) ws->H_d[i] = (double)ws->H[i];
     for (i = 0; i < CAM_NX; ++i) ws->g_d[i] = (double)ws->g[i];
     bounds_to_double(ws);
@@ -243,18 +156,12 @@ int cam_step(cam_workspace *ws, const casadi_real *const *in, casadi_real *const
                      ws->lb_d, ws->ub_d, ws->x_d, NULL, NULL) == 0 &&
         solution_ok(ws, ws->x_d, size_of(ws->g, CAM_NX))) {
       for (i = 0; i < CAM_NX; ++i) ws->x[i] = (casadi_real)ws->x_d[i];
-    } else if (take_fallback(ws, in) < 0) {
+    } else if (take_fallback(ws) < 0) {
       return -1;
     }
   }
-  for (i = 0; i < CAM_N_IN; ++i) ws->arg[i] = in[i];
-  ws->arg[CAM_N_IN] = ws->lb;
-  ws->arg[CAM_N_IN + 1] = ws->ub;
-  ws->arg[CAM_N_IN + 2] = &ws->bad;
-  ws->arg[CAM_N_IN + 3] = ws->aux;
-  ws->arg[CAM_N_IN + 4] = ws->x;
-  ws->arg[CAM_N_IN + 5] = &ws->fallback;
-  for (i = 0; i < CAM_N_OUT; ++i) ws->res[i] = out[i];
-  if (CAM_FN_OUT(ws->arg, ws->res, ws->iw, ws->w, 0)) return -1;
-  return (int)out[CAM_STATUS_INDEX][0];
+  return cam_finish(ws, in, out);
 }
+#else
+typedef int cam_step_not_built; /* the MPC's least-distance step: cam_mpc.c */
+#endif

@@ -12,7 +12,7 @@
  *
  * in[i] points to input i and out[i] to output i (dense, column-major, in the order and
  * sizes the generated README lists). The step is a function of its inputs: the states
- * (s, sdot_prev and, for the controller, z_int) go in and their next values come out. The
+ * (s, sdot_prev and, for the controller, z_int and eso) go in and their next values come out. The
  * workspace holds only scratch memory and the QP solver's warm start (its working set or
  * iterates), which changes the answer by no more than the solver's tolerance.
  *
@@ -49,6 +49,22 @@
    32-bit part (50 days at 1 kHz); a signed counter's overflow would be undefined behaviour. */
 typedef unsigned long cam_counter;
 
+#ifdef CAM_MPC_LDP /* the MPC in its least-distance form (cam_mpc.c): its data held once */
+typedef struct {
+  cam_qp qp; /* DAQP, its rows [A; I] P in its own M, and its warm start */
+  casadi_real g[CAM_NX], lb[CAM_NX], ub[CAM_NX], bad, aux[CAM_N_AUX], l[CAM_NA], u[CAM_NA];
+  casadi_real R[9], x[CAM_NX], fallback; /* R = R_B R_D^B, a rotation */
+  double fz[CAM_NX], z[CAM_NX], free[CAM_NX], xs[CAM_NX], Ax[CAM_NA];
+  const casadi_real *arg[CAM_SZ_ARG];
+  casadi_real *res[CAM_SZ_RES];
+  casadi_int iw[CAM_SZ_IW + 1];
+  casadi_real w[CAM_SZ_W + 1];
+  cam_counter steps, bad_inputs, fallbacks; /* counters since cam_init */
+  cam_counter free_steps; /* steps whose unconstrained minimiser was the solution (no solve) */
+  cam_counter ldp_steps;  /* steps solved in the least-distance form */
+  unsigned long ready;    /* CAM_READY after a successful cam_init, 0 after cam_free */
+} cam_workspace;
+#else
 typedef struct {
   cam_qp qp; /* the solver and its warm start */
   casadi_real H[CAM_NX * CAM_NX], g[CAM_NX], lb[CAM_NX], ub[CAM_NX], bad, aux[CAM_N_AUX];
@@ -59,13 +75,6 @@ typedef struct {
   double A_d[CAM_NA * CAM_NX], lbA_d[CAM_NA], ubA_d[CAM_NA];
   cam_counter free_steps; /* steps whose unconstrained minimiser was the solution (no solve) */
 #endif
-#ifdef CAM_FN_LDP /* the MPC's QP as a least-distance problem (cam_config.h) */
-  cam_qp ldp;       /* DAQP on it: Hessian I, rows [A; I] P, x = P z */
-  casadi_real Mt[CAM_NNZ_LDP], fz[CAM_NX], ldp_ok, z[CAM_NX]; /* Mt: its nonzeros */
-  double fz_d[CAM_NX], lbL_d[CAM_NL], ubL_d[CAM_NL]; /* H = I is the solver's own */
-  double zlb_d[CAM_NX], zub_d[CAM_NX], z_d[CAM_NX];
-  cam_counter ldp_steps; /* steps solved in the least-distance form */
-#endif
   const casadi_real *arg[CAM_SZ_ARG];
   casadi_real *res[CAM_SZ_RES];
   casadi_int iw[CAM_SZ_IW + 1];
@@ -73,6 +82,7 @@ typedef struct {
   cam_counter steps, bad_inputs, fallbacks; /* counters since cam_init */
   unsigned long ready; /* CAM_READY after a successful cam_init, 0 after cam_free */
 } cam_workspace;
+#endif
 
 int cam_init(cam_workspace *ws);
 int cam_step(cam_workspace *ws, const casadi_real *const *in, casadi_real *const *out);

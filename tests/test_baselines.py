@@ -112,7 +112,8 @@ def test_unconstrained_minimiser_is_nan_with_unequal_weights():
 def test_least_distance_form_has_the_qps_solution():
     """The MPC's QP as a least-distance problem (mpc_ldp_functions: H = I, rows [A; I] P,
     x = P z) has the QP's solution, along a saturating closed loop (constrained periods
-    included), and flags a non-orthonormal attitude."""
+    included); an attitude the steps accept is made a rotation first (ok), one far from any
+    is flagged."""
     import daqp
 
     from casadi_am.allocation.mpc_qp import mpc_ldp_functions, mpc_rows
@@ -145,8 +146,25 @@ def test_least_distance_form_has_the_qps_solution():
         constrained += free is None
         mpc.step(meas)
     assert constrained > 20
-    skewed = np.eye(3) + 1e-6 * np.ones((3, 3))
-    assert float(ldp(skewed, np.zeros(n))[2]) == 0
+    skewed = np.eye(3) + 1e-6 * np.ones((3, 3))  # within ATTITUDE_TOLERANCE
+    assert float(ldp(skewed, np.zeros(n))[2]) == 1
+    assert float(ldp(0.5 * np.eye(3), np.zeros(n))[2]) == 0  # two steps do not mend it
+
+
+def test_an_accepted_attitude_is_made_a_rotation_and_a_rotation_kept_to_the_bit():
+    """The MPC's closed forms hold for a rotation: a float32 quaternion's matrix (orthonormal
+    to 1e-7, which the steps accept) is taken to its nearest rotation by two Newton-Schulz
+    steps, a rotation is used as it is."""
+    from casadi_am.allocation.mpc_qp import orthonormal_attitude
+
+    R = Rotation.from_rotvec([0.2, -0.4, 0.1]).as_matrix()
+    f = ca.Function("o", [X := ca.SX.sym("R", 3, 3)], [orthonormal_attitude(X)])
+    np.testing.assert_array_equal(np.array(f(R)), R)
+    R32 = R.astype(np.float32).astype(float)
+    assert np.max(np.abs(R32.T @ R32 - np.eye(3))) > 1e-9
+    Q = np.array(f(R32))
+    assert np.max(np.abs(Q.T @ Q - np.eye(3))) < 1e-15
+    assert np.max(np.abs(Q - R32)) < 1e-7
 
 
 def test_unconstrained_check_gives_the_backends_solution():

@@ -465,6 +465,23 @@ def test_step_runs_on_an_emulated_cortex_m7(tmp_path, target, use_float):
     assert "## Measured on a Cortex-M7" in (gen.folder / "README.md").read_text()
 
 
+@MCU
+def test_the_mpc_step_fits_a_flight_controllers_budget(tmp_path):
+    """N = 10 on the Cortex-M7 (DAQP from its sources): the whole image's RAM (static, the
+    heap init takes, the stack's mark) within 128 kB and its flash within 256 kB, the data held
+    once (the rows in DAQP's own workspace; measured 124.7 kB and 82.2 kB), and the outputs the
+    host's."""
+    from casadi_am.codegen.mcu import check_mcu
+
+    opts = CodegenOptions("mpc", "daqp", horizon=10, solver_source="pypi")
+    report = check_mcu(generate(tmp_path, opts))
+    assert report.passed, report
+    ram = report.image_ram_bytes + report.heap_bytes + report.stack_bytes_max
+    assert ram <= 128_000 and report.image_flash_bytes <= 256_000, report
+    rows = (12 * 10 - 6 + 6 * 10) * 6 * 10 * 8  # the least-distance rows, once
+    assert rows < report.heap_bytes < rows + 40_000
+
+
 def test_mcu_build_refuses_a_linked_solver(tmp_path):
     from casadi_am.codegen.mcu import check_mcu
 

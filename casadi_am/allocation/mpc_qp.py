@@ -96,25 +96,38 @@ def _rotated_hessian(allocator: ReferenceAllocator, settings: MpcSettings) -> np
     return np.array(H)
 
 
-def mpc_ldp_functions(
-    allocator: ReferenceAllocator, settings: MpcSettings
-) -> tuple[ca.Function, ca.Function] | None:
-    r"""The MPC's QP as a least-distance problem, for a solver that factorises its Hessian
-    per call (DAQP: its Cholesky and inverse of the 6N x 6N ``H`` and the product ``A R^{-1}``
-    are 1 ms of the 1.2 ms a constrained N = 20 solve takes, measured): with ``y = (I_N (x)
-    U) x`` the Hessian is the constant ``H_0 = kron(M, I_3) = R_0' R_0``, and with ``z = R_0
-    y`` it is the identity. ``x = P z`` with ``P = (I_N (x) U)' R_0^{-1}`` (a constant matrix
-    and the attitude's 3 x 3 blocks: no factorisation per period), the cost ``z'z / 2 +
-    (P' g)' z``, every row and bound of ``x`` a row of ``[A; I] P``.
+@dataclass(frozen=True)
+class LdpTables:
+    """The constant data of the MPC's least-distance form (:func:`mpc_ldp_functions`), for a
+    step that builds it in loops (the generated C step) instead of one expression.
 
-    Returns ``(mpc_ldp, mpc_ldp_x)``, ``mpc_ldp(R_B, g) -> (Mt, fz, ok)``: ``Mt = ([A; I]
-    P)'`` (6N x (18N - 6), sparse: its structural zeros are the same at every attitude, so
-    a solver's dense row-major copy of the rows is written once and then only at ``Mt``'s
-    nonzeros; column-major ``Mt`` is the rows row-major), ``fz
-    = P' g``, ``ok`` 1 where ``R`` is orthonormal to :data:`FREE_ORTHONORMALITY` (elsewhere
-    the transformation does not hold: solve the QP as it is); ``mpc_ldp_x(R_B, z) -> x``.
-    ``None`` where the weights differ within a part (no constant ``H_0``).
+    With ``z`` in stage-part-major, axis-minor order (entry ``3 j + b``: stage-part ``j`` =
+    ``2 k + part``, axis ``b``), row ``r`` of ``[A; I] P`` acts on one component ``comp[r]``
+    (``3 part + axis``) of ``x`` and reads ``C[r, j]`` at ``3 j + axis`` for a base row, and
+    ``R'[axis, b] C[r, j]`` at every ``3 j + b`` for an arm row (``R = R_B R_D^B``).
+
+    Attributes:
+        L: (2N, 2N) ``L'^{-1}``, ``M = L L'`` the x axis's Hessian factor: ``P' g`` is the
+            3 x 2N layout of ``g`` (arm parts rotated by ``R'`` ... see the function) times
+            ``L``, ``P z`` the 3 x 2N layout of ``z`` times ``L'``.
+        C: (12N - 6 + 6N, 2N) each row's coefficients over the stage-parts.
+        comp: (12N - 6 + 6N,) the component each row acts on.
+        rate: (6,) the position rows' approach rate :func:`position_rate`.
+        dt: control period [s].
+        horizon: ``N``.
     """
+
+    L: np.ndarray
+    C: np.ndarray
+    comp: np.ndarray
+    rate: np.ndarray
+    dt: float
+    horizon: int
+
+
+def ldp_tables(allocator: ReferenceAllocator, settings: MpcSettings) -> LdpTables | None:
+    """:class:`LdpTables` of the MPC's QP, or ``None`` where the weights differ within a part
+    (no constant ``H_0``)."""
     N = settings.horizon
     M = _axis_factor(allocator.weights, _rotated_hessian(allocator, settings))
     if M is None:
@@ -124,23 +137,61 @@ def mpc_ldp_functions(
     rows = np.vstack([mpc_rows(allocator, settings), np.eye(6 * N)])
     # Every row of [A; I] acts on one component (part p, axis a) of x: its entries in z are
     # C[r, i] for z's axis a (a base row: constant) or R'[a, b] C[r, i] for every axis b (an
-    # arm row), with C = rows' part-p columns times L'^-1's part-p rows. So [A; I] P is a
-    # constant matrix plus nine constant matrices scaled by the entries of R'.
+    # arm row), with C = rows' part-p columns times L'^-1's part-p rows.
     comp = np.argmax(rows != 0, axis=1) % 6  # the component each row acts on
     assert all(set(np.flatnonzero(row) % 6) == {c} for row, c in zip(rows, comp, strict=True))
-    n_z = 6 * N
-    const = np.zeros((rows.shape[0], n_z))
-    scaled = np.zeros((3, 3, rows.shape[0], n_z))
+    C = np.stack([rows[r, c::6] @ L_inv_t[c // 3 :: 2, :] for r, c in enumerate(comp)])
+    rate = position_rate(allocator)
+    return LdpTables(L_inv_t, C, comp.astype(int), rate, float(allocator.dt), N)
+
+
+def orthonormal_attitude(R_B: Any) -> Any:
+    """``R_B`` where it is orthonormal to :data:`FREE_ORTHONORMALITY`, else its nearest
+    rotation by two Newton-Schulz steps ``R <- R (3 I - R'R) / 2`` (quadratic: an attitude
+    the steps accept, ``|R'R - I| <= 1e-4``, comes out orthonormal to rounding), symbolic.
+    The MPC's closed forms (its minimiser, its least-distance form) hold for a rotation; a
+    float32 quaternion's matrix is one to 1e-7 only. An orthonormal ``R_B`` is used as it is,
+    to the bit."""
+    R = R_B
+    for _ in range(2):
+        R = 0.5 * ca.mtimes(R, 3.0 * ca.DM.eye(3) - ca.mtimes(R.T, R))
+    exact = ca.mmax(ca.fabs(ca.mtimes(R_B.T, R_B) - ca.DM.eye(3))) <= FREE_ORTHONORMALITY
+    return ca.if_else(exact, R_B, R)
+
+
+def mpc_ldp_functions(
+    allocator: ReferenceAllocator, settings: MpcSettings
+) -> tuple[ca.Function, ca.Function] | None:
+    r"""The MPC's QP as a least-distance problem, for a solver that factorises its Hessian
+    per call (DAQP: its Cholesky and inverse of the 6N x 6N ``H`` and the product ``A R^{-1}``
+    are 1 ms of the 1.2 ms a constrained N = 20 solve takes, measured): with ``y = (I_N (x)
+    U) x`` the Hessian is the constant ``H_0 = kron(M, I_3) = R_0' R_0``, and with ``z = R_0
+    y`` it is the identity. ``x = P z`` with ``P = (I_N (x) U)' R_0^{-1}`` (a constant matrix
+    and the attitude's 3 x 3 blocks: no factorisation per period), the cost ``z'z / 2 +
+    (P' g)' z``, every row and bound of ``x`` a row of ``[A; I] P`` (:class:`LdpTables`).
+
+    Returns ``(mpc_ldp, mpc_ldp_x)``, ``mpc_ldp(R_B, g) -> (Mt, fz, ok)``: ``Mt = ([A; I]
+    P)'`` (6N x (18N - 6), sparse: its structural zeros are the same at every attitude),
+    ``fz = P' g``, ``ok`` 1 where ``R`` is orthonormal to :data:`FREE_ORTHONORMALITY` after
+    :func:`orthonormal_attitude` (always, for an attitude the steps accept);
+    ``mpc_ldp_x(R_B, z) -> x``. ``None`` where the weights differ within a part.
+    """
+    tables = ldp_tables(allocator, settings)
+    if tables is None:
+        return None
+    N, C, comp, n_z = tables.horizon, tables.C, tables.comp, 6 * tables.horizon
+    n_rows = C.shape[0]
+    const = np.zeros((n_rows, n_z))
+    scaled = np.zeros((3, 3, n_rows, n_z))
     for r, c in enumerate(comp):
         part, axis = divmod(int(c), 3)
-        C = rows[r, c::6] @ L_inv_t[part::2, :]  # (2N,) over z's stage-parts
         if part == 0:
-            const[r, axis::3] = C
+            const[r, axis::3] = C[r]
         else:
             for b in range(3):
-                scaled[axis, b, r, b::3] = C
+                scaled[axis, b, r, b::3] = C[r]
     R_B, g, z = ca.MX.sym("R_B", 3, 3), ca.MX.sym("g", n_z), ca.MX.sym("z", n_z)
-    R = allocator.robot.jacobian_function(R_B)[:, 3:]
+    R = allocator.robot.jacobian_function(orthonormal_attitude(R_B))[:, 3:]
     # vec(Mt) = S [1; vec(R')]: S's first column the constant entries, column 1 + (a, b) the
     # ones scaled by R'[a, b]; one sparse product writes the whole matrix.
     S = np.stack(
@@ -148,12 +199,10 @@ def mpc_ldp_functions(
         + [scaled[a, b].T.ravel(order="F") for b in range(3) for a in range(3)],
         axis=1,
     )
-    Mt = ca.reshape(
-        ca.mtimes(ca.sparsify(ca.DM(S)), ca.vertcat(1, ca.vec(R.T))), n_z, rows.shape[0]
-    )
+    Mt = ca.reshape(ca.mtimes(ca.sparsify(ca.DM(S)), ca.vertcat(1, ca.vec(R.T))), n_z, n_rows)
     # P = (I (x) U)' kron(L'^-1, I_3) in the 3 x 2N layout of the axes: P' g rotates the
     # arm parts of g by R and multiplies by L'^-1 from the right; P z the other way round.
-    L_dm = ca.DM(L_inv_t)
+    L_dm = ca.DM(tables.L)
 
     def rotate(v: Any, Q: Any) -> Any:
         """The 3 x 2N layout of ``v`` (6N), its arm parts multiplied by ``Q``."""
@@ -191,9 +240,10 @@ def mpc_cost_function(
     the effort weights are equal within the base and within the arm (the default), the
     effort and centring parts commute with ``I_N (x) U`` too, hence ``H = (I_N (x) U)' H_0 (I_N
     (x) U)`` with ``H_0`` constant and ``free = -(I_N (x) U)' H_0^{-1} (I_N (x) U) g``, a
-    constant matrix times a rotated vector. With unequal weights, or an attitude whose
-    ``R'R`` is more than ``FREE_ORTHONORMALITY`` from ``I``, ``free`` is NaN (and the MPC
-    calls its backend).
+    constant matrix times a rotated vector. The attitude is :func:`orthonormal_attitude`'s
+    (an accepted attitude made a rotation, an orthonormal one used as it is). With unequal
+    weights, or an attitude still more than ``FREE_ORTHONORMALITY`` from one, ``free`` is
+    NaN (and the MPC calls its backend).
     """
     robot, dt, N = allocator.robot, allocator.dt, settings.horizon
     w = allocator.weights
@@ -224,7 +274,7 @@ def mpc_cost_function(
         [ca.mtimes(J.T, J), ca.mtimes(J.T, e0), J[:, 3:]],
     )
     R_m, e0_m, s0_m = ca.MX.sym("R_B", 3, 3), ca.MX.sym("e0", 3), ca.MX.sym("s0", 6)
-    JtJ, Jte0, R = products(R_m, e0_m)
+    JtJ, Jte0, R = products(orthonormal_attitude(R_m), e0_m)
     stage = np.arange(N)
     later = N - np.maximum.outer(stage, stage)  # stages k >= max(i, j)
     q = settings.tracking_weight
@@ -335,10 +385,13 @@ def mpc_qp_function(
 
 __all__ = [
     "FREE_ORTHONORMALITY",
+    "LdpTables",
     "MpcSettings",
+    "ldp_tables",
     "mpc_cost_function",
     "mpc_ldp_functions",
     "mpc_qp_function",
     "mpc_rows",
+    "orthonormal_attitude",
     "position_rate",
 ]

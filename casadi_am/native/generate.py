@@ -39,6 +39,7 @@ from .files import (
     config_header,
     io_header,
     makefile,
+    mpc_tables_header,
     readme,
     solver_products,
     sources,
@@ -252,9 +253,10 @@ def _write(
     nominal = nominal_inputs(fn, robot, limits)
     write_text(folder / "cam_config.h", config_header(steps, opts, qrqp_solver))
     write_text(folder / "cam_io.h", io_header(fn, opts, nominal))
+    write_text(folder / "cam_mpc_tables.h", mpc_tables_header(steps))
     write_text(folder / "Makefile", makefile(opts))
     write_text(folder / "CMakeLists.txt", cmake(opts))
-    write_text(folder / "README.md", readme(fn, opts, stamp, steps.ldp is not None))
+    write_text(folder / "README.md", readme(fn, opts, stamp, steps.tables is not None))
     write_text(folder / "stamp.json", json.dumps(stamp, indent=2) + "\n")
     src = resources.files("casadi_am.codegen_c")
     adapter = (f"cam_qp_{opts.solver}.h", f"cam_qp_{opts.solver}.c")
@@ -274,7 +276,8 @@ def generated_files(opts: CodegenOptions) -> list[str]:
     files = [f"{n}_casadi.c", f"{n}_casadi.h"]
     if opts.solver == "qrqp":
         files += [f"{n}_qrqp.c", f"{n}_qrqp.h"]
-    files += ["cam_config.h", "cam_io.h", "Makefile", "CMakeLists.txt", "README.md", "stamp.json"]
+    files += ["cam_config.h", "cam_io.h", "cam_mpc_tables.h", "Makefile", "CMakeLists.txt"]
+    files += ["README.md", "stamp.json"]
     if opts.solver_source is not None:
         files += daqp_files()
     return [*files, *HAND_WRITTEN, f"cam_qp_{opts.solver}.h", f"cam_qp_{opts.solver}.c"]

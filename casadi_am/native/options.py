@@ -28,7 +28,9 @@ from .targets import MPC_SOLVERS, TARGETS
 HAND_WRITTEN = (
     "cam_qp.h",
     "cam_step.h",
+    "cam_step_common.h",
     "cam_step.c",
+    "cam_mpc.c",
     "main.c",
     "cam_bench.c",
     "cam_check.c",

@@ -51,13 +51,19 @@ controller's does).
 
 ``<prefix>_mpc``: one period of the error-based MPC baseline
 (:mod:`casadi_am.controllers.mpc`): its condensed QP over ``6N`` variables with the
-position and acceleration rows (``A`` constant, from ``<prefix>_mpc_rows``), solved by the
-adapter with rows, or, where the closed-form unconstrained minimiser is feasible, taken
-without a solve (``MpcSettings.unconstrained_check``, as in Python); the first move then
-goes through the same reference update as the allocator's. Inputs: ``R_B`` (3x3),
+position and acceleration rows, or, where the closed-form unconstrained minimiser is
+feasible, taken without a solve (``MpcSettings.unconstrained_check``, as in Python); the first
+move then goes through the same reference update as the allocator's. Inputs: ``R_B`` (3x3),
 ``omega``, ``p_B``, ``p_E``, ``p_O`` (3 each), the states ``s`` (6) and ``sdot_prev`` (6).
 Outputs: those of the allocator. Horizon, tracking weight, limits, weights and ``dt`` are
-constants.
+constants. With DAQP (and equal effort weights within the base and within the arm, the
+default) the step is the QP's least-distance form (``codegen/cam_mpc.c``): ``<prefix>_mpc_data``
+gives the gradient, the bounds and the attitude (made a rotation,
+:func:`~casadi_am.allocation.mpc_qp.orthonormal_attitude`), and the hand-written step builds
+the rows, ``P' g``, ``P z``, the minimiser and the fallback ``clip(-H^{-1} g, lb, ub)`` in
+loops over the tables of :class:`~casadi_am.allocation.mpc_qp.LdpTables` (``cam_mpc_tables.h``),
+with the rows held once, in DAQP's own workspace. Otherwise (OSQP) the dense QP with its
+constant rows (``<prefix>_mpc_rows``) goes to the adapter.
 
 Status (the C counterpart of the Python errors and fallbacks): 0 success; 1 a non-finite
 input: the references are held (``sdot = 0``, ``s_next = s``) where Python raises
@@ -76,7 +82,15 @@ import numpy as np
 
 from ..allocation.allocator import ReferenceAllocator
 from ..allocation.limits import Limits
-from ..allocation.mpc_qp import MpcSettings, mpc_ldp_functions, mpc_qp_function, mpc_rows
+from ..allocation.mpc_qp import (
+    LdpTables,
+    MpcSettings,
+    ldp_tables,
+    mpc_ldp_functions,
+    mpc_qp_function,
+    mpc_rows,
+    orthonormal_attitude,
+)
 from ..allocation.qp import allocation_qp_expr
 from ..allocation.step import (
     checked_solve_expr,
@@ -155,11 +169,10 @@ class StepFunctions:
         out: ``<name>_output``, ``(inputs, lb, ub, bad, aux, x, fallback) -> outputs``.
         model: ``<name>``: the whole step with CasADi's ``conic`` for the solver.
         rows: ``<name>_rows``, ``() -> A``, the constant row matrix (QPs with rows only).
-        ldp, ldp_x: ``<name>_ldp(R_B, g) -> (Mt, fz, ok)`` and ``<name>_ldp_x(R_B, z) -> x``,
-            the MPC's QP as a least-distance problem for DAQP
-            (:func:`~casadi_am.allocation.mpc_qp.mpc_ldp_functions`), where it has one.
-        hessian: ``<name>_hessian(inputs) -> H``, with the least-distance form (whose
-            ``qp`` then leaves ``H`` out).
+        tables: the MPC's least-distance form (:class:`~casadi_am.allocation.mpc_qp.LdpTables`)
+            where the step is generated for it (DAQP, equal weights within a part): ``qp``
+            then gives ``(g, lb, ub, bad, aux, l, u, R)`` and the hand-written ``cam_mpc.c``
+            does the rest in loops over the tables; only ``qp`` and ``out`` are generated.
     """
 
     qp: ca.Function
@@ -167,20 +180,19 @@ class StepFunctions:
     out: ca.Function
     model: ca.Function
     rows: ca.Function | None = None
-    ldp: ca.Function | None = None
-    ldp_x: ca.Function | None = None
-    hessian: ca.Function | None = None
+    tables: LdpTables | None = None
 
     @property
     def pieces(self) -> tuple[ca.Function, ...]:
         """What goes into the generated C file."""
-        optional = (self.rows, self.ldp, self.ldp_x, self.hessian)
-        return self.qp, self.fallback, self.out, *(f for f in optional if f is not None)
+        if self.tables is not None:
+            return self.qp, self.out
+        return self.qp, self.fallback, self.out, *(f for f in (self.rows,) if f is not None)
 
     @property
     def n_ldp(self) -> int:
-        """Rows of the least-distance form (:attr:`ldp`), 0 without one."""
-        return 0 if self.ldp is None else int(self.ldp.size2_out(0))
+        """Rows of the least-distance form, 0 without one."""
+        return 0 if self.tables is None else int(self.tables.C.shape[0])
 
     @property
     def n(self) -> int:
@@ -508,23 +520,19 @@ def mpc_step_function(
     )
     forms = mpc_ldp_functions(allocator, settings) if solver == "daqp" else None
     model = _model(name, solver, qp, fallback, out, MPC_OUTPUTS, A, forms and forms[0])
-    if forms is None:
+    tables = ldp_tables(allocator, settings) if forms is not None else None
+    if tables is None:
         return StepFunctions(qp, fallback, out, model, rows)
-    ldp, ldp_x = (_renamed(f, f"{name}{f.name().removeprefix('mpc')}") for f in forms)
-    # With the least-distance form H is needed only where that form does not apply and by
-    # the fallback: the C step's data leave it out, a piece of its own gives it on demand.
+    # The least-distance form's C step (cam_mpc.c) builds the rows, P'g, P z, the minimiser,
+    # the row products and the fallback from the tables in loops: its data are the cost's
+    # gradient, the bounds, and the attitude the closed forms use (R = R_B R_D^B, made a
+    # rotation), expanded to straight-line code (a small work array: no constant copied in).
     cost = mpc_qp_function(allocator, settings, hessian=False)(R_c, e_c, s_c, p_c)
-    g_, lb_q, ub_q, l_q, u_q, _, free_q, ok_q = cost
-    data_c = [g_, lb_q, ub_q, bad, aux, l_q, u_q, free_q, ca.logic_and(ok_q, 1 - bad)]
-    qp_c = ca.Function(f"{name}_data", syms, data_c, MPC_INPUTS, data_names[1:])
-    hessian = ca.Function(f"{name}_hessian", syms, [H], MPC_INPUTS, ["H"])
-    return StepFunctions(qp_c, fallback, out, model, rows, ldp, ldp_x, hessian)
-
-
-def _renamed(fn: ca.Function, name: str) -> ca.Function:
-    """``fn`` under another name (a generated piece carries the step's prefix)."""
-    args = [ca.MX.sym(n, fn.sparsity_in(i)) for i, n in enumerate(fn.name_in())]
-    return ca.Function(name, args, fn.call(args), fn.name_in(), fn.name_out())
+    g_, lb_q, ub_q, l_q, u_q = cost[:5]
+    R_used = design.robot.jacobian_function(orthonormal_attitude(R_c))[:, 3:]
+    data_c = [g_, lb_q, ub_q, bad, aux, l_q, u_q, R_used]
+    qp_c = ca.Function(f"{name}_data", syms, data_c, MPC_INPUTS, [*data_names[1:8], "R"]).expand()
+    return StepFunctions(qp_c, fallback, out, model, rows, tables=tables)
 
 
 __all__ = [
