@@ -240,10 +240,9 @@ def mpc_cost_function(
     the effort weights are equal within the base and within the arm (the default), the
     effort and centring parts commute with ``I_N (x) U`` too, hence ``H = (I_N (x) U)' H_0 (I_N
     (x) U)`` with ``H_0`` constant and ``free = -(I_N (x) U)' H_0^{-1} (I_N (x) U) g``, a
-    constant matrix times a rotated vector. The attitude is :func:`orthonormal_attitude`'s
-    (an accepted attitude made a rotation, an orthonormal one used as it is). With unequal
-    weights, or an attitude still more than ``FREE_ORTHONORMALITY`` from one, ``free`` is
-    NaN (and the MPC calls its backend).
+    constant matrix times a rotated vector (the attitude :func:`orthonormal_attitude`'s). With
+    unequal weights, or an attitude still not a rotation, ``free`` is NaN (the MPC then
+    calls its backend).
     """
     robot, dt, N = allocator.robot, allocator.dt, settings.horizon
     w = allocator.weights
