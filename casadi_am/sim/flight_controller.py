@@ -28,8 +28,7 @@ is attached (``k`` = 1 / s): with the hand-over the base sags as far as without 
 (9.2 against 9.3 cm, back within 1.5 mm after 10.8 s in both: the thrust then rises at the
 integrator's rate, the estimate only taking over its content); without it the estimate acts
 as a second integrator on the acceleration (5.2 cm, 1.7 cm of overshoot; 2.8 cm at ``k`` =
-3 / s). Off (``k = 0``),
-``m_hat`` is unused and the thrust scaling is the nominal mass's.
+3 / s). Off (``k = 0``), ``m_hat`` is unused and the thrust scaling is the nominal mass's.
 """
 
 from __future__ import annotations
