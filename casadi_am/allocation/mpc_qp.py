@@ -107,9 +107,10 @@ class LdpTables:
     ``R'[axis, b] C[r, j]`` at every ``3 j + b`` for an arm row (``R = R_B R_D^B``).
 
     Attributes:
-        L: (2N, 2N) ``L'^{-1}``, ``M = L L'`` the x axis's Hessian factor: ``P' g`` is the
-            3 x 2N layout of ``g`` (arm parts rotated by ``R'`` ... see the function) times
-            ``L``, ``P z`` the 3 x 2N layout of ``z`` times ``L'``.
+        L: (2N, 2N) ``L'^{-1}`` (upper triangular), ``M = L L'`` the x axis's Hessian
+            factor: ``P' g`` is the 3 x 2N layout of ``g`` (stage ``k``'s base part column
+            ``2k``, its arm part times ``R`` column ``2k + 1``) times this matrix, ``P z`` the
+            3 x 2N layout of ``z`` times its transpose, the arm parts then times ``R'``.
         C: (12N - 6 + 6N, 2N) each row's coefficients over the stage-parts.
         comp: (12N - 6 + 6N,) the component each row acts on.
         rate: (6,) the position rows' approach rate :func:`position_rate`.
