@@ -322,7 +322,10 @@ def readme(
         "failed solve's state made the next ones fail); no other step allocates. It runs "
         "ADMM without polishing (OSQP 1.x's polish allocates), so its answer agrees with the "
         "polished model to `--check`'s bound for OSQP, 1e-6, not to rounding.",
-        "daqp": "`init` allocates DAQP's workspace once (`setup_daqp`); `step` does not allocate.",
+        "daqp": "`init` allocates DAQP's workspace once (`setup_daqp`; for the MPC's "
+        "least-distance step `cam_qp_init_rows`: its rows, `(18N - 6) 6N` doubles, are DAQP's "
+        "own, with its `(6N + 1)(6N + 2) / 2` factor and a few vectors); `step` does not "
+        "allocate.",
     }[opts.solver]
     n = opts.name
     qrqp_file = f"; `{n}_qrqp.c/.h`: the qrqp solver, in double" if opts.solver == "qrqp" else ""
