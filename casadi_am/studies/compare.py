@@ -41,8 +41,7 @@ def summarise(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
     out["qp_solve_us_median"] = float(np.median([r["qp_solve_us_median"] for r in runs]))
     out["max_delta_norm"] = float(np.median([r["max_delta_norm"] for r in runs]))
     out["max_delta_error_norm"] = float(np.median([r["max_delta_error_norm"] for r in runs]))
-    shares = [r["z_envelope_share"] for r in runs if r.get("z_envelope_share") is not None]
-    out["z_envelope_share"] = float(np.median(shares)) if shares else None
+    out["z_envelope_share"] = statistics([r.get("z_envelope_share") for r in runs])["median"]
     out["delta_sources"] = _delta_medians([r.get("delta_sources") for r in runs])
     designed = [r["preset_trajectory"] for r in runs if r.get("preset_trajectory")]
     out["preset_trajectory"] = (

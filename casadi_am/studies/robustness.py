@@ -23,7 +23,7 @@ from ..sim.disturbances import DISTURBANCES, check_disturbance
 from ..sim.plants import DEFAULT_PLANT, require_plant
 from ..sim.scenario import Scenario
 from .compare import run_row
-from .parallel import Execution, RunSpec, execution, run_many
+from .parallel import Execution, RunSpec, execution, run_many, statistics
 
 METRICS = {
     "inside_fraction": "fraction of runs inside the envelope at every step",
@@ -107,16 +107,10 @@ def cell_metrics(group: Sequence[dict[str, Any]], t_p: float) -> dict[str, Any]:
         # Theorem 1's quantity (||Delta - hat Delta||, ||Delta|| without an estimate) and the
         # share of the envelope its response z takes, medians over the cell's runs.
         "max_delta_error_norm": float(np.median([r["max_delta_error_norm"] for r in group])),
-        "z_envelope_share": _median_or_none([r.get("z_envelope_share") for r in group]),
+        "z_envelope_share": statistics([r.get("z_envelope_share") for r in group])["median"],
         "fallbacks": int(sum(r["fallbacks"] for r in group)),
         "deadline_misses": int(sum(r["deadline_misses"] for r in group)),
     }
-
-
-def _median_or_none(values: Sequence[float | None]) -> float | None:
-    """The median of the values that are defined (``None`` when none is)."""
-    defined = [v for v in values if v is not None]
-    return float(np.median(defined)) if defined else None
 
 
 def limits_of_promise(result: dict[str, Any], method: str = "preset") -> list[dict[str, Any]]:
