@@ -161,7 +161,7 @@ def orthonormal_attitude(R_B: Any) -> Any:
 
 
 def mpc_ldp_functions(
-    allocator: ReferenceAllocator, settings: MpcSettings
+    allocator: ReferenceAllocator, settings: MpcSettings, tables: LdpTables | None = None
 ) -> tuple[ca.Function, ca.Function] | None:
     r"""The MPC's QP as a least-distance problem, for a solver that factorises its Hessian
     per call (DAQP: its Cholesky and inverse of the 6N x 6N ``H`` and the product ``A R^{-1}``
@@ -176,8 +176,9 @@ def mpc_ldp_functions(
     ``fz = P' g``, ``ok`` 1 where ``R`` is orthonormal to :data:`FREE_ORTHONORMALITY` after
     :func:`orthonormal_attitude` (always, for an attitude the steps accept);
     ``mpc_ldp_x(R_B, z) -> x``. ``None`` where the weights differ within a part.
+    ``tables``: :func:`ldp_tables`' for these, where the caller has them already.
     """
-    tables = ldp_tables(allocator, settings)
+    tables = tables or ldp_tables(allocator, settings)
     if tables is None:
         return None
     N, C, comp, n_z = tables.horizon, tables.C, tables.comp, 6 * tables.horizon

@@ -518,9 +518,9 @@ def mpc_step_function(
         [*MPC_INPUTS, *_OUTPUT_EXTRA],
         MPC_OUTPUTS,
     )
-    forms = mpc_ldp_functions(allocator, settings) if solver == "daqp" else None
+    tables = ldp_tables(allocator, settings) if solver == "daqp" else None
+    forms = mpc_ldp_functions(allocator, settings, tables) if tables is not None else None
     model = _model(name, solver, qp, fallback, out, MPC_OUTPUTS, A, forms and forms[0])
-    tables = ldp_tables(allocator, settings) if forms is not None else None
     if tables is None:
         return StepFunctions(qp, fallback, out, model, rows)
     # The least-distance form's C step (cam_mpc.c) builds the rows, P'g, P z, the minimiser,
