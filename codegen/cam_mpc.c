@@ -141,20 +141,11 @@ static int within(cam_workspace *ws, const double *x, double accept) {
   return 1;
 }
 
-/* max(1, |v|_inf) of n entries. */
-static double size_of(const double *v, int n) {
-  double m = 1.0;
-  int i;
-  for (i = 0; i < n; ++i)
-    if (fabs(v[i]) > m) m = fabs(v[i]);
-  return m;
-}
-
 /* The constrained QP: DAQP on the least-distance form, its answer checked (the backends'
    rule: CAM_SOLUTION_TOLERANCE plus CAM_ROUNDOFF per unit of the larger gradient, g's or
    fz's); 1 when accepted into ws->xs. */
 static int solve_constrained(cam_workspace *ws) {
-  double size, *lo = cam_qp_lower(&ws->qp), *hi = cam_qp_upper(&ws->qp);
+  double size = 1.0, *lo = cam_qp_lower(&ws->qp), *hi = cam_qp_upper(&ws->qp);
   int i;
   write_rows(ws);
   for (i = 0; i < CAM_NA; ++i) { /* the rows' bounds [l; lb], [u; ub], in the solver's */
@@ -164,9 +155,8 @@ static int solve_constrained(cam_workspace *ws) {
   for (i = 0; i < CAM_NX; ++i) {
     lo[CAM_NA + i] = (double)ws->lb[i];
     hi[CAM_NA + i] = (double)ws->ub[i];
-    ws->xs[i] = (double)ws->g[i]; /* for its size */
+    size = fmax(size, fmax(fabs((double)ws->g[i]), fabs(ws->fz[i]))); /* max(1, |g|, |fz|) */
   }
-  size = fmax(size_of(ws->xs, CAM_NX), size_of(ws->fz, CAM_NX));
   ws->ldp_steps++;
   if (cam_qp_solve_rows(&ws->qp, ws->fz, lo, hi, ws->z) != 0) return 0;
   from_z(ws, ws->z, ws->xs);
