@@ -388,7 +388,7 @@ class MujocoPlant(Plant):
             R_B @ qvel[3:6],
             # The rotors' thrusts: the motors' filtered commands (their act) times the gain.
             self.layout.split(x)[2] * self.model.actuator_gainprm[:4, 0],
-            float(x[self.layout.size - _NC + _C_MH]),
+            float(self.layout.split(x)[4][_C_MH]),
         )
 
     def closure_error(self, x: np.ndarray) -> float:
