@@ -43,16 +43,27 @@ import casadi as ca
 from .exceptions import CacheWarning, ConfigurationError
 from .io import umask
 
-FLAGS = ("-fPIC", "-shared", "-std=c99", "-Wl,--no-undefined")
+FLAGS = (
+    "-fPIC",
+    "-shared",
+    "-std=c99",
+    "-finline-small-functions",
+    "-fno-semantic-interposition",
+    "-Wl,--no-undefined",
+)
 """Flags of the compiled simulation Functions, with an optimisation level per library (every
 symbol resolved when the library is linked: one it calls and does not link would end the
 process that loads it, with exit code 127 and a line from the dynamic loader, where the build
-fails with a message instead):
-``-O1`` builds the 27 000-instruction plant step in about 6 s and runs it as fast as ``-O2``
-(21 us per control period, measured); the compiled loops call that library instead of
-generating the plant again (``needs`` of :func:`compile_functions`). (The MPC's QP data, as
-14 400 straight-line Hessian entries, took over 2 minutes at ``-O1``; as a Kronecker
-product, a loop, its library builds in about 5 s.)"""
+fails with a message instead). ``-O1`` builds the 38 000-instruction plant step in about 4 s;
+``-finline-small-functions`` with ``-fno-semantic-interposition`` inlines CasADi's one-line
+helpers (``casadi_sq``, ``casadi_sign``, ``casadi_fmin``: global functions, which a shared
+library would otherwise call through their interposable symbols): the step then runs as fast
+as at ``-O2`` (20.7 against 22.9 us per control period, ``-fPIC``, alternated three times in
+one run), built in the same 4 s where ``-O2`` takes 7 s, to the same bits (no fused
+multiply-adds in ISO C mode, none in x86-64's baseline). The compiled loops call that
+library instead of generating the plant again (``needs`` of :func:`compile_functions`). (The
+MPC's QP data, as 14 400 straight-line Hessian entries, took over 2 minutes at ``-O1``; as a
+Kronecker product, a loop, its library builds in about 5 s.)"""
 
 MANIFEST = "manifest.json"
 """The file of a cache entry that lists its products with their SHA-256."""

@@ -121,9 +121,10 @@ def _named(fn: ca.Function, name: str) -> ca.Function:
 
 def _shared(fn: ca.Function) -> ca.Function:
     """``fn`` (an SX Function) with its repeated subexpressions computed once (``ca.cse``):
-    the RK4 stages repeat the kinematics of the arm, so the plant step has 18 % fewer
-    instructions (27 334 against 33 184), runs 20 % faster in CasADi's virtual machine and
-    generates 18 % less C; the same operations on the same values, so the same numbers to the
+    the RK4 stages repeat the kinematics of the arm, so the plant step has 27 % fewer
+    instructions (37 956 against 51 982; 27 334 against 33 184 before the true vehicle's
+    parameters became inputs, when it ran 20 % faster in CasADi's virtual machine and
+    generated 18 % less C); the same operations on the same values, so the same numbers to the
     last bit (tested)."""
     args = [ca.SX.sym(n, fn.sparsity_in(i)) for i, n in enumerate(fn.name_in())]
     outs = ca.cse(fn.call(args))
