@@ -63,6 +63,7 @@ def test_cell_metrics():
             "deadline_misses": 0,
             "max_delta_error_norm": 0.5,
             "z_envelope_share": 0.4,
+            "peak_tilt_deg": 30.0,
         },
         {
             "envelope_violation_steps": 4,
@@ -73,6 +74,7 @@ def test_cell_metrics():
             "deadline_misses": 0,
             "max_delta_error_norm": 0.7,
             "z_envelope_share": None,
+            "peak_tilt_deg": 20.0,
         },
         {
             "envelope_violation_steps": 0,
@@ -83,6 +85,7 @@ def test_cell_metrics():
             "deadline_misses": 3,
             "max_delta_error_norm": 0.6,
             "z_envelope_share": 0.8,
+            "peak_tilt_deg": 35.5,
         },
     ]
     m = cell_metrics(runs, t_p=5.0)
@@ -94,6 +97,14 @@ def test_cell_metrics():
     assert m["terminal_defined"] == 2 and m["worst_envelope_ratio"] == 1.2
     assert m["max_delta_error_norm"] == pytest.approx(0.6)
     assert m["z_envelope_share"] == pytest.approx(0.6)  # of the runs that define it
+    # The promise judged with the vehicle: the first run is inside and within the 35 deg
+    # tilt limit, the second within it but outside the envelope, the third inside but past it.
+    assert m["within_tilt_fraction"] == pytest.approx(2 / 3)
+    assert m["inside_within_tilt_fraction"] == pytest.approx(1 / 3)
+    assert m["peak_tilt_max_deg"] == 35.5
+    # A run that records no tilt is not counted within the limit.
+    unknown = cell_metrics([{**runs[0], "peak_tilt_deg": None}], t_p=5.0)
+    assert unknown["within_tilt_fraction"] == 0.0 and unknown["peak_tilt_max_deg"] is None
 
 
 def test_a_small_grid_finds_where_the_promise_breaks(tmp_path):
@@ -111,6 +122,11 @@ def test_a_small_grid_finds_where_the_promise_breaks(tmp_path):
     cells = {(c["wind"], c["payload"]): c for c in result["cells"]}
     assert cells[(0.0, 0.0)]["inside_fraction"] == 1.0
     assert cells[(0.0, 0.4)]["inside_fraction"] < 1.0
+    for c in cells.values():  # each run's own peak tilt, judged against the vehicle's limit
+        assert c["inside_within_tilt_fraction"] <= min(
+            c["inside_fraction"], c["within_tilt_fraction"]
+        )
+        assert 0.0 < c["peak_tilt_max_deg"] < 90.0
     limits = limits_of_promise(result)
     assert limits[0]["first_wind_outside"] is None
     assert limits[1]["first_wind_outside"] == 0.0

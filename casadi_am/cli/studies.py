@@ -387,6 +387,7 @@ def run_robustness(args: argparse.Namespace) -> int:
         )
     table = Table(title=f"{result['scenario']}: {args.runs} runs per cell")
     columns = ["method", x[0], y[0], "inside", "converged", "terminal median (cm)", "p95 (cm)"]
+    columns += ["within tilt", "inside, within tilt", "peak tilt (deg)"]
     timed = args.deadline_ms is not None
     for col in columns + (["deadline misses"] if timed else []):
         table.add_column(col, justify="left" if col == "method" else "right")
@@ -400,6 +401,9 @@ def run_robustness(args: argparse.Namespace) -> int:
             f"{c['converged_fraction']:.2f}",
             fmt(tm, 100),
             fmt(tp, 100),
+            f"{c['within_tilt_fraction']:.2f}",
+            f"{c['inside_within_tilt_fraction']:.2f}",
+            fmt(c["peak_tilt_max_deg"], 1, 1),
             *([str(c["deadline_misses"])] if timed else []),
         )
     shown = report_console(args)

@@ -3,8 +3,12 @@
 The disturbances and their units are :data:`casadi_am.sim.disturbances.DISTURBANCES`.
 
 For each cell of a two-dimensional grid and each method, ``runs`` seeded runs; per cell: the
-fraction of runs inside the envelope at every step, the fraction converged by ``t_p``, and the
-median and 95th percentile of the terminal error (over the runs that converged).
+fraction of runs inside the envelope at every step, the fraction converged by ``t_p``, the
+median and 95th percentile of the terminal error (over the runs that converged), and, the
+promise judged with the vehicle, the fraction of runs whose peak tilt stays within the flight
+controller's limit (:data:`~casadi_am.model.platform.FLIGHT_CONTROLLER_TILT_DEG`, the
+criterion of ``compare`` and ``carry``), the fraction both inside and within it, and the
+cell's largest peak tilt.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ import numpy as np
 from ..controllers.registry import available_methods
 from ..exceptions import ConfigurationError
 from ..io import save_figure, to_json, write_csv, write_text
+from ..model.platform import FLIGHT_CONTROLLER_TILT_DEG
 from ..sim.disturbances import DISTURBANCES, check_disturbance
 from ..sim.plants import DEFAULT_PLANT, require_plant
 from ..sim.scenario import Scenario
@@ -30,6 +35,8 @@ METRICS = {
     "converged_fraction": "fraction of runs converged by t_p",
     "terminal_median_m": "median terminal error [m]",
     "terminal_p95_m": "95th percentile of the terminal error [m]",
+    "within_tilt_fraction": f"fraction of runs within the {FLIGHT_CONTROLLER_TILT_DEG:g} deg tilt",
+    "inside_within_tilt_fraction": "fraction of runs inside the envelope and within the tilt",
 }
 
 
@@ -97,8 +104,12 @@ def cell_metrics(group: Sequence[dict[str, Any]], t_p: float) -> dict[str, Any]:
     n = len(group)
     terminal = np.array([r["terminal_error_m"] for r in group if r["terminal_error_m"] is not None])
     conv = [r["convergence_time_s"] for r in group]
+    inside = [r["envelope_violation_steps"] == 0 for r in group]
+    tilts = [r.get("peak_tilt_deg") for r in group]
+    within = [t is not None and t <= FLIGHT_CONTROLLER_TILT_DEG for t in tilts]  # unknown: not
+    kept = [a and b for a, b in zip(inside, within, strict=True)]  # the promise, with the vehicle
     return {
-        "inside_fraction": sum(r["envelope_violation_steps"] == 0 for r in group) / n,
+        "inside_fraction": sum(inside) / n,
         "converged_fraction": sum(c is not None and c <= t_p + 1e-9 for c in conv) / n,
         "terminal_median_m": float(np.median(terminal)) if terminal.size else None,
         "terminal_p95_m": float(np.percentile(terminal, 95)) if terminal.size else None,
@@ -108,6 +119,9 @@ def cell_metrics(group: Sequence[dict[str, Any]], t_p: float) -> dict[str, Any]:
         # share of the envelope its response z takes, medians over the cell's runs.
         "max_delta_error_norm": float(np.median([r["max_delta_error_norm"] for r in group])),
         "z_envelope_share": statistics([r.get("z_envelope_share") for r in group])["median"],
+        "within_tilt_fraction": sum(within) / n,
+        "inside_within_tilt_fraction": sum(kept) / n,
+        "peak_tilt_max_deg": max((t for t in tilts if t is not None), default=None),
         "fallbacks": int(sum(r["fallbacks"] for r in group)),
         "deadline_misses": int(sum(r["deadline_misses"] for r in group)),
     }
