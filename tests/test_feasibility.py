@@ -13,6 +13,7 @@ from casadi_am.allocation.limits import Limits, capacity
 from casadi_am.cli import main
 from casadi_am.cli.common import vehicle_verdict_of
 from casadi_am.exceptions import UnknownPlantError
+from casadi_am.model.platform import FLIGHT_CONTROLLER_TILT_DEG
 from casadi_am.sim import Simulator, load_scenario
 from casadi_am.sim.plants import plant_capacity
 from casadi_am.sim.runner import default_robot, run_scenario
@@ -221,20 +222,24 @@ def test_drawn_tasks_are_reachable_and_the_same_for_a_seed():
 def test_soundness_counts_each_verdict_against_its_outcome():
     from casadi_am.studies.soundness import summarise
 
-    def row(kind, feasible, kept):
-        return {"kind": kind, "feasible": feasible, "kept": kept}
+    def row(kind, feasible, kept, within_tilt=True):
+        return {"kind": kind, "feasible": feasible, "kept": kept, "within_tilt": within_tilt}
 
     rows = [
         row("asked", True, True),
         row("asked", True, False),
         row("asked", False, False),
-        row("suggested", False, True),
+        row("suggested", False, True, within_tilt=False),
         row("asked", False, True),
+        row("asked", True, True, within_tilt=False),  # kept its envelope past the tilt limit
     ]
     s = summarise(rows)
-    assert s["accepted"] == 2 and s["refused"] == 2
-    assert s["soundness"] == 0.5 and s["precision_of_refusal"] == 0.5
-    assert s["soundness_at_suggested_t_p"] == 1.0 and s["accepted_fraction"] == 0.5
+    assert s["accepted"] == 3 and s["refused"] == 2
+    assert s["soundness"] == pytest.approx(2 / 3) and s["precision_of_refusal"] == 0.5
+    assert s["soundness_at_suggested_t_p"] == 1.0 and s["accepted_fraction"] == 0.6
+    # Judged with the vehicle, a task counts only where it also kept the tilt limit.
+    assert s["soundness_within_tilt"] == pytest.approx(1 / 3)
+    assert s["soundness_at_suggested_t_p_within_tilt"] == 0.0
     assert summarise([])["soundness"] is None
 
 
@@ -243,6 +248,8 @@ def test_the_soundness_command_runs_and_writes_its_files(tmp_path, capsys):
     assert main([*argv, "--out", str(tmp_path), "--json", "-"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["tasks"] == 3 and data["accepted"] + data["refused"] + data["no_design"] == 3
+    for r in data["rows"]:  # each task's largest peak tilt, judged against the vehicle's limit
+        assert r["within_tilt"] == (r["peak_tilt_max_deg"] <= FLIGHT_CONTROLLER_TILT_DEG)
     assert {p.name for p in tmp_path.iterdir()} >= {
         "soundness.json",
         "soundness.csv",

@@ -36,6 +36,14 @@ def run_soundness(args: argparse.Namespace) -> int:
         "precision of refusal (refused that broke it)", percent(result["precision_of_refusal"])
     )
     table.add_row("soundness at the suggested t_p", percent(result["soundness_at_suggested_t_p"]))
+    table.add_row(
+        "soundness within the tilt limit (kept it, peak tilt within it)",
+        percent(result["soundness_within_tilt"]),
+    )
+    table.add_row(
+        "soundness at the suggested t_p within the tilt limit",
+        percent(result["soundness_at_suggested_t_p_within_tilt"]),
+    )
     table.add_row("tasks without a design", str(result["no_design"]))
     report_console(args).print(table)
     write_outputs(args, result, lambda stage: write_results(result, stage))

@@ -25,6 +25,15 @@ EFFORT = ("first_entry_s", *(f.name for f in fields(EffortMetrics)))
 definition, effort and safety, and the terminal error's split (:mod:`casadi_am.sim.effort`)."""
 
 
+def within_tilt_limit(run: dict[str, Any]) -> bool:
+    """Whether a run's summary records a peak tilt within the flight controller's limit
+    (:data:`~casadi_am.model.platform.FLIGHT_CONTROLLER_TILT_DEG`); a run that records none
+    is not counted within it. The criterion by which the studies judge a run with the
+    vehicle, beside its envelope."""
+    tilt = run.get("peak_tilt_deg")
+    return tilt is not None and tilt <= FLIGHT_CONTROLLER_TILT_DEG
+
+
 def summarise(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """Statistics of a group of runs (median, std, count per metric; envelope and QP facts)."""
     out: dict[str, Any] = {m: statistics([r[m] for r in runs]) for m in METRICS}
@@ -35,7 +44,7 @@ def summarise(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
     out["worst_envelope_ratio"] = max(r["worst_envelope_ratio"] for r in runs)
     tilts = [r["peak_tilt_deg"] for r in runs if r.get("peak_tilt_deg") is not None]
     out["peak_tilt_max_deg"] = max(tilts) if tilts else None
-    out["runs_within_tilt_limit"] = sum(t <= FLIGHT_CONTROLLER_TILT_DEG for t in tilts)
+    out["runs_within_tilt_limit"] = sum(within_tilt_limit(r) for r in runs)
     out["fallbacks"] = sum(r["fallbacks"] for r in runs)
     out["deadline_misses"] = sum(r["deadline_misses"] for r in runs)
     out["qp_solve_us_median"] = float(np.median([r["qp_solve_us_median"] for r in runs]))

@@ -27,7 +27,7 @@ from ..model.platform import FLIGHT_CONTROLLER_TILT_DEG
 from ..sim.disturbances import DISTURBANCES, check_disturbance
 from ..sim.plants import DEFAULT_PLANT, require_plant
 from ..sim.scenario import Scenario
-from .compare import run_row
+from .compare import run_row, within_tilt_limit
 from .parallel import Execution, RunSpec, execution, run_many, statistics
 
 METRICS = {
@@ -106,7 +106,7 @@ def cell_metrics(group: Sequence[dict[str, Any]], t_p: float) -> dict[str, Any]:
     conv = [r["convergence_time_s"] for r in group]
     inside = [r["envelope_violation_steps"] == 0 for r in group]
     tilts = [r.get("peak_tilt_deg") for r in group]
-    within = [t is not None and t <= FLIGHT_CONTROLLER_TILT_DEG for t in tilts]  # unknown: not
+    within = [within_tilt_limit(r) for r in group]
     kept = [a and b for a, b in zip(inside, within, strict=True)]  # the promise, with the vehicle
     return {
         "inside_fraction": sum(inside) / n,

@@ -13,7 +13,11 @@ time the designer suggested (``SUGGESTION_FACTOR`` times the smallest feasible o
 - **soundness**: the fraction of accepted tasks that kept their envelope in every seed;
 - **precision of refusal**: the fraction of refused tasks that broke it in some seed;
 - **soundness at the suggested preset time**: the fraction of refused tasks that kept it at
-  the suggested ``t_p`` in every seed.
+  the suggested ``t_p`` in every seed;
+- each of the soundness figures **within the tilt limit** too, the verdict judged with the
+  vehicle: a task counts only where every seed also kept its peak tilt within the flight
+  controller's limit (:func:`~casadi_am.studies.compare.within_tilt_limit`), with each task's
+  largest peak tilt in its row.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ from ..exceptions import ConfigurationError, EnvelopeError
 from ..io import save_figure, to_json, write_csv, write_text
 from ..sim.plants import DEFAULT_PLANT, require_plant
 from ..sim.scenario import Scenario, load_scenario
+from .compare import within_tilt_limit
 from .parallel import Execution, RunSpec, run_many
 
 DISTANCE = (0.2, 3.0)
@@ -141,6 +146,11 @@ def soundness(
                 "suggested_t_p_s": v["suggested_t_p_s"],
                 "kept": all(r["envelope_violation_steps"] == 0 for r in group),
                 "worst_envelope_ratio": max(r["worst_envelope_ratio"] for r in group),
+                "within_tilt": all(within_tilt_limit(r) for r in group),
+                "peak_tilt_max_deg": max(
+                    (r["peak_tilt_deg"] for r in group if r.get("peak_tilt_deg") is not None),
+                    default=None,
+                ),
             }
         )
     return {
@@ -161,6 +171,9 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
     def fraction(sel: list[bool]) -> float | None:
         return None if not sel else float(np.mean(sel))
 
+    def flown(r: dict[str, Any]) -> bool:  # kept the envelope within the tilt limit
+        return bool(r["kept"] and r.get("within_tilt", False))
+
     asked = [r for r in rows if r["kind"] == "asked"]
     accepted = [r for r in asked if r["feasible"]]
     refused = [r for r in asked if not r["feasible"]]
@@ -172,6 +185,8 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "soundness": fraction([r["kept"] for r in accepted]),
         "precision_of_refusal": fraction([not r["kept"] for r in refused]),
         "soundness_at_suggested_t_p": fraction([r["kept"] for r in suggested]),
+        "soundness_within_tilt": fraction([flown(r) for r in accepted]),
+        "soundness_at_suggested_t_p_within_tilt": fraction([flown(r) for r in suggested]),
     }
 
 
