@@ -34,6 +34,13 @@ def within_tilt_limit(run: dict[str, Any]) -> bool:
     return tilt is not None and tilt <= FLIGHT_CONTROLLER_TILT_DEG
 
 
+def peak_tilt_max(runs: Sequence[dict[str, Any]]) -> float | None:
+    """The largest peak tilt [deg] the runs' summaries record (``None``: none records one)."""
+    return max(
+        (r["peak_tilt_deg"] for r in runs if r.get("peak_tilt_deg") is not None), default=None
+    )
+
+
 def summarise(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """Statistics of a group of runs (median, std, count per metric; envelope and QP facts)."""
     out: dict[str, Any] = {m: statistics([r[m] for r in runs]) for m in METRICS}
@@ -42,8 +49,7 @@ def summarise(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
     out["runs_inside_envelope"] = sum(r["envelope_violation_steps"] == 0 for r in runs)
     out["runs_converged"] = sum(r["convergence_time_s"] is not None for r in runs)
     out["worst_envelope_ratio"] = max(r["worst_envelope_ratio"] for r in runs)
-    tilts = [r["peak_tilt_deg"] for r in runs if r.get("peak_tilt_deg") is not None]
-    out["peak_tilt_max_deg"] = max(tilts) if tilts else None
+    out["peak_tilt_max_deg"] = peak_tilt_max(runs)
     out["runs_within_tilt_limit"] = sum(within_tilt_limit(r) for r in runs)
     out["fallbacks"] = sum(r["fallbacks"] for r in runs)
     out["deadline_misses"] = sum(r["deadline_misses"] for r in runs)

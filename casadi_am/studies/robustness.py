@@ -27,7 +27,7 @@ from ..model.platform import FLIGHT_CONTROLLER_TILT_DEG
 from ..sim.disturbances import DISTURBANCES, check_disturbance
 from ..sim.plants import DEFAULT_PLANT, require_plant
 from ..sim.scenario import Scenario
-from .compare import run_row, within_tilt_limit
+from .compare import peak_tilt_max, run_row, within_tilt_limit
 from .parallel import Execution, RunSpec, execution, run_many, statistics
 
 METRICS = {
@@ -105,7 +105,6 @@ def cell_metrics(group: Sequence[dict[str, Any]], t_p: float) -> dict[str, Any]:
     terminal = np.array([r["terminal_error_m"] for r in group if r["terminal_error_m"] is not None])
     conv = [r["convergence_time_s"] for r in group]
     inside = [r["envelope_violation_steps"] == 0 for r in group]
-    tilts = [r.get("peak_tilt_deg") for r in group]
     within = [within_tilt_limit(r) for r in group]
     kept = [a and b for a, b in zip(inside, within, strict=True)]  # the promise, with the vehicle
     return {
@@ -121,7 +120,7 @@ def cell_metrics(group: Sequence[dict[str, Any]], t_p: float) -> dict[str, Any]:
         "z_envelope_share": statistics([r.get("z_envelope_share") for r in group])["median"],
         "within_tilt_fraction": sum(within) / n,
         "inside_within_tilt_fraction": sum(kept) / n,
-        "peak_tilt_max_deg": max((t for t in tilts if t is not None), default=None),
+        "peak_tilt_max_deg": peak_tilt_max(group),
         "fallbacks": int(sum(r["fallbacks"] for r in group)),
         "deadline_misses": int(sum(r["deadline_misses"] for r in group)),
     }

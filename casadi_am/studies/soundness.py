@@ -34,7 +34,7 @@ from ..exceptions import ConfigurationError, EnvelopeError
 from ..io import save_figure, to_json, write_csv, write_text
 from ..sim.plants import DEFAULT_PLANT, require_plant
 from ..sim.scenario import Scenario, load_scenario
-from .compare import within_tilt_limit
+from .compare import peak_tilt_max, within_tilt_limit
 from .parallel import Execution, RunSpec, run_many
 
 DISTANCE = (0.2, 3.0)
@@ -147,10 +147,7 @@ def soundness(
                 "kept": all(r["envelope_violation_steps"] == 0 for r in group),
                 "worst_envelope_ratio": max(r["worst_envelope_ratio"] for r in group),
                 "within_tilt": all(within_tilt_limit(r) for r in group),
-                "peak_tilt_max_deg": max(
-                    (r["peak_tilt_deg"] for r in group if r.get("peak_tilt_deg") is not None),
-                    default=None,
-                ),
+                "peak_tilt_max_deg": peak_tilt_max(group),
             }
         )
     return {
