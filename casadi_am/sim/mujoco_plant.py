@@ -379,7 +379,8 @@ class MujocoPlant(Plant):
         self._mj.mj_kinematics(self.model, self.data)
         d = self.data
         R_B = d.xmat[self._base].reshape(3, 3).copy()
-        qvel = x[self.layout.nq : self.layout.nq + self.layout.nv]
+        parts = self.layout.split(x)
+        qvel = parts[1]
         return PlantOutputs(
             d.xpos[self._effector].copy(),
             d.xpos[self._base].copy(),
@@ -387,8 +388,8 @@ class MujocoPlant(Plant):
             x[self.layout.q_adr].copy(),
             R_B @ qvel[3:6],
             # The rotors' thrusts: the motors' filtered commands (their act) times the gain.
-            self.layout.split(x)[2] * self.model.actuator_gainprm[:4, 0],
-            float(self.layout.split(x)[4][_C_MH]),
+            parts[2] * self.model.actuator_gainprm[:4, 0],
+            float(parts[4][_C_MH]),
         )
 
     def closure_error(self, x: np.ndarray) -> float:
