@@ -331,10 +331,8 @@ def hover_integrator(
     i_v = np.zeros(3)
     if gains.hover_thrust_gain > 0:  # the estimator holds it (hover_estimate)
         return i_v
-    if params is None:  # nominal: the payload alone (the same arithmetic as always)
-        excess = payload
-    else:
-        excess = true_mass(platform, payload, params) / (1.0 + float(params[K_MOTOR])) - m
+    # Nominal: the payload alone (the same arithmetic as always).
+    excess = payload if params is None else hover_mass(platform, payload, params) - m
     i_v[2] = -excess * platform.gravity / (m * gains.vel_i[1])
     return np.clip(i_v, -gains.vel_i_max, gains.vel_i_max)
 
@@ -350,8 +348,13 @@ def hover_estimate(
     zero at hover); off, the nominal mass (the state is then unused)."""
     if gains.hover_thrust_gain <= 0:
         return platform.total_mass
-    k = true_parameters(params)
-    return true_mass(platform, payload, k) / (1.0 + float(k[K_MOTOR]))
+    return hover_mass(platform, payload, true_parameters(params))
+
+
+def hover_mass(platform: PlatformParameters, payload: float, params: np.ndarray) -> float:
+    """``m_true / k_T`` [kg]: the mass the nominal thrust per command must be scaled by to
+    hover the true vehicle of ``params`` (:data:`PLANT_PARAMETERS`) with ``payload`` [kg]."""
+    return true_mass(platform, payload, params) / (1.0 + float(params[K_MOTOR]))
 
 
 __all__ = [
@@ -390,6 +393,7 @@ __all__ = [
     "fill_input",
     "hover_estimate",
     "hover_integrator",
+    "hover_mass",
     "hover_state",
     "plant_ode",
     "plant_outputs_function",
