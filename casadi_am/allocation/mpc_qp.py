@@ -34,6 +34,7 @@ import numpy as np
 from ..backends.registry import DEFAULT_BACKEND
 from ..exceptions import ConfigurationError
 from ..model._trig import Expr
+from ..model.chain import AerialManipulator
 from .allocator import ReferenceAllocator
 
 
@@ -160,6 +161,13 @@ def orthonormal_attitude(R_B: Any) -> Any:
     return ca.if_else(exact, R_B, R)
 
 
+def closed_form_rotation(robot: AerialManipulator, R_B: Any) -> Any:
+    """``R = R_B R_D^B`` (3 x 3), the arm's rotation into the inertial frame that the MPC's
+    closed forms use: the arm block of the Jacobian at :func:`orthonormal_attitude`'s
+    ``R_B``, symbolic."""
+    return robot.jacobian_function(orthonormal_attitude(R_B))[:, 3:]
+
+
 def mpc_ldp_functions(
     allocator: ReferenceAllocator, settings: MpcSettings, tables: LdpTables | None = None
 ) -> tuple[ca.Function, ca.Function] | None:
@@ -193,7 +201,7 @@ def mpc_ldp_functions(
             for b in range(3):
                 scaled[axis, b, r, b::3] = C[r]
     R_B, g, z = ca.MX.sym("R_B", 3, 3), ca.MX.sym("g", n_z), ca.MX.sym("z", n_z)
-    R = allocator.robot.jacobian_function(orthonormal_attitude(R_B))[:, 3:]
+    R = closed_form_rotation(allocator.robot, R_B)
     # vec(Mt) = S [1; vec(R')]: S's first column the constant entries, column 1 + (a, b) the
     # ones scaled by R'[a, b]; one sparse product writes the whole matrix.
     S = np.stack(
@@ -388,6 +396,7 @@ __all__ = [
     "FREE_ORTHONORMALITY",
     "LdpTables",
     "MpcSettings",
+    "closed_form_rotation",
     "ldp_tables",
     "mpc_cost_function",
     "mpc_ldp_functions",

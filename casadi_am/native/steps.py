@@ -85,11 +85,11 @@ from ..allocation.limits import Limits
 from ..allocation.mpc_qp import (
     LdpTables,
     MpcSettings,
+    closed_form_rotation,
     ldp_tables,
     mpc_ldp_functions,
     mpc_qp_function,
     mpc_rows,
-    orthonormal_attitude,
 )
 from ..allocation.qp import allocation_qp_expr
 from ..allocation.step import (
@@ -529,7 +529,7 @@ def mpc_step_function(
     # rotation), expanded to straight-line code (a small work array: no constant copied in).
     cost = mpc_qp_function(allocator, settings, hessian=False)(R_c, e_c, s_c, p_c)
     g_, lb_q, ub_q, l_q, u_q = cost[:5]
-    R_used = design.robot.jacobian_function(orthonormal_attitude(R_c))[:, 3:]
+    R_used = closed_form_rotation(design.robot, R_c)
     data_c = [g_, lb_q, ub_q, bad, aux, l_q, u_q, R_used]
     qp_c = ca.Function(f"{name}_data", syms, data_c, MPC_INPUTS, [*data_names[1:8], "R"]).expand()
     return StepFunctions(qp_c, fallback, out, model, rows, tables=tables)
