@@ -19,14 +19,14 @@ static double clip_inf(double v) {
 
 size_t cam_qp_size(void) { return sizeof(cam_qp); }
 
-int cam_qp_init(cam_qp *qp, int n, int m, double tolerance) {
-  int i, flag, nc = n + m;
-  size_t len = (size_t)(n * n + n + m * n + 2 * nc + n + nc);
-  double setup_time = 0;
+/* The adapter's own memory for n variables and nc constraints (ms of them simple bounds),
+   the workspace cleared first: `doubles` doubles of buffer and the constraints' sense flags;
+   CAM_QP_ERR_NOMEM, everything released, where memory is short. */
+static int take(cam_qp *qp, int n, int m, int nc, int ms, size_t doubles) {
   memset(qp, 0, sizeof(*qp));
   qp->n = n;
   qp->m = m;
-  qp->buffer = (double *)calloc(len, sizeof(double));
+  qp->buffer = (double *)calloc(doubles, sizeof(double));
   qp->sense = (int *)calloc((size_t)nc, sizeof(int));
   if (!qp->buffer || !qp->sense) {
     cam_qp_free(qp);
@@ -34,20 +34,34 @@ int cam_qp_init(cam_qp *qp, int n, int m, double tolerance) {
   }
   qp->prob.n = n;
   qp->prob.m = nc;
-  qp->prob.ms = n;
+  qp->prob.ms = ms;
+  qp->prob.sense = qp->sense;
+  return 0;
+}
+
+/* Every constraint unbounded until a solve sets its bounds (the pointers set). */
+static void unbounded(cam_qp *qp, int nc) {
+  int i;
+  for (i = 0; i < nc; ++i) {
+    qp->prob.blower[i] = -DAQP_INF;
+    qp->prob.bupper[i] = DAQP_INF;
+  }
+}
+
+int cam_qp_init(cam_qp *qp, int n, int m, double tolerance) {
+  int i, flag, nc = n + m;
+  double setup_time = 0;
+  if ((flag = take(qp, n, m, nc, n, (size_t)(n * n + n + m * n + 2 * nc + n + nc))) != 0)
+    return flag;
   qp->prob.H = qp->buffer;
   qp->prob.f = qp->prob.H + n * n;
   qp->prob.A = m > 0 ? qp->prob.f + n : NULL;
   qp->prob.blower = qp->prob.f + n + m * n;
   qp->prob.bupper = qp->prob.blower + nc;
-  qp->prob.sense = qp->sense;
   qp->result.x = qp->prob.bupper + nc;
   qp->result.lam = qp->result.x + n;
   for (i = 0; i < n; ++i) qp->prob.H[i * n + i] = 1.0; /* placeholder until the first solve */
-  for (i = 0; i < nc; ++i) {
-    qp->prob.blower[i] = -DAQP_INF;
-    qp->prob.bupper[i] = DAQP_INF;
-  }
+  unbounded(qp, nc);
   flag = setup_daqp(&qp->prob, &qp->work, &setup_time);
   if (flag < 0) {
     cam_qp_free(qp);
@@ -121,33 +135,19 @@ int cam_qp_solve(cam_qp *qp, const double *H, const double *g, const double *A,
 }
 
 int cam_qp_init_rows(cam_qp *qp, int n, int m, double tolerance) {
-  int i;
+  int i, flag;
   DAQPWorkspace *w = &qp->work;
-  memset(qp, 0, sizeof(*qp));
-  qp->n = n;
-  qp->m = m;
+  /* no simple bounds: the variables are free, every constraint a row */
+  if ((flag = take(qp, n, m, m, 0, (size_t)(2 * n + 2 * m))) != 0) return flag;
   qp->least_distance = 1;
   qp->rows_only = 1;
-  qp->buffer = (double *)calloc((size_t)(2 * n + 2 * m), sizeof(double));
-  qp->sense = (int *)calloc((size_t)m, sizeof(int));
-  if (!qp->buffer || !qp->sense) {
-    cam_qp_free(qp);
-    return CAM_QP_ERR_NOMEM;
-  }
-  qp->prob.n = n;
-  qp->prob.m = m;
-  qp->prob.ms = 0; /* no simple bounds: the variables are free, every constraint a row */
   qp->prob.H = NULL; /* the identity */
   qp->prob.f = qp->buffer;
   qp->prob.blower = qp->prob.f + n;
   qp->prob.bupper = qp->prob.blower + m;
-  qp->prob.sense = qp->sense;
   qp->result.x = qp->prob.bupper + m;
   qp->result.lam = NULL; /* the multipliers are not asked for */
-  for (i = 0; i < m; ++i) {
-    qp->prob.blower[i] = -DAQP_INF;
-    qp->prob.bupper[i] = DAQP_INF;
-  }
+  unbounded(qp, m);
   /* setup_daqp's allocations, but for the rows: DAQP's own M is the caller's rows (written
      at cam_qp_rows(), normalised by DAQP in place), where setup_daqp would copy A into an M
      of its own and hold the rows twice. DAQP frees them with its workspace. */
