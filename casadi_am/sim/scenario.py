@@ -476,18 +476,18 @@ def _tuning(table: Any, source: str) -> _Tuning:
 
 def _gains(gains: dict[str, Any], where: str) -> TrackingGains:
     """``[gains]`` (``Lambda`` and ``K`` one number or one per axis; defaults the class's)."""
-    defaults = TrackingGains()
+    d = TrackingGains()
     try:
         return TrackingGains(
             Lambda=_vec(gains, "Lambda", where)
             if isinstance(gains.get("Lambda"), list)
-            else _num(gains, "Lambda", where, float(defaults.Lambda[0])),
+            else _num(gains, "Lambda", where, float(d.Lambda[0])),
             K=_vec(gains, "K", where)
             if isinstance(gains.get("K"), list)
-            else _num(gains, "K", where, float(defaults.K[0])),
-            delta_E=_num(gains, "delta_E", where, defaults.delta_E),
-            anti_windup=_flag(gains, "anti_windup", where, defaults.anti_windup),
-            observer_bandwidth=_num(gains, "observer_bandwidth", where, 0.0),
+            else _num(gains, "K", where, float(d.K[0])),
+            delta_E=_num(gains, "delta_E", where, d.delta_E),
+            anti_windup=_flag(gains, "anti_windup", where, d.anti_windup),
+            observer_bandwidth=_num(gains, "observer_bandwidth", where, d.observer_bandwidth),
         )
     except (ValueError, TypeError) as err:
         raise ConfigurationError(f"{where}: {err}") from err
