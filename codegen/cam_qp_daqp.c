@@ -78,7 +78,7 @@ int cam_qp_init(cam_qp *qp, int n, int m, double tolerance) {
 static int run(cam_qp *qp, int nc, int hot, double *x, double *z, double *y) {
   const int n = qp->n, m = qp->m;
   int i, attempt, *sense = qp->work.sense;
-  if (update_ldp((qp->least_distance ? 0 : UPDATE_Rinv) + UPDATE_M + UPDATE_v + UPDATE_d,
+  if (update_ldp((qp->rows_only ? 0 : UPDATE_Rinv) + UPDATE_M + UPDATE_v + UPDATE_d,
                  &qp->work) < 0) {
     for (i = 0; i < nc; ++i) sense[i] = 0;
     return 1;
@@ -122,13 +122,11 @@ int cam_qp_solve(cam_qp *qp, const double *H, const double *g, const double *A,
                  double *x, double *z, double *y) {
   const int n = qp->n, m = qp->m, nc = n + m;
   int i, j, hot = 0;
-  if (!qp->ready) return CAM_QP_ERR_NOT_READY;
-  if (!qp->least_distance) /* symmetric: either order */
-    memcpy(qp->prob.H, H, (size_t)(n * n) * sizeof(double));
+  if (!qp->ready || qp->rows_only) return CAM_QP_ERR_NOT_READY; /* rows: cam_qp_solve_rows */
+  memcpy(qp->prob.H, H, (size_t)(n * n) * sizeof(double)); /* symmetric: either order */
   memcpy(qp->prob.f, g, (size_t)n * sizeof(double));
-  if (!qp->least_distance) /* else the caller wrote them into cam_qp_rows() */
-    for (i = 0; i < m; ++i)
-      for (j = 0; j < n; ++j) qp->prob.A[i * n + j] = A[j * m + i]; /* DAQP: row-major */
+  for (i = 0; i < m; ++i)
+    for (j = 0; j < n; ++j) qp->prob.A[i * n + j] = A[j * m + i]; /* DAQP: row-major */
   for (i = 0; i < nc; ++i)
     hot |= set_bounds(qp, i, i < n ? lb[i] : lbA[i - n], i < n ? ub[i] : ubA[i - n]);
   return run(qp, nc, hot, x, z, y);
@@ -139,7 +137,6 @@ int cam_qp_init_rows(cam_qp *qp, int n, int m, double tolerance) {
   DAQPWorkspace *w = &qp->work;
   /* no simple bounds: the variables are free, every constraint a row */
   if ((flag = take(qp, n, m, m, 0, (size_t)(2 * n + 2 * m))) != 0) return flag;
-  qp->least_distance = 1;
   qp->rows_only = 1;
   qp->prob.H = NULL; /* the identity */
   qp->prob.f = qp->buffer;
@@ -190,8 +187,6 @@ int cam_qp_solve_rows(cam_qp *qp, const double *g, const double *lo, const doubl
 }
 
 int cam_qp_iterations(const cam_qp *qp) { return qp->result.iter; }
-
-void cam_qp_least_distance(cam_qp *qp) { qp->least_distance = 1; }
 
 double *cam_qp_rows(cam_qp *qp) { return qp->prob.A; }
 

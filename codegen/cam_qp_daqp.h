@@ -16,12 +16,10 @@ struct cam_qp {
   double *buffer; /* one allocation: H, f, A (row-major), blower, bupper, x, lam */
   int *sense;
   int ready;
-  int least_distance; /* cam_qp_least_distance(): H = I for good, rows written in place */
-  int rows_only;      /* cam_qp_init_rows(): no simple bounds, the rows DAQP's own M */
+  int rows_only; /* cam_qp_init_rows(): H = I, no simple bounds, the rows DAQP's own M */
 };
 
 #ifdef CAM_PREFIX
-#define cam_qp_least_distance CAM_CAT(CAM_PREFIX, qp_least_distance)
 #define cam_qp_rows CAM_CAT(CAM_PREFIX, qp_rows)
 #define cam_qp_init_rows CAM_CAT(CAM_PREFIX, qp_init_rows)
 #define cam_qp_solve_rows CAM_CAT(CAM_PREFIX, qp_solve_rows)
@@ -29,12 +27,8 @@ struct cam_qp {
 #define cam_qp_upper CAM_CAT(CAM_PREFIX, qp_upper)
 #endif
 
-/* From now on the problems are least-distance ones: H is the identity cam_qp_init set up
-   (cam_qp_solve's H is not read, nothing is factorised again: pass H = NULL) and the rows
-   are written by the caller into cam_qp_rows() (pass A = NULL to cam_qp_solve). */
-void cam_qp_least_distance(cam_qp *qp);
-
-/* The solver's own row-major (m x n) copy of A, zero after cam_qp_init. */
+/* The solver's own row-major (m x n) rows: after cam_qp_init_rows, DAQP's M, zero until the
+   caller writes them (after cam_qp_init, cam_qp_solve writes its A there itself). */
 double *cam_qp_rows(cam_qp *qp);
 
 /* A least-distance problem with m rows and no bounds on its n variables, min |x|^2 / 2 +
