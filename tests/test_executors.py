@@ -279,3 +279,22 @@ def test_an_error_inside_kept_workers_ends_the_workers_without_their_queue():
     assert time.monotonic() - t0 < 4.0  # not the 6 s the queue holds
     (pool,) = pools
     assert parallel._KEPT is None and not pool._processes
+
+
+def test_a_stopped_pool_has_ended_its_manager_thread_as_well_as_its_workers():
+    """Stopping a pool mid-run ends its manager thread before returning: one still closing
+    its wake-up pipe when the interpreter exits made concurrent.futures' exit hook print
+    "Exception ignored ... Bad file descriptor" after a SIGTERM's one-line stop."""
+    import time
+    from concurrent.futures import ProcessPoolExecutor
+
+    from casadi_am.studies import parallel
+
+    pool = ProcessPoolExecutor(max_workers=2)
+    for _ in range(4):
+        pool.submit(_sleep, 5.0)
+    time.sleep(0.5)  # the workers are busy
+    manager, workers = pool._executor_manager_thread, list(pool._processes.values())
+    parallel._stop_pool(pool)
+    assert manager is not None and not manager.is_alive()
+    assert not any(p.is_alive() for p in workers)

@@ -314,8 +314,10 @@ def kept_workers() -> Iterator[None]:
 
 def _stop_pool(pool: ProcessPoolExecutor) -> None:
     """Cancel the queued runs and end the workers (no orphans), within about a second."""
-    # No public way to reach the workers before Python 3.14's terminate_workers().
+    # No public way to reach the workers before Python 3.14's terminate_workers(); both are
+    # taken before shutdown(), which drops the pool's references to them.
     workers = list((getattr(pool, "_processes", None) or {}).values())
+    manager = getattr(pool, "_executor_manager_thread", None)
     pool.shutdown(wait=False, cancel_futures=True)
     for p in workers:
         p.terminate()
@@ -327,8 +329,7 @@ def _stop_pool(pool: ProcessPoolExecutor) -> None:
     # The pool's manager thread closes its wake-up pipe as it ends; if it is still ending
     # when the interpreter exits, concurrent.futures' exit hook can write to the pipe as it
     # closes ("Exception ignored ... Bad file descriptor" after the one-line stop, seen
-    # once in a test run of a SIGTERM): let it end first.
-    manager = getattr(pool, "_executor_manager_thread", None)
+    # in test runs of a SIGTERM): let it end first.
     if manager is not None:
         manager.join(timeout=1.0)
 
