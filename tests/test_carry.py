@@ -155,6 +155,14 @@ def test_the_carry_command_refuses_a_negative_payload(capsys):
     assert "--payload -1" in capsys.readouterr().err
 
 
+def test_the_carry_command_refuses_a_payload_the_vehicle_cannot_lift(capsys):
+    assert main(["carry", "--payload", "50", "--runs", "1", "--methods", "preset"]) == 2
+    err = capsys.readouterr().err
+    assert "payload = 50 kg" in err and "cannot hover" in err and "5.59 kg" in err
+    with pytest.raises(ConfigurationError, match="cannot hover"):  # before the grasp is flown
+        run_grasp_and_carry(replace(GRASP, carry=replace(GRASP.carry, payload=6.0)), "preset")
+
+
 def test_carry_defaults_are_those_documented():
     c = Carry(target=np.array([1.0, 0.0, -1.6]))
     assert (c.payload, c.t_p, c.duration, c.eps_ratio) == (0.3, 10.0, 20.0, 0.1)

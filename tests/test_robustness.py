@@ -52,6 +52,19 @@ def test_the_same_disturbance_on_both_axes_is_refused():
         robustness(load_scenario("peg-in-hole"), ("wind", [0.0]), ("wind", [1.0]), runs=1)
 
 
+def test_a_payload_the_vehicle_cannot_lift_is_refused_before_any_run():
+    started = []
+    with pytest.raises(ConfigurationError, match=r"payload = 6 kg: .* cannot hover"):
+        robustness(
+            load_scenario("peg-in-hole"),
+            ("wind", [0.0]),
+            ("payload", [0.0, 6.0]),
+            runs=1,
+            progress=lambda done, total: started.append(done),
+        )
+    assert not started
+
+
 def test_cell_metrics():
     runs = [
         {

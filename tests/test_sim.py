@@ -608,3 +608,14 @@ def test_a_vehicle_that_falls_is_a_crashed_run(sim):
     assert res.crashed and res.summary()["crashed"] is True
     assert any("left its flight volume" in w for w in res.warnings)
     assert not run_scenario("static-point", simulator=sim).crashed
+
+
+def test_a_payload_the_vehicle_cannot_lift_is_refused_before_any_run(sim):
+    """Beyond the rotors' full thrust no hover holds it, so the run's start (a hover with the
+    integrator holding the weight) does not exist: a typed error, not a falling run."""
+    from casadi_am.sim.settings import SimulationSettings
+
+    with pytest.raises(ConfigurationError, match=r"payload = 6 kg: .* cannot hover"):
+        sim.with_settings(replace(sim.settings, payload=6.0))
+    with pytest.raises(ConfigurationError, match=r"expected a payload below 5\.59 kg"):
+        Simulator(settings=SimulationSettings(payload=6.0), plant=sim.plant)

@@ -36,6 +36,17 @@ def _require(name: str, value: float, positive: bool) -> None:
         raise ConfigurationError(f"{name} = {value!r}: expected a finite number, {what}")
 
 
+def check_payload(payload: float) -> None:
+    """A payload [kg] is a finite mass >= 0 (what a vehicle can lift of it:
+    :meth:`PlatformParameters.check_lift`).
+
+    Raises:
+        ConfigurationError: it is not, naming the value.
+    """
+    if not (np.isfinite(payload) and payload >= 0.0):
+        raise ConfigurationError(f"payload = {payload!r} kg: expected a mass >= 0")
+
+
 @dataclass(frozen=True)
 class PlatformParameters:
     """Mass properties and actuator limits of the aerial manipulator.
@@ -94,6 +105,31 @@ class PlatformParameters:
     def total_mass(self) -> float:
         """Quadcopter plus both parts of the arm [kg]."""
         return self.quad_mass + self.arm_base_mass + self.arm_moving_mass
+
+    @property
+    def lift_capacity(self) -> float:
+        """The payload [kg] whose weight, with the vehicle's, the four rotors just hold at
+        full thrust: ``4 max_thrust_per_motor / gravity - total_mass`` (5.59 kg here). A
+        heavier one cannot hover; one near it hovers with no thrust left to manoeuvre."""
+        return 4 * self.max_thrust_per_motor / self.gravity - self.total_mass
+
+    def check_lift(self, payload: float) -> None:
+        """A payload [kg] this vehicle can hover with: a mass >= 0 below
+        :attr:`lift_capacity`.
+
+        Raises:
+            ConfigurationError: it is not, naming the weight, the rotors' thrust and the
+                largest payload accepted.
+        """
+        check_payload(payload)
+        if payload >= self.lift_capacity:
+            weight = (self.total_mass + payload) * self.gravity
+            raise ConfigurationError(
+                f"payload = {payload:g} kg: with it the vehicle weighs {weight:.1f} N, and its "
+                f"four rotors give at most {4 * self.max_thrust_per_motor:g} N, so it cannot "
+                f"hover; expected a payload below {self.lift_capacity:.2f} kg (the platform's "
+                "max_thrust_per_motor and masses)"
+            )
 
     @property
     def arm_length(self) -> float:

@@ -23,8 +23,8 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import ConfigurationError
+from ..model.platform import check_payload
 from .recording import SimulationResult
-from .settings import check_payload
 from .vehicle import build_table
 
 

@@ -122,7 +122,8 @@ class Scenario:
         final state (:func:`~casadi_am.sim.runner.run_grasp_and_carry`), not from a hover.
 
         Raises:
-            ConfigurationError: the scenario has no ``[carry]``.
+            ConfigurationError: the scenario has no ``[carry]``, or its vehicle cannot hover
+                with the carried mass.
         """
         c = self.carry
         if c is None:
@@ -130,6 +131,7 @@ class Scenario:
                 f"{self.source or self.name}: no [carry] table: it is not a grasp-and-carry "
                 "mission (the shipped one: aerial-grasping)"
             )
+        self.vehicle.platform.check_lift(c.payload)
         return replace(
             self,
             name=f"{self.name} (carry)",

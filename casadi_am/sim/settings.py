@@ -4,26 +4,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from ..exceptions import ConfigurationError
-from ..model.platform import CONTROL_PERIOD
+from ..model.platform import CONTROL_PERIOD, check_payload
 from .dispersion import Dispersion
 from .sensors import SensorNoise, Wind
 
 MAX_DURATION = 3600.0
 """The longest run [s]: an hour, longer than a multirotor flies on one battery (20-40 min);
 a run's record is preallocated, so a longer one would ask for memory it cannot use."""
-
-
-def check_payload(payload: float) -> None:
-    """A payload [kg] is a finite mass >= 0.
-
-    Raises:
-        ConfigurationError: it is not, naming the value.
-    """
-    if not (np.isfinite(payload) and payload >= 0.0):
-        raise ConfigurationError(f"payload = {payload!r} kg: expected a mass >= 0")
 
 
 @dataclass(frozen=True)
@@ -69,4 +57,4 @@ class SimulationSettings:
         return max(1, round(self.plant_rate * self.dt))
 
 
-__all__ = ["MAX_DURATION", "SimulationSettings", "check_payload"]
+__all__ = ["MAX_DURATION", "SimulationSettings"]

@@ -65,7 +65,8 @@ class Simulator:
 
     Raises:
         UnknownPlantError, PlantNotInstalledError: a bad plant name.
-        ConfigurationError: ``compiled`` with the MuJoCo plant, or without a C compiler.
+        ConfigurationError: ``compiled`` with the MuJoCo plant, or without a C compiler; a
+            payload in ``settings`` the vehicle cannot hover with.
     """
 
     def __init__(
@@ -85,6 +86,7 @@ class Simulator:
         self.servo = servo or ServoParameters()
         self.gains = gains or FlightControllerGains()
         self.settings = settings or SimulationSettings()
+        self.platform.check_lift(self.settings.payload)
         if plant is None or isinstance(plant, str):
             plant = make_plant(
                 plant or DEFAULT_PLANT,
@@ -110,13 +112,15 @@ class Simulator:
 
         Raises:
             ConfigurationError: ``settings`` changes the control period or the plant's rate
-                (the plant is built for them).
+                (the plant is built for them), or carries a payload the vehicle cannot
+                hover with (:meth:`~casadi_am.model.platform.PlatformParameters.check_lift`).
         """
         if (settings.dt, settings.substeps) != (self.settings.dt, self.settings.substeps):
             raise ConfigurationError(
                 f"settings with dt = {settings.dt} s and {settings.substeps} substeps: the "
                 f"plant is built for dt = {self.settings.dt} s and {self.settings.substeps}"
             )
+        self.platform.check_lift(settings.payload)
         other = copy.copy(self)
         other.settings = settings
         return other

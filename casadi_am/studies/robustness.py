@@ -56,12 +56,15 @@ def robustness(
     1000 and up, apart from the evaluation's).
 
     Raises:
-        ConfigurationError: a bad disturbance, the same one on both axes, an unknown method.
+        ConfigurationError: a bad disturbance, the same one on both axes, an unknown method,
+            a payload the scenario's vehicle cannot hover with.
     """
     xn, xv = x[0], check_disturbance(*x)
     yn, yv = y[0], check_disturbance(*y)
     if xn == yn:
         raise ConfigurationError(f"both axes are {xn!r}: choose two different disturbances")
+    if "payload" in (xn, yn):  # before any run: a mass the vehicle cannot lift
+        scenario.vehicle.platform.check_lift(max(xv if xn == "payload" else yv))
     methods = list(methods) if methods else available_methods()
     for m in methods:
         if m not in available_methods():
