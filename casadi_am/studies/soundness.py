@@ -169,7 +169,7 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
         return None if not sel else float(np.mean(sel))
 
     def flown(r: dict[str, Any]) -> bool:  # kept the envelope within the tilt limit
-        return bool(r["kept"] and r.get("within_tilt", False))
+        return bool(r["kept"] and r["within_tilt"])
 
     asked = [r for r in rows if r["kind"] == "asked"]
     accepted = [r for r in asked if r["feasible"]]
