@@ -90,3 +90,75 @@ def test_a_small_grid_end_to_end():
     assert "[tuning.unconstrained.preset]" not in text  # its knob is the task's t_p
     with pytest.raises(ConfigurationError, match="no tuning grid for lqr"):
         tune(sc, ("lqr",), grids=grids)
+
+
+def test_the_allocation_stages_hold_each_choice_and_break_ties_by_the_peak(monkeypatch):
+    """Two stages on known scores: the second holds the first's choice; within 1 % of the
+    smallest mean ``||Delta||`` the smaller peak wins."""
+    from types import SimpleNamespace
+
+    from casadi_am.studies import tuning
+
+    # (mean, peak) [m/s] of a point, by its tilt gain and its band's vertical value
+    gain = {0.5: (0.11, 0.0), 1.0: (0.0, 0.0)}
+    band = {0.02: (0.100, 3.0), 0.03: (0.0995, 4.0), 0.05: (0.110, 3.0)}
+    seen = []
+
+    def fake_run_many(specs, jobs=None, progress=None):
+        seen.extend(dict(s.allocation) for s in specs)
+        out = []
+        for s in specs:
+            (m1, p1), (m2, p2) = gain[s.allocation["tilt_gain"]], band[s.allocation["base_band"][2]]
+            out.append({"delta_sources": {"total": {"mean_m_s": m1 + m2, "peak_m_s": p1 + p2}}})
+        return out
+
+    monkeypatch.setattr(tuning, "run_many", fake_run_many)
+    stages = (({"tilt_gain": [0.5, 1.0]}, ()), ({"base_band": [[0.02, 0.02, v] for v in band]}, ()))
+    result = tuning.tune_allocation(
+        [SimpleNamespace(name="sc")],
+        methods=("preset",),
+        seeds=(1,),
+        stages=stages,
+        start={"base_band": [0.05, 0.05, 0.05]},
+    )
+    assert result["stages"][0] == {"base_band": [0.05, 0.05, 0.05], "tilt_gain": 1.0}
+    assert len(seen) == 5 and all(p["tilt_gain"] == 1.0 for p in seen[2:])  # held
+    # 0.03 has the smallest mean; 0.02 is within 1 % of it with the smaller peak
+    assert result["chosen"] == {"base_band": [0.02, 0.02, 0.02], "tilt_gain": 1.0}
+    assert [e["stage"] for e in result["grid"]] == [0, 0, 1, 1, 1]
+    assert "base_band = [0.02, 0.02, 0.02]" in toml_tables(result)
+
+
+def test_a_disturbed_stage_weighs_the_experiments_and_the_disturbed_flights_alike(monkeypatch):
+    """The band's stage flies the first scenario under its disturbances too; a point's score
+    is the mean of the experiments' average and the disturbed flights' average."""
+    from types import SimpleNamespace
+
+    from casadi_am.studies import tuning
+
+    assert {"wind": 0.0, "payload": 0.0} not in tuning.ALLOCATION_DISTURBANCES
+    assert tuning.ALLOCATION_STAGES[1][1] == tuning.ALLOCATION_DISTURBANCES
+    flown = []
+
+    def fake_run_many(specs, jobs=None, progress=None):
+        flown.extend((s.scenario.name, dict(s.disturbances)) for s in specs)
+        return [
+            {
+                "delta_sources": {
+                    "total": {"mean_m_s": 1.0 + s.disturbances.get("wind", 0.0), "peak_m_s": 2.0}
+                }
+            }
+            for s in specs
+        ]
+
+    monkeypatch.setattr(tuning, "run_many", fake_run_many)
+    scenarios = [SimpleNamespace(name="first"), SimpleNamespace(name="second")]
+    disturbed = ({"wind": 2.0}, {"wind": 4.0})
+    result = tuning.tune_allocation(
+        scenarios, methods=("preset",), seeds=(1, 2), stages=(({"tilt_gain": [1.0]}, disturbed),)
+    )
+    assert flown[:4] == [("first", {}), ("first", {}), ("second", {}), ("second", {})]
+    assert flown[4:] == [("first", {"wind": 2.0})] * 2 + [("first", {"wind": 4.0})] * 2
+    # experiments: 1.0 on both; disturbed: 3.0 and 5.0, so (1.0 + 4.0) / 2
+    assert result["grid"][0]["mean_delta_m_s"] == pytest.approx(2.5)
+    assert result["grid"][0]["peak_delta_m_s"] == pytest.approx(2.0)

@@ -69,8 +69,9 @@ def _build_tune(p: argparse.ArgumentParser) -> None:
     switch(
         p,
         "--allocation",
-        "tune the allocation's parameters on the three experiments instead of the "
-        "baselines' gains (studies/tuning.py)",
+        "tune the allocation's parameters on the three experiments (the band per axis also "
+        "under wind and payload on static point) instead of the baselines' gains "
+        "(studies/tuning.py)",
     )
     p.add_argument("--scenario", default="static-point", help="built-in name or TOML file")
     p.add_argument(

@@ -31,9 +31,16 @@ allocator, so they are chosen first, by a rule that favours no method: the alloc
 is to make ``pdot_E`` follow ``pdot_E,d``, so the grid point with the smallest measured
 ``||Delta||`` wins (the mean over ``0..t_p`` of ``||pdot_E - pdot_E,d||``, median over the
 tuning seeds, averaged over the three experiments and over the preset and CLIK methods;
-ties within 1 % go to the smaller mean peak). The envelope is not looked at.
-``casadi-am tune --allocation`` runs it and prints the ``[allocation]`` keys; the baselines
-are then tuned on the chosen allocation.
+ties within 1 % go to the smaller mean peak). The envelope is not looked at. The grid is
+searched in two stages (:data:`ALLOCATION_STAGES`): the product of the four knobs with one
+band for every axis, then the band per axis (horizontal and vertical) with the other three
+held at the first stage's choice. The band is the update's hold on the measured base, and
+what it decides shows when something pushes the base off its reference, which the three
+experiments hardly do: its stage also flies the first scenario (static point) under the
+disturbances the estimators' protocol tunes on (:data:`ALLOCATION_DISTURBANCES`: wind and an
+unmodelled payload), and scores each point by the mean of two averages, over the experiments
+and over the disturbed flights. ``casadi-am tune --allocation`` runs it and prints the
+``[allocation]`` keys; the baselines are then tuned on the chosen allocation.
 """
 
 from __future__ import annotations
@@ -74,9 +81,34 @@ ALLOCATION_GRID: dict[str, list[Any]] = {
     "base_band": [0.02, 0.03, 0.05],
     "arm_approach_time": [0.3, 1.0, 2.0, 4.0],
 }
-"""The allocation grid: ``k_t`` [-], the tilt lead [s], the base band [m] and the arm box's
-approach time [s] (see :mod:`casadi_am.allocation.update` and
-:class:`~casadi_am.allocation.Limits`)."""
+"""The allocation grid's first stage: ``k_t`` [-], the tilt lead [s], the base band [m], one
+value for every axis, and the arm box's approach time [s] (see
+:mod:`casadi_am.allocation.update` and :class:`~casadi_am.allocation.Limits`)."""
+
+ALLOCATION_BAND_GRID: dict[str, list[Any]] = {
+    "base_band": [[h, h, v] for h in (0.02, 0.03, 0.05) for v in (0.02, 0.03, 0.05)],
+}
+"""The second stage: the base band per axis [m], horizontal (x and y alike: the vehicle is
+symmetric and a wind's direction arbitrary) and vertical, on the first stage's values. The
+flight controller holds the horizontal position through the tilt and the attitude loop and
+the vertical one through the collective thrust: one band for all axes tied two loops to one
+value. The full product with the first stage's other knobs would be 324 points (5832 runs),
+each point a build of its own allocator, so the other three are held at the first stage's
+choice."""
+
+ALLOCATION_DISTURBANCES: tuple[dict[str, float], ...] = tuple(
+    {"wind": w, "payload": m} for w in (0.0, 2.0, 4.0) for m in (0.0, 0.2, 0.4) if w or m
+)
+"""The disturbed flights of the band's stage: steady wind [m/s] along x by an unmodelled
+payload [kg] at the effector, the cells the estimators' tuning protocol uses
+(``docs/estimation.md``), the undisturbed one left to the experiments."""
+
+ALLOCATION_STAGES: tuple[tuple[dict[str, list[Any]], tuple[dict[str, float], ...]], ...] = (
+    (ALLOCATION_GRID, ()),
+    (ALLOCATION_BAND_GRID, ALLOCATION_DISTURBANCES),
+)
+"""The allocation protocol's stages, searched in order, each holding the previous choice:
+each a grid and the disturbed flights it also scores on (none: the experiments alone)."""
 
 ALLOCATION_METHODS = ("preset", "clik")
 
@@ -85,46 +117,79 @@ def tune_allocation(
     scenarios: Sequence[Scenario],
     methods: Sequence[str] = ALLOCATION_METHODS,
     seeds: Sequence[int] = TUNING_SEEDS,
-    grid: dict[str, list[Any]] | None = None,
+    stages: Sequence[tuple[dict[str, list[Any]], Sequence[dict[str, float]]]] = ALLOCATION_STAGES,
     jobs: Execution | int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    start: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """Run the allocation protocol (module docstring); returns the grid's scores and the
-    chosen ``[allocation]`` keys."""
-    grid = grid or ALLOCATION_GRID
-    points = [dict(zip(grid, v, strict=True)) for v in itertools.product(*grid.values())]
-    cells = [(sc, m) for sc in scenarios for m in methods]
-    specs = [
-        RunSpec(sc, m, seed, allocation=point)
-        for point in points
-        for sc, m in cells
-        for seed in seeds
-    ]
-    results = iter(run_many(specs, jobs, progress))
+    """Run the allocation protocol (module docstring): each stage's grid, in order, with the
+    keys chosen so far (``start`` before the first) held, and its disturbed flights of the
+    first scenario; returns every stage's scores (``grid``, each entry with its ``stage``),
+    each stage's choice (``stages``) and the chosen ``[allocation]`` keys."""
+    chosen: dict[str, Any] = dict(start or {})
     scored: list[dict[str, Any]] = []
-    for point in points:
-        means, peaks = [], []
-        for _cell in cells:
-            runs = [next(results) for _ in seeds]
-            means.append(statistics([r["delta_sources"]["total"]["mean_m_s"] for r in runs]))
-            peaks.append(statistics([r["delta_sources"]["total"]["peak_m_s"] for r in runs]))
-        scored.append(
-            {
-                "allocation": point,
-                "mean_delta_m_s": float(sum(m["median"] or 0.0 for m in means) / len(cells)),
-                "peak_delta_m_s": float(sum(p["median"] or 0.0 for p in peaks) / len(cells)),
-            }
+    picks: list[dict[str, Any]] = []
+    for index, (grid, disturbed) in enumerate(stages):
+        stage = _allocation_stage(
+            scenarios, methods, seeds, grid, disturbed, chosen, jobs, progress
         )
-    best = min(e["mean_delta_m_s"] for e in scored)
-    close = [e for e in scored if e["mean_delta_m_s"] <= 1.01 * best]
-    chosen = min(close, key=lambda e: e["peak_delta_m_s"])
+        scored += [{**entry, "stage": index} for entry in stage]
+        best = min(e["mean_delta_m_s"] for e in stage)
+        close = [e for e in stage if e["mean_delta_m_s"] <= 1.01 * best]
+        chosen = dict(min(close, key=lambda e: e["peak_delta_m_s"])["allocation"])
+        picks.append(chosen)
     return {
         "scenarios": [sc.name for sc in scenarios],
         "methods": list(methods),
         "seeds": list(seeds),
         "grid": scored,
-        "chosen": chosen["allocation"],
+        "stages": picks,
+        "chosen": chosen,
     }
+
+
+def _allocation_stage(
+    scenarios: Sequence[Scenario],
+    methods: Sequence[str],
+    seeds: Sequence[int],
+    grid: dict[str, list[Any]],
+    disturbed: Sequence[dict[str, float]],
+    held: dict[str, Any],
+    jobs: Execution | int | None,
+    progress: Callable[[int, int], None] | None,
+) -> list[dict[str, Any]]:
+    """One stage of :func:`tune_allocation`: every point of ``grid`` over ``held``, scored
+    by its median mean and peak ``||Delta||`` [m/s] averaged over the experiments' cells,
+    and, with ``disturbed`` flights, the mean of that and the same average over them."""
+    points = [
+        {**held, **dict(zip(grid, v, strict=True))} for v in itertools.product(*grid.values())
+    ]
+    groups: list[list[tuple[Scenario, str, dict[str, float]]]] = [
+        [(sc, m, {}) for sc in scenarios for m in methods]
+    ]
+    if disturbed:
+        groups.append([(scenarios[0], m, dict(d)) for d in disturbed for m in methods])
+    specs = [
+        RunSpec(sc, m, seed, allocation=point, disturbances=d)
+        for point in points
+        for cells in groups
+        for sc, m, d in cells
+        for seed in seeds
+    ]
+    results = iter(run_many(specs, jobs, progress))
+    scored: list[dict[str, Any]] = []
+    for point in points:
+        mean, peak = 0.0, 0.0
+        for cells in groups:
+            means, peaks = [], []
+            for _cell in cells:
+                runs = [next(results)["delta_sources"]["total"] for _ in seeds]
+                means.append(statistics([r["mean_m_s"] for r in runs])["median"] or 0.0)
+                peaks.append(statistics([r["peak_m_s"] for r in runs])["median"] or 0.0)
+            mean += sum(means) / len(cells) / len(groups)
+            peak += sum(peaks) / len(cells) / len(groups)
+        scored.append({"allocation": point, "mean_delta_m_s": mean, "peak_delta_m_s": peak})
+    return scored
 
 
 def grid_score(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
@@ -320,8 +385,11 @@ def toml_tables(result: dict[str, Any]) -> str:
 
 
 __all__ = [
+    "ALLOCATION_BAND_GRID",
+    "ALLOCATION_DISTURBANCES",
     "ALLOCATION_GRID",
     "ALLOCATION_METHODS",
+    "ALLOCATION_STAGES",
     "GRIDS",
     "RULES",
     "TILT_LIMIT_DEG",
