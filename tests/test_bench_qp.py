@@ -329,7 +329,7 @@ def test_a_sampled_set_solves_only_the_references_it_keeps(monkeypatch):
 def test_the_mpc_set_runs_every_experiment_with_one_mpc(monkeypatch):
     """Scenarios may ship different MPC horizons (each tuned for its task); the MPC set runs
     all three with one setting, so that its QPs share one size (mixed sizes broke the set's
-    references and export). The shipped ones happen to agree now, so one is given another."""
+    references and export); one is given a horizon none of them ships."""
     from dataclasses import replace
 
     from casadi_am.bench import problems as sets

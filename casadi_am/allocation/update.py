@@ -85,7 +85,7 @@ class EffectorCentric:
     enabled: bool = True
     base_band: Any = 0.02
     base_gain: float = 1.0
-    tilt_gain: float = 0.75
+    tilt_gain: float = 1.0
     tilt_lead: float = 0.05
 
     def __post_init__(self) -> None:
