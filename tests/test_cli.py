@@ -423,3 +423,28 @@ def test_studies_take_the_compiled_path_by_default_where_gcc_is(command, monkeyp
     with pytest.raises(SystemExit) as exit_:
         build_parser().parse_args([command, *extra, "--compiled", "--python"])
     assert exit_.value.code == 2
+
+
+@pytest.mark.parametrize(
+    ("argv", "target", "expected"),
+    [
+        (["tune", "--methods", "clik"], "tune", tuple(range(1000, 1010))),
+        (["tune", "--allocation"], "tune_allocation", (1000, 1001, 1002)),
+        (["tune", "--seeds", "7", "8"], "tune", (7, 8)),
+    ],
+)
+def test_each_tuning_protocol_has_its_own_default_seeds(monkeypatch, argv, target, expected):
+    """The baselines' rule bounds a largest value over its seeds (ten by default), the
+    allocation's a median (three); ``--seeds`` replaces either."""
+    from casadi_am.cli import studies
+
+    seen = {}
+
+    def fake(*args, **kwargs):
+        seen["seeds"] = tuple(kwargs["seeds"] if "seeds" in kwargs else args[2])
+        raise SystemExit(0)
+
+    monkeypatch.setattr(studies, target, fake)
+    with pytest.raises(SystemExit):
+        main(argv)
+    assert seen["seeds"] == expected

@@ -390,7 +390,7 @@ def test_each_rule_s_gains_are_read_back():
     free = sc.methods_under("unconstrained")
     assert set(free) == {"clik", "mpc"} and free != sc.methods
     assert sc.tuned_t_p == {"constrained": 5.0, "unconstrained": 3.0}
-    assert sc.tuning_relaxed == ("clik",)  # no CLIK point kept every constraint
+    assert sc.tuning_relaxed == ("clik", "mpc")  # no baseline point kept every constraint
     assert load_scenario("peg-in-hole").tuning_relaxed == ()
     with pytest.raises(ConfigurationError, match="expected one of constrained, unconstrained"):
         sc.methods_under("lazy")

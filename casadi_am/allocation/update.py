@@ -76,14 +76,16 @@ class EffectorCentric:
         enabled: anchor the base and correct the arm; ``False`` is the paper's free-running
             integration.
         base_band: (3,) largest distance of the base reference from the measured base, per
-            axis [m], inertial frame.
+            axis [m], inertial frame (x, y, z; one number: every axis). The default, 2 cm
+            horizontally and 3 cm vertically, is the allocation protocol's choice
+            (:func:`casadi_am.studies.tuning.tune_allocation`).
         base_gain: ``k_b``, the share of the base's position error the arm absorbs [-].
         tilt_gain: ``k_t``, the share of the tilt's effect on the effector the arm absorbs
             [-].
     """
 
     enabled: bool = True
-    base_band: Any = 0.02
+    base_band: Any = (0.02, 0.02, 0.03)
     base_gain: float = 1.0
     tilt_gain: float = 1.0
     tilt_lead: float = 0.05

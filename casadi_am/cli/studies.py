@@ -22,7 +22,16 @@ from ..studies.carry import LEGS, grasp_and_carry, plot_carry
 from ..studies.compare import compare, plot_comparison, plot_sweep, sweep_tp
 from ..studies.reproduce import reproduce
 from ..studies.robustness import limits_of_promise, robustness, write_results
-from ..studies.tuning import GRIDS, RULES, TILT_LIMIT_DEG, toml_tables, tune, tune_allocation
+from ..studies.tuning import (
+    ALLOCATION_SEEDS,
+    GRIDS,
+    RULES,
+    TILT_LIMIT_DEG,
+    TUNING_SEEDS,
+    toml_tables,
+    tune,
+    tune_allocation,
+)
 from .common import (
     allow_infeasible_option,
     command,
@@ -51,13 +60,15 @@ def run_tune(args: argparse.Namespace) -> int:
         if args.allocation:
             scenarios = [load_scenario(name) for name in BUILT_IN]
             result = tune_allocation(
-                scenarios, seeds=args.seeds, jobs=execution_of(args), progress=update
+                scenarios,
+                seeds=args.seeds or ALLOCATION_SEEDS,
+                jobs=execution_of(args),
+                progress=update,
             )
         else:
             scenario = load_scenario(args.scenario)
-            result = tune(
-                scenario, args.methods, args.seeds, execution_of(args), update, rule=args.rule
-            )
+            seeds = args.seeds or TUNING_SEEDS
+            result = tune(scenario, args.methods, seeds, execution_of(args), update, rule=args.rule)
     report_console(args).print(toml_tables(result), markup=False, highlight=False)
     if args.json:
         write_json(args.json, result)
@@ -93,8 +104,8 @@ def _build_tune(p: argparse.ArgumentParser) -> None:
         "--seeds",
         nargs="+",
         type=seed_type,
-        default=[1000, 1001, 1002],
-        help="tuning seeds",
+        default=None,
+        help="tuning seeds (default: 1000-1009 for the baselines, 1000-1002 for --allocation)",
     )
     execution_options(p)
     p.add_argument("--json", help="write the grid and the choice as JSON to PATH, or -")

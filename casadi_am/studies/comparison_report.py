@@ -12,7 +12,7 @@ from typing import Any
 
 from ..report import fmt
 from . import paper
-from .tuning import TILT_LIMIT_DEG
+from .tuning import TILT_LIMIT_DEG, TUNING_SEEDS
 
 ORDERED = {
     "mean_error_m": ("mean error", "cm", 100.0),
@@ -127,7 +127,8 @@ def example_1_section(r: dict[str, Any]) -> list[str]:
         f"## Example 1: static point ({e1['runs']} runs per method)",
         "",
         "Each method's knobs come from the tuning protocol (`casadi-am tune`, tuning seeds",
-        "1000-1002, never the evaluation seeds 0-20), one rule for all. Under the",
+        f"{TUNING_SEEDS[0]}-{TUNING_SEEDS[-1]}, never the evaluation seeds 0-20), one rule for "
+        "all. Under the",
         "**constrained** rule, the shipped one, a point is admissible only if in every tuning",
         "seed the base's peak tilt stays within the flight controller's limit, the envelope is",
         "kept and the error, once inside `||rho_inf||`, stays there; the **unconstrained** rule",

@@ -2,8 +2,8 @@
 paper gives no baseline gains).
 
 Rules (``casadi-am tune --rule``), applied to every method the same way, on a set of
-*tuning* seeds (1000, 1001, 1002 by default) that the evaluation seeds (0 to 20) never use,
-with the same limits, allocator weights and plant for all:
+*tuning* seeds (1000 to 1009 by default, :data:`TUNING_SEEDS`) that the evaluation seeds (0
+to 20) never use, with the same limits, allocator weights and plant for all:
 
 - ``constrained`` (the default): the lowest median mean tracking error (time average of
   ``||e||``) among the grid points that, in *every* tuning seed, keep the base's peak tilt
@@ -29,18 +29,19 @@ The allocation's own parameters (the effector-centric update's tilt gain, tilt l
 band, and the arm box's approach time) are shared by every method that ends in the
 allocator, so they are chosen first, by a rule that favours no method: the allocation's job
 is to make ``pdot_E`` follow ``pdot_E,d``, so the grid point with the smallest measured
-``||Delta||`` wins (the mean over ``0..t_p`` of ``||pdot_E - pdot_E,d||``, median over the
-tuning seeds, averaged over the three experiments and over the preset and CLIK methods;
-ties within 1 % go to the smaller mean peak). The envelope is not looked at. The grid is
-searched in two stages (:data:`ALLOCATION_STAGES`): the product of the four knobs with one
-band for every axis, then the band per axis (horizontal and vertical) with the other three
-held at the first stage's choice. The band is the update's hold on the measured base, and
-what it decides shows when something pushes the base off its reference, which the three
-experiments hardly do: its stage also flies the first scenario (static point) under the
-disturbances the estimators' protocol tunes on (:data:`ALLOCATION_DISTURBANCES`: wind and an
-unmodelled payload), and scores each point by the mean of two averages, over the experiments
-and over the disturbed flights. ``casadi-am tune --allocation`` runs it and prints the
-``[allocation]`` keys; the baselines are then tuned on the chosen allocation.
+``||Delta||`` wins (the mean over ``0..t_p`` of ``||pdot_E - pdot_E,d||``, median over its
+seeds, :data:`ALLOCATION_SEEDS`, averaged over the three experiments and over the preset and
+CLIK methods; ties within 1 % go to the smaller mean peak). The envelope is not looked at.
+The grid is searched in two stages (:data:`ALLOCATION_STAGES`): the product of the four
+knobs with one band for every axis, then the band per axis (horizontal and vertical) with
+the other three held at the first stage's choice. The band is the update's hold on the
+measured base, and what it decides shows when something pushes the base off its reference,
+which the three experiments hardly do: its stage also flies the first scenario (static
+point) under the disturbances the estimators' protocol tunes on
+(:data:`ALLOCATION_DISTURBANCES`: wind and an unmodelled payload), and scores each point by
+the mean of two averages, over the experiments and over the disturbed flights. ``casadi-am
+tune --allocation`` runs it and prints the ``[allocation]`` keys; the baselines are then
+tuned on the chosen allocation.
 """
 
 from __future__ import annotations
@@ -55,17 +56,36 @@ from ..model.platform import FLIGHT_CONTROLLER_TILT_DEG
 from ..sim.scenario import TUNING_RULES, Scenario, require_tuning_rule
 from .parallel import Execution, RunSpec, run_many, statistics
 
-TUNING_SEEDS = (1000, 1001, 1002)
+TUNING_SEEDS = tuple(range(1000, 1010))
+"""The baselines' tuning seeds, never the evaluation's 0-20. Ten: the constrained rule bounds
+a *largest* value (the peak tilt over the seeds), and each seed flies its own drawn vehicle
+and hover, so three draws under-estimate the evaluation's flights: on static point the MPC's
+``q`` 0.03, ``N`` 10 peaked at 34.93 deg over 1000-1002 and passed 35 deg in 6 of the 21
+evaluation runs (36.4 deg over 1000-1009)."""
+
+ALLOCATION_SEEDS = (1000, 1001, 1002)
+"""The allocation protocol's seeds: its criterion is a median of ``||Delta||``, which three
+draws estimate (every point of its 27 x 4 grid flies the three experiments with two methods,
+so ten would take an hour)."""
 
 GRIDS: dict[str, dict[str, list[Any]]] = {
-    "clik": {"Kp": [0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0], "Kd": [0.0, 0.1, 0.3]},
-    "mpc": {"tracking_weight": [0.003, 0.01, 0.03, 0.1], "horizon": [5, 10, 20]},
+    "clik": {
+        "Kp": [0.5, 0.6, 0.75, 0.9, 1.0, 1.2, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0],
+        "Kd": [0.0, 0.1, 0.3],
+    },
+    "mpc": {
+        "tracking_weight": [0.003, 0.01, 0.015, 0.02, 0.03, 0.05, 0.1],
+        "horizon": [5, 7, 10, 12, 15, 20],
+    },
     "preset": {"t_p": [3.0, 4.0, 5.0, 6.0, 8.0, 10.0]},
 }
 """The grids of each method's knobs. CLIK: ``K_p`` [1/s] and ``K_d`` [-]. MPC: the tracking
 weight ``q`` [1/s^2] (with the allocator's effort weights, N = 1 gives an effective gain
 ``q dt / (q dt^2 + w)``, so 0.003 to 0.1 spans about 0.3 to 10 1/s) and the horizon ``N``.
-The preset method: ``t_p`` [s] (the task's own is added)."""
+The preset method: ``t_p`` [s] (the task's own is added). Steps of about 1.2-1.5 where the
+tilt limit is met: a factor-3 step of ``q`` or 2 of ``N`` can jump from a point within the
+limit that loses the envelope to one past it that keeps it (static point: ``q`` 0.03 with
+``N`` 5 / 10 peaks at 28.9 / 36.4 deg)."""
 
 RULES = TUNING_RULES
 """The tuning rules (module docstring); the first is the default."""
@@ -116,7 +136,7 @@ ALLOCATION_METHODS = ("preset", "clik")
 def tune_allocation(
     scenarios: Sequence[Scenario],
     methods: Sequence[str] = ALLOCATION_METHODS,
-    seeds: Sequence[int] = TUNING_SEEDS,
+    seeds: Sequence[int] = ALLOCATION_SEEDS,
     stages: Sequence[tuple[dict[str, list[Any]], Sequence[dict[str, float]]]] = ALLOCATION_STAGES,
     jobs: Execution | int | None = None,
     progress: Callable[[int, int], None] | None = None,
@@ -389,6 +409,7 @@ __all__ = [
     "ALLOCATION_DISTURBANCES",
     "ALLOCATION_GRID",
     "ALLOCATION_METHODS",
+    "ALLOCATION_SEEDS",
     "ALLOCATION_STAGES",
     "GRIDS",
     "RULES",
