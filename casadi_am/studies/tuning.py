@@ -87,6 +87,10 @@ tilt limit is met: a factor-3 step of ``q`` or 2 of ``N`` can jump from a point 
 limit that loses the envelope to one past it that keeps it (static point: ``q`` 0.03 with
 ``N`` 5 / 10 peaks at 28.9 / 36.4 deg)."""
 
+TIE = 0.01
+"""Scores within this share of the lowest are a tie, which a second criterion decides (the
+baselines': the faster median convergence; the allocation's: the smaller mean peak)."""
+
 RULES = TUNING_RULES
 """The tuning rules (module docstring); the first is the default."""
 
@@ -154,9 +158,8 @@ def tune_allocation(
             scenarios, methods, seeds, grid, disturbed, chosen, jobs, progress
         )
         scored += [{**entry, "stage": index} for entry in stage]
-        best = min(e["mean_delta_m_s"] for e in stage)
-        close = [e for e in stage if e["mean_delta_m_s"] <= 1.01 * best]
-        chosen = dict(min(close, key=lambda e: e["peak_delta_m_s"])["allocation"])
+        pick = _lowest_then(stage, lambda e: e["mean_delta_m_s"], lambda e: e["peak_delta_m_s"])
+        chosen = dict(pick["allocation"])
         picks.append(chosen)
     return {
         "scenarios": [sc.name for sc in scenarios],
@@ -243,11 +246,22 @@ def choose(entries: Sequence[dict[str, Any]], rule: str) -> dict[str, Any] | Non
     pool = pool or relaxed_pool(entries)
     if not pool:
         return None
-    best = min(e["mean_error_m"] for e in pool)
-    close = [e for e in pool if e["mean_error_m"] <= 1.01 * best]
-    return min(
-        close, key=lambda e: (e["convergence_time_s"] is None, e["convergence_time_s"] or 0.0)
+    return _lowest_then(
+        pool,
+        lambda e: e["mean_error_m"],
+        lambda e: (e["convergence_time_s"] is None, e["convergence_time_s"] or 0.0),
     )
+
+
+def _lowest_then(
+    entries: Sequence[dict[str, Any]],
+    score: Callable[[dict[str, Any]], float],
+    tie_break: Callable[[dict[str, Any]], Any],
+) -> dict[str, Any]:
+    """The entry with the lowest ``score``, where entries within :data:`TIE` of it are a tie
+    that ``tie_break`` (lowest first) decides: both protocols' rule."""
+    best = min(score(e) for e in entries)
+    return min((e for e in entries if score(e) <= (1.0 + TIE) * best), key=tie_break)
 
 
 def relaxed_pool(entries: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -413,6 +427,7 @@ __all__ = [
     "ALLOCATION_STAGES",
     "GRIDS",
     "RULES",
+    "TIE",
     "TILT_LIMIT_DEG",
     "TUNING_SEEDS",
     "choose",
