@@ -298,3 +298,40 @@ def test_a_stopped_pool_has_ended_its_manager_thread_as_well_as_its_workers():
     parallel._stop_pool(pool)
     assert manager is not None and not manager.is_alive()
     assert not any(p.is_alive() for p in workers)
+
+
+_BIG_RESULTS = """
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+from casadi_am.studies import parallel
+
+
+def big(n):
+    return b"y" * n
+
+
+if __name__ == "__main__":
+    pool = ProcessPoolExecutor(max_workers=2)
+    for _ in range(500):
+        pool.submit(big, 10_000_000)
+    time.sleep(1.0)  # the workers are sending their results now, most of the time
+    parallel._stop_pool(pool)
+"""
+
+
+def test_a_pool_stopped_while_its_workers_send_results_lets_the_process_exit(tmp_path):
+    """A worker ended in the middle of sending a result left the pool's manager thread
+    waiting for the rest of the message, and the interpreter's exit, which joins that thread,
+    waited with it (a stopped ``reproduce`` did not exit). Before the fix 9 of 10 such
+    processes hung; three in a row would all exit by chance once in a thousand."""
+    import subprocess
+
+    script = tmp_path / "big_results.py"
+    script.write_text(_BIG_RESULTS)
+    for _ in range(3):
+        proc = subprocess.run(
+            [sys.executable, str(script)], capture_output=True, text=True, timeout=30
+        )
+        assert proc.returncode == 0, proc.stderr
+        assert "Traceback" not in proc.stderr and "Exception ignored" not in proc.stderr

@@ -4,6 +4,7 @@ half-written."""
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -40,8 +41,13 @@ def _interrupt(argv: list[str], sig: int, tmp_path: Path, workers: int) -> tuple
     ``sig``: its exit code, the seconds it took to exit, its stderr; its children must be
     gone."""
     err = tmp_path / "stderr.txt"
+    # faulthandler: a command that does not stop is sent SIGABRT below and prints where each
+    # of its threads was.
+    env = {**os.environ, "PYTHONFAULTHANDLER": "1"}
     with err.open("w") as f:
-        proc = subprocess.Popen([*CLI, *argv], stdout=subprocess.DEVNULL, stderr=f, cwd=tmp_path)
+        proc = subprocess.Popen(
+            [*CLI, *argv], stdout=subprocess.DEVNULL, stderr=f, cwd=tmp_path, env=env
+        )
     deadline = time.monotonic() + 120
     kids: set[int] = set()
     while time.monotonic() < deadline and proc.poll() is None:
@@ -54,7 +60,12 @@ def _interrupt(argv: list[str], sig: int, tmp_path: Path, workers: int) -> tuple
     assert proc.poll() is None, err.read_text()
     t0 = time.monotonic()
     proc.send_signal(sig)
-    code = proc.wait(timeout=60)
+    try:
+        code = proc.wait(timeout=60)
+    except subprocess.TimeoutExpired:
+        proc.send_signal(signal.SIGABRT)
+        proc.wait(timeout=30)
+        pytest.fail(f"not stopped 60 s after {signal.Signals(sig).name}:\n{err.read_text()}")
     took = time.monotonic() - t0
     time.sleep(0.5)
     assert not [k for k in kids if _alive(k)], f"orphans left: {kids}"

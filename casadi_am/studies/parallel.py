@@ -318,6 +318,7 @@ def _stop_pool(pool: ProcessPoolExecutor) -> None:
     # taken before shutdown(), which drops the pool's references to them.
     workers = list((getattr(pool, "_processes", None) or {}).values())
     manager = getattr(pool, "_executor_manager_thread", None)
+    results = getattr(pool, "_result_queue", None)
     pool.shutdown(wait=False, cancel_futures=True)
     for p in workers:
         p.terminate()
@@ -326,6 +327,17 @@ def _stop_pool(pool: ProcessPoolExecutor) -> None:
         if p.is_alive():
             p.kill()
             p.join(timeout=1.0)
+    # A worker ended while it was sending a result leaves half a message in the result pipe,
+    # and the manager thread waits for the rest in recv(): this process holds the pipe's write
+    # end too, so no end of file ever comes, and the interpreter's exit, which joins that
+    # thread, hung (measured: 9 of 10 pools stopped while their workers returned 10 MB each;
+    # `casadi-am reproduce` stopped by SIGTERM once in four CI runs). With the workers gone,
+    # closing our write end gives the manager its end of file: it then marks the pool broken
+    # and ends.
+    writer = getattr(results, "_writer", None)
+    if writer is not None:
+        with contextlib.suppress(OSError):
+            writer.close()
     # The pool's manager thread closes its wake-up pipe as it ends; if it is still ending
     # when the interpreter exits, concurrent.futures' exit hook can write to the pipe as it
     # closes ("Exception ignored ... Bad file descriptor" after the one-line stop, seen
