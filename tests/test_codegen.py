@@ -317,6 +317,7 @@ def test_controller_with_the_observer_equals_its_model_and_the_python_law(tmp_pa
     st = law.step(0.7, args["p_E"], p_O)
     np.testing.assert_allclose(got["pdot_Ed"], st.pdot_Ed, rtol=0, atol=1e-13)
     np.testing.assert_allclose(got["eso_next"], law.eso, rtol=0, atol=1e-13)
+    law.unwind_anchor(args["s"][:3], got["sdot"][:3], got["p_B_d"])  # the anchor's share
     np.testing.assert_allclose(got["z_int_next"], law.z_int, rtol=0, atol=1e-13)
 
 

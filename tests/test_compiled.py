@@ -77,6 +77,22 @@ def test_compiled_path_gives_the_python_numbers_with_the_observer(sims):
     assert got == pytest.approx(want, abs=TOLERANCE)
 
 
+def test_compiled_path_gives_the_python_numbers_with_the_anchors_share(sims):
+    """The anchor's share (``TrackingGains.anchor_unwind``) is taken from the integral after
+    the compiled period's allocation as after the Python controller's: the same run, and not
+    the run without it (static point, 0.3 kg unmodelled: the base falls past its band)."""
+    settings = SimulationSettings(payload=0.3)
+    py, cc = (s.with_settings(settings) for s in sims)
+    sc = load_scenario("static-point")
+    sc = replace(sc, duration=6.0, gains=replace(sc.gains, anchor_unwind=0.6))
+    a = run_scenario(sc, "preset", 7, simulator=py)
+    b = run_scenario(sc, "preset", 7, simulator=cc, compiled=True)
+    _assert_same_run(a, b, dict.fromkeys(SERIES, TOLERANCE))
+    off = run_scenario(replace(sc, gains=replace(sc.gains, anchor_unwind=0.0)), "preset", 7,
+                       simulator=cc, compiled=True)  # fmt: skip
+    assert np.max(np.abs(off.series["e"] - b.series["e"])) > 1e-3  # the share at work
+
+
 def _python_qp_mpc(sim, sc):
     """The MPC on the Python DAQP backend, for ``sim`` (as run_scenario builds it, which on
     the compiled path takes the generated step instead)."""

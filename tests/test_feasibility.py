@@ -99,16 +99,20 @@ def test_a_tight_rho_inf_after_a_diagonal_start_is_refused_and_broke_on_the_cali
 ):
     """Static point with rho_inf = 1 cm: the base sags in the diagonal start and the law's
     integral returns it on z at about 3 s, when the envelope has closed. Refused on z for that
-    reason, with a suggested preset time; 1.5 cm is accepted and holds. With the 2 cm vertical
-    band that ``TILT_COUPLING`` was calibrated on the closed loop breaks it (1.08 on z); with
-    the shipped 3 cm band, which caps the arm's correction of the base's error less, it holds
-    (0.88): a cautious refusal the designer keeps (docs/feasibility.md)."""
+    reason, with a suggested preset time; 1.5 cm is accepted and holds. On the closed loop that
+    ``TILT_COUPLING`` was calibrated on (the 2 cm vertical band, the law without the anchor's
+    share) it breaks (1.08 on z); with the shipped 3 cm band and share it holds (0.88): a
+    cautious refusal the designer keeps (docs/feasibility.md)."""
     sc = load_scenario("static-point")
     tight = replace(sc, rho_inf=np.full(3, 0.01))
     verdict = tight.feasibility()
     assert not verdict.feasible and verdict.axis == 2 and "diagonal start" in verdict.reason
     assert verdict.min_feasible_t_p is not None and verdict.min_feasible_t_p > sc.t_p
-    calibration = replace(tight, centric=replace(tight.centric, base_band=0.02))
+    calibration = replace(
+        tight,
+        centric=replace(tight.centric, base_band=0.02),
+        gains=replace(tight.gains, anchor_unwind=0.0),
+    )
     for scenario, breaks in ((calibration, True), (tight, False)):
         res = run_scenario(scenario, "preset", 0, simulator=compiled_sim, compiled=True)
         assert (res.metrics.worst_envelope_ratio > 1) is breaks

@@ -173,6 +173,71 @@ def test_generated_controller_step_unwinds_as_the_python_law():
     np.testing.assert_allclose(z_next, law.z_int, rtol=0, atol=1e-13)
 
 
+def test_the_anchors_share_is_given_up_after_the_allocation():
+    """``z_int <- z_int - a (p_B,d - s_B - dt sdot_B) / K``: nothing at ``a = 0`` (the law
+    bit for bit), exactly that at ``a`` > 0; shares outside [0, 1] are refused."""
+    from casadi_am import ConfigurationError
+    from casadi_am.tracking.law import anchor_unwind_function
+
+    fn = anchor_unwind_function()
+    assert fn.name() == "anchor_unwind" and fn.name_out() == ["z_int_next"]
+    s_B, sdot_B = np.array([0.0, 0.0, -1.8]), np.array([0.4, -0.4, -0.3])
+    p_B_d = np.array([0.01, -0.01, -1.79])  # anchored: the base is below its reference
+    z_int = np.array([0.1, -0.2, 0.3])
+    off = PresetTrackingLaw(TrackingGains(anchor_unwind=0.0), 0.01)
+    off.z_int = z_int.copy()
+    off.unwind_anchor(s_B, sdot_B, p_B_d)
+    np.testing.assert_array_equal(off.z_int, z_int)  # share 0: the same bits
+    paper = PresetTrackingLaw(TrackingGains(anti_windup=False), 0.01)
+    paper.z_int = z_int.copy()
+    paper.unwind_anchor(s_B, sdot_B, p_B_d)
+    np.testing.assert_array_equal(paper.z_int, z_int)  # no anti-windup: the paper's law
+    on = PresetTrackingLaw(TrackingGains(anchor_unwind=0.6), 0.01)
+    on.z_int = z_int.copy()
+    on.unwind_anchor(s_B, sdot_B, p_B_d)
+    anchored = p_B_d - (s_B + 0.01 * sdot_B)
+    assert np.all(np.abs(anchored) > 1e-3)
+    np.testing.assert_allclose(on.z_int, z_int - 0.6 * anchored / 1.2, rtol=0, atol=1e-15)
+    for bad in (-0.1, 1.5, float("nan"), True, "half"):
+        with pytest.raises(ConfigurationError, match="anchor_unwind"):
+            TrackingGains(anchor_unwind=bad)
+
+
+def test_generated_controller_step_gives_up_the_anchors_share_as_python():
+    """The generated controller step's ``z_int_next`` is the Python law's after the same
+    period's allocation, with the base 10 cm below its reference (the anchor at work)."""
+    from casadi_am import Limits
+    from casadi_am.allocation.weights import AllocationWeights
+    from casadi_am.native.steps import CONTROLLER_INPUTS, controller_step_function
+    from casadi_am.sim.runner import default_robot
+
+    limits, robot = Limits(), default_robot()
+    gains = TrackingGains(anchor_unwind=0.6)
+    _, _, tr = _law_after_a_step(limits.base_velocity)
+    law = PresetTrackingLaw(gains, 0.01, limits.base_velocity)
+    law.reset(tr)
+    law.z_int = np.array([0.1, 0.0, 0.0])
+    p_O = np.array([1.0, -1.0, -1.5])
+    p_E = tr.alpha(1.0) + p_O - np.array([1.0, 0.0, 0.0])
+    st = law.step(1.0, p_E, p_O)
+    s = np.concatenate([[0.0, 0.0, -1.8], robot.arm.centre()])
+    values = {
+        "t": 1.0, "p_E": p_E, "p_O": p_O, "pdot_O": np.zeros(3), "R_B": np.eye(3),
+        "omega": np.zeros(3), "q": robot.arm.ik(robot.arm.centre()),
+        "p_B": np.array([0.0, 0.0, -1.7]), "z_int": np.array([0.1, 0.0, 0.0]),
+        "eso": np.concatenate([tr.e0, np.zeros(3)]), "s": s, "sdot_prev": np.zeros(6),
+        "e0": tr.e0, "b": tr.b, "c": np.asarray(tr.c, dtype=float), "decay": tr.envelope.decay,
+    }  # fmt: skip
+    fn = controller_step_function(robot, limits, AllocationWeights(), gains, 0.01)
+    out = dict(zip(fn.model.name_out(), fn.model(*(values[n] for n in CONTROLLER_INPUTS)),
+                   strict=True))  # fmt: skip
+    sdot, p_B_d = (np.asarray(out[n]).ravel() for n in ("sdot", "p_B_d"))
+    assert np.max(np.abs(p_B_d - (s[:3] + 0.01 * sdot[:3]))) > 0.05  # anchored
+    np.testing.assert_allclose(np.asarray(out["pdot_Ed"]).ravel(), st.pdot_Ed, atol=1e-13)
+    law.unwind_anchor(s[:3], sdot[:3], p_B_d)
+    np.testing.assert_allclose(np.asarray(out["z_int_next"]).ravel(), law.z_int, atol=1e-13)
+
+
 def test_no_integral_wind_up_in_closed_loop():
     """A 2.5 m move at t_p = 5 s asks about 2.4 m/s against the base's 1.5: without the
     anti-windup the integral winds up and the error settles after 10 s (measured: 9.96 s,

@@ -89,10 +89,15 @@ class CompiledLaw:
             [m/s], the next state, the preset trajectory (3,) [m] (NaN for a law without
             one) and the law's estimate of ``Delta`` (3,) [m/s] (zeros for a law without an
             observer). Symbolic in, symbolic out.
+        after_update: ``(state_next, s_B, sdot_B, p_B_d) -> state_next``: the law's next
+            state once the allocation of the period is known (the base reference before it
+            (3,) [m], the base's command (3,) [m/s], the base reference sent (3,) [m]);
+            ``None``: the state ``expr`` gave.
     """
 
     n_state: int
     expr: Callable[[Any, Any, dict[str, Any], Any], tuple[Any, ...]]
+    after_update: Callable[[Any, Any, Any, Any], Any] | None = None
 
 
 COMPILED_FORMS = ("law", "mpc", "mpc-c")

@@ -8,11 +8,11 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..allocation.allocator import ReferenceAllocator
+from ..allocation.allocator import AllocationStep, ReferenceAllocator
 from ..exceptions import LemmaWarning, NotResetError
 from ..tracking.design import task_trajectory
 from ..tracking.gains import TrackingGains
-from ..tracking.law import PresetTrackingLaw, preset_law_function
+from ..tracking.law import PresetTrackingLaw, anchor_unwind_function, preset_law_function
 from ..tracking.observer import N_OBSERVER
 from ..tracking.preset import PresetTrajectory
 from .allocated import AllocatedController
@@ -70,7 +70,16 @@ class PresetController(AllocatedController):
             )  # fmt: skip
             return pdot_Ed, ca.vertcat(z_next, eso_next), alpha, delta_hat
 
-        return CompiledLaw(3 + N_OBSERVER, expr)
+        share = gains.anchor_share
+
+        def after_update(state: Any, s_B: Any, sdot_B: Any, p_B_d: Any) -> Any:
+            z_int = anchor_unwind_function()(state[:3], gains.K, share, s_B, sdot_B, p_B_d, dt)
+            return ca.vertcat(z_int, state[3:])
+
+        return CompiledLaw(3 + N_OBSERVER, expr, after_update if share else None)
+
+    def _after_allocation(self, s_B: np.ndarray, st: AllocationStep) -> None:
+        self.law.unwind_anchor(s_B, st.sdot[:3], st.p_B_d)
 
     def law_state(self) -> np.ndarray:
         return np.concatenate([self.law.z_int, self.law.eso])

@@ -45,7 +45,8 @@ state, the allocation, integration and Delta inverse kinematics. Inputs: ``t`` [
 the task parameters ``e0``, ``b``, ``c`` (3 each) and ``decay`` (1) (as ``casadi-am envelope
 --json`` prints them). Outputs: ``pdot_Ed`` (3), ``p_B_d`` (3), ``v_B_ff`` (3), ``q_d`` (3),
 ``z_int_next`` (3), ``eso_next`` (6), ``s_next`` (6), ``sdot`` (6), ``status`` (1). Gains
-(the observer's bandwidth among them; 0: no observer, the paper's law), limits, weights and
+(the observer's bandwidth among them; 0: no observer, the paper's law; and the anchor's share
+of :mod:`casadi_am.tracking.law`, taken from ``z_int_next`` after the update), limits, weights and
 ``dt`` are constants (the law's anti-windup takes the base's speed limit, as the Python
 controller's does).
 
@@ -104,7 +105,7 @@ from ..exceptions import ATTITUDE_TOLERANCE
 from ..model._trig import Expr
 from ..model.chain import AerialManipulator
 from ..tracking.gains import TrackingGains
-from ..tracking.law import anti_windup_speed, preset_law_function
+from ..tracking.law import anchor_unwind_function, anti_windup_speed, preset_law_function
 from ..tracking.observer import observer_gains
 
 SOLVERS = GENERATED_SOLVERS
@@ -448,13 +449,19 @@ def controller_step_function(
     p_B_d, _, q_d, sdot, s_next, status = design.finish(
         s, lb_, ub_, bad_, x_, fb_, aux_[12:], p_B, R_B, omega
     )
+    z_int_next = aux_[3:6]
+    if gains.anchor_share:  # the anchor's share, as the Python controller gives it up
+        unwound = anchor_unwind_function()(
+            z_int_next, ca.DM(gains.K), gains.anchor_share, s[:3], sdot[:3], p_B_d, dt
+        )
+        z_int_next = ca.if_else(bad_, z_int_next, unwound)  # held references: nothing anchored
     return _assemble(
         name,
         solver,
         syms,
         [H, g, lb, ub, bad, aux],
         extra,
-        [aux_[:3], p_B_d, sdot[:3], q_d, aux_[3:6], aux_[6:12], s_next, sdot, status],
+        [aux_[:3], p_B_d, sdot[:3], q_d, z_int_next, aux_[6:12], s_next, sdot, status],
         CONTROLLER_INPUTS,
         CONTROLLER_OUTPUTS,
     )

@@ -325,6 +325,8 @@ def period_function(sim: LoopHost, controller: AllocatedController) -> ca.Functi
         )
     )
     update = tuple(out[n] for n in UPDATE_OUTPUTS)
+    if law.after_update is not None:
+        law_next = law.after_update(law_next, v.s[:3], out["sdot"][:3], out["p_B_d"])
     resolved_any = ca.mmax(ca.fabs(out["resolved"])) > 0
     xa_next, rec = _finish(
         sim, al, v, out["sdot"], update, out["failed"], resolved_any, pdot_Ed, alpha, law_next,

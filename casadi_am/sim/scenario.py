@@ -267,6 +267,8 @@ class Scenario:
         return vehicle_verdict(build, task.t_p, cap, self.gains, widen)
 
 
+_TABLES = ("envelope", "gains", "allocation", "methods", "tuning", "carry")
+
 _SCHEMA: dict[str, set[str]] = {
     "": {
         "example",
@@ -276,22 +278,15 @@ _SCHEMA: dict[str, set[str]] = {
         "target",
         "target_velocity",
         "duration",
-        "envelope",
-        "gains",
-        "allocation",
-        "methods",
-        "tuning",
-        "carry",
+        *_TABLES,
         *VEHICLE_TABLES,
     },
     "envelope": {"t_p", "rho0", "rho_inf", "eps_ratio", "paper_c", "paper_rho0"},
-    "gains": {"Lambda", "K", "delta_E", "anti_windup", "observer_bandwidth"},
+    "gains": {"Lambda", "K", "delta_E", "anti_windup", "observer_bandwidth", "anchor_unwind"},
 }
 """The keys a scenario file may have, at the top level and in ``[envelope]`` and ``[gains]``
 (``[allocation]``, ``[methods.*]`` and the vehicle's tables are checked by their own
 readers)."""
-
-_TABLES = ("envelope", "gains", "allocation", "methods", "tuning", "carry")
 
 TUNING_RULES = ("constrained", "unconstrained")
 """The tuning rules (:mod:`casadi_am.studies.tuning`); the first is the default."""
@@ -476,6 +471,9 @@ def _tuning(table: Any, source: str) -> _Tuning:
     return rule, records, t_p, tuple(relaxed)
 
 
+_GAIN_NUMBERS = ("delta_E", "observer_bandwidth", "anchor_unwind")
+
+
 def _gains(gains: dict[str, Any], where: str) -> TrackingGains:
     """``[gains]`` (``Lambda`` and ``K`` one number or one per axis; defaults the class's)."""
     d = TrackingGains()
@@ -487,9 +485,8 @@ def _gains(gains: dict[str, Any], where: str) -> TrackingGains:
             K=_vec(gains, "K", where)
             if isinstance(gains.get("K"), list)
             else _num(gains, "K", where, float(d.K[0])),
-            delta_E=_num(gains, "delta_E", where, d.delta_E),
             anti_windup=_flag(gains, "anti_windup", where, d.anti_windup),
-            observer_bandwidth=_num(gains, "observer_bandwidth", where, d.observer_bandwidth),
+            **{k: _num(gains, k, where, getattr(d, k)) for k in _GAIN_NUMBERS},
         )
     except (ValueError, TypeError) as err:
         raise ConfigurationError(f"{where}: {err}") from err

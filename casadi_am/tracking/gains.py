@@ -26,6 +26,13 @@ class TrackingGains:
         observer_bandwidth: bandwidth ``omega_o`` [rad/s] of the extended-state observer of
             ``Delta`` whose estimate the law compensates (:mod:`casadi_am.tracking.observer`);
             0, the default, is no observer: the paper's law.
+        anchor_unwind: share in [0, 1] of what the allocation's anchor took off the base's
+            command (the base reference kept within ``base_band`` of the measured base,
+            :mod:`casadi_am.allocation.update`) that the integral state gives up, by the
+            same back-calculation as the anti-windup (:mod:`casadi_am.tracking.law`); 0
+            leaves the integral as the anti-windup alone has it. The default, 0.6, is the
+            choice of the estimators' tuning protocol (``docs/anti-windup.md``). Applied only
+            with ``anti_windup`` (:attr:`anchor_share`): off, the law is the paper's.
     """
 
     Lambda: Any = 0.2
@@ -33,6 +40,7 @@ class TrackingGains:
     delta_E: float = 0.01
     anti_windup: bool = True
     observer_bandwidth: float = 0.0
+    anchor_unwind: float = 0.6
 
     def __post_init__(self) -> None:
         try:  # a gain is not an envelope: its errors are ConfigurationError
@@ -58,8 +66,20 @@ class TrackingGains:
                 f"observer_bandwidth = {bw!r}: expected a non-negative number [rad/s] (0: off)"
             )
         object.__setattr__(self, "observer_bandwidth", float(bw))
+        share = self.anchor_unwind
+        if isinstance(share, bool) or not (isinstance(share, int | float) and 0.0 <= share <= 1.0):
+            raise ConfigurationError(
+                f"anchor_unwind = {share!r}: expected a share in [0, 1] (0: off)"
+            )
+        object.__setattr__(self, "anchor_unwind", float(share))
         object.__setattr__(self, "Lambda", lam)
         object.__setattr__(self, "K", k)
+
+    @property
+    def anchor_share(self) -> float:
+        """The anchor's share the law gives up: ``anchor_unwind`` with ``anti_windup``, else
+        0 (the paper's law)."""
+        return self.anchor_unwind if self.anti_windup else 0.0
 
     @property
     def delta_z(self) -> float:

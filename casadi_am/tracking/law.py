@@ -21,6 +21,18 @@ loop slower. Where the request is within the speed limit, ``d = 0`` and the law 
 paper's to the last bit; ``v_sat = inf`` turns it off. ``docs/anti-windup.md`` gives the
 argument, Theorem 1 for the modified law and the measurements.
 
+**The anchor's share** (not in the paper; ``TrackingGains.anchor_unwind``, 0.6 by default).
+After the QP the allocation keeps the base reference within a band of the measured base
+(:mod:`casadi_am.allocation.update`): where the base falls behind by more than the band
+(an unmodelled payload, a hard start), the anchor takes ``p_B,d - (s_B + dt sdot_B)`` off
+the base's command, and the plan moves with it. That is velocity requested and not
+delivered, like the anti-windup's ``d``, but only partly lost: the base makes up some of it
+through its own position loop. With ``a`` the share, ``z_int <- z_int - a (p_B,d - s_B -
+dt sdot_B) / K`` after the allocation of the same period (:func:`anchor_unwind_function`):
+``a`` = 1 keeps the whole anchored part out of the slow mode, 0 is the law above. The
+same Function runs in the Python controller, the compiled loop and the generated C
+controller step; ``docs/anti-windup.md`` gives the protocol that chose ``a``.
+
 **Observer of ``Delta``** (not in the paper; ``TrackingGains.observer_bandwidth``, off by
 default). An extended-state observer (:mod:`casadi_am.tracking.observer`) estimates ``Delta``
 from the measured error and the command, and the law commands ``pdot_E,d - hat Delta``; its
@@ -81,6 +93,29 @@ def preset_law_function() -> ca.Function:
         # the anti-windup's and the observer's inputs last: the paper's keep their places
         [*names, "v_sat", "eso", "l"],
         ["pdot_Ed", "z_int_next", "z", "sigma", "alpha", "eso_next", "delta_hat"],
+    )
+
+
+@cache
+def anchor_unwind_function() -> ca.Function:
+    """``anchor_unwind``: the integral state after the allocation gave up the anchor's share
+    (module docstring), as a named CasADi Function.
+
+    Inputs: ``z_int`` (3) [m s] (the law's next integral state), ``K`` (3) [1/s], ``share``
+    (1) (``TrackingGains.anchor_unwind``), ``s_B`` (3) [m] (the base reference before the
+    period), ``sdot_B`` (3) [m/s] (the base's command), ``p_B_d`` (3) [m] (the base
+    reference sent, anchored), ``dt`` [s]. Output: ``z_int_next`` (3) [m s].
+    """
+    z_int, k = ca.SX.sym("z_int", 3), ca.SX.sym("K", 3)
+    share, dt = ca.SX.sym("share"), ca.SX.sym("dt")
+    s_B, sdot_B, p_B_d = (ca.SX.sym(n, 3) for n in ("s_B", "sdot_B", "p_B_d"))
+    anchored = p_B_d - (s_B + dt * sdot_B)  # what the anchor moved the base reference [m]
+    return ca.Function(
+        "anchor_unwind",
+        [z_int, k, share, s_B, sdot_B, p_B_d, dt],
+        [z_int - share * anchored / k],
+        ["z_int", "K", "share", "s_B", "sdot_B", "p_B_d", "dt"],
+        ["z_int_next"],
     )
 
 
@@ -154,6 +189,7 @@ class PresetTrackingLaw:
         self.v_sat = anti_windup_speed(self.gains, speed_limit)
         self.observer = observer_gains(self.gains.observer_bandwidth, self.dt)
         self._fn = FastFunction(preset_law_function())
+        self._unwind = FastFunction(anchor_unwind_function()) if self.gains.anchor_share else None
         self.trajectory: PresetTrajectory | None = None
         self.z_int = np.zeros(3)
         self.eso = np.zeros(N_OBSERVER)
@@ -213,5 +249,24 @@ class PresetTrackingLaw:
         self.z_int, self.eso = z_next, eso_next
         return TrackingStep(pdot_Ed, z, sigma, alpha, delta_hat)
 
+    def unwind_anchor(self, s_B: np.ndarray, sdot_B: np.ndarray, p_B_d: np.ndarray) -> None:
+        """Give up ``gains.anchor_share`` of what the allocation's anchor took off the base's
+        command this period (module docstring; nothing at 0, or without the anti-windup).
 
-__all__ = ["PresetTrackingLaw", "TrackingStep", "anti_windup_speed", "preset_law_function"]
+        Args:
+            s_B: (3,) the base reference before the period [m]; ``sdot_B``: (3,) the base's
+                command [m/s]; ``p_B_d``: (3,) the base reference sent [m].
+        """
+        if self._unwind is None:
+            return
+        share = self.gains.anchor_share
+        (self.z_int,) = self._unwind(self.z_int, self.gains.K, share, s_B, sdot_B, p_B_d, self.dt)
+
+
+__all__ = [
+    "PresetTrackingLaw",
+    "TrackingStep",
+    "anchor_unwind_function",
+    "anti_windup_speed",
+    "preset_law_function",
+]
