@@ -75,7 +75,7 @@ class AllocatedController(Controller):
         meas = meas.validated(self.allocator.joint_range)
         pdot_Ed, extras = self._velocity(meas)
         prev = self.allocator.sdot_prev[:3].copy()
-        s_B = self.allocator.s_d[:3]
+        s_B = self.allocator.s_d[:3].copy()
         st = self.allocator.step(meas.R_B, meas.omega, meas.q, pdot_Ed, meas.p_B)
         self._after_allocation(s_B, st)
         return command_from_step(st, prev, self.dt, pdot_Ed, extras)

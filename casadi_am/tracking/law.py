@@ -104,7 +104,8 @@ def anchor_unwind_function() -> ca.Function:
     Inputs: ``z_int`` (3) [m s] (the law's next integral state), ``K`` (3) [1/s], ``share``
     (1) (``TrackingGains.anchor_unwind``), ``s_B`` (3) [m] (the base reference before the
     period), ``sdot_B`` (3) [m/s] (the base's command), ``p_B_d`` (3) [m] (the base
-    reference sent, anchored), ``dt`` [s]. Output: ``z_int_next`` (3) [m s].
+    reference sent: anchored, and kept in the flight volume, whose clip is a request not
+    delivered as well), ``dt`` [s]. Output: ``z_int_next`` (3) [m s].
     """
     z_int, k = ca.SX.sym("z_int", 3), ca.SX.sym("K", 3)
     share, dt = ca.SX.sym("share"), ca.SX.sym("dt")
