@@ -348,3 +348,11 @@ def check_finite(name: str, value: Any, shape: tuple[int, ...] | None = None) ->
     if not np.isfinite(arr).all():
         raise MeasurementError(name, arr)
     return arr
+
+
+def is_real(value: object) -> bool:
+    """``value`` is a finite ``int`` or ``float`` (a ``bool`` is not a number here): the test
+    of a scalar setting before its range is checked."""
+    return (
+        isinstance(value, int | float) and not isinstance(value, bool) and bool(np.isfinite(value))
+    )

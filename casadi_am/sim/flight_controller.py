@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..exceptions import ConfigurationError
+from ..exceptions import ConfigurationError, is_real
 from ..model._trig import Expr
 from ..model.platform import FLIGHT_CONTROLLER_TILT, PlatformParameters
 
@@ -81,7 +81,7 @@ class FlightControllerGains:
 
     def __post_init__(self) -> None:
         k = self.hover_thrust_gain
-        if isinstance(k, bool) or not (isinstance(k, int | float) and np.isfinite(k) and k >= 0):
+        if not (is_real(k) and k >= 0):
             raise ConfigurationError(
                 f"hover_thrust_gain = {k!r}: expected a non-negative number [1/s] (0: off)"
             )

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from ..exceptions import ConfigurationError, EnvelopeError
+from ..exceptions import ConfigurationError, EnvelopeError, is_real
 from .envelope import as_axes
 
 
@@ -59,15 +59,13 @@ class TrackingGains:
         if not isinstance(self.anti_windup, bool):
             raise ConfigurationError(f"anti_windup = {self.anti_windup!r}: expected True or False")
         bw = self.observer_bandwidth
-        if isinstance(bw, bool) or not (
-            isinstance(bw, int | float) and np.isfinite(bw) and bw >= 0
-        ):
+        if not (is_real(bw) and bw >= 0):
             raise ConfigurationError(
                 f"observer_bandwidth = {bw!r}: expected a non-negative number [rad/s] (0: off)"
             )
         object.__setattr__(self, "observer_bandwidth", float(bw))
         share = self.anchor_unwind
-        if isinstance(share, bool) or not (isinstance(share, int | float) and 0.0 <= share <= 1.0):
+        if not (is_real(share) and 0.0 <= share <= 1.0):
             raise ConfigurationError(
                 f"anchor_unwind = {share!r}: expected a share in [0, 1] (0: off)"
             )
