@@ -30,8 +30,8 @@ class TrackingGains:
             command (the base reference kept within ``base_band`` of the measured base,
             :mod:`casadi_am.allocation.update`) that the integral state gives up, by the
             same back-calculation as the anti-windup (:mod:`casadi_am.tracking.law`); 0
-            leaves the integral as the anti-windup alone has it. The default, 0.6, is the
-            choice of the estimators' tuning protocol (``docs/anti-windup.md``). Applied only
+            leaves the integral as the anti-windup alone has it. The default, 0.4, is the
+            choice of its tuning protocol over both plants (``docs/anti-windup.md``). Applied only
             with ``anti_windup`` (:attr:`anchor_share`): off, the law is the paper's.
     """
 
@@ -40,7 +40,7 @@ class TrackingGains:
     delta_E: float = 0.01
     anti_windup: bool = True
     observer_bandwidth: float = 0.0
-    anchor_unwind: float = 0.6
+    anchor_unwind: float = 0.4
 
     def __post_init__(self) -> None:
         try:  # a gain is not an envelope: its errors are ConfigurationError

@@ -21,7 +21,7 @@ loop slower. Where the request is within the speed limit, ``d = 0`` and the law 
 paper's to the last bit; ``v_sat = inf`` turns it off. ``docs/anti-windup.md`` gives the
 argument, Theorem 1 for the modified law and the measurements.
 
-**The anchor's share** (not in the paper; ``TrackingGains.anchor_unwind``, 0.6 by default).
+**The anchor's share** (not in the paper; ``TrackingGains.anchor_unwind``, 0.4 by default).
 After the QP the allocation keeps the base reference within a band of the measured base
 (:mod:`casadi_am.allocation.update`): where the base falls behind by more than the band
 (an unmodelled payload, a hard start), the anchor takes ``p_B,d - (s_B + dt sdot_B)`` off
