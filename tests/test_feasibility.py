@@ -18,11 +18,14 @@ from casadi_am.sim import Simulator, load_scenario
 from casadi_am.sim.plants import plant_capacity
 from casadi_am.sim.runner import default_robot, run_scenario
 from casadi_am.sim.scenario import BUILT_IN
+from casadi_am.studies.parallel import RunSpec, run_one
+from casadi_am.tracking.design import task_trajectory
 from casadi_am.tracking.feasibility import (
     STEADY_ERROR,
     SUGGESTION_FACTOR,
     TILT_COUPLING,
     Capacity,
+    check_feasibility,
     effector_lag,
     tilt_coupling,
 )
@@ -99,8 +102,8 @@ def test_a_tight_rho_inf_after_a_diagonal_start_is_refused_and_broke_on_the_cali
 ):
     """Static point with rho_inf = 1 cm: the base sags in the diagonal start and the law's
     integral returns it on z at about 3 s, when the envelope has closed. Refused on z for that
-    reason, with a suggested preset time; 1.5 cm is accepted and holds. On the closed loop that
-    ``TILT_COUPLING`` was calibrated on (the 2 cm vertical band, the law without the anchor's
+    reason, with a suggested preset time; 1.5 cm is accepted and holds. On the closed loop of
+    ``TILT_COUPLING``'s first calibration (the 2 cm vertical band, the law without the anchor's
     share) it breaks (1.08 on z); with the shipped 3 cm band and share it holds (0.88): a
     cautious refusal the designer keeps (docs/feasibility.md)."""
     sc = load_scenario("static-point")
@@ -120,6 +123,32 @@ def test_a_tight_rho_inf_after_a_diagonal_start_is_refused_and_broke_on_the_cali
     assert wider.feasibility().feasible
     res = run_scenario(wider, "preset", 0, simulator=compiled_sim, compiled=True)
     assert res.metrics.worst_envelope_ratio < 1
+
+
+def test_the_diagonal_task_that_sets_tilt_coupling_is_refused_and_breaks_in_a_drawn_flight():
+    """The calibration's deciding task (docs/feasibility.md): 1.13 m along the diagonal with
+    static point's 0.6 m climb, ``t_p`` = 4 s, ``rho_inf`` = 1 cm. With the shipped
+    ``TILT_COUPLING`` it is refused on z for the diagonal start; with the reserve a step of the
+    calibration's grid smaller it would be accepted, and in the drawn flight of seed 2 it
+    leaves its envelope (1.21). Static point itself at ``t_p`` = 4 s is accepted."""
+    sc = load_scenario("static-point")
+    u = np.array([1.0, -1.0]) / np.sqrt(2.0)
+    task = replace(
+        sc,
+        target=sc.start + np.array([1.13 * u[0], 1.13 * u[1], 0.6]),
+        t_p=4.0,
+        rho_inf=np.full(3, 0.01),
+        duration=14.0,
+    )
+    verdict = task.feasibility()
+    assert not verdict.feasible and verdict.axis == 2 and "diagonal start" in verdict.reason
+    env = task.task(False, None)
+    trajectory = task_trajectory(env.envelope(), task.start - task.target, task.gains, env.c)[0]
+    cap = replace(plant_capacity(), tilt_coupling=TILT_COUPLING - 0.001)
+    assert check_feasibility(trajectory, cap, gains=task.gains).feasible
+    out = run_one(RunSpec(task, "preset", 2, compiled=True, disturbances={"dispersion": 1.0}))
+    assert out["worst_envelope_ratio"] > 1.0
+    assert replace(sc, t_p=4.0).feasibility().feasible
 
 
 def test_the_verdict_is_for_the_plant_flown():

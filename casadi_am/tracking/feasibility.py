@@ -69,7 +69,7 @@ STEADY_ERROR = np.array([0.60e-3, 0.54e-3, 0.22e-3])
 preset method at its target with the default sensor noise, worst of 5 seeds; MuJoCo: 0.53,
 0.58, 0.25 mm, :attr:`~casadi_am.sim.plants.PlantSpec.steady_error`). An envelope's
 ``rho_inf`` must at least hold it."""
-TILT_COUPLING = 0.005
+TILT_COUPLING = 0.004
 """[s^2] the altitude error [m] (:func:`tilt_coupling`'s peak) per m/s^2 by which the
 trajectory's acceleration on both horizontal axes at once (``min(|alpha_ddot_x|,
 |alpha_ddot_y|)``) exceeds the base's per-axis acceleration (:attr:`Capacity.base_acceleration`).
@@ -77,10 +77,11 @@ The allocation limits the base per axis, the arm takes up the rest and the fligh
 controller's position loop then closes the base's lag with tilt: a diagonal start tilts
 the base further than one along an axis (static point, seed 0: 33 deg against 24 deg at the
 same acceleration norm), and the base sags while it tilts. Calibrated on a family of
-static-point moves (diagonal, 0.85-1.7 m, ``t_p`` 4-6 s, ``rho_inf`` 1-1.5 cm, 2 seeds,
-CasADi plant): the smallest value on a 0.001 grid with which no accepted task broke its
-envelope (without the term 14 of 60 accepted tasks did); evaluated on the soundness study's
-draws, which it never saw (``docs/feasibility.md``). That is the default plant's value; on
+static-point moves (diagonal, 0.85-1.7 m, ``t_p`` 4-6 s, ``rho_inf`` 1-1.5 cm, 72 tasks,
+CasADi plant, the shipped law and allocation, drawn flights of seeds 0-4): the smallest value
+on a 0.001 grid with which no accepted task broke its envelope (below it one did, in 2 of its
+5 flights); evaluated on the soundness study's draws, which it never saw
+(``docs/feasibility.md``). That is the default plant's value; on
 MuJoCo, whose base sags about half as much in the same start (the arm's reaction comes from
 distributed link masses), the same rule gives 0 (:attr:`~casadi_am.sim.plants.PlantSpec`)."""
 RHO0_FACTOR_MAX = 4.0
