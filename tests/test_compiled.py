@@ -84,7 +84,7 @@ def test_compiled_path_gives_the_python_numbers_with_the_anchors_share(sims):
     settings = SimulationSettings(payload=0.3)
     py, cc = (s.with_settings(settings) for s in sims)
     sc = load_scenario("static-point")
-    sc = replace(sc, duration=6.0, gains=replace(sc.gains, anchor_unwind=0.6))
+    sc = replace(sc, duration=6.0, gains=replace(sc.gains, anchor_unwind=[0.5, 0.5, 0.8]))
     a = run_scenario(sc, "preset", 7, simulator=py)
     b = run_scenario(sc, "preset", 7, simulator=cc, compiled=True)
     _assert_same_run(a, b, dict.fromkeys(SERIES, TOLERANCE))

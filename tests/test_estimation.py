@@ -31,6 +31,20 @@ def test_the_scenario_file_turns_them_on(tmp_path):
         load_scenario(bad)
 
 
+def test_the_scenario_file_sets_the_anchors_share_per_axis(tmp_path):
+    """``[gains] anchor_unwind`` is one share for every axis or one per axis, as ``Lambda``
+    and ``K`` are; a share past 1 names the key."""
+    text = Path(load_scenario("static-point").source).read_text()
+    path = tmp_path / "axes.toml"
+    path.write_text(text.replace("[gains]", "[gains]\nanchor_unwind = [0.4, 0.4, 0.9]", 1))
+    assert load_scenario(path).gains.anchor_unwind.tolist() == [0.4, 0.4, 0.9]
+    path.write_text(text.replace("[gains]", "[gains]\nanchor_unwind = 0.2", 1))
+    assert load_scenario(path).gains.anchor_unwind.tolist() == [0.2] * 3
+    path.write_text(text.replace("[gains]", "[gains]\nanchor_unwind = [0.4, 0.4, 1.9]", 1))
+    with pytest.raises(ConfigurationError, match=r"\[gains\].*anchor_unwind"):
+        load_scenario(path)
+
+
 def test_with_estimation_keeps_the_vehicles_apart():
     """The hover-thrust estimator is part of the vehicle: its key differs (a study's cache of
     simulators must not hand one configuration another's plant)."""

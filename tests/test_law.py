@@ -198,7 +198,15 @@ def test_the_anchors_share_is_given_up_after_the_allocation():
     anchored = p_B_d - (s_B + 0.01 * sdot_B)
     assert np.all(np.abs(anchored) > 1e-3)
     np.testing.assert_allclose(on.z_int, z_int - 0.6 * anchored / 1.2, rtol=0, atol=1e-15)
-    for bad in (-0.1, 1.5, float("nan"), True, "half"):
+    axes = PresetTrackingLaw(TrackingGains(anchor_unwind=[0.4, 0.4, 0.9]), 0.01)
+    axes.z_int = z_int.copy()
+    axes.unwind_anchor(s_B, sdot_B, p_B_d)  # one share per axis, as the band is per axis
+    share = np.array([0.4, 0.4, 0.9])
+    np.testing.assert_allclose(axes.z_int, z_int - share * anchored / 1.2, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(TrackingGains(anchor_unwind=0.3).anchor_share, [0.3] * 3)
+    np.testing.assert_array_equal(TrackingGains(anchor_unwind=np.array(share)).anchor_unwind, share)
+    bad_values = (-0.1, 1.5, float("nan"), True, "half", [0.4, 1.2, 0.3], [0.1, 0.2], [True] * 3)
+    for bad in bad_values:
         with pytest.raises(ConfigurationError, match="anchor_unwind"):
             TrackingGains(anchor_unwind=bad)
 
@@ -212,7 +220,7 @@ def test_generated_controller_step_gives_up_the_anchors_share_as_python():
     from casadi_am.sim.runner import default_robot
 
     limits, robot = Limits(), default_robot()
-    gains = TrackingGains(anchor_unwind=0.6)
+    gains = TrackingGains(anchor_unwind=[0.4, 0.4, 0.9])  # per axis, through the C step
     _, _, tr = _law_after_a_step(limits.base_velocity)
     law = PresetTrackingLaw(gains, 0.01, limits.base_velocity)
     law.reset(tr)

@@ -73,10 +73,12 @@ class PresetController(AllocatedController):
         share = gains.anchor_share
 
         def after_update(state: Any, s_B: Any, sdot_B: Any, p_B_d: Any) -> Any:
-            z_int = anchor_unwind_function()(state[:3], gains.K, share, s_B, sdot_B, p_B_d, dt)
+            z_int = anchor_unwind_function()(
+                state[:3], gains.K, ca.DM(share), s_B, sdot_B, p_B_d, dt
+            )
             return ca.vertcat(z_int, state[3:])
 
-        return CompiledLaw(3 + N_OBSERVER, expr, after_update if share else None)
+        return CompiledLaw(3 + N_OBSERVER, expr, after_update if share.any() else None)
 
     def _after_allocation(self, s_B: np.ndarray, st: AllocationStep) -> None:
         self.law.unwind_anchor(s_B, st.sdot[:3], st.p_B_d)

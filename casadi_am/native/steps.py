@@ -450,9 +450,9 @@ def controller_step_function(
         s, lb_, ub_, bad_, x_, fb_, aux_[12:], p_B, R_B, omega
     )
     z_int_next = aux_[3:6]
-    if gains.anchor_share:  # the anchor's share, as the Python controller gives it up
+    if gains.anchor_share.any():  # the anchor's share, as the Python controller gives it up
         unwound = anchor_unwind_function()(
-            z_int_next, ca.DM(gains.K), gains.anchor_share, s[:3], sdot[:3], p_B_d, dt
+            z_int_next, ca.DM(gains.K), ca.DM(gains.anchor_share), s[:3], sdot[:3], p_B_d, dt
         )
         z_int_next = ca.if_else(bad_, z_int_next, unwound)  # held references: nothing anchored
     return _assemble(

@@ -471,22 +471,23 @@ def _tuning(table: Any, source: str) -> _Tuning:
     return rule, records, t_p, tuple(relaxed)
 
 
-_GAIN_NUMBERS = ("delta_E", "observer_bandwidth", "anchor_unwind")
+_GAIN_NUMBERS = ("delta_E", "observer_bandwidth")
+_GAIN_AXES = ("Lambda", "K", "anchor_unwind")  # one number, or one per axis
 
 
 def _gains(gains: dict[str, Any], where: str) -> TrackingGains:
-    """``[gains]`` (``Lambda`` and ``K`` one number or one per axis; defaults the class's)."""
+    """``[gains]`` (``Lambda``, ``K`` and ``anchor_unwind`` one number or one per axis;
+    defaults the class's)."""
     d = TrackingGains()
-    try:
+    try:  # a key left out keeps the class's default (per axis where it is one)
+        values: dict[str, Any] = {
+            k: _vec(gains, k, where) if isinstance(gains[k], list) else _num(gains, k, where)
+            for k in _GAIN_AXES
+            if k in gains
+        }
+        values.update({k: _num(gains, k, where) for k in _GAIN_NUMBERS if k in gains})
         return TrackingGains(
-            Lambda=_vec(gains, "Lambda", where)
-            if isinstance(gains.get("Lambda"), list)
-            else _num(gains, "Lambda", where, float(d.Lambda[0])),
-            K=_vec(gains, "K", where)
-            if isinstance(gains.get("K"), list)
-            else _num(gains, "K", where, float(d.K[0])),
-            anti_windup=_flag(gains, "anti_windup", where, d.anti_windup),
-            **{k: _num(gains, k, where, getattr(d, k)) for k in _GAIN_NUMBERS},
+            anti_windup=_flag(gains, "anti_windup", where, d.anti_windup), **values
         )
     except (ValueError, TypeError) as err:
         raise ConfigurationError(f"{where}: {err}") from err

@@ -11,6 +11,22 @@ from ..exceptions import ConfigurationError, EnvelopeError, is_real
 from .envelope import as_axes
 
 
+def _share(value: Any) -> np.ndarray:
+    """``anchor_unwind`` as (3,) shares in [0, 1]: one number for every axis, or one per axis.
+
+    Raises:
+        ConfigurationError: not a real number (nor 3 of them) in [0, 1].
+    """
+    items = value.tolist() if isinstance(value, np.ndarray) else value
+    seq = list(items) if isinstance(items, list | tuple) else [items]
+    if len(seq) not in (1, 3) or not all(is_real(v) and 0.0 <= v <= 1.0 for v in seq):
+        raise ConfigurationError(
+            f"anchor_unwind = {value!r}: expected a share in [0, 1], or one per axis "
+            "[x, y, z] (0: off)"
+        )
+    return np.asarray(seq * 3 if len(seq) == 1 else seq, dtype=float)
+
+
 @dataclass(frozen=True)
 class TrackingGains:
     """Diagonal gains of the tracking law (paper Section V uses 0.2 and 1.2 on every axis).
@@ -26,12 +42,14 @@ class TrackingGains:
         observer_bandwidth: bandwidth ``omega_o`` [rad/s] of the extended-state observer of
             ``Delta`` whose estimate the law compensates (:mod:`casadi_am.tracking.observer`);
             0, the default, is no observer: the paper's law.
-        anchor_unwind: share in [0, 1] of what the allocation's anchor took off the base's
+        anchor_unwind: share in [0, 1] (one for every axis, or (3,) one per axis, like the
+            allocation's ``base_band``) of what the allocation's anchor took off the base's
             command (the base reference kept within ``base_band`` of the measured base,
             :mod:`casadi_am.allocation.update`) that the integral state gives up, by the
             same back-calculation as the anti-windup (:mod:`casadi_am.tracking.law`); 0
-            leaves the integral as the anti-windup alone has it. The default, 0.4, is the
-            choice of its tuning protocol over both plants (``docs/anti-windup.md``). Applied only
+            leaves the integral as the anti-windup alone has it. The default, ``[0.4, 0.4, 1]``,
+            is the choice of its tuning protocol over both plants (``docs/anti-windup.md``): the
+            horizontal share decides the wind cells, the vertical one the payload's. Applied only
             with ``anti_windup`` (:attr:`anchor_share`): off, the law is the paper's.
     """
 
@@ -40,7 +58,7 @@ class TrackingGains:
     delta_E: float = 0.01
     anti_windup: bool = True
     observer_bandwidth: float = 0.0
-    anchor_unwind: float = 0.4
+    anchor_unwind: Any = (0.4, 0.4, 1.0)
 
     def __post_init__(self) -> None:
         try:  # a gain is not an envelope: its errors are ConfigurationError
@@ -64,20 +82,15 @@ class TrackingGains:
                 f"observer_bandwidth = {bw!r}: expected a non-negative number [rad/s] (0: off)"
             )
         object.__setattr__(self, "observer_bandwidth", float(bw))
-        share = self.anchor_unwind
-        if not (is_real(share) and 0.0 <= share <= 1.0):
-            raise ConfigurationError(
-                f"anchor_unwind = {share!r}: expected a share in [0, 1] (0: off)"
-            )
-        object.__setattr__(self, "anchor_unwind", float(share))
+        object.__setattr__(self, "anchor_unwind", _share(self.anchor_unwind))
         object.__setattr__(self, "Lambda", lam)
         object.__setattr__(self, "K", k)
 
     @property
-    def anchor_share(self) -> float:
-        """The anchor's share the law gives up: ``anchor_unwind`` with ``anti_windup``, else
-        0 (the paper's law)."""
-        return self.anchor_unwind if self.anti_windup else 0.0
+    def anchor_share(self) -> np.ndarray:
+        """(3,) the anchor's share the law gives up per axis: ``anchor_unwind`` with
+        ``anti_windup``, else zeros (the paper's law)."""
+        return self.anchor_unwind if self.anti_windup else np.zeros(3)
 
     @property
     def delta_z(self) -> float:

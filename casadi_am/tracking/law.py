@@ -21,7 +21,8 @@ loop slower. Where the request is within the speed limit, ``d = 0`` and the law 
 paper's to the last bit; ``v_sat = inf`` turns it off. ``docs/anti-windup.md`` gives the
 argument, Theorem 1 for the modified law and the measurements.
 
-**The anchor's share** (not in the paper; ``TrackingGains.anchor_unwind``, 0.4 by default).
+**The anchor's share** (not in the paper; ``TrackingGains.anchor_unwind``, ``[0.4, 0.4, 1]`` by
+default: one share for the horizontal axes, one for the vertical).
 After the QP the allocation keeps the base reference within a band of the measured base
 (:mod:`casadi_am.allocation.update`): where the base falls behind by more than the band
 (an unmodelled payload, a hard start), the anchor takes ``p_B,d - (s_B + dt sdot_B)`` off
@@ -102,13 +103,13 @@ def anchor_unwind_function() -> ca.Function:
     (module docstring), as a named CasADi Function.
 
     Inputs: ``z_int`` (3) [m s] (the law's next integral state), ``K`` (3) [1/s], ``share``
-    (1) (``TrackingGains.anchor_unwind``), ``s_B`` (3) [m] (the base reference before the
-    period), ``sdot_B`` (3) [m/s] (the base's command), ``p_B_d`` (3) [m] (the base
-    reference sent: anchored, and kept in the flight volume, whose clip is a request not
-    delivered as well), ``dt`` [s]. Output: ``z_int_next`` (3) [m s].
+    (3) (``TrackingGains.anchor_unwind``, per axis; a scalar is broadcast), ``s_B`` (3) [m]
+    (the base reference before the period), ``sdot_B`` (3) [m/s] (the base's command),
+    ``p_B_d`` (3) [m] (the base reference sent: anchored, and kept in the flight volume, whose
+    clip is a request not delivered as well), ``dt`` [s]. Output: ``z_int_next`` (3) [m s].
     """
     z_int, k = ca.SX.sym("z_int", 3), ca.SX.sym("K", 3)
-    share, dt = ca.SX.sym("share"), ca.SX.sym("dt")
+    share, dt = ca.SX.sym("share", 3), ca.SX.sym("dt")
     s_B, sdot_B, p_B_d = (ca.SX.sym(n, 3) for n in ("s_B", "sdot_B", "p_B_d"))
     anchored = p_B_d - (s_B + dt * sdot_B)  # what the anchor moved the base reference [m]
     return ca.Function(
@@ -190,7 +191,8 @@ class PresetTrackingLaw:
         self.v_sat = anti_windup_speed(self.gains, speed_limit)
         self.observer = observer_gains(self.gains.observer_bandwidth, self.dt)
         self._fn = FastFunction(preset_law_function())
-        self._unwind = FastFunction(anchor_unwind_function()) if self.gains.anchor_share else None
+        share = self.gains.anchor_share
+        self._unwind = FastFunction(anchor_unwind_function()) if share.any() else None
         self.trajectory: PresetTrajectory | None = None
         self.z_int = np.zeros(3)
         self.eso = np.zeros(N_OBSERVER)
