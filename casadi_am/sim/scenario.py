@@ -478,7 +478,6 @@ _GAIN_AXES = ("Lambda", "K", "anchor_unwind")  # one number, or one per axis
 def _gains(gains: dict[str, Any], where: str) -> TrackingGains:
     """``[gains]`` (``Lambda``, ``K`` and ``anchor_unwind`` one number or one per axis;
     defaults the class's)."""
-    d = TrackingGains()
     try:  # a key left out keeps the class's default (per axis where it is one)
         values: dict[str, Any] = {
             k: _vec(gains, k, where) if isinstance(gains[k], list) else _num(gains, k, where)
@@ -486,9 +485,8 @@ def _gains(gains: dict[str, Any], where: str) -> TrackingGains:
             if k in gains
         }
         values.update({k: _num(gains, k, where) for k in _GAIN_NUMBERS if k in gains})
-        return TrackingGains(
-            anti_windup=_flag(gains, "anti_windup", where, d.anti_windup), **values
-        )
+        default = TrackingGains.anti_windup  # the dataclass field's default
+        return TrackingGains(anti_windup=_flag(gains, "anti_windup", where, default), **values)
     except (ValueError, TypeError) as err:
         raise ConfigurationError(f"{where}: {err}") from err
 
