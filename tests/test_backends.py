@@ -367,6 +367,12 @@ KNOWN_MISSES = {
     ("highs", "high"): "duality gap",
     ("casadi-highs", "mid"): "duality gap",
     ("casadi-highs", "high"): "duality gap",
+    # One near-limit problem of the set (34, with the base's horizontal acceleration limit of
+    # 2.0 m/s^2): PIQP stops "solved" with a duality gap 1.3 times the tolerance asked by the
+    # acceptance check's measure, at low and at high alike (1.32e-3, 1.31e-9), where its own
+    # measure is within it; the multiplier rule rejects the answer (docs/backends.md).
+    ("piqp", "low"): "duality gap",
+    ("piqp", "high"): "duality gap",
 }
 
 

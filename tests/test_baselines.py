@@ -138,7 +138,11 @@ def test_least_distance_form_has_the_qps_solution():
         assert ok.item() == 1
         up = np.concatenate([np.full(n, np.inf), qp.u, qp.ub])
         lo = np.concatenate([np.full(n, -np.inf), qp.l, qp.lb])
-        z, _, flag, _ = daqp.solve(np.eye(n), fz.ravel(), np.ascontiguousarray(Mt.T), up, lo)
+        # At the reference's tolerance: DAQP's default primal one (1e-6) lets a point 5e-7
+        # outside a row through, 5e-5 from the optimum.
+        z, _, flag, _ = daqp.solve(
+            np.eye(n), fz.ravel(), np.ascontiguousarray(Mt.T), up, lo, primal_tol=1e-10
+        )
         assert flag == 1 and ref.found
         x = np.array(back(R_k, z)).ravel()
         np.testing.assert_allclose(x, ref.x, rtol=0, atol=1e-8)

@@ -98,3 +98,25 @@ def test_the_pareto_section_names_each_method_s_best_point_within_the_limit():
     text = "\n".join(pareto_section(r))
     assert "| clik | 11.00 | Kp = 1 |" in text and "| mpc | none |" in text
     assert pareto_section({"pareto": None}) == []
+
+
+def test_the_unconstrained_sentence_says_where_the_tilt_went():
+    """Past the tilt limit only where a baseline's largest peak passed it."""
+    from casadi_am.studies.reproduce import _orderings
+
+    def report(clik_tilt):
+        methods = {
+            "preset": _stats(0.11, 3.1, 28),
+            "mpc": _stats(0.08, 1.9, 34),
+            "clik": _stats(0.085, 2.2, clik_tilt),
+        }
+        return "\n".join(
+            _orderings(
+                {"example_1": {"methods": methods}, "example_1_unconstrained": {"methods": methods}}
+            )
+        )
+
+    within = report(34.1)
+    assert "clik 8.50 cm (largest peak tilt 34.1 deg" in within
+    assert "within the flight controller's 35 deg" in within and "past" not in within
+    assert "past the flight controller's 35 deg in clik." in report(38.0)

@@ -3,7 +3,9 @@
 
 import json
 import re
+import tomllib
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,7 +19,7 @@ from casadi_am.model.platform import FLIGHT_CONTROLLER_TILT_DEG
 from casadi_am.sim import Simulator, load_scenario
 from casadi_am.sim.plants import plant_capacity
 from casadi_am.sim.runner import default_robot, run_scenario
-from casadi_am.sim.scenario import BUILT_IN
+from casadi_am.sim.scenario import BUILT_IN, parse_scenario
 from casadi_am.studies.parallel import RunSpec, run_one
 from casadi_am.tracking.design import task_trajectory
 from casadi_am.tracking.feasibility import (
@@ -82,7 +84,7 @@ def test_a_diagonal_start_reserves_z_for_the_base_altitude_error():
     """Only when x and y are driven at once past the base's per-axis acceleration, only on
     z, and on the law's second lobe: zero before the start, largest ln(K^2/Lambda^2)/(K -
     Lambda) later, TILT_COUPLING times the excess there."""
-    cap, gains = capacity(), TrackingGains()
+    cap, gains = replace(capacity(), tilt_coupling=0.004), TrackingGains()
     t = np.arange(0.0, 20.0, 0.01)
     a = np.zeros((t.size, 3))
     a[:100, 0] = 6.0  # along x alone: no reserve
@@ -91,78 +93,87 @@ def test_a_diagonal_start_reserves_z_for_the_base_altitude_error():
     out = tilt_coupling(t, a, cap, gains)
     assert not out[:, :2].any() and not out[:50, 2].any()
     excess = 5.0 - cap.base_acceleration[0]
-    assert out[:, 2].max() == pytest.approx(TILT_COUPLING * excess)
+    assert out[:, 2].max() == pytest.approx(0.004 * excess)
     k, lam = 1.2, 0.2
     peak = 0.5 + np.log(k**2 / lam**2) / (k - lam)
     assert t[np.argmax(out[:, 2])] == pytest.approx(peak, abs=0.01)
 
 
-def test_a_tight_rho_inf_after_a_diagonal_start_is_refused_and_broke_on_the_calibration_band(
-    compiled_sim,
-):
-    """Static point with rho_inf = 1 cm: the base sags in the diagonal start and the law's
-    integral returns it on z at about 3 s, when the envelope has closed. Refused on z for that
-    reason, with a suggested preset time; 1.5 cm is accepted and holds. On the closed loop of
-    ``TILT_COUPLING``'s first calibration (the 2 cm vertical band, the law without the anchor's
-    share) it breaks (1.08 on z); with the shipped 3 cm band and share it holds (0.88): a
-    cautious refusal the designer keeps (docs/feasibility.md)."""
-    sc = load_scenario("static-point")
-    tight = replace(sc, rho_inf=np.full(3, 0.01))
-    verdict = tight.feasibility()
-    assert not verdict.feasible and verdict.axis == 2 and "diagonal start" in verdict.reason
-    assert verdict.min_feasible_t_p is not None and verdict.min_feasible_t_p > sc.t_p
-    calibration = replace(
-        tight,
-        centric=replace(tight.centric, base_band=0.02),
-        gains=replace(tight.gains, anchor_unwind=0.0),
+def _at_the_old_horizontal_limit(sc):
+    """``sc`` flown by a vehicle whose base may accelerate at 2.5 m/s^2 on x and y too (the
+    default before 2.0), as a scenario file's ``[limits]`` sets it."""
+    data = tomllib.loads(
+        (Path(__file__).parents[1] / "casadi_am" / "scenarios" / "static-point.toml").read_text()
     )
-    for scenario, breaks in ((calibration, True), (tight, False)):
-        res = run_scenario(scenario, "preset", 0, simulator=compiled_sim, compiled=True)
-        assert (res.metrics.worst_envelope_ratio > 1) is breaks
-    wider = replace(sc, rho_inf=np.full(3, 0.015))
-    assert wider.feasibility().feasible
-    res = run_scenario(wider, "preset", 0, simulator=compiled_sim, compiled=True)
-    assert res.metrics.worst_envelope_ratio < 1
+    data["limits"] = {"base_acceleration": 2.5}
+    old = parse_scenario(data, "old-limit.toml")
+    return replace(sc, vehicle=old.vehicle)
 
 
-def test_the_diagonal_task_that_sets_tilt_coupling_is_refused_and_breaks_in_a_drawn_flight():
-    """The calibration's deciding task (docs/feasibility.md): 1.13 m along the diagonal with
-    static point's 0.6 m climb, ``t_p`` = 4 s, ``rho_inf`` = 1 cm. With the shipped
-    ``TILT_COUPLING`` it is refused on z for the diagonal start; with the reserve a step of the
-    calibration's grid smaller it would be accepted, and in the drawn flight of seed 2 it
-    leaves its envelope (1.21). Static point itself at ``t_p`` = 4 s is accepted."""
-    sc = load_scenario("static-point")
+def _diagonal_task(sc):
+    """The reserve's deciding task at 2.5 m/s^2 (docs/feasibility.md): 1.13 m along the
+    diagonal with static point's 0.6 m climb, ``t_p`` = 4 s, ``rho_inf`` = 1 cm."""
     u = np.array([1.0, -1.0]) / np.sqrt(2.0)
-    task = replace(
+    return replace(
         sc,
         target=sc.start + np.array([1.13 * u[0], 1.13 * u[1], 0.6]),
         t_p=4.0,
         rho_inf=np.full(3, 0.01),
         duration=14.0,
     )
-    verdict = task.feasibility()
-    assert not verdict.feasible and verdict.axis == 2 and "diagonal start" in verdict.reason
+
+
+def _accepted_with(task, coupling):
     env = task.task(False, None)
     trajectory = task_trajectory(env.envelope(), task.start - task.target, task.gains, env.c)[0]
-    cap = replace(plant_capacity(), tilt_coupling=TILT_COUPLING - 0.001)
-    assert check_feasibility(trajectory, cap, gains=task.gains).feasible
-    out = run_one(RunSpec(task, "preset", 2, compiled=True, disturbances={"dispersion": 1.0}))
+    limits = task.vehicle.limits
+    cap = replace(plant_capacity(limits=limits), tilt_coupling=coupling)
+    return check_feasibility(trajectory, cap, gains=task.gains).feasible
+
+
+def test_at_the_old_horizontal_limit_the_diagonal_task_needs_the_tilt_reserve():
+    """At 2.5 m/s^2 on x and y the diagonal start tilts the base to the flight controller's
+    limit and the base sags: the calibration family needed a reserve of 0.004 s^2 on z. Without
+    it the deciding task is accepted and leaves its envelope in the drawn flight of seed 2; with
+    it, refused. At the default limit (2.0 m/s^2 on x and y) the same task needs no reserve: it
+    is accepted and keeps its envelope in that flight (docs/feasibility.md)."""
+    task = _diagonal_task(load_scenario("static-point"))
+    old = _at_the_old_horizontal_limit(task)
+    assert _accepted_with(old, 0.003) and not _accepted_with(old, 0.004)
+    drawn = {"dispersion": 1.0}
+    out = run_one(RunSpec(old, "preset", 2, compiled=True, disturbances=drawn))
     assert out["worst_envelope_ratio"] > 1.0
-    assert replace(sc, t_p=4.0).feasibility().feasible
+    assert TILT_COUPLING == 0.0 and task.feasibility().feasible
+    out = run_one(RunSpec(task, "preset", 2, compiled=True, disturbances=drawn))
+    assert out["worst_envelope_ratio"] < 1.0
 
 
-def test_the_verdict_is_for_the_plant_flown():
-    """MuJoCo's base sags about half as much in the diagonal start (measured): no reserve
-    there, so the 1 cm static point is accepted for it, and it holds on MuJoCo (0.75)."""
-    assert plant_capacity("mujoco").tilt_coupling == 0.0
-    assert plant_capacity().tilt_coupling == TILT_COUPLING > 0
-    tight = replace(load_scenario("static-point"), rho_inf=np.full(3, 0.01))
-    assert not tight.feasibility().feasible
-    assert tight.feasibility(plant="mujoco").feasible
+def test_a_tight_rho_inf_is_accepted_at_the_default_limit_and_holds(compiled_sim):
+    """Static point with rho_inf = 1 cm: at 2.5 m/s^2 on x and y the base sagged in the diagonal
+    start and the designer, with its reserve, refused it on z with a suggested preset time. At
+    the default limit it is accepted on both plants, and it holds on each."""
+    sc = load_scenario("static-point")
+    tight = replace(sc, rho_inf=np.full(3, 0.01))
+    old = _at_the_old_horizontal_limit(tight)
+    assert not _accepted_with(old, 0.004)
+    assert tight.feasibility().feasible and tight.feasibility(plant="mujoco").feasible
+    res = run_scenario(tight, "preset", 0, simulator=compiled_sim, compiled=True)
+    assert res.metrics.worst_envelope_ratio < 1
     res = run_scenario(tight, "preset", 0, plant="mujoco")
     assert res.metrics.worst_envelope_ratio < 1
     with pytest.raises(UnknownPlantError):
         tight.feasibility(plant="gazebo")
+
+
+def test_static_point_at_four_seconds_is_refused_at_the_default_limit():
+    """At 2.0 m/s^2 on x and y the base cannot follow static point's start at ``t_p`` = 4 s
+    (the tuning seeds agree: 3 of 10 leave the envelope, docs/robustness.md); the designer
+    refuses it and suggests a longer preset time, which it accepts."""
+    sc = load_scenario("static-point")
+    verdict = replace(sc, t_p=4.0).feasibility()
+    assert not verdict.feasible and verdict.suggested_t_p is not None
+    assert verdict.suggested_t_p > 4.0
+    assert replace(sc, t_p=verdict.suggested_t_p).feasibility().feasible
 
 
 def test_rho_inf_below_the_steady_error_is_refused_saying_what_would_do():

@@ -1,5 +1,7 @@
 import json
+import tomllib
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,6 +23,7 @@ from casadi_am.sim.plant import (
     plant_step_function,
 )
 from casadi_am.sim.runner import default_robot, run_scenario
+from casadi_am.sim.scenario import parse_scenario
 
 ROBOT = default_robot()
 PLAT = PlatformParameters()
@@ -389,9 +392,13 @@ def test_each_rule_s_gains_are_read_back():
     assert sc.tuning_rule == "constrained" and sc.methods_under("constrained") == sc.methods
     free = sc.methods_under("unconstrained")
     assert set(free) == {"clik", "mpc"} and free != sc.methods
-    assert sc.tuned_t_p == {"constrained": 5.0, "unconstrained": 3.0}
-    assert sc.tuning_relaxed == ("clik", "mpc")  # no baseline point kept every constraint
-    assert load_scenario("peg-in-hole").tuning_relaxed == ()
+    assert sc.tuned_t_p == {"constrained": 5.0, "unconstrained": 4.0}
+    assert sc.tuning_relaxed == ()  # every method's point kept every constraint
+    data = tomllib.loads(
+        (Path(__file__).parents[1] / "casadi_am" / "scenarios" / "static-point.toml").read_text()
+    )
+    data["tuning"]["relaxed"] = ["clik", "mpc"]  # as the rule's relaxation records it
+    assert parse_scenario(data, "relaxed.toml").tuning_relaxed == ("clik", "mpc")
     with pytest.raises(ConfigurationError, match="expected one of constrained, unconstrained"):
         sc.methods_under("lazy")
     with pytest.raises(ConfigurationError, match="no settings recorded for the unconstrained"):

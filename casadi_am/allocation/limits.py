@@ -8,7 +8,15 @@ Defaults (the paper gives none; these fit its platform and the default Delta arm
 - Delta box: |x|, |y| <= 0.08 m, 0.20 <= z <= 0.28 m, inside the default arm's workspace
   (which holds |x|, |y| <= 0.09 m, 0.19 <= z <= 0.29 m) with a 1 cm margin;
 - base speed 1.5 m/s laterally, 1.0 m/s vertically (PX4's manual-position limits for a
-  careful manipulation flight); base acceleration 2.5 m/s^2, about a quarter g;
+  careful manipulation flight); base acceleration 2.0 m/s^2 on x and on y, 2.5 m/s^2 on z
+  (about a quarter g). The bound is per axis, so a diagonal start may ask 2.8 m/s^2
+  horizontally; the flight controller's velocity loop adds to what it asks, and at 2.5 m/s^2
+  on x and y static point's diagonal start peaked at 32-34 deg of tilt, next to the flight
+  controller's 35 deg, leaving no tilt for an unmodelled payload. The horizontal value is
+  the choice of a two-plant protocol (static point under wind and payload, tuning seeds
+  1000-1002, the anchor share's rule: the most runs inside the envelope; 2.0 kept 54 of 54,
+  2.5 kept 51, 1.5 and 1.75 kept 52: ``docs/robustness.md``); z keeps 2.5 (the tilt does
+  not depend on it, and 1.5 on z makes the designer refuse peg-in-hole);
 - arm effector speed 0.5 m/s and acceleration 5 m/s^2 (hobby servos at 0.1 s/60 deg on
   0.12 m upper arms reach about 1 m/s; half of it leaves room for the lag);
 - approach times of the position limits (how the allocation's velocity box stands in for
@@ -69,7 +77,7 @@ class Limits:
     arm_upper: Any = field(default_factory=lambda: np.array([0.08, 0.08, 0.28]))
     base_velocity: Any = field(default_factory=lambda: np.array([1.5, 1.5, 1.0]))
     arm_velocity: Any = 0.5
-    base_acceleration: Any = 2.5
+    base_acceleration: Any = field(default_factory=lambda: np.array([2.0, 2.0, 2.5]))
     arm_acceleration: Any = 5.0
     base_approach_time: Any = 0.0
     arm_approach_time: Any = 4.0

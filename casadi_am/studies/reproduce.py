@@ -23,6 +23,7 @@ import numpy as np
 
 from ..exceptions import ConfigurationError
 from ..io import save_figure, staged_folder, to_json, write_text
+from ..model.platform import FLIGHT_CONTROLLER_TILT_DEG
 from ..plots import plot_delta, plot_errors
 from ..report import fmt
 from ..sim.delta import DELTA_SOURCES
@@ -489,17 +490,29 @@ def _orderings(r: dict[str, Any]) -> list[str]:
         ]
     free = r.get("example_1_unconstrained")
     if free:
-        tilts = ", ".join(
-            f"{m} {s['peak_tilt_max_deg']:.1f} deg"
-            for m, s in free["methods"].items()
+        baselines = {m: s for m, s in free["methods"].items() if m != "preset"}
+        past = [
+            m
+            for m, s in baselines.items()
+            if (s.get("peak_tilt_max_deg") or 0.0) > FLIGHT_CONTROLLER_TILT_DEG
+        ]
+        each = ", ".join(
+            f"{m} {100 * s['mean_error_m']['median']:.2f} cm"
+            f" (largest peak tilt {s['peak_tilt_max_deg']:.1f} deg,"
+            f" inside the envelope in {s['runs_inside_envelope']} of {s['runs']} runs)"
+            for m, s in baselines.items()
             if s.get("peak_tilt_max_deg") is not None
+        )
+        where = (
+            f"past the flight controller's {FLIGHT_CONTROLLER_TILT_DEG:g} deg in {', '.join(past)}"
+            if past
+            else f"within the flight controller's {FLIGHT_CONTROLLER_TILT_DEG:g} deg"
         )
         lines += [
             "  Tuned on the mean error alone (the unconstrained rule), the baselines reach",
-            "  lower errors by flying past the flight controller's 35 deg (largest peak tilt:",
-            f"  {tilts}). The preset method follows `alpha` to within millimetres, so its",
-            "  figures are those of the schedule its design fixes (`l_E` from `t_p`, `c` from",
-            "  Lemma 1).",
+            f"  {each}: {where}. The preset method follows `alpha` to within millimetres, so",
+            "  its figures are those of the schedule its design fixes (`l_E` from `t_p`, `c`",
+            "  from Lemma 1).",
         ]
     return lines
 

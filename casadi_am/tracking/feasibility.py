@@ -69,7 +69,7 @@ STEADY_ERROR = np.array([0.60e-3, 0.54e-3, 0.22e-3])
 preset method at its target with the default sensor noise, worst of 5 seeds; MuJoCo: 0.53,
 0.58, 0.25 mm, :attr:`~casadi_am.sim.plants.PlantSpec.steady_error`). An envelope's
 ``rho_inf`` must at least hold it."""
-TILT_COUPLING = 0.004
+TILT_COUPLING = 0.0
 """[s^2] the altitude error [m] (:func:`tilt_coupling`'s peak) per m/s^2 by which the
 trajectory's acceleration on both horizontal axes at once (``min(|alpha_ddot_x|,
 |alpha_ddot_y|)``) exceeds the base's per-axis acceleration (:attr:`Capacity.base_acceleration`).
@@ -79,11 +79,15 @@ the base further than one along an axis (static point, seed 0: 33 deg against 24
 same acceleration norm), and the base sags while it tilts. Calibrated on a family of
 static-point moves (diagonal, 0.85-1.7 m, ``t_p`` 4-6 s, ``rho_inf`` 1-1.5 cm, 72 tasks,
 CasADi plant, the shipped law and allocation, drawn flights of seeds 0-4): the smallest value
-on a 0.001 grid with which no accepted task broke its envelope (below it one did, in 2 of its
-5 flights); evaluated on the soundness study's draws, which it never saw
-(``docs/feasibility.md``). That is the default plant's value; on
-MuJoCo, whose base sags about half as much in the same start (the arm's reaction comes from
-distributed link masses), the same rule gives 0 (:attr:`~casadi_am.sim.plants.PlantSpec`)."""
+on a 0.001 grid with which no accepted task broke its envelope. With the default limits
+(2.0 m/s^2 on x and on y) that is 0: no task of the family breaks, even with no reserve, and
+on the nominal vehicle none does either. With 2.5 m/s^2 on x and y (the default before) it
+was 0.004: below it one accepted task broke (1.13 m, ``t_p`` 4 s, ``rho_inf`` 1 cm, in 2 of its
+5 flights). Evaluated on the soundness study's draws, which it never saw
+(``docs/feasibility.md``). A vehicle with a higher horizontal limit calibrates its own value on
+the same family; on MuJoCo, whose base sags about half as much in the same start (the arm's
+reaction comes from distributed link masses), the rule gave 0 at 2.5 already
+(:attr:`~casadi_am.sim.plants.PlantSpec`)."""
 RHO0_FACTOR_MAX = 4.0
 """The largest factor on ``rho0`` :func:`min_rho0_factor` tries: past it the envelope's start
 says little about the task."""
