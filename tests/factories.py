@@ -2,11 +2,18 @@
 
 from __future__ import annotations
 
+import tomllib
+from pathlib import Path
+from typing import Any
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
 from casadi_am.codegen.mcu import mcu_tools_available
+from casadi_am.sim.scenario import Scenario, parse_scenario
+
+STATIC_POINT_FILE = Path(__file__).parents[1] / "casadi_am" / "scenarios" / "static-point.toml"
 
 MCU = pytest.mark.skipif(
     not mcu_tools_available(),
@@ -57,3 +64,11 @@ def move_task(dx: float, t_p: float):
     e = np.abs(sc.start - target)
     rho0 = np.maximum(2 * e, e + 2 * sc.rho_inf)
     return replace(sc, target=target, t_p=t_p, rho0=rho0, duration=t_p + 7.0)
+
+
+def static_point_with(**tables: Any) -> Scenario:
+    """static-point's file with ``tables`` added or replaced whole (``None`` removes one),
+    as a scenario file named ``mine.toml``."""
+    data = tomllib.loads(STATIC_POINT_FILE.read_text())
+    data.update(tables)
+    return parse_scenario(data, "mine.toml")

@@ -3,9 +3,7 @@
 
 import json
 import re
-import tomllib
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,7 +17,7 @@ from casadi_am.model.platform import FLIGHT_CONTROLLER_TILT_DEG
 from casadi_am.sim import Simulator, load_scenario
 from casadi_am.sim.plants import plant_capacity
 from casadi_am.sim.runner import default_robot, run_scenario
-from casadi_am.sim.scenario import BUILT_IN, parse_scenario
+from casadi_am.sim.scenario import BUILT_IN
 from casadi_am.studies.parallel import RunSpec, run_one
 from casadi_am.tracking.design import task_trajectory
 from casadi_am.tracking.feasibility import (
@@ -33,7 +31,7 @@ from casadi_am.tracking.feasibility import (
 )
 from casadi_am.tracking.gains import TrackingGains
 
-from .factories import move_task
+from .factories import move_task, static_point_with
 
 
 @pytest.mark.parametrize("name", BUILT_IN)
@@ -102,12 +100,7 @@ def test_a_diagonal_start_reserves_z_for_the_base_altitude_error():
 def _at_the_old_horizontal_limit(sc):
     """``sc`` flown by a vehicle whose base may accelerate at 2.5 m/s^2 on x and y too (the
     default before 2.0), as a scenario file's ``[limits]`` sets it."""
-    data = tomllib.loads(
-        (Path(__file__).parents[1] / "casadi_am" / "scenarios" / "static-point.toml").read_text()
-    )
-    data["limits"] = {"base_acceleration": 2.5}
-    old = parse_scenario(data, "old-limit.toml")
-    return replace(sc, vehicle=old.vehicle)
+    return replace(sc, vehicle=static_point_with(limits={"base_acceleration": 2.5}).vehicle)
 
 
 def _diagonal_task(sc):

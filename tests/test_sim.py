@@ -1,7 +1,6 @@
 import json
 import tomllib
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,7 +22,8 @@ from casadi_am.sim.plant import (
     plant_step_function,
 )
 from casadi_am.sim.runner import default_robot, run_scenario
-from casadi_am.sim.scenario import parse_scenario
+
+from .factories import STATIC_POINT_FILE, static_point_with
 
 ROBOT = default_robot()
 PLAT = PlatformParameters()
@@ -394,11 +394,9 @@ def test_each_rule_s_gains_are_read_back():
     assert set(free) == {"clik", "mpc"} and free != sc.methods
     assert sc.tuned_t_p == {"constrained": 5.0, "unconstrained": 4.0}
     assert sc.tuning_relaxed == ()  # every method's point kept every constraint
-    data = tomllib.loads(
-        (Path(__file__).parents[1] / "casadi_am" / "scenarios" / "static-point.toml").read_text()
-    )
-    data["tuning"]["relaxed"] = ["clik", "mpc"]  # as the rule's relaxation records it
-    assert parse_scenario(data, "relaxed.toml").tuning_relaxed == ("clik", "mpc")
+    tuning = tomllib.loads(STATIC_POINT_FILE.read_text())["tuning"]
+    relaxed = static_point_with(tuning={**tuning, "relaxed": ["clik", "mpc"]})  # as recorded
+    assert relaxed.tuning_relaxed == ("clik", "mpc")
     with pytest.raises(ConfigurationError, match="expected one of constrained, unconstrained"):
         sc.methods_under("lazy")
     with pytest.raises(ConfigurationError, match="no settings recorded for the unconstrained"):

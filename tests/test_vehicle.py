@@ -1,7 +1,6 @@
 """A scenario's own vehicle: the ``[robot]``, ``[platform]``, ``[limits]``, ``[servo]`` and
 ``[flight_controller]`` tables (casadi_am/sim/vehicle.py)."""
 
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -9,19 +8,12 @@ import pytest
 
 from casadi_am import ConfigurationError, Simulator, default_robot, run_scenario
 from casadi_am.cli import main
-from casadi_am.sim.scenario import load_scenario, parse_scenario
+from casadi_am.sim.scenario import load_scenario
 from casadi_am.studies.parallel import RunSpec, run_one
 
+from .factories import static_point_with
+
 EXAMPLE = Path(__file__).parents[1] / "examples" / "small-quad.toml"
-
-
-def _with(**tables):
-    """static-point's file with ``tables`` added (``None`` removes one)."""
-    data = tomllib.loads(
-        (Path(__file__).parents[1] / "casadi_am" / "scenarios" / "static-point.toml").read_text()
-    )
-    data.update(tables)
-    return parse_scenario(data, "mine.toml")
 
 
 def _envelope(sc):
@@ -49,16 +41,16 @@ def test_the_second_robot_is_read_and_flown():
     # preset trajectory's in both, to 4e-5 m on the mean: the base and the arm share it
     # differently).
     same_task = {k: list(getattr(sc, k)) for k in ("start", "target")}
-    default = run_scenario(_with(**same_task, envelope=_envelope(sc)), "preset", 0)
+    default = run_scenario(static_point_with(**same_task, envelope=_envelope(sc)), "preset", 0)
     assert np.max(np.abs(default.series["p_B"] - res.series["p_B"])) > 1e-2
 
 
 def test_a_limit_is_one_number_for_every_axis_or_three():
-    v = _with(limits={"arm_velocity": [0.3, 0.3, 0.2], "base_velocity": 1.2}).vehicle
+    v = static_point_with(limits={"arm_velocity": [0.3, 0.3, 0.2], "base_velocity": 1.2}).vehicle
     np.testing.assert_array_equal(v.limits.arm_velocity, [0.3, 0.3, 0.2])
     np.testing.assert_array_equal(v.limits.base_velocity, [1.2, 1.2, 1.2])
     with pytest.raises(ConfigurationError, match=r"expected a finite number \(every axis\)"):
-        _with(limits={"arm_velocity": [0.3, 0.3]})
+        static_point_with(limits={"arm_velocity": [0.3, 0.3]})
 
 
 def test_studies_fly_each_scenario_s_own_vehicle_in_one_process():
@@ -90,7 +82,7 @@ def test_studies_fly_each_scenario_s_own_vehicle_in_one_process():
 )
 def test_a_bad_vehicle_names_file_table_and_key(tables, message):
     with pytest.raises(ConfigurationError) as err:
-        _with(**tables)
+        static_point_with(**tables)
     assert message in str(err.value)
 
 
