@@ -38,6 +38,13 @@ def paper_order(metric: str) -> list[str]:
     return sorted(paper.STATIC_POINT, key=lambda m: paper.STATIC_POINT[m][metric])
 
 
+def past_tilt_limit(methods: dict[str, dict[str, Any]]) -> dict[str, float]:
+    """The methods whose largest peak tilt over their runs passed the flight controller's
+    limit (:data:`~casadi_am.studies.tuning.TILT_LIMIT_DEG`), with that peak [deg]."""
+    peaks = {m: s.get("peak_tilt_max_deg") for m, s in methods.items()}
+    return {m: v for m, v in peaks.items() if v is not None and v > TILT_LIMIT_DEG}
+
+
 def ordering(methods: dict[str, dict[str, Any]], metric: str) -> str:
     """One sentence: the methods ordered by their median ``metric``, with the medians, and
     whether that is the paper's order."""
@@ -103,10 +110,10 @@ def _rule_table(
             f"With the preset method {label}: orderings {ordering(group, 'mean_error_m')} "
             f"And {ordering(group, 'convergence_time_s')}"
         )
-    peaks = {m: s.get("peak_tilt_max_deg") for m, s in methods.items()}
+    summaries = dict(methods)
     if tuned:
-        peaks["preset (tuned t_p)"] = tuned["summary"].get("peak_tilt_max_deg")
-    beyond = [f"{m} ({v:.1f} deg)" for m, v in peaks.items() if v and v > TILT_LIMIT_DEG]
+        summaries["preset (tuned t_p)"] = tuned["summary"]
+    beyond = [f"{m} ({v:.1f} deg)" for m, v in past_tilt_limit(summaries).items()]
     lines += [
         "",
         f"Past the flight controller's tilt limit ({TILT_LIMIT_DEG:.0f} deg) in some run: "

@@ -23,7 +23,6 @@ import numpy as np
 
 from ..exceptions import ConfigurationError
 from ..io import save_figure, staged_folder, to_json, write_text
-from ..model.platform import FLIGHT_CONTROLLER_TILT_DEG
 from ..plots import plot_delta, plot_errors
 from ..report import fmt
 from ..sim.delta import DELTA_SOURCES
@@ -33,11 +32,12 @@ from ..sim.scenario import Scenario, load_scenario
 from . import paper
 from .carry import carry_section, grasp_and_carry, plot_carry
 from .compare import compare, plot_comparison, plot_sweep, summarise, sweep_tp
-from .comparison_report import example_1_section, ordering, pareto_section
+from .comparison_report import example_1_section, ordering, pareto_section, past_tilt_limit
 from .parallel import Execution, RunSpec, execution, in_background, kept_workers, run_many
 from .pareto import pareto
 from .pareto import write_results as write_pareto
 from .plants import arm_step
+from .tuning import TILT_LIMIT_DEG
 
 SWEEP = (5.0, 10.0, 15.0, 20.0)
 
@@ -491,11 +491,7 @@ def _orderings(r: dict[str, Any]) -> list[str]:
     free = r.get("example_1_unconstrained")
     if free:
         baselines = {m: s for m, s in free["methods"].items() if m != "preset"}
-        past = [
-            m
-            for m, s in baselines.items()
-            if (s.get("peak_tilt_max_deg") or 0.0) > FLIGHT_CONTROLLER_TILT_DEG
-        ]
+        past = list(past_tilt_limit(baselines))
         each = ", ".join(
             f"{m} {100 * s['mean_error_m']['median']:.2f} cm"
             f" (largest peak tilt {s['peak_tilt_max_deg']:.1f} deg,"
@@ -504,9 +500,9 @@ def _orderings(r: dict[str, Any]) -> list[str]:
             if s.get("peak_tilt_max_deg") is not None
         )
         where = (
-            f"past the flight controller's {FLIGHT_CONTROLLER_TILT_DEG:g} deg in {', '.join(past)}"
+            f"past the flight controller's {TILT_LIMIT_DEG:g} deg in {', '.join(past)}"
             if past
-            else f"within the flight controller's {FLIGHT_CONTROLLER_TILT_DEG:g} deg"
+            else f"within the flight controller's {TILT_LIMIT_DEG:g} deg"
         )
         lines += [
             "  Tuned on the mean error alone (the unconstrained rule), the baselines reach",
