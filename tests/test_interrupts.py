@@ -18,6 +18,15 @@ from casadi_am.io import staged_folder, umask
 _SCRIPT = Path(sys.executable).parent / "casadi-am"
 CLI = [str(_SCRIPT)] if _SCRIPT.exists() else [sys.executable, "-m", "casadi_am.cli"]
 
+STOP_BOUND_S = 5.0
+"""Seconds from the signal to the command's exit that count as "at once" [s]. The bound
+separates a command that stops at once from one that runs its queue (100 runs: 15-25 s left
+when the signal comes), and is not a speed measurement. Measured here, idle: 0.4-0.6 s, of which
+the command's own stop (cancel, end the workers, close the cluster, print) is 0.04-0.06 s and
+the rest is Python's own teardown of the imported modules after the exit hooks (0.3-0.45 s;
+skipped with ``os._exit`` it drops to 0.07-0.12 s). Under the test suite's load on two cores
+that teardown once took 2.2 s."""
+
 
 def _children(pid: int) -> set[int]:
     kids: set[int] = set()
@@ -79,7 +88,7 @@ def test_a_signal_stops_a_study_on_the_pool_at_once(tmp_path, sig, code):
     argv = ["compare", "--runs", "100", "--jobs", "2", "--out", "figures"]
     got, took, err = _interrupt(argv, sig, tmp_path, workers=2)
     assert got == code, err
-    assert took < 2.0, f"{took:.1f} s to stop"
+    assert took < STOP_BOUND_S, f"{took:.1f} s to stop"
     last = err.strip().splitlines()[-1]
     assert last.startswith(f"stopped by {signal.Signals(sig).name}"), err
     assert "Traceback" not in err
@@ -88,10 +97,10 @@ def test_a_signal_stops_a_study_on_the_pool_at_once(tmp_path, sig, code):
 
 
 def test_sigterm_stops_a_study_on_a_local_dask_cluster(tmp_path):
-    argv = ["compare", "--runs", "4", "--jobs", "2", "--dask", "local"]
+    argv = ["compare", "--runs", "100", "--jobs", "2", "--dask", "local"]
     got, took, err = _interrupt(argv, signal.SIGTERM, tmp_path, workers=2)
     assert got == 143, err
-    assert took < 2.0, f"{took:.1f} s to stop"
+    assert took < STOP_BOUND_S, f"{took:.1f} s to stop"
 
 
 def test_an_interrupted_reproduce_leaves_the_previous_report(tmp_path):
