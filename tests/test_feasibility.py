@@ -19,13 +19,11 @@ from casadi_am.sim.plants import plant_capacity
 from casadi_am.sim.runner import default_robot, run_scenario
 from casadi_am.sim.scenario import BUILT_IN
 from casadi_am.studies.parallel import RunSpec, run_one
-from casadi_am.tracking.design import task_trajectory
 from casadi_am.tracking.feasibility import (
     STEADY_ERROR,
     SUGGESTION_FACTOR,
     TILT_COUPLING,
     Capacity,
-    check_feasibility,
     effector_lag,
     tilt_coupling,
 )
@@ -117,11 +115,9 @@ def _diagonal_task(sc):
 
 
 def _accepted_with(task, coupling):
-    env = task.task(False, None)
-    trajectory = task_trajectory(env.envelope(), task.start - task.target, task.gains, env.c)[0]
-    limits = task.vehicle.limits
-    cap = replace(plant_capacity(limits=limits), tilt_coupling=coupling)
-    return check_feasibility(trajectory, cap, gains=task.gains).feasible
+    v = task.vehicle
+    cap = plant_capacity("casadi", v.limits, v.platform, v.flight_controller.tilt_max)
+    return task.feasibility(capacity=replace(cap, tilt_coupling=coupling)).feasible
 
 
 def test_at_the_old_horizontal_limit_the_diagonal_task_needs_the_tilt_reserve():

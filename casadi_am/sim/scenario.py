@@ -17,7 +17,7 @@ from ..controllers.registry import check_options
 from ..exceptions import CasadiAmError, ConfigurationError
 from ..tracking.design import task_trajectory, vehicle_verdict
 from ..tracking.envelope import EPS_RATIO
-from ..tracking.feasibility import Feasibility
+from ..tracking.feasibility import Capacity, Feasibility
 from ..tracking.gains import TrackingGains
 from .carry import Carry, parse_carry
 from .metrics import TERMINAL_WINDOW
@@ -239,6 +239,7 @@ class Scenario:
         limits: Limits | None = None,
         use_paper_c: bool = False,
         plant: str = DEFAULT_PLANT,
+        capacity: Capacity | None = None,
     ) -> Feasibility:
         """Whether the vehicle (the allocation's ``limits``, the scenario's vehicle's by
         default, its flight controller's tilt limit, the closed-loop errors measured on
@@ -246,6 +247,10 @@ class Scenario:
         with the preset method's trajectory from the start
         (:func:`~casadi_am.tracking.feasibility.check_feasibility`), with the smallest
         feasible preset time and the smallest wider ``rho0``.
+
+        ``capacity``: what the vehicle delivers, given whole (a user's own measured
+        ``steady_error`` or ``tilt_coupling``, say); it replaces what ``limits`` and ``plant``
+        would give.
 
         Raises:
             EnvelopeError: an envelope that cannot contain the initial error.
@@ -263,7 +268,9 @@ class Scenario:
             return task_trajectory(env, e0, self.gains, task.c)[0]
 
         v = self.vehicle
-        cap = plant_capacity(plant, limits or v.limits, v.platform, v.flight_controller.tilt_max)
+        cap = capacity or plant_capacity(
+            plant, limits or v.limits, v.platform, v.flight_controller.tilt_max
+        )
         return vehicle_verdict(build, task.t_p, cap, self.gains, widen)
 
 
