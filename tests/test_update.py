@@ -14,7 +14,9 @@ from casadi_am.allocation.update import (
     reference_update_function,
 )
 from casadi_am.fastfn import FastFunction
+from casadi_am.sim import load_scenario
 from casadi_am.sim.runner import default_robot
+from casadi_am.studies.parallel import RunSpec, run_one
 
 from .factories import random_rotation
 
@@ -135,3 +137,36 @@ def test_disabled_is_the_papers_integration():
 def test_bad_settings_are_refused(kwargs, match):
     with pytest.raises(ConfigurationError, match=match):
         EffectorCentric(**kwargs)
+
+
+def _arm_reference_swing(tilt_gain: float) -> tuple[float, float]:
+    """Static point with 0.4 kg at the effector, the drawn flight of tuning seed 1008, preset
+    method: the RMS of the arm's reference about its 0.25 s running mean from 4 to 12 s [rad],
+    and the run's worst ``e / rho``."""
+    spec = RunSpec(
+        load_scenario("static-point"),
+        "preset",
+        1008,
+        compiled=True,
+        keep_result=True,
+        allocation={"tilt_gain": tilt_gain},
+        disturbances={"payload": 0.4, "dispersion": 1.0},
+    )
+    out = run_one(spec)
+    series = out["result"].series
+    hold = (series["t"] > 4.0) & (series["t"] < 12.0)
+    q_d, n = series["q_d"][hold], 25
+    mean = np.stack([np.convolve(q_d[:, j], np.ones(n) / n, mode="same") for j in range(3)], 1)
+    return float(np.sqrt(np.mean((q_d - mean)[n:-n] ** 2))), out["worst_envelope_ratio"]
+
+
+def test_the_tilt_gain_of_one_drives_a_limit_cycle_in_the_hold_with_a_payload():
+    """At ``k_t`` = 1 (the shipped tilt gain) the arm that absorbs the base's tilt moves the
+    0.4 kg payload, whose reaction tilts the base again: after ``t_p`` the arm's reference
+    swings at about 2 Hz and the effector leaves the envelope. At 0.75 the loop is damped and
+    the run holds. The allocation protocol's criterion, the mean ``||Delta||`` over ``0..t_p``
+    of flights without a payload, does not see it (docs/paper.md)."""
+    swing, worst = _arm_reference_swing(1.0)
+    assert swing > 0.05 and worst > 1.0
+    swing, worst = _arm_reference_swing(0.75)
+    assert swing < 0.01 and worst < 1.0
