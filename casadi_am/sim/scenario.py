@@ -243,14 +243,10 @@ class Scenario:
     ) -> Feasibility:
         """Whether the vehicle (the allocation's ``limits``, the scenario's vehicle's by
         default, its flight controller's tilt limit, the closed-loop errors measured on
-        ``plant``) keeps this scenario's promise
-        with the preset method's trajectory from the start
-        (:func:`~casadi_am.tracking.feasibility.check_feasibility`), with the smallest
-        feasible preset time and the smallest wider ``rho0``.
-
-        ``capacity``: what the vehicle delivers, given whole (a user's own measured
-        ``steady_error`` or ``tilt_coupling``, say); it replaces what ``limits`` and ``plant``
-        would give.
+        ``plant``; or a ``capacity`` given whole, a user's own measured ``steady_error`` or
+        ``tilt_coupling``, say) keeps this scenario's promise with the preset method's
+        trajectory from the start (:func:`~casadi_am.tracking.feasibility.check_feasibility`),
+        with the smallest feasible preset time and the smallest wider ``rho0``.
 
         Raises:
             EnvelopeError: an envelope that cannot contain the initial error.
@@ -268,9 +264,8 @@ class Scenario:
             return task_trajectory(env, e0, self.gains, task.c)[0]
 
         v = self.vehicle
-        cap = capacity or plant_capacity(
-            plant, limits or v.limits, v.platform, v.flight_controller.tilt_max
-        )
+        tilt = v.flight_controller.tilt_max
+        cap = capacity or plant_capacity(plant, limits or v.limits, v.platform, tilt)
         return vehicle_verdict(build, task.t_p, cap, self.gains, widen)
 
 
