@@ -109,7 +109,7 @@ def test_the_allocation_stages_hold_each_choice_and_break_ties_by_the_peak(monke
         out = []
         for s in specs:
             (m1, p1), (m2, p2) = gain[s.allocation["tilt_gain"]], band[s.allocation["base_band"][2]]
-            out.append({"delta_sources": {"total": {"mean_m_s": m1 + m2, "peak_m_s": p1 + p2}}})
+            out.append({"mean_delta_norm": m1 + m2, "max_delta_norm": p1 + p2})
         return out
 
     monkeypatch.setattr(tuning, "run_many", fake_run_many)
@@ -137,16 +137,16 @@ def test_a_disturbed_stage_weighs_the_experiments_and_the_disturbed_flights_alik
     from casadi_am.studies import tuning
 
     assert {"wind": 0.0, "payload": 0.0} not in tuning.ALLOCATION_DISTURBANCES
-    assert tuning.ALLOCATION_STAGES[1][1] == tuning.ALLOCATION_DISTURBANCES
+    assert all(d == tuning.ALLOCATION_DISTURBANCES for _, d in tuning.ALLOCATION_STAGES)
     flown = []
 
     def fake_run_many(specs, jobs=None, progress=None):
         flown.extend((s.scenario.name, dict(s.disturbances)) for s in specs)
         return [
             {
-                "delta_sources": {
-                    "total": {"mean_m_s": 1.0 + s.disturbances.get("wind", 0.0), "peak_m_s": 2.0}
-                }
+                "mean_delta_norm": 1.0 + s.disturbances.get("wind", 0.0),
+                "max_delta_norm": 2.0,
+                "envelope_violation_steps": int(s.disturbances.get("wind", 0.0) > 3.0),
             }
             for s in specs
         ]
@@ -162,3 +162,41 @@ def test_a_disturbed_stage_weighs_the_experiments_and_the_disturbed_flights_alik
     # experiments: 1.0 on both; disturbed: 3.0 and 5.0, so (1.0 + 4.0) / 2
     assert result["grid"][0]["mean_delta_m_s"] == pytest.approx(2.5)
     assert result["grid"][0]["peak_delta_m_s"] == pytest.approx(2.0)
+    # the preset runs inside over the disturbed flights: 2 seeds at 2 m/s, none at 4 m/s
+    assert result["grid"][0]["disturbed_inside"] == 2
+
+
+def test_an_allocation_tie_goes_to_the_most_disturbed_runs_inside(monkeypatch):
+    """Within 1 % of the smallest whole-run ``||Delta||`` the point whose preset runs keep
+    their envelope most often over the disturbed flights wins, whatever its peak; the
+    experiments' own runs do not count, nor CLIK's."""
+    from types import SimpleNamespace
+
+    from casadi_am.studies import tuning
+
+    # (mean, peak, breaks in the disturbed flights) by the arm approach time
+    table = {2.0: (0.1000, 2.0, True), 4.0: (0.1005, 3.0, False), 8.0: (0.2, 1.0, False)}
+
+    def fake_run_many(specs, jobs=None, progress=None):
+        out = []
+        for s in specs:
+            mean, peak, breaks = table[s.allocation["arm_approach_time"]]
+            broken = breaks and bool(s.disturbances) and s.method == "preset"
+            out.append(
+                {
+                    "mean_delta_norm": mean,
+                    "max_delta_norm": peak,
+                    "envelope_violation_steps": 3 * broken,
+                }
+            )
+        return out
+
+    monkeypatch.setattr(tuning, "run_many", fake_run_many)
+    result = tuning.tune_allocation(
+        [SimpleNamespace(name="sc")],
+        methods=("preset", "clik"),
+        seeds=(1, 2),
+        stages=(({"arm_approach_time": list(table)}, ({"payload": 0.4},)),),
+    )
+    assert result["chosen"] == {"arm_approach_time": 4.0}
+    assert [e["disturbed_inside"] for e in result["grid"]] == [0, 2, 2]

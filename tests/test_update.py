@@ -161,12 +161,12 @@ def _arm_reference_swing(tilt_gain: float) -> tuple[float, float]:
 
 
 def test_the_tilt_gain_of_one_drives_a_limit_cycle_in_the_hold_with_a_payload():
-    """At ``k_t`` = 1 (the shipped tilt gain) the arm that absorbs the base's tilt moves the
-    0.4 kg payload, whose reaction tilts the base again: after ``t_p`` the arm's reference
-    swings at about 2 Hz and the effector leaves the envelope. At 0.75 the loop is damped and
-    the run holds. The allocation protocol's criterion, the mean ``||Delta||`` over ``0..t_p``
-    of flights without a payload, does not see it (docs/paper.md)."""
+    """At ``k_t`` = 1 the arm that absorbs the base's tilt moves the 0.4 kg payload, whose
+    reaction tilts the base again: after ``t_p`` the arm's reference swings at about 2 Hz and
+    the effector leaves the envelope. At 0.75, the default, the loop is damped and the run
+    holds. Why the allocation protocol scores the whole run (docs/robustness.md)."""
     swing, worst = _arm_reference_swing(1.0)
     assert swing > 0.05 and worst > 1.0
     swing, worst = _arm_reference_swing(0.75)
     assert swing < 0.01 and worst < 1.0
+    assert EffectorCentric().tilt_gain == 0.75

@@ -81,13 +81,16 @@ class EffectorCentric:
             (:func:`casadi_am.studies.tuning.tune_allocation`).
         base_gain: ``k_b``, the share of the base's position error the arm absorbs [-].
         tilt_gain: ``k_t``, the share of the tilt's effect on the effector the arm absorbs
-            [-].
+            [-]. The default, 0.75, is the allocation protocol's choice too; at 1 the loop
+            it closes (the arm moving the mass at the effector, whose reaction tilts the
+            base) drives a limit cycle at about 2 Hz with 0.4 kg at the effector
+            (``docs/robustness.md``).
     """
 
     enabled: bool = True
     base_band: Any = (0.02, 0.02, 0.03)
     base_gain: float = 1.0
-    tilt_gain: float = 1.0
+    tilt_gain: float = 0.75
     tilt_lead: float = 0.05
 
     def __post_init__(self) -> None:

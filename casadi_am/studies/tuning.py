@@ -29,17 +29,24 @@ The allocation's own parameters (the effector-centric update's tilt gain, tilt l
 band, and the arm box's approach time) are shared by every method that ends in the
 allocator, so they are chosen first, by a rule that favours no method: the allocation's job
 is to make ``pdot_E`` follow ``pdot_E,d``, so the grid point with the smallest measured
-``||Delta||`` wins (the mean over ``0..t_p`` of ``||pdot_E - pdot_E,d||``, median over its
-seeds, :data:`ALLOCATION_SEEDS`, averaged over the three experiments and over the preset and
-CLIK methods; ties within 1 % go to the smaller mean peak). The envelope is not looked at.
+``||Delta||`` wins (the mean over the whole run of ``||pdot_E - pdot_E,d||``, median over
+its seeds, :data:`ALLOCATION_SEEDS`, averaged over the three experiments and over the preset
+and CLIK methods). The whole run, not ``0..t_p`` alone: after ``t_p`` the effector holds the
+target in the envelope's narrowest part, and there a tilt gain of 1 drives a limit cycle with
+an unmodelled payload at the effector (``docs/robustness.md``), which a mean over ``0..t_p``
+does not see. Ties within 1 % go to the most runs of the preset method inside its envelope
+over the disturbed flights, then to the smaller mean peak: points that move the effector
+alike can still differ in the promise (at 0.4 kg an arm approach time of 2 s against 4 s, or a
+2 cm vertical band against 3 cm, measured), and the promise is the product.
 The grid is searched in two stages (:data:`ALLOCATION_STAGES`): the product of the four
 knobs with one band for every axis, then the band per axis (horizontal and vertical) with
 the other three held at the first stage's choice. The band is the update's hold on the
 measured base, and what it decides shows when something pushes the base off its reference,
-which the three experiments hardly do: its stage also flies the first scenario (static
-point) under the disturbances the estimators' protocol tunes on
-(:data:`ALLOCATION_DISTURBANCES`: wind and an unmodelled payload), and scores each point by
-the mean of two averages, over the experiments and over the disturbed flights. ``casadi-am
+which the three experiments hardly do; the tilt gain closes a loop through the mass at the
+effector, which they do not carry. So both stages also fly the first scenario (static point)
+under the disturbances the estimators' protocol tunes on (:data:`ALLOCATION_DISTURBANCES`:
+wind and an unmodelled payload), and score each point by the mean of two averages, over the
+experiments and over the disturbed flights. ``casadi-am
 tune --allocation`` runs it and prints the ``[allocation]`` keys; the baselines are then
 tuned on the chosen allocation.
 """
@@ -128,7 +135,7 @@ payload [kg] at the effector, the cells the estimators' tuning protocol uses
 (``docs/estimation.md``), the undisturbed one left to the experiments."""
 
 ALLOCATION_STAGES: tuple[tuple[dict[str, list[Any]], tuple[dict[str, float], ...]], ...] = (
-    (ALLOCATION_GRID, ()),
+    (ALLOCATION_GRID, ALLOCATION_DISTURBANCES),
     (ALLOCATION_BAND_GRID, ALLOCATION_DISTURBANCES),
 )
 """The allocation protocol's stages, searched in order, each holding the previous choice:
@@ -158,7 +165,11 @@ def tune_allocation(
             scenarios, methods, seeds, grid, disturbed, chosen, jobs, progress
         )
         scored += [{**entry, "stage": index} for entry in stage]
-        pick = _lowest_then(stage, lambda e: e["mean_delta_m_s"], lambda e: e["peak_delta_m_s"])
+        pick = _lowest_then(
+            stage,
+            lambda e: e["mean_delta_m_s"],
+            lambda e: (-e["disturbed_inside"], e["peak_delta_m_s"]),
+        )
         chosen = dict(pick["allocation"])
         picks.append(chosen)
     return {
@@ -182,8 +193,11 @@ def _allocation_stage(
     progress: Callable[[int, int], None] | None,
 ) -> list[dict[str, Any]]:
     """One stage of :func:`tune_allocation`: every point of ``grid`` over ``held``, scored
-    by its median mean and peak ``||Delta||`` [m/s] averaged over the experiments' cells,
-    and, with ``disturbed`` flights, the mean of that and the same average over them."""
+    by its median mean and peak ``||Delta||`` over the whole run [m/s] (the summaries'
+    ``mean_delta_norm`` and ``max_delta_norm``) averaged over the experiments' cells, and,
+    with ``disturbed`` flights, the mean of that and the same average over them; with the
+    preset method's runs inside its envelope over the disturbed flights
+    (``disturbed_inside``)."""
     points = [
         {**held, **dict(zip(grid, v, strict=True))} for v in itertools.product(*grid.values())
     ]
@@ -202,16 +216,25 @@ def _allocation_stage(
     results = iter(run_many(specs, jobs, progress))
     scored: list[dict[str, Any]] = []
     for point in points:
-        mean, peak = 0.0, 0.0
-        for cells in groups:
+        mean, peak, inside = 0.0, 0.0, 0
+        for index, cells in enumerate(groups):
             means, peaks = [], []
-            for _cell in cells:
-                runs = [next(results)["delta_sources"]["total"] for _ in seeds]
-                means.append(statistics([r["mean_m_s"] for r in runs])["median"] or 0.0)
-                peaks.append(statistics([r["peak_m_s"] for r in runs])["median"] or 0.0)
+            for _sc, method, _d in cells:
+                runs = [next(results) for _ in seeds]
+                means.append(statistics([r["mean_delta_norm"] for r in runs])["median"] or 0.0)
+                peaks.append(statistics([r["max_delta_norm"] for r in runs])["median"] or 0.0)
+                if index == 1 and method == "preset":
+                    inside += sum(r["envelope_violation_steps"] == 0 for r in runs)
             mean += sum(means) / len(cells) / len(groups)
             peak += sum(peaks) / len(cells) / len(groups)
-        scored.append({"allocation": point, "mean_delta_m_s": mean, "peak_delta_m_s": peak})
+        scored.append(
+            {
+                "allocation": point,
+                "mean_delta_m_s": mean,
+                "peak_delta_m_s": peak,
+                "disturbed_inside": inside,
+            }
+        )
     return scored
 
 
