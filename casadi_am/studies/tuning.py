@@ -96,7 +96,8 @@ limit that loses the envelope to one past it that keeps it (static point: ``q`` 
 
 TIE = 0.01
 """Scores within this share of the lowest are a tie, which a second criterion decides (the
-baselines': the faster median convergence; the allocation's: the smaller mean peak)."""
+baselines': the faster median convergence; the allocation's: the most preset runs inside the
+envelope over the disturbed flights, then the smaller mean peak)."""
 
 RULES = TUNING_RULES
 """The tuning rules (module docstring); the first is the default."""
