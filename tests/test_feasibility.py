@@ -15,7 +15,6 @@ from casadi_am.cli.common import vehicle_verdict_of
 from casadi_am.exceptions import UnknownPlantError
 from casadi_am.model.platform import FLIGHT_CONTROLLER_TILT_DEG
 from casadi_am.sim import Simulator, load_scenario
-from casadi_am.sim.plants import plant_capacity
 from casadi_am.sim.runner import default_robot, run_scenario
 from casadi_am.sim.scenario import BUILT_IN
 from casadi_am.studies.parallel import RunSpec, run_one
@@ -115,9 +114,8 @@ def _diagonal_task(sc):
 
 
 def _accepted_with(task, coupling):
-    v = task.vehicle
-    cap = plant_capacity("casadi", v.limits, v.platform, v.flight_controller.tilt_max)
-    return task.feasibility(capacity=replace(cap, tilt_coupling=coupling)).feasible
+    cap = replace(task.vehicle.capacity("casadi"), tilt_coupling=coupling)
+    return task.feasibility(capacity=cap).feasible
 
 
 def test_at_the_old_horizontal_limit_the_diagonal_task_needs_the_tilt_reserve():

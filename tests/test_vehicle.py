@@ -131,3 +131,19 @@ def test_two_vehicles_compiled_in_one_process_keep_their_own_plants():
         shipped, "preset", 7, simulator=Simulator(default_robot(), compiled=True), compiled=True
     )
     np.testing.assert_allclose(b.series["e"], a.series["e"], atol=1e-9, rtol=0)
+
+
+def test_a_vehicle_s_capacity_is_its_own_limits_on_the_plant_asked():
+    """``Vehicle.capacity``: the scenario's own ``[limits]`` reach the designer (where the
+    default vehicle's would have), and an unknown plant is named."""
+    from dataclasses import asdict
+
+    from casadi_am.exceptions import UnknownPlantError
+    from casadi_am.sim.plants import plant_capacity
+
+    own = static_point_with(limits={"base_acceleration": 2.5}).vehicle
+    default = load_scenario("static-point").vehicle
+    assert own.capacity().base_acceleration[0] > default.capacity().base_acceleration[0]
+    np.testing.assert_equal(asdict(default.capacity("mujoco")), asdict(plant_capacity("mujoco")))
+    with pytest.raises(UnknownPlantError):
+        own.capacity("gazebo")

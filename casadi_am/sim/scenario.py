@@ -21,7 +21,7 @@ from ..tracking.feasibility import Capacity, Feasibility
 from ..tracking.gains import TrackingGains
 from .carry import Carry, parse_carry
 from .metrics import TERMINAL_WINDOW
-from .plants import DEFAULT_PLANT, plant_capacity
+from .plants import DEFAULT_PLANT
 from .settings import MAX_DURATION
 from .vehicle import TABLES as VEHICLE_TABLES
 from .vehicle import Vehicle, parse_vehicle
@@ -263,9 +263,7 @@ class Scenario:
             env = replace(task, rho0=factor * task.rho0).envelope()
             return task_trajectory(env, e0, self.gains, task.c)[0]
 
-        v = self.vehicle
-        tilt = v.flight_controller.tilt_max
-        cap = capacity or plant_capacity(plant, limits or v.limits, v.platform, tilt)
+        cap = capacity or self.vehicle.capacity(plant, limits)
         return vehicle_verdict(build, task.t_p, cap, self.gains, widen)
 
 

@@ -37,8 +37,10 @@ from ..model.chain import AerialManipulator, default_robot
 from ..model.delta import DeltaArm, DeltaGeometry
 from ..model.fourbar import FourBar
 from ..model.platform import PlatformParameters
+from ..tracking.feasibility import Capacity
 from .flight_controller import FlightControllerGains
 from .plant import ServoParameters
+from .plants import DEFAULT_PLANT, plant_capacity
 
 TABLES = ("robot", "platform", "limits", "servo", "flight_controller")
 """The scenario file's vehicle tables."""
@@ -69,6 +71,19 @@ class Vehicle:
     def key(self) -> str:
         """A key naming this vehicle (its tables, canonically): ``""`` for the default."""
         return json.dumps(self.tables, sort_keys=True) if self.tables else ""
+
+    def capacity(self, plant: str = DEFAULT_PLANT, limits: Limits | None = None) -> Capacity:
+        """What this vehicle delivers, as the designer judges it
+        (:func:`~casadi_am.sim.plants.plant_capacity`): its allocation's limits (or
+        ``limits``), its platform and its flight controller's tilt limit, with the closed-loop
+        errors measured on ``plant``. A user's own measured ``steady_error`` or
+        ``tilt_coupling`` goes in with :func:`dataclasses.replace`.
+
+        Raises:
+            UnknownPlantError: ``plant`` is not registered.
+        """
+        tilt = self.flight_controller.tilt_max
+        return plant_capacity(plant, limits or self.limits, self.platform, tilt)
 
     def with_flight_controller(self, **overrides: Any) -> Vehicle:
         """A copy whose flight controller has ``overrides`` (fields of
