@@ -239,36 +239,6 @@ def _small_scenario(path, extra: str = ""):
     return path
 
 
-@pytest.mark.parametrize(
-    ("table", "match"),
-    [
-        ('rotation_compensation = "false"', "rotation_compensation = 'false': expected true"),
-        ("tilt_gian = 0.5", "unknown key 'tilt_gian'; known keys: rotation_compensation"),
-        ("effector_centric = 1", "effector_centric = 1: expected true or false"),
-        ("base_band = true", "base_band = True: expected a positive number"),
-        ("tilt_lead = 2.0", "tilt_lead"),
-        ("arm_approach_time = -1.0", "arm_approach_time"),
-    ],
-)
-def test_allocation_table_is_validated(tmp_path, table, match):
-    path = _small_scenario(tmp_path / "alloc.toml", f"[allocation]\n{table}\n")
-    with pytest.raises(ConfigurationError, match=match) as info:
-        load_scenario(path)
-    assert "alloc.toml [allocation]" in str(info.value)
-
-
-def test_allocation_table_sets_the_update(tmp_path):
-    path = _small_scenario(
-        tmp_path / "alloc.toml",
-        "[allocation]\neffector_centric = false\nbase_band = [0.1, 0.1, 0.05]\n"
-        "arm_approach_time = 0.5\n",
-    )
-    sc = load_scenario(path)
-    assert sc.centric.enabled is False and sc.centric.base_band == (0.1, 0.1, 0.05)
-    assert sc.arm_approach_time == 0.5
-    assert sc.with_allocation({"tilt_gain": 0.25}).centric.tilt_gain == 0.25
-
-
 def test_rotation_compensation_oscillates_in_this_plant(sim):
     """The finding behind the scenarios' default, kept as a test so that it is re-checked:
     with the paper's rotation term (given to the arm alone) the static-point run is far

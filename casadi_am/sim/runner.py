@@ -100,6 +100,7 @@ def run_scenario(
     allocator = ReferenceAllocator(
         sim.robot,
         limits,
+        scenario.weights,
         dt=sim.settings.dt,
         backend=backend,
         rotation_compensation=comp,

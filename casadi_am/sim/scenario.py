@@ -12,6 +12,7 @@ import numpy as np
 
 from ..allocation.limits import Limits
 from ..allocation.update import EffectorCentric
+from ..allocation.weights import AllocationWeights
 from ..controllers.base import Task
 from ..controllers.registry import check_options
 from ..exceptions import CasadiAmError, ConfigurationError
@@ -19,6 +20,7 @@ from ..tracking.design import task_trajectory, vehicle_verdict
 from ..tracking.envelope import EPS_RATIO
 from ..tracking.feasibility import Capacity, Feasibility
 from ..tracking.gains import TrackingGains
+from .allocation_table import AllocationTable, parse_allocation
 from .carry import Carry, parse_carry
 from .metrics import TERMINAL_WINDOW
 from .plants import DEFAULT_PLANT
@@ -80,6 +82,9 @@ class Scenario:
             ``effector_centric``, ``base_band``, ``base_gain``, ``tilt_gain``, ``tilt_lead``).
         arm_approach_time: the arm box's approach time [s] (``[allocation]``), or ``None``
             for the :class:`~casadi_am.allocation.Limits` default.
+        weights: the allocation QP's weights (``[allocation]`` keys ``center_weight`` and
+            ``center_gain`` for its pull of the arm to its box's centre;
+            :mod:`casadi_am.sim.allocation_table`).
         example: the paper's example number, if the scenario is one of them.
         vehicle: what it flies (``[robot]``, ``[platform]``, ``[limits]``, ``[servo]``,
             ``[flight_controller]``; :mod:`casadi_am.sim.vehicle`), the default robot's
@@ -110,6 +115,7 @@ class Scenario:
     rotation_compensation: bool = False
     centric: EffectorCentric = field(default_factory=EffectorCentric)
     arm_approach_time: float | None = None
+    weights: AllocationWeights = field(default_factory=AllocationWeights)
     target_velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
     vehicle: Vehicle = field(default_factory=Vehicle)
     carry: Carry | None = None
@@ -180,20 +186,19 @@ class Scenario:
         Raises:
             ConfigurationError: an unknown key or a value of the wrong type.
         """
-        table = {
-            "rotation_compensation": self.rotation_compensation,
-            "effector_centric": self.centric.enabled,
-            "base_band": [float(v) for v in self.centric.base_band],
-            "base_gain": self.centric.base_gain,
-            "tilt_gain": self.centric.tilt_gain,
-            "tilt_lead": self.centric.tilt_lead,
-        }
-        if self.arm_approach_time is not None:
-            table["arm_approach_time"] = self.arm_approach_time
-        rot, centric, approach = _allocation(
-            {**table, **overrides}, f"{self.source or self.name} (overrides)"
+        now = AllocationTable(
+            self.rotation_compensation, self.centric, self.arm_approach_time, self.weights
         )
-        return replace(self, rotation_compensation=rot, centric=centric, arm_approach_time=approach)
+        table = parse_allocation(
+            {**now.as_table(), **overrides}, f"{self.source or self.name} (overrides)"
+        )
+        return replace(
+            self,
+            rotation_compensation=table.rotation_compensation,
+            centric=table.centric,
+            arm_approach_time=table.arm_approach_time,
+            weights=table.weights,
+        )
 
     def with_estimation(
         self, hover_thrust_gain: float | None = None, observer_bandwidth: float | None = None
@@ -344,61 +349,6 @@ def _flag(data: dict[str, Any], key: str, where: str, default: bool) -> bool:
     return val
 
 
-_ALLOCATION_KEYS = {
-    "rotation_compensation": "true or false",
-    "effector_centric": "true or false",
-    "base_band": "a positive number or 3 of them [m]",
-    "base_gain": "a number in [0, 1.5]",
-    "tilt_gain": "a number in [0, 1.5]",
-    "tilt_lead": "a number of seconds in [0, 0.5]",
-    "arm_approach_time": "a number of seconds >= 0",
-}
-
-
-def _allocation(table: Any, source: str) -> tuple[bool, EffectorCentric, float | None]:
-    """``(rotation_compensation, centric, arm_approach_time)`` from an ``[allocation]`` table.
-
-    Types are exact: a string is not a boolean, a boolean is not a number."""
-    where = f"{source} [allocation]"
-    if not isinstance(table, dict):
-        raise ConfigurationError(f"{where}: expected a table, got {table!r}")
-    for key, val in table.items():
-        if key not in _ALLOCATION_KEYS:
-            known = ", ".join(_ALLOCATION_KEYS)
-            raise ConfigurationError(f"{where}: unknown key {key!r}; known keys: {known}")
-        boolean = key in ("rotation_compensation", "effector_centric")
-        numbers = val if key == "base_band" and isinstance(val, list) else [val]
-        ok = (
-            isinstance(val, bool)
-            if boolean
-            else all(isinstance(v, int | float) and not isinstance(v, bool) for v in numbers)
-        )
-        if not ok:
-            raise ConfigurationError(f"{where}: {key} = {val!r}: expected {_ALLOCATION_KEYS[key]}")
-    defaults = EffectorCentric()
-    try:
-        centric = EffectorCentric(
-            enabled=table.get("effector_centric", defaults.enabled),
-            base_band=table.get("base_band", defaults.base_band),
-            base_gain=float(table.get("base_gain", defaults.base_gain)),
-            tilt_gain=float(table.get("tilt_gain", defaults.tilt_gain)),
-            tilt_lead=float(table.get("tilt_lead", defaults.tilt_lead)),
-        )
-    except ConfigurationError as err:
-        raise ConfigurationError(f"{where}: {err}") from err
-    approach = table.get("arm_approach_time")
-    if approach is not None and not (np.isfinite(approach) and approach >= 0):
-        raise ConfigurationError(
-            f"{where}: arm_approach_time = {approach!r}: "
-            f"expected {_ALLOCATION_KEYS['arm_approach_time']}"
-        )
-    return (
-        table.get("rotation_compensation", False),
-        centric,
-        None if approach is None else float(approach),
-    )
-
-
 def _example(data: dict[str, Any], source: str) -> int | None:
     val = data.get("example")
     if val is not None and (isinstance(val, bool) or not isinstance(val, int)):
@@ -502,7 +452,7 @@ def parse_scenario(data: dict[str, Any], source: str) -> Scenario:
     if not isinstance(env, dict):
         raise ConfigurationError(f"{source}: missing table [envelope]")
     tracking_gains = _gains(data.get("gains", {}), f"{source} [gains]")
-    rotation, centric, approach = _allocation(data.get("allocation", {}), source)
+    allocation = parse_allocation(data.get("allocation", {}), source)
     rule, tuned, tuned_t_p, relaxed = _tuning(data.get("tuning", {}), source)
     duration = _num(data, "duration", source)
     t_p = _num(env, "t_p", f"{source} [envelope]")
@@ -524,9 +474,10 @@ def parse_scenario(data: dict[str, Any], source: str) -> Scenario:
         tuned_t_p=tuned_t_p,
         tuning_relaxed=relaxed,
         example=_example(data, source),
-        rotation_compensation=rotation,
-        centric=centric,
-        arm_approach_time=approach,
+        rotation_compensation=allocation.rotation_compensation,
+        centric=allocation.centric,
+        arm_approach_time=allocation.arm_approach_time,
+        weights=allocation.weights,
         target_velocity=_vec(data, "target_velocity", source)
         if "target_velocity" in data
         else np.zeros(3),

@@ -1,0 +1,133 @@
+"""A scenario file's ``[allocation]`` table: the keys it may hold, read and written back.
+
+The keys set what every method that ends in the allocator shares: the paper's rotation term,
+the effector-centric reference update (:class:`~casadi_am.allocation.update.EffectorCentric`),
+the arm box's approach time (:class:`~casadi_am.allocation.Limits`) and the QP's pull of the
+arm towards the centre of its box (:class:`~casadi_am.allocation.AllocationWeights`'s
+``center`` and ``center_gain``). A key the table does not hold keeps the library default.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..allocation.update import EffectorCentric
+from ..allocation.weights import AllocationWeights
+from ..exceptions import ConfigurationError
+
+ALLOCATION_KEYS = {
+    "rotation_compensation": "true or false",
+    "effector_centric": "true or false",
+    "base_band": "a positive number or 3 of them [m]",
+    "base_gain": "a number in [0, 1.5]",
+    "tilt_gain": "a number in [0, 1.5]",
+    "tilt_lead": "a number of seconds in [0, 0.5]",
+    "arm_approach_time": "a number of seconds >= 0",
+    "center_weight": "a number >= 0 (0: no pull to the arm box's centre)",
+    "center_gain": "a number >= 0 [1/s]",
+}
+"""The ``[allocation]`` keys and what each accepts."""
+
+_BOOLEAN = ("rotation_compensation", "effector_centric")
+
+
+@dataclass(frozen=True)
+class AllocationTable:
+    """What an ``[allocation]`` table sets.
+
+    Attributes:
+        rotation_compensation: the paper's rotation term in the QP.
+        centric: the effector-centric reference update.
+        arm_approach_time: the arm box's approach time [s], or ``None`` for the
+            :class:`~casadi_am.allocation.Limits` default.
+        weights: the QP's weights, the centring's from the table (``center_weight``,
+            ``center_gain``), the effort weights the library's.
+    """
+
+    rotation_compensation: bool = False
+    centric: EffectorCentric = field(default_factory=EffectorCentric)
+    arm_approach_time: float | None = None
+    weights: AllocationWeights = field(default_factory=AllocationWeights)
+
+    def as_table(self) -> dict[str, Any]:
+        """The table that reads back to this (:func:`parse_allocation`)."""
+        table: dict[str, Any] = {
+            "rotation_compensation": self.rotation_compensation,
+            "effector_centric": self.centric.enabled,
+            "base_band": [float(v) for v in self.centric.base_band],
+            "base_gain": self.centric.base_gain,
+            "tilt_gain": self.centric.tilt_gain,
+            "tilt_lead": self.centric.tilt_lead,
+            "center_weight": self.weights.center,
+            "center_gain": self.weights.center_gain,
+        }
+        if self.arm_approach_time is not None:
+            table["arm_approach_time"] = self.arm_approach_time
+        return table
+
+
+def _check_types(table: dict[str, Any], where: str) -> None:
+    """Every key known and of its type: exact, so a string is not a boolean and a boolean
+    is not a number."""
+    for key, val in table.items():
+        if key not in ALLOCATION_KEYS:
+            known = ", ".join(ALLOCATION_KEYS)
+            raise ConfigurationError(f"{where}: unknown key {key!r}; known keys: {known}")
+        numbers = val if key == "base_band" and isinstance(val, list) else [val]
+        ok = (
+            isinstance(val, bool)
+            if key in _BOOLEAN
+            else all(isinstance(v, int | float) and not isinstance(v, bool) for v in numbers)
+        )
+        if not ok:
+            raise ConfigurationError(f"{where}: {key} = {val!r}: expected {ALLOCATION_KEYS[key]}")
+
+
+def parse_allocation(table: Any, source: str) -> AllocationTable:
+    """What the ``[allocation]`` table ``table`` of ``source`` sets.
+
+    Raises:
+        ConfigurationError: not a table, an unknown key, or a value of the wrong type or
+            out of range (the message names the key and what it accepts).
+    """
+    where = f"{source} [allocation]"
+    if not isinstance(table, dict):
+        raise ConfigurationError(f"{where}: expected a table, got {table!r}")
+    _check_types(table, where)
+    for key in ("center_weight", "center_gain"):
+        val = table.get(key, 0.0)
+        if not (np.isfinite(val) and val >= 0):
+            raise ConfigurationError(f"{where}: {key} = {val!r}: expected {ALLOCATION_KEYS[key]}")
+    centric_defaults, weight_defaults = EffectorCentric(), AllocationWeights()
+    try:
+        centric = EffectorCentric(
+            enabled=table.get("effector_centric", centric_defaults.enabled),
+            base_band=table.get("base_band", centric_defaults.base_band),
+            base_gain=float(table.get("base_gain", centric_defaults.base_gain)),
+            tilt_gain=float(table.get("tilt_gain", centric_defaults.tilt_gain)),
+            tilt_lead=float(table.get("tilt_lead", centric_defaults.tilt_lead)),
+        )
+        weights = AllocationWeights(
+            center=float(table.get("center_weight", weight_defaults.center)),
+            center_gain=float(table.get("center_gain", weight_defaults.center_gain)),
+        )
+    except ConfigurationError as err:
+        raise ConfigurationError(f"{where}: {err}") from err
+    approach = table.get("arm_approach_time")
+    if approach is not None and not (np.isfinite(approach) and approach >= 0):
+        raise ConfigurationError(
+            f"{where}: arm_approach_time = {approach!r}: "
+            f"expected {ALLOCATION_KEYS['arm_approach_time']}"
+        )
+    return AllocationTable(
+        table.get("rotation_compensation", False),
+        centric,
+        None if approach is None else float(approach),
+        weights,
+    )
+
+
+__all__ = ["ALLOCATION_KEYS", "AllocationTable", "parse_allocation"]
