@@ -66,12 +66,13 @@ def test_the_table_written_back_reads_back_to_the_same():
     assert value_key(parse_allocation(table, "back.toml")) == value_key(now)
 
 
-def test_the_centring_reaches_the_run():
-    """A scenario's centring is the one its allocator solves with: the same run with the arm
-    pulled back to its box's centre four times faster ends with the arm elsewhere."""
+def test_the_centring_reaches_the_run_on_both_paths():
+    """A scenario's centring is the one its allocator solves with, in Python and in the
+    compiled loop alike: the same run with the arm pulled back to its box's centre four
+    times faster ends with the arm elsewhere."""
     sc = replace(static_point_with(), duration=3.0)
     faster = sc.with_allocation({"center_gain": 2.0})
-    q = [run_scenario(s, "preset", seed=0).series["q"][-1] for s in (sc, faster)]
-    assert not np.allclose(q[0], q[1], atol=1e-6)
-    again = run_scenario(faster, "preset", seed=0).series["q"][-1]
-    np.testing.assert_array_equal(again, q[1])
+    q = [run_scenario(s, "preset", seed=0).series["q"] for s in (sc, faster)]
+    assert not np.allclose(q[0][-1], q[1][-1], atol=1e-6)
+    compiled = run_scenario(faster, "preset", seed=0, compiled=True).series["q"]
+    np.testing.assert_allclose(compiled, q[1], rtol=0, atol=1e-9)
