@@ -54,6 +54,13 @@ def test_the_table_sets_the_update_and_the_centring():
     assert sc.with_allocation({"center_gain": 1.0}).weights.center_gain == 1.0
 
 
+def test_overriding_the_table_keeps_the_scenarios_own_effort_weights():
+    sc = replace(static_point_with(), weights=AllocationWeights(base=[3e-3, 3e-3, 4e-3]))
+    faster = sc.with_allocation({"center_gain": 2.0})
+    np.testing.assert_array_equal(faster.weights.base, [3e-3, 3e-3, 4e-3])
+    assert faster.weights.center_gain == 2.0 and faster.weights.center == sc.weights.center
+
+
 def test_an_empty_table_keeps_the_library_defaults():
     assert value_key(parse_allocation({}, "x.toml")) == value_key(AllocationTable())
 

@@ -192,12 +192,16 @@ class Scenario:
         table = parse_allocation(
             {**now.as_table(), **overrides}, f"{self.source or self.name} (overrides)"
         )
+        # The table sets the centring; the effort weights stay this scenario's own.
+        weights = replace(
+            self.weights, center=table.weights.center, center_gain=table.weights.center_gain
+        )
         return replace(
             self,
             rotation_compensation=table.rotation_compensation,
             centric=table.centric,
             arm_approach_time=table.arm_approach_time,
-            weights=table.weights,
+            weights=weights,
         )
 
     def with_estimation(
