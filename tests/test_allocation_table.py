@@ -1,5 +1,5 @@
-"""A scenario's ``[allocation]`` table (casadi_am/sim/allocation_table.py): its keys read,
-checked and written back, and what they set reaching the allocator and the run."""
+"""A scenario's ``[allocation]`` table (casadi_am/sim/allocation_table.py): its keys read and
+checked, and what they set reaching the allocator and the run."""
 
 from dataclasses import replace
 
@@ -9,7 +9,7 @@ import pytest
 from casadi_am.allocation.weights import AllocationWeights
 from casadi_am.exceptions import ConfigurationError
 from casadi_am.model._cache import value_key
-from casadi_am.sim.allocation_table import ALLOCATION_KEYS, AllocationTable, parse_allocation
+from casadi_am.sim.allocation_table import AllocationTable, parse_allocation
 from casadi_am.sim.runner import run_scenario
 
 from .factories import static_point_with
@@ -65,12 +65,13 @@ def test_an_empty_table_keeps_the_library_defaults():
     assert value_key(parse_allocation({}, "x.toml")) == value_key(AllocationTable())
 
 
-def test_the_table_written_back_reads_back_to_the_same():
+def test_a_key_the_table_does_not_name_keeps_what_it_started_from():
     sc = static_point_with(allocation={"tilt_gain": 0.5, "center_weight": 1e-2})
     now = AllocationTable(sc.rotation_compensation, sc.centric, sc.arm_approach_time, sc.weights)
-    table = now.as_table()
-    assert set(table) <= set(ALLOCATION_KEYS)
-    assert value_key(parse_allocation(table, "back.toml")) == value_key(now)
+    assert value_key(parse_allocation({}, "again.toml", now)) == value_key(now)
+    moved = parse_allocation({"base_gain": 0.8}, "again.toml", now)
+    assert moved.centric == replace(sc.centric, base_gain=0.8)
+    assert value_key(moved.weights) == value_key(sc.weights)
 
 
 def test_the_centring_reaches_the_run_on_both_paths():

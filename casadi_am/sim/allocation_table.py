@@ -1,4 +1,4 @@
-"""A scenario file's ``[allocation]`` table: the keys it may hold, read and written back.
+"""A scenario file's ``[allocation]`` table: the keys it may hold, and what they set.
 
 The keys set what every method that ends in the allocator shares: the paper's rotation term,
 the effector-centric reference update (:class:`~casadi_am.allocation.update.EffectorCentric`),
@@ -9,7 +9,7 @@ arm towards the centre of its box (:class:`~casadi_am.allocation.AllocationWeigh
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -44,29 +44,14 @@ class AllocationTable:
         arm_approach_time: the arm box's approach time [s], or ``None`` for the
             :class:`~casadi_am.allocation.Limits` default.
         weights: the QP's weights, the centring's from the table (``center_weight``,
-            ``center_gain``), the effort weights the library's.
+            ``center_gain``), the effort weights those :func:`parse_allocation` started from
+            (the library's by default).
     """
 
     rotation_compensation: bool = False
     centric: EffectorCentric = field(default_factory=EffectorCentric)
     arm_approach_time: float | None = None
     weights: AllocationWeights = field(default_factory=AllocationWeights)
-
-    def as_table(self) -> dict[str, Any]:
-        """The table that reads back to this (:func:`parse_allocation`)."""
-        table: dict[str, Any] = {
-            "rotation_compensation": self.rotation_compensation,
-            "effector_centric": self.centric.enabled,
-            "base_band": [float(v) for v in self.centric.base_band],
-            "base_gain": self.centric.base_gain,
-            "tilt_gain": self.centric.tilt_gain,
-            "tilt_lead": self.centric.tilt_lead,
-            "center_weight": self.weights.center,
-            "center_gain": self.weights.center_gain,
-        }
-        if self.arm_approach_time is not None:
-            table["arm_approach_time"] = self.arm_approach_time
-        return table
 
 
 def _check_types(table: dict[str, Any], where: str) -> None:
@@ -86,8 +71,17 @@ def _check_types(table: dict[str, Any], where: str) -> None:
             raise ConfigurationError(f"{where}: {key} = {val!r}: expected {ALLOCATION_KEYS[key]}")
 
 
-def parse_allocation(table: Any, source: str) -> AllocationTable:
+def parse_allocation(
+    table: Any, source: str, start: AllocationTable | None = None
+) -> AllocationTable:
     """What the ``[allocation]`` table ``table`` of ``source`` sets.
+
+    Args:
+        table: the table's keys (:data:`ALLOCATION_KEYS`).
+        source: where it was read, for the messages.
+        start: what a key the table does not name keeps (the library's defaults when
+            ``None``); its effort weights are kept whatever the table says, since the table
+            sets only the centring.
 
     Raises:
         ConfigurationError: not a table, an unknown key, or a value of the wrong type or
@@ -97,33 +91,35 @@ def parse_allocation(table: Any, source: str) -> AllocationTable:
     if not isinstance(table, dict):
         raise ConfigurationError(f"{where}: expected a table, got {table!r}")
     _check_types(table, where)
+    start = start or AllocationTable()
     for key in ("center_weight", "center_gain"):
         val = table.get(key, 0.0)
         if not (np.isfinite(val) and val >= 0):
             raise ConfigurationError(f"{where}: {key} = {val!r}: expected {ALLOCATION_KEYS[key]}")
-    centric_defaults, weight_defaults = EffectorCentric(), AllocationWeights()
+    was, w = start.centric, start.weights
     try:
         centric = EffectorCentric(
-            enabled=table.get("effector_centric", centric_defaults.enabled),
-            base_band=table.get("base_band", centric_defaults.base_band),
-            base_gain=float(table.get("base_gain", centric_defaults.base_gain)),
-            tilt_gain=float(table.get("tilt_gain", centric_defaults.tilt_gain)),
-            tilt_lead=float(table.get("tilt_lead", centric_defaults.tilt_lead)),
+            enabled=table.get("effector_centric", was.enabled),
+            base_band=table.get("base_band", was.base_band),
+            base_gain=float(table.get("base_gain", was.base_gain)),
+            tilt_gain=float(table.get("tilt_gain", was.tilt_gain)),
+            tilt_lead=float(table.get("tilt_lead", was.tilt_lead)),
         )
-        weights = AllocationWeights(
-            center=float(table.get("center_weight", weight_defaults.center)),
-            center_gain=float(table.get("center_gain", weight_defaults.center_gain)),
+        weights = replace(
+            w,
+            center=float(table.get("center_weight", w.center)),
+            center_gain=float(table.get("center_gain", w.center_gain)),
         )
     except ConfigurationError as err:
         raise ConfigurationError(f"{where}: {err}") from err
-    approach = table.get("arm_approach_time")
+    approach = table.get("arm_approach_time", start.arm_approach_time)
     if approach is not None and not (np.isfinite(approach) and approach >= 0):
         raise ConfigurationError(
             f"{where}: arm_approach_time = {approach!r}: "
             f"expected {ALLOCATION_KEYS['arm_approach_time']}"
         )
     return AllocationTable(
-        table.get("rotation_compensation", False),
+        table.get("rotation_compensation", start.rotation_compensation),
         centric,
         None if approach is None else float(approach),
         weights,

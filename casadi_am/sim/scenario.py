@@ -189,19 +189,13 @@ class Scenario:
         now = AllocationTable(
             self.rotation_compensation, self.centric, self.arm_approach_time, self.weights
         )
-        table = parse_allocation(
-            {**now.as_table(), **overrides}, f"{self.source or self.name} (overrides)"
-        )
-        # The table sets the centring; the effort weights stay this scenario's own.
-        weights = replace(
-            self.weights, center=table.weights.center, center_gain=table.weights.center_gain
-        )
+        table = parse_allocation(overrides, f"{self.source or self.name} (overrides)", now)
         return replace(
             self,
             rotation_compensation=table.rotation_compensation,
             centric=table.centric,
             arm_approach_time=table.arm_approach_time,
-            weights=weights,
+            weights=table.weights,
         )
 
     def with_estimation(

@@ -218,13 +218,13 @@ def _allocation_stage(
     scored: list[dict[str, Any]] = []
     for point in points:
         mean, peak, inside = 0.0, 0.0, 0
-        for index, cells in enumerate(groups):
+        for cells in groups:
             means, peaks = [], []
-            for _sc, method, _d in cells:
+            for _sc, method, flight in cells:
                 runs = [next(results) for _ in seeds]
                 means.append(statistics([r["mean_delta_norm"] for r in runs])["median"] or 0.0)
                 peaks.append(statistics([r["max_delta_norm"] for r in runs])["median"] or 0.0)
-                if index == 1 and method == "preset":
+                if flight and method == "preset":  # a disturbed flight of the preset method
                     inside += sum(r["envelope_violation_steps"] == 0 for r in runs)
             mean += sum(means) / len(cells) / len(groups)
             peak += sum(peaks) / len(cells) / len(groups)
