@@ -23,7 +23,7 @@ from .io import atomic_write
 from .model.chain import default_robot
 from .model.delta import ARM_ANGLES, DeltaArm
 from .model.platform import PlatformParameters
-from .sim.delta import DELTA_SOURCES
+from .sim.delta import DELTA_SOURCES, LAW_TERMS
 from .sim.flight_controller import rotor_positions
 from .sim.recording import AXES
 from .tracking.preset import PresetTrajectory
@@ -175,12 +175,13 @@ def plot_delta(result: Any) -> Figure:
     ax1.set_yscale("log")
     ax1.set_ylim(1e-4, None)
     ax1.set_title(r"$\|\Delta\|$ by source [m/s]")
-    shares = {n: s[f"z_share_{n}"] for n in DELTA_SOURCES if f"z_share_{n}" in s}
+    names = (*DELTA_SOURCES, *LAW_TERMS)
+    shares = {n: s[f"z_share_{n}"] for n in names if f"z_share_{n}" in s}
     if shares:
         for i, (name, z) in enumerate(shares.items()):
             ax2.plot(t, np.linalg.norm(z, axis=1), f"C{i}", lw=0.8, label=name)
-        z_meas = s["e"] - s["alpha"]
-        ax2.plot(t, np.linalg.norm(z_meas, axis=1), "k", lw=1.0, label=r"measured $z$")
+        z_true = s["e"] - s["alpha"]  # the shares add up to it
+        ax2.plot(t, np.linalg.norm(z_true, axis=1), "k", lw=1.0, label=r"$z$")
         ax2.set_title(r"share of $\|z\| = \|e - \alpha\|$ by source [m]")
     else:
         ax2.set_title("share of z: preset method only")

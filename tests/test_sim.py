@@ -137,13 +137,14 @@ def test_base_reference_stays_within_its_band_in_a_run(sim):
 def test_delta_decomposition_is_exact(sim, method):
     """The six sources add up to the measured Delta at every step, for every method that
     allocates; the preset method also gets each source's share of z."""
-    from casadi_am.sim.delta import DELTA_SOURCES
+    from casadi_am.sim.delta import DELTA_SOURCES, LAW_TERMS
 
     res = run_scenario(load_scenario("peg-in-hole"), method, simulator=sim)
     total = sum(res.series[f"delta_{n}"] for n in DELTA_SOURCES)
     np.testing.assert_allclose(total, res.series["delta"], atol=1e-9)
     summary = res.summary()["delta_sources"]
-    assert set(summary) == {*DELTA_SOURCES, "total"}
+    law = set(LAW_TERMS) if method == "preset" else set()
+    assert set(summary) == {*DELTA_SOURCES, "total", *law}
     assert summary["total"]["mean_m_s"] > 0
     has_shares = "z_peak_m" in summary["total"]
     assert has_shares == (method == "preset")
@@ -486,6 +487,27 @@ def test_animation_of_a_run(tmp_path, sim):
     with Image.open(path) as im:
         assert im.format == "GIF" and im.n_frames == 5
     assert calls and set(calls) == {5}  # a progress line for --animate
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_the_shares_add_up_to_the_true_z(compiled):
+    """With the law's terms the shares of ``z`` add up to the true ``z = e - alpha`` at every
+    step (to round-off), in a run where every term acts: the sensors' noise and biases, the
+    anchor's share (0.5 kg at the effector keeps the base at its band's edge) and the
+    observer; on the Python path and the compiled loop alike. Without the law's terms the
+    gap was up to 2.7 cm on z in the same kind of run."""
+    from casadi_am.sim.delta import DELTA_SOURCES, LAW_TERMS
+    from casadi_am.studies.parallel import RunSpec, run_one
+
+    sc = load_scenario("static-point").with_estimation(observer_bandwidth=0.5)
+    spec = RunSpec(sc, "preset", 3, compiled=compiled, disturbances={"payload": 0.5})
+    s = run_one(replace(spec, keep_result=True))["result"].series
+    shares = {n: s[f"z_share_{n}"] for n in (*DELTA_SOURCES, *LAW_TERMS)}
+    z = s["e"] - s["alpha"]
+    np.testing.assert_allclose(sum(shares.values()), z, rtol=0, atol=1e-11)
+    for name in ("sensor", "anchor", "observer"):
+        assert np.abs(shares[name]).max() > 1e-4, name  # each term acts in this run (0.1 mm)
+    assert np.abs(shares["anti_windup"]).max() == 0  # the request stays within the limit
 
 
 def test_z_shares_are_the_law_error_dynamics():

@@ -121,7 +121,7 @@ class ClikController(AllocatedController):
         def expr(t: Any, p_E: Any, par: dict[str, Any], st: Any) -> tuple[Any, ...]:
             e = p_E - par["p_O"]
             pdot_Ed, edot = clik_law_function()(e, st[0:3], st[3:6], par["pdot_O"], Kp, Kd, a, dt)
-            return pdot_Ed, ca.vertcat(e, edot), ca.DM.nan(3), ca.DM.zeros(3)
+            return pdot_Ed, ca.vertcat(e, edot), ca.DM.nan(3), ca.DM.zeros(3), ca.DM.nan(6)
 
         return CompiledLaw(6, expr)
 

@@ -83,12 +83,14 @@ class CompiledLaw:
 
     Attributes:
         n_state: size of the state the law carries between periods.
-        expr: ``(t, p_E, task, state) -> (pdot_Ed, state_next, alpha, delta_hat)``: time [s],
-            the measured effector position (3,) [m], the task's parameters by name
+        expr: ``(t, p_E, task, state) -> (pdot_Ed, state_next, alpha, delta_hat, z_sigma)``:
+            time [s], the measured effector position (3,) [m], the task's parameters by name
             (:data:`TASK_PARAMETERS`), the law's state; the desired effector velocity (3,)
             [m/s], the next state, the preset trajectory (3,) [m] (NaN for a law without
-            one) and the law's estimate of ``Delta`` (3,) [m/s] (zeros for a law without an
-            observer). Symbolic in, symbolic out.
+            one), the law's estimate of ``Delta`` (3,) [m/s] (zeros for a law without an
+            observer) and the law's own ``z`` and ``sigma`` (6,) [m] (NaN for a law without
+            them; the ``Delta`` decomposition's law terms, :mod:`casadi_am.sim.delta`).
+            Symbolic in, symbolic out.
         after_update: ``(state_next, s_B, sdot_B, p_B_d) -> state_next``: the law's next
             state once the allocation of the period is known (the base reference before it
             (3,) [m], the base's command (3,) [m/s], the base reference sent (3,) [m]);

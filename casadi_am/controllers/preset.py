@@ -56,7 +56,8 @@ class PresetController(AllocatedController):
     def _velocity(self, meas: Measurement) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         task = self._require_task()
         st = self.law.step(meas.t, meas.p_E, task.target_at(meas.t), task.target_velocity)
-        return st.pdot_Ed, {"alpha": st.alpha, "sigma": st.sigma, "delta_hat": st.delta_hat}
+        extras = {"alpha": st.alpha, "z": st.z, "sigma": st.sigma, "delta_hat": st.delta_hat}
+        return st.pdot_Ed, extras
 
     def compiled_law(self) -> CompiledLaw:
         """``preset_law`` (the Function :class:`PresetTrackingLaw` evaluates), state
@@ -64,11 +65,11 @@ class PresetController(AllocatedController):
         gains, dt, v_sat, l_o = self.gains, self.dt, self.law.v_sat, self.law.observer
 
         def expr(t: Any, p_E: Any, par: dict[str, Any], state: Any) -> tuple[Any, ...]:
-            pdot_Ed, z_next, _, _, alpha, eso_next, delta_hat = preset_law_function()(
+            pdot_Ed, z_next, z, sigma, alpha, eso_next, delta_hat = preset_law_function()(
                 t, p_E, par["p_O"], par["pdot_O"], state[:3], par["e0"], par["b"], par["c"],
                 par["decay"], gains.Lambda, gains.K, dt, v_sat, state[3:], l_o,
             )  # fmt: skip
-            return pdot_Ed, ca.vertcat(z_next, eso_next), alpha, delta_hat
+            return pdot_Ed, ca.vertcat(z_next, eso_next), alpha, delta_hat, ca.vertcat(z, sigma)
 
         share = gains.anchor_share
 

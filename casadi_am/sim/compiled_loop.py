@@ -91,6 +91,7 @@ RECORD = (
     ("fallback", 1),
     ("thrust", 4),
     ("delta_hat", 3),
+    ("z_sigma", 6),
 )
 _SLICES = {}
 _i = 0
@@ -136,7 +137,7 @@ def _post_function(sim: LoopHost, al: ReferenceAllocator, v: _Symbols, name: str
     update = tuple(al.update_function(v.s, sdot, p_B_m, R, omega_m))
     xa_next, rec = _finish(
         sim, al, v, sdot, update, fallback, ca.mmax(relaxed) > 0, pdot_Ed, ca.DM.nan(3),
-        ca.MX(0, 1), ca.DM.zeros(3),
+        ca.MX(0, 1), ca.DM.zeros(3), ca.DM.nan(6),
     )  # fmt: skip
     return ca.Function(
         name,
@@ -253,10 +254,12 @@ def _finish(
     alpha: Any,
     law_next: ca.MX,
     delta_hat: Any,
+    z_sigma: Any,
 ) -> tuple[ca.MX, ca.MX]:
     """``(xa_next, rec)`` from the period's command ``sdot`` and its reference update
     (``update``: ``reference_update``'s outputs): the servo map and the plant step (the tail
-    every method shares); ``delta_hat`` the law's estimate of ``Delta`` (zeros without one)."""
+    every method shares); ``delta_hat`` the law's estimate of ``Delta`` (zeros without one),
+    ``z_sigma`` its own ``z`` and ``sigma`` (NaN without them)."""
     plant = sim.plant
     assert isinstance(plant, CasadiPlant)
     s_next, p_B_d, plan, unclipped, arm_ref, q_d = update
@@ -296,6 +299,7 @@ def _finish(
         failed,
         v.x[X_T],
         delta_hat,
+        z_sigma,
     )
     return ca.vertcat(x_next, law_next, s_next, sdot, v.buffer), rec
 
@@ -313,7 +317,7 @@ def period_function(sim: LoopHost, controller: AllocatedController) -> ca.Functi
     v = _symbols(sim, law.n_state)
     al = controller.allocator
     p_E_m, p_B_m, R, omega_m, q_m = v.used
-    pdot_Ed, law_next, alpha, delta_hat = law.expr(
+    pdot_Ed, law_next, alpha, delta_hat, z_sigma = law.expr(
         v.t, p_E_m, TASK_PARAMETERS.split(v.par), v.law_state
     )
     step = al.step_function(loop_solver(), QP_TOLERANCE)
@@ -330,7 +334,7 @@ def period_function(sim: LoopHost, controller: AllocatedController) -> ca.Functi
     resolved_any = ca.mmax(ca.fabs(out["resolved"])) > 0
     xa_next, rec = _finish(
         sim, al, v, out["sdot"], update, out["failed"], resolved_any, pdot_Ed, alpha, law_next,
-        delta_hat,
+        delta_hat, z_sigma,
     )  # fmt: skip
     return ca.Function(
         f"{controller.name}_period",
@@ -532,6 +536,7 @@ def _fill(rec, data: np.ndarray, out_end, target: np.ndarray, dt: float):  # typ
     sr["e"][:] = col["p_E"] - target
     sr["alpha"][:] = col["alpha"]
     sr["delta_hat"][:] = col["delta_hat"]
+    rec.law["z"][:], rec.law["sigma"][:] = col["z_sigma"][:, :3], col["z_sigma"][:, 3:]
     sr["pdot_Ed"][:] = col["pdot_Ed"]
     sr["p_B_d"][:] = col["p_B_d"]
     sr["q"][:] = col["q"]

@@ -23,6 +23,23 @@ clamp         ``-R_B,k R_D^B [d_k - d_k-1]/dt``, ``d = unclipped - ref``: the ar
 Because the preset law is linear in ``Delta`` (``zdot = -Lambda z - K sigma + Delta``,
 ``sigma = z + Lambda int z``), each source filtered through it gives its share of ``z = e -
 alpha``; the shares add up to the response to the whole ``Delta`` (:func:`z_shares`).
+
+The law that runs is not only that: it reads a measured effector, its integral gives up what
+the speed limit and the anchor take (``docs/anti-windup.md``), and it may compensate an
+estimate of ``Delta``. Those enter ``z`` beside ``Delta`` (:func:`law_terms`), and with them the
+shares add up to the true ``z`` exactly (to round-off):
+
+============  ========================================================================
+sensor        ``n = z_law - z``, the law's own ``z`` (from its measurement: noise, biases,
+              latency) against the true one: ``-(Lambda + K) n`` on ``z``, ``dt n`` on
+              the integral, and the true ``z``'s start, ``-n_0`` (the law starts at 0)
+observer      ``-hat Delta``, the estimate the command compensated
+reference     ``f - (Delta p_O + Delta alpha)/dt``, ``f = pdot_O + alpha_dot`` the law's
+              feed-forward: the preset trajectory's and the target's steps against their
+              rates (forward Euler's error)
+anti_windup   ``-dt d / K`` on the integral, ``d`` the request beyond the speed limit
+anchor        ``-a m / K`` on the integral, ``m`` what the anchor moved the base reference
+============  ========================================================================
 """
 
 from __future__ import annotations
@@ -35,6 +52,8 @@ from scipy.linalg import solve_banded
 
 DELTA_SOURCES = ("base", "rotation", "servo", "qp", "correction", "clamp")
 """The sources of ``Delta``, in the order of the table above."""
+LAW_TERMS = ("sensor", "observer", "reference", "anti_windup", "anchor")
+"""What the law adds to ``z`` beside ``Delta`` (:func:`law_terms`)."""
 
 
 @dataclass(frozen=True)
@@ -103,30 +122,108 @@ def decompose(d: DeltaInputs) -> dict[str, np.ndarray]:
     return out
 
 
+@dataclass(frozen=True)
+class LawInputs:
+    """What :func:`law_terms` needs of a preset-law run, one row per control step.
+
+    Attributes:
+        dt: control period [s].
+        z: (n, 3) the true ``z = e - alpha`` [m] (``e`` from the true effector).
+        z_law, sigma_law: (n, 3) the law's own ``z`` and ``sigma`` [m], from its measurement.
+        p_O: (n, 3) the target [m]; ``alpha``: (n, 3) the preset trajectory [m].
+        pdot_Ed: (n, 3) the law's command [m/s]; ``delta_hat``: (n, 3) the estimate it
+            compensated [m/s].
+        Lambda, K: (3,) the law's gains [1/s]; ``v_sat``: (3,) its anti-windup's speed limit
+            [m/s] (``inf``: off); ``share``: (3,) the anchor's share (zeros: off).
+        p_B_d: (n, 3) the base reference sent [m]; ``sdot_B``: (n, 3) the base's command [m/s].
+    """
+
+    dt: float
+    z: np.ndarray
+    z_law: np.ndarray
+    sigma_law: np.ndarray
+    p_O: np.ndarray
+    alpha: np.ndarray
+    pdot_Ed: np.ndarray
+    delta_hat: np.ndarray
+    Lambda: np.ndarray
+    K: np.ndarray
+    v_sat: np.ndarray
+    share: np.ndarray
+    p_B_d: np.ndarray
+    sdot_B: np.ndarray
+
+
+def law_terms(
+    d: LawInputs,
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """The law's terms of the module docstring's second table: ``(on_z, on_integral,
+    initial)``, each name's (n, 3) input to ``z`` [m/s] (added to ``Delta``) and to the
+    integral [m s] (added to ``w_k+1``), and the true ``z``'s start (3,) [m], for
+    :func:`z_shares`'s ``sources``, ``integral`` and ``initial``.
+
+    The first period's anchor term is 0 (the reference before it is not recorded: it starts
+    at the measured base, within its band), and the last period's reference term is 0 (no
+    share depends on it).
+    """
+    dt, lam, k = d.dt, d.Lambda, d.K
+    noise = d.z_law - d.z
+    feed = d.pdot_Ed + lam * d.z_law + k * d.sigma_law + d.delta_hat  # pdot_O + alpha_dot
+    steps = np.zeros_like(d.z)
+    steps[:-1] = np.diff(d.p_O + d.alpha, axis=0) / dt
+    reference = feed - steps
+    reference[-1] = 0.0
+    undelivered = np.clip(d.pdot_Ed, -d.v_sat, d.v_sat) - d.pdot_Ed
+    moved = np.zeros_like(d.z)
+    moved[1:] = d.p_B_d[1:] - d.p_B_d[:-1] - dt * d.sdot_B[1:]
+    on_z = {"sensor": -(lam + k) * noise, "observer": -d.delta_hat, "reference": reference}
+    on_integral = {
+        "sensor": dt * noise,
+        "anti_windup": -dt * undelivered / k,
+        "anchor": -d.share * moved / k,
+    }
+    return on_z, on_integral, {"sensor": d.z[0]}
+
+
 def z_shares(
-    sources: dict[str, np.ndarray], Lambda: np.ndarray, K: np.ndarray, dt: float
+    sources: dict[str, np.ndarray],
+    Lambda: np.ndarray,
+    K: np.ndarray,
+    dt: float,
+    integral: dict[str, np.ndarray] | None = None,
+    initial: dict[str, np.ndarray] | None = None,
 ) -> dict[str, np.ndarray]:
     """Each source's share of ``z`` (n, 3) [m]: the source filtered through the preset law's
     error dynamics ``zdot = -Lambda z - K (z + Lambda w) + Delta``, ``wdot = z``, from rest
     (forward Euler at ``dt``, as the law is discretised; ``z_k`` is the value before the
-    step's ``Delta_k`` acts).
+    step's ``Delta_k`` acts). ``integral`` adds, by name, inputs to the integral
+    (``w_k+1 = w_k + dt z_k + j_k``, [m s]; :func:`law_terms`), and ``initial`` a start
+    ``z_0`` (3,) [m] (the response from rest otherwise); a name may have all three.
 
     Per axis that recursion is the linear filter ``z/Delta = dt (q^-1 - q^-2) / (1 - (a + 1)
     q^-1 + (a + dt^2 K Lambda) q^-2)``, ``a = 1 - dt (Lambda + K)``: ``z`` solves the lower
     triangular banded system ``z_k - (a + 1) z_{k-1} + (a + dt^2 K Lambda) z_{k-2} = dt
-    (Delta_{k-1} - Delta_{k-2})``, solved for every source at once by
+    (Delta_{k-1} - Delta_{k-2}) - dt K Lambda j_{k-2}``, solved for every source at once by
     :func:`scipy.linalg.solve_banded` (the same values as ``scipy.signal.lfilter`` to 1e-13
     relative, without the 1.5-2.8 s that importing ``scipy.signal`` cost every process here).
     """
-    names = list(sources)
-    if not names:
+    integral, initial = integral or {}, initial or {}
+    names = list(dict.fromkeys([*sources, *integral, *initial]))
+    if not sources and not integral:  # no input gives the run's length
         return {}
-    stack = np.stack([sources[n] for n in names], axis=-1)  # (n, 3, S)
+    lam, k = np.broadcast_to(Lambda, (3,)), np.broadcast_to(K, (3,))
+    first = next(iter({**sources, **integral}.values()))
+    none = np.zeros_like(first, dtype=float)
+    stack = np.stack([sources.get(n, none) for n in names], axis=-1)  # (n, 3, S)
+    jumps = np.stack([integral.get(n, none) for n in names], axis=-1)
     rhs = np.zeros_like(stack)
     rhs[1:] = dt * stack[:-1]
-    rhs[2:] -= dt * stack[:-2]
+    rhs[2:] -= dt * stack[:-2] + (dt * k * lam)[None, :, None] * jumps[:-2]
+    for i, name in enumerate(names):  # z_0 = c, z_1 = a c + dt u_0: rows 0 and 1
+        if name in initial:
+            rhs[0, :, i] += initial[name]
+            rhs[1, :, i] -= initial[name]
     out = np.empty_like(stack)
-    lam, k = np.broadcast_to(Lambda, (3,)), np.broadcast_to(K, (3,))
     for ax in range(3):
         a = 1.0 - dt * (lam[ax] + k[ax])
         bands = np.ones((3, stack.shape[0]))  # the diagonal, then the two below it
@@ -143,10 +240,14 @@ def summarize(
 ) -> dict[str, Any]:
     """Per source over ``0 <= t <= t_p``: RMS and peak of ``||Delta_source||`` [m/s] and,
     where ``shares`` is given, the peak of ``||z_source||`` [m]; plus the same for the whole
-    ``Delta`` (``total``)."""
+    ``Delta`` (``total``: its share the sum of every share, the law's terms' too), and the
+    peak share of each of the law's terms (:data:`LAW_TERMS`) in ``shares``."""
     window = t <= t_p
     total = np.sum(list(sources.values()), axis=0)
     result: dict[str, Any] = {}
+    for name, z in (shares or {}).items():  # the law's terms: a share, no Delta
+        if name not in sources:
+            result[name] = {"z_peak_m": float(np.max(np.linalg.norm(z[window], axis=1)))}
     for name, v in [*sources.items(), ("total", total)]:
         norm = np.linalg.norm(v[window], axis=1)
         entry: dict[str, Any] = {
@@ -161,4 +262,13 @@ def summarize(
     return result
 
 
-__all__ = ["DELTA_SOURCES", "DeltaInputs", "decompose", "summarize", "z_shares"]
+__all__ = [
+    "DELTA_SOURCES",
+    "LAW_TERMS",
+    "DeltaInputs",
+    "LawInputs",
+    "decompose",
+    "law_terms",
+    "summarize",
+    "z_shares",
+]

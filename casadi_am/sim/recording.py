@@ -13,7 +13,7 @@ import numpy as np
 from ..controllers.base import ControlCommand, Measurement, Task
 from ..model.chain import AerialManipulator
 from ..timing import TIMING_SERIES
-from .delta import DELTA_SOURCES, DeltaInputs, decompose
+from .delta import DELTA_SOURCES, LAW_TERMS, DeltaInputs, decompose
 from .dispersion import FlightDraw
 from .effort import EffortMetrics, TrueStates
 from .metrics import RunMetrics, compute_metrics
@@ -50,12 +50,15 @@ class SimulationResult:
     one); the sources of
     ``delta``, ``delta_<source>`` (n, 3) [m/s] for each of
     :data:`~casadi_am.sim.delta.DELTA_SOURCES` (for methods that allocate) and, for the
-    preset method, each source's share of ``z``, ``z_share_<source>`` (n, 3) [m]; flags
+    preset method, each source's share of ``z``, ``z_share_<source>`` (n, 3) [m], with the
+    law's own terms (:data:`~casadi_am.sim.delta.LAW_TERMS`): together they add up to the
+    true ``z = e - alpha``; flags
     ``fallback``, ``clamped``, ``resolved`` (n,); the timings (:data:`TIMING_SERIES`, which
     depend on the machine and its load, not on the run's inputs): ``solve_time`` (n,) [s] and
     ``deadline_missed`` (n,).
     ``delta_summary``: per source over ``0..t_p``, RMS and peak of its norm and, for the
-    preset method, the peak of its share of ``z`` (see :mod:`casadi_am.sim.delta`).
+    preset method, the peak of its share of ``z``, and each law term's peak share (see
+    :mod:`casadi_am.sim.delta`).
     ``effort``: what the run cost the vehicle and the terminal error's split
     (:mod:`casadi_am.sim.effort`), in the summary beside the metrics.
     """
@@ -150,7 +153,7 @@ class SimulationResult:
         keys += [
             f"{kind}_{src}"
             for kind in ("delta", "z_share")
-            for src in DELTA_SOURCES
+            for src in (DELTA_SOURCES if kind == "delta" else (*DELTA_SOURCES, *LAW_TERMS))
             if f"{kind}_{src}" in self.series
         ]
         for key in keys:
@@ -197,6 +200,8 @@ class Recorder:
             for k in ("p_E", "p_B", "e", "alpha", "pdot_Ed", "p_B_d", "q", "q_d", "delta")
         }
         self.series["delta_hat"] = np.zeros((n, 3))
+        # The law's own z and sigma (preset method), for the decomposition's law terms.
+        self.law = {k: np.full((n, 3), np.nan) for k in ("z", "sigma")}
         self.flags = {k: np.zeros(n, dtype=bool) for k in ("fallback", "clamped", "resolved")}
         self.solve_time = np.zeros(n)
         self.deadline_missed = np.zeros(n, dtype=bool)
@@ -232,6 +237,8 @@ class Recorder:
         sr["e"][k] = before.p_E - target  # the target where it is at step k
         sr["alpha"][k] = cmd.extras.get("alpha", np.full(3, np.nan))
         sr["delta_hat"][k] = cmd.extras.get("delta_hat", np.zeros(3))
+        self.law["z"][k] = cmd.extras.get("z", np.nan)
+        self.law["sigma"][k] = cmd.extras.get("sigma", np.nan)
         sr["pdot_Ed"][k] = cmd.pdot_Ed
         sr["p_B_d"][k] = cmd.p_B_d
         sr["q"][k] = before.q

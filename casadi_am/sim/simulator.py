@@ -27,7 +27,7 @@ from ..model.chain import AerialManipulator, default_robot
 from ..model.platform import PlatformParameters
 from ..tracking.gains import TrackingGains
 from .compiled_loop import CompiledLoop, supports_compiled_loop
-from .delta import summarize, z_shares
+from .delta import LawInputs, law_terms, summarize, z_shares
 from .dispersion import FlightDraw, vehicle_parameters
 from .effort import effort_metrics
 from .flight_controller import FlightControllerGains
@@ -498,7 +498,25 @@ class Simulator:
         gains = getattr(controller, "gains", None)
         shares = None
         if isinstance(gains, TrackingGains):
-            shares = z_shares(sources, gains.Lambda, gains.K, dt)
+            on_z, on_integral, initial = law_terms(
+                LawInputs(
+                    dt,
+                    series["e"] - series["alpha"],
+                    rec.law["z"],
+                    rec.law["sigma"],
+                    series["p_E"] - series["e"],
+                    series["alpha"],
+                    series["pdot_Ed"],
+                    series["delta_hat"],
+                    gains.Lambda,
+                    gains.K,
+                    getattr(getattr(controller, "law", None), "v_sat", np.full(3, np.inf)),
+                    gains.anchor_share,
+                    series["p_B_d"],
+                    rec.alloc["sdot"][:, :3],
+                )
+            )
+            shares = z_shares({**sources, **on_z}, gains.Lambda, gains.K, dt, on_integral, initial)
         series.update({f"delta_{name}": v for name, v in sources.items()})
         series.update({f"z_share_{name}": v for name, v in (shares or {}).items()})
         return summarize(t_grid, sources, shares, task.t_p)
