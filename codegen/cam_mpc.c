@@ -143,24 +143,36 @@ static int within(cam_workspace *ws, const double *x, double accept) {
 
 /* The constrained QP: DAQP on the least-distance form, its answer checked (the backends'
    rule: CAM_SOLUTION_TOLERANCE plus CAM_ROUNDOFF per unit of the larger gradient, g's or
-   fz's); 1 when accepted into ws->xs. */
+   fz's); 1 when accepted into ws->xs. DAQP hot started from a distant working set can stop
+   "optimal" at a point outside a bound (measured on the check's flight inputs at N = 20: 0.52
+   outside on a problem a cold start solves), so an answer outside by more than CAM_RETRY_GAP
+   per unit of the gradient is sought once more, cold. One outside by less is round-off on
+   huge data, which a cold start repeats: it falls back at once. A solver failure was retried
+   cold by the adapter already. */
+#define CAM_RETRY_GAP 1e-9
 static int solve_constrained(cam_workspace *ws) {
   double size = 1.0, *lo = cam_qp_lower(&ws->qp), *hi = cam_qp_upper(&ws->qp);
-  int i;
-  write_rows(ws);
-  for (i = 0; i < CAM_NA; ++i) { /* the rows' bounds [l; lb], [u; ub], in the solver's */
-    lo[i] = (double)ws->l[i];
-    hi[i] = (double)ws->u[i];
-  }
-  for (i = 0; i < CAM_NX; ++i) {
-    lo[CAM_NA + i] = (double)ws->lb[i];
-    hi[CAM_NA + i] = (double)ws->ub[i];
-    size = fmax(size, fmax(fabs((double)ws->g[i]), fabs(ws->fz[i]))); /* max(1, |g|, |fz|) */
-  }
+  int i, attempt;
+  for (i = 0; i < CAM_NX; ++i) /* max(1, |g|, |fz|) */
+    size = fmax(size, fmax(fabs((double)ws->g[i]), fabs(ws->fz[i])));
   ws->ldp_steps++;
-  if (cam_qp_solve_rows(&ws->qp, ws->fz, lo, hi, ws->z) != 0) return 0;
-  from_z(ws, ws->z, ws->xs);
-  return within(ws, ws->xs, CAM_SOLUTION_TOLERANCE + CAM_ROUNDOFF * size);
+  for (attempt = 0; attempt < 2; ++attempt) {
+    write_rows(ws); /* DAQP normalised them in place at the last solve */
+    for (i = 0; i < CAM_NA; ++i) { /* the rows' bounds [l; lb], [u; ub], in the solver's */
+      lo[i] = (double)ws->l[i];
+      hi[i] = (double)ws->u[i];
+    }
+    for (i = 0; i < CAM_NX; ++i) {
+      lo[CAM_NA + i] = (double)ws->lb[i];
+      hi[CAM_NA + i] = (double)ws->ub[i];
+    }
+    if (cam_qp_solve_rows(&ws->qp, ws->fz, lo, hi, ws->z) != 0) return 0;
+    from_z(ws, ws->z, ws->xs);
+    if (within(ws, ws->xs, CAM_SOLUTION_TOLERANCE + CAM_ROUNDOFF * size)) return 1;
+    if (within(ws, ws->xs, CAM_RETRY_GAP * size)) return 0;
+    cam_qp_cold(&ws->qp);
+  }
+  return 0;
 }
 
 /* The period's x (into ws->x) from the generated data. */

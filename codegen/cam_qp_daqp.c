@@ -186,6 +186,12 @@ int cam_qp_solve_rows(cam_qp *qp, const double *g, const double *lo, const doubl
   return run(qp, qp->m, hot, x, NULL, NULL);
 }
 
+void cam_qp_cold(cam_qp *qp) {
+  const int nc = qp->rows_only ? qp->m : qp->n + qp->m;
+  int i;
+  for (i = 0; i < nc; ++i) qp->work.sense[i] = 0; /* the equalities come back at the solve */
+}
+
 int cam_qp_iterations(const cam_qp *qp) { return qp->result.iter; }
 
 double *cam_qp_rows(cam_qp *qp) { return qp->prob.A; }

@@ -25,6 +25,7 @@ struct cam_qp {
 #define cam_qp_solve_rows CAM_CAT(CAM_PREFIX, qp_solve_rows)
 #define cam_qp_lower CAM_CAT(CAM_PREFIX, qp_lower)
 #define cam_qp_upper CAM_CAT(CAM_PREFIX, qp_upper)
+#define cam_qp_cold CAM_CAT(CAM_PREFIX, qp_cold)
 #endif
 
 /* The solver's own row-major (m x n) rows: after cam_qp_init_rows, DAQP's M, zero until the
@@ -47,5 +48,8 @@ double *cam_qp_upper(cam_qp *qp);
    success (x written), as cam_qp_solve otherwise. */
 int cam_qp_solve_rows(cam_qp *qp, const double *g, const double *lo, const double *hi,
                       double *x);
+
+/* Forget the working set: the next solve starts cold. */
+void cam_qp_cold(cam_qp *qp);
 
 #endif

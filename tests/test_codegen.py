@@ -517,8 +517,8 @@ def test_mpc_step_matches_its_model(mpc_folder):
     1e-6 for the unpolished OSQP), and never a fallback there."""
     from casadi_am.codegen.check import check_tolerance
 
-    worst, _, fallbacks = compare(mpc_folder, random_inputs(mpc_folder, 60, seed=8))
-    assert worst <= check_tolerance(mpc_folder) and fallbacks == 0, (worst, fallbacks)
+    got = compare(mpc_folder, random_inputs(mpc_folder, 60, seed=8))
+    assert got.worst <= check_tolerance(mpc_folder) and got.c_fallbacks == 0, got
 
 
 def test_every_mpc_command_is_within_its_limit(mpc_folder):
@@ -557,6 +557,27 @@ def test_mpc_step_falls_back_only_where_the_model_does(mpc_folder):
         and np.ravel(model(*args)[status])[0] != STATUS_FALLBACK
     ]
     assert not only_c, only_c
+
+
+def test_a_hot_start_that_ends_outside_a_bound_is_solved_again_cold(tmp_path):
+    """At the shipped horizon (N = 20), DAQP hot started from the working set of flight input
+    446 stopped "optimal" on input 447 at a point 0.52 outside a bound (a cold start solves
+    it): the step's check refused the answer and fell back. The step now seeks an answer the
+    check refuses once more, cold, and solves it as the model does."""
+    from casadi_am.codegen.inputs import flight_inputs
+    from casadi_am.native.build import build as build_folder
+
+    gen = generate(tmp_path, CodegenOptions("mpc", "daqp", horizon=20, solver_source="pypi"))
+    build_folder(gen, ("cam_check",))
+    pair = flight_inputs(gen, 500)[446:448]
+    got = compare_outputs_of(gen, pair)
+    assert got.c_fallbacks == 0 and got.worst_solved <= 1e-9, got
+
+
+def compare_outputs_of(gen, inputs):
+    from casadi_am.codegen.check import compare_outputs
+
+    return compare_outputs(gen, inputs, run_compiled(gen, inputs), scaled=True)
 
 
 def test_mpc_step_equals_the_python_mpc(mpc_folder):

@@ -113,8 +113,15 @@ def _diagonal_task(sc):
     )
 
 
+NOMINAL_STEADY_ERROR = np.array([0.60e-3, 0.54e-3, 0.22e-3])
+"""[m] the steady error the tilt reserve was calibrated with (the nominal vehicle's, the
+shipped value until 2026-12-24): the reserve's tests judge with it, as its calibration did."""
+
+
 def _accepted_with(task, coupling):
-    cap = replace(task.vehicle.capacity("casadi"), tilt_coupling=coupling)
+    cap = replace(
+        task.vehicle.capacity("casadi"), tilt_coupling=coupling, steady_error=NOMINAL_STEADY_ERROR
+    )
     return task.feasibility(capacity=cap).feasible
 
 
@@ -123,16 +130,20 @@ def test_at_the_old_horizontal_limit_the_diagonal_task_needs_the_tilt_reserve():
     limit and the base sags: the calibration family needed a reserve of 0.004 s^2 on z. Without
     it the deciding task is accepted and leaves its envelope in the drawn flight of seed 2; with
     it, refused. At the default limit (2.0 m/s^2 on x and y) the same task needs no reserve: it
-    is accepted and keeps its envelope in that flight (docs/feasibility.md)."""
+    is accepted and keeps its envelope in that flight (docs/feasibility.md). The reserve is
+    judged with the steady error it was calibrated with, the nominal vehicle's."""
     task = _diagonal_task(load_scenario("static-point"))
     old = _at_the_old_horizontal_limit(task)
     assert _accepted_with(old, 0.003) and not _accepted_with(old, 0.004)
     drawn = {"dispersion": 1.0}
     out = run_one(RunSpec(old, "preset", 2, compiled=True, disturbances=drawn))
     assert out["worst_envelope_ratio"] > 1.0
-    assert TILT_COUPLING == 0.0 and task.feasibility().feasible
+    assert TILT_COUPLING == 0.0 and _accepted_with(task, TILT_COUPLING)
     out = run_one(RunSpec(task, "preset", 2, compiled=True, disturbances=drawn))
     assert out["worst_envelope_ratio"] < 1.0
+    # With the drawn flights' steady error (the sensors' biases, 4.5-5.6 mm) the designer keeps
+    # more of a 1 cm rho_inf free and refuses it: one of the family's cautious refusals.
+    assert not task.feasibility().feasible
 
 
 def test_a_tight_rho_inf_is_accepted_at_the_default_limit_and_holds(compiled_sim):
@@ -294,3 +305,23 @@ def test_the_soundness_command_runs_and_writes_its_files(tmp_path, capsys):
         "soundness.csv",
         "soundness.png",
     }
+
+
+def test_the_steady_error_keeps_room_for_the_sensors_biases():
+    """Static point at ``t_p`` = 8 s with ``rho_inf`` = 3 mm: with the nominal vehicle's steady
+    error (0.2-0.6 mm) the designer accepted it, and the drawn flight of seed 0 leaves the
+    envelope (4 of the evaluation seeds 0-19 keep it): the sensors' biases, which the loop
+    cannot remove, put the true effector 2-6 mm off. With the drawn flights' steady error it
+    is refused, saying so; at 6 mm it is accepted and the same flight keeps it (20 of 20)."""
+    sc = replace(load_scenario("static-point"), t_p=8.0, duration=15.0)
+    tight = replace(sc, rho_inf=np.full(3, 0.003))
+    assert _accepted_with(tight, TILT_COUPLING)  # with the nominal steady error
+    drawn = {"dispersion": 1.0}
+    out = run_one(RunSpec(tight, "preset", 0, compiled=True, disturbances=drawn))
+    assert out["worst_envelope_ratio"] > 1.0
+    verdict = tight.feasibility()
+    assert not verdict.feasible and "steady error holding a point" in verdict.reason
+    wider = replace(sc, rho_inf=np.full(3, 0.006))
+    assert wider.feasibility().feasible
+    out = run_one(RunSpec(wider, "preset", 0, compiled=True, disturbances=drawn))
+    assert out["worst_envelope_ratio"] < 1.0

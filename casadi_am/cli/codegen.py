@@ -81,7 +81,8 @@ def _codegen_checks(args: argparse.Namespace, gen: GeneratedCode) -> tuple[dict[
         for sc, v in report.max_abs_diff_closed_loop.items():
             table.add_row(f"max |C - model|{where}, closed loop {sc}", f"{v:.2e}")
         table.add_row(
-            f"max |C - model|{where} / input scale, {report.flight_inputs} flight extremes",
+            f"max |C - model| (where both solved) / input scale, {report.flight_inputs} "
+            "flight extremes",
             f"{report.max_abs_diff_flight:.2e}",
         )
         table.add_row("max |sdot| - v_max (m/s), any status", f"{report.limit_excess:.1e}")
@@ -100,7 +101,14 @@ def _codegen_checks(args: argparse.Namespace, gen: GeneratedCode) -> tuple[dict[
         table.add_row("heap allocations in the loop", str(report.mallocs_in_loop))
         table.add_row(
             "C fallbacks: compared / flight / bench closed loop / bench random",
-            " / ".join(str(v) for v in report.fallbacks.values()),
+            " / ".join(
+                str(report.fallbacks[k])
+                for k in ("compared", "flight", "bench_closed_loop", "bench_random")
+            ),
+        )
+        table.add_row(
+            "model fallbacks where C solved, flight (not compared)",
+            str(report.fallbacks["flight_model"]),
         )
         table.add_row("ASan + UBSan / valgrind", f"{report.sanitizers} / {report.valgrind}")
         table.add_row(

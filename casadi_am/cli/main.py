@@ -13,14 +13,34 @@ from .._version import __version__
 from ..exceptions import CasadiAmError, ConfigurationError
 from ..interrupts import exit_code, signal_name, sigterm_raises
 from ..sim.plants import require_plant
-from . import bench, codegen, demo, envelope, pareto, simulate, soundness, studies  # noqa: F401
+from . import (  # noqa: F401
+    bench,
+    calibrate,
+    codegen,
+    demo,
+    envelope,
+    pareto,
+    simulate,
+    soundness,
+    studies,
+)
 from .common import (
     COMMANDS,
     Handler,
     console,
 )
 
-GROUPS = ("envelope", "simulate", "studies", "pareto", "soundness", "codegen", "demo", "bench")
+GROUPS = (
+    "envelope",
+    "simulate",
+    "studies",
+    "pareto",
+    "soundness",
+    "calibrate",
+    "codegen",
+    "demo",
+    "bench",
+)
 """The command modules in the order of ``--help`` (within one, the order they define)."""
 
 

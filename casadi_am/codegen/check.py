@@ -17,7 +17,7 @@ import tempfile
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -74,14 +74,31 @@ def run_compiled(
     return [[row[bounds[i] : bounds[i + 1]] for i in range(len(sizes))] for row in data]
 
 
+class Comparison(NamedTuple):
+    """The C step against its model over a set of inputs.
+
+    Attributes:
+        worst: the largest absolute difference of all outputs over every input.
+        worst_solved: the same over the inputs where both solved (neither reported the
+            fallback): a fallback is the documented ``clip(-H^-1 g, lb, ub)``, not the QP's
+            answer, and two correct solves of extreme data fall back on different inputs
+            near their acceptance limit, so where one fell back there is no answer to
+            compare; each side's fallbacks are counted instead.
+        c_fallbacks: inputs where the C step used the fallback.
+        model_fallbacks: inputs where the model used it and the C step solved.
+    """
+
+    worst: float
+    worst_solved: float
+    c_fallbacks: int
+    model_fallbacks: int
+
+
 def compare(
     gen: GeneratedCode, inputs: list[list[np.ndarray]], runner: Runner = _host_check
-) -> tuple[float, float, int]:
+) -> Comparison:
     """The compiled step (run by ``cam_check``, through ``runner``) against the symbolic
-    Function evaluated by CasADi in Python, over ``inputs``: ``(worst, worst_where_solved,
-    c_fallbacks)``, the largest absolute difference of all outputs over all inputs and over
-    the inputs where the C step reported success, and the number where it used the
-    fallback."""
+    Function evaluated by CasADi in Python, over ``inputs`` (:class:`Comparison`)."""
     return compare_outputs(gen, inputs, run_compiled(gen, inputs, runner))
 
 
@@ -90,7 +107,7 @@ def compare_outputs(
     inputs: list[list[np.ndarray]],
     compiled: list[list[np.ndarray]],
     scaled: bool = False,
-) -> tuple[float, float, int]:
+) -> Comparison:
     """:func:`compare` on the outputs ``compiled`` the C step gave for ``inputs``.
 
     With ``scaled``, each set's difference is divided by ``max(1, max |input|)``: the
@@ -100,20 +117,23 @@ def compare_outputs(
     model = FastFunction(gen.function)
     status = gen.function.name_out().index("status")
     worst = worst_solved = 0.0
-    fallbacks = 0
+    fallbacks = model_fallbacks = 0
     for args, out in zip(inputs, compiled, strict=True):
+        expected = model(*args)
         diff = max(
             float(np.max(np.abs(np.ravel(x, order="F") - y)))
-            for x, y in zip(model(*args), out, strict=True)
+            for x, y in zip(expected, out, strict=True)
         )
         if scaled:
             diff /= max(1.0, max(float(np.max(np.abs(a))) for a in args if np.size(a)))
         worst = max(worst, diff)
         if out[status][0] == STATUS_FALLBACK:
             fallbacks += 1
+        elif float(np.ravel(expected[status])[0]) == STATUS_FALLBACK:
+            model_fallbacks += 1
         else:
             worst_solved = max(worst_solved, diff)
-    return worst, worst_solved, fallbacks
+    return Comparison(worst, worst_solved, fallbacks, model_fallbacks)
 
 
 def max_difference(gen: GeneratedCode, inputs: list[list[np.ndarray]]) -> float:
@@ -137,8 +157,8 @@ class CheckReport:
     flight_inputs: int
     """Input sets of :func:`~casadi_am.codegen.inputs.flight_inputs` compared."""
     max_abs_diff_flight: float
-    """Largest difference to the model on them where the C step solved, relative to each
-    set's largest input where that exceeds 1 (:func:`compare_outputs` with ``scaled``)."""
+    """Largest difference to the model on them where both solved, relative to each set's
+    largest input where that exceeds 1 (:func:`compare_outputs` with ``scaled``)."""
     limit_excess: float
     """The largest ``|sdot| - v_max`` over every random and flight input [m/s], whatever
     the status (:func:`~casadi_am.codegen.inputs.limit_violation`): at most
@@ -153,7 +173,9 @@ class CheckReport:
     fallbacks: dict[str, int]
     """C steps that used the fallback (status 2): ``compared``, among the random and recorded
     inputs (in double the model takes the same branch there, which the difference checks);
-    ``flight``, among the flight inputs; ``bench_*``, in the two benchmark workloads."""
+    ``flight``, among the flight inputs; ``flight_model``, the flight inputs where the model
+    used it and the C step solved (not compared: :class:`Comparison`); ``bench_*``, in the
+    two benchmark workloads."""
     sanitizers: str
     valgrind: str
     tolerance: float
@@ -287,6 +309,7 @@ def check(
         fallbacks={
             "compared": sum(r[2] for k, r in results.items() if k != "flight"),
             "flight": results["flight"][2],
+            "flight_model": results["flight"][3],
             "bench_closed_loop": int(loop["status_counts"][2]),
             "bench_random": int(stress["status_counts"][2]),
         },
@@ -307,6 +330,7 @@ def check(
 __all__ = [
     "CLOSED_LOOP_INPUTS",
     "CheckReport",
+    "Comparison",
     "check",
     "check_tolerance",
     "compare",

@@ -264,9 +264,9 @@ def check_mcu(gen: GeneratedCode, cpu: str = "cortex-m7", n_random: int = 300) -
     inputs = plain + flight
     runner = _QemuCheck()  # one run on the target: the worst step over every input
     outs = run_compiled(gen, inputs, runner)
-    _, model_diff, _ = compare_outputs(gen, plain, outs[: len(plain)])
+    model_diff = compare_outputs(gen, plain, outs[: len(plain)]).worst_solved
     # The flight extremes judged as on the host (check): relative to the set's size.
-    _, flight_diff, _ = compare_outputs(gen, flight, outs[len(plain) :], scaled=True)
+    flight_diff = compare_outputs(gen, flight, outs[len(plain) :], scaled=True).worst_solved
     model_diff = max(model_diff, flight_diff)
     model_tol = check_tolerance(gen)
     report = McuReport(

@@ -120,9 +120,10 @@ register_plant(
         extra="mujoco",
         compiles=False,
         no_compile="MuJoCo's physics is compiled already",
-        # Measured as the CasADi plant's (docs/feasibility.md): holding a point, worst of 5
-        # seeds; the diagonal-start family keeps every accepted envelope with no reserve.
-        steady_error=(0.53e-3, 0.58e-3, 0.25e-3),
+        # Measured as the CasADi plant's (casadi-am calibrate --plant mujoco, docs/feasibility.md):
+        # holding a point in drawn flights, the worst of the tuning seeds 1000-1019; the
+        # diagonal-start family keeps every accepted envelope with no reserve.
+        steady_error=(4.71e-3, 4.51e-3, 5.65e-3),
         tilt_coupling=0.0,
     )
 )

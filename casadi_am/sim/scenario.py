@@ -25,8 +25,8 @@ from .carry import Carry, parse_carry
 from .metrics import TERMINAL_WINDOW
 from .plants import DEFAULT_PLANT
 from .settings import MAX_DURATION
+from .vehicle import CALIBRATION, Vehicle, parse_vehicle
 from .vehicle import TABLES as VEHICLE_TABLES
-from .vehicle import Vehicle, parse_vehicle
 
 
 def _built_in() -> tuple[str, ...]:
@@ -283,6 +283,7 @@ _SCHEMA: dict[str, set[str]] = {
         "duration",
         *_TABLES,
         *VEHICLE_TABLES,
+        CALIBRATION,
     },
     "envelope": {"t_p", "rho0", "rho_inf", "eps_ratio", "paper_c", "paper_rho0"},
     "gains": {"Lambda", "K", "delta_E", "anti_windup", "observer_bandwidth", "anchor_unwind"},

@@ -19,6 +19,10 @@ dataclass it fills (a key left out keeps the default robot's value):
 
 Each value is checked as the dataclass checks it, and an error names the file, the table
 and the key. ``docs/vehicles.md`` has a second robot written this way.
+
+Beside them, ``[calibration.<plant>]`` (:mod:`casadi_am.sim.calibration_table`) holds the
+closed-loop numbers measured for the vehicle on a plant (``casadi-am calibrate``), which the
+designer then judges it with.
 """
 
 from __future__ import annotations
@@ -38,12 +42,15 @@ from ..model.delta import DeltaArm, DeltaGeometry
 from ..model.fourbar import FourBar
 from ..model.platform import PlatformParameters
 from ..tracking.feasibility import Capacity
+from .calibration_table import Calibration, parse_calibration
 from .flight_controller import FlightControllerGains
 from .plant import ServoParameters
 from .plants import DEFAULT_PLANT, plant_capacity
 
 TABLES = ("robot", "platform", "limits", "servo", "flight_controller")
 """The scenario file's vehicle tables."""
+CALIBRATION = "calibration"
+"""The scenario file's table of the closed-loop numbers measured for its vehicle."""
 
 
 @dataclass(frozen=True)
@@ -58,6 +65,10 @@ class Vehicle:
         flight_controller: the cascaded flight controller's gains and tilt limit.
         tables: the scenario file's vehicle tables as read (``{}`` for the default
             vehicle): two vehicles with the same tables are the same vehicle.
+        calibration: per plant, the closed-loop numbers measured for this vehicle
+            (``[calibration.<plant>]``, :mod:`casadi_am.sim.calibration_table`), which the
+            designer uses in place of the plant's; not part of the vehicle's identity (they
+            change no flight).
     """
 
     robot: AerialManipulator = field(default_factory=default_robot)
@@ -66,6 +77,7 @@ class Vehicle:
     servo: ServoParameters = field(default_factory=ServoParameters)
     flight_controller: FlightControllerGains = field(default_factory=FlightControllerGains)
     tables: dict[str, Any] = field(default_factory=dict, compare=False)
+    calibration: dict[str, Calibration] = field(default_factory=dict, compare=False)
 
     @property
     def key(self) -> str:
@@ -76,14 +88,16 @@ class Vehicle:
         """What this vehicle delivers, as the designer judges it
         (:func:`~casadi_am.sim.plants.plant_capacity`): its allocation's limits (or
         ``limits``), its platform and its flight controller's tilt limit, with the closed-loop
-        errors measured on ``plant``. A user's own measured ``steady_error`` or
-        ``tilt_coupling`` goes in with :func:`dataclasses.replace`.
+        errors measured on ``plant`` (this vehicle's own, where its ``calibration`` has
+        them for ``plant``; the plant's, measured with the default robot, otherwise).
 
         Raises:
             UnknownPlantError: ``plant`` is not registered.
         """
         tilt = self.flight_controller.tilt_max
-        return plant_capacity(plant, limits or self.limits, self.platform, tilt)
+        cap = plant_capacity(plant, limits or self.limits, self.platform, tilt)
+        own = self.calibration.get(plant)
+        return cap if own is None else own.applied(cap)
 
     def with_flight_controller(self, **overrides: Any) -> Vehicle:
         """A copy whose flight controller has ``overrides`` (fields of
@@ -246,8 +260,9 @@ def parse_vehicle(data: dict[str, Any], source: str) -> Vehicle:
             outside the workspace, too little thrust to hover), naming file, table and key.
     """
     tables = {name: data[name] for name in TABLES if name in data}
+    calibration = parse_calibration(data.get(CALIBRATION, {}), source)
     if not tables:
-        return Vehicle()
+        return Vehicle(calibration=calibration)
     robot = _robot(tables.get("robot", {}), source)
     limits = build_table(Limits, tables.get("limits", {}), f"{source} [limits]", per_axis=True)
     try:
@@ -267,7 +282,8 @@ def parse_vehicle(data: dict[str, Any], source: str) -> Vehicle:
             f"{source} [flight_controller]",
         ),
         tables=tables,
+        calibration=calibration,
     )
 
 
-__all__ = ["TABLES", "Vehicle", "parse_vehicle"]
+__all__ = ["CALIBRATION", "TABLES", "Vehicle", "parse_vehicle"]

@@ -64,11 +64,18 @@ closed loop, by 1.00-2.07, mostly on z from the base's altitude error under hard
 acceleration, which the per-axis model does not see). The smallest factor on a 0.1 grid that
 kept the envelope in every seed of every refused task of the calibration sets (generator seeds
 0 and 2, 100 tasks, 3 seeds each: 59 tasks); evaluated on other seeds (``docs/feasibility.md``)."""
-STEADY_ERROR = np.array([0.60e-3, 0.54e-3, 0.22e-3])
-"""(3,) [m] the closed loop's error holding a point, per axis, on the default plant (the
-preset method at its target with the default sensor noise, worst of 5 seeds; MuJoCo: 0.53,
-0.58, 0.25 mm, :attr:`~casadi_am.sim.plants.PlantSpec.steady_error`). An envelope's
-``rho_inf`` must at least hold it."""
+STEADY_ERROR = np.array([4.78e-3, 4.53e-3, 5.63e-3])
+"""(3,) [m] the closed loop's error holding a point, per axis, on the default plant, in the
+flights the studies draw (``casadi-am calibrate``, :mod:`casadi_am.studies.calibration`: the
+preset method holding static point's target, the true error from ``t_p`` on, the worst of
+the tuning seeds 1000-1019; MuJoCo: 4.71, 4.51, 5.65 mm,
+:attr:`~casadi_am.sim.plants.PlantSpec.steady_error`). Most of it is the sensors' biases
+(the position sensor's 2 mm per axis, the joints' 0.005 rad; ``docs/simulator.md``), which
+the loop cannot see and so cannot remove: on the nominal vehicle, sensor noise alone, it is
+0.66, 0.66, 0.23 mm (seeds 0-4). An envelope's ``rho_inf`` must at least hold it. Until
+2026-12-24 it was the nominal vehicle's (0.60, 0.54, 0.22 mm), and a task with ``rho_inf`` =
+3 mm at ``t_p`` = 8 s was accepted and kept its envelope in 4 of 20 drawn flights
+(``docs/feasibility.md``)."""
 TILT_COUPLING = 0.0
 """[s^2] the altitude error [m] (:func:`tilt_coupling`'s peak) per m/s^2 by which the
 trajectory's acceleration on both horizontal axes at once (``min(|alpha_ddot_x|,

@@ -1,0 +1,224 @@
+"""``casadi-am calibrate``: the two closed-loop numbers the designer keeps room for, measured
+for a scenario's own vehicle.
+
+The designer's verdict (:mod:`casadi_am.tracking.feasibility`) models what base and arm can
+deliver from the vehicle's limits, and adds two errors the per-axis model does not produce,
+measured in closed loop on the plant flown (``docs/feasibility.md``):
+
+- ``steady_error`` (3,) [m]: the loop's error holding a point. Measured here by flying the
+  scenario's task with its start at its target, the preset method, per axis the largest
+  true ``|e|`` from ``t_p`` to the end, the worst over :data:`HOLD_SEEDS` flights. Drawn
+  flights (the studies' default, :mod:`casadi_am.sim.dispersion`) include the sensors'
+  biases, which the loop cannot see and so cannot remove (4.5-5.6 mm on the default vehicle,
+  against 0.2-0.7 mm of sensor noise alone on the nominal one, ``dispersion=0``).
+- ``tilt_coupling`` [s^2]: the base's altitude error after a hard diagonal start, per m/s^2 of
+  trajectory acceleration beyond the base's per-axis capacity
+  (:func:`~casadi_am.tracking.feasibility.tilt_coupling`). Calibrated on a family of diagonal
+  moves from the scenario's start (:func:`diagonal_family`: 4 horizontal distances of
+  :data:`DISTANCES` along both diagonals, the scenario's own vertical offset, ``t_p`` of
+  :data:`T_PS`, ``rho_inf`` of :data:`RHO_INFS`: 72 tasks), every task flown for every seed:
+  the smallest value on :data:`COUPLING_GRID` with which no task the designer accepts leaves
+  its envelope in any flight (the rule that set the shipped values).
+
+Both numbers come out as a scenario file's ``[calibration.<plant>]`` table
+(:func:`calibration_table`), which the designer then uses for that vehicle on that plant
+(:meth:`~casadi_am.sim.vehicle.Vehicle.capacity`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from ..exceptions import ConfigurationError
+from ..sim.plants import DEFAULT_PLANT, require_plant
+from ..sim.scenario import Scenario
+from ..tracking.design import task_trajectory
+from ..tracking.feasibility import check_feasibility
+from .parallel import Execution, RunSpec, run_many
+
+DISTANCES = (0.85, 1.7)
+"""[m] the family's shortest and longest horizontal move (4 evenly spaced)."""
+T_PS = (4.0, 5.0, 6.0)
+"""[s] the family's preset times."""
+RHO_INFS = (0.01, 0.0125, 0.015)
+"""[m] the family's steady-state half-widths (the same on every axis)."""
+COUPLING_GRID = tuple(round(0.001 * i, 3) for i in range(11))
+"""[s^2] the values of ``tilt_coupling`` tried, 0 to 0.01 by 0.001."""
+SETTLE = 7.0
+"""[s] flown after ``t_p``: the terminal window (5 s) and a margin."""
+HOLD_SEEDS = 20
+"""Flights of the hold that measures the steady error (each 15 s or so: cheap beside the
+family's 72 tasks per seed)."""
+FIRST_SEED = 1000
+"""The first seed: the tuning protocols' seeds, never the evaluation's (0 on)."""
+
+
+def hold_task(scenario: Scenario) -> Scenario:
+    """``scenario`` with its start at its target: the effector holds a point."""
+    target = np.asarray(scenario.target, dtype=float)
+    return replace(scenario, name=f"{scenario.name}-hold", start=target.copy())
+
+
+def diagonal_family(scenario: Scenario) -> list[Scenario]:
+    """The tilt coupling's family of tasks (module docstring), each a copy of ``scenario``
+    named ``diagonal-<i>``, its flight ``t_p`` + :data:`SETTLE` long."""
+    start = np.asarray(scenario.start, dtype=float)
+    climb = float(np.asarray(scenario.target, dtype=float)[2] - start[2])
+    tasks: list[Scenario] = []
+    for d in np.linspace(*DISTANCES, 4):
+        for sign in (1.0, -1.0):
+            offset = np.array([d / np.sqrt(2), sign * d / np.sqrt(2), climb])
+            for t_p in T_PS:
+                for r in RHO_INFS:
+                    tasks.append(
+                        replace(
+                            scenario,
+                            name=f"diagonal-{len(tasks)}",
+                            target=start + offset,
+                            t_p=t_p,
+                            rho_inf=np.full(3, r),
+                            duration=t_p + SETTLE,
+                        )
+                    )
+    return tasks
+
+
+def measure_steady_error(
+    scenario: Scenario,
+    seeds: Sequence[int],
+    plant: str = DEFAULT_PLANT,
+    jobs: Execution | int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> dict[str, Any]:
+    """The loop's error holding a point (module docstring): ``steady_error_m`` (3,) [m], the
+    worst over ``seeds`` per axis, and each seed's (``per_seed_m``)."""
+    hold = hold_task(scenario)
+    specs = [RunSpec(hold, "preset", s, plant=plant, keep_result=True) for s in seeds]
+    per_seed = []
+    for out in run_many(specs, jobs, progress):
+        series = out["result"].series
+        after = series["t"] >= hold.t_p
+        per_seed.append(np.abs(series["e"][after]).max(axis=0))
+    worst = np.max(per_seed, axis=0)
+    return {"steady_error_m": worst.tolist(), "per_seed_m": [p.tolist() for p in per_seed]}
+
+
+def calibrate_tilt_coupling(
+    scenario: Scenario,
+    seeds: Sequence[int],
+    steady_error: Sequence[float],
+    plant: str = DEFAULT_PLANT,
+    jobs: Execution | int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> dict[str, Any]:
+    """The rule of the module docstring on :func:`diagonal_family`, the designer judging with
+    ``steady_error`` [m]: ``tilt_coupling_s2`` (``None`` if no value of the grid keeps every
+    accepted task), and per grid value the family's counts (``grid``: ``accepted_kept``,
+    ``accepted_broke``, ``refused_broke``, ``refused_kept``)."""
+    tasks = diagonal_family(scenario)
+    specs = [RunSpec(sc, "preset", s, plant=plant) for sc in tasks for s in seeds]
+    results = run_many(specs, jobs, progress)
+    n = len(seeds)
+    kept = [
+        all(r["envelope_violation_steps"] == 0 for r in results[i * n : (i + 1) * n])
+        for i in range(len(tasks))
+    ]
+    base = replace(scenario.vehicle.capacity(plant), steady_error=np.asarray(steady_error))
+    trajectories = [
+        task_trajectory(sc.task().envelope(), sc.start - sc.target, sc.gains, sc.task().c)[0]
+        for sc in tasks
+    ]
+    grid = []
+    for value in COUPLING_GRID:
+        cap = replace(base, tilt_coupling=value)
+        accepted = [
+            check_feasibility(tr, cap, gains=scenario.gains).feasible for tr in trajectories
+        ]
+        grid.append(
+            {
+                "tilt_coupling_s2": value,
+                "accepted_kept": sum(a and k for a, k in zip(accepted, kept, strict=True)),
+                "accepted_broke": sum(a and not k for a, k in zip(accepted, kept, strict=True)),
+                "refused_broke": sum(not a and not k for a, k in zip(accepted, kept, strict=True)),
+                "refused_kept": sum(not a and k for a, k in zip(accepted, kept, strict=True)),
+            }
+        )
+    chosen = next((g["tilt_coupling_s2"] for g in grid if g["accepted_broke"] == 0), None)
+    return {"tasks": len(tasks), "tilt_coupling_s2": chosen, "grid": grid}
+
+
+def calibrate(
+    scenario: Scenario,
+    seeds: int = 5,
+    first_seed: int = FIRST_SEED,
+    plant: str = DEFAULT_PLANT,
+    jobs: Execution | int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    hold_seeds: int = HOLD_SEEDS,
+) -> dict[str, Any]:
+    """Both numbers for ``scenario``'s vehicle on ``plant`` (module docstring): the hold over
+    the seeds ``first_seed .. first_seed + hold_seeds - 1``, the family over ``first_seed ..
+    first_seed + seeds - 1``; beside the values the designer uses now.
+
+    Raises:
+        ConfigurationError: fewer than one seed.
+        UnknownPlantError, PlantUnavailableError: ``plant`` is not registered or installed.
+    """
+    require_plant(plant)
+    for name, n in (("--seeds", seeds), ("--hold-seeds", hold_seeds)):
+        if n < 1:
+            raise ConfigurationError(f"{name} {n}: expected at least 1 seed")
+    chosen = range(first_seed, first_seed + seeds)
+    held = range(first_seed, first_seed + hold_seeds)
+    steady = measure_steady_error(scenario, held, plant, jobs, progress)
+    coupling = calibrate_tilt_coupling(
+        scenario, chosen, steady["steady_error_m"], plant, jobs, progress
+    )
+    now = scenario.vehicle.capacity(plant)
+    return {
+        "scenario": scenario.name,
+        "plant": plant,
+        "seeds": list(chosen),
+        "hold_seeds": list(held),
+        "dispersion": getattr(jobs, "dispersion", None),
+        **steady,
+        **{k: v for k, v in coupling.items() if k != "tasks"},
+        "family_tasks": coupling["tasks"],
+        "in_use": {
+            "steady_error_m": now.steady_error.tolist(),
+            "tilt_coupling_s2": float(now.tilt_coupling),
+        },
+    }
+
+
+def calibration_table(result: dict[str, Any]) -> str:
+    """The scenario file's ``[calibration.<plant>]`` table for ``result`` (:func:`calibrate`);
+    a coupling above the grid is left out, with a comment saying so."""
+    steady = ", ".join(f"{v:.3g}" for v in result["steady_error_m"])
+    lines = [f"[calibration.{result['plant']}]", f"steady_error = [{steady}]"]
+    if result["tilt_coupling_s2"] is None:
+        lines.append(f"# tilt_coupling: above {COUPLING_GRID[-1]} s^2, the grid's last value")
+    else:
+        lines.append(f"tilt_coupling = {result['tilt_coupling_s2']}")
+    return "\n".join(lines) + "\n"
+
+
+__all__ = [
+    "COUPLING_GRID",
+    "DISTANCES",
+    "FIRST_SEED",
+    "HOLD_SEEDS",
+    "RHO_INFS",
+    "SETTLE",
+    "T_PS",
+    "calibrate",
+    "calibrate_tilt_coupling",
+    "calibration_table",
+    "diagonal_family",
+    "hold_task",
+    "measure_steady_error",
+]
