@@ -4,12 +4,14 @@ and the scenario file's ``[calibration.<plant>]`` table that carries them
 
 import json
 import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from casadi_am.exceptions import ConfigurationError
 from casadi_am.sim.plants import PLANTS
+from casadi_am.sim.scenario import load_scenario
 from casadi_am.studies.calibration import (
     COUPLING_GRID,
     calibrate,
@@ -72,6 +74,13 @@ def test_the_family_and_the_hold():
     np.testing.assert_allclose(moves[:, 2], sc.target[2] - sc.start[2])  # the scenario's climb
     assert {f.t_p for f in family} == {4.0, 5.0, 6.0}
     assert all(f.duration >= f.t_p + 5 for f in family)
+    assert all(np.array_equal(f.rho0, sc.rho0) for f in family)  # static point's holds them
+    # A scenario whose rho0 would not contain the longer moves (examples/small-quad.toml's):
+    # widened where needed, so that every task has an envelope.
+    small = load_scenario(Path(__file__).parents[1] / "examples" / "small-quad.toml")
+    for f in diagonal_family(small):
+        assert np.all(f.rho0 > np.abs(f.start - f.target)) and np.all(f.rho0 >= small.rho0)
+        f.task().envelope()
 
 
 def test_calibrating_the_default_vehicle_gives_the_plants_numbers():

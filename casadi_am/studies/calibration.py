@@ -65,7 +65,9 @@ def hold_task(scenario: Scenario) -> Scenario:
 
 def diagonal_family(scenario: Scenario) -> list[Scenario]:
     """The tilt coupling's family of tasks (module docstring), each a copy of ``scenario``
-    named ``diagonal-<i>``, its flight ``t_p`` + :data:`SETTLE` long."""
+    named ``diagonal-<i>``, its flight ``t_p`` + :data:`SETTLE` long. Each keeps the
+    scenario's ``rho0`` where that contains its move, and is widened to ``1.05 |e0| + 2
+    rho_inf`` per axis where it does not (the tight end of the soundness study's tasks)."""
     start = np.asarray(scenario.start, dtype=float)
     climb = float(np.asarray(scenario.target, dtype=float)[2] - start[2])
     tasks: list[Scenario] = []
@@ -74,12 +76,14 @@ def diagonal_family(scenario: Scenario) -> list[Scenario]:
             offset = np.array([d / np.sqrt(2), sign * d / np.sqrt(2), climb])
             for t_p in T_PS:
                 for r in RHO_INFS:
+                    rho0 = np.maximum(scenario.rho0, 1.05 * np.abs(offset) + 2 * r)
                     tasks.append(
                         replace(
                             scenario,
                             name=f"diagonal-{len(tasks)}",
                             target=start + offset,
                             t_p=t_p,
+                            rho0=rho0,
                             rho_inf=np.full(3, r),
                             duration=t_p + SETTLE,
                         )
