@@ -10,7 +10,13 @@ from rich.table import Table
 
 from ..io import to_json, write_text
 from ..sim.scenario import load_scenario
-from ..studies.calibration import FIRST_SEED, HOLD_SEEDS, calibrate, calibration_table
+from ..studies.calibration import (
+    FIRST_SEED,
+    HOLD_SEEDS,
+    OUTCOMES,
+    calibrate,
+    calibration_table,
+)
 from .common import (
     command,
     execution_of,
@@ -64,15 +70,11 @@ def run_calibrate(args: argparse.Namespace) -> int:
     console = report_console(args)
     console.print(table)
     grid = Table(title=f"the diagonal family ({result['family_tasks']} tasks), by tilt coupling")
-    for name in ("tilt coupling (s^2)", "accepted, kept", "accepted, broke", "refused, broke"):
-        grid.add_column(name, justify="right")
-    grid.add_column("refused, kept", justify="right")
+    grid.add_column("tilt coupling (s^2)", justify="right")
+    for name in OUTCOMES:
+        grid.add_column(name.replace("_", ", "), justify="right")
     for g in result["grid"]:
-        grid.add_row(
-            f"{g['tilt_coupling_s2']:g}",
-            *(str(g[k]) for k in ("accepted_kept", "accepted_broke", "refused_broke")),
-            str(g["refused_kept"]),
-        )
+        grid.add_row(f"{g['tilt_coupling_s2']:g}", *(str(g[name]) for name in OUTCOMES))
     console.print(grid)
     text = calibration_table(result)
     console.print("for the scenario file (the designer then judges this vehicle with it):")

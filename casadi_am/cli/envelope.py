@@ -16,7 +16,7 @@ from ..plots import plot_envelope
 from ..sim.plants import plant_capacity
 from ..sim.scenario import load_scenario
 from ..tracking import Envelope, PresetTrajectory
-from ..tracking.design import task_trajectory, vehicle_verdict
+from ..tracking.design import vehicle_verdict
 from ..tracking.feasibility import Feasibility
 from .common import (
     command,
@@ -32,10 +32,9 @@ def _trajectory(args: argparse.Namespace) -> tuple[PresetTrajectory, Feasibility
     preset controller designs it at the start), or the one the options describe."""
     if args.scenario is not None:
         sc = load_scenario(args.scenario)
-        task = sc.task(t_p=args.t_p)
-        traj, caught = task_trajectory(task.envelope(), sc.start - sc.target, sc.gains, task.c)
+        traj, caught = sc.trajectory(args.t_p)
         verdict = sc.feasibility(args.t_p, plant=args.plant)
-        t_p = task.t_p
+        t_p = sc.task(t_p=args.t_p).t_p
     else:
         missing = [f for f in ("e0", "rho0", "rho_inf", "t_p") if getattr(args, f) is None]
         if missing:

@@ -15,11 +15,12 @@ from ..allocation.update import EffectorCentric
 from ..allocation.weights import AllocationWeights
 from ..controllers.base import Task
 from ..controllers.registry import check_options
-from ..exceptions import CasadiAmError, ConfigurationError
+from ..exceptions import CasadiAmError, ConfigurationError, LemmaWarning
 from ..tracking.design import task_trajectory, vehicle_verdict
 from ..tracking.envelope import EPS_RATIO
 from ..tracking.feasibility import Capacity, Feasibility
 from ..tracking.gains import TrackingGains
+from ..tracking.preset import PresetTrajectory
 from .allocation_table import AllocationTable, parse_allocation
 from .carry import Carry, parse_carry
 from .metrics import TERMINAL_WINDOW
@@ -235,6 +236,19 @@ class Scenario:
             eps_ratio=self.eps_ratio,
             target_velocity=self.target_velocity,
         )
+
+    def trajectory(
+        self, t_p: float | None = None, use_paper_c: bool = False
+    ) -> tuple[PresetTrajectory, list[LemmaWarning]]:
+        """The preset trajectory the preset controller designs at the start of this scenario's
+        task (at ``t_p``, the scenario's own when ``None``), from the nominal start, with the
+        Lemma's warnings (:func:`~casadi_am.tracking.design.task_trajectory`).
+
+        Raises:
+            EnvelopeError: an envelope that cannot contain the initial error.
+        """
+        task = self.task(use_paper_c, t_p)
+        return task_trajectory(task.envelope(), self.start - self.target, self.gains, task.c)
 
     def feasibility(
         self,

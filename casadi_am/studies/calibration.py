@@ -27,6 +27,7 @@ Both numbers come out as a scenario file's ``[calibration.<plant>]`` table
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from typing import Any
@@ -36,7 +37,6 @@ import numpy as np
 from ..exceptions import ConfigurationError
 from ..sim.plants import DEFAULT_PLANT, require_plant
 from ..sim.scenario import Scenario
-from ..tracking.design import task_trajectory
 from ..tracking.feasibility import check_feasibility
 from .parallel import Execution, RunSpec, run_many
 
@@ -55,6 +55,13 @@ HOLD_SEEDS = 20
 family's 72 tasks per seed)."""
 FIRST_SEED = 1000
 """The first seed: the tuning protocols' seeds, never the evaluation's (0 on)."""
+OUTCOMES = {
+    "accepted_kept": (True, True),
+    "accepted_broke": (True, False),
+    "refused_broke": (False, False),
+    "refused_kept": (False, True),
+}
+"""The family's four outcomes: (the designer accepted the task, every flight kept it)."""
 
 
 def hold_task(scenario: Scenario) -> Scenario:
@@ -132,23 +139,18 @@ def calibrate_tilt_coupling(
         for i in range(len(tasks))
     ]
     base = replace(scenario.vehicle.capacity(plant), steady_error=np.asarray(steady_error))
-    trajectories = [
-        task_trajectory(sc.task().envelope(), sc.start - sc.target, sc.gains, sc.task().c)[0]
-        for sc in tasks
-    ]
+    trajectories = [sc.trajectory()[0] for sc in tasks]
     grid = []
     for value in COUPLING_GRID:
         cap = replace(base, tilt_coupling=value)
         accepted = [
             check_feasibility(tr, cap, gains=scenario.gains).feasible for tr in trajectories
         ]
+        counts = Counter(zip(accepted, kept, strict=True))  # (accepted, kept) -> tasks
         grid.append(
             {
                 "tilt_coupling_s2": value,
-                "accepted_kept": sum(a and k for a, k in zip(accepted, kept, strict=True)),
-                "accepted_broke": sum(a and not k for a, k in zip(accepted, kept, strict=True)),
-                "refused_broke": sum(not a and not k for a, k in zip(accepted, kept, strict=True)),
-                "refused_kept": sum(not a and k for a, k in zip(accepted, kept, strict=True)),
+                **{name: counts[cell] for name, cell in OUTCOMES.items()},
             }
         )
     chosen = next((g["tilt_coupling_s2"] for g in grid if g["accepted_broke"] == 0), None)
@@ -216,6 +218,7 @@ __all__ = [
     "DISTANCES",
     "FIRST_SEED",
     "HOLD_SEEDS",
+    "OUTCOMES",
     "RHO_INFS",
     "SETTLE",
     "T_PS",
