@@ -116,6 +116,9 @@ def test_the_command_writes_the_table_and_the_json(tmp_path, monkeypatch):
         "hold_seeds": [0, 1, 2],
         "dispersion": 1.0,
         "steady_error_m": [0.004, 0.005, 0.003],
+        "residual_m": [0.001, 0.002, 0.0],
+        "bias_bound_m": [0.003, 0.003, 0.003],
+        "observed_m": [0.002, 0.003, 0.001],
         "per_seed_m": [],
         "tilt_coupling_s2": None,
         "grid": [
@@ -144,9 +147,13 @@ def test_the_command_writes_the_table_and_the_json(tmp_path, monkeypatch):
 
 
 def test_the_shipped_steady_error_is_what_the_hold_measures():
-    """The CasADi plant's steady error (the designer's default) is the hold's worst over the
+    """The CasADi plant's steady error (the designer's default) is the hold's bound over the
     tuning seeds 1000-1019 in drawn flights, rounded to 0.01 mm: ``casadi-am calibrate``'s
-    measurement, not a typed-in number."""
+    measurement, not a typed-in number. It is the loop's worst residual ``|e + b|`` plus the
+    largest position-sensor bias a flight draws, so it bounds the hold on seeds it never saw:
+    the evaluation seeds 0-19, whose worst ``|e|`` (5.90, 5.52 mm on x, y) passed the worst
+    ``|e|`` of the tuning seeds (4.78, 4.53 mm), the rule before."""
+    from casadi_am.sim.dispersion import TRUNCATION, Dispersion
     from casadi_am.studies.calibration import FIRST_SEED, HOLD_SEEDS, measure_steady_error
     from casadi_am.tracking.feasibility import STEADY_ERROR
 
@@ -155,3 +162,12 @@ def test_the_shipped_steady_error_is_what_the_hold_measures():
     got = measure_steady_error(static_point_with(), seeds, "casadi", drawn)
     np.testing.assert_allclose(got["steady_error_m"], STEADY_ERROR, rtol=0, atol=5e-6)
     np.testing.assert_array_equal(PLANTS["casadi"].steady_error, STEADY_ERROR)
+    bound = TRUNCATION * Dispersion().position_bias
+    np.testing.assert_array_equal(got["bias_bound_m"], [bound] * 3)
+    np.testing.assert_allclose(
+        got["steady_error_m"], np.add(got["residual_m"], bound), rtol=0, atol=1e-15
+    )
+    assert np.all(np.array(got["residual_m"]) < 2e-3)  # noise and the drawn vehicle
+    held = measure_steady_error(static_point_with(), range(HOLD_SEEDS), "casadi", drawn)
+    assert np.all(np.array(held["observed_m"]) <= STEADY_ERROR)
+    assert np.max(np.array(held["observed_m"])[:2] - np.array(got["observed_m"])[:2]) > 1e-3

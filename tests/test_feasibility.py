@@ -149,12 +149,18 @@ def test_at_the_old_horizontal_limit_the_diagonal_task_needs_the_tilt_reserve():
 def test_a_tight_rho_inf_is_accepted_at_the_default_limit_and_holds(compiled_sim):
     """Static point with rho_inf = 1 cm: at 2.5 m/s^2 on x and y the base sagged in the diagonal
     start and the designer, with its reserve, refused it on z with a suggested preset time. At
-    the default limit it is accepted on both plants, and it holds on each."""
+    the default limit, judged with the nominal vehicle's steady error, it is accepted on both
+    plants, and it holds on each in the nominal flight. With the drawn flights' bound (7.4 mm
+    on x) too little of the 1 cm is left on x: refused, with a longer preset time named."""
     sc = load_scenario("static-point")
     tight = replace(sc, rho_inf=np.full(3, 0.01))
     old = _at_the_old_horizontal_limit(tight)
     assert not _accepted_with(old, 0.004)
-    assert tight.feasibility().feasible and tight.feasibility(plant="mujoco").feasible
+    for plant in ("casadi", "mujoco"):
+        cap = replace(tight.vehicle.capacity(plant), steady_error=NOMINAL_STEADY_ERROR)
+        assert tight.feasibility(capacity=cap).feasible
+    drawn = tight.feasibility()
+    assert not drawn.feasible and drawn.axis == 0 and drawn.suggested_t_p > tight.t_p
     res = run_scenario(tight, "preset", 0, simulator=compiled_sim, compiled=True)
     assert res.metrics.worst_envelope_ratio < 1
     res = run_scenario(tight, "preset", 0, plant="mujoco")
@@ -312,7 +318,8 @@ def test_the_steady_error_keeps_room_for_the_sensors_biases():
     error (0.2-0.6 mm) the designer accepted it, and the drawn flight of seed 0 leaves the
     envelope (4 of the evaluation seeds 0-19 keep it): the sensors' biases, which the loop
     cannot remove, put the true effector 2-6 mm off. With the drawn flights' steady error it
-    is refused, saying so; at 6 mm it is accepted and the same flight keeps it (20 of 20)."""
+    is refused, saying so and naming the ``rho_inf`` that would do; at 8 mm it is accepted and
+    the same flight keeps it (20 of 20)."""
     sc = replace(load_scenario("static-point"), t_p=8.0, duration=15.0)
     tight = replace(sc, rho_inf=np.full(3, 0.003))
     assert _accepted_with(tight, TILT_COUPLING)  # with the nominal steady error
@@ -321,7 +328,8 @@ def test_the_steady_error_keeps_room_for_the_sensors_biases():
     assert out["worst_envelope_ratio"] > 1.0
     verdict = tight.feasibility()
     assert not verdict.feasible and "steady error holding a point" in verdict.reason
-    wider = replace(sc, rho_inf=np.full(3, 0.006))
+    assert f"at least {1000 * STEADY_ERROR[2]:.2f} mm would be accepted on z" in verdict.reason
+    wider = replace(sc, rho_inf=np.full(3, 0.008))
     assert wider.feasibility().feasible
     out = run_one(RunSpec(wider, "preset", 0, compiled=True, disturbances=drawn))
     assert out["worst_envelope_ratio"] < 1.0

@@ -61,6 +61,12 @@ def run_calibrate(args: argparse.Namespace) -> int:
         _mm(result["steady_error_m"]),
         _mm(result["in_use"]["steady_error_m"]),
     )
+    for label, key in (
+        ("  of which the loop's residual, worst |e + b|", "residual_m"),
+        ("  and the largest position bias drawn", "bias_bound_m"),
+        ("  (the worst true |e| flown)", "observed_m"),
+    ):
+        table.add_row(label, _mm(result[key]), "")
     coupling = result["tilt_coupling_s2"]
     table.add_row(
         "tilt coupling (s^2)",

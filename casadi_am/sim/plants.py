@@ -121,9 +121,10 @@ register_plant(
         compiles=False,
         no_compile="MuJoCo's physics is compiled already",
         # Measured as the CasADi plant's (casadi-am calibrate --plant mujoco, docs/feasibility.md):
-        # holding a point in drawn flights, the worst of the tuning seeds 1000-1019; the
-        # diagonal-start family keeps every accepted envelope with no reserve.
-        steady_error=(4.71e-3, 4.51e-3, 5.65e-3),
+        # holding a point in drawn flights, the worst |e + b| of the tuning seeds 1000-1019
+        # (1.27, 1.10, 0.33 mm) plus the largest position-sensor bias a flight draws (6 mm);
+        # the diagonal-start family keeps every accepted envelope with no reserve.
+        steady_error=(7.27e-3, 7.10e-3, 6.33e-3),
         tilt_coupling=0.0,
     )
 )

@@ -6,11 +6,15 @@ deliver from the vehicle's limits, and adds two errors the per-axis model does n
 measured in closed loop on the plant flown (``docs/feasibility.md``):
 
 - ``steady_error`` (3,) [m]: the loop's error holding a point. Measured here by flying the
-  scenario's task with its start at its target, the preset method, per axis the largest
-  true ``|e|`` from ``t_p`` to the end, the worst over :data:`HOLD_SEEDS` flights. Drawn
-  flights (the studies' default, :mod:`casadi_am.sim.dispersion`) include the sensors'
-  biases, which the loop cannot see and so cannot remove (4.5-5.6 mm on the default vehicle,
-  against 0.2-0.7 mm of sensor noise alone on the nominal one, ``dispersion=0``).
+  scenario's task with its start at its target, the preset method, :data:`HOLD_SEEDS`
+  flights, from ``t_p`` to the end. Drawn flights (the studies' default,
+  :mod:`casadi_am.sim.dispersion`) include the position sensor's bias ``b``, which the loop
+  cannot see and so cannot remove: the true effector holds about ``-b`` off (2-6 mm on the
+  default vehicle, against 0.2-0.7 mm of sensor noise alone on the nominal one). So the
+  number is a bound, per axis: the worst ``|e + b|`` of the flights (what the loop leaves of
+  the error it measures) plus the largest bias the dispersion can draw
+  (:func:`bias_bound`, three standard deviations). The worst true ``|e|`` of 20 draws was
+  not one: the evaluation seeds' hold went 1.1 mm past it.
 - ``tilt_coupling`` [s^2]: the base's altitude error after a hard diagonal start, per m/s^2 of
   trajectory acceleration beyond the base's per-axis capacity
   (:func:`~casadi_am.tracking.feasibility.tilt_coupling`). Calibrated on a family of diagonal
@@ -35,10 +39,11 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import ConfigurationError
+from ..sim.dispersion import TRUNCATION, Dispersion
 from ..sim.plants import DEFAULT_PLANT, require_plant
 from ..sim.scenario import Scenario
 from ..tracking.feasibility import check_feasibility
-from .parallel import Execution, RunSpec, run_many
+from .parallel import Execution, RunSpec, execution, run_many
 
 DISTANCES = (0.85, 1.7)
 """[m] the family's shortest and longest horizontal move (4 evenly spaced)."""
@@ -98,6 +103,14 @@ def diagonal_family(scenario: Scenario) -> list[Scenario]:
     return tasks
 
 
+def bias_bound(jobs: Execution | int | None) -> np.ndarray:
+    """(3,) [m] the largest position-sensor bias the flights of ``jobs`` can draw, per axis:
+    :data:`~casadi_am.sim.dispersion.TRUNCATION` times its spread in ``jobs``' dispersion
+    (zeros for nominal flights)."""
+    drawn = Dispersion().scaled(execution(jobs).dispersion)
+    return np.full(3, 0.0 if drawn is None else TRUNCATION * drawn.position_bias)
+
+
 def measure_steady_error(
     scenario: Scenario,
     seeds: Sequence[int],
@@ -105,17 +118,34 @@ def measure_steady_error(
     jobs: Execution | int | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> dict[str, Any]:
-    """The loop's error holding a point (module docstring): ``steady_error_m`` (3,) [m], the
-    worst over ``seeds`` per axis, and each seed's (``per_seed_m``)."""
+    """The loop's error holding a point (module docstring), over ``seeds``, per axis [m]:
+
+    - ``residual_m`` (3,): the worst ``|e + b|`` from ``t_p`` on, ``b`` the flight's
+      position-sensor bias: what the loop leaves of the error it measures (noise, the drawn
+      vehicle's parameters);
+    - ``bias_bound_m`` (3,): :func:`bias_bound`, the largest bias a flight can draw;
+    - ``steady_error_m`` (3,): their sum, the designer's number. ``|e| <= |e + b| + |b|``, so
+      it bounds the hold's error of every flight the dispersion can draw, not only of these
+      (the worst ``|e|`` of 20 draws fell 1.1 mm short of the evaluation seeds');
+    - ``observed_m`` (3,): the worst true ``|e|`` itself, and each seed's (``per_seed_m``)."""
     hold = hold_task(scenario)
     specs = [RunSpec(hold, "preset", s, plant=plant, keep_result=True) for s in seeds]
-    per_seed = []
+    per_seed, residual = [], []
     for out in run_many(specs, jobs, progress):
-        series = out["result"].series
-        after = series["t"] >= hold.t_p
-        per_seed.append(np.abs(series["e"][after]).max(axis=0))
-    worst = np.max(per_seed, axis=0)
-    return {"steady_error_m": worst.tolist(), "per_seed_m": [p.tolist() for p in per_seed]}
+        res = out["result"]
+        after = res.series["t"] >= hold.t_p
+        e = res.series["e"][after]
+        b = np.zeros(3) if res.flight is None else res.flight.bias[0]
+        per_seed.append(np.abs(e).max(axis=0))
+        residual.append(np.abs(e + b).max(axis=0))
+    worst, bound = np.max(residual, axis=0), bias_bound(jobs)
+    return {
+        "steady_error_m": (worst + bound).tolist(),
+        "residual_m": worst.tolist(),
+        "bias_bound_m": bound.tolist(),
+        "observed_m": np.max(per_seed, axis=0).tolist(),
+        "per_seed_m": [p.tolist() for p in per_seed],
+    }
 
 
 def calibrate_tilt_coupling(
@@ -222,6 +252,7 @@ __all__ = [
     "RHO_INFS",
     "SETTLE",
     "T_PS",
+    "bias_bound",
     "calibrate",
     "calibrate_tilt_coupling",
     "calibration_table",
