@@ -17,9 +17,11 @@ from casadi_am.studies.calibration import (
     calibrate,
     calibration_table,
     diagonal_family,
+    family_scale,
     hold_task,
 )
 from casadi_am.studies.parallel import Execution
+from casadi_am.tracking.feasibility import check_feasibility
 
 from .factories import static_point_with
 
@@ -86,13 +88,15 @@ def test_the_family_and_the_hold():
 def test_calibrating_the_default_vehicle_gives_the_plants_numbers():
     """One nominal flight per task on the default vehicle: the rule gives the CasADi plant's
     tilt coupling (0 at the default limits), with the family's counts of docs/feasibility.md
-    (50 accepted and kept, 18 refused that broke), and a steady error of the plant's size."""
+    (judged with the nominal vehicle's steady error, the family's scale is 1.1: 40 accepted
+    and kept, 26 refused that broke), and a steady error of the plant's size."""
     sc = static_point_with()
     nominal = Execution(jobs=2, compiled=True, dispersion=0.0)
     result = calibrate(sc, seeds=1, first_seed=0, jobs=nominal, hold_seeds=3)
     assert result["tilt_coupling_s2"] == PLANTS["casadi"].tilt_coupling == 0.0
+    assert result["family_scale"] == 1.1
     first = result["grid"][0]
-    assert (first["accepted_kept"], first["accepted_broke"], first["refused_broke"]) == (50, 0, 18)
+    assert (first["accepted_kept"], first["accepted_broke"], first["refused_broke"]) == (40, 0, 26)
     assert [g["tilt_coupling_s2"] for g in result["grid"]] == list(COUPLING_GRID)
     steady = np.array(result["steady_error_m"])
     assert np.all(steady > 0) and np.all(steady < 1e-3)  # the nominal vehicle: noise alone
@@ -132,6 +136,7 @@ def test_the_command_writes_the_table_and_the_json(tmp_path, monkeypatch):
             for v in COUPLING_GRID
         ],
         "family_tasks": 72,
+        "family_scale": 1.0,
         "in_use": {"steady_error_m": [6e-4, 5.4e-4, 2.2e-4], "tilt_coupling_s2": 0.0},
     }
     monkeypatch.setattr(cli, "calibrate", lambda *a, **k: fake)
@@ -171,3 +176,27 @@ def test_the_shipped_steady_error_is_what_the_hold_measures():
     held = measure_steady_error(static_point_with(), range(HOLD_SEEDS), "casadi", drawn)
     assert np.all(np.array(held["observed_m"]) <= STEADY_ERROR)
     assert np.max(np.array(held["observed_m"])[:2] - np.array(got["observed_m"])[:2]) > 1e-3
+
+
+def test_the_family_is_scaled_to_what_the_vehicle_can_do():
+    """The diagonal family asks each vehicle for moves about half of which the designer
+    accepts: the default vehicle's scale is 1 on both plants (the family of the shipped
+    calibration, 0.85-1.7 m), the smaller quadcopter's 0.7 (0.60-1.19 m), where at its
+    unscaled family the designer accepted 16 of 72 moves (docs/vehicles.md)."""
+    sc = static_point_with()
+    for plant in ("casadi", "mujoco"):
+        assert family_scale(sc, sc.vehicle.capacity(plant)) == 1.0
+    small = load_scenario(Path(__file__).parents[1] / "examples" / "small-quad.toml")
+    cap = small.vehicle.capacity()
+    assert family_scale(small, cap) == 0.7
+
+    def accepted(scale):
+        tasks = diagonal_family(small, scale)
+        return sum(
+            check_feasibility(t.trajectory()[0], cap, gains=small.gains).feasible for t in tasks
+        )
+
+    assert accepted(0.7) >= 36 > accepted(0.8)
+    assert accepted(1.0) < 18
+    first = diagonal_family(sc)[0]  # the unscaled family is the shipped one
+    np.testing.assert_allclose(np.hypot(*(first.target - first.start)[:2]), 0.85)

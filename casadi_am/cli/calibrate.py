@@ -11,6 +11,7 @@ from rich.table import Table
 from ..io import to_json, write_text
 from ..sim.scenario import load_scenario
 from ..studies.calibration import (
+    DISTANCES,
     FIRST_SEED,
     HOLD_SEEDS,
     OUTCOMES,
@@ -75,7 +76,11 @@ def run_calibrate(args: argparse.Namespace) -> int:
     )
     console = report_console(args)
     console.print(table)
-    grid = Table(title=f"the diagonal family ({result['family_tasks']} tasks), by tilt coupling")
+    lo, hi = (result["family_scale"] * d for d in DISTANCES)
+    grid = Table(
+        title=f"the diagonal family ({result['family_tasks']} tasks, {lo:.2f}-{hi:.2f} m: "
+        f"scale {result['family_scale']:g}), by tilt coupling"
+    )
     grid.add_column("tilt coupling (s^2)", justify="right")
     for name in OUTCOMES:
         grid.add_column(name.replace("_", ", "), justify="right")

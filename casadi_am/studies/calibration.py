@@ -20,7 +20,8 @@ measured in closed loop on the plant flown (``docs/feasibility.md``):
   (:func:`~casadi_am.tracking.feasibility.tilt_coupling`). Calibrated on a family of diagonal
   moves from the scenario's start (:func:`diagonal_family`: 4 horizontal distances of
   :data:`DISTANCES` along both diagonals, the scenario's own vertical offset, ``t_p`` of
-  :data:`T_PS`, ``rho_inf`` of :data:`RHO_INFS`: 72 tasks), every task flown for every seed:
+  :data:`T_PS`, ``rho_inf`` of :data:`RHO_INFS`: 72 tasks; the distances scaled to the vehicle
+  by :func:`family_scale`, 1 for the default one), every task flown for every seed:
   the smallest value on :data:`COUPLING_GRID` with which no task the designer accepts leaves
   its envelope in any flight (the rule that set the shipped values).
 
@@ -42,7 +43,7 @@ from ..exceptions import ConfigurationError
 from ..sim.dispersion import TRUNCATION, Dispersion
 from ..sim.plants import DEFAULT_PLANT, require_plant
 from ..sim.scenario import Scenario
-from ..tracking.feasibility import check_feasibility
+from ..tracking.feasibility import Capacity, check_feasibility
 from .parallel import Execution, RunSpec, execution, run_many
 
 DISTANCES = (0.85, 1.7)
@@ -55,6 +56,12 @@ COUPLING_GRID = tuple(round(0.001 * i, 3) for i in range(11))
 """[s^2] the values of ``tilt_coupling`` tried, 0 to 0.01 by 0.001."""
 SETTLE = 7.0
 """[s] flown after ``t_p``: the terminal window (5 s) and a margin."""
+SCALE_STEP = 0.1
+"""The step of the diagonal family's scale (:func:`family_scale`)."""
+SCALE_RANGE = (0.2, 3.0)
+"""The smallest and largest scale of the diagonal family."""
+ACCEPTED_SHARE = 0.5
+"""The share of the diagonal family the designer must accept at its scale (:func:`family_scale`)."""
 HOLD_SEEDS = 20
 """Flights of the hold that measures the steady error (each 15 s or so: cheap beside the
 family's 72 tasks per seed)."""
@@ -75,32 +82,70 @@ def hold_task(scenario: Scenario) -> Scenario:
     return replace(scenario, name=f"{scenario.name}-hold", start=target.copy())
 
 
-def diagonal_family(scenario: Scenario) -> list[Scenario]:
+def diagonal_family(scenario: Scenario, scale: float = 1.0) -> list[Scenario]:
     """The tilt coupling's family of tasks (module docstring), each a copy of ``scenario``
-    named ``diagonal-<i>``, its flight ``t_p`` + :data:`SETTLE` long. Each keeps the
-    scenario's ``rho0`` where that contains its move, and is widened to ``1.05 |e0| + 2
+    named ``diagonal-<i>``, its flight ``t_p`` + :data:`SETTLE` long, its horizontal moves
+    :data:`DISTANCES` times ``scale`` (:func:`family_scale`: 1 for the default vehicle)."""
+    lo, hi = (scale * d for d in DISTANCES)
+    tasks: list[Scenario] = []
+    for d in np.linspace(lo, hi, 4):
+        for sign in (1.0, -1.0):
+            for t_p in T_PS:
+                for r in RHO_INFS:
+                    tasks.append(_diagonal(scenario, d, sign, t_p, r, f"diagonal-{len(tasks)}"))
+    return tasks
+
+
+def _diagonal(
+    scenario: Scenario, distance: float, sign: float, t_p: float, rho_inf: float, name: str
+) -> Scenario:
+    """``scenario`` moved ``distance`` [m] along a horizontal diagonal (``sign``: which one)
+    with its own climb, at ``t_p`` [s] and ``rho_inf`` [m] on every axis. It keeps the
+    scenario's ``rho0`` where that contains the move, and is widened to ``1.05 |e0| + 2
     rho_inf`` per axis where it does not (the tight end of the soundness study's tasks)."""
     start = np.asarray(scenario.start, dtype=float)
     climb = float(np.asarray(scenario.target, dtype=float)[2] - start[2])
-    tasks: list[Scenario] = []
-    for d in np.linspace(*DISTANCES, 4):
-        for sign in (1.0, -1.0):
-            offset = np.array([d / np.sqrt(2), sign * d / np.sqrt(2), climb])
-            for t_p in T_PS:
-                for r in RHO_INFS:
-                    rho0 = np.maximum(scenario.rho0, 1.05 * np.abs(offset) + 2 * r)
-                    tasks.append(
-                        replace(
-                            scenario,
-                            name=f"diagonal-{len(tasks)}",
-                            target=start + offset,
-                            t_p=t_p,
-                            rho0=rho0,
-                            rho_inf=np.full(3, r),
-                            duration=t_p + SETTLE,
-                        )
-                    )
-    return tasks
+    offset = np.array([distance / np.sqrt(2), sign * distance / np.sqrt(2), climb])
+    return replace(
+        scenario,
+        name=name,
+        target=start + offset,
+        t_p=t_p,
+        rho0=np.maximum(scenario.rho0, 1.05 * np.abs(offset) + 2 * rho_inf),
+        rho_inf=np.full(3, rho_inf),
+        duration=t_p + SETTLE,
+    )
+
+
+def family_scale(scenario: Scenario, capacity: Capacity) -> float:
+    """The diagonal family's scale for ``scenario``'s vehicle: the largest multiple of
+    :data:`SCALE_STEP` (from 1 up or down, within :data:`SCALE_RANGE`) at which the designer,
+    with ``capacity`` and no tilt coupling, accepts at least :data:`ACCEPTED_SHARE` of the
+    family. The family then asks each vehicle for moves about half of which lie beyond what
+    the designer accepts, whatever its limits (1 for the default vehicle on both plants; the
+    smallest scale of the range where even that refuses more)."""
+    cap = replace(capacity, tilt_coupling=0.0)
+
+    def enough(scale: float) -> bool:
+        tasks = diagonal_family(scenario, scale)
+        accepted = sum(
+            check_feasibility(t.trajectory()[0], cap, gains=scenario.gains).feasible for t in tasks
+        )
+        return accepted >= ACCEPTED_SHARE * len(tasks)
+
+    lo, hi = SCALE_RANGE
+    n_up, n_down = round((hi - 1.0) / SCALE_STEP), round((1.0 - lo) / SCALE_STEP)
+    if enough(1.0):
+        scale = 1.0
+        for k in range(1, n_up + 1):
+            if not enough(1.0 + k * SCALE_STEP):
+                break
+            scale = 1.0 + k * SCALE_STEP
+        return round(scale, 6)
+    for k in range(1, n_down + 1):
+        if enough(1.0 - k * SCALE_STEP):
+            return round(1.0 - k * SCALE_STEP, 6)
+    return lo
 
 
 def bias_bound(jobs: Execution | int | None) -> np.ndarray:
@@ -160,7 +205,9 @@ def calibrate_tilt_coupling(
     ``steady_error`` [m]: ``tilt_coupling_s2`` (``None`` if no value of the grid keeps every
     accepted task), and per grid value the family's counts (``grid``: ``accepted_kept``,
     ``accepted_broke``, ``refused_broke``, ``refused_kept``)."""
-    tasks = diagonal_family(scenario)
+    base = replace(scenario.vehicle.capacity(plant), steady_error=np.asarray(steady_error))
+    scale = family_scale(scenario, base)
+    tasks = diagonal_family(scenario, scale)
     specs = [RunSpec(sc, "preset", s, plant=plant) for sc in tasks for s in seeds]
     results = run_many(specs, jobs, progress)
     n = len(seeds)
@@ -168,7 +215,6 @@ def calibrate_tilt_coupling(
         all(r["envelope_violation_steps"] == 0 for r in results[i * n : (i + 1) * n])
         for i in range(len(tasks))
     ]
-    base = replace(scenario.vehicle.capacity(plant), steady_error=np.asarray(steady_error))
     trajectories = [sc.trajectory()[0] for sc in tasks]
     grid = []
     for value in COUPLING_GRID:
@@ -184,7 +230,7 @@ def calibrate_tilt_coupling(
             }
         )
     chosen = next((g["tilt_coupling_s2"] for g in grid if g["accepted_broke"] == 0), None)
-    return {"tasks": len(tasks), "tilt_coupling_s2": chosen, "grid": grid}
+    return {"tasks": len(tasks), "scale": scale, "tilt_coupling_s2": chosen, "grid": grid}
 
 
 def calibrate(
@@ -222,8 +268,9 @@ def calibrate(
         "hold_seeds": list(held),
         "dispersion": getattr(jobs, "dispersion", None),
         **steady,
-        **{k: v for k, v in coupling.items() if k != "tasks"},
+        **{k: v for k, v in coupling.items() if k not in ("tasks", "scale")},
         "family_tasks": coupling["tasks"],
+        "family_scale": coupling["scale"],
         "in_use": {
             "steady_error_m": now.steady_error.tolist(),
             "tilt_coupling_s2": float(now.tilt_coupling),
@@ -244,12 +291,15 @@ def calibration_table(result: dict[str, Any]) -> str:
 
 
 __all__ = [
+    "ACCEPTED_SHARE",
     "COUPLING_GRID",
     "DISTANCES",
     "FIRST_SEED",
     "HOLD_SEEDS",
     "OUTCOMES",
     "RHO_INFS",
+    "SCALE_RANGE",
+    "SCALE_STEP",
     "SETTLE",
     "T_PS",
     "bias_bound",
@@ -257,6 +307,7 @@ __all__ = [
     "calibrate_tilt_coupling",
     "calibration_table",
     "diagonal_family",
+    "family_scale",
     "hold_task",
     "measure_steady_error",
 ]
