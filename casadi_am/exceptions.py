@@ -8,7 +8,7 @@ calling code can inspect it.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any, ClassVar
+from typing import Any, ClassVar, TypeGuard
 
 import numpy as np
 
@@ -350,9 +350,13 @@ def check_finite(name: str, value: Any, shape: tuple[int, ...] | None = None) ->
     return arr
 
 
+def is_number(value: object) -> TypeGuard[int | float]:
+    """``value`` is an ``int`` or ``float``, finite or not (a ``bool`` is not a number here):
+    a TOML number."""
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
 def is_real(value: object) -> bool:
     """``value`` is a finite ``int`` or ``float`` (a ``bool`` is not a number here): the test
     of a scalar setting before its range is checked."""
-    return (
-        isinstance(value, int | float) and not isinstance(value, bool) and bool(np.isfinite(value))
-    )
+    return is_number(value) and bool(np.isfinite(value))

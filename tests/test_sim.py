@@ -348,6 +348,7 @@ def test_method_tables_are_validated(tmp_path, table, match):
         ('[tuning]\nrule = "constrained"\nrelaxed = "clik"', "relaxed = 'clik': expected a list"),
         ("[tuning]\nt_p = 4.0", "unknown key 't_p'"),  # whose t_p? no rule named
         ('[tuning]\nrule = "constrained"\nt_p = -1', "t_p = -1: expected a preset time > 0"),
+        ('[tuning]\nrule = "constrained"\nt_p = inf', "t_p = inf: expected a preset time > 0"),
     ],
 )
 def test_tuning_records_are_validated(tmp_path, table, match):

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..allocation.update import EffectorCentric
 from ..allocation.weights import AllocationWeights
-from ..exceptions import ConfigurationError
+from ..exceptions import ConfigurationError, is_number
 
 ALLOCATION_KEYS = {
     "rotation_compensation": "true or false",
@@ -62,11 +62,7 @@ def _check_types(table: dict[str, Any], where: str) -> None:
             known = ", ".join(ALLOCATION_KEYS)
             raise ConfigurationError(f"{where}: unknown key {key!r}; known keys: {known}")
         numbers = val if key == "base_band" and isinstance(val, list) else [val]
-        ok = (
-            isinstance(val, bool)
-            if key in _BOOLEAN
-            else all(isinstance(v, int | float) and not isinstance(v, bool) for v in numbers)
-        )
+        ok = isinstance(val, bool) if key in _BOOLEAN else all(is_number(v) for v in numbers)
         if not ok:
             raise ConfigurationError(f"{where}: {key} = {val!r}: expected {ALLOCATION_KEYS[key]}")
 

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from ..exceptions import ConfigurationError
+from ..exceptions import ConfigurationError, is_real
 from ..tracking.feasibility import Capacity
 from .plants import PLANTS
 
@@ -54,12 +54,8 @@ class Calibration:
 
 
 def _number(value: Any) -> bool:
-    return (
-        isinstance(value, int | float)
-        and not isinstance(value, bool)
-        and bool(np.isfinite(value))
-        and value >= 0
-    )
+    """A finite TOML number >= 0."""
+    return is_real(value) and value >= 0
 
 
 def parse_calibration(table: Any, source: str) -> dict[str, Calibration]:

@@ -15,7 +15,7 @@ from ..allocation.update import EffectorCentric
 from ..allocation.weights import AllocationWeights
 from ..controllers.base import Task
 from ..controllers.registry import check_options
-from ..exceptions import CasadiAmError, ConfigurationError, LemmaWarning
+from ..exceptions import CasadiAmError, ConfigurationError, LemmaWarning, is_number, is_real
 from ..tracking.design import task_trajectory, vehicle_verdict
 from ..tracking.envelope import EPS_RATIO
 from ..tracking.feasibility import Capacity, Feasibility
@@ -327,16 +327,12 @@ def _check_keys(data: dict[str, Any], source: str) -> None:
             raise ConfigurationError(f"{source}: {table} = {data[table]!r}: expected a table")
 
 
-def _is_number(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)
-
-
 def _vec(data: dict[str, Any], key: str, where: str) -> np.ndarray:
     if key not in data:
         raise ConfigurationError(f"{where}: missing key {key!r}")
     val = data[key]
     items = val if isinstance(val, list) else [val]
-    if not all(_is_number(v) for v in items):
+    if not all(is_number(v) for v in items):
         raise ConfigurationError(f"{where}: {key} = {val!r} is not numeric")
     arr = np.asarray(val, dtype=float)
     if arr.shape != (3,) or not np.all(np.isfinite(arr)):
@@ -350,7 +346,7 @@ def _num(data: dict[str, Any], key: str, where: str, default: float | None = Non
             raise ConfigurationError(f"{where}: missing key {key!r}")
         return default
     val = data[key]
-    if not _is_number(val) or not np.isfinite(val):
+    if not is_real(val):
         raise ConfigurationError(f"{where}: {key} = {val!r} must be a finite number")
     return float(val)
 
@@ -398,7 +394,7 @@ def _tuned_t_p(table: dict[str, Any], rule: str, where: str) -> dict[str, float]
     if "t_p" not in table:
         return {}
     value = table["t_p"]
-    if not _is_number(value) or not value > 0:
+    if not is_real(value) or not value > 0:
         raise ConfigurationError(f"{where}: t_p = {value!r}: expected a preset time > 0 [s]")
     return {rule: float(value)}
 

@@ -25,7 +25,7 @@ from ..controllers.base import ControlCommand, Controller, Measurement, Task
 from ..exceptions import ConfigurationError, SimulationDivergedError, UnreachableError
 from ..model.chain import AerialManipulator, default_robot
 from ..model.platform import PlatformParameters
-from ..tracking.gains import TrackingGains
+from ..tracking.law import PresetTrackingLaw
 from .compiled_loop import CompiledLoop, supports_compiled_loop
 from .delta import LawInputs, law_terms, summarize, z_shares
 from .dispersion import FlightDraw, vehicle_parameters
@@ -495,9 +495,11 @@ class Simulator:
         sources = rec.delta_sources(self.robot, dt)
         if sources is None:
             return None
-        gains = getattr(controller, "gains", None)
+        # The law's own terms are the preset law's (CLIK and the MPC have none).
+        law = getattr(controller, "law", None)
         shares = None
-        if isinstance(gains, TrackingGains):
+        if isinstance(law, PresetTrackingLaw):
+            gains = law.gains
             on_z, on_integral, initial = law_terms(
                 LawInputs(
                     dt,
@@ -510,7 +512,7 @@ class Simulator:
                     series["delta_hat"],
                     gains.Lambda,
                     gains.K,
-                    getattr(getattr(controller, "law", None), "v_sat", np.full(3, np.inf)),
+                    law.v_sat,
                     gains.anchor_share,
                     series["p_B_d"],
                     rec.alloc["sdot"][:, :3],

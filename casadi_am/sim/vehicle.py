@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from ..allocation.limits import Limits
-from ..exceptions import CasadiAmError, ConfigurationError
+from ..exceptions import CasadiAmError, ConfigurationError, is_real
 from ..model.chain import AerialManipulator, default_robot
 from ..model.delta import DeltaArm, DeltaGeometry
 from ..model.fourbar import FourBar
@@ -132,11 +132,6 @@ class Vehicle:
         }
 
 
-def _finite_number(v: Any) -> bool:
-    """A TOML number (not a flag) that is finite."""
-    return isinstance(v, int | float) and not isinstance(v, bool) and bool(np.isfinite(v))
-
-
 def _value(default: Any, value: Any, where: str, key: str) -> Any:
     """``value`` in the type of the field's ``default``: a number, a string, a flag, or a list
     of numbers as long as the default's (a tuple or an array)."""
@@ -147,12 +142,12 @@ def _value(default: Any, value: Any, where: str, key: str) -> Any:
         if isinstance(value, str):
             return value
     elif isinstance(default, int | float):
-        if _finite_number(value):
+        if is_real(value):
             return float(value)
     elif (
         isinstance(value, list)
         and len(value) == np.size(default)
-        and all(_finite_number(v) for v in value)
+        and all(is_real(v) for v in value)
     ):
         floats = [float(v) for v in value]
         return tuple(floats) if isinstance(default, tuple) else np.array(floats)
@@ -164,7 +159,7 @@ def _value(default: Any, value: Any, where: str, key: str) -> Any:
 def _per_axis(value: Any, where: str, key: str, default: Any) -> Any:
     """A limit: one number for every axis, or a list of three (``Limits`` broadcasts)."""
     items = value if isinstance(value, list) else [value]
-    if len(items) in (1, 3) and all(_finite_number(v) for v in items):
+    if len(items) in (1, 3) and all(is_real(v) for v in items):
         return float(value) if not isinstance(value, list) else np.array(value, dtype=float)
     raise ConfigurationError(
         f"{where}: {key} = {value!r}: expected a finite number (every axis) or a list of 3 "
