@@ -141,7 +141,7 @@ def test_at_the_old_horizontal_limit_the_diagonal_task_needs_the_tilt_reserve():
     assert TILT_COUPLING == 0.0 and _accepted_with(task, TILT_COUPLING)
     out = run_one(RunSpec(task, "preset", 2, compiled=True, disturbances=drawn))
     assert out["worst_envelope_ratio"] < 1.0
-    # With the drawn flights' steady error (the sensors' biases, 4.5-5.6 mm) the designer keeps
+    # With the drawn flights' steady error (the sensors' biases, 6.3-7.4 mm) the designer keeps
     # more of a 1 cm rho_inf free and refuses it: one of the family's cautious refusals.
     assert not task.feasibility().feasible
 
