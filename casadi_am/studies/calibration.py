@@ -122,8 +122,8 @@ def family_scale(scenario: Scenario, capacity: Capacity) -> float:
     :data:`SCALE_STEP` (from 1 up or down, within :data:`SCALE_RANGE`) at which the designer,
     with ``capacity`` and no tilt coupling, accepts at least :data:`ACCEPTED_SHARE` of the
     family. The family then asks each vehicle for moves about half of which lie beyond what
-    the designer accepts, whatever its limits (1 for the default vehicle on both plants; the
-    smallest scale of the range where even that refuses more)."""
+    the designer accepts, whatever its limits (1 for the default vehicle on both plants). A
+    vehicle for which no scale of the range is enough gets the smallest."""
     cap = replace(capacity, tilt_coupling=0.0)
 
     def enough(scale: float) -> bool:
@@ -134,18 +134,16 @@ def family_scale(scenario: Scenario, capacity: Capacity) -> float:
         return accepted >= ACCEPTED_SHARE * len(tasks)
 
     lo, hi = SCALE_RANGE
-    n_up, n_down = round((hi - 1.0) / SCALE_STEP), round((1.0 - lo) / SCALE_STEP)
+    up = [round(1.0 + k * SCALE_STEP, 6) for k in range(1, round((hi - 1.0) / SCALE_STEP) + 1)]
+    down = [round(1.0 - k * SCALE_STEP, 6) for k in range(1, round((1.0 - lo) / SCALE_STEP) + 1)]
     if enough(1.0):
         scale = 1.0
-        for k in range(1, n_up + 1):
-            if not enough(1.0 + k * SCALE_STEP):
+        for candidate in up:
+            if not enough(candidate):
                 break
-            scale = 1.0 + k * SCALE_STEP
-        return round(scale, 6)
-    for k in range(1, n_down + 1):
-        if enough(1.0 - k * SCALE_STEP):
-            return round(1.0 - k * SCALE_STEP, 6)
-    return lo
+            scale = candidate
+        return scale
+    return next((candidate for candidate in down if enough(candidate)), lo)
 
 
 def bias_bound(jobs: Execution | int | None) -> np.ndarray:
