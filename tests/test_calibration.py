@@ -107,7 +107,7 @@ def test_calibrating_the_default_vehicle_gives_the_plants_numbers():
     np.testing.assert_allclose(again.vehicle.capacity().steady_error, steady, rtol=1e-2)
 
 
-def test_the_command_writes_the_table_and_the_json(tmp_path, monkeypatch):
+def test_the_command_writes_the_table_and_the_json(tmp_path, monkeypatch, capsys):
     """``casadi-am calibrate``'s outputs, from a stand-in for the measurement (the real one
     is the test above)."""
     from casadi_am.cli import calibrate as cli
@@ -145,6 +145,10 @@ def test_the_command_writes_the_table_and_the_json(tmp_path, monkeypatch):
         main(["calibrate", "--seeds", "2", "--out", str(out), "--json", str(tmp_path / "c.json")])
         == 0
     )
+    shown = capsys.readouterr().out
+    assert "residual, worst |e + b|" in shown and "1.00, 2.00, 0.00" in shown
+    assert "largest position bias drawn" in shown and "3.00, 3.00, 3.00" in shown
+    assert "0.85-1.70 m: scale 1" in shown
     text = (out / "calibration.toml").read_text()
     assert "[calibration.casadi]" in text and "above 0.01 s^2" in text
     assert tomllib.loads(text)["calibration"]["casadi"] == {"steady_error": [0.004, 0.005, 0.003]}
