@@ -73,6 +73,12 @@ int cam_qp_init(cam_qp *qp, int n, int m, double tolerance) {
   return 0;
 }
 
+void cam_qp_cold(cam_qp *qp) {
+  const int nc = qp->rows_only ? qp->m : qp->n + qp->m;
+  int i;
+  for (i = 0; i < nc; ++i) qp->work.sense[i] = 0; /* the equalities come back at the solve */
+}
+
 /* DAQP on the data already in qp->prob (nc constraints, hot marking `hot`): the LDP form
    refreshed, the previous working set re-activated, a failed hot start retried cold. */
 static int run(cam_qp *qp, int nc, int hot, double *x, double *z, double *y) {
@@ -80,7 +86,7 @@ static int run(cam_qp *qp, int nc, int hot, double *x, double *z, double *y) {
   int i, attempt, *sense = qp->work.sense;
   if (update_ldp((qp->rows_only ? 0 : UPDATE_Rinv) + UPDATE_M + UPDATE_v + UPDATE_d,
                  &qp->work) < 0) {
-    for (i = 0; i < nc; ++i) sense[i] = 0;
+    cam_qp_cold(qp);
     return 1;
   }
   /* A hot start from a distant previous problem can make DAQP fail where a cold start
@@ -94,7 +100,7 @@ static int run(cam_qp *qp, int nc, int hot, double *x, double *z, double *y) {
     for (i = 0; i < nc; ++i) /* cold: only the equalities stay in the working set */
       sense[i] = qp->prob.blower[i] == qp->prob.bupper[i] ? ACTIVE + IMMUTABLE : 0;
     if (attempt == 1 || !hot) {
-      for (i = 0; i < nc; ++i) sense[i] = 0; /* start the next solve cold */
+      cam_qp_cold(qp); /* start the next solve cold */
       return qp->result.exitflag == 0 ? 2 : qp->result.exitflag;
     }
   }
@@ -184,12 +190,6 @@ int cam_qp_solve_rows(cam_qp *qp, const double *g, const double *lo, const doubl
   memcpy(qp->prob.f, g, (size_t)qp->n * sizeof(double));
   for (i = 0; i < qp->m; ++i) hot |= set_bounds(qp, i, lo[i], hi[i]);
   return run(qp, qp->m, hot, x, NULL, NULL);
-}
-
-void cam_qp_cold(cam_qp *qp) {
-  const int nc = qp->rows_only ? qp->m : qp->n + qp->m;
-  int i;
-  for (i = 0; i < nc; ++i) qp->work.sense[i] = 0; /* the equalities come back at the solve */
 }
 
 int cam_qp_iterations(const cam_qp *qp) { return qp->result.iter; }

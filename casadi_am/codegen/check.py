@@ -289,7 +289,7 @@ def check(
     # On the flight extremes the C step may fall back where the double model solves (OSQP
     # at 1e-10 absolute on 1e6-sized data): compared where it solved, its fallbacks counted
     # and every command, whatever the status, held to the limits.
-    flight_diff = results["flight"][1]
+    flight_diff = results["flight"].worst_solved
     worst = max([diff, flight_diff, *closed.values()])
     mallocs = max(int(loop["mallocs_in_loop"]), int(stress["mallocs_in_loop"]))
     report = CheckReport(
@@ -307,9 +307,9 @@ def check(
         python_step_us_median=python_step_time(gen, every[:: max(1, len(every) // 600)]),
         python_step_us_median_random=python_step_time(gen, inputs[:300]),
         fallbacks={
-            "compared": sum(r[2] for k, r in results.items() if k != "flight"),
-            "flight": results["flight"][2],
-            "flight_model": results["flight"][3],
+            "compared": sum(r.c_fallbacks for k, r in results.items() if k != "flight"),
+            "flight": results["flight"].c_fallbacks,
+            "flight_model": results["flight"].model_fallbacks,
             "bench_closed_loop": int(loop["status_counts"][2]),
             "bench_random": int(stress["status_counts"][2]),
         },

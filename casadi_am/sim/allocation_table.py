@@ -12,11 +12,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-import numpy as np
-
 from ..allocation.update import EffectorCentric
 from ..allocation.weights import AllocationWeights
-from ..exceptions import ConfigurationError, is_number
+from ..exceptions import ConfigurationError, is_number, is_real
 
 ALLOCATION_KEYS = {
     "rotation_compensation": "true or false",
@@ -90,7 +88,7 @@ def parse_allocation(
     start = start or AllocationTable()
     for key in ("center_weight", "center_gain"):
         val = table.get(key, 0.0)
-        if not (np.isfinite(val) and val >= 0):
+        if not (is_real(val) and val >= 0):
             raise ConfigurationError(f"{where}: {key} = {val!r}: expected {ALLOCATION_KEYS[key]}")
     was, w = start.centric, start.weights
     try:
@@ -109,7 +107,7 @@ def parse_allocation(
     except ConfigurationError as err:
         raise ConfigurationError(f"{where}: {err}") from err
     approach = table.get("arm_approach_time", start.arm_approach_time)
-    if approach is not None and not (np.isfinite(approach) and approach >= 0):
+    if approach is not None and not (is_real(approach) and approach >= 0):
         raise ConfigurationError(
             f"{where}: arm_approach_time = {approach!r}: "
             f"expected {ALLOCATION_KEYS['arm_approach_time']}"
