@@ -44,6 +44,7 @@ from ..sim.dispersion import TRUNCATION, Dispersion
 from ..sim.plants import DEFAULT_PLANT, require_plant
 from ..sim.scenario import Scenario
 from ..tracking.feasibility import Capacity, check_feasibility
+from ..tracking.preset import PresetTrajectory
 from .parallel import Execution, RunSpec, execution, run_many
 
 DISTANCES = (0.85, 1.7)
@@ -124,14 +125,29 @@ def family_scale(scenario: Scenario, capacity: Capacity) -> float:
     family. The family then asks each vehicle for moves about half of which lie beyond what
     the designer accepts, whatever its limits (1 for the default vehicle on both plants). A
     vehicle for which no scale of the range is enough gets the smallest."""
+    return _scaled_family(scenario, capacity)[0]
+
+
+def _scaled_family(
+    scenario: Scenario, capacity: Capacity
+) -> tuple[float, list[Scenario], list[PresetTrajectory]]:
+    """:func:`family_scale`, with the family at that scale and its tasks' trajectories (built
+    once: the coupling's grid judges the same trajectories)."""
     cap = replace(capacity, tilt_coupling=0.0)
+    families: dict[float, tuple[list[Scenario], list[PresetTrajectory]]] = {}
+
+    def family(scale: float) -> tuple[list[Scenario], list[PresetTrajectory]]:
+        if scale not in families:
+            tasks = diagonal_family(scenario, scale)
+            families[scale] = (tasks, [t.trajectory()[0] for t in tasks])
+        return families[scale]
 
     def enough(scale: float) -> bool:
-        tasks = diagonal_family(scenario, scale)
+        trajectories = family(scale)[1]
         accepted = sum(
-            check_feasibility(t.trajectory()[0], cap, gains=scenario.gains).feasible for t in tasks
+            check_feasibility(tr, cap, gains=scenario.gains).feasible for tr in trajectories
         )
-        return accepted >= ACCEPTED_SHARE * len(tasks)
+        return accepted >= ACCEPTED_SHARE * len(trajectories)
 
     lo, hi = SCALE_RANGE
     up = [round(1.0 + k * SCALE_STEP, 6) for k in range(1, round((hi - 1.0) / SCALE_STEP) + 1)]
@@ -142,8 +158,9 @@ def family_scale(scenario: Scenario, capacity: Capacity) -> float:
             if not enough(candidate):
                 break
             scale = candidate
-        return scale
-    return next((candidate for candidate in down if enough(candidate)), lo)
+    else:
+        scale = next((candidate for candidate in down if enough(candidate)), lo)
+    return (scale, *family(scale))
 
 
 def bias_bound(jobs: Execution | int | None) -> np.ndarray:
@@ -204,8 +221,7 @@ def calibrate_tilt_coupling(
     accepted task), and per grid value the family's counts (``grid``: ``accepted_kept``,
     ``accepted_broke``, ``refused_broke``, ``refused_kept``)."""
     base = replace(scenario.vehicle.capacity(plant), steady_error=np.asarray(steady_error))
-    scale = family_scale(scenario, base)
-    tasks = diagonal_family(scenario, scale)
+    scale, tasks, trajectories = _scaled_family(scenario, base)
     specs = [RunSpec(sc, "preset", s, plant=plant) for sc in tasks for s in seeds]
     results = run_many(specs, jobs, progress)
     n = len(seeds)
@@ -213,7 +229,6 @@ def calibrate_tilt_coupling(
         all(r["envelope_violation_steps"] == 0 for r in results[i * n : (i + 1) * n])
         for i in range(len(tasks))
     ]
-    trajectories = [sc.trajectory()[0] for sc in tasks]
     grid = []
     for value in COUPLING_GRID:
         cap = replace(base, tilt_coupling=value)
