@@ -10,7 +10,9 @@
  *   fz   = P' g          the 3 x 2N layout of g, arm parts rotated by R, times L
  *   x    = P z           the 3 x 2N layout of z times L', arm parts rotated back by R'
  *   rows                 row r reads C[r] on its component's axis (a base row) or R'[axis, b]
- *                        C[r] on every axis b (an arm row), written into DAQP's own rows
+ *                        C[r] on every axis b (an arm row), written into DAQP's own rows,
+ *                        divided by the row's norm |C[r]| (the same at every attitude, so
+ *                        DAQP need not normalise them at each solve)
  *   A x                  the position rows' running sums and the acceleration rows' steps
  *   free = P (-fz)       the unconstrained minimiser, taken where it meets every bound and row
  *   fallback             clip(free, lb, ub) = clip(-H^-1 g, lb, ub), the allocator's
@@ -42,7 +44,7 @@ int cam_init(cam_workspace *ws) {
   if (!ws) return CAM_ERR_ARGUMENT;
   if (ws->ready == CAM_READY) cam_free(ws); /* initialised before: release that first */
   memset(ws, 0, sizeof(*ws));
-  flag = cam_qp_init_rows(&ws->qp, CAM_NX, CAM_NL, CAM_QP_TOLERANCE);
+  flag = cam_qp_init_rows(&ws->qp, CAM_NX, CAM_NL, CAM_QP_TOLERANCE, cam_mpc_norm);
   if (flag != 0) {
     cam_free(ws);
     return flag;
@@ -93,8 +95,9 @@ static void from_z(const cam_workspace *ws, const double *z, double *x) {
     }
 }
 
-/* The rows [A; I] P into DAQP's row-major rows: every nonzero (the zeros were written by
-   cam_init), as DAQP normalises them in place at each solve. */
+/* The rows [A; I] P, each divided by its norm (cam_mpc_C is, and the norm does not change with
+   the attitude: R is a rotation), into DAQP's row-major rows: every nonzero (the zeros were
+   written by cam_init). */
 static void write_rows(cam_workspace *ws) {
   double *M = cam_qp_rows(&ws->qp);
   int r, j, b;
@@ -156,8 +159,8 @@ static int solve_constrained(cam_workspace *ws) {
   for (i = 0; i < CAM_NX; ++i) /* max(1, |g|, |fz|) */
     size = fmax(size, fmax(fabs((double)ws->g[i]), fabs(ws->fz[i])));
   ws->ldp_steps++;
+  write_rows(ws); /* held as they are by DAQP: the retry reads them too */
   for (attempt = 0; attempt < 2; ++attempt) {
-    write_rows(ws); /* DAQP normalised them in place at the last solve */
     for (i = 0; i < CAM_NA; ++i) { /* the rows' bounds [l; lb], [u; ub], in the solver's */
       lo[i] = (double)ws->l[i];
       hi[i] = (double)ws->u[i];

@@ -1,7 +1,9 @@
 /* DAQP adapter (hand-written); see cam_qp.h and cam_qp_daqp.h.
  *
  * Set-up once with setup_daqp() (which allocates). Each solve copies the data in, marks
- * equal bounds as equality constraints, refreshes DAQP's LDP form with update_ldp(), resets
+ * equal bounds as equality constraints, refreshes DAQP's LDP form with update_ldp() (rows
+ * held normalised by the caller, cam_qp_init_rows with their norms, are not normalised
+ * again: only the bounds and the gradient are refreshed), resets
  * the factorisation and re-activates the constraints of the previous working set
  * (activate_constraints), then runs daqp_solve(): no allocation, and in closed loop the
  * working set is usually already the optimal one.
@@ -84,8 +86,9 @@ void cam_qp_cold(cam_qp *qp) {
 static int run(cam_qp *qp, int nc, int hot, double *x, double *z, double *y) {
   const int n = qp->n, m = qp->m;
   int i, attempt, *sense = qp->work.sense;
-  if (update_ldp((qp->rows_only ? 0 : UPDATE_Rinv) + UPDATE_M + UPDATE_v + UPDATE_d,
-                 &qp->work) < 0) {
+  /* Rows held normalised (cam_qp_init_rows with their norms) are not normalised again. */
+  const int rows = qp->normalised ? 0 : UPDATE_M;
+  if (update_ldp((qp->rows_only ? 0 : UPDATE_Rinv) + rows + UPDATE_v + UPDATE_d, &qp->work) < 0) {
     cam_qp_cold(qp);
     return 1;
   }
@@ -138,9 +141,11 @@ int cam_qp_solve(cam_qp *qp, const double *H, const double *g, const double *A,
   return run(qp, nc, hot, x, z, y);
 }
 
-int cam_qp_init_rows(cam_qp *qp, int n, int m, double tolerance) {
+int cam_qp_init_rows(cam_qp *qp, int n, int m, double tolerance, const double *norms) {
   int i, flag;
   DAQPWorkspace *w = &qp->work;
+  for (i = 0; norms && i < m; ++i)
+    if (!(norms[i] > 0)) return CAM_QP_ERR_SHAPE;
   /* no simple bounds: the variables are free, every constraint a row */
   if ((flag = take(qp, n, m, m, 0, (size_t)(2 * n + 2 * m))) != 0) return flag;
   qp->rows_only = 1;
@@ -152,8 +157,8 @@ int cam_qp_init_rows(cam_qp *qp, int n, int m, double tolerance) {
   qp->result.lam = NULL; /* the multipliers are not asked for */
   unbounded(qp, m);
   /* setup_daqp's allocations, but for the rows: DAQP's own M is the caller's rows (written
-     at cam_qp_rows(), normalised by DAQP in place), where setup_daqp would copy A into an M
-     of its own and hold the rows twice. DAQP frees them with its workspace. */
+     at cam_qp_rows(), normalised by the caller or by DAQP in place), where setup_daqp would
+     copy A into an M of its own and hold the rows twice. DAQP frees them with its workspace. */
   allocate_daqp_settings(w);
   allocate_daqp_workspace(w, n, 0);
   w->m = m;
@@ -172,7 +177,10 @@ int cam_qp_init_rows(cam_qp *qp, int n, int m, double tolerance) {
     cam_qp_free(qp);
     return CAM_QP_ERR_NOMEM;
   }
-  for (i = 0; i < m; ++i) w->scaling[i] = 1;
+  /* DAQP's row scaling: 1 / norm, applied to the bounds at each solve; with rows normalised
+     by DAQP (no norms) its refresh overwrites it. */
+  for (i = 0; i < m; ++i) w->scaling[i] = norms ? 1.0 / norms[i] : 1.0;
+  qp->normalised = norms != NULL;
   qp->prob.A = w->M; /* DAQP's refresh copies A into M: the same memory, a no-op */
   w->settings->primal_tol = tolerance;
   w->settings->iter_limit = CAM_QP_MAX_ITER;

@@ -17,6 +17,7 @@ struct cam_qp {
   int *sense;
   int ready;
   int rows_only; /* cam_qp_init_rows(): H = I, no simple bounds, the rows DAQP's own M */
+  int normalised; /* cam_qp_init_rows() with the rows' norms: the caller writes unit rows */
 };
 
 #ifdef CAM_PREFIX
@@ -34,10 +35,13 @@ double *cam_qp_rows(cam_qp *qp);
 
 /* A least-distance problem with m rows and no bounds on its n variables, min |x|^2 / 2 +
    g'x s.t. lo <= A x <= hi, its rows held once: in DAQP's own M, which the caller writes
-   (row-major, at cam_qp_rows(): every nonzero before each solve, as DAQP normalises the rows
-   in place; the zeros stay). Allocates (once) the rows and DAQP's workspace: m n + (n + 1)
-   (n + 2) / 2 + about 9 n + 6 m doubles. */
-int cam_qp_init_rows(cam_qp *qp, int n, int m, double tolerance);
+   (row-major, at cam_qp_rows(); the zeros stay). `norms` (m, each > 0), where the rows'
+   Euclidean norms are the same at every solve: the caller writes each row divided by its norm
+   (DAQP's normalised form) and the bounds as they are, and no solve normalises the rows again.
+   NULL: the caller writes the rows themselves, every nonzero before each solve, as DAQP
+   normalises them in place. Allocates (once) the rows and DAQP's workspace: m n + (n + 1)
+   (n + 2) / 2 + about 9 n + 6 m doubles; CAM_QP_ERR_SHAPE for a norm that is not positive. */
+int cam_qp_init_rows(cam_qp *qp, int n, int m, double tolerance, const double *norms);
 
 /* The solver's own arrays of the rows' lower and upper bounds (m each): a caller may fill
    them and pass them to cam_qp_solve_rows, which then reads them in place. */

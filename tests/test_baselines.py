@@ -155,6 +155,24 @@ def test_least_distance_form_has_the_qps_solution():
     assert float(ldp(0.5 * np.eye(3), np.zeros(n))[2]) == 0  # two steps do not mend it
 
 
+def test_the_least_distance_rows_norms_do_not_change_with_the_attitude():
+    """``LdpTables.norms``, which the generated step writes its rows divided by (DAQP then does
+    not normalise them at each solve), is each row's norm of ``[A; I] P`` at any attitude."""
+    from casadi_am.allocation.mpc_qp import ldp_tables, mpc_ldp_functions
+
+    al = ReferenceAllocator(ROBOT, dt=0.01, rotation_compensation=False)
+    settings = MpcSettings(horizon=6)
+    tables = ldp_tables(al, settings)
+    assert tables is not None
+    ldp, _ = mpc_ldp_functions(al, settings, tables)
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        R_k = Rotation.from_rotvec(rng.normal(0, 0.6, 3)).as_matrix()
+        Mt = np.array(ldp(R_k, np.zeros(6 * settings.horizon))[0])
+        np.testing.assert_allclose(np.linalg.norm(Mt, axis=0), tables.norms, rtol=1e-14)
+    assert np.all(tables.norms > 0)
+
+
 def test_an_accepted_attitude_is_made_a_rotation_and_a_rotation_kept_to_the_bit():
     """The MPC's closed forms hold for a rotation: a float32 quaternion's matrix (orthonormal
     to 1e-7, which the steps accept) is taken to its nearest rotation by two Newton-Schulz

@@ -114,6 +114,9 @@ class LdpTables:
             3 x 2N layout of ``z`` times its transpose, the arm parts then times ``R'``.
         C: (12N - 6 + 6N, 2N) each row's coefficients over the stage-parts.
         comp: (12N - 6 + 6N,) the component each row acts on.
+        norms: (12N - 6 + 6N,) each row's Euclidean norm, ``|C[r]|``, at every attitude: an
+            arm row's entries ``R'[axis, b] C[r, j]`` have the norm of ``C[r]`` for a rotation
+            ``R``. A solver that normalises its rows (DAQP) can take them normalised once.
         rate: (6,) the position rows' approach rate :func:`position_rate`.
         dt: control period [s].
         horizon: ``N``.
@@ -122,6 +125,7 @@ class LdpTables:
     L: np.ndarray
     C: np.ndarray
     comp: np.ndarray
+    norms: np.ndarray
     rate: np.ndarray
     dt: float
     horizon: int
@@ -144,7 +148,8 @@ def ldp_tables(allocator: ReferenceAllocator, settings: MpcSettings) -> LdpTable
     assert all(set(np.flatnonzero(row) % 6) == {c} for row, c in zip(rows, comp, strict=True))
     C = np.stack([rows[r, c::6] @ L_inv_t[c // 3 :: 2, :] for r, c in enumerate(comp)])
     rate = position_rate(allocator)
-    return LdpTables(L_inv_t, C, comp.astype(int), rate, float(allocator.dt), N)
+    norms = np.linalg.norm(C, axis=1)
+    return LdpTables(L_inv_t, C, comp.astype(int), norms, rate, float(allocator.dt), N)
 
 
 def orthonormal_attitude(R_B: Any) -> Any:

@@ -118,6 +118,7 @@ def mpc_tables_header(steps: StepFunctions) -> str:
     if t is None:
         return head + "/* Not the MPC's least-distance step: nothing here. */\n"
     n = 2 * t.horizon
+    unit = t.C / t.norms[:, None]
     return f"""{head}#ifndef CAM_MPC_TABLES_H
 #define CAM_MPC_TABLES_H
 
@@ -126,8 +127,11 @@ def mpc_tables_header(steps: StepFunctions) -> str:
 
 /* L = L'^-1 of the x axis's Hessian factor M = L L' ({n} x {n}, row-major, upper). */
 static const double cam_mpc_L[{n * n}] = {_c_array(t.L.ravel(), "double")};
-/* Row r's coefficients over the stage-parts ({t.C.shape[0]} x {n}, row-major). */
-static const double cam_mpc_C[{t.C.size}] = {_c_array(t.C.ravel(), "double")};
+/* Row r's coefficients over the stage-parts, divided by the row's norm ({t.C.shape[0]} x {n},
+   row-major). */
+static const double cam_mpc_C[{t.C.size}] = {_c_array(unit.ravel(), "double")};
+/* Row r's norm, |C[r]|: the norm of the row of [A; I] P at every attitude. */
+static const double cam_mpc_norm[{t.norms.size}] = {_c_array(t.norms, "double")};
 /* The component (3 part + axis) of x each row acts on. */
 static const unsigned char cam_mpc_comp[{t.comp.size}] = {_c_array(t.comp, "int")};
 /* The position rows' approach rate per component. */

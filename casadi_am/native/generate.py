@@ -138,7 +138,14 @@ def generator_hash() -> str:
     here = Path(__file__).parent
     texts += [
         (n, (here / n).read_text(encoding="utf-8"))
-        for n in ("generate.py", "steps.py", "solver_source.py")
+        for n in (
+            "generate.py",
+            "files.py",
+            "options.py",
+            "targets.py",
+            "steps.py",
+            "solver_source.py",
+        )
     ]
     return hashlib.sha256(repr((ca.CasadiMeta.version(), texts)).encode()).hexdigest()
 
