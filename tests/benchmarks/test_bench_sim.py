@@ -46,3 +46,21 @@ def test_grasp_and_carry_mission_compiled(benchmark, method):
         rounds=3,
     )
     assert mission.grasp.metrics.envelope_violation_steps == 0
+
+
+@pytest.mark.parametrize("payload", [0.0, 0.4])
+def test_mpc_run_compiled_by_payload(benchmark, payload):
+    """The MPC's compiled run with an unmodelled payload [kg] at the effector: the robustness
+    study's heavy cells, where its arm sits at its box and most of its QPs are constrained
+    (docs/robustness.md, the speed section)."""
+    from casadi_am.sim.disturbances import disturbed_settings
+
+    base = Simulator(default_robot(), compiled=True)
+    sim = base.with_settings(disturbed_settings(base.settings, {"payload": payload}))
+    sc = load_scenario("static-point")
+    run_scenario(sc, "mpc", simulator=sim, compiled=True)  # build (and compile) once
+    res = benchmark.pedantic(
+        run_scenario, args=(sc, "mpc"), kwargs={"simulator": sim, "compiled": True}, rounds=3
+    )
+    assert not res.crashed  # a run, not a failure
+    assert int(res.series["fallback"].sum()) == 0  # every period the QP's own answer
