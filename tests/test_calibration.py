@@ -107,6 +107,20 @@ def test_calibrating_the_default_vehicle_gives_the_plants_numbers():
     np.testing.assert_allclose(again.vehicle.capacity().steady_error, steady, rtol=1e-2)
 
 
+def test_the_result_names_the_dispersion_its_flights_were_drawn_with(monkeypatch):
+    """A number of jobs is the studies' default execution: drawn flights, dispersion 1, and
+    the result says so (the measurements stood in for)."""
+    from casadi_am.studies import calibration
+
+    hold = {"steady_error_m": [0.0] * 3}
+    monkeypatch.setattr(calibration, "measure_steady_error", lambda *a: hold)
+    coupling = {"tasks": 72, "scale": 1.0, "tilt_coupling_s2": 0.0, "grid": []}
+    monkeypatch.setattr(calibration, "calibrate_tilt_coupling", lambda *a: coupling)
+    assert calibrate(static_point_with(), jobs=1)["dispersion"] == 1.0
+    nominal = Execution(jobs=1, dispersion=0.0)
+    assert calibrate(static_point_with(), jobs=nominal)["dispersion"] == 0.0
+
+
 def test_the_command_writes_the_table_and_the_json(tmp_path, monkeypatch, capsys):
     """``casadi-am calibrate``'s outputs, from a stand-in for the measurement (the real one
     is the test above)."""

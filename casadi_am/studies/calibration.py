@@ -279,7 +279,7 @@ def calibrate(
         "plant": plant,
         "seeds": list(chosen),
         "hold_seeds": list(held),
-        "dispersion": getattr(jobs, "dispersion", None),
+        "dispersion": execution(jobs).dispersion,
         **steady,
         **{k: v for k, v in coupling.items() if k not in ("tasks", "scale")},
         "family_tasks": coupling["tasks"],
