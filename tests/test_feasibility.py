@@ -118,10 +118,12 @@ NOMINAL_STEADY_ERROR = np.array([0.60e-3, 0.54e-3, 0.22e-3])
 shipped value until 2026-12-24): the reserve's tests judge with it, as its calibration did."""
 
 
-def _accepted_with(task, coupling):
-    cap = replace(
-        task.vehicle.capacity("casadi"), tilt_coupling=coupling, steady_error=NOMINAL_STEADY_ERROR
-    )
+def _accepted_with(task, coupling=None, plant="casadi"):
+    """The designer's verdict on ``task`` with the nominal steady error, on ``plant``, with
+    ``coupling`` [s^2] as its tilt reserve (``None``: the plant's)."""
+    cap = replace(task.vehicle.capacity(plant), steady_error=NOMINAL_STEADY_ERROR)
+    if coupling is not None:
+        cap = replace(cap, tilt_coupling=coupling)
     return task.feasibility(capacity=cap).feasible
 
 
@@ -157,8 +159,7 @@ def test_a_tight_rho_inf_is_accepted_at_the_default_limit_and_holds(compiled_sim
     old = _at_the_old_horizontal_limit(tight)
     assert not _accepted_with(old, 0.004)
     for plant in ("casadi", "mujoco"):
-        cap = replace(tight.vehicle.capacity(plant), steady_error=NOMINAL_STEADY_ERROR)
-        assert tight.feasibility(capacity=cap).feasible
+        assert _accepted_with(tight, plant=plant)
     drawn = tight.feasibility()
     assert not drawn.feasible and drawn.axis == 0 and drawn.suggested_t_p > tight.t_p
     res = run_scenario(tight, "preset", 0, simulator=compiled_sim, compiled=True)
