@@ -89,14 +89,14 @@ def test_calibrating_the_default_vehicle_gives_the_plants_numbers():
     """One nominal flight per task on the default vehicle: the rule gives the CasADi plant's
     tilt coupling (0 at the default limits), with the family's counts of docs/feasibility.md
     (judged with the nominal vehicle's steady error, the family's scale is 1.1: 40 accepted
-    and kept, 26 refused that broke), and a steady error of the plant's size."""
+    and kept, 24 refused that broke), and a steady error of the plant's size."""
     sc = static_point_with()
     nominal = Execution(jobs=2, compiled=True, dispersion=0.0)
     result = calibrate(sc, seeds=1, first_seed=0, jobs=nominal, hold_seeds=3)
     assert result["tilt_coupling_s2"] == PLANTS["casadi"].tilt_coupling == 0.0
     assert result["family_scale"] == 1.1
     first = result["grid"][0]
-    assert (first["accepted_kept"], first["accepted_broke"], first["refused_broke"]) == (40, 0, 26)
+    assert (first["accepted_kept"], first["accepted_broke"], first["refused_broke"]) == (40, 0, 24)
     assert [g["tilt_coupling_s2"] for g in result["grid"]] == list(COUPLING_GRID)
     steady = np.array(result["steady_error_m"])
     assert np.all(steady > 0) and np.all(steady < 1e-3)  # the nominal vehicle: noise alone
@@ -174,8 +174,9 @@ def test_the_shipped_steady_error_is_what_the_hold_measures():
     tuning seeds 1000-1019 in drawn flights, rounded to 0.01 mm: ``casadi-am calibrate``'s
     measurement, not a typed-in number. It is the loop's worst residual ``|e + b|`` plus the
     largest position-sensor bias a flight draws, so it bounds the hold on seeds it never saw:
-    the evaluation seeds 0-19, whose worst ``|e|`` (5.90, 5.52 mm on x, y) passed the worst
-    ``|e|`` of the tuning seeds (4.78, 4.53 mm), the rule before."""
+    the evaluation seeds 0-19, whose worst ``|e|`` passed the worst ``|e|`` of the tuning seeds
+    by more than 1 mm on x or y (5.90, 5.52 against 4.78, 4.53 mm on the plant before its
+    two-body coupling), the rule before."""
     from casadi_am.sim.dispersion import TRUNCATION, Dispersion
     from casadi_am.studies.calibration import FIRST_SEED, HOLD_SEEDS, measure_steady_error
     from casadi_am.tracking.feasibility import STEADY_ERROR

@@ -127,23 +127,25 @@ def _accepted_with(task, coupling=None, plant="casadi"):
     return task.feasibility(capacity=cap).feasible
 
 
-def test_at_the_old_horizontal_limit_the_diagonal_task_needs_the_tilt_reserve():
-    """At 2.5 m/s^2 on x and y the diagonal start tilts the base to the flight controller's
-    limit and the base sags: the calibration family needed a reserve of 0.004 s^2 on z. Without
-    it the deciding task is accepted and leaves its envelope in the drawn flight of seed 2; with
-    it, refused. At the default limit (2.0 m/s^2 on x and y) the same task needs no reserve: it
-    is accepted and keeps its envelope in that flight (docs/feasibility.md). The reserve is
-    judged with the steady error it was calibrated with, the nominal vehicle's."""
+def test_the_diagonal_task_needs_no_tilt_reserve_at_either_horizontal_limit():
+    """The tilt reserve's deciding task: a reserve of 0.004 s^2 refuses it at 2.5 m/s^2 on x
+    and y, 0.003 does not. On the plant before its two-body coupling the diagonal start at 2.5
+    m/s^2 sagged the base and the task, accepted without the reserve, left its envelope in the
+    drawn flight of seed 2, so the calibration set 0.004. With the coupling the calibration
+    measures no reserve at either limit, and the task accepted without one keeps its envelope
+    in that flight at both (docs/feasibility.md). Judged with the steady error the reserve was
+    calibrated with, the nominal vehicle's."""
     task = _diagonal_task(load_scenario("static-point"))
     old = _at_the_old_horizontal_limit(task)
     assert _accepted_with(old, 0.003) and not _accepted_with(old, 0.004)
+    assert _accepted_with(old, TILT_COUPLING)
     drawn = {"dispersion": 1.0}
     out = run_one(RunSpec(old, "preset", 2, compiled=True, disturbances=drawn))
-    assert out["worst_envelope_ratio"] > 1.0
+    assert out["worst_envelope_ratio"] < 1.0
     assert TILT_COUPLING == 0.0 and _accepted_with(task, TILT_COUPLING)
     out = run_one(RunSpec(task, "preset", 2, compiled=True, disturbances=drawn))
     assert out["worst_envelope_ratio"] < 1.0
-    # With the drawn flights' steady error (the sensors' biases, 6.3-7.4 mm) the designer keeps
+    # With the drawn flights' steady error (the sensors' biases, 6.3-7.2 mm) the designer keeps
     # more of a 1 cm rho_inf free and refuses it: one of the family's cautious refusals.
     assert not task.feasibility().feasible
 
@@ -152,7 +154,7 @@ def test_a_tight_rho_inf_is_accepted_at_the_default_limit_and_holds(compiled_sim
     """Static point with rho_inf = 1 cm: at 2.5 m/s^2 on x and y the base sagged in the diagonal
     start and the designer, with its reserve, refused it on z with a suggested preset time. At
     the default limit, judged with the nominal vehicle's steady error, it is accepted on both
-    plants, and it holds on each in the nominal flight. With the drawn flights' bound (7.4 mm
+    plants, and it holds on each in the nominal flight. With the drawn flights' bound (7.2 mm
     on x) too little of the 1 cm is left on x: refused, with a longer preset time named."""
     sc = load_scenario("static-point")
     tight = replace(sc, rho_inf=np.full(3, 0.01))

@@ -2,8 +2,10 @@ import json
 import tomllib
 from dataclasses import replace
 
+import casadi as ca
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from casadi_am import ConfigurationError, PlatformParameters, UnreachableError
 from casadi_am.allocation import ReferenceAllocator
@@ -12,13 +14,27 @@ from casadi_am.fastfn import FastFunction
 from casadi_am.sim import BUILT_IN, Simulator, load_scenario
 from casadi_am.sim.flight_controller import FlightControllerGains
 from casadi_am.sim.plant import (
+    K_ARM,
+    K_INERTIA,
+    K_MASS,
     NU,
+    PLANT_PARAMETERS,
+    U_MP,
+    U_PAR,
     U_PD,
     U_TH,
+    U_WIND,
     X_P,
+    X_Q,
+    X_T,
+    X_TH,
+    X_THD,
     X_V,
+    X_W,
     ServoParameters,
+    arm_offset_expr,
     hover_state,
+    plant_ode,
     plant_step_function,
 )
 from casadi_am.sim.runner import default_robot, run_scenario
@@ -77,6 +93,52 @@ def test_arm_reaction_pushes_the_base_the_other_way():
         xs.append(STEP(xs[-1], u)[0])
     v_x = np.array([s[X_V][0] for s in xs])
     assert v_x[5] < 0.0 and v_x.min() < -1e-3
+
+
+def test_the_frame_and_the_arm_conserve_momentum_when_no_force_acts():
+    """With no thrust and no drag (the air moving with the base), the pair of the frame and
+    the lumped arm and payload falls at ``g`` and keeps its angular momentum about its common
+    centre of mass, however the arm and the attitude move; with the true vehicle's drawn
+    parameters too. The plant before (which left out ``omega_dot x r`` in the translation)
+    missed both by metres per second squared."""
+    x_s, u_s, xdot = plant_ode(ROBOT, PLAT, ServoParameters(), FlightControllerGains())
+    ode = ca.Function("ode", [x_s, u_s], [xdot])
+    th, thd, thdd = (ca.SX.sym(n, 3) for n in ("th", "thd", "thdd"))
+    r = arm_offset_expr(ROBOT, th)
+    r_dot = ca.jtimes(r, th, thd)
+    r_ddot = ca.jtimes(r, th, thdd) + ca.jtimes(r_dot, th, thd)
+    arm = ca.Function("arm", [th, thd, thdd], [r, r_dot, r_ddot])
+    rng = np.random.default_rng(7)
+    g = np.array([0.0, 0.0, PLAT.gravity])
+    for payload in (0.0, 0.5):
+        for _ in range(5):
+            params = 0.1 * rng.standard_normal(len(PLANT_PARAMETERS))
+            x = hover_state(PLAT, np.zeros(3), THETA0, payload, FlightControllerGains(), params)
+            quat = rng.standard_normal(4)
+            x[X_Q] = quat / np.linalg.norm(quat)
+            x[X_W] = rng.standard_normal(3)
+            x[X_V] = rng.standard_normal(3)
+            x[X_T] = 0.0
+            x[X_THD] = 2.0 * rng.standard_normal(3)
+            u = np.zeros(NU)
+            u[U_TH] = x[X_TH] + 0.3 * rng.standard_normal(3)
+            u[U_WIND] = x[X_V]
+            u[U_MP] = payload
+            u[U_PAR] = params
+            xd = np.asarray(ode(x, u)).ravel()
+            w, w_dot, a_B = x[X_W], xd[X_W], xd[X_V]
+            R = Rotation.from_quat(x[X_Q], scalar_first=True).as_matrix()
+            r0, r1, r2 = (np.asarray(v).ravel() for v in arm(x[X_TH], x[X_THD], xd[X_THD]))
+            k = 1.0 + params
+            m_a = PLAT.arm_moving_mass * k[K_ARM] + payload
+            m_b = (PLAT.quad_mass + PLAT.arm_base_mass) * k[K_MASS]
+            m, mu = m_a + m_b, m_a * m_b / (m_a + m_b)
+            J_b = np.diag(PLAT.inertia_diag) * k[K_INERTIA]
+            rel = r2 + 2 * np.cross(w, r1) + np.cross(w_dot, r0) + np.cross(w, np.cross(w, r0))
+            rel = R @ rel  # the effector's acceleration relative to the base, inertial
+            np.testing.assert_allclose(a_B + m_a / m * rel, g, atol=1e-9)
+            dL = R @ (J_b @ w_dot + np.cross(w, J_b @ w)) + mu * np.cross(R @ r0, rel)
+            np.testing.assert_allclose(dL, 0.0, atol=1e-9)
 
 
 def test_the_plants_shared_subexpressions_give_the_same_bits(sim):

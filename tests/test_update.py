@@ -160,13 +160,15 @@ def _arm_reference_swing(tilt_gain: float) -> tuple[float, float]:
     return float(np.sqrt(np.mean((q_d - mean)[n:-n] ** 2))), out["worst_envelope_ratio"]
 
 
-def test_the_tilt_gain_of_one_drives_a_limit_cycle_in_the_hold_with_a_payload():
-    """At ``k_t`` = 1 the arm that absorbs the base's tilt moves the 0.4 kg payload, whose
-    reaction tilts the base again: after ``t_p`` the arm's reference swings at about 2 Hz and
-    the effector leaves the envelope. At 0.75, the default, the loop is damped and the run
-    holds. Why the allocation protocol scores the whole run (docs/robustness.md)."""
-    swing, worst = _arm_reference_swing(1.0)
+def test_a_tilt_gain_past_one_drives_a_limit_cycle_in_the_hold_with_a_payload():
+    """The arm that absorbs the base's tilt moves the 0.4 kg payload, whose reaction tilts the
+    base again: a loop. At ``k_t`` = 1.25 after ``t_p`` the arm's reference swings and the
+    effector leaves the envelope; at 0.75 (the default) and at 1.0 the loop is damped and the
+    run holds. (On the plant before its two-body coupling the cycle began at 1.0: why the
+    allocation protocol scores the whole run; docs/plants.md, docs/robustness.md.)"""
+    swing, worst = _arm_reference_swing(1.25)
     assert swing > 0.05 and worst > 1.0
-    swing, worst = _arm_reference_swing(0.75)
-    assert swing < 0.01 and worst < 1.0
+    for gain in (1.0, 0.75):
+        swing, worst = _arm_reference_swing(gain)
+        assert swing < 0.01 and worst < 1.0
     assert EffectorCentric().tilt_gain == 0.75

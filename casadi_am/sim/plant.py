@@ -28,13 +28,20 @@ drawn per flight by :mod:`casadi_am.sim.dispersion`).
 
 Effects that make the base lag its reference (the paper's ``Delta``): the cascade itself,
 first-order motor lag with saturation, translational drag against the wind, servo lag and
-rate limits, and the arm's reaction on the base. The arm's moving mass ``m_a`` is lumped at
-the effector, at ``r = p_C^B + R_D^B fk(q(theta))`` from the body origin; it shifts the centre
-of mass (its weight acts at ``r``) and pushes back when it accelerates:
-``m a_B = F + m g e3 - m_a R (r_ddot + 2 omega x r_dot)`` and the torque
-``r x R'(m_a (g e3 - a_E))``. Rotational terms of the arm's acceleration
-(``omega_dot x r``, ``omega x (omega x r)``) and the change of inertia with ``r`` are left
-out (the inertia is taken at the arm's home pose).
+rate limits, and the arm's reaction on the base. The arm's moving mass and the payload,
+``m_a``, are lumped at the effector, at ``r = p_C^B + R_D^B fk(q(theta))`` from the body
+origin (the frame's centre of mass, inertia ``J_b``); with the rest of the vehicle they are
+two bodies, exactly. With ``F`` the thrust and drag, ``m`` the whole mass, ``mu = m_a (m -
+m_a) / m`` the reduced mass, ``P(r) = |r|^2 I - r r'`` and ``c = r_ddot + 2 omega x r_dot +
+omega x (omega x r)``:
+
+``(J_b + mu P(r)) omega_dot = tau - omega x J_b omega - (m_a / m) r x R'F - mu r x c``
+
+``m a_B = F + m g e3 - m_a R (c + omega_dot x r)``
+
+the rotation about the pair's common centre of mass (the weight exerts no torque about it)
+and the base pushed back by the arm's whole acceleration relative to it. Both conserve the
+pair's momentum and angular momentum when no force acts (tested).
 """
 
 from __future__ import annotations
@@ -138,13 +145,17 @@ def plant_ode(
     r = arm_offset_expr(robot, theta)
     r_dot = ca.jtimes(r, theta, theta_dot)
     r_ddot = ca.jtimes(r, theta, theta_ddot) + ca.jtimes(r_dot, theta, theta_dot)
-    rel_acc = r_ddot + 2.0 * ca.cross(w, r_dot)
+    # The effector's acceleration relative to the base, but for omega_dot x r (body frame).
+    c_acc = r_ddot + 2.0 * ca.cross(w, r_dot) + ca.cross(w, ca.cross(w, r))
 
     geom = ca.DM(motor_geometry(platform))
     wrench = ca.mtimes(geom, thrust)
     f_thrust = -wrench[0] * R[:, 2]
     f_drag = -platform.drag_coefficient * (v - u[U_WIND])
-    a_B = (f_thrust + m * g_vec + f_drag - m_a * ca.mtimes(R, rel_acc)) / m
+    J_b = ca.diag(ca.DM(platform.inertia_diag) * k[K_INERTIA])
+    a_B, w_dot = two_body_accelerations(
+        m, m_a, J_b, R, w, r, c_acc, f_thrust + f_drag, wrench[1:], g_vec
+    )
 
     # Flight controller on noisy measurements (its accelerometer: the base's true a_z).
     motors_cmd, di_v, di_w, dm_hat = flight_controller_expr(
@@ -167,14 +178,6 @@ def plant_ode(
     motor_tau = platform.motor_time_constant * k[K_MOTOR_TAU]
     thrust_dot = (k[K_MOTOR] * motors_cmd - thrust) / motor_tau
 
-    a_E = a_B + ca.mtimes(R, rel_acc)
-    f_arm_body = ca.mtimes(R.T, m_a * (g_vec - a_E))
-    tau = wrench[1:] + ca.cross(r, f_arm_body)
-    # The arm's moving mass and the payload add their point inertia at the home pose.
-    point = ca.DM(_point_inertia(robot))
-    J = ca.diag(ca.DM(platform.inertia_diag) * k[K_INERTIA]) + m_arm * point + payload * point
-    rhs = tau - ca.cross(w, ca.mtimes(J, w))
-    w_dot = ca.solve(J, rhs)
     omega_quat = ca.vertcat(
         ca.horzcat(0, -w[0], -w[1], -w[2]),
         ca.horzcat(w[0], 0, w[2], -w[1]),
@@ -189,6 +192,37 @@ def plant_ode(
     return x, u, xdot
 
 
+def two_body_accelerations(
+    m: Expr,
+    m_a: Expr,
+    J_b: Expr,
+    R: Expr,
+    w: Expr,
+    r: Expr,
+    c: Expr,
+    force: Expr,
+    torque: Expr,
+    g_vec: Expr,
+) -> tuple[Expr, Expr]:
+    """``(a_B, omega_dot)``: the base's acceleration (inertial, (3,) [m/s^2]) and its angular
+    acceleration (body, (3,) [rad/s^2]) of the frame (inertia ``J_b`` (3, 3) [kg m^2] about
+    the body origin, its centre of mass) and a point mass ``m_a`` [kg] at ``r`` (body, [m]),
+    ``m`` [kg] the pair's mass, ``c`` (body, [m/s^2]) the point's acceleration relative to
+    the frame but for ``omega_dot x r``, ``force`` the thrust and drag (inertial, [N]),
+    ``torque`` the rotors' (body, [N m]); the module's equations."""
+    mu = m_a * (m - m_a) / m  # the reduced mass
+    P_r = ca.sumsqr(r) * ca.SX.eye(3) - ca.mtimes(r, r.T)
+    rhs = (
+        torque
+        - (m_a / m) * ca.cross(r, ca.mtimes(R.T, force))
+        - mu * ca.cross(r, c)
+        - ca.cross(w, ca.mtimes(J_b, w))
+    )
+    w_dot = ca.solve(J_b + mu * P_r, rhs)
+    a_B = (force + m * g_vec - m_a * ca.mtimes(R, c + ca.cross(w_dot, r))) / m
+    return a_B, w_dot
+
+
 def servo_acceleration(
     servo: ServoParameters,
     theta: Expr,
@@ -201,13 +235,6 @@ def servo_acceleration(
     tau = servo.time_constant * time_constant_factor
     rate_des = ca.fmin(ca.fmax((theta_cmd - theta) / tau, -servo.rate_limit), servo.rate_limit)
     return (rate_des - theta_dot) / servo.speed_lag
-
-
-def _point_inertia(robot: AerialManipulator) -> np.ndarray:
-    """Inertia of a unit point mass at the arm's home pose, about the body origin [m^2]."""
-    r0 = robot.R_D_B @ robot.arm.centre() + robot.p_C_B
-    inertia: np.ndarray = float(r0 @ r0) * np.eye(3) - np.outer(r0, r0)
-    return inertia
 
 
 def plant_outputs_function(robot: AerialManipulator) -> ca.Function:
