@@ -11,6 +11,7 @@ from casadi_am import ConfigurationError, PlatformParameters
 from casadi_am.cli import main
 from casadi_am.exceptions import PlantNotInstalledError, UnknownPlantError
 from casadi_am.sim import Simulator, load_scenario
+from casadi_am.sim.disturbances import disturbed_settings
 from casadi_am.sim.flight_controller import FlightControllerGains
 from casadi_am.sim.mujoco_model import ArmMassSplit, MujocoSettings
 from casadi_am.sim.mujoco_plant import MujocoPlant
@@ -93,6 +94,32 @@ def test_an_arm_step_pushes_the_base_the_same_way_on_both_plants():
     assert a @ b / (np.linalg.norm(a) * np.linalg.norm(b)) > 0.99
     assert 0.3 < np.linalg.norm(b) / np.linalg.norm(a) < 1.0
     assert steps["mujoco"]["max_closure_error_m"] < CLOSURE_BOUND
+
+
+@pytest.mark.parametrize(("payload", "bound"), [(0.0, 0.01), (0.5, 0.02)])
+def test_the_plants_agree_when_they_carry_the_same_arm(payload, bound):
+    """With nearly all of the arm's mass at its effector on MuJoCo (90 %; its closed chain does
+    not solve with massless links), the two plants carry nearly the same arm, and the base flies
+    the same static-point run on both: the largest difference of its position over the run,
+    preset method, seed 0, the nominal flight, is 4.3 mm without payload and 6.4 mm with 0.5
+    kg at the effector. The CasADi plant before its two-body coupling (no ``omega_dot x r`` in
+    its translation) differed by 29.6 and 111.8 mm (docs/plants.md)."""
+    sc = load_scenario("static-point")
+    parts = sc.vehicle.simulator_parts()
+    casadi_sim = Simulator(**parts)
+    settings = disturbed_settings(casadi_sim.settings, {"payload": payload})
+    casadi_sim = casadi_sim.with_settings(settings)
+    split = MujocoSettings(mass_split=ArmMassSplit(0.05, 0.05, 0.9))
+    mj = MujocoPlant(
+        parts["robot"], parts["platform"], parts["servo"], parts["gains"], settings.dt, split
+    )
+    runs = [
+        run_scenario(sc, "preset", 0, simulator=sim)
+        for sim in (casadi_sim, Simulator(**parts, settings=settings, plant=mj))
+    ]
+    a, b = (r.series["p_B"] for r in runs)
+    n = min(len(a), len(b))
+    assert np.max(np.linalg.norm(a[:n] - b[:n], axis=1)) < bound
 
 
 @pytest.mark.parametrize("plant_name", PLANTS)
