@@ -351,6 +351,54 @@ def test_a_wrong_answer_reported_as_solved_takes_the_fallback(robot, bad_x, stat
     np.testing.assert_allclose(st.sdot, expected, atol=1e-12)
 
 
+class _WrongThenRight(Backend):
+    """Reports a point outside the box as optimal; its second attempt is the box QP's exact
+    answer (``right=True``) or another wrong one."""
+
+    name = "wrong-then-right"
+    capabilities = Capabilities()
+
+    def __init__(self, right: bool) -> None:
+        super().__init__()
+        self.right = right
+        self.second_attempts = 0
+
+    def _solve(self, problem: QPProblem, x0, y0) -> Solution:
+        return Solution(np.full(problem.n, 50.0), found=True, status="optimal")
+
+    def _second_attempt(self, problem: QPProblem) -> Solution | None:
+        self.second_attempts += 1
+        if not self.right:
+            return Solution(np.full(problem.n, -50.0), found=True, status="optimal again")
+        x = np.clip(np.linalg.solve(problem.H, -problem.g), problem.lb, problem.ub)
+        return Solution(x, found=True, status="exact", z=-(problem.H @ x + problem.g))
+
+
+@pytest.mark.parametrize("right", [True, False], ids=["accepted", "refused-again"])
+def test_an_answer_refused_gets_the_backends_second_attempt(robot, right):
+    """Where the acceptance rule refuses an answer, the step asks the backend's second attempt
+    (``Backend.retry``; PIQP's substitutes its fixed variables out) and judges it by the same
+    rule: accepted, it is the period's command and no fallback is counted, its status naming
+    the first failure; refused too, the fallback, its status naming both."""
+    backend = _WrongThenRight(right)
+    al = ReferenceAllocator(robot, backend=backend)
+    al.reset(np.array([0, 0, -2.4]), np.array([0.0, 0.0, 0.24]))
+    q = robot.arm.ik(np.array([0.0, 0.0, 0.24]))
+    v = np.array([3.0, 0.0, 0.0])
+    qp = al.build_qp(np.eye(3), np.zeros(3), q, v)
+    st = al.step(np.eye(3), np.zeros(3), q, v)
+    assert backend.second_attempts == 1
+    assert st.solution.status.startswith("infeasible point") != right
+    assert "second attempt" in st.solution.status
+    assert st.fallback != right and al.fallbacks == (0 if right else 1)
+    if right:
+        assert qp.offset is not None
+        x = np.clip(np.linalg.solve(qp.H, -qp.g), qp.lb, qp.ub)
+        np.testing.assert_allclose(st.sdot, x + qp.offset, atol=1e-12)
+    direct = _WrongThenRight(right).solve(qp)  # Backend.solve takes the same second attempt
+    assert direct.found == right and "second attempt" in direct.status
+
+
 def test_a_backend_that_raises_fails_the_period_not_the_loop():
     """A backend whose solve raises (here a RuntimeError) used to end the run and the whole
     study, with an error that named no period or backend: the period takes the documented

@@ -18,6 +18,7 @@ from casadi_am.backends import (
     PRESETS,
     Backend,
     QPProblem,
+    Solution,
     SolverSettings,
     available_backends,
     backend_class,
@@ -145,6 +146,31 @@ def test_infinite_and_equal_bounds_as_they_are(name, m):
             feasible += 1
             np.testing.assert_allclose(sol.x, ref.x, atol=1e-6)
     assert feasible >= 150
+
+
+@pytest.mark.parametrize("m", [0, 4], ids=["box", "rows"])
+def test_piqps_second_attempt_solves_with_its_fixed_variables_substituted_out(m):
+    """PIQP's second attempt (``retry``, taken where the acceptance rule refuses an answer)
+    solves the free variables alone: the reference's solutions, and multipliers that pass
+    the rule (the fixed variables' closing the stationarity); ``retry`` returns the failed
+    answer where no variable is fixed."""
+    rng = np.random.default_rng(12)
+    backend = make_backend("piqp")
+    feasible = 0
+    for _ in range(100):
+        qp = _random_qp(rng, m=m)
+        failed = Solution(np.full(qp.n, np.nan), False, "made to fail")
+        sol = backend.retry(qp, failed)
+        ref = solve_qp(qp, "quadprog", SolverSettings(1e-12))
+        if not (qp.lb == qp.ub).any():
+            assert sol is failed
+            continue
+        assert sol.found == ref.found, (sol.status, ref.status)
+        if ref.found:
+            feasible += 1
+            assert "second attempt, after: made to fail" in sol.status
+            np.testing.assert_allclose(sol.x, ref.x, atol=1e-6)
+    assert feasible >= 60
 
 
 def test_capabilities_declared():
@@ -367,12 +393,13 @@ KNOWN_MISSES = {
     ("highs", "high"): "duality gap",
     ("casadi-highs", "mid"): "duality gap",
     ("casadi-highs", "high"): "duality gap",
-    # One near-limit problem of the set (34, with the base's horizontal acceleration limit of
-    # 2.0 m/s^2): PIQP stops "solved" with a duality gap 1.3 times the tolerance asked by the
-    # acceptance check's measure, at low and at high alike (1.32e-3, 1.31e-9), where its own
-    # measure is within it; the multiplier rule rejects the answer (docs/backends.md).
+    # One near-limit problem of the set (34): PIQP stops "solved" with a duality gap 1.3 times
+    # the tolerance asked (1.32e-3 at low, 1.31e-9 at high). At high the multiplier rule
+    # refuses it and the second attempt (the fixed variables substituted out) solves it; at
+    # low the rule's measure (the gap less ||x||_1 times the dual residual, 8e-4 here) is
+    # within the tolerance, so the answer is accepted, and this test's gap is not
+    # (docs/backends.md).
     ("piqp", "low"): "duality gap",
-    ("piqp", "high"): "duality gap",
 }
 
 
@@ -486,15 +513,30 @@ def test_casadi_plugin_solver_time_is_per_call(name):
 def test_proxqp_does_not_call_a_feasible_mpc_qp_infeasible():
     """With its default infeasibility thresholds (1e-4) ProxQP declared 70 of the 480 MPC QPs
     of bench-qp's set primal infeasible after one iteration, all of them feasible; at the
-    backend's (1e-12) every one of an evenly spaced sample solves, to the reference."""
+    backend's (1e-12) every one of an evenly spaced sample solves, to the reference.
+
+    "To the reference" is what a 1e-6 answer implies: its objective within the tolerance of
+    the reference's, and its point within ``sqrt(2 (tol + |f - f_ref|) / lambda_min(H))``
+    of it (strong convexity: ``f(x) - f* >= lambda_min / 2 ||x - x*||^2``). An MPC QP's
+    Hessian has ``lambda_min`` about 2e-3, so a right answer may sit 1e-2 from the
+    reference (QP 20 of the sample: 1.7e-4, its objective 3.8e-7 above)."""
     from casadi_am.bench.problems import mpc_problems
 
+    tol = 1e-6
     ps = mpc_problems(sample=60)
-    backend = make_backend("proxqp", SolverSettings(1e-6))
+    backend = make_backend("proxqp", SolverSettings(tol))
     statuses = [backend.solve(qp) for qp in ps.problems]
     assert [s.status for s in statuses if not s.found] == []
-    for sol, ref in zip(statuses, ps.x_ref, strict=True):
-        np.testing.assert_allclose(sol.x, ref, atol=1e-4)
+    for k, (sol, ref, qp) in enumerate(zip(statuses, ps.x_ref, ps.problems, strict=True)):
+        df = abs(_objective(qp, sol.x) - _objective(qp, ref))
+        assert df <= tol, (k, df)
+        radius = np.sqrt(2.0 * (tol + df) / np.linalg.eigvalsh(qp.H)[0])
+        assert np.linalg.norm(sol.x - ref) <= radius, (k, np.linalg.norm(sol.x - ref), radius)
+
+
+def _objective(qp: QPProblem, x: np.ndarray) -> float:
+    """``1/2 x'H x + g'x`` of ``qp`` at ``x``."""
+    return float(0.5 * x @ qp.H @ x + qp.g @ x)
 
 
 def test_proxqp_checks_its_duality_gap_on_the_qp_given():

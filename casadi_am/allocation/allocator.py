@@ -382,21 +382,39 @@ class ReferenceAllocator:
         R_B, omega = self._qp.inputs[0], self._qp.inputs[1]
         s_d = self.s_d
         p_B = s_d[:3] if p_B is None else check_finite("p_B", p_B, (3,))
-        # The acceptance check is allocation_finish's (its violation output), not a second
-        # pass in Python: the same rule, in the same call as the update.
         sol = self._backend_solve(qp, check=False)
-        if sol.found:
-            self._finish.load(sol.x, qp.lb, qp.ub, qp.offset, s_d, p_B, R_B, omega)
-            *outs, viol = self._finish.run()
-            accept = acceptance(self.backend.settings.tolerance, qp.g)
-            reject_infeasible(sol, float(viol[0]), accept)
-            if sol.found:
-                reject_wrong_multipliers(sol, qp, accept)
+        outs = self._finish_accepted(sol, qp, s_d, p_B, R_B, omega)
+        if not sol.found:  # the backend's second attempt, where it has one (Backend.retry)
+            sol = guarded_solve(self.backend, qp, self.steps, failed=sol, check=False)
+            outs = self._finish_accepted(sol, qp, s_d, p_B, R_B, omega)
         self._remember(sol)
         if not sol.found:
             self._finish.load(fallback_command(qp), qp.lb, qp.ub, qp.offset, s_d, p_B, R_B, omega)
             *outs, _ = self._finish.run()
         return self._record(outs, sol, not sol.found, qp.resolved)
+
+    def _finish_accepted(
+        self,
+        sol: Solution,
+        qp: AllocationQP,
+        s_d: np.ndarray,
+        p_B: np.ndarray,
+        R_B: np.ndarray,
+        omega: np.ndarray,
+    ) -> list[np.ndarray]:
+        """``allocation_finish``'s outputs for a found ``sol``, which it then judges by the
+        acceptance rule (its violation output, and the multipliers): the same rule, in the
+        same call as the update. ``[]`` for a ``sol`` not found."""
+        if not sol.found:
+            return []
+        assert qp.offset is not None
+        self._finish.load(sol.x, qp.lb, qp.ub, qp.offset, s_d, p_B, R_B, omega)
+        *outs, viol = self._finish.run()
+        accept = acceptance(self.backend.settings.tolerance, qp.g)
+        reject_infeasible(sol, float(viol[0]), accept)
+        if sol.found:
+            reject_wrong_multipliers(sol, qp, accept)
+        return outs
 
     def _compiled_step(
         self,

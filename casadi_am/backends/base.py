@@ -323,24 +323,70 @@ class Backend(ABC):
             sol = self._solve(problem, x0, y0)
         sol.solve_time = time.perf_counter() - t0
         sol.deadline_missed = self.settings.missed(sol.solve_time)
-        if check and sol.found:
+        if check:
+            self._judge(problem, sol)
+            if not sol.found:
+                sol = self.retry(problem, sol)
+        return sol
+
+    def _judge(self, problem: QPProblem, sol: Solution) -> None:
+        """The acceptance rule on ``sol``: not found where it is infeasible or its
+        multipliers do not certify it (:func:`reject_infeasible`,
+        :func:`reject_wrong_multipliers`)."""
+        if sol.found:
             accept = acceptance(self.settings.tolerance, problem.g)
             reject_infeasible(sol, primal_violation(problem, sol.x), accept)
             if sol.found:
                 reject_wrong_multipliers(sol, problem, accept)
-        return sol
+
+    def _second_attempt(self, problem: QPProblem) -> Solution | None:
+        """Another way to solve ``problem`` once the acceptance rule (or the solver) has
+        failed this backend's answer: ``None`` (the default) where there is none. A backend
+        overrides it where a known failure has a known, dearer cure (PIQP: its fixed
+        variables substituted out)."""
+        return None
+
+    def retry(self, problem: QPProblem, failed: Solution, check: bool = True) -> Solution:
+        """After ``failed`` (an answer to ``problem`` the rule or the solver refused): the
+        backend's second attempt (:meth:`_second_attempt`), judged by the same rule unless
+        ``check=False`` (a caller that applies it itself, as :meth:`solve` documents).
+        Returns the second answer where it is accepted, its status naming the first
+        failure, and its time the two attempts'; otherwise ``failed``, its status naming
+        the second failure too."""
+        t0 = time.perf_counter()
+        second = self._second_attempt(problem)
+        if second is None:
+            return failed
+        if check:
+            self._judge(problem, second)
+        second.solve_time = failed.solve_time + time.perf_counter() - t0
+        second.deadline_missed = self.settings.missed(second.solve_time)
+        if second.found:
+            second.status = f"{second.status} (second attempt, after: {failed.status})"
+            return second
+        failed.status = f"{failed.status}; second attempt: {second.status}"
+        return failed
 
     def reset(self) -> None:  # noqa: B027 - optional hook, nothing to forget by default
         """Forget any warm-start state (a new task)."""
 
 
-def guarded_solve(backend: Backend, problem: QPProblem, period: int, **kwargs: Any) -> Solution:
-    """``backend.solve(problem, **kwargs)`` for a control loop: a backend that raises (a bug
-    in a user's backend, a solver library's internal error) fails the solve, not the loop.
-    The caller takes its documented fallback; the solution's status names the backend, the
+def guarded_solve(
+    backend: Backend,
+    problem: QPProblem,
+    period: int,
+    failed: Solution | None = None,
+    **kwargs: Any,
+) -> Solution:
+    """``backend.solve(problem, **kwargs)`` for a control loop, or with ``failed`` (an answer
+    refused) ``backend.retry(problem, failed, **kwargs)``: a backend that raises (a bug in a
+    user's backend, a solver library's internal error) fails the solve, not the loop. The
+    caller takes its documented fallback; the solution's status names the backend, the
     ``period`` and the error."""
     try:
-        return backend.solve(problem, **kwargs)
+        if failed is None:
+            return backend.solve(problem, **kwargs)
+        return backend.retry(problem, failed, **kwargs)
     except Exception as err:  # noqa: BLE001 - any error of the solve is a failed solve
         status = f"backend {backend.name!r} raised {type(err).__name__} in period {period}: {err}"
         return Solution(np.full(problem.n, np.nan), False, status)

@@ -5,7 +5,8 @@ Through qpsolvers (which builds a solver per call) an allocation QP took 53 us; 
 and updated, 13 us, the same solutions to 1e-14 (300 allocation QPs, measured side by side).
 PIQP does not warm start: the object keeps its set-up (sizes, memory), not an iterate.
 Variables with ``lb == ub`` go in as bounds (as equality rows PIQP was slower and less
-accurate: bench-step, 400 problems).
+accurate: bench-step, 400 problems); where the acceptance rule refuses such an answer, the
+second attempt substitutes them out (:meth:`PiqpBackend._second_attempt`).
 """
 
 from __future__ import annotations
@@ -29,14 +30,60 @@ class PiqpBackend(Backend):
 
     def __init__(self, settings: SolverSettings | None = None) -> None:
         super().__init__(settings)
-        self._solver: Any = None
-        self._layout: tuple[int, int, int] | None = None
+        self._solvers: dict[tuple[int, int, int], Any] = {}
+        """One set-up PIQP per problem layout ``(n, equalities, inequalities)``: the
+        problem's own, and the smaller ones of :meth:`_second_attempt`, kept apart so that
+        a second attempt does not cost the next period a set-up."""
 
     def reset(self) -> None:
-        self._solver = None
-        self._layout = None
+        self._solvers = {}
 
     def _solve(self, problem: QPProblem, x0: np.ndarray | None, y0: np.ndarray | None) -> Solution:
+        return self._solve_free(problem)
+
+    def _second_attempt(self, problem: QPProblem) -> Solution | None:
+        """``problem`` with its fixed variables (``lb == ub``) substituted out, where it has
+        any: PIQP solves the free ones, and the fixed ones' multipliers close
+        ``H x + g + z + A'y = 0``. ``None`` where no variable is fixed.
+
+        Taken as bounds, a fixed variable can end 1.5e-6 off its value at the mid preset
+        while PIQP reports "solved" with a primal residual of 0, and near a limit PIQP can
+        stop with a duality gap just above the one asked: the acceptance rule refuses both,
+        and both are solved substituted out (the backend tests' allocation sets at every
+        preset). Only as a second attempt: substituted out on every call, a solve took 2.3
+        times as long (21 -> 50 us median, 200 allocation QPs interleaved), for a new
+        set-up whenever the set of fixed variables changes (198 of those 200 have some)."""
+        fixed = problem.lb == problem.ub
+        if not fixed.any():
+            return None
+        free = ~fixed
+        x_f = problem.lb[fixed]
+        H, g = problem.H, problem.g
+        A = problem.A
+        reduced = QPProblem(
+            H=H[np.ix_(free, free)],
+            g=g[free] + H[np.ix_(free, fixed)] @ x_f,
+            lb=problem.lb[free],
+            ub=problem.ub[free],
+            A=None if A is None else A[:, free],
+            l=None if problem.l is None or A is None else problem.l - A[:, fixed] @ x_f,
+            u=None if problem.u is None or A is None else problem.u - A[:, fixed] @ x_f,
+        )
+        if not free.any():
+            x = problem.lb.copy()
+            sol = Solution(x, True, "all fixed", 0, 0.0, None, None, None)
+        else:
+            sol = self._solve_free(reduced)
+            x = np.empty(problem.n)
+            x[free], x[fixed] = sol.x, x_f
+        y = sol.y if sol.y is not None else (None if A is None else np.zeros(A.shape[0]))
+        stationarity = H @ x + g + (0.0 if A is None or y is None else A.T @ y)
+        z = -stationarity
+        if sol.z is not None:
+            z[free] = sol.z
+        return Solution(x, sol.found, sol.status, sol.iterations, 0.0, None, z, y)
+
+    def _solve_free(self, problem: QPProblem) -> Solution:
         import piqp
 
         rows = split_rows(problem)
@@ -52,18 +99,19 @@ class PiqpBackend(Backend):
             "x_l": problem.lb,
             "x_u": problem.ub,
         }
-        if self._layout != layout:
+        solver = self._solvers.get(layout)
+        if solver is None:
             solver = piqp.DenseSolver()
             for key, value in solver_options("piqp", self.settings).items():
                 setattr(solver.settings, key, value)
             solver.settings.verbose = self.settings.verbose
             solver.setup(**data)
-            self._solver, self._layout = solver, layout
+            self._solvers[layout] = solver
             self.setups += 1
         else:
-            self._solver.update(**data)
-        status = self._solver.solve()
-        res = self._solver.result
+            solver.update(**data)
+        status = solver.solve()
+        res = solver.result
         found = status == piqp.PIQP_SOLVED
         # PIQP times itself only with compute_timings on (its run_time is 0 here).
         return rows.solution(

@@ -78,3 +78,23 @@ def test_daqp_call(benchmark, call):
         return backend.solve(qp, check=call != "backend").found
 
     assert benchmark(run)
+
+
+@pytest.mark.parametrize("call", ["solve", "second attempt"])
+def test_piqp_second_attempt(benchmark, call):
+    """What PIQP's second attempt (its fixed variables substituted out, taken only where the
+    acceptance rule refuses an answer) costs beside its ordinary solve, on the same QPs."""
+    from casadi_am.backends import Solution, make_backend
+
+    backend = make_backend("piqp")
+    qps = [qp for _, qp in CASES if (qp.lb == qp.ub).any()]
+    it = iter(range(10**9))
+
+    def run():
+        qp = qps[next(it) % len(qps)]
+        if call == "solve":
+            return backend.solve(qp, check=False).found
+        failed = Solution(qp.lb, False, "benchmark")
+        return backend.retry(qp, failed, check=False).found
+
+    assert benchmark(run)
