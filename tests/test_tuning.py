@@ -120,6 +120,7 @@ def test_the_allocation_stages_hold_each_choice_and_break_ties_by_the_peak(monke
         seeds=(1,),
         stages=stages,
         start={"base_band": [0.05, 0.05, 0.05]},
+        promise=(),
     )
     assert result["stages"][0] == {"base_band": [0.05, 0.05, 0.05], "tilt_gain": 1.0}
     assert len(seen) == 5 and all(p["tilt_gain"] == 1.0 for p in seen[2:])  # held
@@ -197,6 +198,64 @@ def test_an_allocation_tie_goes_to_the_most_disturbed_runs_inside(monkeypatch):
         methods=("preset", "clik"),
         seeds=(1, 2),
         stages=(({"arm_approach_time": list(table)}, ({"payload": 0.4},)),),
+        promise=(),
     )
     assert result["chosen"] == {"arm_approach_time": 4.0}
     assert [e["disturbed_inside"] for e in result["grid"]] == [0, 2, 2]
+
+
+def test_an_allocation_tie_is_decided_on_the_promises_edge(monkeypatch):
+    """A tie that the disturbed flights leave (every point keeps its runs) goes to the point
+    that keeps the most runs inside on the promise's edge, then to its smallest worst
+    ``|e| / rho`` there, over the promise's seeds, not to the smaller peak; points alike in
+    all of it go to the lowest score. Only the tied points fly it, with the preset method,
+    and the printed tables say how it was decided."""
+    from types import SimpleNamespace
+
+    from casadi_am.studies import tuning
+
+    assert {"wind": 4.0, "payload": 0.5} in tuning.PROMISE_FLIGHTS
+    # (mean, peak, worst ratio on the edge, breaks on the edge) by the approach time
+    table = {
+        2.0: (0.1000, 2.0, 0.93, False),
+        4.0: (0.1005, 3.0, 0.86, False),
+        5.0: (0.1003, 3.0, 0.86, False),  # 4.0's figures but for a lower score
+        6.0: (0.1004, 1.0, 0.80, True),
+        8.0: (0.2, 1.0, 0.5, False),
+    }
+    flown = []
+
+    def fake_run_many(specs, jobs=None, progress=None):
+        out = []
+        for s in specs:
+            mean, peak, worst, breaks = table[s.allocation["arm_approach_time"]]
+            edge = s.disturbances.get("payload", 0.0) >= 0.5
+            flown.append((s.allocation["arm_approach_time"], s.method, s.seed, edge))
+            out.append(
+                {
+                    "mean_delta_norm": mean,
+                    "max_delta_norm": peak,
+                    "envelope_violation_steps": int(edge and breaks and s.seed == 7),
+                    "worst_envelope_ratio": worst if edge else 0.5,
+                }
+            )
+        return out
+
+    monkeypatch.setattr(tuning, "run_many", fake_run_many)
+    result = tuning.tune_allocation(
+        [SimpleNamespace(name="sc")],
+        methods=("preset", "clik"),
+        seeds=(1,),
+        stages=(({"arm_approach_time": list(table)}, ({"payload": 0.4},)),),
+        promise=({"payload": 0.5},),
+        promise_seeds=(7, 8),
+    )
+    assert result["chosen"] == {"arm_approach_time": 5.0}
+    edge = [f for f in flown if f[3]]
+    assert sorted({f[0] for f in edge}) == [2.0, 4.0, 5.0, 6.0]
+    assert {f[1] for f in edge} == {"preset"}
+    assert {f[2] for f in edge} == {7, 8}
+    grid = {e["allocation"]["arm_approach_time"]: e for e in result["grid"]}
+    assert grid[6.0]["promise_inside"] == 1 and grid[4.0]["promise_worst_ratio"] == 0.86
+    assert "promise_inside" not in grid[8.0]
+    assert "on the promise's edge 2 runs inside, worst |e|/rho 0.860" in toml_tables(result)

@@ -81,8 +81,8 @@ def _build_tune(p: argparse.ArgumentParser) -> None:
         p,
         "--allocation",
         "tune the allocation's parameters on the three experiments (the band per axis also "
-        "under wind and payload on static point) instead of the baselines' gains "
-        "(studies/tuning.py)",
+        "under wind and payload on static point; a tie decided on the promise's edge, 0.4 and "
+        "0.5 kg on the ten tuning seeds) instead of the baselines' gains (studies/tuning.py)",
     )
     p.add_argument("--scenario", default="static-point", help="built-in name or TOML file")
     p.add_argument(
@@ -105,7 +105,8 @@ def _build_tune(p: argparse.ArgumentParser) -> None:
         nargs="+",
         type=seed_type,
         default=None,
-        help="tuning seeds (default: 1000-1009 for the baselines, 1000-1002 for --allocation)",
+        help="tuning seeds (default: 1000-1009 for the baselines, 1000-1002 for --allocation, "
+        "whose ties are flown on 1000-1009)",
     )
     execution_options(p)
     p.add_argument("--json", help="write the grid and the choice as JSON to PATH, or -")

@@ -35,9 +35,14 @@ and CLIK methods). The whole run, not ``0..t_p`` alone: after ``t_p`` the effect
 target in the envelope's narrowest part, and there a tilt gain of 1 drives a limit cycle with
 an unmodelled payload at the effector (``docs/robustness.md``), which a mean over ``0..t_p``
 does not see. Ties within 1 % go to the most runs of the preset method inside its envelope
-over the disturbed flights, then to the smaller mean peak: points that move the effector
-alike can still differ in the promise (at 0.4 kg an arm approach time of 2 s against 4 s, or a
-2 cm vertical band against 3 cm, measured), and the promise is the product.
+over the disturbed flights, then to the promise at its edge (:data:`PROMISE_FLIGHTS`: the
+heaviest payloads it is made for, flown by the tied points alone on the ten tuning seeds):
+the most runs inside there, then the smallest worst ``|e| / rho``; then to the smaller mean
+peak, and where points are alike in all of these (a band that never binds in those flights
+changes none of them), to the lowest score. Points that move the effector alike can still
+differ in the promise (at 0.4 kg an arm approach time of 2 s against 4 s, or a 2 cm vertical
+band against 3 cm, measured), and the promise is the product; a mean peak that differs by
+0.02 % decides nothing.
 The grid is searched in two stages (:data:`ALLOCATION_STAGES`): the product of the four
 knobs with one band for every axis, then the band per axis (horizontal and vertical) with
 the other three held at the first stage's choice. The band is the update's hold on the
@@ -144,6 +149,17 @@ each a grid and the disturbed flights it also scores on (none: the experiments a
 
 ALLOCATION_METHODS = ("preset", "clik")
 
+PROMISE_FLIGHTS: tuple[dict[str, float], ...] = tuple(
+    {"wind": w, "payload": m} for w in (0.0, 2.0, 4.0) for m in (0.4, 0.5)
+)
+"""The promise's edge, where a tie of the allocation's criterion is decided: the heaviest
+unmodelled payloads the promise is made for (to 0.5 kg, at any wind to 4 m/s: issue 34's
+goal, ``docs/robustness.md``), steady wind [m/s] by payload [kg], flown by the preset method
+on the baselines' ten tuning seeds (:data:`TUNING_SEEDS`). Three seeds and the stages'
+cells (to 0.4 kg) did not tell apart two tied points of which one kept 16 of the 20
+evaluation runs at 0.5 kg and 4 m/s and the other 20: their worst ``|e| / rho`` there over
+the seeds 1000-1009 was 0.927 and 0.863 (0.844 and 0.847 over 1000-1002)."""
+
 
 def tune_allocation(
     scenarios: Sequence[Scenario],
@@ -153,32 +169,50 @@ def tune_allocation(
     jobs: Execution | int | None = None,
     progress: Callable[[int, int], None] | None = None,
     start: dict[str, Any] | None = None,
+    promise: Sequence[dict[str, float]] = PROMISE_FLIGHTS,
+    promise_seeds: Sequence[int] = TUNING_SEEDS,
 ) -> dict[str, Any]:
     """Run the allocation protocol (module docstring): each stage's grid, in order, with the
     keys chosen so far (``start`` before the first) held, and its disturbed flights of the
-    first scenario; returns every stage's scores (``grid``, each entry with its ``stage``),
-    each stage's choice (``stages``) and the chosen ``[allocation]`` keys."""
+    first scenario; a stage's tie is flown on ``promise`` (:data:`PROMISE_FLIGHTS`, the
+    first scenario, the preset method, ``promise_seeds``) and decided there. Returns every
+    stage's scores (``grid``, each entry with its ``stage``, and a tied entry with its
+    ``promise_inside`` and ``promise_worst_ratio``), each stage's choice (``stages``) and
+    the chosen ``[allocation]`` keys."""
     chosen: dict[str, Any] = dict(start or {})
     scored: list[dict[str, Any]] = []
     picks: list[dict[str, Any]] = []
+    ties: list[dict[str, Any]] = []
     for index, (grid, disturbed) in enumerate(stages):
         stage = _allocation_stage(
             scenarios, methods, seeds, grid, disturbed, chosen, jobs, progress
         )
-        scored += [{**entry, "stage": index} for entry in stage]
-        pick = _lowest_then(
-            stage,
-            lambda e: e["mean_delta_m_s"],
-            lambda e: (-e["disturbed_inside"], e["peak_delta_m_s"]),
+        tie = tied(stage, lambda e: e["mean_delta_m_s"])
+        if len(tie) > 1 and promise:
+            _fly_the_promise(scenarios[0], tie, promise, promise_seeds, jobs, progress)
+        pick = min(
+            tie,
+            key=lambda e: (
+                -e["disturbed_inside"],
+                -e.get("promise_inside", 0),
+                e.get("promise_worst_ratio", 0.0),
+                e["peak_delta_m_s"],
+                e["mean_delta_m_s"],
+            ),
         )
+        scored += [{**entry, "stage": index} for entry in stage]
         chosen = dict(pick["allocation"])
         picks.append(chosen)
+        ties.append({"tied": len(tie), **{k: v for k, v in pick.items() if k != "allocation"}})
     return {
         "scenarios": [sc.name for sc in scenarios],
         "methods": list(methods),
         "seeds": list(seeds),
+        "promise": [dict(d) for d in promise],
+        "promise_seeds": list(promise_seeds),
         "grid": scored,
         "stages": picks,
+        "decided": ties,
         "chosen": chosen,
     }
 
@@ -239,6 +273,30 @@ def _allocation_stage(
     return scored
 
 
+def _fly_the_promise(
+    scenario: Scenario,
+    entries: Sequence[dict[str, Any]],
+    flights: Sequence[dict[str, float]],
+    seeds: Sequence[int],
+    jobs: Execution | int | None,
+    progress: Callable[[int, int], None] | None,
+) -> None:
+    """Fly each entry's allocation on ``flights`` of ``scenario`` with the preset method over
+    ``seeds``, and record in it ``promise_inside`` (the runs inside the envelope at every
+    step) and ``promise_worst_ratio`` (the largest ``|e| / rho`` of any run, [-])."""
+    specs = [
+        RunSpec(scenario, "preset", seed, allocation=entry["allocation"], disturbances=dict(d))
+        for entry in entries
+        for d in flights
+        for seed in seeds
+    ]
+    results = iter(run_many(specs, jobs, progress))
+    for entry in entries:
+        runs = [next(results) for _ in range(len(flights) * len(seeds))]
+        entry["promise_inside"] = sum(r["envelope_violation_steps"] == 0 for r in runs)
+        entry["promise_worst_ratio"] = max(float(r["worst_envelope_ratio"]) for r in runs)
+
+
 def grid_score(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """One grid point's figures over its tuning runs (their summaries): the medians of the
     mean error, convergence time and first entry, the largest peak tilt, the runs inside the
@@ -284,8 +342,15 @@ def _lowest_then(
 ) -> dict[str, Any]:
     """The entry with the lowest ``score``, where entries within :data:`TIE` of it are a tie
     that ``tie_break`` (lowest first) decides: both protocols' rule."""
+    return min(tied(entries, score), key=tie_break)
+
+
+def tied(
+    entries: Sequence[dict[str, Any]], score: Callable[[dict[str, Any]], float]
+) -> list[dict[str, Any]]:
+    """The entries whose ``score`` is within :data:`TIE` of the lowest (a tie of one)."""
     best = min(score(e) for e in entries)
-    return min((e for e in entries if score(e) <= (1.0 + TIE) * best), key=tie_break)
+    return [e for e in entries if score(e) <= (1.0 + TIE) * best]
 
 
 def relaxed_pool(entries: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -390,6 +455,21 @@ def tune(
     return out
 
 
+def _decided(stage: int, pick: dict[str, Any]) -> str:
+    """A comment line on how stage ``stage`` of the allocation protocol chose ``pick``."""
+    line = (
+        f"# stage {stage}: {pick['tied']} point(s) within {TIE:.0%} of the lowest whole-run "
+        f"||Delta||; the choice {pick['mean_delta_m_s']:.5f} m/s, {pick['disturbed_inside']} "
+        "disturbed preset runs inside"
+    )
+    if "promise_inside" in pick:
+        line += (
+            f", on the promise's edge {pick['promise_inside']} runs inside, worst |e|/rho "
+            f"{pick['promise_worst_ratio']:.3f}"
+        )
+    return line
+
+
 def toml_tables(result: dict[str, Any]) -> str:
     """The chosen options as TOML tables for a scenario file (``[methods.*]``, or
     ``[allocation]`` for :func:`tune_allocation`'s result)."""
@@ -397,6 +477,7 @@ def toml_tables(result: dict[str, Any]) -> str:
         lines = [
             f"# chosen by `casadi-am tune --allocation` on {', '.join(result['scenarios'])}, "
             f"methods {', '.join(result['methods'])}, seeds {result['seeds']}",
+            *(_decided(i, d) for i, d in enumerate(result.get("decided", []))),
             "[allocation]",
             *(f"{key} = {val!r}" for key, val in result["chosen"].items()),
         ]
@@ -450,6 +531,7 @@ __all__ = [
     "ALLOCATION_SEEDS",
     "ALLOCATION_STAGES",
     "GRIDS",
+    "PROMISE_FLIGHTS",
     "RULES",
     "TIE",
     "TILT_LIMIT_DEG",
