@@ -127,27 +127,31 @@ def _accepted_with(task, coupling=None, plant="casadi"):
     return task.feasibility(capacity=cap).feasible
 
 
-def test_the_diagonal_task_needs_no_tilt_reserve_at_either_horizontal_limit():
+def test_the_diagonal_task_keeps_its_envelope_without_a_tilt_reserve():
     """The tilt reserve's deciding task: a reserve of 0.004 s^2 refuses it at 2.5 m/s^2 on x
     and y, 0.003 does not. On the plant before its two-body coupling the diagonal start at 2.5
-    m/s^2 sagged the base and the task, accepted without the reserve, left its envelope in the
-    drawn flight of seed 2, so the calibration set 0.004. With the coupling the calibration
-    measures no reserve at either limit, and the task accepted without one keeps its envelope
-    in that flight at both (docs/feasibility.md). Judged with the steady error the reserve was
-    calibrated with, the nominal vehicle's."""
+    m/s^2 sagged the base and the task, accepted without the reserve, left its envelope. With
+    the coupling, accepted without one (judged with the nominal vehicle's steady error, as the
+    reserve was calibrated), it keeps its envelope flown on the nominal vehicle at both
+    limits (docs/feasibility.md). A drawn flight is judged with the drawn flights' steady
+    error: drawn flight 2, whose position sensor reads 3.0 mm off on z, breaks the task on z
+    at t_p (1.15 at 2.0 m/s^2), for which the nominal steady error (0.2 mm on z) leaves no
+    room, and with the drawn flights' steady error the designer refuses the task."""
     task = _diagonal_task(load_scenario("static-point"))
     old = _at_the_old_horizontal_limit(task)
     assert _accepted_with(old, 0.003) and not _accepted_with(old, 0.004)
-    assert _accepted_with(old, TILT_COUPLING)
-    drawn = {"dispersion": 1.0}
-    out = run_one(RunSpec(old, "preset", 2, compiled=True, disturbances=drawn))
-    assert out["worst_envelope_ratio"] < 1.0
-    assert TILT_COUPLING == 0.0 and _accepted_with(task, TILT_COUPLING)
-    out = run_one(RunSpec(task, "preset", 2, compiled=True, disturbances=drawn))
-    assert out["worst_envelope_ratio"] < 1.0
-    # With the drawn flights' steady error (the sensors' biases, 6.3-7.2 mm) the designer keeps
-    # more of a 1 cm rho_inf free and refuses it: one of the family's cautious refusals.
+    assert TILT_COUPLING == 0.0
+    nominal = {"dispersion": 0.0}
+    for sc in (old, task):
+        assert _accepted_with(sc, TILT_COUPLING)
+        out = run_one(RunSpec(sc, "preset", 0, compiled=True, disturbances=nominal))
+        assert out["worst_envelope_ratio"] < 0.95, out["worst_envelope_ratio"]
+    # With the drawn flights' steady error (the sensors' biases, 6.3-7.1 mm) the designer keeps
+    # more of a 1 cm rho_inf free and refuses it: the flight that breaks it is refused.
     assert not task.feasibility().feasible
+    drawn = {"dispersion": 1.0}
+    out = run_one(RunSpec(task, "preset", 2, compiled=True, disturbances=drawn))
+    assert out["worst_envelope_ratio"] > 1.0
 
 
 def test_a_tight_rho_inf_is_accepted_at_the_default_limit_and_holds(compiled_sim):

@@ -122,19 +122,21 @@ def test_cell_metrics():
 
 def test_a_small_grid_finds_where_the_promise_breaks(tmp_path):
     """The preset method holds its envelope without a payload and loses it with an
-    unmodelled 0.6 kg (a finding of this project, docs/estimation.md: with the flights'
-    dispersion, the studies' default, every run at 0.6 kg leaves it)."""
+    unmodelled 0.8 kg (a finding of this project, docs/robustness.md: with the flights'
+    dispersion, the studies' default, it keeps every run to 0.5 kg, 75-80 % at 0.6 kg, and
+    none of seeds 0-19 at 0.8 kg; 0.6 kg broke every run on the plant before its two-body
+    coupling)."""
     result = robustness(
         load_scenario("static-point"),
         ("wind", [0.0, 2.0]),
-        ("payload", [0.0, 0.6]),
+        ("payload", [0.0, 0.8]),
         methods=["preset"],
         runs=2,
         jobs=Execution(jobs=1, compiled=True),
     )
     cells = {(c["wind"], c["payload"]): c for c in result["cells"]}
     assert cells[(0.0, 0.0)]["inside_fraction"] == 1.0
-    assert cells[(0.0, 0.6)]["inside_fraction"] < 1.0
+    assert cells[(0.0, 0.8)]["inside_fraction"] < 1.0
     for c in cells.values():  # each run's own peak tilt, judged against the vehicle's limit
         assert c["inside_within_tilt_fraction"] <= min(
             c["inside_fraction"], c["within_tilt_fraction"]
@@ -155,9 +157,9 @@ def test_a_small_grid_finds_where_the_promise_breaks(tmp_path):
     # A row per run, with its cell's disturbances: which seeds broke the envelope.
     runs = list(csv.DictReader((tmp_path / "runs.csv").open()))
     assert len(runs) == 8 == len(result["per_run"])
-    heavy = [r for r in runs if float(r["payload"]) == 0.6 and float(r["wind"]) == 0.0]
+    heavy = [r for r in runs if float(r["payload"]) == 0.8 and float(r["wind"]) == 0.0]
     broke = sum(int(r["envelope_violation_steps"]) > 0 for r in heavy)
-    assert broke == round(2 * (1 - cells[(0.0, 0.6)]["inside_fraction"]))
+    assert broke == round(2 * (1 - cells[(0.0, 0.8)]["inside_fraction"]))
     assert json.loads((tmp_path / "robustness.json").read_text())["runs_per_cell"] == 2
 
 

@@ -68,7 +68,8 @@ class Limits:
         arm_acceleration: (3,) ``|pddot_E^D|`` limit per axis [m/s^2].
         base_approach_time: (3,) time constant with which the base's position limits are
             approached [s]; values below the control period mean one period.
-        arm_approach_time: (3,) the same for the arm's box [s].
+        arm_approach_time: (3,) the same for the arm's box [s]; the default, 2 s, is the
+            allocation protocol's choice (4 s on the plant before its two-body coupling).
     """
 
     base_lower: Any = field(default_factory=lambda: np.array([-5.0, -5.0, -5.0]))
@@ -80,7 +81,7 @@ class Limits:
     base_acceleration: Any = field(default_factory=lambda: np.array([2.0, 2.0, 2.5]))
     arm_acceleration: Any = 5.0
     base_approach_time: Any = 0.0
-    arm_approach_time: Any = 4.0
+    arm_approach_time: Any = 2.0
 
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:

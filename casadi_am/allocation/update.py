@@ -76,19 +76,21 @@ class EffectorCentric:
         enabled: anchor the base and correct the arm; ``False`` is the paper's free-running
             integration.
         base_band: (3,) largest distance of the base reference from the measured base, per
-            axis [m], inertial frame (x, y, z; one number: every axis). The default, 2 cm
-            horizontally and 3 cm vertically, is the allocation protocol's choice
-            (:func:`casadi_am.studies.tuning.tune_allocation`).
+            axis [m], inertial frame (x, y, z; one number: every axis). The default, 3 cm
+            on every axis, is the allocation protocol's choice
+            (:func:`casadi_am.studies.tuning.tune_allocation`, its tie decided on the
+            promise's edge; 2 cm horizontally on the plant before its two-body coupling,
+            ``docs/plants.md``).
         base_gain: ``k_b``, the share of the base's position error the arm absorbs [-].
         tilt_gain: ``k_t``, the share of the tilt's effect on the effector the arm absorbs
-            [-]. The default, 0.75, is the allocation protocol's choice too; at 1 the loop
-            it closes (the arm moving the mass at the effector, whose reaction tilts the
-            base) drives a limit cycle at about 2 Hz with 0.4 kg at the effector
-            (``docs/robustness.md``).
+            [-]. The default, 0.75, is the allocation protocol's choice too; at 1.25 the
+            loop it closes (the arm moving the mass at the effector, whose reaction tilts
+            the base) drives a limit cycle with 0.4 kg at the effector (at 1 on the plant
+            before its two-body coupling; ``docs/robustness.md``).
     """
 
     enabled: bool = True
-    base_band: Any = (0.02, 0.02, 0.03)
+    base_band: Any = (0.03, 0.03, 0.03)
     base_gain: float = 1.0
     tilt_gain: float = 0.75
     tilt_lead: float = 0.05

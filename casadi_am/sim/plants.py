@@ -122,9 +122,10 @@ register_plant(
         no_compile="MuJoCo's physics is compiled already",
         # Measured as the CasADi plant's (casadi-am calibrate --plant mujoco, docs/feasibility.md):
         # holding a point in drawn flights, the worst |e + b| of the tuning seeds 1000-1019
-        # (1.27, 1.10, 0.33 mm) plus the largest position-sensor bias a flight draws (6 mm);
-        # the diagonal-start family keeps every accepted envelope with no reserve.
-        steady_error=(7.27e-3, 7.10e-3, 6.33e-3),
+        # (1.01, 1.10, 0.33 mm at the allocation's fifth pass; 1.27 on x at its fourth) plus the
+        # largest position-sensor bias a flight draws (6 mm); the diagonal-start family keeps
+        # every accepted envelope with no reserve.
+        steady_error=(7.01e-3, 7.10e-3, 6.33e-3),
         tilt_coupling=0.0,
     )
 )

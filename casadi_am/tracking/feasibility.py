@@ -64,14 +64,14 @@ closed loop, by 1.00-2.07, mostly on z from the base's altitude error under hard
 acceleration, which the per-axis model does not see). The smallest factor on a 0.1 grid that
 kept the envelope in every seed of every refused task of the calibration sets (generator seeds
 0 and 2, 100 tasks, 3 seeds each: 59 tasks); evaluated on other seeds (``docs/feasibility.md``)."""
-STEADY_ERROR = np.array([7.24e-3, 7.06e-3, 6.31e-3])
+STEADY_ERROR = np.array([7.09e-3, 7.06e-3, 6.31e-3])
 """(3,) [m] the closed loop's error holding a point, per axis, on the default plant, bounded
 over the flights the studies draw (``casadi-am calibrate``, :mod:`casadi_am.studies.calibration`:
 the preset method holding static point's target on the tuning seeds 1000-1019, from ``t_p``
 on; MuJoCo: :attr:`~casadi_am.sim.plants.PlantSpec.steady_error`). Most of it is the position
 sensor's bias (2 mm per axis, one standard deviation, drawn clipped at three;
 ``docs/simulator.md``), which the loop cannot see and so cannot remove: the true effector
-holds about ``-b`` off. The value is the worst ``|e + b|`` of those flights (1.24, 1.06,
+holds about ``-b`` off. The value is the worst ``|e + b|`` of those flights (1.09, 1.06,
 0.31 mm: sensor noise and the drawn vehicle) plus the largest bias a flight can draw (6 mm),
 so it holds for every flight the dispersion can draw. An envelope's ``rho_inf`` must at least
 hold it. Until 2026-12-24 it was the nominal vehicle's (0.60, 0.54, 0.22 mm), and a task with
@@ -79,7 +79,7 @@ hold it. Until 2026-12-24 it was the nominal vehicle's (0.60, 0.54, 0.22 mm), an
 flights; until 2026-12-25 the worst ``|e|`` of the 20 flights (4.78, 4.53, 5.63 mm), which
 the evaluation seeds' hold passed by 1.1 mm on x and y (5.90, 5.52 mm;
 ``docs/feasibility.md``); until the plant's two-body coupling (2026-12-25), 7.40, 7.10 and
-6.31 mm."""
+6.31 mm; until the allocation's fifth pass (a 3 cm band), 7.24, 7.06 and 6.31 mm."""
 TILT_COUPLING = 0.0
 """[s^2] the altitude error [m] (:func:`tilt_coupling`'s peak) per m/s^2 by which the
 trajectory's acceleration on both horizontal axes at once (``min(|alpha_ddot_x|,
