@@ -187,7 +187,7 @@ def tune_allocation(
         stage = _allocation_stage(
             scenarios, methods, seeds, grid, disturbed, chosen, jobs, progress
         )
-        tie = tied(stage, lambda e: e["mean_delta_m_s"])
+        tie = _tied(stage, lambda e: e["mean_delta_m_s"])
         if len(tie) > 1 and promise:
             _fly_the_promise(scenarios[0], tie, promise, promise_seeds, jobs, progress)
         pick = min(
@@ -342,10 +342,10 @@ def _lowest_then(
 ) -> dict[str, Any]:
     """The entry with the lowest ``score``, where entries within :data:`TIE` of it are a tie
     that ``tie_break`` (lowest first) decides: both protocols' rule."""
-    return min(tied(entries, score), key=tie_break)
+    return min(_tied(entries, score), key=tie_break)
 
 
-def tied(
+def _tied(
     entries: Sequence[dict[str, Any]], score: Callable[[dict[str, Any]], float]
 ) -> list[dict[str, Any]]:
     """The entries whose ``score`` is within :data:`TIE` of the lowest (a tie of one)."""
