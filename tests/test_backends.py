@@ -151,26 +151,44 @@ def test_infinite_and_equal_bounds_as_they_are(name, m):
 @pytest.mark.parametrize("m", [0, 4], ids=["box", "rows"])
 def test_piqps_second_attempt_solves_with_its_fixed_variables_substituted_out(m):
     """PIQP's second attempt (``retry``, taken where the acceptance rule refuses an answer)
-    solves the free variables alone: the reference's solutions, and multipliers that pass
-    the rule (the fixed variables' closing the stationarity); ``retry`` returns the failed
-    answer where no variable is fixed."""
+    solves the free variables alone where some are fixed, at a tenth of the tolerance where
+    none is: the reference's solutions either way, with multipliers that pass the rule (the
+    fixed variables' closing the stationarity)."""
     rng = np.random.default_rng(12)
     backend = make_backend("piqp")
-    feasible = 0
+    feasible, unfixed = 0, 0
     for _ in range(100):
         qp = _random_qp(rng, m=m)
         failed = Solution(np.full(qp.n, np.nan), False, "made to fail")
         sol = backend.retry(qp, failed)
         ref = solve_qp(qp, "quadprog", SolverSettings(1e-12))
-        if not (qp.lb == qp.ub).any():
-            assert sol is failed
-            continue
+        unfixed += int(not (qp.lb == qp.ub).any())
         assert sol.found == ref.found, (sol.status, ref.status)
         if ref.found:
             feasible += 1
             assert "second attempt, after: made to fail" in sol.status
             np.testing.assert_allclose(sol.x, ref.x, atol=1e-6)
-    assert feasible >= 60
+    assert feasible >= 60 and unfixed >= 1
+
+
+def test_piqp_stopped_outside_a_bound_is_solved_at_a_tenth_of_the_tolerance():
+    """Three of bench-qp's allocation QPs (``tests/data/piqp_bound_overshoot.npz``), no variable
+    fixed: PIQP stops "solved" 5.2 times its tolerance outside a bound at low and 1.8-2.0
+    times at mid. The acceptance rule refuses it, and the second attempt, at a tenth of the
+    tolerance, is within it."""
+    from casadi_am.backends.base import primal_violation
+    from casadi_am.bench.problems import load
+
+    ps = load(str(Path(__file__).parent / "data" / "piqp_bound_overshoot.npz"))
+    for qp, preset in zip(ps.problems, ["low", "mid", "mid"], strict=True):
+        tol = PRESETS[preset]
+        backend = make_backend("piqp", SolverSettings.preset(preset))
+        assert not (qp.lb == qp.ub).any()
+        first = backend.solve(qp, check=False)
+        assert first.found and primal_violation(qp, first.x) > 1.5 * tol
+        sol = backend.solve(qp)
+        assert sol.found and "second attempt" in sol.status, sol.status
+        assert residuals(qp, sol).within(tol)
 
 
 def test_capabilities_declared():

@@ -5,12 +5,14 @@ Through qpsolvers (which builds a solver per call) an allocation QP took 53 us; 
 and updated, 13 us, the same solutions to 1e-14 (300 allocation QPs, measured side by side).
 PIQP does not warm start: the object keeps its set-up (sizes, memory), not an iterate.
 Variables with ``lb == ub`` go in as bounds (as equality rows PIQP was slower and less
-accurate: bench-step, 400 problems); where the acceptance rule refuses such an answer, the
-second attempt substitutes them out (:meth:`PiqpBackend._second_attempt`).
+accurate: bench-step, 400 problems). Where the acceptance rule refuses an answer, the second
+attempt substitutes them out, or, with none fixed, solves at a tenth of the tolerance
+(:meth:`PiqpBackend._second_attempt`).
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -18,6 +20,10 @@ import numpy as np
 from .base import Backend, Capabilities, QPProblem, Solution
 from .dense_rows import split_rows
 from .settings import SolverSettings, solver_options
+
+SECOND_ATTEMPT_TIGHTER = 0.1
+"""The factor on the tolerance of PIQP's second attempt where no variable is fixed
+(:meth:`PiqpBackend._second_attempt`)."""
 
 
 class PiqpBackend(Backend):
@@ -30,10 +36,11 @@ class PiqpBackend(Backend):
 
     def __init__(self, settings: SolverSettings | None = None) -> None:
         super().__init__(settings)
-        self._solvers: dict[tuple[int, int, int], Any] = {}
-        """One set-up PIQP per problem layout ``(n, equalities, inequalities)``: the
-        problem's own, and the smaller ones of :meth:`_second_attempt`, kept apart so that
-        a second attempt does not cost the next period a set-up."""
+        self._solvers: dict[tuple[int, int, int, bool], Any] = {}
+        """One set-up PIQP per problem layout ``(n, equalities, inequalities)`` and
+        tolerance (the one asked, or :data:`SECOND_ATTEMPT_TIGHTER` times it): the
+        problem's own, and those of :meth:`_second_attempt`, kept apart so that a second
+        attempt does not cost the next period a set-up."""
 
     def reset(self) -> None:
         self._solvers = {}
@@ -44,7 +51,8 @@ class PiqpBackend(Backend):
     def _second_attempt(self, problem: QPProblem) -> Solution | None:
         """``problem`` with its fixed variables (``lb == ub``) substituted out, where it has
         any: PIQP solves the free ones, and the fixed ones' multipliers close
-        ``H x + g + z + A'y = 0``. ``None`` where no variable is fixed.
+        ``H x + g + z + A'y = 0``. Where none is fixed, ``problem`` again at
+        :data:`SECOND_ATTEMPT_TIGHTER` times the tolerance.
 
         Taken as bounds, a fixed variable can end 1.5e-6 off its value at the mid preset
         while PIQP reports "solved" with a primal residual of 0, and near a limit PIQP can
@@ -52,10 +60,14 @@ class PiqpBackend(Backend):
         and both are solved substituted out (the backend tests' allocation sets at every
         preset). Only as a second attempt: substituted out on every call, a solve took 2.3
         times as long (21 -> 50 us median, 200 allocation QPs interleaved), for a new
-        set-up whenever the set of fixed variables changes (198 of those 200 have some)."""
+        set-up whenever the set of fixed variables changes (198 of those 200 have some).
+        Without fixed variables PIQP has also stopped "solved" 1.8-5.2 times its tolerance
+        outside a bound (3 of bench-qp's 10 000 allocation QPs, at low and at mid:
+        ``tests/data/piqp_bound_overshoot.npz``); a tenth of the tolerance brings each
+        within a hundredth of it, in one more iteration."""
         fixed = problem.lb == problem.ub
         if not fixed.any():
-            return None
+            return self._solve_free(problem, tighter=True)
         free = ~fixed
         x_f = problem.lb[fixed]
         H, g = problem.H, problem.g
@@ -83,11 +95,13 @@ class PiqpBackend(Backend):
             z[free] = sol.z
         return Solution(x, sol.found, sol.status, sol.iterations, 0.0, None, z, y)
 
-    def _solve_free(self, problem: QPProblem) -> Solution:
+    def _solve_free(self, problem: QPProblem, tighter: bool = False) -> Solution:
+        """``problem`` as it is, at the tolerance asked or (``tighter``) at
+        :data:`SECOND_ATTEMPT_TIGHTER` times it."""
         import piqp
 
         rows = split_rows(problem)
-        layout = (problem.n, *rows.layout)
+        layout = (problem.n, *rows.layout, tighter)
         data = {
             "P": np.asfortranarray(problem.H),
             "c": problem.g,
@@ -102,7 +116,10 @@ class PiqpBackend(Backend):
         solver = self._solvers.get(layout)
         if solver is None:
             solver = piqp.DenseSolver()
-            for key, value in solver_options("piqp", self.settings).items():
+            settings = self.settings
+            if tighter:
+                settings = replace(settings, tolerance=SECOND_ATTEMPT_TIGHTER * settings.tolerance)
+            for key, value in solver_options("piqp", settings).items():
                 setattr(solver.settings, key, value)
             solver.settings.verbose = self.settings.verbose
             solver.setup(**data)

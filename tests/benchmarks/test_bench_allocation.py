@@ -81,13 +81,22 @@ def test_daqp_call(benchmark, call):
 
 
 @pytest.mark.parametrize("call", ["solve", "second attempt"])
-def test_piqp_second_attempt(benchmark, call):
-    """What PIQP's second attempt (its fixed variables substituted out, taken only where the
-    acceptance rule refuses an answer) costs beside its ordinary solve, on the same QPs."""
+@pytest.mark.parametrize("fixed", [True, False], ids=["fixed", "none-fixed"])
+def test_piqp_second_attempt(benchmark, call, fixed):
+    """What PIQP's second attempt (taken only where the acceptance rule refuses an answer)
+    costs beside its ordinary solve, on the same QPs: with fixed variables, substituted out
+    (the allocation QPs that have some); with none, at a tenth of the tolerance (those
+    without, and ``tests/data/piqp_bound_overshoot.npz``)."""
+    from pathlib import Path
+
     from casadi_am.backends import Solution, make_backend
+    from casadi_am.bench.problems import load
 
     backend = make_backend("piqp")
-    qps = [qp for _, qp in CASES if (qp.lb == qp.ub).any()]
+    qps = [qp for _, qp in CASES if (qp.lb == qp.ub).any() == fixed]
+    if not fixed:
+        data = Path(__file__).parent.parent / "data" / "piqp_bound_overshoot.npz"
+        qps += load(str(data)).problems
     it = iter(range(10**9))
 
     def run():
