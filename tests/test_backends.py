@@ -411,12 +411,12 @@ KNOWN_MISSES = {
     ("highs", "high"): "duality gap",
     ("casadi-highs", "mid"): "duality gap",
     ("casadi-highs", "high"): "duality gap",
-    # One near-limit problem of the set (34): PIQP stops "solved" with a duality gap 1.3 times
-    # the tolerance asked (1.32e-3 at low, 1.31e-9 at high). At high the multiplier rule
-    # refuses it and the second attempt (the fixed variables substituted out) solves it; at
-    # low the rule's measure (the gap less ||x||_1 times the dual residual, 8e-4 here) is
-    # within the tolerance, so the answer is accepted, and this test's gap is not
-    # (docs/backends.md).
+    # One near-limit problem of the set (34): PIQP stops "solved" at low with a duality gap of
+    # 1.32e-3, 1.3 times the tolerance asked. The rule's measure (the gap less ||x||_1 times
+    # the dual residual) is 0.99968e-3, within the tolerance, so the answer is accepted and
+    # this test's gap is not met. (On the set the fourth pass's defaults drew, PIQP missed at
+    # high too, 1.31e-9; there the rule refused it and the second attempt, the fixed variables
+    # substituted out, solves it: docs/backends.md.)
     ("piqp", "low"): "duality gap",
 }
 

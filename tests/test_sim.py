@@ -32,7 +32,7 @@ from casadi_am.sim.plant import (
     X_V,
     X_W,
     ServoParameters,
-    arm_offset_expr,
+    arm_offset_rates,
     hover_state,
     plant_ode,
     plant_step_function,
@@ -104,10 +104,7 @@ def test_the_frame_and_the_arm_conserve_momentum_when_no_force_acts():
     x_s, u_s, xdot = plant_ode(ROBOT, PLAT, ServoParameters(), FlightControllerGains())
     ode = ca.Function("ode", [x_s, u_s], [xdot])
     th, thd, thdd = (ca.SX.sym(n, 3) for n in ("th", "thd", "thdd"))
-    r = arm_offset_expr(ROBOT, th)
-    r_dot = ca.jtimes(r, th, thd)
-    r_ddot = ca.jtimes(r, th, thdd) + ca.jtimes(r_dot, th, thd)
-    arm = ca.Function("arm", [th, thd, thdd], [r, r_dot, r_ddot])
+    arm = ca.Function("arm", [th, thd, thdd], list(arm_offset_rates(ROBOT, th, thd, thdd)))
     rng = np.random.default_rng(7)
     g = np.array([0.0, 0.0, PLAT.gravity])
     for payload in (0.0, 0.5):

@@ -118,6 +118,20 @@ def arm_offset_expr(robot: AerialManipulator, theta: Expr) -> Expr:
     return robot.arm_in_body_expr(robot.arm.fk_function(q)[0])
 
 
+def arm_offset_rates(
+    robot: AerialManipulator, theta: Expr, theta_dot: Expr, theta_ddot: Expr | None = None
+) -> tuple[Expr, Expr, Expr | None]:
+    """``(r, r_dot, r_ddot)``: :func:`arm_offset_expr` and its first and (given
+    ``theta_ddot``, else ``None``) second time derivatives, body frame [m, m/s, m/s^2], through
+    the four-bar and the Delta kinematics by directional derivatives (much cheaper than full
+    second-order Jacobians)."""
+    r = arm_offset_expr(robot, theta)
+    r_dot = ca.jtimes(r, theta, theta_dot)
+    if theta_ddot is None:
+        return r, r_dot, None
+    return r, r_dot, ca.jtimes(r, theta, theta_ddot) + ca.jtimes(r_dot, theta, theta_dot)
+
+
 def plant_ode(
     robot: AerialManipulator,
     platform: PlatformParameters,
@@ -140,11 +154,8 @@ def plant_ode(
 
     theta_ddot = servo_acceleration(servo, theta, theta_dot, u[U_TH], k[K_SERVO_TAU])
 
-    # Arm offset and its derivatives through the four-bar and the Delta kinematics, by
-    # directional derivatives (much cheaper than full second-order Jacobians).
-    r = arm_offset_expr(robot, theta)
-    r_dot = ca.jtimes(r, theta, theta_dot)
-    r_ddot = ca.jtimes(r, theta, theta_ddot) + ca.jtimes(r_dot, theta, theta_dot)
+    r, r_dot, r_ddot = arm_offset_rates(robot, theta, theta_dot, theta_ddot)
+    assert r_ddot is not None
     # The effector's acceleration relative to the base, but for omega_dot x r (body frame).
     c_acc = r_ddot + 2.0 * ca.cross(w, r_dot) + ca.cross(w, ca.cross(w, r))
 
@@ -242,13 +253,11 @@ def plant_outputs_function(robot: AerialManipulator) -> ca.Function:
     velocity [m, m/s], attitude, Delta joints [rad], inertial angular velocity [rad/s]."""
     x = ca.SX.sym("x", NX)
     R = quat_to_rotation(x[X_Q] / ca.norm_2(x[X_Q]))
-    theta, theta_dot = x[X_TH], x[X_THD]
-    r = arm_offset_expr(robot, theta)
-    r_dot = ca.jtimes(r, theta, theta_dot)
+    r, r_dot, _ = arm_offset_rates(robot, x[X_TH], x[X_THD])
     w_inertial = ca.mtimes(R, x[X_W])
     p_E = x[X_P] + ca.mtimes(R, r)
     pdot_E = x[X_V] + ca.cross(w_inertial, ca.mtimes(R, r)) + ca.mtimes(R, r_dot)
-    q = robot.arm.servo_functions[0](theta)[0]
+    q = robot.arm.servo_functions[0](x[X_TH])[0]
     return ca.Function(
         "plant_outputs",
         [x],
@@ -417,6 +426,7 @@ __all__ = [
     "X_W",
     "ServoParameters",
     "arm_offset_expr",
+    "arm_offset_rates",
     "fill_input",
     "hover_estimate",
     "hover_integrator",
